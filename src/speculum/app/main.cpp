@@ -1,1 +1,211 @@
-int main() { return 0; }
+// The `speculum` command line: render and info. Errors in the input are reported once, here,
+// with the file, line and value they concern, and a non-zero exit status.
+
+#include "speculum/core/error.h"
+#include "speculum/core/log.h"
+#include "speculum/image/image.h"
+#include "speculum/image/metrics.h"
+#include "speculum/integrator/integrator.h"
+#include "speculum/scene/loader.h"
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <thread>
+
+namespace fs = std::filesystem;
+using namespace speculum;
+
+namespace {
+
+std::atomic<bool> g_cancel{false};
+
+extern "C" void on_signal(int) {
+    if (g_cancel.exchange(true)) std::_Exit(130); // a second Ctrl-C ends at once
+}
+
+struct CommonArgs {
+    std::string scene;
+    std::vector<std::string> defines;
+    std::vector<std::string> search_dirs;
+    bool strict = false;
+    std::optional<std::string> integrator;
+    std::vector<std::string> set;
+    std::string size;
+};
+
+void add_common(CLI::App *cmd, CommonArgs &a) {
+    cmd->add_option("scene", a.scene, "Mitsuba 0.5/0.6 XML scene file")->required();
+    cmd->add_option("-D,--define", a.defines, "Scene parameter name=value (overrides <default>)");
+    cmd->add_option("-a,--search-dir", a.search_dirs, "Extra folder searched for scene files");
+    cmd->add_flag("--strict", a.strict, "Plugins not implemented yet are errors, not fallbacks");
+    cmd->add_option("--integrator", a.integrator, "Replace the scene's integrator (Mitsuba name)");
+    cmd->add_option("--set", a.set, "Integrator parameter name=value (Mitsuba names)");
+    cmd->add_option("--size", a.size, "Film resolution WxH (keeps the field of view)");
+}
+
+std::pair<std::string, std::string> split_kv(const std::string &s, const char *what) {
+    const auto eq = s.find('=');
+    if (eq == std::string::npos || eq == 0)
+        throw SceneError(fmt::format("{} '{}' must have the form name=value", what, s));
+    return {s.substr(0, eq), s.substr(eq + 1)};
+}
+
+LoadOptions load_options(const CommonArgs &a) {
+    LoadOptions o;
+    for (auto &d : a.defines) {
+        auto [k, v] = split_kv(d, "-D");
+        o.defines[k] = v;
+    }
+    for (auto &d : a.search_dirs) o.search_dirs.push_back(d);
+    o.strict = a.strict;
+    o.integrator_type = a.integrator;
+    for (auto &s : a.set) o.integrator_params.push_back(split_kv(s, "--set"));
+    if (!a.size.empty()) {
+        int w = 0, h = 0;
+        char x = 0, extra = 0;
+        if (std::sscanf(a.size.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 || (x != 'x' && x != 'X') ||
+            w <= 0 || h <= 0 || w > (1 << 15) || h > (1 << 15))
+            throw SceneError(fmt::format("--size '{}' must be WxH with sides in 1..32768", a.size));
+        o.film_size = Vec2i(w, h);
+    }
+    return o;
+}
+
+int cmd_render(const CommonArgs &a, std::string out, bool png, uint64_t spp, double time_limit,
+               int threads, uint64_t seed, bool quiet) {
+    const auto t0 = std::chrono::steady_clock::now();
+    auto scene = load_scene(a.scene, load_options(a));
+    const double load_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+    // --- Output names (checked before rendering, so a bad name costs no render) ------------
+    if (out.empty())
+        out = fs::path(a.scene).stem().string() +
+              (scene->sensor().film().type() == Film::Type::LDR ? ".png" : ".exr");
+    const ImageFormat fmt_out = image_format_from_path(out);
+    if (fmt_out != ImageFormat::EXR && fmt_out != ImageFormat::PNG && fmt_out != ImageFormat::PFM)
+        throw SceneError(fmt::format("output '{}': unsupported format (use .exr, .png or .pfm)", out));
+    if (!quiet)
+        log_info("Loaded {} in {:.2f} s: {} shapes, {} emitters, {}; integrator {}", a.scene, load_s,
+                 scene->shapes().size(), scene->emitters().size(),
+                 scene->sensor().film().to_string(), scene->integrator()->to_string());
+
+    std::signal(SIGINT, on_signal);
+    std::signal(SIGTERM, on_signal);
+    RenderOptions ro;
+    ro.seed = seed;
+    ro.spp = spp;
+    ro.time_limit = time_limit;
+    ro.threads = threads;
+    ro.cancel = &g_cancel;
+    ro.progress = !quiet;
+    RenderResult r = scene->integrator()->render(*scene, ro);
+
+    // --- Write what was rendered ---------------------------------------------------------
+    WriteOptions wo;
+    wo.exposure = scene->sensor().film().exposure;
+    wo.gamma = scene->sensor().film().gamma > 0 ? scene->sensor().film().gamma : 0;
+    write_image(r.image, out, wo);
+    std::string written = out;
+    if (png && fmt_out != ImageFormat::PNG) {
+        const std::string png_path = fs::path(out).replace_extension(".png").string();
+        write_image(r.image, png_path, wo);
+        written += ", " + png_path;
+    }
+    const double px = double(r.image.width()) * r.image.height();
+    log_info("Rendered {:.0f} samples ({:.1f} spp) in {:.2f} s{}; {} invalid samples dropped; wrote {}",
+             double(r.samples), px > 0 ? double(r.samples) / px : 0.0, r.seconds,
+             r.time_limited ? " (time budget reached)" : "", r.invalid_samples, written);
+    if (r.cancelled) {
+        log_message(LogLevel::Error, "interrupted: the image holds the samples rendered so far");
+        return 130;
+    }
+    return 0;
+}
+
+int cmd_info(const CommonArgs &a) {
+    auto scene = load_scene(a.scene, load_options(a));
+    const SceneStats &s = scene->stats();
+    fmt::print("scene      {}\n", a.scene);
+    fmt::print("shapes     {} ({} meshes, {} triangles)\n", s.shapes, s.meshes, s.triangles);
+    fmt::print("emitters   {}\n", s.emitters);
+    fmt::print("sensor     {}\n", scene->sensor().to_string());
+    fmt::print("film       {}\n", scene->sensor().film().to_string());
+    fmt::print("sampler    {} ({} spp)\n", scene->sensor().sampler().to_string(),
+               scene->sensor().sampler().sample_count());
+    fmt::print("integrator {}\n", scene->integrator()->to_string());
+    const Bounds3 &b = scene->bounds();
+    fmt::print("bounds     [{:.4g}, {:.4g}, {:.4g}] - [{:.4g}, {:.4g}, {:.4g}]\n", b.min.x, b.min.y,
+               b.min.z, b.max.x, b.max.y, b.max.z);
+    fmt::print("plugins\n");
+    for (auto &[k, n] : s.plugin_counts) fmt::print("  {:28} {}\n", k, n);
+    if (!s.fallbacks.empty()) {
+        fmt::print("not implemented yet (fallbacks)\n");
+        for (auto &[k, n] : s.fallbacks) fmt::print("  {:28} {}\n", k, n);
+    }
+    return 0;
+}
+
+int cmd_diff(const std::string &a, const std::string &b) {
+    const Image x = read_image(a), ref = read_image(b);
+    const ImageDifference d = compare_images(x, ref);
+    fmt::print("image      {} ({}x{}), mean [{:.5f}, {:.5f}, {:.5f}], {} non-finite\n", a, x.width(),
+               x.height(), d.mean_x.r, d.mean_x.g, d.mean_x.b, d.nonfinite_x);
+    fmt::print("reference  {} ({}x{}), mean [{:.5f}, {:.5f}, {:.5f}], {} non-finite\n", b,
+               ref.width(), ref.height(), d.mean_ref.r, d.mean_ref.g, d.mean_ref.b, d.nonfinite_ref);
+    fmt::print("relMSE     {:.6g}\nMSE        {:.6g}\nMAE        {:.6g}\nmean ratio {:.5f}\n",
+               d.rel_mse, d.mse, d.mae, d.mean_luminance_ratio);
+    return 0;
+}
+
+} // namespace
+
+int main(int argc, char **argv) {
+    CLI::App app{"Speculum: a physically based renderer built around manifold exploration"};
+    app.require_subcommand(1);
+
+    CommonArgs render_args, info_args;
+    std::string out;
+    bool png = false, quiet = false;
+    uint64_t spp = 0, seed = 0;
+    double time_limit = 0;
+    int threads = 0;
+    auto *render = app.add_subcommand("render", "Render a scene to EXR/PNG");
+    add_common(render, render_args);
+    render->add_option("-o,--output", out, "Output image (.exr, .png or .pfm)");
+    render->add_flag("--png", png, "Also write a PNG beside the EXR");
+    render->add_option("--spp", spp, "Samples per pixel (overrides the scene's sampler)");
+    render->add_option("--time", time_limit, "Time budget in seconds")->check(CLI::PositiveNumber);
+    render->add_option("--threads", threads, "Worker threads (default: all cores)")
+        ->check(CLI::NonNegativeNumber);
+    render->add_option("--seed", seed, "Random seed");
+    render->add_flag("-q,--quiet", quiet, "No progress output");
+
+    auto *info = app.add_subcommand("info", "Print what a scene file loads");
+    add_common(info, info_args);
+
+    std::string diff_a, diff_b;
+    auto *diff = app.add_subcommand("diff", "Compare an image with a reference (relMSE, MAE, means)");
+    diff->add_option("image", diff_a, "Image")->required();
+    diff->add_option("reference", diff_b, "Reference image")->required();
+
+    CLI11_PARSE(app, argc, argv);
+    try {
+        if (render->parsed())
+            return cmd_render(render_args, out, png, spp, time_limit, threads, seed, quiet);
+        if (diff->parsed()) return cmd_diff(diff_a, diff_b);
+        return cmd_info(info_args);
+    } catch (const SceneError &e) {
+        log_message(LogLevel::Error, e.what());
+        return 1;
+    } catch (const std::exception &e) {
+        log_message(LogLevel::Error, e.what());
+        return 2;
+    }
+}

@@ -41,6 +41,8 @@ public:
     void set_vector(const std::string &name, const Vec3 &v, const SourceLocation &loc = {});
     void set_spectrum(const std::string &name, const Spectrum &v, const SourceLocation &loc = {});
     void set_transform(const std::string &name, const Transform &v, const SourceLocation &loc = {});
+    /// Removes a property (used by command-line overrides); no effect if absent.
+    void erase(const std::string &name) { m_entries.erase(name); }
     /// Adds a nested object. `name` is its `name` attribute or empty for unnamed children.
     void add_object(const std::string &name, ObjectPtr obj, const SourceLocation &loc = {});
 

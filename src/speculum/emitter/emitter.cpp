@@ -1,0 +1,102 @@
+#include "speculum/emitter/emitter.h"
+#include "speculum/core/frame.h"
+#include "speculum/core/warp.h"
+#include "speculum/geometry/shape.h"
+
+#include <fmt/format.h>
+
+namespace speculum {
+
+// --- area -----------------------------------------------------------------------------------
+
+AreaEmitter::AreaEmitter(const Spectrum &radiance) : m_radiance(radiance) {
+    m_flags = EmitterFlags::Surface;
+}
+
+Spectrum AreaEmitter::eval(const SurfaceInteraction &si, const Vec3 &w) const {
+    return dot(si.n_g, w) > 0 ? m_radiance : Spectrum();
+}
+
+std::optional<DirectSample> AreaEmitter::sample_direct(const Vec3 &ref, const Vec2 &u) const {
+    // Uniform area sampling converted to solid angle: pdf_w = pdf_a d^2 / |cos(theta_e)|.
+    const PositionSample ps = m_shape->sample_position(u);
+    DirectSample ds;
+    ds.p = ps.p;
+    ds.n = ps.n;
+    ds.offset_eps = ps.offset_eps;
+    Vec3 d = ps.p - ref;
+    const Float dist2 = squared_norm(d);
+    ds.dist = std::sqrt(dist2);
+    if (!(ds.dist > 0)) return std::nullopt;
+    ds.d = d / ds.dist;
+    const Float cos_e = -dot(ps.n, ds.d);
+    if (cos_e <= 0) return std::nullopt; // back side emits nothing
+    ds.pdf_w = ps.pdf_a * dist2 / cos_e;
+    if (!(ds.pdf_w > 0) || !std::isfinite(ds.pdf_w)) return std::nullopt;
+    ds.value = m_radiance / ds.pdf_w;
+    return ds;
+}
+
+Float AreaEmitter::pdf_direct(const Vec3 &ref, const SurfaceInteraction &si) const {
+    const Vec3 d = si.p - ref;
+    const Float dist2 = squared_norm(d);
+    const Float cos_e = -dot(si.n_g, d) / std::sqrt(dist2);
+    if (cos_e <= 0) return 0;
+    return m_shape->pdf_position(si.p) * dist2 / cos_e;
+}
+
+std::optional<EmitterRaySample> AreaEmitter::sample_ray(const Vec2 &u_pos, const Vec2 &u_dir) const {
+    const PositionSample ps = m_shape->sample_position(u_pos);
+    const Vec3 local = warp::square_to_cosine_hemisphere(u_dir);
+    EmitterRaySample rs;
+    rs.p = ps.p;
+    rs.n = ps.n;
+    rs.d = Frame(ps.n).to_world(local);
+    rs.pdf_a = ps.pdf_a;
+    rs.pdf_dir = warp::square_to_cosine_hemisphere_pdf(local);
+    if (!(rs.pdf_dir > 0)) return std::nullopt;
+    // Le cos / (pdf_a * cos / pi) = Le pi / pdf_a.
+    rs.weight = m_radiance * (Pi / ps.pdf_a);
+    rs.offset_eps = ps.offset_eps;
+    return rs;
+}
+
+std::string AreaEmitter::to_string() const {
+    return fmt::format("area (radiance [{}, {}, {}])", m_radiance.r, m_radiance.g, m_radiance.b);
+}
+
+// --- point ----------------------------------------------------------------------------------
+
+PointEmitter::PointEmitter(const Vec3 &position, const Spectrum &intensity)
+    : m_position(position), m_intensity(intensity) {
+    m_flags = EmitterFlags::DeltaPosition;
+}
+
+std::optional<DirectSample> PointEmitter::sample_direct(const Vec3 &ref, const Vec2 &) const {
+    DirectSample ds;
+    ds.p = m_position;
+    const Vec3 d = m_position - ref;
+    ds.dist = norm(d);
+    if (!(ds.dist > 0)) return std::nullopt;
+    ds.d = d / ds.dist;
+    ds.pdf_w = 1;
+    ds.delta = true;
+    ds.value = m_intensity / (ds.dist * ds.dist);
+    return ds;
+}
+
+std::optional<EmitterRaySample> PointEmitter::sample_ray(const Vec2 &, const Vec2 &u_dir) const {
+    EmitterRaySample rs;
+    rs.p = m_position;
+    rs.d = warp::square_to_uniform_sphere(u_dir);
+    rs.pdf_a = 1;
+    rs.pdf_dir = warp::square_to_uniform_sphere_pdf();
+    rs.weight = m_intensity * (4 * Pi);
+    return rs;
+}
+
+std::string PointEmitter::to_string() const {
+    return fmt::format("point ([{}, {}, {}])", m_position.x, m_position.y, m_position.z);
+}
+
+} // namespace speculum

@@ -1,0 +1,105 @@
+#pragma once
+// The emitter interface. Densities are stated in the measure named by the field: `pdf_w` solid
+// angle at the reference point, `pdf_a` area on the emitter, `pdf_dir` solid angle at the emitter.
+
+#include "speculum/core/object.h"
+#include "speculum/core/spectrum.h"
+#include "speculum/geometry/interaction.h"
+
+#include <memory>
+#include <optional>
+
+namespace speculum {
+
+class Shape;
+
+namespace EmitterFlags {
+inline constexpr uint32_t DeltaPosition = 1u << 0;
+inline constexpr uint32_t DeltaDirection = 1u << 1;
+inline constexpr uint32_t Surface = 1u << 2;
+inline constexpr uint32_t Infinite = 1u << 3;
+} // namespace EmitterFlags
+
+/// An emitter point chosen for next-event estimation from a reference point.
+struct DirectSample {
+    Vec3 p;            ///< Point on the emitter.
+    Vec3 n;            ///< Emitter normal at p (zero for points).
+    Vec3 d;            ///< Unit direction from the reference point to p.
+    Float dist = 0;    ///< Distance from the reference point to p.
+    Float pdf_w = 0;   ///< Density in solid angle at the reference point (1 for delta lights).
+    Spectrum value;    ///< Emitted radiance towards the reference point divided by pdf_w.
+    Float offset_eps = 0;
+    bool delta = false;
+};
+
+/// A ray leaving an emitter (light tracing).
+struct EmitterRaySample {
+    Vec3 p, n, d;
+    Float pdf_a = 0;   ///< Area density of the origin (1 for delta positions).
+    Float pdf_dir = 0; ///< Solid-angle density of the direction.
+    Spectrum weight;   ///< Le cos / (pdf_a pdf_dir).
+    Float offset_eps = 0;
+};
+
+class Emitter : public Object {
+public:
+    ObjectKind kind() const override { return ObjectKind::Emitter; }
+    uint32_t flags() const { return m_flags; }
+    bool is_delta() const {
+        return (m_flags & (EmitterFlags::DeltaPosition | EmitterFlags::DeltaDirection)) != 0;
+    }
+    /// Relative probability of choosing this emitter for sampling (Mitsuba's samplingWeight).
+    Float sampling_weight() const { return m_sampling_weight; }
+    void set_sampling_weight(Float w) { m_sampling_weight = w; }
+
+    /// Radiance leaving a point of this emitter's surface in world direction w.
+    virtual Spectrum eval(const SurfaceInteraction &si, const Vec3 &w) const { return {}; }
+    /// Samples a point on the emitter as seen from `ref`; nullopt if nothing can be seen.
+    virtual std::optional<DirectSample> sample_direct(const Vec3 &ref, const Vec2 &u) const = 0;
+    /// Solid-angle density of `sample_direct` choosing the emitter point `si` from `ref`.
+    virtual Float pdf_direct(const Vec3 &ref, const SurfaceInteraction &si) const { return 0; }
+    /// Samples a ray leaving the emitter.
+    virtual std::optional<EmitterRaySample> sample_ray(const Vec2 &u_pos,
+                                                       const Vec2 &u_dir) const = 0;
+    /// Shape this emitter is attached to (area lights), set by the loader.
+    virtual void set_shape(const Shape *shape) {}
+    const Shape *shape() const { return m_shape; }
+
+protected:
+    uint32_t m_flags = 0;
+    Float m_sampling_weight = 1;
+    const Shape *m_shape = nullptr;
+};
+
+using EmitterPtr = std::shared_ptr<Emitter>;
+
+/// Mitsuba's `area`: uniform radiance from the front side of a shape.
+class AreaEmitter final : public Emitter {
+public:
+    explicit AreaEmitter(const Spectrum &radiance);
+    void set_shape(const Shape *shape) override { m_shape = shape; }
+    Spectrum eval(const SurfaceInteraction &si, const Vec3 &w) const override;
+    std::optional<DirectSample> sample_direct(const Vec3 &ref, const Vec2 &u) const override;
+    Float pdf_direct(const Vec3 &ref, const SurfaceInteraction &si) const override;
+    std::optional<EmitterRaySample> sample_ray(const Vec2 &u_pos, const Vec2 &u_dir) const override;
+    std::string to_string() const override;
+    const Spectrum &radiance() const { return m_radiance; }
+
+private:
+    Spectrum m_radiance;
+};
+
+/// Mitsuba's `point`: an isotropic point light of a given intensity.
+class PointEmitter final : public Emitter {
+public:
+    PointEmitter(const Vec3 &position, const Spectrum &intensity);
+    std::optional<DirectSample> sample_direct(const Vec3 &ref, const Vec2 &u) const override;
+    std::optional<EmitterRaySample> sample_ray(const Vec2 &u_pos, const Vec2 &u_dir) const override;
+    std::string to_string() const override;
+
+private:
+    Vec3 m_position;
+    Spectrum m_intensity;
+};
+
+} // namespace speculum

@@ -1,0 +1,69 @@
+#pragma once
+// The integrator interface, and the block-parallel driver shared by the integrators that estimate
+// each pixel independently (path, later volpath). Work is split into passes of a few samples per
+// pixel over 32x32 blocks; blocks of a pass run in parallel (TBB) into their own buffers and are
+// merged in block order, so a fixed seed gives the same image bit for bit for any thread count.
+
+#include "speculum/core/object.h"
+#include "speculum/core/spectrum.h"
+#include "speculum/geometry/ray.h"
+#include "speculum/image/image.h"
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+namespace speculum {
+
+class Scene;
+class Sampler;
+
+struct RenderOptions {
+    uint64_t seed = 0;
+    /// Samples per pixel; 0 means the scene sampler's sampleCount (or, with a time limit,
+    /// as many as the budget allows).
+    uint64_t spp = 0;
+    /// Wall-clock budget in seconds (0 = none); the render stops at the budget with a correct
+    /// image of what was done.
+    double time_limit = 0;
+    /// Worker threads (0 = all cores).
+    int threads = 0;
+    /// Set asynchronously (Ctrl-C) to stop the render early.
+    const std::atomic<bool> *cancel = nullptr;
+    bool progress = true;
+};
+
+struct RenderResult {
+    Image image;
+    uint64_t samples = 0;
+    /// Samples dropped because they were NaN, infinite or negative.
+    uint64_t invalid_samples = 0;
+    double seconds = 0;
+    bool cancelled = false;
+    bool time_limited = false;
+};
+
+class Integrator : public Object {
+public:
+    ObjectKind kind() const override { return ObjectKind::Integrator; }
+    /// Renders the scene's sensor into an image.
+    virtual RenderResult render(const Scene &scene, const RenderOptions &opts) = 0;
+};
+
+using IntegratorPtr = std::shared_ptr<Integrator>;
+
+/// Per-sample statistics gathered by a pixel estimator.
+struct SampleStats {
+    uint64_t invalid = 0;
+};
+
+/// Integrators that estimate radiance along camera rays independently per pixel sample.
+class SamplingIntegrator : public Integrator {
+public:
+    RenderResult render(const Scene &scene, const RenderOptions &opts) override;
+    /// Radiance arriving along `ray` (camera ray, unit direction).
+    virtual Spectrum Li(const Scene &scene, Sampler &sampler, const Ray &ray) const = 0;
+};
+
+} // namespace speculum

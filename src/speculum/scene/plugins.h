@@ -1,0 +1,61 @@
+#pragma once
+// The plugin tables: one explicit list of {Mitsuba name, factory} per object kind (STYLE.md:
+// no static self-registration). Factories read their parameters from the property bag and
+// resolve file names through the context.
+
+#include "speculum/core/properties.h"
+#include "speculum/scene/file_resolver.h"
+
+#include <filesystem>
+#include <functional>
+#include <set>
+#include <string>
+#include <vector>
+
+namespace speculum {
+
+struct PluginContext {
+    const FileResolver *resolver = nullptr;
+    /// Folder of the file the plugin was written in.
+    std::filesystem::path directory;
+    bool strict = false;
+
+    /// Resolves the string parameter `name` to an existing file; throws SceneError at the
+    /// parameter's location if it does not exist.
+    std::filesystem::path resolve_file(const Properties &props, const std::string &name) const;
+};
+
+using PluginFactory = std::function<ObjectPtr(const Properties &, const PluginContext &)>;
+
+struct PluginEntry {
+    const char *name;
+    PluginFactory create;
+    /// False while the plugin does not read every Mitsuba parameter yet: unread parameters are
+    /// then warnings instead of errors.
+    bool complete = true;
+};
+
+/// The table of implemented plugins of a kind.
+const std::vector<PluginEntry> &plugin_table(ObjectKind kind);
+
+/// Mitsuba's default objects when a scene leaves them out.
+ObjectPtr make_default_bsdf();
+ObjectPtr make_default_film();
+ObjectPtr make_default_sampler();
+ObjectPtr make_default_rfilter();
+ObjectPtr make_default_integrator();
+
+/// A stand-in for a plugin this build does not implement (kept so references resolve).
+class UnsupportedObject final : public Object {
+public:
+    UnsupportedObject(ObjectKind kind, std::string type) : m_kind(kind), m_type(std::move(type)) {}
+    ObjectKind kind() const override { return m_kind; }
+    const std::string &type() const { return m_type; }
+    std::string to_string() const override { return "unsupported " + m_type; }
+
+private:
+    ObjectKind m_kind;
+    std::string m_type;
+};
+
+} // namespace speculum
