@@ -29,3 +29,8 @@ foreach(folder ${TEST_FOLDERS})
   gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 TEST_FILTER "Long*" TEST_LIST ${target}_long
                        PROPERTIES LABELS long TIMEOUT 3600)
 endforeach()
+
+# The command-line tests run the app binary.
+if(TARGET test_app)
+  add_dependencies(test_app speculum)
+endif()

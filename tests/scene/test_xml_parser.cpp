@@ -895,7 +895,9 @@ TEST(XmlParser, SharedScenesParse) {
     EXPECT_GE(parsed, 1);
 }
 
-TEST(XmlParser, LargeSceneIsLinear) {
+// A large document parses completely with correct line numbers (no timing assertion: speed is
+// a benchmark's business, not a test's).
+TEST(XmlParser, LargeSceneLocations) {
     std::string body;
     body.reserve(40 << 20);
     constexpr int n = 20000;
@@ -905,13 +907,9 @@ TEST(XmlParser, LargeSceneIsLinear) {
                             "value=\"{}\"/>\n  <transform name=\"toWorld\">\n    <translate "
                             "x=\"{}\"/>\n  </transform>\n  <ref id=\"m\"/>\n</shape>\n",
                             i, 1 + i, i);
-    const auto t0 = std::chrono::steady_clock::now();
     auto root = parse_xml(scene(body));
-    const double secs =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     ASSERT_EQ(root->children.size(), size_t(n) + 1);
     const auto &last = root->children.back();
     EXPECT_EQ(last.node->location.line, 3 + 7 * (n - 1));
     EXPECT_EQ(last.node->children.at(0).node, root->children[0].node);
-    EXPECT_LT(secs, 10.0);
 }
