@@ -18,31 +18,26 @@ Spectrum AreaEmitter::eval(const SurfaceInteraction &si, const Vec3 &w) const {
 }
 
 std::optional<DirectSample> AreaEmitter::sample_direct(const Vec3 &ref, const Vec2 &u) const {
-    // Uniform area sampling converted to solid angle: pdf_w = pdf_a d^2 / |cos(theta_e)|.
-    const PositionSample ps = m_shape->sample_position(u);
+    PositionSample ps;
+    Float pdf_w = 0;
+    if (!m_shape->sample_direct(ref, u, ps, pdf_w) || !(pdf_w > 0)) return std::nullopt;
     DirectSample ds;
     ds.p = ps.p;
     ds.n = ps.n;
     ds.offset_eps = ps.offset_eps;
-    Vec3 d = ps.p - ref;
-    const Float dist2 = squared_norm(d);
-    ds.dist = std::sqrt(dist2);
+    const Vec3 d = ps.p - ref;
+    ds.dist = norm(d);
     if (!(ds.dist > 0)) return std::nullopt;
     ds.d = d / ds.dist;
-    const Float cos_e = -dot(ps.n, ds.d);
-    if (cos_e <= 0) return std::nullopt; // back side emits nothing
-    ds.pdf_w = ps.pdf_a * dist2 / cos_e;
-    if (!(ds.pdf_w > 0) || !std::isfinite(ds.pdf_w)) return std::nullopt;
-    ds.value = m_radiance / ds.pdf_w;
+    if (dot(ps.n, ds.d) >= 0) return std::nullopt; // the back side emits nothing
+    ds.pdf_w = pdf_w;
+    ds.value = m_radiance / pdf_w;
     return ds;
 }
 
 Float AreaEmitter::pdf_direct(const Vec3 &ref, const SurfaceInteraction &si) const {
-    const Vec3 d = si.p - ref;
-    const Float dist2 = squared_norm(d);
-    const Float cos_e = -dot(si.n_g, d) / std::sqrt(dist2);
-    if (cos_e <= 0) return 0;
-    return m_shape->pdf_position(si.p) * dist2 / cos_e;
+    if (dot(si.n_g, si.p - ref) >= 0) return 0;
+    return m_shape->pdf_direct(ref, si.p, si.n_g);
 }
 
 std::optional<EmitterRaySample> AreaEmitter::sample_ray(const Vec2 &u_pos, const Vec2 &u_dir) const {

@@ -144,6 +144,39 @@ PositionSample Sphere::sample_position(const Vec2 &u) const {
     return ps;
 }
 
+bool Sphere::sample_direct(const Vec3 &ref, const Vec2 &u, PositionSample &ps, Float &pdf_w) const {
+    const Vec3 to_c = m_center - ref;
+    const Float dist2 = squared_norm(to_c);
+    const Float r2 = m_radius * m_radius;
+    if (dist2 <= r2 * (1 + 1e-9)) return Shape::sample_direct(ref, u, ps, pdf_w);
+    // Uniform in the cone of half-angle asin(r / d) around the centre direction.
+    const Float dist = std::sqrt(dist2);
+    const Float sin2_max = r2 / dist2, cos_max = safe_sqrt(1 - sin2_max);
+    const Frame frame(to_c / dist);
+    const Vec3 dir = frame.to_world(warp::square_to_uniform_cone(u, cos_max));
+    // Nearest intersection of ref + t dir with the sphere (t = d cos - sqrt(r^2 - d^2 sin^2)).
+    const Float cos_t = dot(dir, to_c) / dist;
+    const Float t = dist * cos_t - safe_sqrt(r2 - dist2 * (1 - cos_t * cos_t));
+    const Vec3 n = normalize(ref + dir * t - m_center);
+    ps.p = m_center + n * m_radius;
+    ps.n = m_flip ? -n : n;
+    const Vec3 local = m_frame.to_local(n);
+    Float phi = std::atan2(local.y, local.x);
+    if (phi < 0) phi += 2 * Pi;
+    ps.uv = Vec2(phi * Inv2Pi, std::acos(std::clamp(local.z, -1.0, 1.0)) * InvPi);
+    ps.offset_eps = analytic_offset_eps(max_component(vabs(ps.p)) + m_radius);
+    ps.pdf_a = 1 / surface_area();
+    pdf_w = warp::square_to_uniform_cone_pdf(Vec3(0, 0, 1), cos_max);
+    return true;
+}
+
+Float Sphere::pdf_direct(const Vec3 &ref, const Vec3 &p, const Vec3 &n) const {
+    const Float dist2 = squared_norm(m_center - ref), r2 = m_radius * m_radius;
+    if (dist2 <= r2 * (1 + 1e-9)) return Shape::pdf_direct(ref, p, n);
+    const Float cos_max = safe_sqrt(1 - r2 / dist2);
+    return 1 / (2 * Pi * (1 - cos_max));
+}
+
 std::string Sphere::to_string() const {
     return fmt::format("sphere (center [{}, {}, {}], radius {})", m_center.x, m_center.y,
                        m_center.z, m_radius);

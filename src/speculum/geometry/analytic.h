@@ -23,6 +23,11 @@ public:
     void compute_interaction(const Ray &ray, const PreliminaryHit &hit,
                              SurfaceInteraction &si) const override;
     PositionSample sample_position(const Vec2 &u) const override;
+    /// From outside: uniform in the cone of directions subtended by the sphere, as Mitsuba
+    /// 0.6's sphere; from inside: area sampling.
+    bool sample_direct(const Vec3 &ref, const Vec2 &u, PositionSample &ps,
+                       Float &pdf_w) const override;
+    Float pdf_direct(const Vec3 &ref, const Vec3 &p, const Vec3 &n) const override;
     std::string to_string() const override;
 
     const Vec3 &center() const { return m_center; }

@@ -6,6 +6,25 @@
 
 namespace speculum {
 
+bool Shape::sample_direct(const Vec3 &ref, const Vec2 &u, PositionSample &ps, Float &pdf_w) const {
+    ps = sample_position(u);
+    const Vec3 d = ps.p - ref;
+    const Float dist2 = squared_norm(d);
+    if (!(dist2 > 0)) return false;
+    const Float cos_e = std::abs(dot(ps.n, d)) / std::sqrt(dist2);
+    if (!(cos_e > 0)) return false;
+    pdf_w = ps.pdf_a * dist2 / cos_e;
+    return std::isfinite(pdf_w);
+}
+
+Float Shape::pdf_direct(const Vec3 &ref, const Vec3 &p, const Vec3 &n) const {
+    const Vec3 d = p - ref;
+    const Float dist2 = squared_norm(d);
+    const Float cos_e = std::abs(dot(n, d)) / std::sqrt(dist2);
+    if (!(cos_e > 0)) return 0;
+    return pdf_position(p) * dist2 / cos_e;
+}
+
 namespace {
 Vec3 to_vec3(const Vec3f &v) { return {v.x, v.y, v.z}; }
 Vec3f to_vec3f(const Vec3 &v) { return {float(v.x), float(v.y), float(v.z)}; }

@@ -51,6 +51,15 @@ public:
     /// Area density of `sample_position` at a point of this shape.
     virtual Float pdf_position(const Vec3 &p) const { return 1 / surface_area(); }
 
+    /// Samples a point to be seen from `ref` (next-event estimation). `pdf_w` receives the
+    /// density in solid angle at `ref`; the default converts area sampling, shapes with a
+    /// better strategy (the sphere's visible cone) override this and `pdf_direct`. Returns
+    /// false if no point could be chosen.
+    virtual bool sample_direct(const Vec3 &ref, const Vec2 &u, PositionSample &ps,
+                               Float &pdf_w) const;
+    /// Solid-angle density of `sample_direct` choosing point p (normal n) from `ref`.
+    virtual Float pdf_direct(const Vec3 &ref, const Vec3 &p, const Vec3 &n) const;
+
     // --- Scene bookkeeping ------------------------------------------------------------------
     const BSDF *bsdf() const { return m_bsdf.get(); }
     const Emitter *emitter() const { return m_emitter.get(); }
