@@ -1,8 +1,8 @@
 <?xml version="1.0" encoding="utf-8"?>
 <!-- Speculum's default scene (MIT, written for this project): a glass sphere and a glass
      cylinder on a diffuse floor, lit by a small area light, so that the first picture already
-     shows the transport this renderer is for (caustics under glass). Until the dielectric BSDF
-     lands (materials issue), the glass renders as grey diffuse with a warning. -->
+     shows the transport this renderer is for: the caustics under the glass are what a path
+     tracer finds only by chance (the speckles), and what the manifold methods will resolve. -->
 <scene version="0.6.0">
 	<default name="spp" value="64"/>
 	<default name="res" value="480"/>
@@ -78,10 +78,10 @@
 		<ref id="glass"/>
 	</shape>
 
-	<!-- A small, bright area light above and behind the camera's left. -->
+	<!-- An area light above and behind the camera's left. -->
 	<shape type="rectangle">
 		<transform name="toWorld">
-			<scale value="0.35"/>
+			<scale value="0.9"/>
 			<rotate x="1" angle="90"/>
 			<translate x="-1.5" y="4.5" z="-1.5"/>
 		</transform>
@@ -89,7 +89,7 @@
 			<rgb name="reflectance" value="0, 0, 0"/>
 		</bsdf>
 		<emitter type="area">
-			<rgb name="radiance" value="60, 55, 48"/>
+			<rgb name="radiance" value="9, 8.3, 7.2"/>
 		</emitter>
 	</shape>
 </scene>

@@ -1,5 +1,7 @@
 #include "speculum/scene/plugins.h"
+#include "speculum/bsdf/dielectric.h"
 #include "speculum/bsdf/diffuse.h"
+#include "speculum/bsdf/fresnel.h"
 #include "speculum/core/log.h"
 #include "speculum/emitter/emitter.h"
 #include "speculum/geometry/analytic.h"
@@ -121,6 +123,28 @@ ObjectPtr make_twosided(const Properties &p, const PluginContext &) {
     if (!front || !back)
         throw_scene_error(p.location(), "twosided: the nested BSDF is not supported by this build");
     return std::make_shared<TwoSided>(front, back);
+}
+
+/// An index of refraction given as a number or a Mitsuba material name ("bk7", "water").
+Float read_ior(const Properties &p, const std::string &name, Float def) {
+    if (!p.has(name)) return def;
+    if (p.type_of(name) == Properties::Type::String) {
+        const std::string v = p.get_string(name);
+        if (auto ior = lookup_ior(v)) return *ior;
+        p.raise(name, fmt::format("names an unknown material '{}'", v));
+    }
+    const Float v = p.get_float(name);
+    if (!(v > 0) || !std::isfinite(v)) p.raise(name, fmt::format("must be positive, got {}", v));
+    return v;
+}
+
+ObjectPtr make_dielectric(const Properties &p, const PluginContext &) {
+    const Float int_ior = read_ior(p, "intIOR", 1.5046), ext_ior = read_ior(p, "extIOR", 1.000277);
+    if (p.has("specularReflectance") && p.get_object("specularReflectance"))
+        p.raise("specularReflectance", "textures are not supported here yet");
+    return std::make_shared<SmoothDielectric>(int_ior / ext_ior,
+                                              p.get_spectrum("specularReflectance", Spectrum(1)),
+                                              p.get_spectrum("specularTransmittance", Spectrum(1)));
 }
 
 // --- Emitters -------------------------------------------------------------------------------
@@ -276,6 +300,7 @@ const std::vector<PluginEntry> &plugin_table(ObjectKind kind) {
     static const std::vector<PluginEntry> bsdfs = {
         entry("diffuse", make_diffuse),
         entry("twosided", make_twosided),
+        entry("dielectric", make_dielectric),
     };
     static const std::vector<PluginEntry> emitters = {
         entry("area", make_area),
