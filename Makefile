@@ -27,7 +27,10 @@ test: build
 test-long: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS) -L long
 
-bench: build
+# Benchmarks (bench/README.md): builds just the two programs, then runs them from the repo root
+# so that they find ../shared/scenes. They print measurements and never fail on a timing.
+bench: configure
+	cmake --build $(BUILD) -j $(JOBS) --target bench_intersect bench_load
 	$(BUILD)/bench/bench_intersect
 	$(BUILD)/bench/bench_load
 
