@@ -6,7 +6,9 @@
 
 #include <fmt/format.h>
 
+#include <bit>
 #include <cstdio>
+#include <immintrin.h>
 
 namespace speculum {
 
@@ -116,21 +118,16 @@ Accel::~Accel() {
     if (m_impl->device) rtcReleaseDevice(m_impl->device);
 }
 
+/// Converts our double-precision ray to Embree's, one 16-byte row at a time: scalar float stores
+/// followed by Embree's vector loads stall store forwarding (measured in bench_intersect).
 static void fill_ray(RTCRay &r, const Ray &ray) {
-    r.org_x = float(ray.o.x);
-    r.org_y = float(ray.o.y);
-    r.org_z = float(ray.o.z);
-    r.dir_x = float(ray.d.x);
-    r.dir_y = float(ray.d.y);
-    r.dir_z = float(ray.d.z);
-    r.tnear = float(ray.tmin);
-    r.tfar = ray.tmax >= Float(std::numeric_limits<float>::max())
-                 ? std::numeric_limits<float>::infinity()
-                 : float(ray.tmax);
-    r.time = 0;
-    r.mask = ~0u;
-    r.id = 0;
-    r.flags = 0;
+    const float tfar = ray.tmax >= Float(std::numeric_limits<float>::max())
+                           ? std::numeric_limits<float>::infinity()
+                           : float(ray.tmax);
+    _mm_store_ps(&r.org_x, _mm_setr_ps(float(ray.o.x), float(ray.o.y), float(ray.o.z), float(ray.tmin)));
+    _mm_store_ps(&r.dir_x, _mm_setr_ps(float(ray.d.x), float(ray.d.y), float(ray.d.z), 0.f));
+    _mm_store_si128(reinterpret_cast<__m128i *>(&r.tfar),
+                    _mm_setr_epi32(std::bit_cast<int>(tfar), -1, 0, 0));
 }
 
 bool Accel::intersect(const Ray &ray, PreliminaryHit &hit) const {
