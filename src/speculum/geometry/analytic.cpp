@@ -53,6 +53,14 @@ Float transform_scale(const Bounds3 &b) {
     return std::max(max_component(vabs(b.min)), max_component(vabs(b.max)));
 }
 
+/// Sphere offsets: analytic_offset_eps of the position, capped at 1e-5 r. The intersection is in
+/// double precision, so the offset need not grow with the distance from the origin without
+/// bound: uncapped, a sphere of radius 1e-3 at 1e5 was offset by 10 r and rays spawned into it
+/// started beyond its far side (tests/geometry/test_shapes.cpp, SmallSphereFarFromOrigin).
+Float sphere_offset_eps(const Vec3 &p, Float r) {
+    return std::min(analytic_offset_eps(max_component(vabs(p)) + r), 1e-5 * r);
+}
+
 } // namespace
 
 // --- Sphere ---------------------------------------------------------------------------------
@@ -112,7 +120,7 @@ void Sphere::eval_uv(const Vec2 &uv, SurfaceInteraction &si) const {
     si.dndv = si.dpdv * (sgn / m_radius);
     si.sh_frame = Frame::from_normal_and_tangent(si.n_g, si.dpdu);
     si.shape = this;
-    si.offset_eps = analytic_offset_eps(max_component(vabs(si.p)) + m_radius);
+    si.offset_eps = sphere_offset_eps(si.p, m_radius);
 }
 
 void Sphere::compute_interaction(const Ray &ray, const PreliminaryHit &hit,
@@ -140,7 +148,7 @@ PositionSample Sphere::sample_position(const Vec2 &u) const {
     if (phi < 0) phi += 2 * Pi;
     ps.uv = Vec2(phi * Inv2Pi, std::acos(std::clamp(local.z, -1.0, 1.0)) * InvPi);
     ps.pdf_a = 1 / surface_area();
-    ps.offset_eps = analytic_offset_eps(max_component(vabs(ps.p)) + m_radius);
+    ps.offset_eps = sphere_offset_eps(ps.p, m_radius);
     return ps;
 }
 
@@ -164,7 +172,7 @@ bool Sphere::sample_direct(const Vec3 &ref, const Vec2 &u, PositionSample &ps, F
     Float phi = std::atan2(local.y, local.x);
     if (phi < 0) phi += 2 * Pi;
     ps.uv = Vec2(phi * Inv2Pi, std::acos(std::clamp(local.z, -1.0, 1.0)) * InvPi);
-    ps.offset_eps = analytic_offset_eps(max_component(vabs(ps.p)) + m_radius);
+    ps.offset_eps = sphere_offset_eps(ps.p, m_radius);
     ps.pdf_a = 1 / surface_area();
     pdf_w = warp::square_to_uniform_cone_pdf(Vec3(0, 0, 1), cos_max);
     return true;
