@@ -4,6 +4,7 @@
 // it has an error to report.
 
 #include "speculum/core/error.h"
+#include "speculum/core/file_io.h"
 #include "speculum/core/log.h"
 #include "speculum/geometry/mesh_io.h"
 
@@ -29,23 +30,6 @@ SourceLocation at(const fs::path &path, int line = 0) {
     return SourceLocation{path.string(), line};
 }
 
-/// The whole file, or a SceneError if it cannot be read.
-std::string read_text_file(const fs::path &path) {
-    std::error_code ec;
-    if (!fs::exists(path, ec)) throw_scene_error(at(path), "cannot read mesh file: file not found");
-    if (!fs::is_regular_file(path, ec))
-        throw_scene_error(at(path), "cannot read mesh file: not a regular file");
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw_scene_error(at(path), "cannot open mesh file for reading");
-    in.seekg(0, std::ios::end);
-    const std::streamoff size = in.tellg();
-    in.seekg(0, std::ios::beg);
-    if (size < 0) throw_scene_error(at(path), "cannot determine the size of the mesh file");
-    std::string text(static_cast<size_t>(size), '\0');
-    if (size > 0 && !in.read(text.data(), size))
-        throw_scene_error(at(path), "read error after {} of {} bytes", in.gcount(), size);
-    return text;
-}
 
 /// A read-only std::streambuf over memory, so tinyobjloader can parse the buffer we keep.
 class MemoryBuf : public std::streambuf {
@@ -221,7 +205,7 @@ struct CornerKeyHash {
 } // namespace
 
 MeshData read_obj(const fs::path &path, const ObjOptions &opts) {
-    const std::string text = read_text_file(path);
+    const std::string text = read_whole_file(path, "mesh file");
     check_textual_non_finite(path, text);
 
     tinyobj::attrib_t attrib;

@@ -4,6 +4,7 @@
 // read by one loop templated on the encoding.
 
 #include "speculum/core/error.h"
+#include "speculum/core/file_io.h"
 #include "speculum/core/log.h"
 #include "speculum/geometry/mesh_io.h"
 
@@ -28,22 +29,6 @@ SourceLocation at(const fs::path &path, int line = 0) {
     return SourceLocation{path.string(), line};
 }
 
-std::vector<char> read_binary_file(const fs::path &path) {
-    std::error_code ec;
-    if (!fs::exists(path, ec)) throw_scene_error(at(path), "cannot read mesh file: file not found");
-    if (!fs::is_regular_file(path, ec))
-        throw_scene_error(at(path), "cannot read mesh file: not a regular file");
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw_scene_error(at(path), "cannot open mesh file for reading");
-    in.seekg(0, std::ios::end);
-    const std::streamoff size = in.tellg();
-    in.seekg(0, std::ios::beg);
-    if (size < 0) throw_scene_error(at(path), "cannot determine the size of the mesh file");
-    std::vector<char> data(static_cast<size_t>(size));
-    if (size > 0 && !in.read(data.data(), size))
-        throw_scene_error(at(path), "read error after {} of {} bytes", in.gcount(), size);
-    return data;
-}
 
 // ---- Header --------------------------------------------------------------------------------
 
@@ -635,7 +620,7 @@ void check_counts(const fs::path &path, const PlyHeader &header, size_t data_byt
 } // namespace
 
 MeshData read_ply(const fs::path &path) {
-    const std::vector<char> data = read_binary_file(path);
+    const std::string data = read_whole_file(path, "mesh file");
     const PlyHeader header = parse_header(path, std::string_view(data.data(), data.size()));
     check_counts(path, header, data.size() - header.data_offset);
 
