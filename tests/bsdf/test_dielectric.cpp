@@ -99,3 +99,12 @@ TEST(Dielectric, ReflectionIsChosenWithFresnelProbability) {
     EXPECT_EQ(s->sampled_component, 1);
     EXPECT_NEAR(s->weight.r, (1 - F) / (1.33 * 1.33), 1e-12);
 }
+
+#include "support/bsdf_check.h"
+
+TEST(DielectricBattery, StandardChecks) {
+    test::BSDFCheckOptions o;
+    o.incident_cos = {0.9, 0.4, -0.3, -0.9};
+    o.reciprocal = false;
+    EXPECT_TRUE(test::check_bsdf(SmoothDielectric(1.5, Spectrum(1), Spectrum(1)), "dielectric", o));
+}

@@ -82,11 +82,15 @@ Chi2Result evaluate(std::vector<Cell> cells, const Chi2Options &opts) {
     r.dof = int(used.size()) - 1;
     r.p_value = r.dof > 0 ? chi2_survival(stat, r.dof) : 1;
     r.alpha = 1 - std::pow(1 - opts.alpha, 1.0 / opts.test_count);
-    r.passed = r.dof > 0 && r.p_value > r.alpha;
+    // A single populated cell (e.g. total internal reflection: all mass in one delta lobe)
+    // leaves no degrees of freedom; then its count must simply match.
+    r.passed = r.dof > 0 ? r.p_value > r.alpha
+                         : used.size() == 1 && std::abs(used[0].observed - used[0].expected) <=
+                                                   5 * std::sqrt(used[0].expected) + 1e-9;
     r.message = fmt::format("chi2 = {:.2f}, dof = {}, p = {:.3g} (alpha {:.3g}); worst cells:", stat,
                             r.dof, r.p_value, r.alpha);
     for (size_t i = 0; i < std::min<size_t>(5, worst.size()); ++i) r.message += "\n  " + worst[i].second;
-    if (r.dof <= 0) r.message += "\n  too few cells with enough expected samples";
+    if (r.dof <= 0 && !r.passed) r.message += "\n  too few cells with enough expected samples";
     return r;
 }
 

@@ -276,6 +276,12 @@ ObjectPtr make_sampler(const Properties &p, const std::string &name) {
     return std::make_shared<SobolSampler>(uint32_t(n), name);
 }
 
+std::vector<PluginEntry> joined(std::initializer_list<std::vector<PluginEntry>> lists) {
+    std::vector<PluginEntry> out;
+    for (auto &l : lists) out.insert(out.end(), l.begin(), l.end());
+    return out;
+}
+
 template <typename F> PluginEntry entry(const char *name, F f, bool complete = true) {
     return {name, PluginFactory(f), complete};
 }
@@ -297,15 +303,13 @@ const std::vector<PluginEntry> &plugin_table(ObjectKind kind) {
         entry("cube", make_cube),     entry("sphere", make_sphere),
         entry("cylinder", make_cylinder), entry("disk", make_disk),
     };
-    static const std::vector<PluginEntry> bsdfs = {
-        entry("diffuse", make_diffuse),
-        entry("twosided", make_twosided),
-        entry("dielectric", make_dielectric),
-    };
-    static const std::vector<PluginEntry> emitters = {
-        entry("area", make_area),
-        entry("point", make_point),
-    };
+    static const std::vector<PluginEntry> bsdfs = joined({
+        {entry("diffuse", make_diffuse), entry("twosided", make_twosided),
+         entry("dielectric", make_dielectric)},
+        microfacet_bsdf_plugins(), layered_bsdf_plugins(), misc_bsdf_plugins()});
+    static const std::vector<PluginEntry> emitters = joined({
+        {entry("area", make_area), entry("point", make_point)}, emitter_plugins()});
+    static const std::vector<PluginEntry> textures = texture_plugins();
     static const std::vector<PluginEntry> sensors = {
         entry("perspective", make_perspective),
         entry("thinlens", make_thinlens),
@@ -345,6 +349,7 @@ const std::vector<PluginEntry> &plugin_table(ObjectKind kind) {
     switch (kind) {
     case ObjectKind::Shape: return shapes;
     case ObjectKind::BSDF: return bsdfs;
+    case ObjectKind::Texture: return textures;
     case ObjectKind::Emitter: return emitters;
     case ObjectKind::Sensor: return sensors;
     case ObjectKind::Film: return films;

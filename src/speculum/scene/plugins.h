@@ -35,6 +35,14 @@ struct PluginEntry {
     bool complete = true;
 };
 
+// Families of plugins, each list defined beside its models (one explicit list per file, joined
+// into the per-kind tables by plugins.cpp).
+std::vector<PluginEntry> microfacet_bsdf_plugins(); // bsdf/plugins_microfacet.cpp
+std::vector<PluginEntry> layered_bsdf_plugins();    // bsdf/plugins_layered.cpp
+std::vector<PluginEntry> misc_bsdf_plugins();       // bsdf/plugins_misc.cpp
+std::vector<PluginEntry> texture_plugins();         // texture/plugins_texture.cpp
+std::vector<PluginEntry> emitter_plugins();         // emitter/plugins_emitter.cpp
+
 /// The table of implemented plugins of a kind.
 const std::vector<PluginEntry> &plugin_table(ObjectKind kind);
 

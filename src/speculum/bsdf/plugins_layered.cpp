@@ -1,0 +1,8 @@
+// Scene-file plugins of this family (see scene/plugins.h).
+#include "speculum/scene/plugins.h"
+
+namespace speculum {
+
+std::vector<PluginEntry> layered_bsdf_plugins() { return {}; }
+
+} // namespace speculum
