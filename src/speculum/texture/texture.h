@@ -19,6 +19,21 @@ public:
     /// Average value over the texture's domain.
     virtual Spectrum mean() const = 0;
     virtual bool is_constant() const { return false; }
+    /// Gradient of the luminance of `eval` with respect to the surface parameters, (d/du, d/dv),
+    /// per unit of u and v (bump mapping). The default takes forward differences with a step of
+    /// 1e-4 in uv, moving si.p along dpdu/dpdv with it (Mitsuba 0.6's Texture::evalGradient).
+    virtual Vec2 eval_gradient(const SurfaceInteraction &si) const {
+        constexpr Float eps = 1e-4;
+        SurfaceInteraction s = si;
+        const Float v0 = eval(si).luminance();
+        s.p = si.p + si.dpdu * eps;
+        s.uv = si.uv + Vec2(eps, 0);
+        const Float vu = eval(s).luminance();
+        s.p = si.p + si.dpdv * eps;
+        s.uv = si.uv + Vec2(0, eps);
+        const Float vv = eval(s).luminance();
+        return {(vu - v0) / eps, (vv - v0) / eps};
+    }
 };
 
 class ConstantTexture final : public Texture {
@@ -27,6 +42,7 @@ public:
     Spectrum eval(const SurfaceInteraction &) const override { return m_value; }
     Spectrum mean() const override { return m_value; }
     bool is_constant() const override { return true; }
+    Vec2 eval_gradient(const SurfaceInteraction &) const override { return {0, 0}; }
     std::string to_string() const override;
 
 private:
