@@ -1,0 +1,174 @@
+// coating and roughcoating: the standard battery over a diffuse and a rough base, analytic
+// values (Fresnel at normal incidence, refraction and Beer-Lambert absorption, the albedo over a
+// white diffuse base), component indexing, and the XML parameters.
+
+#include "speculum/bsdf/coating.h"
+#include "speculum/bsdf/diffuse.h"
+#include "speculum/bsdf/fresnel.h"
+#include "speculum/bsdf/plastic.h"
+#include "speculum/core/error.h"
+#include "speculum/scene/loader.h"
+#include "support/bsdf_check.h"
+
+#include <gtest/gtest.h>
+
+using namespace speculum;
+
+namespace {
+
+TexturePtr constant(const Spectrum &s) { return std::make_shared<ConstantTexture>(s); }
+
+Float fresnel(Float c, Float eta) {
+    Float ct;
+    return fresnel_dielectric(c, eta, ct);
+}
+
+std::shared_ptr<BSDF> diffuse(const Spectrum &rho) { return std::make_shared<Diffuse>(constant(rho)); }
+
+std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
+    const std::string xml = R"(<scene version="0.6.0"><sensor type="perspective"/>
+<shape type="sphere">)" + bsdf_xml + "</shape></scene>";
+    auto scene = load_scene_string(xml, "coating.xml");
+    return scene->shapes().at(0)->bsdf_ptr();
+}
+
+void expect_load_error(const std::string &bsdf_xml, std::initializer_list<std::string> parts) {
+    try {
+        load_bsdf(bsdf_xml);
+        ADD_FAILURE() << "expected a SceneError for " << bsdf_xml;
+    } catch (const SceneError &e) {
+        for (auto &p : parts)
+            EXPECT_NE(std::string(e.what()).find(p), std::string::npos)
+                << "message '" << e.what() << "' lacks '" << p << "'";
+    }
+}
+
+template <typename G> double integrate_cos(G g, int n = 4000) {
+    double sum = g(0.0) + g(1.0);
+    for (int i = 1; i < n; ++i) sum += (i % 2 ? 4 : 2) * g(double(i) / n);
+    return 2 * Pi * sum / (3 * n);
+}
+
+Vec3 direction(Float cos_theta, Float phi = 0.3) {
+    const Float s = safe_sqrt(1 - cos_theta * cos_theta);
+    return {s * std::cos(phi), s * std::sin(phi), cos_theta};
+}
+
+/// Cosine of the direction refracted into a medium of relative index eta.
+Float refracted_cos(Float c, Float eta) { return std::sqrt(1 - (1 - c * c) / (eta * eta)); }
+
+} // namespace
+
+// --- coating --------------------------------------------------------------------------------
+
+TEST(CoatingBattery, StandardChecks) {
+    test::BSDFCheckOptions o;
+    o.incident_cos = {0.95, 0.6, 0.2, -0.6};
+    o.test_count = 3;
+    const Float eta = 1.5046 / 1.000277;
+    EXPECT_TRUE(test::check_bsdf(SmoothCoating(eta, 1, constant(Spectrum(0)), constant(Spectrum(1)),
+                                               diffuse(Spectrum(0.8, 0.5, 0.2))),
+                                 "coating over diffuse", o));
+    EXPECT_TRUE(test::check_bsdf(SmoothCoating(1.7, 2, constant(Spectrum(0.1, 0.3, 0.9)),
+                                               constant(Spectrum(0.7)), diffuse(Spectrum(0.9))),
+                                 "tinted coating over diffuse", o));
+}
+
+TEST(Coating, AnalyticValues) {
+    const SurfaceInteraction si = test::flat_interaction();
+    const Float eta = 1.6, thickness = 0.5;
+    const Spectrum sigma(0.2, 0.5, 1.0), rho(0.8, 0.6, 0.4);
+    SmoothCoating clear(eta, thickness, constant(Spectrum(0)), constant(Spectrum(1)), diffuse(rho));
+    SmoothCoating tinted(eta, thickness, constant(sigma), constant(Spectrum(0.5)), diffuse(rho));
+
+    // Normal incidence: the coating reflects ((eta - 1) / (eta + 1))^2 (times
+    // specularReflectance); seen from below as well (Mitsuba's coating is two-sided).
+    const Vec3 n(0, 0, 1);
+    const Float R0 = std::pow((eta - 1) / (eta + 1), 2);
+    EXPECT_NEAR(clear.eval({}, si, n, n, Measure::Discrete).r, R0, 1e-12);
+    EXPECT_NEAR(tinted.eval({}, si, n, n, Measure::Discrete).r, 0.5 * R0, 1e-12);
+    EXPECT_NEAR(clear.eval({}, si, -n, -n, Measure::Discrete).r, R0, 1e-12);
+
+    // The base through the layer: rho / pi (1 - Fi)(1 - Fo) / eta^2 |cos wo| exp(-sigma d (1 / ci'
+    // + 1 / co')), with ci', co' the refracted cosines.
+    for (Float ci : {0.9, 0.4}) {
+        for (Float co : {0.8, 0.15}) {
+            const Vec3 wi = direction(ci, 0.2), wo = direction(co, 2.0);
+            const Float cti = refracted_cos(ci, eta), cto = refracted_cos(co, eta);
+            const Float base = InvPi * (1 - fresnel(ci, eta)) * (1 - fresnel(co, eta)) / (eta * eta) * co;
+            const Spectrum f0 = clear.eval({}, si, wi, wo), f1 = tinted.eval({}, si, wi, wo);
+            EXPECT_NEAR(f0.r, rho.r * base, 1e-12);
+            for (int ch = 0; ch < 3; ++ch)
+                EXPECT_NEAR(f1[ch], rho[ch] * base * std::exp(-sigma[ch] * thickness * (1 / cti + 1 / cto)), 1e-12);
+        }
+    }
+
+    // Over a white diffuse base, light reflected inside the layer is lost: the albedo is
+    // F(ci) + (1 - F(ci)) (1 - Fdr_ext) / eta^2 = F(ci) + (1 - F(ci)) (1 - Fdr_int).
+    SmoothCoating white(eta, 1, constant(Spectrum(0)), constant(Spectrum(1)), diffuse(Spectrum(1)));
+    for (Float ci : {0.95, 0.5, 0.1}) {
+        const Vec3 wi = direction(ci);
+        const double a = integrate_cos([&](double c) { return white.eval({}, si, wi, direction(c, 1.7)).g; });
+        const Float Fi = fresnel(ci, eta);
+        EXPECT_NEAR(a + white.eval({}, si, wi, reflect_local(wi), Measure::Discrete).g,
+                    Fi + (1 - Fi) * (1 - fresnel_diffuse_reflectance(1 / eta)), 2e-6);
+    }
+}
+
+TEST(Coating, ComponentsAndSamplingWeight) {
+    const SurfaceInteraction si = test::flat_interaction();
+    SmoothCoating c(1.5, 1, constant(Spectrum(0)), constant(Spectrum(1)), diffuse(Spectrum(0.5)));
+    ASSERT_EQ(c.component_count(), 2u);
+    EXPECT_EQ(c.lobes()[0].flags, BSDFFlags::DiffuseReflection); // nested first, as Mitsuba
+    EXPECT_EQ(c.lobes()[1].flags, BSDFFlags::DeltaReflection);
+    EXPECT_NEAR(c.specular_sampling_weight(), 0.5, 1e-12);
+    SmoothCoating tinted(1.5, 2, constant(Spectrum(0.1, 0.2, 0.3)), constant(Spectrum(1)), diffuse(Spectrum(0.5)));
+    const Float avg = (std::exp(-0.4) + std::exp(-0.8) + std::exp(-1.2)) / 3;
+    EXPECT_NEAR(tinted.specular_sampling_weight(), 1 / (1 + avg), 1e-12);
+
+    const Vec3 wi = direction(0.7);
+    BSDFContext nested_only, coat_only;
+    nested_only.component = 0;
+    coat_only.component = 1;
+    for (Float ul : {0.01, 0.5, 0.99}) {
+        auto a = c.sample(nested_only, si, wi, ul, {0.3, 0.6});
+        ASSERT_TRUE(a);
+        EXPECT_EQ(a->sampled_component, 0);
+        EXPECT_EQ(a->measure, Measure::SolidAngle);
+        auto b = c.sample(coat_only, si, wi, ul, {0.3, 0.6});
+        ASSERT_TRUE(b);
+        EXPECT_EQ(b->sampled_component, 1);
+        EXPECT_NEAR(dot(b->wo, reflect_local(wi)), 1, 1e-12);
+        EXPECT_NEAR(b->weight.r, fresnel(0.7, 1.5), 1e-12);
+    }
+    EXPECT_TRUE(c.eval(coat_only, si, wi, direction(0.5)).is_black());
+    EXPECT_TRUE(c.eval(nested_only, si, wi, reflect_local(wi), Measure::Discrete).is_black());
+}
+
+TEST(CoatingXml, ParametersDefaultsAndErrors) {
+    const SurfaceInteraction si = test::flat_interaction();
+    const Vec3 n(0, 0, 1);
+    auto def = load_bsdf(R"(<bsdf type="coating"><bsdf type="diffuse"/></bsdf>)");
+    ASSERT_TRUE(std::dynamic_pointer_cast<SmoothCoating>(def));
+    const Float eta = 1.5046 / 1.000277; // bk7 / air
+    EXPECT_NEAR(def->eval({}, si, n, n, Measure::Discrete).r, std::pow((eta - 1) / (eta + 1), 2), 1e-12);
+
+    auto c = load_bsdf(R"(<bsdf type="coating"><float name="intIOR" value="1.8"/><string name="extIOR" value="vacuum"/>
+  <float name="thickness" value="2"/><rgb name="sigmaA" value="0.5, 0, 0"/>
+  <spectrum name="specularReflectance" value="0.5"/><bsdf type="diffuse"><spectrum name="reflectance" value="1"/></bsdf></bsdf>)");
+    EXPECT_NEAR(c->eval({}, si, n, n, Measure::Discrete).r, 0.5 * std::pow(0.8 / 2.8, 2), 1e-12);
+    const Spectrum f = c->eval({}, si, n, n);
+    EXPECT_NEAR(f.r / f.g, std::exp(-0.5 * 2 * 2), 1e-12); // absorbed along two vertical paths
+
+    expect_load_error(R"(<bsdf type="coating"/>)", {"coating.xml:", "nested BSDF"});
+    expect_load_error(R"(<bsdf type="coating"><bsdf type="diffuse"/><bsdf type="diffuse"/></bsdf>)",
+                      {"nested BSDF", "2"});
+    expect_load_error(R"(<bsdf type="coating"><string name="intIOR" value="kryptonite"/><bsdf type="diffuse"/></bsdf>)",
+                      {"intIOR", "kryptonite"});
+    expect_load_error(R"(<bsdf type="coating"><float name="intIOR" value="1.000277"/><bsdf type="diffuse"/></bsdf>)",
+                      {"intIOR", "differ"});
+    expect_load_error(R"(<bsdf type="coating"><float name="thickness" value="-1"/><bsdf type="diffuse"/></bsdf>)",
+                      {"thickness", "-1"});
+    expect_load_error(R"(<bsdf type="coating"><float name="sigmaA" value="-1"/><bsdf type="diffuse"/></bsdf>)",
+                      {"sigmaA"});
+}

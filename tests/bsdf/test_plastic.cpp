@@ -1,0 +1,213 @@
+// plastic and roughplastic: the standard battery (chi-square, weights, energy, reciprocity),
+// the diffuse Fresnel reflectance against a published fit and an exact identity, analytic
+// albedos, Mitsuba's lobe-selection probability, and the XML parameters.
+
+#include "speculum/bsdf/fresnel.h"
+#include "speculum/bsdf/plastic.h"
+#include "speculum/core/error.h"
+#include "speculum/core/rng.h"
+#include "speculum/scene/loader.h"
+#include "support/bsdf_check.h"
+
+#include <gtest/gtest.h>
+
+using namespace speculum;
+
+namespace {
+
+TexturePtr constant(const Spectrum &s) { return std::make_shared<ConstantTexture>(s); }
+
+Float fresnel(Float c, Float eta) {
+    Float ct;
+    return fresnel_dielectric(c, eta, ct);
+}
+
+/// The BSDF of the one shape of a scene made of `bsdf_xml`.
+std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
+    const std::string xml = R"(<scene version="0.6.0"><sensor type="perspective"/>
+<shape type="sphere">)" + bsdf_xml + "</shape></scene>";
+    auto scene = load_scene_string(xml, "plastic.xml");
+    return scene->shapes().at(0)->bsdf_ptr();
+}
+
+/// Expects loading `bsdf_xml` to fail with a message containing each of `parts`.
+void expect_load_error(const std::string &bsdf_xml, std::initializer_list<std::string> parts) {
+    try {
+        load_bsdf(bsdf_xml);
+        ADD_FAILURE() << "expected a SceneError for " << bsdf_xml;
+    } catch (const SceneError &e) {
+        for (auto &p : parts)
+            EXPECT_NE(std::string(e.what()).find(p), std::string::npos)
+                << "message '" << e.what() << "' lacks '" << p << "'";
+    }
+}
+
+/// Integral over the hemisphere of a function of cos(theta) only: 2 pi int_0^1 g(c) dc
+/// (composite Simpson).
+template <typename G> double integrate_cos(G g, int n = 4000) {
+    double sum = g(0.0) + g(1.0);
+    for (int i = 1; i < n; ++i) sum += (i % 2 ? 4 : 2) * g(double(i) / n);
+    return 2 * Pi * sum / (3 * n);
+}
+
+Vec3 direction(Float cos_theta, Float phi = 0.3) {
+    const Float s = safe_sqrt(1 - cos_theta * cos_theta);
+    return {s * std::cos(phi), s * std::sin(phi), cos_theta};
+}
+
+} // namespace
+
+// --- Diffuse Fresnel reflectance ------------------------------------------------------------
+
+TEST(FresnelDiffuse, MatchesFitAndReciprocityIdentity) {
+    for (Float eta : {1.1, 1.33, 1.5, 1.9}) {
+        SCOPED_TRACE(eta);
+        // d'Eon & Irving 2011 fit for eta > 1, max. relative error 0.1% in [1, 2].
+        const Float ie = 1 / eta;
+        const Float fit = 0.919317 - 3.4793 * ie + 6.75335 * ie * ie - 7.80989 * std::pow(ie, 3) +
+                          4.98554 * std::pow(ie, 4) - 1.36881 * std::pow(ie, 5);
+        const Float ext = fresnel_diffuse_reflectance(eta), inner = fresnel_diffuse_reflectance(1 / eta);
+        EXPECT_NEAR(ext, fit, 2e-3 * fit);
+        // Reciprocity of the interface: n^2 (1 - Fdr(1/n)) = 1 - Fdr(n) (exact).
+        EXPECT_NEAR(eta * eta * (1 - inner), 1 - ext, 1e-8);
+        // Inside, everything below the critical angle is reflected: Fdr_int > 1 - 1/eta^2.
+        EXPECT_GT(inner, 1 - 1 / (eta * eta));
+    }
+    EXPECT_EQ(fresnel_diffuse_reflectance(1), 0);
+}
+
+// --- plastic --------------------------------------------------------------------------------
+
+TEST(PlasticBattery, StandardChecks) {
+    test::BSDFCheckOptions o;
+    o.incident_cos = {0.95, 0.6, 0.2};
+    o.test_count = 4;
+    EXPECT_TRUE(test::check_bsdf(SmoothPlastic(1.49 / 1.000277, constant(Spectrum(1)),
+                                               constant(Spectrum(0.5)), false),
+                                 "plastic default", o));
+    EXPECT_TRUE(test::check_bsdf(SmoothPlastic(1.9, constant(Spectrum(1)),
+                                               constant(Spectrum(0.9, 0.4, 0.05)), true),
+                                 "plastic nonlinear", o));
+    EXPECT_TRUE(test::check_bsdf(SmoothPlastic(1.33, constant(Spectrum(0.5)),
+                                               constant(Spectrum(0.0)), false),
+                                 "plastic black base", o));
+    EXPECT_TRUE(test::check_bsdf(SmoothPlastic(1.5, constant(Spectrum(0.0)),
+                                               constant(Spectrum(0.8)), false),
+                                 "plastic no specular", o));
+}
+
+TEST(Plastic, NormalIncidenceSpecularIsFresnel) {
+    const SurfaceInteraction si = test::flat_interaction();
+    for (Float eta : {1.3, 1.49, 2.0}) {
+        SmoothPlastic p(eta, constant(Spectrum(1, 0.5, 0.25)), constant(Spectrum(0.5)), false);
+        const Vec3 n(0, 0, 1);
+        const Spectrum f = p.eval({}, si, n, n, Measure::Discrete);
+        const Float R0 = ((eta - 1) / (eta + 1)) * ((eta - 1) / (eta + 1));
+        EXPECT_NEAR(f.r, R0, 1e-12);
+        EXPECT_NEAR(f.g, 0.5 * R0, 1e-12);
+        EXPECT_NEAR(f.b, 0.25 * R0, 1e-12);
+        // The delta lobe is invisible in solid angle, the diffuse one in the discrete measure.
+        const Vec3 off = direction(0.99);
+        EXPECT_TRUE(p.eval({}, si, n, off, Measure::Discrete).is_black());
+        EXPECT_FALSE(p.eval({}, si, n, off).is_black());
+    }
+}
+
+TEST(Plastic, AlbedoMatchesInternalScatteringSeries) {
+    // The diffuse lobe integrates to rho (1 - Fi) / (1 - Fdr_int) / eta^2 (1 - Fdr_ext), which by
+    // the identity above is rho (1 - Fi) (linear form) and rho (1 - Fi) (1 - Fdr_int) /
+    // (1 - rho Fdr_int) (nonlinear form).
+    const SurfaceInteraction si = test::flat_interaction();
+    const Float eta = 1.6;
+    const Spectrum rho(0.8, 0.4, 0.1);
+    for (bool nonlinear : {false, true}) {
+        SmoothPlastic p(eta, constant(Spectrum(1)), constant(rho), nonlinear);
+        for (Float ci : {0.9, 0.5, 0.1}) {
+            const Vec3 wi = direction(ci);
+            const Float Fi = fresnel(ci, eta);
+            const double a = integrate_cos([&](double c) { return p.eval({}, si, wi, direction(c, 1.1)).r; });
+            const Float fdr = p.fdr_int();
+            const Float expect = nonlinear ? rho.r * (1 - Fi) * (1 - fdr) / (1 - rho.r * fdr) : rho.r * (1 - Fi);
+            EXPECT_NEAR(a, expect, 1e-6) << "nonlinear " << nonlinear << " cos " << ci;
+            const Spectrum spec = p.eval({}, si, wi, reflect_local(wi), Measure::Discrete);
+            EXPECT_NEAR(spec.r, Fi, 1e-12);
+        }
+    }
+    // Mitsuba's getDiffuseReflectance: rho (1 - Fdr_ext).
+    SmoothPlastic p(eta, constant(Spectrum(1)), constant(rho), false);
+    EXPECT_NEAR(p.diffuse_reflectance(si).g, 0.4 * (1 - fresnel_diffuse_reflectance(eta)), 1e-12);
+}
+
+TEST(Plastic, SpecularChosenWithMitsubaProbability) {
+    // w = sAvg / (sAvg + dAvg) from luminances; P(specular) = Fi w / (Fi w + (1 - Fi)(1 - w)).
+    const Spectrum rho(0.2, 0.6, 0.3);
+    SmoothPlastic p(1.5, constant(Spectrum(1)), constant(rho), false);
+    const Float w = 1 / (1 + rho.luminance());
+    EXPECT_NEAR(p.specular_sampling_weight(), w, 1e-12);
+    const SurfaceInteraction si = test::flat_interaction();
+    const Vec3 wi = direction(0.3);
+    const Float Fi = fresnel(0.3, 1.5), ps = Fi * w / (Fi * w + (1 - Fi) * (1 - w));
+    PCG32 rng(5, 7);
+    const int n = 100000;
+    int spec = 0;
+    for (int i = 0; i < n; ++i) {
+        auto s = p.sample({}, si, wi, rng.next_double(), {rng.next_double(), rng.next_double()});
+        ASSERT_TRUE(s);
+        spec += s->sampled_component == 0;
+    }
+    EXPECT_NEAR(spec, n * ps, 5 * std::sqrt(n * ps * (1 - ps)));
+    EXPECT_NEAR(p.pdf({}, si, wi, reflect_local(wi), Measure::Discrete), ps, 1e-12);
+    // A matched interface never samples the (empty) specular lobe.
+    EXPECT_EQ(SmoothPlastic(1.0, constant(Spectrum(1)), constant(rho), false).specular_sampling_weight(), 0);
+}
+
+TEST(Plastic, OneSided) {
+    SmoothPlastic p(1.5, constant(Spectrum(1)), constant(Spectrum(0.5)), false);
+    const SurfaceInteraction si = test::flat_interaction();
+    const Vec3 below = direction(-0.5), above = direction(0.5);
+    EXPECT_TRUE(p.eval({}, si, below, above).is_black());
+    EXPECT_TRUE(p.eval({}, si, above, below).is_black());
+    EXPECT_EQ(p.pdf({}, si, below, above), 0);
+    EXPECT_FALSE(p.sample({}, si, below, 0.5, {0.5, 0.5}));
+    // Component masks: only the diffuse lobe.
+    BSDFContext diffuse_only;
+    diffuse_only.component = 1;
+    for (int i = 0; i < 10; ++i) {
+        auto s = p.sample(diffuse_only, si, above, 0.01, {0.1 * i + 0.05, 0.3});
+        ASSERT_TRUE(s);
+        EXPECT_EQ(s->sampled_component, 1);
+    }
+}
+
+TEST(PlasticXml, ParametersDefaultsAndErrors) {
+    const SurfaceInteraction si = test::flat_interaction();
+    auto def = std::dynamic_pointer_cast<SmoothPlastic>(load_bsdf(R"(<bsdf type="plastic"/>)"));
+    ASSERT_TRUE(def);
+    EXPECT_NEAR(def->interface_eta(), 1.49 / 1.000277, 1e-12); // polypropylene / air
+    EXPECT_NEAR(def->diffuse_reflectance(si).r, 0.5 * (1 - def->fdr_ext()), 1e-12);
+
+    auto named = std::dynamic_pointer_cast<SmoothPlastic>(load_bsdf(R"(<bsdf type="plastic">
+  <string name="intIOR" value="bk7"/><string name="extIOR" value="water"/>
+  <rgb name="diffuseReflectance" value="0.2, 0.3, 0.4"/><spectrum name="specularReflectance" value="0.5"/>
+  <boolean name="nonlinear" value="true"/></bsdf>)"));
+    ASSERT_TRUE(named);
+    EXPECT_NEAR(named->interface_eta(), 1.5046 / 1.3330, 1e-12);
+    const Vec3 n(0, 0, 1);
+    Float ct;
+    EXPECT_NEAR(named->eval({}, si, n, n, Measure::Discrete).r,
+                0.5 * fresnel_dielectric(1, 1.5046 / 1.3330, ct), 1e-12);
+
+    auto numeric = std::dynamic_pointer_cast<SmoothPlastic>(
+        load_bsdf(R"(<bsdf type="plastic"><float name="intIOR" value="1.7"/><float name="extIOR" value="1.1"/></bsdf>)"));
+    ASSERT_TRUE(numeric);
+    EXPECT_NEAR(numeric->interface_eta(), 1.7 / 1.1, 1e-12);
+
+    expect_load_error(R"(<bsdf type="plastic"><string name="intIOR" value="unobtainium"/></bsdf>)",
+                      {"plastic.xml:", "intIOR", "unobtainium"});
+    expect_load_error(R"(<bsdf type="plastic"><float name="extIOR" value="-1"/></bsdf>)",
+                      {"extIOR", "-1"});
+    expect_load_error(R"(<bsdf type="plastic"><float name="diffuseReflectance" value="-0.5"/></bsdf>)",
+                      {"diffuseReflectance"});
+    expect_load_error(R"(<bsdf type="plastic"><float name="roughness" value="0.1"/></bsdf>)",
+                      {"roughness"});
+}
