@@ -9,12 +9,26 @@ namespace speculum {
 
 // --- area -----------------------------------------------------------------------------------
 
-AreaEmitter::AreaEmitter(const Spectrum &radiance) : m_radiance(radiance) {
+AreaEmitter::AreaEmitter(const Spectrum &radiance)
+    : AreaEmitter(std::make_shared<ConstantTexture>(radiance)) {}
+
+AreaEmitter::AreaEmitter(TexturePtr radiance) : m_radiance(std::move(radiance)) {
     m_flags = EmitterFlags::Surface;
 }
 
 Spectrum AreaEmitter::eval(const SurfaceInteraction &si, const Vec3 &w) const {
-    return dot(si.n_g, w) > 0 ? m_radiance : Spectrum();
+    return dot(si.n_g, w) > 0 ? m_radiance->eval(si) : Spectrum();
+}
+
+Spectrum AreaEmitter::radiance_at(const PositionSample &ps) const {
+    if (m_radiance->is_constant()) return m_radiance->mean();
+    SurfaceInteraction si;
+    si.p = ps.p;
+    si.n_g = ps.n;
+    si.sh_frame = Frame(ps.n);
+    si.uv = ps.uv;
+    si.shape = m_shape;
+    return m_radiance->eval(si);
 }
 
 std::optional<DirectSample> AreaEmitter::sample_direct(const Vec3 &ref, const Vec2 &u) const {
@@ -31,7 +45,7 @@ std::optional<DirectSample> AreaEmitter::sample_direct(const Vec3 &ref, const Ve
     ds.d = d / ds.dist;
     if (dot(ps.n, ds.d) >= 0) return std::nullopt; // the back side emits nothing
     ds.pdf_w = pdf_w;
-    ds.value = m_radiance / pdf_w;
+    ds.value = radiance_at(ps) / pdf_w;
     return ds;
 }
 
@@ -51,13 +65,13 @@ std::optional<EmitterRaySample> AreaEmitter::sample_ray(const Vec2 &u_pos, const
     rs.pdf_dir = warp::square_to_cosine_hemisphere_pdf(local);
     if (!(rs.pdf_dir > 0)) return std::nullopt;
     // Le cos / (pdf_a * cos / pi) = Le pi / pdf_a.
-    rs.weight = m_radiance * (Pi / ps.pdf_a);
+    rs.weight = radiance_at(ps) * (Pi / ps.pdf_a);
     rs.offset_eps = ps.offset_eps;
     return rs;
 }
 
 std::string AreaEmitter::to_string() const {
-    return fmt::format("area (radiance [{}, {}, {}])", m_radiance.r, m_radiance.g, m_radiance.b);
+    return fmt::format("area (radiance {})", m_radiance->to_string());
 }
 
 // --- point ----------------------------------------------------------------------------------

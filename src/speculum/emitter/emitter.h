@@ -5,6 +5,7 @@
 #include "speculum/core/object.h"
 #include "speculum/core/spectrum.h"
 #include "speculum/geometry/interaction.h"
+#include "speculum/texture/texture.h"
 
 #include <memory>
 #include <optional>
@@ -17,6 +18,9 @@ namespace EmitterFlags {
 inline constexpr uint32_t DeltaPosition = 1u << 0;
 inline constexpr uint32_t DeltaDirection = 1u << 1;
 inline constexpr uint32_t Surface = 1u << 2;
+/// At infinite distance: `DirectSample::dist` is Infinity (shadow rays are unbounded) and `p`
+/// is a proxy point on the scene's bounding sphere. Without DeltaDirection it is an environment
+/// that rays escaping the scene see (`eval_environment`).
 inline constexpr uint32_t Infinite = 1u << 3;
 } // namespace EmitterFlags
 
@@ -25,7 +29,7 @@ struct DirectSample {
     Vec3 p;            ///< Point on the emitter.
     Vec3 n;            ///< Emitter normal at p (zero for points).
     Vec3 d;            ///< Unit direction from the reference point to p.
-    Float dist = 0;    ///< Distance from the reference point to p.
+    Float dist = 0;    ///< Distance from the reference point to p (Infinity: an infinite emitter).
     Float pdf_w = 0;   ///< Density in solid angle at the reference point (1 for delta lights).
     Spectrum value;    ///< Emitted radiance towards the reference point divided by pdf_w.
     Float offset_eps = 0;
@@ -61,6 +65,15 @@ public:
     /// Samples a ray leaving the emitter.
     virtual std::optional<EmitterRaySample> sample_ray(const Vec2 &u_pos,
                                                        const Vec2 &u_dir) const = 0;
+    /// Radiance arriving along a ray that escapes the scene in unit world direction `d` (pointing
+    /// away from the scene); zero unless this is an environment (Infinite, not delta).
+    virtual Spectrum eval_environment(const Vec3 &d) const { return {}; }
+    /// Solid-angle density of `sample_direct` choosing the unit world direction `d` from `ref`
+    /// (environment emitters; 0 otherwise).
+    virtual Float pdf_environment(const Vec3 &ref, const Vec3 &d) const { return 0; }
+    /// The scene's bounds, told by the Scene's constructor; infinite emitters place their proxy
+    /// points and light-tracing rays on its bounding sphere.
+    virtual void set_scene_bounds(const Bounds3 &bounds) {}
     /// Shape this emitter is attached to (area lights), set by the loader.
     virtual void set_shape(const Shape *shape) {}
     const Shape *shape() const { return m_shape; }
@@ -73,20 +86,24 @@ protected:
 
 using EmitterPtr = std::shared_ptr<Emitter>;
 
-/// Mitsuba's `area`: uniform radiance from the front side of a shape.
+/// Mitsuba's `area`: radiance (a constant or a texture evaluated at the surface uv) from the
+/// front side of a shape.
 class AreaEmitter final : public Emitter {
 public:
     explicit AreaEmitter(const Spectrum &radiance);
+    explicit AreaEmitter(TexturePtr radiance);
     void set_shape(const Shape *shape) override { m_shape = shape; }
     Spectrum eval(const SurfaceInteraction &si, const Vec3 &w) const override;
     std::optional<DirectSample> sample_direct(const Vec3 &ref, const Vec2 &u) const override;
     Float pdf_direct(const Vec3 &ref, const SurfaceInteraction &si) const override;
     std::optional<EmitterRaySample> sample_ray(const Vec2 &u_pos, const Vec2 &u_dir) const override;
     std::string to_string() const override;
-    const Spectrum &radiance() const { return m_radiance; }
+    const TexturePtr &radiance() const { return m_radiance; }
 
 private:
-    Spectrum m_radiance;
+    /// Radiance at a sampled position (texture lookup at its uv).
+    Spectrum radiance_at(const PositionSample &ps) const;
+    TexturePtr m_radiance;
 };
 
 /// Mitsuba's `point`: an isotropic point light of a given intensity.

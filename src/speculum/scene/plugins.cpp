@@ -150,8 +150,11 @@ ObjectPtr make_dielectric(const Properties &p, const PluginContext &) {
 // --- Emitters -------------------------------------------------------------------------------
 
 ObjectPtr make_area(const Properties &p, const PluginContext &) {
-    const Spectrum L = p.get_spectrum("radiance");
-    if (!L.is_finite() || L.has_negative()) p.raise("radiance", "must be finite and non-negative");
+    // `radiance` is a spectrum or a texture (evaluated at the surface uv).
+    if (!p.has("radiance")) p.get_spectrum("radiance"); // required: throws naming it
+    TexturePtr L = texture_or_constant(p, "radiance", Spectrum(1));
+    if (L->is_constant() && (!L->mean().is_finite() || L->mean().has_negative()))
+        p.raise("radiance", "must be finite and non-negative");
     auto e = std::make_shared<AreaEmitter>(L);
     e->set_sampling_weight(p.get_float("samplingWeight", 1));
     return e;
