@@ -82,11 +82,11 @@ TEST(Loader, StrictModeRejectsFallbacks) {
 }
 
 TEST(Loader, FallbackWarnsOncePerType) {
-    const std::string xml = with_shape(R"(<shape type="sphere"><bsdf type="roughplastic"><float name="alpha" value="0.1"/></bsdf></shape>
-  <shape type="sphere"><float name="radius" value="0.5"/><bsdf type="roughplastic"/></shape>)");
+    const std::string xml = with_shape(R"(<shape type="sphere"><bsdf type="irawan"><float name="alpha" value="0.1"/></bsdf></shape>
+  <shape type="sphere"><float name="radius" value="0.5"/><bsdf type="irawan"/></shape>)");
     reset_warning_count();
     auto scene = load_scene_string(xml, "fallback.xml");
-    EXPECT_EQ(scene->stats().fallbacks.at("bsdf:roughplastic"), 2u);
+    EXPECT_EQ(scene->stats().fallbacks.at("bsdf:irawan"), 2u);
     EXPECT_EQ(warning_count(), 2u); // one for the type, one for "no emitters"
 }
 

@@ -1,4 +1,5 @@
-// Scene-file plugins of this family (see scene/plugins.h): plastic, coating, difftrans, null.
+// Scene-file plugins of this family (see scene/plugins.h): plastic, roughplastic, coating,
+// roughcoating, difftrans, null.
 // Parameter names and defaults are Mitsuba 0.6's.
 #include "speculum/bsdf/coating.h"
 #include "speculum/bsdf/difftrans.h"
@@ -87,6 +88,23 @@ ObjectPtr make_plastic(const Properties &p, const PluginContext &) {
     return std::make_shared<SmoothPlastic>(eta, spec, diff, p.get_bool("nonlinear", false));
 }
 
+/// The isotropic microfacet parameters of roughplastic / roughcoating.
+MicrofacetParams read_isotropic_microfacet(const Properties &p) {
+    MicrofacetParams mf = read_microfacet(p, 0.1);
+    if (mf.is_anisotropic())
+        p.raise("alphaU", "must equal alphaV: anisotropic roughness is not supported by this plugin "
+                          "(as in Mitsuba)");
+    return mf;
+}
+
+ObjectPtr make_roughplastic(const Properties &p, const PluginContext &) {
+    const Float eta = read_eta(p, "polypropylene", true);
+    MicrofacetParams mf = read_isotropic_microfacet(p);
+    auto spec = read_albedo(p, "specularReflectance", 1);
+    auto diff = read_albedo(p, "diffuseReflectance", 0.5);
+    return std::make_shared<RoughPlastic>(eta, std::move(mf), spec, diff, p.get_bool("nonlinear", false));
+}
+
 ObjectPtr make_coating(const Properties &p, const PluginContext &) {
     const Float eta = read_eta(p, "bk7", true);
     Float thickness;
@@ -106,6 +124,7 @@ ObjectPtr make_null(const Properties &, const PluginContext &) { return std::mak
 
 std::vector<PluginEntry> layered_bsdf_plugins() {
     return {{"plastic", make_plastic, true},
+            {"roughplastic", make_roughplastic, true},
             {"coating", make_coating, true},
             {"difftrans", make_difftrans, true},
             {"null", make_null, true}};
