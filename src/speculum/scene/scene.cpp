@@ -1,5 +1,6 @@
 #include "speculum/scene/scene.h"
 #include "speculum/bsdf/bsdf.h"
+#include "speculum/core/error.h"
 #include "speculum/integrator/integrator.h"
 
 namespace speculum {
@@ -20,6 +21,14 @@ Scene::Scene(std::vector<ShapePtr> shapes, std::vector<EmitterPtr> emitters, Sen
     for (size_t i = 0; i < m_emitters.size(); ++i) {
         weights.push_back(m_emitters[i]->sampling_weight());
         m_emitter_index[m_emitters[i].get()] = i;
+        // Infinite emitters size themselves from the scene's bounds.
+        m_emitters[i]->set_scene_bounds(m_bounds);
+        if ((m_emitters[i]->flags() & EmitterFlags::Infinite) && !m_emitters[i]->is_delta()) {
+            if (m_environment)
+                throw SceneError("only one environment emitter (constant, envmap) may be "
+                                 "given per scene");
+            m_environment = m_emitters[i].get();
+        }
     }
     m_emitter_distr = DiscreteDistribution(weights);
 }

@@ -62,6 +62,9 @@ public:
                                                       const Vec2 &u) const;
     /// Solid-angle density of `sample_emitter_direct` reaching emitter point `si` from `ref`.
     Float pdf_emitter_direct(const Vec3 &ref, const SurfaceInteraction &si) const;
+    /// The environment emitter (Infinite and not delta: constant, envmap) that escaped rays
+    /// see, or null. A scene has at most one (as Mitsuba).
+    const Emitter *environment() const { return m_environment; }
 
 private:
     std::vector<ShapePtr> m_shapes;
@@ -71,6 +74,7 @@ private:
     std::unique_ptr<Accel> m_accel;
     DiscreteDistribution m_emitter_distr;
     std::unordered_map<const Emitter *, size_t> m_emitter_index;
+    const Emitter *m_environment = nullptr;
     Bounds3 m_bounds;
     SceneStats m_stats;
 };

@@ -42,8 +42,10 @@ Spectrum PathTracer::Li(const Scene &scene, Sampler &sampler, const Ray &camera_
     Float eta = 1;
     bool scattered = false;
 
-    // --- Emission seen directly from the camera ---------------------------------------------
+    // --- Emission seen directly from the camera (a surface, or the environment) -------------
+    const Emitter *env = scene.environment();
     if (hit && si.emitter() && !cfg.hide_emitters) L += si.emitter()->eval(si, si.wi);
+    if (!hit && env && !cfg.hide_emitters) L += env->eval_environment(ray.d);
 
     for (int depth = 1; hit; ++depth) {
         if (cfg.max_depth > 0 && depth >= cfg.max_depth) break;
@@ -60,7 +62,10 @@ Spectrum PathTracer::Li(const Scene &scene, Sampler &sampler, const Ray &camera_
                 const Vec3 wo = si.to_local(ds->d);
                 const Spectrum f = bsdf->eval(ctx, si, wi, wo);
                 if (!f.is_black() && (!cfg.strict_normals || dot(si.n_g, ds->d) * wo.z > 0)) {
-                    const Ray shadow = si.spawn_ray_to(ds->p, ds->n, ds->offset_eps);
+                    // Emitters at infinity (dist = Infinity): an unbounded shadow ray.
+                    const Ray shadow = std::isinf(ds->dist)
+                                           ? si.spawn_ray(ds->d)
+                                           : si.spawn_ray_to(ds->p, ds->n, ds->offset_eps);
                     if (!scene.occluded(shadow)) {
                         const Float bsdf_pdf = ds->delta ? 0 : bsdf->pdf(ctx, si, wi, wo);
                         L += throughput * f * ds->value * mis_weight(ds->pdf_w, bsdf_pdf);
@@ -83,13 +88,22 @@ Spectrum PathTracer::Li(const Scene &scene, Sampler &sampler, const Ray &camera_
         ray = si.spawn_ray(wo_world);
         const Vec3 prev_p = si.p;
         hit = scene.intersect(ray, si);
-        if (!hit) break;
+        const bool is_delta = (bs->sampled_flags & BSDFFlags::Delta) != 0;
+        if (!hit) {
+            // --- The ray escaped: environment emission, weighted against NEE -------------
+            if (env && (!cfg.hide_emitters || scattered)) {
+                const Spectrum Le = env->eval_environment(ray.d);
+                const Float light_pdf =
+                    is_delta ? 0 : env->pdf_environment(prev_p, ray.d) * scene.emitter_pmf(env);
+                L += throughput * Le * mis_weight(bs->pdf, light_pdf);
+            }
+            break;
+        }
 
         // --- Emission found by BSDF sampling, weighted against NEE -----------------------
         if (const Emitter *e = si.emitter()) {
             const Spectrum Le = e->eval(si, si.wi);
             if (!Le.is_black() && (!cfg.hide_emitters || scattered)) {
-                const bool is_delta = (bs->sampled_flags & BSDFFlags::Delta) != 0;
                 const Float light_pdf = is_delta ? 0 : scene.pdf_emitter_direct(prev_p, si);
                 L += throughput * Le * mis_weight(bs->pdf, light_pdf);
             }
