@@ -7,9 +7,11 @@
 #include "speculum/bsdf/fresnel.h"
 #include "speculum/bsdf/plastic.h"
 #include "speculum/core/error.h"
+#include "speculum/core/rng.h"
 #include "speculum/scene/loader.h"
 #include "support/bsdf_check.h"
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 using namespace speculum;
@@ -171,4 +173,119 @@ TEST(CoatingXml, ParametersDefaultsAndErrors) {
                       {"thickness", "-1"});
     expect_load_error(R"(<bsdf type="coating"><float name="sigmaA" value="-1"/><bsdf type="diffuse"/></bsdf>)",
                       {"sigmaA"});
+}
+
+// --- coating over rough models, roughcoating ------------------------------------------------
+
+namespace {
+MicrofacetParams microfacet(MicrofacetType type, Float alpha) {
+    MicrofacetParams mf;
+    mf.type = type;
+    mf.alpha_u = mf.alpha_v = constant(Spectrum(alpha));
+    mf.sample_visible = type != MicrofacetType::Phong;
+    return mf;
+}
+
+std::shared_ptr<BSDF> rough_plastic(MicrofacetType type, Float alpha) {
+    return std::make_shared<RoughPlastic>(1.4, microfacet(type, alpha), constant(Spectrum(1)),
+                                          constant(Spectrum(0.6, 0.4, 0.2)), false);
+}
+} // namespace
+
+TEST(CoatingBattery, OverRoughModels) {
+    test::BSDFCheckOptions o;
+    o.incident_cos = {0.9, 0.5, 0.15};
+    o.samples = 100000;
+    o.test_count = 2;
+    o.integration_res = 32;
+    EXPECT_TRUE(test::check_bsdf(SmoothCoating(1.5, 1, constant(Spectrum(0.2)), constant(Spectrum(1)),
+                                               rough_plastic(MicrofacetType::GGX, 0.3)),
+                                 "coating over roughplastic", o));
+    EXPECT_TRUE(test::check_bsdf(RoughCoating(1.5, microfacet(MicrofacetType::Beckmann, 0.2), 1,
+                                              constant(Spectrum(0)), constant(Spectrum(1)),
+                                              rough_plastic(MicrofacetType::Beckmann, 0.5)),
+                                 "roughcoating over roughplastic", o));
+}
+
+TEST(RoughCoatingBattery, EveryDistributionAndRoughness) {
+    test::BSDFCheckOptions o;
+    o.incident_cos = {0.9, 0.5, 0.15, -0.5};
+    o.samples = 100000;
+    o.test_count = 5;
+    o.integration_res = 32;
+    struct Case {
+        MicrofacetType type;
+        Float alpha;
+    };
+    for (Case c : {Case{MicrofacetType::Beckmann, 0.05}, Case{MicrofacetType::Beckmann, 0.3},
+                   Case{MicrofacetType::Beckmann, 0.7}, Case{MicrofacetType::GGX, 0.3},
+                   Case{MicrofacetType::Phong, 0.3}}) {
+        RoughCoating rc(1.6, microfacet(c.type, c.alpha), 0.5, constant(Spectrum(0.1, 0.4, 0.8)),
+                        constant(Spectrum(0.9)), diffuse(Spectrum(0.8, 0.5, 0.3)));
+        EXPECT_TRUE(test::check_bsdf(rc, fmt::format("roughcoating {} {}", microfacet_type_name(c.type), c.alpha), o));
+    }
+}
+
+TEST(RoughCoating, SmoothLimitAndComponents) {
+    const SurfaceInteraction si = test::flat_interaction();
+    const Float eta = 1.5;
+    auto base = diffuse(Spectrum(0.7));
+    RoughCoating rough(eta, microfacet(MicrofacetType::GGX, 0.002), 1, constant(Spectrum(0.3)),
+                       constant(Spectrum(1)), base);
+    SmoothCoating smooth(eta, 1, constant(Spectrum(0.3)), constant(Spectrum(1)), base);
+    BSDFContext nested_only;
+    nested_only.component = 0;
+    for (Float ci : {0.9, 0.4})
+        for (Float co : {0.8, 0.3}) {
+            const Vec3 wi = direction(ci, 0.1), wo = direction(co, 2.5);
+            const Float a = rough.eval(nested_only, si, wi, wo).r, b = smooth.eval(nested_only, si, wi, wo).r;
+            EXPECT_NEAR(a, b, 5e-3 * b) << ci << " " << co;
+        }
+    ASSERT_EQ(rough.component_count(), 2u);
+    EXPECT_EQ(rough.lobes()[1].flags, BSDFFlags::GlossyReflection);
+    EXPECT_NEAR(rough.lobes()[1].roughness, 0.002, 1e-12);
+    // The glossy lobe near the mirror direction carries about the Fresnel reflectance.
+    RoughCoating r2(eta, microfacet(MicrofacetType::Beckmann, 0.1), 1, constant(Spectrum(0)),
+                    constant(Spectrum(1)), base);
+    BSDFContext coat_only;
+    coat_only.component = 1;
+    const Vec3 wi = direction(0.8);
+    PCG32 rng(3, 3);
+    double sum = 0;
+    const int n = 20000;
+    for (int i = 0; i < n; ++i) {
+        auto s = r2.sample(coat_only, si, wi, rng.next_double(), {rng.next_double(), rng.next_double()});
+        if (s) sum += s->weight.r;
+    }
+    EXPECT_NEAR(sum / n, fresnel(0.8, eta), 0.01);
+    // Nothing from the interface below the horizon (Mitsuba's distribution vanishes there).
+    EXPECT_TRUE(r2.eval(coat_only, si, direction(-0.5), direction(-0.6, 2)).is_black());
+}
+
+TEST(RoughCoatingXml, ParametersDefaultsAndErrors) {
+    auto def = std::dynamic_pointer_cast<RoughCoating>(load_bsdf(R"(<bsdf type="roughcoating"><bsdf type="diffuse"/></bsdf>)"));
+    ASSERT_TRUE(def);
+    EXPECT_EQ(def->microfacet().type, MicrofacetType::Beckmann);
+    EXPECT_NEAR(def->microfacet().nominal_alpha(), 0.1, 1e-12);
+    EXPECT_NEAR(def->transmittance().eta(), 1.5046 / 1.000277, 1e-12);
+    EXPECT_NEAR(def->specular_sampling_weight(), 0.5, 1e-12);
+
+    auto c = std::dynamic_pointer_cast<RoughCoating>(load_bsdf(R"(<bsdf type="roughcoating">
+  <string name="distribution" value="ggx"/><float name="alpha" value="0.25"/><float name="intIOR" value="1.7"/>
+  <float name="thickness" value="3"/><spectrum name="sigmaA" value="0.1"/><spectrum name="specularReflectance" value="0.8"/>
+  <boolean name="sampleVisible" value="false"/>
+  <bsdf type="roughplastic"><float name="alpha" value="0.4"/></bsdf></bsdf>)"));
+    ASSERT_TRUE(c);
+    EXPECT_EQ(c->microfacet().type, MicrofacetType::GGX);
+    EXPECT_FALSE(c->microfacet().sample_visible);
+    EXPECT_NEAR(c->specular_sampling_weight(), 1 / (1 + std::exp(-0.6)), 1e-12);
+    EXPECT_EQ(c->component_count(), 3u);
+
+    expect_load_error(R"(<bsdf type="roughcoating"><float name="alpha" value="-0.2"/><bsdf type="diffuse"/></bsdf>)",
+                      {"coating.xml:", "alpha", "-0.2"});
+    expect_load_error(R"(<bsdf type="roughcoating"><string name="distribution" value="gauss"/><bsdf type="diffuse"/></bsdf>)",
+                      {"distribution", "gauss"});
+    expect_load_error(R"(<bsdf type="roughcoating"/>)", {"nested BSDF"});
+    expect_load_error(R"(<bsdf type="roughcoating"><string name="extIOR" value="mithril"/><bsdf type="diffuse"/></bsdf>)",
+                      {"extIOR", "mithril"});
 }

@@ -174,4 +174,145 @@ std::optional<BSDFSample> SmoothCoating::sample_model(const BSDFContext &ctx,
     return s;
 }
 
+// --- roughcoating -------------------------------------------------------------------------------
+
+namespace {
+Spectrum beer_lambert(const Spectrum &sigma, const Vec3 &wi_in, const Vec3 &wo_in) {
+    if (sigma.is_black()) return Spectrum(1);
+    const Float len = 1 / std::abs(wi_in.z) + 1 / std::abs(wo_in.z);
+    return {std::exp(-sigma.r * len), std::exp(-sigma.g * len), std::exp(-sigma.b * len)};
+}
+} // namespace
+
+RoughCoating::RoughCoating(Float eta, MicrofacetParams microfacet, Float thickness,
+                           TexturePtr sigma_a, TexturePtr specular_reflectance, BSDFPtr nested)
+    : m_eta(eta), m_inv_eta(1 / eta), m_microfacet(std::move(microfacet)), m_thickness(thickness),
+      m_sigma_a(std::move(sigma_a)), m_specular_reflectance(std::move(specular_reflectance)),
+      m_nested(std::move(nested)), m_transmittance(RoughTransmittance::for_microfacet(m_microfacet, eta)) {
+    for (auto &l : m_nested->lobes()) add_lobe(l.flags, l.roughness);
+    m_coating_component = int(m_nested->component_count());
+    add_lobe(BSDFFlags::GlossyReflection, m_microfacet.nominal_alpha());
+    m_specular_sampling_weight = coating_specular_sampling_weight(*m_sigma_a, m_thickness);
+}
+
+std::string RoughCoating::to_string() const {
+    return fmt::format("roughcoating (eta {}, {}, thickness {}, over {})", m_eta,
+                       m_microfacet.to_string(), m_thickness, m_nested->to_string());
+}
+
+Vec3 RoughCoating::refract(const Vec3 &w, bool inward) const {
+    const Float s = inward ? m_inv_eta : m_eta;
+    const Float sin2 = s * s * (1 - w.z * w.z);
+    if (sin2 >= 1) return {};
+    return {s * w.x, s * w.y, sign_of(w.z) * std::sqrt(1 - sin2)};
+}
+
+Spectrum RoughCoating::absorption(const SurfaceInteraction &si, const Vec3 &wi_in,
+                                  const Vec3 &wo_in) const {
+    return beer_lambert(m_sigma_a->eval(si) * m_thickness, wi_in, wo_in);
+}
+
+Spectrum RoughCoating::eval_model(const BSDFContext &ctx, const SurfaceInteraction &si,
+                                  const Vec3 &wi, const Vec3 &wo, Measure measure) const {
+    const CoatingParts parts =
+        coating_parts(ctx, BSDFFlags::GlossyReflection, m_coating_component, m_nested->flags());
+    const MicrofacetDistribution distr = m_microfacet.at(si);
+    const Float alpha = distr.alpha_u();
+    Spectrum result;
+
+    // Microfacet reflection at the interface [Walter07, Eq. 20, times cos wo].
+    if (parts.own && measure == Measure::SolidAngle && wi.z > 0 && wo.z > 0) {
+        const Vec3 H = normalize(wi + wo);
+        Float cos_t;
+        const Float F = fresnel_dielectric(std::abs(dot(wi, H)), m_eta, cos_t);
+        result += m_specular_reflectance->eval(si) * (F * distr.D(H) * distr.G(wi, wo, H) / (4 * wi.z));
+    }
+
+    // The nested model through the smooth-refracted directions, rough transmittances in and out.
+    if (parts.nested) {
+        const Vec3 wi_in = refract(wi, true), wo_in = refract(wo, true);
+        if (wi_in.z == 0 || wo_in.z == 0) return result;
+        Spectrum f = nested_eval(*m_nested, ctx, si, wi_in, wo_in, measure);
+        if (f.is_black()) return result;
+        f *= absorption(si, wi_in, wo_in) *
+             (m_transmittance.eval(wi.z, alpha) * m_transmittance.eval(wo.z, alpha));
+        if (measure == Measure::SolidAngle) f *= m_inv_eta * m_inv_eta * wo.z / wo_in.z;
+        result += f;
+    }
+    return result;
+}
+
+Float RoughCoating::pdf_model(const BSDFContext &ctx, const SurfaceInteraction &si, const Vec3 &wi,
+                              const Vec3 &wo, Measure measure) const {
+    const CoatingParts parts =
+        coating_parts(ctx, BSDFFlags::GlossyReflection, m_coating_component, m_nested->flags());
+    const MicrofacetDistribution distr = m_microfacet.at(si);
+    Float p_spec = 1, p_nested = 1;
+    if (parts.own && parts.nested) {
+        p_spec = probability_specular(wi.z, distr.alpha_u());
+        p_nested = 1 - p_spec;
+    }
+    Float result = 0;
+    if (parts.own && measure == Measure::SolidAngle && wi.z > 0 && wo.z > 0) {
+        const Vec3 H = normalize(wi + wo);
+        const Float wo_h = dot(wo, H);
+        if (wo_h > 0) result += distr.pdf(wi, H) / (4 * wo_h) * p_spec;
+    }
+    if (parts.nested) {
+        const Vec3 wi_in = refract(wi, true), wo_in = refract(wo, true);
+        if (wi_in.z == 0 || wo_in.z == 0) return result;
+        Float pdf = nested_pdf(*m_nested, ctx, si, wi_in, wo_in, measure);
+        if (measure == Measure::SolidAngle) pdf *= m_inv_eta * m_inv_eta * wo.z / wo_in.z;
+        result += pdf * p_nested;
+    }
+    return result;
+}
+
+std::optional<BSDFSample> RoughCoating::sample_model(const BSDFContext &ctx,
+                                                     const SurfaceInteraction &si, const Vec3 &wi,
+                                                     Float u_lobe, const Vec2 &u) const {
+    const CoatingParts parts =
+        coating_parts(ctx, BSDFFlags::GlossyReflection, m_coating_component, m_nested->flags());
+    if (!parts.own && !parts.nested) return std::nullopt;
+    const MicrofacetDistribution distr = m_microfacet.at(si);
+
+    bool choose_own = parts.own;
+    if (parts.own && parts.nested) {
+        const Float p_spec = probability_specular(wi.z, distr.alpha_u());
+        if (u_lobe < p_spec) {
+            u_lobe /= p_spec;
+        } else {
+            u_lobe = (u_lobe - p_spec) / (1 - p_spec);
+            choose_own = false;
+        }
+    }
+
+    BSDFSample s;
+    if (choose_own) {
+        // Mirror wi about a sampled microfacet normal (front side only).
+        if (wi.z <= 0) return std::nullopt;
+        const MicrofacetSample ms = distr.sample(wi, u);
+        if (!(ms.pdf > 0)) return std::nullopt;
+        s.wo = ms.m * (2 * dot(wi, ms.m)) - wi;
+        if (s.wo.z <= 0) return std::nullopt;
+        s.measure = Measure::SolidAngle;
+        s.sampled_flags = BSDFFlags::GlossyReflection;
+        s.sampled_component = m_coating_component;
+        s.eta = 1;
+    } else {
+        const Vec3 wi_in = refract(wi, true);
+        if (wi_in.z == 0) return std::nullopt;
+        auto ns = nested_sample(*m_nested, ctx, si, wi_in, u_lobe, u);
+        if (!ns) return std::nullopt;
+        s = *ns;
+        s.wo = refract(ns->wo, false);
+        if (s.wo.z == 0) return std::nullopt;
+    }
+    // As Mitsuba: the mixture density and eval / pdf in the sampled lobe's measure.
+    s.pdf = pdf_model(ctx, si, wi, s.wo, s.measure);
+    if (!(s.pdf > 0)) return std::nullopt;
+    s.weight = eval_model(ctx, si, wi, s.wo, s.measure) / s.pdf;
+    return s;
+}
+
 } // namespace speculum

@@ -13,6 +13,8 @@
 // Mitsuba.
 
 #include "speculum/bsdf/bsdf.h"
+#include "speculum/bsdf/microfacet.h"
+#include "speculum/bsdf/plastic.h"
 #include "speculum/texture/texture.h"
 
 namespace speculum {
@@ -55,6 +57,52 @@ private:
     TexturePtr m_sigma_a, m_specular_reflectance;
     BSDFPtr m_nested;
     int m_coating_component;
+    Float m_specular_sampling_weight;
+};
+
+/// Mitsuba 0.6's `roughcoating`: the interface reflects with a microfacet lobe (F D G /
+/// (4 cos wi), front side only, as Mitsuba's distribution vanishes below the horizon); the
+/// nested model sees wi and wo refracted through the *smooth* interface, attenuated by the rough
+/// transmittances T(|cos wi|) T(|cos wo|) (see RoughTransmittance) and the absorption.
+class RoughCoating final : public CompositeBSDF {
+public:
+    RoughCoating(Float eta, MicrofacetParams microfacet, Float thickness, TexturePtr sigma_a,
+                 TexturePtr specular_reflectance, BSDFPtr nested);
+    Float eta() const override { return m_nested->eta(); }
+    Spectrum diffuse_reflectance(const SurfaceInteraction &si) const override {
+        return m_nested->diffuse_reflectance(si);
+    }
+    std::string to_string() const override;
+
+    const MicrofacetParams &microfacet() const { return m_microfacet; }
+    const RoughTransmittance &transmittance() const { return m_transmittance; }
+    Float specular_sampling_weight() const { return m_specular_sampling_weight; }
+
+protected:
+    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &,
+                        const Vec3 &, Measure) const override;
+    Float pdf_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
+                    Measure) const override;
+    std::optional<BSDFSample> sample_model(const BSDFContext &, const SurfaceInteraction &,
+                                           const Vec3 &, Float, const Vec2 &) const override;
+
+private:
+    /// Refraction through the smooth interface keeping the hemisphere; (0, 0, 0) on total
+    /// internal reflection. `inward`: from outside into the layer.
+    Vec3 refract(const Vec3 &w, bool inward) const;
+    Spectrum absorption(const SurfaceInteraction &si, const Vec3 &wi_in, const Vec3 &wo_in) const;
+    Float probability_specular(Float cos_wi, Float alpha) const {
+        return reallocate_specular_probability(1 - m_transmittance.eval(cos_wi, alpha),
+                                               m_specular_sampling_weight);
+    }
+
+    Float m_eta, m_inv_eta;
+    MicrofacetParams m_microfacet;
+    Float m_thickness;
+    TexturePtr m_sigma_a, m_specular_reflectance;
+    BSDFPtr m_nested;
+    int m_coating_component;
+    RoughTransmittance m_transmittance;
     Float m_specular_sampling_weight;
 };
 

@@ -246,21 +246,17 @@ Float RoughTransmittance::eval_diffuse(Float alpha) const {
 
 // --- roughplastic -------------------------------------------------------------------------------
 
-namespace {
-/// A table over roughness when alpha is textured, one row otherwise (Mitsuba's data covers
-/// alpha up to 4).
-RoughTransmittance make_transmittance(const MicrofacetParams &mf, Float eta) {
+RoughTransmittance RoughTransmittance::for_microfacet(const MicrofacetParams &mf, Float eta) {
     if (mf.alpha_u->is_constant()) return RoughTransmittance(mf.type, eta, mf.alpha_u->mean().average());
     return RoughTransmittance(mf.type, eta, 0, 4);
 }
-} // namespace
 
 RoughPlastic::RoughPlastic(Float eta, MicrofacetParams microfacet, TexturePtr specular_reflectance,
                            TexturePtr diffuse_reflectance, bool nonlinear)
     : m_eta(eta), m_inv_eta2(1 / (eta * eta)), m_microfacet(std::move(microfacet)),
       m_specular_reflectance(std::move(specular_reflectance)),
       m_diffuse_reflectance(std::move(diffuse_reflectance)), m_nonlinear(nonlinear),
-      m_external(make_transmittance(m_microfacet, eta)) {
+      m_external(RoughTransmittance::for_microfacet(m_microfacet, eta)) {
     m_specular_sampling_weight = plastic_specular_sampling_weight(*m_specular_reflectance, *m_diffuse_reflectance);
     add_lobe(BSDFFlags::GlossyReflection, m_microfacet.nominal_alpha());
     add_lobe(BSDFFlags::DiffuseReflection);

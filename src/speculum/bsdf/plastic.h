@@ -95,6 +95,9 @@ public:
     /// over incident side). `alpha_max` < 0: a single roughness `alpha`; otherwise a table over
     /// [0, alpha_max].
     RoughTransmittance(MicrofacetType type, Float eta, Float alpha, Float alpha_max = -1);
+    /// The table a rough plugin needs: one roughness for a constant alpha, a table over
+    /// [0, 4] (Mitsuba's data range) for a textured one.
+    static RoughTransmittance for_microfacet(const MicrofacetParams &mf, Float eta);
     /// T at |cos theta| and roughness alpha, in [0, 1].
     Float eval(Float cos_theta, Float alpha) const;
     /// Td at roughness alpha.

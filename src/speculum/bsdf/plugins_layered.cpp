@@ -114,6 +114,16 @@ ObjectPtr make_coating(const Properties &p, const PluginContext &) {
     return std::make_shared<SmoothCoating>(eta, thickness, sigma_a, spec, read_nested(p));
 }
 
+ObjectPtr make_roughcoating(const Properties &p, const PluginContext &) {
+    const Float eta = read_eta(p, "bk7", true);
+    MicrofacetParams mf = read_isotropic_microfacet(p);
+    Float thickness;
+    TexturePtr sigma_a;
+    read_layer(p, thickness, sigma_a);
+    auto spec = read_albedo(p, "specularReflectance", 1);
+    return std::make_shared<RoughCoating>(eta, std::move(mf), thickness, sigma_a, spec, read_nested(p));
+}
+
 ObjectPtr make_difftrans(const Properties &p, const PluginContext &) {
     return std::make_shared<DiffuseTransmitter>(read_albedo(p, "transmittance", 0.5));
 }
@@ -126,6 +136,7 @@ std::vector<PluginEntry> layered_bsdf_plugins() {
     return {{"plastic", make_plastic, true},
             {"roughplastic", make_roughplastic, true},
             {"coating", make_coating, true},
+            {"roughcoating", make_roughcoating, true},
             {"difftrans", make_difftrans, true},
             {"null", make_null, true}};
 }
