@@ -45,7 +45,8 @@ Chi2Options chi2_options(int test_count = 1) {
 
 /// A scene with one emitter (given as XML) and a small sphere, so that the bounds are
 /// [-1, 1]^3 around (0, 0.5, 0).
-std::unique_ptr<Scene> scene_with(const std::string &emitter_xml, const std::string &name = "em.xml") {
+std::unique_ptr<Scene> scene_with(const std::string &emitter_xml,
+                                  const std::string &name = "em.xml") {
     const std::string xml = R"(<scene version="0.6.0">
   <sensor type="perspective"><float name="fov" value="45"/></sensor>
   <shape type="sphere"><point name="center" x="0" y="0.5" z="0"/><float name="radius" value="1"/></shape>
@@ -143,12 +144,14 @@ TEST(Distribution2D, SamplesMatchPdf) {
     const int nu = 6, nv = 4;
     std::vector<Float> w(nu * nv);
     for (int v = 0; v < nv; ++v)
-        for (int u = 0; u < nu; ++u) w[v * nu + u] = (u == 2 || v == 1) ? 0 : 1 + u * v + (u + 3 * v) % 5;
+        for (int u = 0; u < nu; ++u)
+            w[v * nu + u] = (u == 2 || v == 1) ? 0 : 1 + u * v + (u + 3 * v) % 5;
     const Distribution2D d(w, nu, nv);
     // The density integrates to one: sum over cells of pdf * cell area.
     double total = 0;
     for (int v = 0; v < nv; ++v)
-        for (int u = 0; u < nu; ++u) total += d.pdf(Vec2((u + 0.5) / nu, (v + 0.5) / nv)) / (nu * nv);
+        for (int u = 0; u < nu; ++u)
+            total += d.pdf(Vec2((u + 0.5) / nu, (v + 0.5) / nv)) / (nu * nv);
     EXPECT_NEAR(total, 1, 1e-12);
     auto sample = [&](PCG32 &rng) -> std::optional<Vec2> {
         const auto s = d.sample(Vec2(rng.next_double(), rng.next_double()));
@@ -159,10 +162,12 @@ TEST(Distribution2D, SamplesMatchPdf) {
     Chi2Options o = chi2_options(2);
     o.res_x = 12;
     o.res_y = 8;
-    const Chi2Result good = chi2_square(sample, [&](const Vec2 &p) { return d.pdf(p); }, o);
+    const Chi2Result good = chi2_square(
+        sample, [&](const Vec2 &p) { return d.pdf(p); }, o);
     EXPECT_TRUE(good.passed) << good.message;
     // A wrong density (uniform) must be rejected: the test can fail.
-    const Chi2Result bad = chi2_square(sample, [](const Vec2 &) { return 1.0; }, o);
+    const Chi2Result bad = chi2_square(
+        sample, [](const Vec2 &) { return 1.0; }, o);
     EXPECT_FALSE(bad.passed) << bad.message;
 }
 
@@ -207,8 +212,10 @@ TEST(Envmap, OrientationFollowsMitsuba) {
         magenta(1, 0, 1);
     Image img(8, 4, 3);
     for (int x = 0; x < 8; ++x) {
-        const Spectrum c = (x == 1 || x == 2) ? red : (x == 3 || x == 4) ? green
-                           : (x == 5 || x == 6) ? blue : white;
+        const Spectrum c = (x == 1 || x == 2)   ? red
+                           : (x == 3 || x == 4) ? green
+                           : (x == 5 || x == 6) ? blue
+                                                : white;
         img.set_rgb(x, 0, cyan);
         img.set_rgb(x, 1, c);
         img.set_rgb(x, 2, c);
@@ -219,7 +226,9 @@ TEST(Envmap, OrientationFollowsMitsuba) {
         auto scene = scene_with(envmap_xml(file, extra));
         const Emitter *e = scene->environment();
         ASSERT_NE(e, nullptr);
-        auto at = [&](const Vec3 &local) { return e->eval_environment(normalize(to_world.vector(local))); };
+        auto at = [&](const Vec3 &local) {
+            return e->eval_environment(normalize(to_world.vector(local)));
+        };
         auto expect = [&](const Spectrum &got, const Spectrum &want, const char *what) {
             EXPECT_NEAR(got.r, want.r, 1e-6) << what << extra;
             EXPECT_NEAR(got.g, want.g, 1e-6) << what << extra;
@@ -261,10 +270,12 @@ TEST(Envmap, DirectSamplingMatchesPdf) {
     auto *env = dynamic_cast<const EnvironmentMap *>(e);
     const Vec3 bright = env->direction_of(Vec2(21.5 / 32, 5.0 / 16));
     const Vec3 dark = env->direction_of(Vec2(2.5 / 32, 8.0 / 16));
-    EXPECT_GT(e->pdf_environment(Vec3(0, 0, 0), bright), 20 * e->pdf_environment(Vec3(0, 0, 0), dark));
+    EXPECT_GT(e->pdf_environment(Vec3(0, 0, 0), bright),
+              20 * e->pdf_environment(Vec3(0, 0, 0), dark));
     // scale multiplies the radiance.
     auto unscaled = scene_with(envmap_xml(file));
-    const Spectrum a = e->eval_environment(bright), b = unscaled->environment()->eval_environment(bright);
+    const Spectrum a = e->eval_environment(bright),
+                   b = unscaled->environment()->eval_environment(bright);
     EXPECT_NEAR(a.r, 2 * b.r, 1e-9 * a.r);
 }
 
@@ -323,6 +334,12 @@ TEST(Spot, FalloffAndDirectSamples) {
         EXPECT_NEAR(ds->value.g, I.g * c.falloff / (r * r), 1e-9) << c.angle;
         EXPECT_NEAR(ds->value.b, I.b * c.falloff / (r * r), 1e-9) << c.angle;
     }
+    // `position` (as `point`) and samplingWeight.
+    auto placed = scene_with(R"(<emitter type="spot"><point name="position" x="0" y="1" z="0"/>
+        <float name="samplingWeight" value="3"/></emitter>)");
+    auto *s1 = dynamic_cast<const SpotEmitter *>(placed->emitters().at(0).get());
+    EXPECT_NEAR(norm(s1->position() - Vec3(0, 1, 0)), 0, 1e-12);
+    EXPECT_EQ(s1->sampling_weight(), 3);
     // Defaults: cutoff 20, beamWidth 15.
     auto def = scene_with(R"(<emitter type="spot"/>)");
     auto *s2 = dynamic_cast<const SpotEmitter *>(def->emitters().at(0).get());
@@ -342,7 +359,9 @@ TEST(Spot, RaysMatchPdfAndWeights) {
     const double cos_cutoff = std::cos(deg_to_rad(40));
     check_ray_directions(
         *spot,
-        [&](const Vec3 &d) { return dot(d, axis) >= cos_cutoff ? 1 / (2 * Pi * (1 - cos_cutoff)) : 0.0; },
+        [&](const Vec3 &d) {
+            return dot(d, axis) >= cos_cutoff ? 1 / (2 * Pi * (1 - cos_cutoff)) : 0.0;
+        },
         [&](const EmitterRaySample &rs) {
             EXPECT_EQ(rs.pdf_a, 1);
             EXPECT_NEAR(norm(rs.p), 0, 1e-12);
@@ -366,7 +385,8 @@ TEST(Spot, ProjectedTexture) {
 // --- directional -------------------------------------------------------------------------------
 
 TEST(Directional, DirectSamplesAndRays) {
-    auto scene = scene_with(R"(<emitter type="directional"><vector name="direction" x="1" y="-1" z="0"/>
+    auto scene =
+        scene_with(R"(<emitter type="directional"><vector name="direction" x="1" y="-1" z="0"/>
         <rgb name="irradiance" value="3, 2, 1"/></emitter>)");
     const Emitter *e = scene->emitters().at(0).get();
     EXPECT_EQ(scene->environment(), nullptr); // delta: escaped rays do not see it
@@ -414,7 +434,8 @@ TEST(Area, TexturedRadianceInSamplesAndEval) {
     <transform name="toWorld"><translate z="1"/></transform>
     <emitter type="area"><texture type="checkerboard" name="radiance">
       <spectrum name="color0" value="5"/><spectrum name="color1" value="1"/></texture></emitter>
-  </shape></scene>)", "area.xml");
+  </shape></scene>)",
+                                   "area.xml");
     const Emitter *e = scene->emitters().at(0).get();
     PCG32 rng(5, 1);
     int seen[2] = {0, 0};
@@ -463,7 +484,7 @@ PixelStats pixel_stats(const Image &img) {
 std::string furnace(const std::string &emitter_xml, double rho, bool look_at_sphere,
                     bool hide = false) {
     return fmt::format(R"(<scene version="0.6.0">
-  <integator_placeholder/>
+  <integrator type="path"><boolean name="hideEmitters" value="{3}"/></integrator>
   <sensor type="perspective"><float name="fov" value="30"/>
     <transform name="toWorld"><lookat origin="0, 0, -1.5" target="0, 0, {0}" up="0, 1, 0"/></transform>
     <sampler type="independent"><integer name="sampleCount" value="16"/></sampler>
@@ -472,14 +493,11 @@ std::string furnace(const std::string &emitter_xml, double rho, bool look_at_sph
   <shape type="sphere"><float name="radius" value="1"/>
     <bsdf type="diffuse"><spectrum name="reflectance" value="{1}"/></bsdf></shape>
   {2}
-</scene>)", look_at_sphere ? "0" : "-3", rho, emitter_xml);
+</scene>)",
+                       look_at_sphere ? "0" : "-3", rho, emitter_xml, hide ? "true" : "false");
 }
 
-RenderResult render(std::string xml, bool hide = false) {
-    const std::string integrator = fmt::format(
-        R"(<integrator type="path"><boolean name="hideEmitters" value="{}"/></integrator>)",
-        hide ? "true" : "false");
-    xml.replace(xml.find("<integator_placeholder/>"), 24, integrator);
+RenderResult render(const std::string &xml) {
     auto scene = load_scene_string(xml, "furnace.xml");
     RenderOptions opts;
     opts.seed = 11;
@@ -492,7 +510,8 @@ RenderResult render(std::string xml, bool hide = false) {
 TEST(EnvironmentFurnace, DiffuseSphereUnderConstantEmitter) {
     // A convex diffuse sphere under uniform radiance L reflects rho L everywhere; rays that
     // miss it see L.
-    const std::string constant = R"(<emitter type="constant"><rgb name="radiance" value="1, 2, 3"/></emitter>)";
+    const std::string constant =
+        R"(<emitter type="constant"><rgb name="radiance" value="1, 2, 3"/></emitter>)";
     const double rho = 0.6, L = 2; // channel average
     const PixelStats s = pixel_stats(render(furnace(constant, rho, true)).image);
     EXPECT_NEAR(s.mean, rho * L, 5 * s.std_error + 1e-9);
@@ -503,7 +522,7 @@ TEST(EnvironmentFurnace, DiffuseSphereUnderConstantEmitter) {
     EXPECT_NEAR(bg.min, L, 1e-6);
     EXPECT_NEAR(bg.max, L, 1e-6);
     // hideEmitters hides the environment seen directly.
-    const PixelStats hidden = pixel_stats(render(furnace(constant, rho, false), true).image);
+    const PixelStats hidden = pixel_stats(render(furnace(constant, rho, false, true)).image);
     EXPECT_EQ(hidden.max, 0);
 }
 
@@ -525,22 +544,26 @@ TEST(EmitterLoader, BadParameters) {
     expect_error(R"(<emitter type="spot"><float name="cutoffAngle" value="-5"/></emitter>)",
                  {"bad.xml:4", "cutoffAngle", "-5"});
     expect_error(R"(<emitter type="spot"><float name="cutoffAngle" value="10"/>
-        <float name="beamWidth" value="15"/></emitter>)", {"beamWidth", "15"});
+        <float name="beamWidth" value="15"/></emitter>)",
+                 {"beamWidth", "15"});
     expect_error(R"(<emitter type="spot"><spectrum name="intensity" value="-1"/></emitter>)",
                  {"intensity"});
     expect_error(R"(<emitter type="directional"><vector name="direction" x="0" y="0" z="1"/>
         <transform name="toWorld"><rotate x="1" angle="10"/></transform></emitter>)",
                  {"direction", "toWorld"});
-    expect_error(R"(<emitter type="directional"><vector name="direction" x="0" y="0" z="0"/></emitter>)",
-                 {"direction"});
-    expect_error(R"(<emitter type="directional"><transform name="toWorld"><scale value="2"/></transform></emitter>)",
-                 {"toWorld", "scale"});
+    expect_error(
+        R"(<emitter type="directional"><vector name="direction" x="0" y="0" z="0"/></emitter>)",
+        {"direction"});
+    expect_error(
+        R"(<emitter type="directional"><transform name="toWorld"><scale value="2"/></transform></emitter>)",
+        {"toWorld", "scale"});
     expect_error(R"(<emitter type="constant"><float name="radiance" value="nan"/></emitter>)",
                  {"radiance"});
     expect_error(R"(<emitter type="constant"><float name="wobble" value="1"/></emitter>)",
                  {"wobble", "not used"});
     // Two environments.
-    expect_error(R"(<emitter type="constant"/><emitter type="constant"/>)", {"only one environment"});
+    expect_error(R"(<emitter type="constant"/><emitter type="constant"/>)",
+                 {"only one environment"});
 }
 
 TEST(EmitterLoader, EnvmapFiles) {
@@ -565,7 +588,8 @@ TEST(EmitterLoader, EnvmapFiles) {
     expect_error(envmap_xml(good, R"(<float name="scale" value="-1"/>)"), {"scale", "-1"});
     expect_error(envmap_xml(good, R"(<transform name="toWorld"><scale value="2"/></transform>)"),
                  {"toWorld", "rotation"});
-    expect_error(envmap_xml(good, R"(<float name="intensityScale" value="2"/>)"), {"intensityScale"});
+    expect_error(envmap_xml(good, R"(<float name="intensityScale" value="2"/>)"),
+                 {"intensityScale"});
     // Every Mitsuba parameter name is read.
     auto scene = scene_with(envmap_xml(good, R"(<float name="scale" value="1.5"/>
         <float name="gamma" value="1"/><boolean name="cache" value="false"/>

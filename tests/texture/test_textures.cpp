@@ -113,15 +113,16 @@ TEST(Bitmap, WrapModes) {
         Spectrum at_left_edge, at_beyond;
     };
     const Case cases[] = {
-        {WrapMode::Repeat, (A + B) * 0.5, A},  // -1 -> 1; 1.25 -> 0.25
-        {WrapMode::Clamp, A, B},               // clamped to the edge texels
-        {WrapMode::Mirror, A, B},              // -1 -> 0; x = 2 -> 1
+        {WrapMode::Repeat, (A + B) * 0.5, A}, // -1 -> 1; 1.25 -> 0.25
+        {WrapMode::Clamp, A, B},              // clamped to the edge texels
+        {WrapMode::Mirror, A, B},             // -1 -> 0; x = 2 -> 1
         {WrapMode::Zero, A * 0.5, Spectrum(0)},
         {WrapMode::One, (A + Spectrum(1)) * 0.5, Spectrum(1)},
     };
     for (const Case &c : cases) {
         const BitmapTexture t = bitmap_2x2(c.mode, WrapMode::Clamp);
-        expect_spectrum(t.lookup(left_edge), c.at_left_edge, 1e-6, fmt::format("mode {}", int(c.mode)));
+        expect_spectrum(t.lookup(left_edge), c.at_left_edge, 1e-6,
+                        fmt::format("mode {}", int(c.mode)));
         expect_spectrum(t.lookup(beyond), c.at_beyond, 1e-6, fmt::format("mode {}", int(c.mode)));
     }
     // Mirror over a full period: u in [1, 2] reads the image backwards.
@@ -138,7 +139,8 @@ TEST(Bitmap, UVTransformAndMean) {
     UVTransform t;
     t.scale = Vec2(0.5, 2);
     t.offset = Vec2(0.25, -0.5);
-    const BitmapTexture tex = bitmap_2x2(WrapMode::Clamp, WrapMode::Clamp, TextureFilter::Nearest, t);
+    const BitmapTexture tex =
+        bitmap_2x2(WrapMode::Clamp, WrapMode::Clamp, TextureFilter::Nearest, t);
     // (u, v) = (1, 0.5) -> (0.75, 0.5): pixel (1, 1).
     expect_spectrum(tex.eval(at_uv(1, 0.5)), D);
     // (0, 0.4) -> (0.25, 0.3): pixel (0, 0).
@@ -158,7 +160,9 @@ TEST(Bitmap, EightBitDecodingAndGammaOverride) {
     std::unique_ptr<Scene> keep;
     auto value = [&](const std::string &extra) {
         TexturePtr t = load_texture(fmt::format(R"(<texture type="bitmap" name="radiance">
-            <string name="filename" value="{}"/>{}</texture>)", png, extra), keep);
+            <string name="filename" value="{}"/>{}</texture>)",
+                                                png, extra),
+                                    keep);
         return t->eval(at_uv(0.5, 0.5));
     };
     // Default: sRGB.
@@ -189,14 +193,17 @@ TEST(Bitmap, FloatImagesAreLinearAndLoaderReadsEveryParameter) {
         <boolean name="cache" value="false"/>
         <float name="uoffset" value="0.5"/><float name="voffset" value="0"/>
         <float name="uscale" value="1"/><float name="vscale" value="1"/>
-      </texture>)", exr), keep);
+      </texture>)",
+                                            exr),
+                                keep);
     expect_spectrum(t->eval(at_uv(0.1, 0.1)), B); // u + 0.5
     expect_spectrum(t->eval(at_uv(0.6, 0.1)), Spectrum(0));
     expect_spectrum(t->eval(at_uv(0.1, 1.1)), Spectrum(1));
     expect_spectrum(t->mean(), (A + B + C + D) * 0.25);
     // wrapMode sets both axes; the default filter (ewa) is a bilinear lookup.
     t = load_texture(fmt::format(R"(<texture type="bitmap" name="radiance">
-        <string name="filename" value="{}"/><string name="wrapMode" value="mirror"/></texture>)", exr),
+        <string name="filename" value="{}"/><string name="wrapMode" value="mirror"/></texture>)",
+                                 exr),
                      keep);
     expect_spectrum(t->eval(at_uv(0.5, 0.5)), (A + B + C + D) * 0.25);
     expect_spectrum(t->eval(at_uv(-0.25, -0.25)), A);
@@ -212,21 +219,26 @@ TEST(Bitmap, BadInputNamesFileAndLine) {
     const std::string bad = (dir / "corrupt.png").string();
     std::ofstream(bad) << "\x89PNG\r\n\x1a\n this is not a PNG body";
     expect_error(fmt::format(R"(<texture type="bitmap" name="radiance">
-        <string name="filename" value="{}"/></texture>)", bad),
+        <string name="filename" value="{}"/></texture>)",
+                             bad),
                  {"tex.xml:5", "corrupt.png"});
     const std::string good = (dir / "good.exr").string();
     write_image(image_2x2(), good);
     expect_error(fmt::format(R"(<texture type="bitmap" name="radiance">
-        <string name="filename" value="{}"/><string name="wrapMode" value="wobble"/></texture>)", good),
+        <string name="filename" value="{}"/><string name="wrapMode" value="wobble"/></texture>)",
+                             good),
                  {"tex.xml:5", "wrapMode", "wobble"});
     expect_error(fmt::format(R"(<texture type="bitmap" name="radiance">
-        <string name="filename" value="{}"/><string name="filterType" value="cubic"/></texture>)", good),
+        <string name="filename" value="{}"/><string name="filterType" value="cubic"/></texture>)",
+                             good),
                  {"filterType", "cubic"});
     expect_error(fmt::format(R"(<texture type="bitmap" name="radiance">
-        <string name="filename" value="{}"/><float name="gamma" value="-2"/></texture>)", good),
+        <string name="filename" value="{}"/><float name="gamma" value="-2"/></texture>)",
+                             good),
                  {"gamma", "-2"});
     expect_error(fmt::format(R"(<texture type="bitmap" name="radiance">
-        <string name="filename" value="{}"/><float name="wobble" value="1"/></texture>)", good),
+        <string name="filename" value="{}"/><float name="wobble" value="1"/></texture>)",
+                             good),
                  {"wobble", "not used"});
 }
 
@@ -252,7 +264,8 @@ TEST(Checkerboard, LoaderParametersAsInTheTeapotScene) {
         <rgb name="color0" value="0.725, 0.71, 0.68"/>
         <float name="uoffset" value="0"/><float name="voffset" value="0"/>
         <float name="uscale" value="10"/><float name="vscale" value="10"/>
-      </texture>)", keep);
+      </texture>)",
+                                keep);
     const Spectrum c0(0.725, 0.71, 0.68), c1(0.325, 0.31, 0.25);
     // uv scaled by 10: (0.01, 0.01) -> (0.1, 0.1), cell (0, 0); (0.06, 0.01) -> cell (1, 0).
     expect_spectrum(t->eval(at_uv(0.01, 0.01)), c0);
@@ -263,8 +276,9 @@ TEST(Checkerboard, LoaderParametersAsInTheTeapotScene) {
     t = load_texture(R"(<texture name="radiance" type="checkerboard"/>)", keep);
     expect_spectrum(t->eval(at_uv(0.25, 0.25)), Spectrum(0.4));
     expect_spectrum(t->eval(at_uv(0.75, 0.25)), Spectrum(0.2));
-    expect_error(R"(<texture name="radiance" type="checkerboard"><float name="uscale" value="nan"/></texture>)",
-                 {"uscale"});
+    expect_error(
+        R"(<texture name="radiance" type="checkerboard"><float name="uscale" value="nan"/></texture>)",
+        {"uscale"});
 }
 
 TEST(Scale, ScalesNestedTextureOrValue) {
@@ -272,16 +286,20 @@ TEST(Scale, ScalesNestedTextureOrValue) {
     TexturePtr t = load_texture(R"(<texture name="radiance" type="scale">
         <float name="scale" value="0.5"/>
         <texture type="checkerboard"><rgb name="color0" value="2, 4, 6"/></texture>
-      </texture>)", keep);
+      </texture>)",
+                                keep);
     expect_spectrum(t->eval(at_uv(0.25, 0.25)), Spectrum(1, 2, 3));
     expect_spectrum(t->eval(at_uv(0.75, 0.25)), Spectrum(0.1));
     expect_spectrum(t->mean(), (Spectrum(1, 2, 3) + Spectrum(0.1)) * 0.5);
     t = load_texture(R"(<texture name="radiance" type="scale">
-        <rgb name="scale" value="1, 2, 3"/><spectrum name="value" value="0.5"/></texture>)", keep);
+        <rgb name="scale" value="1, 2, 3"/><spectrum name="value" value="0.5"/></texture>)",
+                     keep);
     expect_spectrum(t->eval(at_uv(0.3, 0.3)), Spectrum(0.5, 1, 1.5));
     EXPECT_TRUE(t->is_constant());
     expect_error(R"(<texture name="radiance" type="scale"><float name="scale" value="-1"/>
-        <texture type="checkerboard"/></texture>)", {"scale", "positive"});
-    expect_error(R"(<texture name="radiance" type="scale"><float name="scale" value="2"/></texture>)",
-                 {"nested texture"});
+        <texture type="checkerboard"/></texture>)",
+                 {"scale", "positive"});
+    expect_error(
+        R"(<texture name="radiance" type="scale"><float name="scale" value="2"/></texture>)",
+        {"nested texture"});
 }

@@ -38,8 +38,7 @@ public:
             cdf[0] = 0;
             for (int u = 0; u < nu; ++u) cdf[u + 1] = cdf[u] + m_func[size_t(v) * nu + u];
             const Float row_sum = cdf[nu];
-            for (int u = 1; u <= nu; ++u)
-                cdf[u] = row_sum > 0 ? cdf[u] / row_sum : Float(u) / nu;
+            for (int u = 1; u <= nu; ++u) cdf[u] = row_sum > 0 ? cdf[u] / row_sum : Float(u) / nu;
             m_cdf_marg[v + 1] = m_cdf_marg[v] + row_sum;
         }
         m_sum = m_cdf_marg[nv];

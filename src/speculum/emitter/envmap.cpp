@@ -21,7 +21,8 @@ EnvironmentMap::EnvironmentMap(Image image, const Transform &to_world, Float sca
     // v clamps, as the lookup).
     std::vector<Float> lum(size_t(w) * h), row_filtered(size_t(w) * h), weights(size_t(w) * h);
     for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) lum[size_t(y) * w + x] = std::max(0.0, m_image.rgb(x, y).luminance());
+        for (int x = 0; x < w; ++x)
+            lum[size_t(y) * w + x] = std::max(0.0, m_image.rgb(x, y).luminance());
     for (int y = 0; y < h; ++y)
         for (int x = 0; x < w; ++x) {
             const Float l = lum[size_t(y) * w + (x + w - 1) % w], c = lum[size_t(y) * w + x],
@@ -78,7 +79,9 @@ Spectrum EnvironmentMap::lookup(const Vec2 &uv) const {
     return v * m_scale;
 }
 
-Spectrum EnvironmentMap::eval_environment(const Vec3 &d) const { return lookup(uv_of(d)); }
+Spectrum EnvironmentMap::eval_environment(const Vec3 &d) const {
+    return lookup(uv_of(d));
+}
 
 Float EnvironmentMap::pdf_environment(const Vec3 &, const Vec3 &d) const {
     const Vec2 uv = uv_of(d);
@@ -123,8 +126,8 @@ std::optional<EmitterRaySample> EnvironmentMap::sample_ray(const Vec2 &u_pos,
 }
 
 std::string EnvironmentMap::to_string() const {
-    return fmt::format("envmap ('{}', {}x{}, scale {})", m_name, m_image.width(),
-                       m_image.height(), m_scale);
+    return fmt::format("envmap ('{}', {}x{}, scale {})", m_name, m_image.width(), m_image.height(),
+                       m_scale);
 }
 
 } // namespace speculum

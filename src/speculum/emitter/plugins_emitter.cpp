@@ -19,7 +19,8 @@ namespace {
 Spectrum read_power(const Properties &p, const std::string &name, const Spectrum &def) {
     const Spectrum v = p.get_spectrum(name, def);
     if (!v.is_finite() || v.has_negative())
-        p.raise(name, fmt::format("must be finite and non-negative, got [{}, {}, {}]", v.r, v.g, v.b));
+        p.raise(name,
+                fmt::format("must be finite and non-negative, got [{}, {}, {}]", v.r, v.g, v.b));
     return v;
 }
 
@@ -32,10 +33,11 @@ void read_sampling_weight(const Properties &p, Emitter &e) {
 
 /// True if the linear part of `t` is a rotation (or reflection): orthonormal columns.
 bool is_rotation(const Transform &t, Float tol = 1e-3) {
-    const Vec3 a = t.vector(Vec3(1, 0, 0)), b = t.vector(Vec3(0, 1, 0)), c = t.vector(Vec3(0, 0, 1));
+    const Vec3 a = t.vector(Vec3(1, 0, 0)), b = t.vector(Vec3(0, 1, 0)),
+               c = t.vector(Vec3(0, 0, 1));
     return std::abs(norm(a) - 1) < tol && std::abs(norm(b) - 1) < tol &&
-           std::abs(norm(c) - 1) < tol && std::abs(dot(a, b)) < tol &&
-           std::abs(dot(a, c)) < tol && std::abs(dot(b, c)) < tol;
+           std::abs(norm(c) - 1) < tol && std::abs(dot(a, b)) < tol && std::abs(dot(a, c)) < tol &&
+           std::abs(dot(b, c)) < tol;
 }
 
 ObjectPtr make_spot(const Properties &p, const PluginContext &) {
@@ -111,13 +113,13 @@ ObjectPtr make_envmap(const Properties &p, const PluginContext &ctx) {
         throw SceneError(p.location_of("filename"), "envmap: " + e.bare_message());
     }
     if (img.count_nonfinite() > 0)
-        p.raise("filename", fmt::format("names an image with NaN or infinite values ('{}')",
-                                        file.string()));
-    auto e = std::make_shared<EnvironmentMap>(std::move(img), to_world, scale,
-                                              file.filename().string());
+        p.raise("filename",
+                fmt::format("names an image with NaN or infinite values ('{}')", file.string()));
+    auto e =
+        std::make_shared<EnvironmentMap>(std::move(img), to_world, scale, file.filename().string());
     if (!e->distribution().valid() && scale > 0)
-        p.raise("filename", fmt::format("names a completely black environment map ('{}')",
-                                        file.string()));
+        p.raise("filename",
+                fmt::format("names a completely black environment map ('{}')", file.string()));
     read_sampling_weight(p, *e);
     return e;
 }

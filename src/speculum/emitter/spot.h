@@ -2,6 +2,8 @@
 // Mitsuba 0.6's `spot`: a point light at the origin of its `toWorld` frame shining along +Z, of
 // maximum intensity `intensity` (W/sr) inside `beamWidth`, falling off linearly in angle to zero
 // at `cutoffAngle` (Mitsuba's falloffCurve); an optional texture is projected over the cone.
+// Beyond Mitsuba 0.6, the plugin also accepts `position` (as `point` does): the light then sits
+// at toWorld(position).
 
 #include "speculum/core/transform.h"
 #include "speculum/emitter/emitter.h"

@@ -42,20 +42,30 @@ namespace {
 bool wrap_index(int &i, int n, WrapMode mode, Float &border) {
     if (i >= 0 && i < n) return true;
     switch (mode) {
-    case WrapMode::Repeat: i = ((i % n) + n) % n; return true;
-    case WrapMode::Clamp: i = std::clamp(i, 0, n - 1); return true;
+    case WrapMode::Repeat:
+        i = ((i % n) + n) % n;
+        return true;
+    case WrapMode::Clamp:
+        i = std::clamp(i, 0, n - 1);
+        return true;
     case WrapMode::Mirror:
         i = ((i % (2 * n)) + 2 * n) % (2 * n);
         if (i >= n) i = 2 * n - i - 1;
         return true;
-    case WrapMode::Zero: border = 0; return false;
-    case WrapMode::One: border = 1; return false;
+    case WrapMode::Zero:
+        border = 0;
+        return false;
+    case WrapMode::One:
+        border = 1;
+        return false;
     }
     return true;
 }
 
 /// floor() as an int, saturating far outside the int range.
-int floor_to_int(Float x) { return int(std::clamp(std::floor(x), Float(-2e9), Float(2e9))); }
+int floor_to_int(Float x) {
+    return int(std::clamp(std::floor(x), Float(-2e9), Float(2e9)));
+}
 } // namespace
 
 Spectrum BitmapTexture::texel(int x, int y) const {

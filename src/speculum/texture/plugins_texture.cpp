@@ -22,7 +22,8 @@ std::string lower(std::string s) {
 WrapMode read_wrap_mode(const Properties &p, const std::string &name, const std::string &def) {
     const std::string v = p.get_string(name, def);
     if (auto m = parse_wrap_mode(v)) return *m;
-    p.raise(name, fmt::format("has unknown value '{}' (expected repeat, mirror, clamp, zero or one)", v));
+    p.raise(name,
+            fmt::format("has unknown value '{}' (expected repeat, mirror, clamp, zero or one)", v));
 }
 
 ObjectPtr make_bitmap(const Properties &p, const PluginContext &ctx) {
@@ -75,8 +76,7 @@ ObjectPtr make_scale(const Properties &p, const PluginContext &) {
     TexturePtr nested;
     for (const auto &o : p.objects()) {
         if (!o.object || o.object->kind() != ObjectKind::Texture) continue;
-        if (nested)
-            throw_scene_error(o.location, "scale: expects one nested texture, got several");
+        if (nested) throw_scene_error(o.location, "scale: expects one nested texture, got several");
         nested = std::dynamic_pointer_cast<Texture>(o.object);
     }
     p.mark_objects_used(ObjectKind::Texture);
