@@ -18,18 +18,23 @@ using namespace speculum;
 
 namespace {
 
-TexturePtr constant(const Spectrum &s) { return std::make_shared<ConstantTexture>(s); }
+TexturePtr constant(const Spectrum &s) {
+    return std::make_shared<ConstantTexture>(s);
+}
 
 Float fresnel(Float c, Float eta) {
     Float ct;
     return fresnel_dielectric(c, eta, ct);
 }
 
-std::shared_ptr<BSDF> diffuse(const Spectrum &rho) { return std::make_shared<Diffuse>(constant(rho)); }
+std::shared_ptr<BSDF> diffuse(const Spectrum &rho) {
+    return std::make_shared<Diffuse>(constant(rho));
+}
 
 std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
     const std::string xml = R"(<scene version="0.6.0"><sensor type="perspective"/>
-<shape type="sphere">)" + bsdf_xml + "</shape></scene>";
+<shape type="sphere">)" + bsdf_xml +
+                            "</shape></scene>";
     auto scene = load_scene_string(xml, "coating.xml");
     return scene->shapes().at(0)->bsdf_ptr();
 }
@@ -45,7 +50,8 @@ void expect_load_error(const std::string &bsdf_xml, std::initializer_list<std::s
     }
 }
 
-template <typename G> double integrate_cos(G g, int n = 4000) {
+template <typename G>
+double integrate_cos(G g, int n = 4000) {
     double sum = g(0.0) + g(1.0);
     for (int i = 1; i < n; ++i) sum += (i % 2 ? 4 : 2) * g(double(i) / n);
     return 2 * Pi * sum / (3 * n);
@@ -57,7 +63,9 @@ Vec3 direction(Float cos_theta, Float phi = 0.3) {
 }
 
 /// Cosine of the direction refracted into a medium of relative index eta.
-Float refracted_cos(Float c, Float eta) { return std::sqrt(1 - (1 - c * c) / (eta * eta)); }
+Float refracted_cos(Float c, Float eta) {
+    return std::sqrt(1 - (1 - c * c) / (eta * eta));
+}
 
 } // namespace
 
@@ -97,11 +105,14 @@ TEST(Coating, AnalyticValues) {
         for (Float co : {0.8, 0.15}) {
             const Vec3 wi = direction(ci, 0.2), wo = direction(co, 2.0);
             const Float cti = refracted_cos(ci, eta), cto = refracted_cos(co, eta);
-            const Float base = InvPi * (1 - fresnel(ci, eta)) * (1 - fresnel(co, eta)) / (eta * eta) * co;
+            const Float base =
+                InvPi * (1 - fresnel(ci, eta)) * (1 - fresnel(co, eta)) / (eta * eta) * co;
             const Spectrum f0 = clear.eval({}, si, wi, wo), f1 = tinted.eval({}, si, wi, wo);
             EXPECT_NEAR(f0.r, rho.r * base, 1e-12);
             for (int ch = 0; ch < 3; ++ch)
-                EXPECT_NEAR(f1[ch], rho[ch] * base * std::exp(-sigma[ch] * thickness * (1 / cti + 1 / cto)), 1e-12);
+                EXPECT_NEAR(f1[ch],
+                            rho[ch] * base * std::exp(-sigma[ch] * thickness * (1 / cti + 1 / cto)),
+                            1e-12);
         }
     }
 
@@ -110,7 +121,8 @@ TEST(Coating, AnalyticValues) {
     SmoothCoating white(eta, 1, constant(Spectrum(0)), constant(Spectrum(1)), diffuse(Spectrum(1)));
     for (Float ci : {0.95, 0.5, 0.1}) {
         const Vec3 wi = direction(ci);
-        const double a = integrate_cos([&](double c) { return white.eval({}, si, wi, direction(c, 1.7)).g; });
+        const double a =
+            integrate_cos([&](double c) { return white.eval({}, si, wi, direction(c, 1.7)).g; });
         const Float Fi = fresnel(ci, eta);
         EXPECT_NEAR(a + white.eval({}, si, wi, reflect_local(wi), Measure::Discrete).g,
                     Fi + (1 - Fi) * (1 - fresnel_diffuse_reflectance(1 / eta)), 2e-6);
@@ -124,7 +136,8 @@ TEST(Coating, ComponentsAndSamplingWeight) {
     EXPECT_EQ(c.lobes()[0].flags, BSDFFlags::DiffuseReflection); // nested first, as Mitsuba
     EXPECT_EQ(c.lobes()[1].flags, BSDFFlags::DeltaReflection);
     EXPECT_NEAR(c.specular_sampling_weight(), 0.5, 1e-12);
-    SmoothCoating tinted(1.5, 2, constant(Spectrum(0.1, 0.2, 0.3)), constant(Spectrum(1)), diffuse(Spectrum(0.5)));
+    SmoothCoating tinted(1.5, 2, constant(Spectrum(0.1, 0.2, 0.3)), constant(Spectrum(1)),
+                         diffuse(Spectrum(0.5)));
     const Float avg = (std::exp(-0.4) + std::exp(-0.8) + std::exp(-1.2)) / 3;
     EXPECT_NEAR(tinted.specular_sampling_weight(), 1 / (1 + avg), 1e-12);
 
@@ -153,9 +166,11 @@ TEST(CoatingXml, ParametersDefaultsAndErrors) {
     auto def = load_bsdf(R"(<bsdf type="coating"><bsdf type="diffuse"/></bsdf>)");
     ASSERT_TRUE(std::dynamic_pointer_cast<SmoothCoating>(def));
     const Float eta = 1.5046 / 1.000277; // bk7 / air
-    EXPECT_NEAR(def->eval({}, si, n, n, Measure::Discrete).r, std::pow((eta - 1) / (eta + 1), 2), 1e-12);
+    EXPECT_NEAR(def->eval({}, si, n, n, Measure::Discrete).r, std::pow((eta - 1) / (eta + 1), 2),
+                1e-12);
 
-    auto c = load_bsdf(R"(<bsdf type="coating"><float name="intIOR" value="1.8"/><string name="extIOR" value="vacuum"/>
+    auto c = load_bsdf(
+        R"(<bsdf type="coating"><float name="intIOR" value="1.8"/><string name="extIOR" value="vacuum"/>
   <float name="thickness" value="2"/><rgb name="sigmaA" value="0.5, 0, 0"/>
   <spectrum name="specularReflectance" value="0.5"/><bsdf type="diffuse"><spectrum name="reflectance" value="1"/></bsdf></bsdf>)");
     EXPECT_NEAR(c->eval({}, si, n, n, Measure::Discrete).r, 0.5 * std::pow(0.8 / 2.8, 2), 1e-12);
@@ -165,14 +180,18 @@ TEST(CoatingXml, ParametersDefaultsAndErrors) {
     expect_load_error(R"(<bsdf type="coating"/>)", {"coating.xml:", "nested BSDF"});
     expect_load_error(R"(<bsdf type="coating"><bsdf type="diffuse"/><bsdf type="diffuse"/></bsdf>)",
                       {"nested BSDF", "2"});
-    expect_load_error(R"(<bsdf type="coating"><string name="intIOR" value="kryptonite"/><bsdf type="diffuse"/></bsdf>)",
-                      {"intIOR", "kryptonite"});
-    expect_load_error(R"(<bsdf type="coating"><float name="intIOR" value="1.000277"/><bsdf type="diffuse"/></bsdf>)",
-                      {"intIOR", "differ"});
-    expect_load_error(R"(<bsdf type="coating"><float name="thickness" value="-1"/><bsdf type="diffuse"/></bsdf>)",
-                      {"thickness", "-1"});
-    expect_load_error(R"(<bsdf type="coating"><float name="sigmaA" value="-1"/><bsdf type="diffuse"/></bsdf>)",
-                      {"sigmaA"});
+    expect_load_error(
+        R"(<bsdf type="coating"><string name="intIOR" value="kryptonite"/><bsdf type="diffuse"/></bsdf>)",
+        {"intIOR", "kryptonite"});
+    expect_load_error(
+        R"(<bsdf type="coating"><float name="intIOR" value="1.000277"/><bsdf type="diffuse"/></bsdf>)",
+        {"intIOR", "differ"});
+    expect_load_error(
+        R"(<bsdf type="coating"><float name="thickness" value="-1"/><bsdf type="diffuse"/></bsdf>)",
+        {"thickness", "-1"});
+    expect_load_error(
+        R"(<bsdf type="coating"><float name="sigmaA" value="-1"/><bsdf type="diffuse"/></bsdf>)",
+        {"sigmaA"});
 }
 
 // --- coating over rough models, roughcoating ------------------------------------------------
@@ -198,9 +217,10 @@ TEST(CoatingBattery, OverRoughModels) {
     o.samples = 100000;
     o.test_count = 2;
     o.integration_res = 32;
-    EXPECT_TRUE(test::check_bsdf(SmoothCoating(1.5, 1, constant(Spectrum(0.2)), constant(Spectrum(1)),
-                                               rough_plastic(MicrofacetType::GGX, 0.3)),
-                                 "coating over roughplastic", o));
+    EXPECT_TRUE(
+        test::check_bsdf(SmoothCoating(1.5, 1, constant(Spectrum(0.2)), constant(Spectrum(1)),
+                                       rough_plastic(MicrofacetType::GGX, 0.3)),
+                         "coating over roughplastic", o));
     EXPECT_TRUE(test::check_bsdf(RoughCoating(1.5, microfacet(MicrofacetType::Beckmann, 0.2), 1,
                                               constant(Spectrum(0)), constant(Spectrum(1)),
                                               rough_plastic(MicrofacetType::Beckmann, 0.5)),
@@ -222,7 +242,8 @@ TEST(RoughCoatingBattery, EveryDistributionAndRoughness) {
                    Case{MicrofacetType::Phong, 0.3}}) {
         RoughCoating rc(1.6, microfacet(c.type, c.alpha), 0.5, constant(Spectrum(0.1, 0.4, 0.8)),
                         constant(Spectrum(0.9)), diffuse(Spectrum(0.8, 0.5, 0.3)));
-        EXPECT_TRUE(test::check_bsdf(rc, fmt::format("roughcoating {} {}", microfacet_type_name(c.type), c.alpha), o));
+        EXPECT_TRUE(test::check_bsdf(
+            rc, fmt::format("roughcoating {} {}", microfacet_type_name(c.type), c.alpha), o));
     }
 }
 
@@ -238,7 +259,8 @@ TEST(RoughCoating, SmoothLimitAndComponents) {
     for (Float ci : {0.9, 0.4})
         for (Float co : {0.8, 0.3}) {
             const Vec3 wi = direction(ci, 0.1), wo = direction(co, 2.5);
-            const Float a = rough.eval(nested_only, si, wi, wo).r, b = smooth.eval(nested_only, si, wi, wo).r;
+            const Float a = rough.eval(nested_only, si, wi, wo).r,
+                        b = smooth.eval(nested_only, si, wi, wo).r;
             EXPECT_NEAR(a, b, 5e-3 * b) << ci << " " << co;
         }
     ASSERT_EQ(rough.component_count(), 2u);
@@ -254,7 +276,8 @@ TEST(RoughCoating, SmoothLimitAndComponents) {
     double sum = 0;
     const int n = 20000;
     for (int i = 0; i < n; ++i) {
-        auto s = r2.sample(coat_only, si, wi, rng.next_double(), {rng.next_double(), rng.next_double()});
+        auto s =
+            r2.sample(coat_only, si, wi, rng.next_double(), {rng.next_double(), rng.next_double()});
         if (s) sum += s->weight.r;
     }
     EXPECT_NEAR(sum / n, fresnel(0.8, eta), 0.01);
@@ -263,7 +286,8 @@ TEST(RoughCoating, SmoothLimitAndComponents) {
 }
 
 TEST(RoughCoatingXml, ParametersDefaultsAndErrors) {
-    auto def = std::dynamic_pointer_cast<RoughCoating>(load_bsdf(R"(<bsdf type="roughcoating"><bsdf type="diffuse"/></bsdf>)"));
+    auto def = std::dynamic_pointer_cast<RoughCoating>(
+        load_bsdf(R"(<bsdf type="roughcoating"><bsdf type="diffuse"/></bsdf>)"));
     ASSERT_TRUE(def);
     EXPECT_EQ(def->microfacet().type, MicrofacetType::Beckmann);
     EXPECT_NEAR(def->microfacet().nominal_alpha(), 0.1, 1e-12);
@@ -281,11 +305,14 @@ TEST(RoughCoatingXml, ParametersDefaultsAndErrors) {
     EXPECT_NEAR(c->specular_sampling_weight(), 1 / (1 + std::exp(-0.6)), 1e-12);
     EXPECT_EQ(c->component_count(), 3u);
 
-    expect_load_error(R"(<bsdf type="roughcoating"><float name="alpha" value="-0.2"/><bsdf type="diffuse"/></bsdf>)",
-                      {"coating.xml:", "alpha", "-0.2"});
-    expect_load_error(R"(<bsdf type="roughcoating"><string name="distribution" value="gauss"/><bsdf type="diffuse"/></bsdf>)",
-                      {"distribution", "gauss"});
+    expect_load_error(
+        R"(<bsdf type="roughcoating"><float name="alpha" value="-0.2"/><bsdf type="diffuse"/></bsdf>)",
+        {"coating.xml:", "alpha", "-0.2"});
+    expect_load_error(
+        R"(<bsdf type="roughcoating"><string name="distribution" value="gauss"/><bsdf type="diffuse"/></bsdf>)",
+        {"distribution", "gauss"});
     expect_load_error(R"(<bsdf type="roughcoating"/>)", {"nested BSDF"});
-    expect_load_error(R"(<bsdf type="roughcoating"><string name="extIOR" value="mithril"/><bsdf type="diffuse"/></bsdf>)",
-                      {"extIOR", "mithril"});
+    expect_load_error(
+        R"(<bsdf type="roughcoating"><string name="extIOR" value="mithril"/><bsdf type="diffuse"/></bsdf>)",
+        {"extIOR", "mithril"});
 }

@@ -17,11 +17,14 @@ using namespace speculum;
 
 namespace {
 
-TexturePtr constant(const Spectrum &s) { return std::make_shared<ConstantTexture>(s); }
+TexturePtr constant(const Spectrum &s) {
+    return std::make_shared<ConstantTexture>(s);
+}
 
 std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
     const std::string xml = R"(<scene version="0.6.0"><sensor type="perspective"/>
-<shape type="sphere">)" + bsdf_xml + "</shape></scene>";
+<shape type="sphere">)" + bsdf_xml +
+                            "</shape></scene>";
     auto scene = load_scene_string(xml, "misc.xml");
     return scene->shapes().at(0)->bsdf_ptr();
 }
@@ -36,7 +39,8 @@ TEST(DiffTransBattery, StandardChecks) {
     // The battery's reciprocity check only looks at reflection; the symmetry of this
     // transmissive model is checked below.
     o.reciprocal = false;
-    EXPECT_TRUE(test::check_bsdf(DiffuseTransmitter(constant(Spectrum(0.9, 0.5, 0.1))), "difftrans", o));
+    EXPECT_TRUE(
+        test::check_bsdf(DiffuseTransmitter(constant(Spectrum(0.9, 0.5, 0.1))), "difftrans", o));
 }
 
 TEST(DiffTrans, SymmetricAcrossTheSheetAndAlbedo) {
@@ -52,8 +56,10 @@ TEST(DiffTrans, SymmetricAcrossTheSheetAndAlbedo) {
             const Spectrum fab = d.eval(ctx, si, a, b) / std::abs(b.z);
             const Spectrum fba = d.eval(ctx, si, b, a) / std::abs(a.z);
             EXPECT_NEAR(fab.g, fba.g, 1e-12);
-            if (a.z * b.z < 0) EXPECT_NEAR(fab.g, 0.5 * InvPi, 1e-12);
-            else EXPECT_EQ(fab.g, 0);
+            if (a.z * b.z < 0)
+                EXPECT_NEAR(fab.g, 0.5 * InvPi, 1e-12);
+            else
+                EXPECT_EQ(fab.g, 0);
         }
     }
     // Samples land on the far side with weight = transmittance (the albedo, exactly).
@@ -76,12 +82,15 @@ TEST(DiffTransXml, ParametersAndDefaults) {
     auto def = load_bsdf(R"(<bsdf type="difftrans"/>)");
     ASSERT_TRUE(std::dynamic_pointer_cast<DiffuseTransmitter>(def));
     EXPECT_NEAR(def->eval({}, si, up, down).r, 0.5 * InvPi, 1e-12); // default 0.5
-    auto t = load_bsdf(R"(<bsdf type="difftrans"><rgb name="transmittance" value="0.1, 0.2, 0.3"/></bsdf>)");
+    auto t = load_bsdf(
+        R"(<bsdf type="difftrans"><rgb name="transmittance" value="0.1, 0.2, 0.3"/></bsdf>)");
     EXPECT_NEAR(t->eval({}, si, up, down).b, 0.3 * InvPi, 1e-12);
-    EXPECT_THROW(load_bsdf(R"(<bsdf type="difftrans"><float name="reflectance" value="0.3"/></bsdf>)"),
-                 SceneError);
-    EXPECT_THROW(load_bsdf(R"(<bsdf type="difftrans"><float name="transmittance" value="-0.3"/></bsdf>)"),
-                 SceneError);
+    EXPECT_THROW(
+        load_bsdf(R"(<bsdf type="difftrans"><float name="reflectance" value="0.3"/></bsdf>)"),
+        SceneError);
+    EXPECT_THROW(
+        load_bsdf(R"(<bsdf type="difftrans"><float name="transmittance" value="-0.3"/></bsdf>)"),
+        SceneError);
 }
 
 // --- null -----------------------------------------------------------------------------------
@@ -104,7 +113,8 @@ TEST(Null, PassesStraightThrough) {
         const BSDFContext ctx{mode};
         for (int i = 0; i < 100; ++i) {
             const Vec3 wi = warp::square_to_uniform_sphere({rng.next_double(), rng.next_double()});
-            auto s = n.sample(ctx, si, wi, rng.next_double(), {rng.next_double(), rng.next_double()});
+            auto s =
+                n.sample(ctx, si, wi, rng.next_double(), {rng.next_double(), rng.next_double()});
             ASSERT_TRUE(s);
             EXPECT_EQ(s->wo, -wi);
             EXPECT_EQ(s->measure, Measure::Discrete);
@@ -127,5 +137,6 @@ TEST(Null, PassesStraightThrough) {
 
 TEST(NullXml, Loads) {
     EXPECT_TRUE(std::dynamic_pointer_cast<NullBSDF>(load_bsdf(R"(<bsdf type="null"/>)")));
-    EXPECT_THROW(load_bsdf(R"(<bsdf type="null"><float name="alpha" value="0.3"/></bsdf>)"), SceneError);
+    EXPECT_THROW(load_bsdf(R"(<bsdf type="null"><float name="alpha" value="0.3"/></bsdf>)"),
+                 SceneError);
 }

@@ -17,7 +17,9 @@ using namespace speculum;
 
 namespace {
 
-TexturePtr constant(const Spectrum &s) { return std::make_shared<ConstantTexture>(s); }
+TexturePtr constant(const Spectrum &s) {
+    return std::make_shared<ConstantTexture>(s);
+}
 
 Float fresnel(Float c, Float eta) {
     Float ct;
@@ -27,7 +29,8 @@ Float fresnel(Float c, Float eta) {
 /// The BSDF of the one shape of a scene made of `bsdf_xml`.
 std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
     const std::string xml = R"(<scene version="0.6.0"><sensor type="perspective"/>
-<shape type="sphere">)" + bsdf_xml + "</shape></scene>";
+<shape type="sphere">)" + bsdf_xml +
+                            "</shape></scene>";
     auto scene = load_scene_string(xml, "plastic.xml");
     return scene->shapes().at(0)->bsdf_ptr();
 }
@@ -46,7 +49,8 @@ void expect_load_error(const std::string &bsdf_xml, std::initializer_list<std::s
 
 /// Integral over the hemisphere of a function of cos(theta) only: 2 pi int_0^1 g(c) dc
 /// (composite Simpson).
-template <typename G> double integrate_cos(G g, int n = 4000) {
+template <typename G>
+double integrate_cos(G g, int n = 4000) {
     double sum = g(0.0) + g(1.0);
     for (int i = 1; i < n; ++i) sum += (i % 2 ? 4 : 2) * g(double(i) / n);
     return 2 * Pi * sum / (3 * n);
@@ -68,7 +72,8 @@ TEST(FresnelDiffuse, MatchesFitAndReciprocityIdentity) {
         const Float ie = 1 / eta;
         const Float fit = 0.919317 - 3.4793 * ie + 6.75335 * ie * ie - 7.80989 * std::pow(ie, 3) +
                           4.98554 * std::pow(ie, 4) - 1.36881 * std::pow(ie, 5);
-        const Float ext = fresnel_diffuse_reflectance(eta), inner = fresnel_diffuse_reflectance(1 / eta);
+        const Float ext = fresnel_diffuse_reflectance(eta),
+                    inner = fresnel_diffuse_reflectance(1 / eta);
         EXPECT_NEAR(ext, fit, 2e-3 * fit);
         // Reciprocity of the interface: n^2 (1 - Fdr(1/n)) = 1 - Fdr(n) (exact).
         EXPECT_NEAR(eta * eta * (1 - inner), 1 - ext, 1e-8);
@@ -84,18 +89,18 @@ TEST(PlasticBattery, StandardChecks) {
     test::BSDFCheckOptions o;
     o.incident_cos = {0.95, 0.6, 0.2};
     o.test_count = 4;
-    EXPECT_TRUE(test::check_bsdf(SmoothPlastic(1.49 / 1.000277, constant(Spectrum(1)),
-                                               constant(Spectrum(0.5)), false),
-                                 "plastic default", o));
-    EXPECT_TRUE(test::check_bsdf(SmoothPlastic(1.9, constant(Spectrum(1)),
-                                               constant(Spectrum(0.9, 0.4, 0.05)), true),
-                                 "plastic nonlinear", o));
-    EXPECT_TRUE(test::check_bsdf(SmoothPlastic(1.33, constant(Spectrum(0.5)),
-                                               constant(Spectrum(0.0)), false),
-                                 "plastic black base", o));
-    EXPECT_TRUE(test::check_bsdf(SmoothPlastic(1.5, constant(Spectrum(0.0)),
-                                               constant(Spectrum(0.8)), false),
-                                 "plastic no specular", o));
+    EXPECT_TRUE(test::check_bsdf(
+        SmoothPlastic(1.49 / 1.000277, constant(Spectrum(1)), constant(Spectrum(0.5)), false),
+        "plastic default", o));
+    EXPECT_TRUE(test::check_bsdf(
+        SmoothPlastic(1.9, constant(Spectrum(1)), constant(Spectrum(0.9, 0.4, 0.05)), true),
+        "plastic nonlinear", o));
+    EXPECT_TRUE(test::check_bsdf(
+        SmoothPlastic(1.33, constant(Spectrum(0.5)), constant(Spectrum(0.0)), false),
+        "plastic black base", o));
+    EXPECT_TRUE(test::check_bsdf(
+        SmoothPlastic(1.5, constant(Spectrum(0.0)), constant(Spectrum(0.8)), false),
+        "plastic no specular", o));
 }
 
 TEST(Plastic, NormalIncidenceSpecularIsFresnel) {
@@ -127,9 +132,11 @@ TEST(Plastic, AlbedoMatchesInternalScatteringSeries) {
         for (Float ci : {0.9, 0.5, 0.1}) {
             const Vec3 wi = direction(ci);
             const Float Fi = fresnel(ci, eta);
-            const double a = integrate_cos([&](double c) { return p.eval({}, si, wi, direction(c, 1.1)).r; });
+            const double a =
+                integrate_cos([&](double c) { return p.eval({}, si, wi, direction(c, 1.1)).r; });
             const Float fdr = p.fdr_int();
-            const Float expect = nonlinear ? rho.r * (1 - Fi) * (1 - fdr) / (1 - rho.r * fdr) : rho.r * (1 - Fi);
+            const Float expect =
+                nonlinear ? rho.r * (1 - Fi) * (1 - fdr) / (1 - rho.r * fdr) : rho.r * (1 - Fi);
             EXPECT_NEAR(a, expect, 1e-6) << "nonlinear " << nonlinear << " cos " << ci;
             const Spectrum spec = p.eval({}, si, wi, reflect_local(wi), Measure::Discrete);
             EXPECT_NEAR(spec.r, Fi, 1e-12);
@@ -160,7 +167,9 @@ TEST(Plastic, SpecularChosenWithMitsubaProbability) {
     EXPECT_NEAR(spec, n * ps, 5 * std::sqrt(n * ps * (1 - ps)));
     EXPECT_NEAR(p.pdf({}, si, wi, reflect_local(wi), Measure::Discrete), ps, 1e-12);
     // A matched interface never samples the (empty) specular lobe.
-    EXPECT_EQ(SmoothPlastic(1.0, constant(Spectrum(1)), constant(rho), false).specular_sampling_weight(), 0);
+    EXPECT_EQ(
+        SmoothPlastic(1.0, constant(Spectrum(1)), constant(rho), false).specular_sampling_weight(),
+        0);
 }
 
 TEST(Plastic, OneSided) {
@@ -199,8 +208,8 @@ TEST(PlasticXml, ParametersDefaultsAndErrors) {
     EXPECT_NEAR(named->eval({}, si, n, n, Measure::Discrete).r,
                 0.5 * fresnel_dielectric(1, 1.5046 / 1.3330, ct), 1e-12);
 
-    auto numeric = std::dynamic_pointer_cast<SmoothPlastic>(
-        load_bsdf(R"(<bsdf type="plastic"><float name="intIOR" value="1.7"/><float name="extIOR" value="1.1"/></bsdf>)"));
+    auto numeric = std::dynamic_pointer_cast<SmoothPlastic>(load_bsdf(
+        R"(<bsdf type="plastic"><float name="intIOR" value="1.7"/><float name="extIOR" value="1.1"/></bsdf>)"));
     ASSERT_TRUE(numeric);
     EXPECT_NEAR(numeric->interface_eta(), 1.7 / 1.1, 1e-12);
 
@@ -208,8 +217,9 @@ TEST(PlasticXml, ParametersDefaultsAndErrors) {
                       {"plastic.xml:", "intIOR", "unobtainium"});
     expect_load_error(R"(<bsdf type="plastic"><float name="extIOR" value="-1"/></bsdf>)",
                       {"extIOR", "-1"});
-    expect_load_error(R"(<bsdf type="plastic"><float name="diffuseReflectance" value="-0.5"/></bsdf>)",
-                      {"diffuseReflectance"});
+    expect_load_error(
+        R"(<bsdf type="plastic"><float name="diffuseReflectance" value="-0.5"/></bsdf>)",
+        {"diffuseReflectance"});
     expect_load_error(R"(<bsdf type="plastic"><float name="roughness" value="0.1"/></bsdf>)",
                       {"roughness"});
 }
@@ -218,7 +228,8 @@ TEST(PlasticXml, ParametersDefaultsAndErrors) {
 
 TEST(RoughTransmittance, SmoothLimitIsFresnel) {
     const Float eta = 1.5;
-    for (MicrofacetType type : {MicrofacetType::Beckmann, MicrofacetType::GGX, MicrofacetType::Phong}) {
+    for (MicrofacetType type :
+         {MicrofacetType::Beckmann, MicrofacetType::GGX, MicrofacetType::Phong}) {
         SCOPED_TRACE(microfacet_type_name(type));
         RoughTransmittance ext(type, eta, 0.005), inner(type, 1 / eta, 0.005);
         for (Float c : {0.95, 0.6, 0.3}) {
@@ -245,7 +256,8 @@ TEST(RoughTransmittance, MatchesMonteCarloOfTheRoughDielectricBtdf) {
             const int n = 200000;
             double sum = 0, sum2 = 0;
             for (int i = 0; i < n; ++i) {
-                Vec3 wo = warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
+                Vec3 wo =
+                    warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
                 wo.z = -wo.z;
                 Vec3 h = normalize(wi + wo * eta) * -1;
                 if (h.z < 0) h = h * -1;
@@ -253,7 +265,8 @@ TEST(RoughTransmittance, MatchesMonteCarloOfTheRoughDielectricBtdf) {
                 double v = 0;
                 if (ih > 0 && oh < 0) {
                     const Float den = ih + eta * oh;
-                    v = ih * std::abs(oh) * (1 - fresnel(ih, eta)) * distr.D(h) * distr.G(wi, wo, h) * eta * eta /
+                    v = ih * std::abs(oh) * (1 - fresnel(ih, eta)) * distr.D(h) *
+                        distr.G(wi, wo, h) * eta * eta /
                         (c * den * den); // f_t |cos wo|, importance form
                 }
                 v *= 2 * Pi;
@@ -262,7 +275,8 @@ TEST(RoughTransmittance, MatchesMonteCarloOfTheRoughDielectricBtdf) {
             }
             const double mean = sum / n, se = std::sqrt((sum2 / n - mean * mean) / n);
             EXPECT_NEAR(table.eval(c, alpha), mean, 5 * se + 2e-3) << "cos " << c << " se " << se;
-            EXPECT_NEAR(RoughTransmittance::integrate(type, eta, alpha, c, 96), mean, 5 * se + 1e-3);
+            EXPECT_NEAR(RoughTransmittance::integrate(type, eta, alpha, c, 96), mean,
+                        5 * se + 1e-3);
         }
     }
 }
@@ -271,8 +285,8 @@ TEST(RoughTransmittance, TableOverRoughnessInterpolates) {
     RoughTransmittance table(MicrofacetType::GGX, 1.5, 0, 4);
     for (Float alpha : {0.07, 0.3, 0.9})
         for (Float c : {0.9, 0.45, 0.12})
-            EXPECT_NEAR(table.eval(c, alpha), RoughTransmittance::integrate(MicrofacetType::GGX, 1.5, alpha, c, 64),
-                        5e-3)
+            EXPECT_NEAR(table.eval(c, alpha),
+                        RoughTransmittance::integrate(MicrofacetType::GGX, 1.5, alpha, c, 64), 5e-3)
                 << alpha << " " << c;
     // Reciprocity of the rough interface: Td(1/eta) = Td(eta) / eta^2 (what roughplastic uses
     // for its internal diffuse reflectance).
@@ -301,36 +315,42 @@ TEST(RoughPlasticBattery, EveryDistributionAndRoughness) {
     o.samples = 100000;
     o.test_count = 9;
     o.integration_res = 32;
-    for (MicrofacetType type : {MicrofacetType::Beckmann, MicrofacetType::GGX, MicrofacetType::Phong}) {
+    for (MicrofacetType type :
+         {MicrofacetType::Beckmann, MicrofacetType::GGX, MicrofacetType::Phong}) {
         for (Float alpha : {0.05, 0.3, 0.7}) {
             RoughPlastic p(1.49 / 1.000277, microfacet(type, alpha), constant(Spectrum(1)),
                            constant(Spectrum(0.7, 0.4, 0.1)), alpha > 0.5);
-            EXPECT_TRUE(test::check_bsdf(p, fmt::format("roughplastic {} {}", microfacet_type_name(type), alpha), o));
+            EXPECT_TRUE(test::check_bsdf(
+                p, fmt::format("roughplastic {} {}", microfacet_type_name(type), alpha), o));
         }
     }
     // All-normals sampling.
     o.test_count = 1;
-    EXPECT_TRUE(test::check_bsdf(RoughPlastic(1.8, microfacet(MicrofacetType::Beckmann, 0.2, false),
-                                              constant(Spectrum(0.8)), constant(Spectrum(0.5)), false),
-                                 "roughplastic beckmann all normals", o));
+    EXPECT_TRUE(
+        test::check_bsdf(RoughPlastic(1.8, microfacet(MicrofacetType::Beckmann, 0.2, false),
+                                      constant(Spectrum(0.8)), constant(Spectrum(0.5)), false),
+                         "roughplastic beckmann all normals", o));
 }
 
 TEST(RoughPlastic, SmoothLimitAndLobeProbability) {
     const SurfaceInteraction si = test::flat_interaction();
     const Float eta = 1.6;
     const Spectrum rho(0.6, 0.3, 0.2);
-    RoughPlastic rough(eta, microfacet(MicrofacetType::GGX, 0.002), constant(Spectrum(1)), constant(rho), false);
+    RoughPlastic rough(eta, microfacet(MicrofacetType::GGX, 0.002), constant(Spectrum(1)),
+                       constant(rho), false);
     SmoothPlastic smooth(eta, constant(Spectrum(1)), constant(rho), false);
     BSDFContext diffuse_only;
     diffuse_only.component = 1;
     for (Float ci : {0.9, 0.4})
         for (Float co : {0.8, 0.2}) {
             const Vec3 wi = direction(ci, 0.1), wo = direction(co, 2.5);
-            EXPECT_NEAR(rough.eval(diffuse_only, si, wi, wo).r, smooth.eval(diffuse_only, si, wi, wo).r,
+            EXPECT_NEAR(rough.eval(diffuse_only, si, wi, wo).r,
+                        smooth.eval(diffuse_only, si, wi, wo).r,
                         5e-3 * smooth.eval(diffuse_only, si, wi, wo).r);
         }
     // P(glossy) = reallocated (1 - T(cos wi)).
-    RoughPlastic p(eta, microfacet(MicrofacetType::Beckmann, 0.3), constant(Spectrum(1)), constant(rho), false);
+    RoughPlastic p(eta, microfacet(MicrofacetType::Beckmann, 0.3), constant(Spectrum(1)),
+                   constant(rho), false);
     const Float w = 1 / (1 + rho.luminance());
     EXPECT_NEAR(p.specular_sampling_weight(), w, 1e-12);
     const Vec3 wi = direction(0.5);
@@ -341,11 +361,14 @@ TEST(RoughPlastic, SmoothLimitAndLobeProbability) {
     int glossy = 0;
     for (int i = 0; i < n; ++i) {
         auto s = p.sample({}, si, wi, rng.next_double(), {rng.next_double(), rng.next_double()});
-        if (s) glossy += s->sampled_component == 0;
-        else glossy += 1; // a glossy sample below the horizon is dropped
+        if (s)
+            glossy += s->sampled_component == 0;
+        else
+            glossy += 1; // a glossy sample below the horizon is dropped
     }
     EXPECT_NEAR(glossy, n * ps, 5 * std::sqrt(n * ps * (1 - ps)) + 0.01 * n);
-    EXPECT_NEAR(p.diffuse_reflectance(si).r, rho.r * p.external_transmittance().eval_diffuse(0.3), 1e-12);
+    EXPECT_NEAR(p.diffuse_reflectance(si).r, rho.r * p.external_transmittance().eval_diffuse(0.3),
+                1e-12);
     EXPECT_NEAR(p.lobes()[0].roughness, 0.3, 1e-12);
 }
 
@@ -367,13 +390,18 @@ TEST(RoughPlasticXml, ParametersDefaultsAndErrors) {
     EXPECT_FALSE(g->microfacet().sample_visible);
     EXPECT_NEAR(g->interface_eta(), 1.575 / 1.000277, 1e-12);
 
-    expect_load_error(R"(<bsdf type="roughplastic"><float name="alpha" value="-0.1"/></bsdf>)", {"alpha", "-0.1"});
-    expect_load_error(R"(<bsdf type="roughplastic"><string name="distribution" value="cauchy"/></bsdf>)",
-                      {"distribution", "cauchy"});
-    expect_load_error(R"(<bsdf type="roughplastic"><float name="alphaU" value="0.1"/><float name="alphaV" value="0.3"/></bsdf>)",
-                      {"alphaU", "anisotropic"});
-    expect_load_error(R"(<bsdf type="roughplastic"><string name="intIOR" value="adamantium"/></bsdf>)",
-                      {"intIOR", "adamantium"});
-    expect_load_error(R"(<bsdf type="roughplastic"><float name="intIOR" value="1"/><float name="extIOR" value="1"/></bsdf>)",
-                      {"intIOR", "differ"});
+    expect_load_error(R"(<bsdf type="roughplastic"><float name="alpha" value="-0.1"/></bsdf>)",
+                      {"alpha", "-0.1"});
+    expect_load_error(
+        R"(<bsdf type="roughplastic"><string name="distribution" value="cauchy"/></bsdf>)",
+        {"distribution", "cauchy"});
+    expect_load_error(
+        R"(<bsdf type="roughplastic"><float name="alphaU" value="0.1"/><float name="alphaV" value="0.3"/></bsdf>)",
+        {"alphaU", "anisotropic"});
+    expect_load_error(
+        R"(<bsdf type="roughplastic"><string name="intIOR" value="adamantium"/></bsdf>)",
+        {"intIOR", "adamantium"});
+    expect_load_error(
+        R"(<bsdf type="roughplastic"><float name="intIOR" value="1"/><float name="extIOR" value="1"/></bsdf>)",
+        {"intIOR", "differ"});
 }

@@ -13,7 +13,9 @@ namespace {
 /// DeltaEpsilon].
 constexpr Float DeltaEpsilon = 1e-4;
 
-Float sign_of(Float v) { return v < 0 ? -1 : 1; }
+Float sign_of(Float v) {
+    return v < 0 ? -1 : 1;
+}
 
 /// Which parts of a coating a query asks for: its own lobe (component `own`) and/or the nested
 /// model's lobes (components below `own`).
@@ -81,7 +83,8 @@ Spectrum SmoothCoating::eval_model(const BSDFContext &ctx, const SurfaceInteract
     if (measure == Measure::Discrete && parts.own &&
         std::abs(dot(reflect_local(wi), wo) - 1) <= DeltaEpsilon) {
         Float cos_t;
-        result += m_specular_reflectance->eval(si) * fresnel_dielectric(std::abs(wi.z), m_eta, cos_t);
+        result +=
+            m_specular_reflectance->eval(si) * fresnel_dielectric(std::abs(wi.z), m_eta, cos_t);
     }
 
     // The nested model between the two refractions.
@@ -99,8 +102,8 @@ Spectrum SmoothCoating::eval_model(const BSDFContext &ctx, const SurfaceInteract
     return result;
 }
 
-Float SmoothCoating::pdf_model(const BSDFContext &ctx, const SurfaceInteraction &si,
-                               const Vec3 &wi, const Vec3 &wo, Measure measure) const {
+Float SmoothCoating::pdf_model(const BSDFContext &ctx, const SurfaceInteraction &si, const Vec3 &wi,
+                               const Vec3 &wo, Measure measure) const {
     const CoatingParts parts =
         coating_parts(ctx, BSDFFlags::DeltaReflection, m_coating_component, m_nested->flags());
     Float R12;
@@ -188,7 +191,8 @@ RoughCoating::RoughCoating(Float eta, MicrofacetParams microfacet, Float thickne
                            TexturePtr sigma_a, TexturePtr specular_reflectance, BSDFPtr nested)
     : m_eta(eta), m_inv_eta(1 / eta), m_microfacet(std::move(microfacet)), m_thickness(thickness),
       m_sigma_a(std::move(sigma_a)), m_specular_reflectance(std::move(specular_reflectance)),
-      m_nested(std::move(nested)), m_transmittance(RoughTransmittance::for_microfacet(m_microfacet, eta)) {
+      m_nested(std::move(nested)),
+      m_transmittance(RoughTransmittance::for_microfacet(m_microfacet, eta)) {
     for (auto &l : m_nested->lobes()) add_lobe(l.flags, l.roughness);
     m_coating_component = int(m_nested->component_count());
     add_lobe(BSDFFlags::GlossyReflection, m_microfacet.nominal_alpha());
@@ -225,7 +229,8 @@ Spectrum RoughCoating::eval_model(const BSDFContext &ctx, const SurfaceInteracti
         const Vec3 H = normalize(wi + wo);
         Float cos_t;
         const Float F = fresnel_dielectric(std::abs(dot(wi, H)), m_eta, cos_t);
-        result += m_specular_reflectance->eval(si) * (F * distr.D(H) * distr.G(wi, wo, H) / (4 * wi.z));
+        result +=
+            m_specular_reflectance->eval(si) * (F * distr.D(H) * distr.G(wi, wo, H) / (4 * wi.z));
     }
 
     // The nested model through the smooth-refracted directions, rough transmittances in and out.

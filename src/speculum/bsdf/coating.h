@@ -36,8 +36,8 @@ public:
     Float specular_sampling_weight() const { return m_specular_sampling_weight; }
 
 protected:
-    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &,
-                        const Vec3 &, Measure) const override;
+    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
+                        Measure) const override;
     Float pdf_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
                     Measure) const override;
     std::optional<BSDFSample> sample_model(const BSDFContext &, const SurfaceInteraction &,
@@ -79,8 +79,8 @@ public:
     Float specular_sampling_weight() const { return m_specular_sampling_weight; }
 
 protected:
-    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &,
-                        const Vec3 &, Measure) const override;
+    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
+                        Measure) const override;
     Float pdf_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
                     Measure) const override;
     std::optional<BSDFSample> sample_model(const BSDFContext &, const SurfaceInteraction &,

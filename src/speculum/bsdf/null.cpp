@@ -9,21 +9,27 @@ namespace {
 /// DeltaEpsilon].
 constexpr Float DeltaEpsilon = 1e-4;
 
-bool passes_through(const Vec3 &wi, const Vec3 &wo) { return std::abs(dot(-wi, wo) - 1) <= DeltaEpsilon; }
+bool passes_through(const Vec3 &wi, const Vec3 &wo) {
+    return std::abs(dot(-wi, wo) - 1) <= DeltaEpsilon;
+}
 } // namespace
 
-NullBSDF::NullBSDF() { add_lobe(BSDFFlags::Null); }
+NullBSDF::NullBSDF() {
+    add_lobe(BSDFFlags::Null);
+}
 
 Spectrum NullBSDF::eval_model(const BSDFContext &ctx, const SurfaceInteraction &, const Vec3 &wi,
                               const Vec3 &wo, Measure measure) const {
-    if (measure != Measure::Discrete || !ctx.is_enabled(BSDFFlags::Null, 0) || !passes_through(wi, wo))
+    if (measure != Measure::Discrete || !ctx.is_enabled(BSDFFlags::Null, 0) ||
+        !passes_through(wi, wo))
         return {};
     return Spectrum(1);
 }
 
 Float NullBSDF::pdf_model(const BSDFContext &ctx, const SurfaceInteraction &, const Vec3 &wi,
                           const Vec3 &wo, Measure measure) const {
-    if (measure != Measure::Discrete || !ctx.is_enabled(BSDFFlags::Null, 0) || !passes_through(wi, wo))
+    if (measure != Measure::Discrete || !ctx.is_enabled(BSDFFlags::Null, 0) ||
+        !passes_through(wi, wo))
         return 0;
     return 1;
 }

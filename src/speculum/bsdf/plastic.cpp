@@ -47,12 +47,15 @@ Float plastic_specular_sampling_weight(const Texture &specular, const Texture &d
 
 SmoothPlastic::SmoothPlastic(Float eta, TexturePtr specular_reflectance,
                              TexturePtr diffuse_reflectance, bool nonlinear)
-    : m_eta(eta), m_inv_eta2(1 / (eta * eta)), m_specular_reflectance(std::move(specular_reflectance)),
+    : m_eta(eta), m_inv_eta2(1 / (eta * eta)),
+      m_specular_reflectance(std::move(specular_reflectance)),
       m_diffuse_reflectance(std::move(diffuse_reflectance)), m_nonlinear(nonlinear) {
     m_fdr_int = fresnel_diffuse_reflectance(1 / m_eta);
     m_fdr_ext = fresnel_diffuse_reflectance(m_eta);
     m_specular_sampling_weight =
-        m_eta == 1 ? 0 : plastic_specular_sampling_weight(*m_specular_reflectance, *m_diffuse_reflectance);
+        m_eta == 1
+            ? 0
+            : plastic_specular_sampling_weight(*m_specular_reflectance, *m_diffuse_reflectance);
     add_lobe(BSDFFlags::DeltaReflection);
     add_lobe(BSDFFlags::DiffuseReflection);
 }
@@ -76,7 +79,8 @@ Spectrum SmoothPlastic::scattered_diffuse(const SurfaceInteraction &si) const {
     return rho / (1 - m_fdr_int);
 }
 
-Spectrum SmoothPlastic::diffuse_value(const SurfaceInteraction &si, Float Fi, const Vec3 &wo) const {
+Spectrum SmoothPlastic::diffuse_value(const SurfaceInteraction &si, Float Fi,
+                                      const Vec3 &wo) const {
     // Refraction in (1 - Fi), out (1 - Fo), and the radiance compression 1 / eta^2 of leaving
     // the layer: symmetric in wi and wo.
     const Float Fo = fresnel(wo.z, m_eta);
@@ -167,7 +171,8 @@ Float table_cos(int i, int n) {
 }
 } // namespace
 
-Float RoughTransmittance::integrate(MicrofacetType type, Float eta, Float alpha, Float cos_theta, int n) {
+Float RoughTransmittance::integrate(MicrofacetType type, Float eta, Float alpha, Float cos_theta,
+                                    int n) {
     const MicrofacetDistribution distr(type, alpha, alpha, type != MicrofacetType::Phong);
     const Vec3 wi(safe_sqrt(1 - cos_theta * cos_theta), 0, cos_theta);
     // Monte Carlo estimator of the integral over m with the distribution's own sampling,
@@ -204,7 +209,8 @@ RoughTransmittance::RoughTransmittance(MicrofacetType type, Float eta, Float alp
 
 Float RoughTransmittance::fill_row(Float alpha, Float *row) const {
     const int n = m_rows == 1 ? 48 : 32;
-    for (int i = 0; i < ThetaSamples; ++i) row[i] = integrate(m_type, m_eta, alpha, table_cos(i, ThetaSamples), n);
+    for (int i = 0; i < ThetaSamples; ++i)
+        row[i] = integrate(m_type, m_eta, alpha, table_cos(i, ThetaSamples), n);
     // Td = 2 int_0^1 T(c) c dc = int_0^1 8 t^7 T(t) dt with c = t^4 (composite Simpson).
     Float sum = 0;
     for (int i = 0; i < ThetaSamples; ++i) {
@@ -222,7 +228,8 @@ Float RoughTransmittance::alpha_coordinate(Float alpha) const {
 }
 
 Float RoughTransmittance::eval(Float cos_theta, Float alpha) const {
-    const Float x = std::pow(std::min(std::abs(cos_theta), Float(1)), Float(0.25)) * (ThetaSamples - 1);
+    const Float x =
+        std::pow(std::min(std::abs(cos_theta), Float(1)), Float(0.25)) * (ThetaSamples - 1);
     const int i = std::min(int(x), ThetaSamples - 2);
     const Float fx = x - i;
     auto row_value = [&](int r) {
@@ -247,7 +254,8 @@ Float RoughTransmittance::eval_diffuse(Float alpha) const {
 // --- roughplastic -------------------------------------------------------------------------------
 
 RoughTransmittance RoughTransmittance::for_microfacet(const MicrofacetParams &mf, Float eta) {
-    if (mf.alpha_u->is_constant()) return RoughTransmittance(mf.type, eta, mf.alpha_u->mean().average());
+    if (mf.alpha_u->is_constant())
+        return RoughTransmittance(mf.type, eta, mf.alpha_u->mean().average());
     return RoughTransmittance(mf.type, eta, 0, 4);
 }
 
@@ -257,7 +265,8 @@ RoughPlastic::RoughPlastic(Float eta, MicrofacetParams microfacet, TexturePtr sp
       m_specular_reflectance(std::move(specular_reflectance)),
       m_diffuse_reflectance(std::move(diffuse_reflectance)), m_nonlinear(nonlinear),
       m_external(RoughTransmittance::for_microfacet(m_microfacet, eta)) {
-    m_specular_sampling_weight = plastic_specular_sampling_weight(*m_specular_reflectance, *m_diffuse_reflectance);
+    m_specular_sampling_weight =
+        plastic_specular_sampling_weight(*m_specular_reflectance, *m_diffuse_reflectance);
     add_lobe(BSDFFlags::GlossyReflection, m_microfacet.nominal_alpha());
     add_lobe(BSDFFlags::DiffuseReflection);
 }
@@ -284,7 +293,8 @@ Spectrum RoughPlastic::eval_model(const BSDFContext &ctx, const SurfaceInteracti
     // Microfacet reflection at the interface: F D G / (4 cos wi) [Walter07, Eq. 20, times cos wo].
     if (spec) {
         const Vec3 H = normalize(wi + wo);
-        const Float value = fresnel(dot(wi, H), m_eta) * distr.D(H) * distr.G(wi, wo, H) / (4 * wi.z);
+        const Float value =
+            fresnel(dot(wi, H), m_eta) * distr.D(H) * distr.G(wi, wo, H) / (4 * wi.z);
         result += m_specular_reflectance->eval(si) * value;
     }
 

@@ -48,8 +48,8 @@ public:
     Float specular_sampling_weight() const { return m_specular_sampling_weight; }
 
 protected:
-    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &,
-                        const Vec3 &, Measure) const override;
+    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
+                        Measure) const override;
     Float pdf_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
                     Measure) const override;
     std::optional<BSDFSample> sample_model(const BSDFContext &, const SurfaceInteraction &,
@@ -105,7 +105,8 @@ public:
     /// Index ratio of the table.
     Float eta() const { return m_eta; }
     /// T by direct quadrature with n x n points (no table).
-    static Float integrate(MicrofacetType type, Float eta, Float alpha, Float cos_theta, int n = 48);
+    static Float integrate(MicrofacetType type, Float eta, Float alpha, Float cos_theta,
+                           int n = 48);
 
 private:
     static constexpr int ThetaSamples = 65, AlphaSamples = 33;
@@ -139,8 +140,8 @@ public:
     Float specular_sampling_weight() const { return m_specular_sampling_weight; }
 
 protected:
-    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &,
-                        const Vec3 &, Measure) const override;
+    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
+                        Measure) const override;
     Float pdf_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
                     Measure) const override;
     std::optional<BSDFSample> sample_model(const BSDFContext &, const SurfaceInteraction &,

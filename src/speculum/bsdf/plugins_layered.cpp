@@ -32,7 +32,8 @@ Float read_ior(const Properties &p, const std::string &name, const char *default
 
 /// intIOR / extIOR. Mitsuba's rough models and coatings also require the two to differ.
 Float read_eta(const Properties &p, const char *int_default, bool must_differ) {
-    const Float int_ior = read_ior(p, "intIOR", int_default), ext_ior = read_ior(p, "extIOR", "air");
+    const Float int_ior = read_ior(p, "intIOR", int_default),
+                ext_ior = read_ior(p, "extIOR", "air");
     if (must_differ && int_ior == ext_ior)
         p.raise("intIOR", fmt::format("must differ from extIOR (both are {})", int_ior));
     return int_ior / ext_ior;
@@ -45,7 +46,8 @@ TexturePtr read_albedo(const Properties &p, const std::string &name, Float def) 
     if (!t->is_constant()) return t;
     const Spectrum v = t->mean();
     if (!v.is_finite() || v.has_negative())
-        p.raise(name, fmt::format("must be finite and non-negative, got ({}, {}, {})", v.r, v.g, v.b));
+        p.raise(name,
+                fmt::format("must be finite and non-negative, got ({}, {}, {})", v.r, v.g, v.b));
     if (v.max_component() > 1) {
         log_warn("{}: {}: parameter '{}' has a component above 1 ({}); scaling it down to conserve "
                  "energy",
@@ -77,7 +79,8 @@ void read_layer(const Properties &p, Float &thickness, TexturePtr &sigma_a) {
     if (sigma_a->is_constant()) {
         const Spectrum s = sigma_a->mean();
         if (!s.is_finite() || s.has_negative())
-            p.raise("sigmaA", fmt::format("must be finite and non-negative, got ({}, {}, {})", s.r, s.g, s.b));
+            p.raise("sigmaA", fmt::format("must be finite and non-negative, got ({}, {}, {})", s.r,
+                                          s.g, s.b));
     }
 }
 
@@ -92,8 +95,9 @@ ObjectPtr make_plastic(const Properties &p, const PluginContext &) {
 MicrofacetParams read_isotropic_microfacet(const Properties &p) {
     MicrofacetParams mf = read_microfacet(p, 0.1);
     if (mf.is_anisotropic())
-        p.raise("alphaU", "must equal alphaV: anisotropic roughness is not supported by this plugin "
-                          "(as in Mitsuba)");
+        p.raise("alphaU",
+                "must equal alphaV: anisotropic roughness is not supported by this plugin "
+                "(as in Mitsuba)");
     return mf;
 }
 
@@ -102,7 +106,8 @@ ObjectPtr make_roughplastic(const Properties &p, const PluginContext &) {
     MicrofacetParams mf = read_isotropic_microfacet(p);
     auto spec = read_albedo(p, "specularReflectance", 1);
     auto diff = read_albedo(p, "diffuseReflectance", 0.5);
-    return std::make_shared<RoughPlastic>(eta, std::move(mf), spec, diff, p.get_bool("nonlinear", false));
+    return std::make_shared<RoughPlastic>(eta, std::move(mf), spec, diff,
+                                          p.get_bool("nonlinear", false));
 }
 
 ObjectPtr make_coating(const Properties &p, const PluginContext &) {
@@ -121,24 +126,24 @@ ObjectPtr make_roughcoating(const Properties &p, const PluginContext &) {
     TexturePtr sigma_a;
     read_layer(p, thickness, sigma_a);
     auto spec = read_albedo(p, "specularReflectance", 1);
-    return std::make_shared<RoughCoating>(eta, std::move(mf), thickness, sigma_a, spec, read_nested(p));
+    return std::make_shared<RoughCoating>(eta, std::move(mf), thickness, sigma_a, spec,
+                                          read_nested(p));
 }
 
 ObjectPtr make_difftrans(const Properties &p, const PluginContext &) {
     return std::make_shared<DiffuseTransmitter>(read_albedo(p, "transmittance", 0.5));
 }
 
-ObjectPtr make_null(const Properties &, const PluginContext &) { return std::make_shared<NullBSDF>(); }
+ObjectPtr make_null(const Properties &, const PluginContext &) {
+    return std::make_shared<NullBSDF>();
+}
 
 } // namespace
 
 std::vector<PluginEntry> layered_bsdf_plugins() {
-    return {{"plastic", make_plastic, true},
-            {"roughplastic", make_roughplastic, true},
-            {"coating", make_coating, true},
-            {"roughcoating", make_roughcoating, true},
-            {"difftrans", make_difftrans, true},
-            {"null", make_null, true}};
+    return {{"plastic", make_plastic, true},     {"roughplastic", make_roughplastic, true},
+            {"coating", make_coating, true},     {"roughcoating", make_roughcoating, true},
+            {"difftrans", make_difftrans, true}, {"null", make_null, true}};
 }
 
 } // namespace speculum
