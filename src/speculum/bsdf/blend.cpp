@@ -188,7 +188,9 @@ MixtureBSDF::MixtureBSDF(std::vector<Float> weights, std::vector<BSDFPtr> nested
                  total);
         for (Float &w : m_weights) w /= total;
     }
-    for (Float w : m_weights) m_probs.push_back(w / total);
+    Float sum = 0;
+    for (Float w : m_weights) sum += w;
+    for (Float w : m_weights) m_probs.push_back(w / sum);
 }
 
 std::string MixtureBSDF::to_string() const {

@@ -88,7 +88,13 @@ std::optional<BSDFSample> Mask::sample_model(const BSDFContext &ctx, const Surfa
     s.wo = -wi;
     s.pdf = 1 - prob;
     if (!(s.pdf > 0)) return std::nullopt;
-    s.weight = (Spectrum(1) - opacity) * (null_compensation(ctx, wi) / s.pdf);
+    Spectrum f = (Spectrum(1) - opacity) * null_compensation(ctx, wi);
+    if (nested) {
+        // A nested delta lobe along -wi (refraction at normal incidence) adds to it.
+        f += nested_eval(*m_nested, ctx, si, wi, s.wo, Measure::Discrete) * opacity;
+        s.pdf += nested_pdf(*m_nested, ctx, si, wi, s.wo, Measure::Discrete) * prob;
+    }
+    s.weight = f / s.pdf;
     s.measure = Measure::Discrete;
     s.sampled_flags = BSDFFlags::Null;
     s.sampled_component = null_component();
