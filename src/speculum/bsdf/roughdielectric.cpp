@@ -78,6 +78,8 @@ Float RoughDielectric::pdf_model(const BSDFContext &ctx, const SurfaceInteractio
     if (reflect ? !has_r : !has_t) return 0;
     const Float eta_o = wi.z > 0 ? m_eta : 1 / m_eta;
     const Vec3 h = half_vector(wi, wo, reflect, eta_o);
+    // Both directions must see the front of that microfacet (else no sample produces wo).
+    if (dot(wi, h) * wi.z <= 0 || dot(wo, h) * wo.z <= 0) return 0;
 
     // Jacobian of wo with respect to the microfacet normal [Walter07, Eq. 14 and 17].
     Float dh_dwo;
