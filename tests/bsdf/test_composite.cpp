@@ -22,15 +22,24 @@ using namespace speculum;
 
 namespace {
 
-TexturePtr constant(Float v) { return std::make_shared<ConstantTexture>(Spectrum(v)); }
-TexturePtr constant(const Spectrum &v) { return std::make_shared<ConstantTexture>(v); }
-BSDFPtr diffuse(Float r) { return std::make_shared<Diffuse>(constant(r)); }
-BSDFPtr glass(Float eta = 1.5) { return std::make_shared<SmoothDielectric>(eta, Spectrum(1), Spectrum(1)); }
+TexturePtr constant(Float v) {
+    return std::make_shared<ConstantTexture>(Spectrum(v));
+}
+TexturePtr constant(const Spectrum &v) {
+    return std::make_shared<ConstantTexture>(v);
+}
+BSDFPtr diffuse(Float r) {
+    return std::make_shared<Diffuse>(constant(r));
+}
+BSDFPtr glass(Float eta = 1.5) {
+    return std::make_shared<SmoothDielectric>(eta, Spectrum(1), Spectrum(1));
+}
 
 std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
     const std::string xml = R"(<scene version="0.6.0">
   <sensor type="perspective"><float name="fov" value="45"/></sensor>
-  <shape type="sphere">)" + bsdf_xml + "</shape>\n</scene>";
+  <shape type="sphere">)" + bsdf_xml +
+                            "</shape>\n</scene>";
     auto scene = load_scene_string(xml, "bad.xml");
     return scene->shapes().at(0)->bsdf_ptr();
 }
@@ -54,7 +63,8 @@ Vec3 spherical(Float theta, Float phi) {
 /// `analytic` (else the finite-difference default is used).
 class HeightTexture final : public Texture {
 public:
-    HeightTexture(Float a, Float b, Float c, bool analytic) : m_a(a), m_b(b), m_c(c), m_analytic(analytic) {}
+    HeightTexture(Float a, Float b, Float c, bool analytic)
+        : m_a(a), m_b(b), m_c(c), m_analytic(analytic) {}
     Spectrum eval(const SurfaceInteraction &si) const override { return Spectrum(height(si.uv)); }
     Spectrum mean() const override { return Spectrum(m_a / 2 + m_b / 3); }
     Vec2 eval_gradient(const SurfaceInteraction &si) const override {
@@ -67,7 +77,9 @@ public:
     std::string to_string() const override { return "height"; }
 
 private:
-    Float height(const Vec2 &uv) const { return m_a * uv.x + m_b * uv.y * uv.y + m_c * std::sin(2 * Pi * uv.x); }
+    Float height(const Vec2 &uv) const {
+        return m_a * uv.x + m_b * uv.y * uv.y + m_c * std::sin(2 * Pi * uv.x);
+    }
     Float m_a, m_b, m_c;
     bool m_analytic;
 };
@@ -75,7 +87,9 @@ private:
 /// Tangent-space normals normalize(0.4 sin(2 pi u), 0.3 v, 1), encoded as (n + 1) / 2.
 class NormalTexture final : public Texture {
 public:
-    static Vec3 normal(const Vec2 &uv) { return normalize(Vec3(0.4 * std::sin(2 * Pi * uv.x), 0.3 * uv.y, 1)); }
+    static Vec3 normal(const Vec2 &uv) {
+        return normalize(Vec3(0.4 * std::sin(2 * Pi * uv.x), 0.3 * uv.y, 1));
+    }
     Spectrum eval(const SurfaceInteraction &si) const override {
         const Vec3 n = normal(si.uv);
         return {(n.x + 1) / 2, (n.y + 1) / 2, (n.z + 1) / 2};
@@ -86,18 +100,21 @@ public:
 
 /// The adjoint identity for shading normals: importance-mode eval(wi, wo) |wi.ng| equals
 /// radiance-mode eval(wo, wi) |wo.ng| for a reciprocal model (directions local to si).
-void expect_adjoint_consistent(const BSDF &b, const SurfaceInteraction &si, const std::string &label) {
+void expect_adjoint_consistent(const BSDF &b, const SurfaceInteraction &si,
+                               const std::string &label) {
     PCG32 rng(8, 8);
     int nonzero = 0;
     for (int i = 0; i < 500; ++i) {
         const Vec3 wi = warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
         const Vec3 wo = warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
-        const Float wi_ng = std::abs(dot(si.to_world(wi), si.n_g)), wo_ng = std::abs(dot(si.to_world(wo), si.n_g));
+        const Float wi_ng = std::abs(dot(si.to_world(wi), si.n_g)),
+                    wo_ng = std::abs(dot(si.to_world(wo), si.n_g));
         const Spectrum imp = b.eval({TransportMode::Importance}, si, wi, wo) * wi_ng;
         const Spectrum rad = b.eval({TransportMode::Radiance}, si, wo, wi) * wo_ng;
         nonzero += !rad.is_black();
         for (int c = 0; c < 3; ++c)
-            ASSERT_NEAR(imp[c], rad[c], 1e-9 * (1 + rad[c])) << label << " wi " << wi.x << "," << wi.y << "," << wi.z;
+            ASSERT_NEAR(imp[c], rad[c], 1e-9 * (1 + rad[c]))
+                << label << " wi " << wi.x << "," << wi.y << "," << wi.z;
     }
     EXPECT_GT(nonzero, 100) << label;
 }
@@ -112,7 +129,8 @@ TEST(Mask, StandardChecks) {
     o.incident_cos = {0.9, 0.5, -0.5};
     Mask over_diffuse(constant(0.3), diffuse(0.8));
     EXPECT_TRUE(test::check_bsdf(over_diffuse, "mask 0.3 over diffuse", o));
-    Mask coloured(constant(Spectrum(0.2, 0.5, 0.9)), std::make_shared<Phong>(constant(20.0), constant(0.3), constant(0.6)));
+    Mask coloured(constant(Spectrum(0.2, 0.5, 0.9)),
+                  std::make_shared<Phong>(constant(20.0), constant(0.3), constant(0.6)));
     EXPECT_TRUE(test::check_bsdf(coloured, "mask coloured over phong", o));
     o.reciprocal = false;
     Mask over_glass(constant(0.3), glass());
@@ -127,7 +145,8 @@ TEST(Mask, PassThroughLobe) {
     ASSERT_EQ(m.component_count(), 3u);
     EXPECT_EQ(m.lobes()[2].flags, BSDFFlags::Null);
     for (TransportMode mode : {TransportMode::Radiance, TransportMode::Importance})
-        for (const Vec3 &wi : {spherical(0.6, 0.4), spherical(2.5, 1.0)}) { // below: inside the critical angle
+        for (const Vec3 &wi :
+             {spherical(0.6, 0.4), spherical(2.5, 1.0)}) { // below: inside the critical angle
             // Discrete value and probability of -wi; nothing in solid angle.
             const Spectrum f = m.eval({mode}, si, wi, -wi, Measure::Discrete);
             for (int c = 0; c < 3; ++c) EXPECT_NEAR(f[c], 1 - opacity[c], 1e-12);
@@ -141,7 +160,8 @@ TEST(Mask, PassThroughLobe) {
             EXPECT_EQ(s->measure, Measure::Discrete);
             EXPECT_EQ(s->wo, -wi);
             EXPECT_EQ(s->eta, 1);
-            for (int c = 0; c < 3; ++c) EXPECT_NEAR(s->weight[c], (1 - opacity[c]) / (1 - prob), 1e-12);
+            for (int c = 0; c < 3; ++c)
+                EXPECT_NEAR(s->weight[c], (1 - opacity[c]) / (1 - prob), 1e-12);
             // The nested glass keeps its own radiance scaling, weighted by the opacity.
             BSDFContext only_t{mode};
             only_t.component = 1;
@@ -150,7 +170,8 @@ TEST(Mask, PassThroughLobe) {
             Float cos_t;
             const Float F = fresnel_dielectric(wi.z, 1.5, cos_t);
             const Float eta_rel = wi.z > 0 ? 1.5 : 1 / 1.5;
-            const Float expect = (1 - F) * (mode == TransportMode::Radiance ? 1 / (eta_rel * eta_rel) : 1);
+            const Float expect =
+                (1 - F) * (mode == TransportMode::Radiance ? 1 / (eta_rel * eta_rel) : 1);
             EXPECT_NEAR(t->weight.g, opacity.g * expect, 1e-12);
             EXPECT_EQ(t->sampled_component, 1);
         }
@@ -176,11 +197,13 @@ TEST(Blend, StandardChecks) {
     o.incident_cos = {0.9, 0.4, -0.5};
     BlendBSDF blend(constant(0.3), diffuse(0.7), glass());
     EXPECT_TRUE(test::check_bsdf(blend, "blend 0.3 diffuse/dielectric", o));
-    MixtureBSDF mix({0.3, 0.5, 0.2}, {diffuse(0.9), glass(1.33),
-                                      std::make_shared<RoughDiffuse>(constant(0.6), constant(0.5), false)});
+    MixtureBSDF mix({0.3, 0.5, 0.2},
+                    {diffuse(0.9), glass(1.33),
+                     std::make_shared<RoughDiffuse>(constant(0.6), constant(0.5), false)});
     EXPECT_TRUE(test::check_bsdf(mix, "mixture diffuse/dielectric/roughdiffuse", o));
     // Weights summing to less than one absorb the rest.
-    MixtureBSDF lossy({0.2, 0.3}, {glass(), std::make_shared<Phong>(constant(30.0), constant(0.4), constant(0.4))});
+    MixtureBSDF lossy({0.2, 0.3}, {glass(), std::make_shared<Phong>(constant(30.0), constant(0.4),
+                                                                    constant(0.4))});
     EXPECT_TRUE(test::check_bsdf(lossy, "mixture 0.2/0.3 dielectric/phong", o));
 }
 
@@ -195,7 +218,8 @@ TEST(Blend, ValuesAndComponentOffsets) {
     EXPECT_EQ(blend.component_source(3), std::make_pair(1, 1));
     EXPECT_EQ(blend.eta(), 1.5);
     for (int k = 0; k < 4; ++k)
-        EXPECT_EQ(blend.lobes()[size_t(k)].flags, (k < 2 ? ph->lobes()[size_t(k)] : gl->lobes()[size_t(k - 2)]).flags);
+        EXPECT_EQ(blend.lobes()[size_t(k)].flags,
+                  (k < 2 ? ph->lobes()[size_t(k)] : gl->lobes()[size_t(k - 2)]).flags);
 
     PCG32 rng(6, 2);
     for (int i = 0; i < 300; ++i) {
@@ -228,8 +252,11 @@ TEST(Blend, ValuesAndComponentOffsets) {
         EXPECT_EQ(t->sampled_component, 3);
         EXPECT_NEAR(t->weight.r, w * (1 - F) / (1.5 * 1.5), 1e-12); // radiance mode: 1 / eta^2
         // Full sampling names a component whose flags match.
-        auto s = blend.sample({}, si, wi, rng.next_double(), {rng.next_double(), rng.next_double()});
-        if (s) EXPECT_EQ(s->sampled_flags, blend.lobes()[size_t(s->sampled_component)].flags);
+        auto s =
+            blend.sample({}, si, wi, rng.next_double(), {rng.next_double(), rng.next_double()});
+        if (s) {
+            EXPECT_EQ(s->sampled_flags, blend.lobes()[size_t(s->sampled_component)].flags);
+        }
     }
     // Weights outside [0, 1] are clamped.
     BlendBSDF all_second(constant(3.0), ph, gl);
@@ -254,7 +281,8 @@ TEST(Mixture, WeightsAreNormalised) {
     int from_glass = 0;
     const int n = 40000;
     for (int i = 0; i < n; ++i) {
-        auto s = lossy.sample({}, si, spherical(0.5, 0.1), rng.next_double(), {rng.next_double(), rng.next_double()});
+        auto s = lossy.sample({}, si, spherical(0.5, 0.1), rng.next_double(),
+                              {rng.next_double(), rng.next_double()});
         ASSERT_TRUE(s);
         from_glass += s->sampled_component >= 1;
     }
@@ -288,7 +316,8 @@ TEST(BumpMap, GradientAndFrame) {
     EXPECT_GT(dot(f.s, si.dpdu), 0);
     // The `scale` parameter multiplies the height.
     BumpMap doubled(std::make_shared<HeightTexture>(0.4, 0.2, 0.05, true), diffuse(0.8), 2);
-    EXPECT_NEAR(dot(doubled.perturbed_frame(si).n, normalize(Vec3(-2 * g.x, -2 * g.y, 1))), 1, 1e-12);
+    EXPECT_NEAR(dot(doubled.perturbed_frame(si).n, normalize(Vec3(-2 * g.x, -2 * g.y, 1))), 1,
+                1e-12);
     // Diffuse in the tilted frame: rho / pi max(0, wo.n'), only where wi and wo lie above both
     // surfaces.
     PCG32 rng(3, 5);
@@ -318,7 +347,8 @@ TEST(BumpMap, StandardChecksAndAdjoint) {
     auto height = std::make_shared<HeightTexture>(0.4, 0.2, 0.05, false);
     BumpMap bump(height, diffuse(0.8));
     EXPECT_TRUE(test::check_bsdf(bump, "bumpmap over diffuse", o));
-    BumpMap bump_phong(height, std::make_shared<Phong>(constant(40.0), constant(0.4), constant(0.5)));
+    BumpMap bump_phong(height,
+                       std::make_shared<Phong>(constant(40.0), constant(0.4), constant(0.5)));
     EXPECT_TRUE(test::check_bsdf(bump_phong, "bumpmap over phong", o));
     NormalMap nmap(std::make_shared<NormalTexture>(), diffuse(0.8));
     EXPECT_TRUE(test::check_bsdf(nmap, "normalmap over diffuse", o));
@@ -335,8 +365,8 @@ TEST(BumpMap, StandardChecksAndAdjoint) {
         expect_adjoint_consistent(bump_phong, si, "bumpmap/phong");
         expect_adjoint_consistent(nmap, si, "normalmap/diffuse");
         expect_adjoint_consistent(
-            BumpMap(height, std::make_shared<RoughDiffuse>(constant(0.7), constant(0.6), false)), si,
-            "bumpmap/roughdiffuse");
+            BumpMap(height, std::make_shared<RoughDiffuse>(constant(0.7), constant(0.6), false)),
+            si, "bumpmap/roughdiffuse");
     }
 
     // Radiance-mode albedo at most one.
@@ -348,7 +378,8 @@ TEST(BumpMap, StandardChecksAndAdjoint) {
             double sum = 0, sum2 = 0;
             const int n = 50000;
             for (int i = 0; i < n; ++i) {
-                auto s = b->sample({}, si, wi, rng.next_double(), {rng.next_double(), rng.next_double()});
+                auto s = b->sample({}, si, wi, rng.next_double(),
+                                   {rng.next_double(), rng.next_double()});
                 const double w = s ? s->weight.r : 0;
                 sum += w;
                 sum2 += w * w;
@@ -385,66 +416,86 @@ TEST(NormalMap, Frame) {
 TEST(Composite, SceneParameters) {
     const char *inner = R"(<bsdf type="diffuse"/>)";
     // mask: opacity 0.5 by default; the nested BSDF is required.
-    auto m = std::dynamic_pointer_cast<Mask>(load_bsdf(std::string(R"(<bsdf type="mask">)") + inner + "</bsdf>"));
+    auto m = std::dynamic_pointer_cast<Mask>(
+        load_bsdf(std::string(R"(<bsdf type="mask">)") + inner + "</bsdf>"));
     ASSERT_TRUE(m);
     const SurfaceInteraction si = test::flat_interaction();
     const Vec3 wi = spherical(0.4, 0.2);
     EXPECT_NEAR(m->pdf({}, si, wi, -wi, Measure::Discrete), 0.5, 1e-12);
-    m = std::dynamic_pointer_cast<Mask>(load_bsdf(std::string(R"(<bsdf type="mask"><float name="opacity" value="0.3"/>)") + inner + "</bsdf>"));
+    m = std::dynamic_pointer_cast<Mask>(
+        load_bsdf(std::string(R"(<bsdf type="mask"><float name="opacity" value="0.3"/>)") + inner +
+                  "</bsdf>"));
     ASSERT_TRUE(m);
     EXPECT_NEAR(m->pdf({}, si, wi, -wi, Measure::Discrete), 0.7, 1e-12);
     expect_load_error(R"(<bsdf type="mask"><float name="opacity" value="0.3"/></bsdf>)",
                       {"bad.xml:", "mask", "nested BSDF"});
-    expect_load_error(R"(<bsdf type="mask"><float name="opacity" value="-0.3"/><bsdf type="diffuse"/></bsdf>)",
-                      {"bad.xml:", "opacity"});
+    expect_load_error(
+        R"(<bsdf type="mask"><float name="opacity" value="-0.3"/><bsdf type="diffuse"/></bsdf>)",
+        {"bad.xml:", "opacity"});
 
     // blendbsdf: weight 0.5 by default, two nested BSDFs.
-    auto b = std::dynamic_pointer_cast<BlendBSDF>(load_bsdf(R"(<bsdf type="blendbsdf"><bsdf type="diffuse"/><bsdf type="dielectric"/></bsdf>)"));
+    auto b = std::dynamic_pointer_cast<BlendBSDF>(load_bsdf(
+        R"(<bsdf type="blendbsdf"><bsdf type="diffuse"/><bsdf type="dielectric"/></bsdf>)"));
     ASSERT_TRUE(b);
     EXPECT_EQ(b->component_count(), 3u);
     EXPECT_NEAR(b->eval({}, si, wi, spherical(0.3, 2)).r, 0.5 * 0.5 * InvPi * std::cos(0.3), 1e-12);
-    b = std::dynamic_pointer_cast<BlendBSDF>(load_bsdf(R"(<bsdf type="blendbsdf"><float name="weight" value="0.8"/><bsdf type="diffuse"/><bsdf type="dielectric"/></bsdf>)"));
+    b = std::dynamic_pointer_cast<BlendBSDF>(load_bsdf(
+        R"(<bsdf type="blendbsdf"><float name="weight" value="0.8"/><bsdf type="diffuse"/><bsdf type="dielectric"/></bsdf>)"));
     ASSERT_TRUE(b);
     EXPECT_NEAR(b->eval({}, si, wi, spherical(0.3, 2)).r, 0.2 * 0.5 * InvPi * std::cos(0.3), 1e-12);
-    expect_load_error(R"(<bsdf type="blendbsdf"><bsdf type="diffuse"/></bsdf>)", {"bad.xml:", "blendbsdf", "2 nested BSDFs", "got 1"});
+    expect_load_error(R"(<bsdf type="blendbsdf"><bsdf type="diffuse"/></bsdf>)",
+                      {"bad.xml:", "blendbsdf", "2 nested BSDFs", "got 1"});
 
     // mixturebsdf: "0.3, 0.7"-style weights, one per nested BSDF.
-    auto x = std::dynamic_pointer_cast<MixtureBSDF>(load_bsdf(R"(<bsdf type="mixturebsdf"><string name="weights" value="0.3, 0.7"/>
+    auto x = std::dynamic_pointer_cast<MixtureBSDF>(
+        load_bsdf(R"(<bsdf type="mixturebsdf"><string name="weights" value="0.3, 0.7"/>
         <bsdf type="diffuse"/><bsdf type="dielectric"/></bsdf>)"));
     ASSERT_TRUE(x);
     EXPECT_EQ(x->mixture_weights(), (std::vector<Float>{0.3, 0.7}));
-    x = std::dynamic_pointer_cast<MixtureBSDF>(load_bsdf(R"(<bsdf type="mixturebsdf"><string name="weights" value="1;1 2"/>
+    x = std::dynamic_pointer_cast<MixtureBSDF>(
+        load_bsdf(R"(<bsdf type="mixturebsdf"><string name="weights" value="1;1 2"/>
         <bsdf type="diffuse"/><bsdf type="dielectric"/><bsdf type="diffuse"/></bsdf>)"));
     ASSERT_TRUE(x);
     EXPECT_NEAR(x->mixture_weights()[2], 0.5, 1e-12);
-    x = std::dynamic_pointer_cast<MixtureBSDF>(load_bsdf(R"(<bsdf type="mixturebsdf"><string name="weights" value="1, 1"/>
+    x = std::dynamic_pointer_cast<MixtureBSDF>(
+        load_bsdf(R"(<bsdf type="mixturebsdf"><string name="weights" value="1, 1"/>
         <boolean name="ensureEnergyConservation" value="false"/><bsdf type="diffuse"/><bsdf type="diffuse"/></bsdf>)"));
     ASSERT_TRUE(x);
     EXPECT_EQ(x->mixture_weights(), (std::vector<Float>{1, 1}));
-    expect_load_error(R"(<bsdf type="mixturebsdf"><string name="weights" value="0.3, 0.3, 0.4"/><bsdf type="diffuse"/><bsdf type="dielectric"/></bsdf>)",
-                      {"bad.xml:", "weights", "3 weights for 2"});
-    expect_load_error(R"(<bsdf type="mixturebsdf"><string name="weights" value="0.5, -0.5"/><bsdf type="diffuse"/><bsdf type="dielectric"/></bsdf>)",
-                      {"bad.xml:", "weights", "-0.5"});
-    expect_load_error(R"(<bsdf type="mixturebsdf"><string name="weights" value="0.5, half"/><bsdf type="diffuse"/><bsdf type="dielectric"/></bsdf>)",
-                      {"bad.xml:", "weights", "half"});
-    expect_load_error(R"(<bsdf type="mixturebsdf"><bsdf type="diffuse"/></bsdf>)", {"bad.xml:", "weights"});
-    expect_load_error(R"(<bsdf type="mixturebsdf"><string name="weights" value="0, 0"/><bsdf type="diffuse"/><bsdf type="diffuse"/></bsdf>)",
-                      {"bad.xml:", "weights", "positive"});
+    expect_load_error(
+        R"(<bsdf type="mixturebsdf"><string name="weights" value="0.3, 0.3, 0.4"/><bsdf type="diffuse"/><bsdf type="dielectric"/></bsdf>)",
+        {"bad.xml:", "weights", "3 weights for 2"});
+    expect_load_error(
+        R"(<bsdf type="mixturebsdf"><string name="weights" value="0.5, -0.5"/><bsdf type="diffuse"/><bsdf type="dielectric"/></bsdf>)",
+        {"bad.xml:", "weights", "-0.5"});
+    expect_load_error(
+        R"(<bsdf type="mixturebsdf"><string name="weights" value="0.5, half"/><bsdf type="diffuse"/><bsdf type="dielectric"/></bsdf>)",
+        {"bad.xml:", "weights", "half"});
+    expect_load_error(R"(<bsdf type="mixturebsdf"><bsdf type="diffuse"/></bsdf>)",
+                      {"bad.xml:", "weights"});
+    expect_load_error(
+        R"(<bsdf type="mixturebsdf"><string name="weights" value="0, 0"/><bsdf type="diffuse"/><bsdf type="diffuse"/></bsdf>)",
+        {"bad.xml:", "weights", "positive"});
 
     // bumpmap / normalmap: one nested BSDF and one texture (unimplemented texture plugins load
     // as constants, which leave the frame unchanged).
-    auto bm = std::dynamic_pointer_cast<BumpMap>(load_bsdf(R"(<bsdf type="bumpmap"><texture type="nosuchtexture"/><bsdf type="diffuse"/></bsdf>)"));
+    auto bm = std::dynamic_pointer_cast<BumpMap>(load_bsdf(
+        R"(<bsdf type="bumpmap"><texture type="nosuchtexture"/><bsdf type="diffuse"/></bsdf>)"));
     ASSERT_TRUE(bm);
     EXPECT_NEAR(bm->eval({}, si, wi, spherical(0.3, 2)).r, 0.5 * InvPi * std::cos(0.3), 1e-12);
     EXPECT_TRUE(std::dynamic_pointer_cast<BumpMap>(load_bsdf(
         R"(<bsdf type="bumpmap"><float name="scale" value="10"/><texture name="map" type="nosuchtexture"/><bsdf type="diffuse"/></bsdf>)")));
-    expect_load_error(R"(<bsdf type="bumpmap"><bsdf type="diffuse"/></bsdf>)", {"bad.xml:", "bumpmap", "texture"});
-    expect_load_error(R"(<bsdf type="bumpmap"><texture type="nosuchtexture"/></bsdf>)", {"bad.xml:", "bumpmap", "nested BSDF"});
-    expect_load_error(R"(<bsdf type="bumpmap"><texture type="nosuchtexture"/><texture type="nosuchtexture"/><bsdf type="diffuse"/></bsdf>)",
-                      {"bad.xml:", "bumpmap", "got 2"});
+    expect_load_error(R"(<bsdf type="bumpmap"><bsdf type="diffuse"/></bsdf>)",
+                      {"bad.xml:", "bumpmap", "texture"});
+    expect_load_error(R"(<bsdf type="bumpmap"><texture type="nosuchtexture"/></bsdf>)",
+                      {"bad.xml:", "bumpmap", "nested BSDF"});
+    expect_load_error(
+        R"(<bsdf type="bumpmap"><texture type="nosuchtexture"/><texture type="nosuchtexture"/><bsdf type="diffuse"/></bsdf>)",
+        {"bad.xml:", "bumpmap", "got 2"});
     EXPECT_TRUE(std::dynamic_pointer_cast<NormalMap>(load_bsdf(
         R"(<bsdf type="normalmap"><texture name="normalmap" type="nosuchtexture"/><bsdf type="diffuse"/></bsdf>)")));
     EXPECT_TRUE(std::dynamic_pointer_cast<NormalMap>(load_bsdf(
         R"(<bsdf type="normalmap"><texture type="nosuchtexture"/><bsdf type="roughdiffuse"/></bsdf>)")));
-    expect_load_error(R"(<bsdf type="normalmap"><bsdf type="diffuse"/></bsdf>)", {"bad.xml:", "normalmap", "texture"});
+    expect_load_error(R"(<bsdf type="normalmap"><bsdf type="diffuse"/></bsdf>)",
+                      {"bad.xml:", "normalmap", "texture"});
 }

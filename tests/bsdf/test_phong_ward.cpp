@@ -17,13 +17,18 @@ using namespace speculum;
 
 namespace {
 
-TexturePtr constant(Float v) { return std::make_shared<ConstantTexture>(Spectrum(v)); }
-TexturePtr constant(const Spectrum &v) { return std::make_shared<ConstantTexture>(v); }
+TexturePtr constant(Float v) {
+    return std::make_shared<ConstantTexture>(Spectrum(v));
+}
+TexturePtr constant(const Spectrum &v) {
+    return std::make_shared<ConstantTexture>(v);
+}
 
 std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
     const std::string xml = R"(<scene version="0.6.0">
   <sensor type="perspective"><float name="fov" value="45"/></sensor>
-  <shape type="sphere">)" + bsdf_xml + "</shape>\n</scene>";
+  <shape type="sphere">)" + bsdf_xml +
+                            "</shape>\n</scene>";
     auto scene = load_scene_string(xml, "bad.xml");
     return scene->shapes().at(0)->bsdf_ptr();
 }
@@ -47,7 +52,8 @@ void expect_same_eval(const BSDF &a, const BSDF &b) {
         const Vec3 wo = warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
         const Spectrum fa = a.eval({}, si, wi, wo), fb = b.eval({}, si, wi, wo);
         for (int c = 0; c < 3; ++c) ASSERT_NEAR(fa[c], fb[c], 1e-12 * (1 + std::abs(fb[c])));
-        ASSERT_NEAR(a.pdf({}, si, wi, wo), b.pdf({}, si, wi, wo), 1e-12 * (1 + b.pdf({}, si, wi, wo)));
+        ASSERT_NEAR(a.pdf({}, si, wi, wo), b.pdf({}, si, wi, wo),
+                    1e-12 * (1 + b.pdf({}, si, wi, wo)));
     }
 }
 
@@ -62,8 +68,10 @@ Float ward_reference(WardVariant v, Float au, Float av, const Vec3 &wi, const Ve
     const Float e = std::exp(-std::pow(std::tan(th), 2) *
                              (std::pow(std::cos(ph) / au, 2) + std::pow(std::sin(ph) / av, 2)));
     switch (v) {
-    case WardVariant::Ward: return e / (4 * Pi * au * av * std::sqrt(wi.z * wo.z));
-    case WardVariant::WardDuer: return e / (4 * Pi * au * av * wi.z * wo.z);
+    case WardVariant::Ward:
+        return e / (4 * Pi * au * av * std::sqrt(wi.z * wo.z));
+    case WardVariant::WardDuer:
+        return e / (4 * Pi * au * av * wi.z * wo.z);
     case WardVariant::Balanced: {
         // 2 (1 + wi.wo) / (pi au av (wi + wo).n^4)
         const Vec3 hu = wi + wo;
@@ -146,13 +154,15 @@ TEST(Phong, SceneParameters) {
     expect_same_eval(*load_bsdf(R"(<bsdf type="phong"><float name="exponent" value="7"/>
         <spectrum name="specularReflectance" value="0.4"/><rgb name="diffuseReflectance" value="0.1, 0.2, 0.3"/></bsdf>)"),
                      Phong(constant(7.0), constant(0.4), constant(Spectrum(0.1, 0.2, 0.3))));
-    expect_same_eval(*load_bsdf(R"(<bsdf type="phong"><spectrum name="specularReflectance" value="0.8"/>
+    expect_same_eval(
+        *load_bsdf(R"(<bsdf type="phong"><spectrum name="specularReflectance" value="0.8"/>
         <boolean name="ensureEnergyConservation" value="false"/></bsdf>)"),
-                     Phong(constant(30.0), constant(0.8), constant(0.5), false));
+        Phong(constant(30.0), constant(0.8), constant(0.5), false));
     expect_load_error(R"(<bsdf type="phong"><float name="exponent" value="-3"/></bsdf>)",
                       {"bad.xml:", "phong", "exponent", "-3"});
-    expect_load_error(R"(<bsdf type="phong"><spectrum name="diffuseReflectance" value="-0.5"/></bsdf>)",
-                      {"bad.xml:", "diffuseReflectance"});
+    expect_load_error(
+        R"(<bsdf type="phong"><spectrum name="diffuseReflectance" value="-0.5"/></bsdf>)",
+        {"bad.xml:", "diffuseReflectance"});
     expect_load_error(R"(<bsdf type="phong"><float name="alpha" value="0.1"/></bsdf>)",
                       {"bad.xml:", "alpha"});
 }
@@ -183,8 +193,10 @@ TEST(Ward, ValuesAndAnisotropy) {
     for (WardVariant v : {WardVariant::Ward, WardVariant::WardDuer, WardVariant::Balanced}) {
         Ward b(v, constant(au), constant(av), constant(ks), constant(kd));
         for (int i = 0; i < 300; ++i) {
-            const Vec3 wi = warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
-            const Vec3 wo = warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
+            const Vec3 wi =
+                warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
+            const Vec3 wo =
+                warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
             Float spec = ks * ward_reference(v, au, av, wi, wo);
             if (spec <= 1e-10) spec = 0;
             const Float expect = (kd / Pi + spec) * wo.z;
@@ -194,8 +206,10 @@ TEST(Ward, ValuesAndAnisotropy) {
         Ward swapped(v, constant(av), constant(au), constant(ks), constant(kd));
         auto quarter = [](const Vec3 &w) { return Vec3(-w.y, w.x, w.z); };
         for (int i = 0; i < 100; ++i) {
-            const Vec3 wi = warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
-            const Vec3 wo = warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
+            const Vec3 wi =
+                warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
+            const Vec3 wo =
+                warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
             EXPECT_NEAR(b.eval({}, si, wi, wo).r, swapped.eval({}, si, quarter(wi), quarter(wo)).r,
                         1e-9 * (1 + b.eval({}, si, wi, wo).r));
         }
@@ -204,7 +218,8 @@ TEST(Ward, ValuesAndAnisotropy) {
     // spreads along y.
     Ward b(WardVariant::Balanced, constant(au), constant(av), constant(ks), constant(0.0));
     const Vec3 wi = spherical(0.4, Pi), mirror = spherical(0.4, 0);
-    const Vec3 off_x = normalize(mirror + Vec3(0.15, 0, 0)), off_y = normalize(mirror + Vec3(0, 0.15, 0));
+    const Vec3 off_x = normalize(mirror + Vec3(0.15, 0, 0)),
+               off_y = normalize(mirror + Vec3(0, 0.15, 0));
     EXPECT_GT(b.eval({}, si, wi, off_y).r, 1.5 * b.eval({}, si, wi, off_x).r);
     Ward turned(WardVariant::Balanced, constant(av), constant(au), constant(ks), constant(0.0));
     EXPECT_GT(turned.eval({}, si, wi, off_x).r, 1.5 * turned.eval({}, si, wi, off_y).r);
@@ -217,22 +232,27 @@ TEST(Ward, ValuesAndAnisotropy) {
     for (int i = 0; i < 2000; ++i) {
         auto s = both.sample({}, si, spherical(0.6, 0.2), rng.next_double(),
                              {rng.next_double(), rng.next_double()});
-        if (s) EXPECT_EQ(s->sampled_flags, both.lobes()[size_t(s->sampled_component)].flags);
+        if (s) {
+            EXPECT_EQ(s->sampled_flags, both.lobes()[size_t(s->sampled_component)].flags);
+        }
     }
 }
 
 TEST(Ward, SceneParameters) {
     // Defaults: balanced, alpha 0.1, specularReflectance 0.2, diffuseReflectance 0.5.
-    expect_same_eval(*load_bsdf(R"(<bsdf type="ward"/>)"),
-                     Ward(WardVariant::Balanced, constant(0.1), constant(0.1), constant(0.2), constant(0.5)));
-    expect_same_eval(*load_bsdf(R"(<bsdf type="ward"><string name="variant" value="ward-duer"/>
+    expect_same_eval(
+        *load_bsdf(R"(<bsdf type="ward"/>)"),
+        Ward(WardVariant::Balanced, constant(0.1), constant(0.1), constant(0.2), constant(0.5)));
+    expect_same_eval(
+        *load_bsdf(R"(<bsdf type="ward"><string name="variant" value="ward-duer"/>
         <float name="alphaU" value="0.05"/><float name="alphaV" value="0.2"/>
         <spectrum name="specularReflectance" value="0.3"/><spectrum name="diffuseReflectance" value="0.4"/></bsdf>)"),
-                     Ward(WardVariant::WardDuer, constant(0.05), constant(0.2), constant(0.3), constant(0.4)));
+        Ward(WardVariant::WardDuer, constant(0.05), constant(0.2), constant(0.3), constant(0.4)));
     // `alpha` sets both; alphaU / alphaV override it.
-    expect_same_eval(*load_bsdf(R"(<bsdf type="ward"><string name="variant" value="Ward"/>
+    expect_same_eval(
+        *load_bsdf(R"(<bsdf type="ward"><string name="variant" value="Ward"/>
         <float name="alpha" value="0.3"/><float name="alphaV" value="0.15"/></bsdf>)"),
-                     Ward(WardVariant::Ward, constant(0.3), constant(0.15), constant(0.2), constant(0.5)));
+        Ward(WardVariant::Ward, constant(0.3), constant(0.15), constant(0.2), constant(0.5)));
     expect_load_error(R"(<bsdf type="ward"><string name="variant" value="ashikhmin"/></bsdf>)",
                       {"bad.xml:", "variant", "ashikhmin"});
     expect_load_error(R"(<bsdf type="ward"><float name="alphaU" value="0"/></bsdf>)",

@@ -16,14 +16,19 @@ using namespace speculum;
 
 namespace {
 
-TexturePtr constant(Float v) { return std::make_shared<ConstantTexture>(Spectrum(v)); }
-TexturePtr constant(const Spectrum &v) { return std::make_shared<ConstantTexture>(v); }
+TexturePtr constant(Float v) {
+    return std::make_shared<ConstantTexture>(Spectrum(v));
+}
+TexturePtr constant(const Spectrum &v) {
+    return std::make_shared<ConstantTexture>(v);
+}
 
 /// Loads a one-shape scene whose shape carries `bsdf_xml` and returns that BSDF.
 std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
     const std::string xml = R"(<scene version="0.6.0">
   <sensor type="perspective"><float name="fov" value="45"/></sensor>
-  <shape type="sphere">)" + bsdf_xml + "</shape>\n</scene>";
+  <shape type="sphere">)" + bsdf_xml +
+                            "</shape>\n</scene>";
     auto scene = load_scene_string(xml, "bad.xml");
     return scene->shapes().at(0)->bsdf_ptr();
 }
@@ -73,7 +78,8 @@ Float oren_nayar_reference(Float rho, Float alpha, Float ti, Float pi_, Float to
     const Float C2 = dphi >= 0 ? 0.45 * s2 / (s2 + 0.09) * std::sin(a)
                                : 0.45 * s2 / (s2 + 0.09) * (std::sin(a) - std::pow(2 * b / Pi, 3));
     const Float C3 = 0.125 * s2 / (s2 + 0.09) * std::pow(4 * a * b / (Pi * Pi), 2);
-    const Float L1 = C1 + dphi * C2 * std::tan(b) + (1 - std::abs(dphi)) * C3 * std::tan((a + b) / 2);
+    const Float L1 =
+        C1 + dphi * C2 * std::tan(b) + (1 - std::abs(dphi)) * C3 * std::tan((a + b) / 2);
     const Float L2 = 0.17 * rho * s2 / (s2 + 0.13) * (1 - dphi * std::pow(2 * b / Pi, 2));
     return rho / Pi * (L1 + L2);
 }
@@ -137,7 +143,8 @@ TEST(RoughDiffuse, MatchesOrenNayarFromAngles) {
     // Retro-reflection grows with roughness (the hallmark of the model); the forward direction
     // darkens.
     const Vec3 wi = spherical(1.2, 0), retro = spherical(1.0, 0), fwd = spherical(1.0, Pi);
-    RoughDiffuse smooth(constant(0.6), constant(0.0), false), rough(constant(0.6), constant(0.8), false);
+    RoughDiffuse smooth(constant(0.6), constant(0.0), false),
+        rough(constant(0.6), constant(0.8), false);
     EXPECT_GT(rough.eval({}, si, wi, retro).g, 1.2 * smooth.eval({}, si, wi, retro).g);
     EXPECT_LT(rough.eval({}, si, wi, fwd).g, smooth.eval({}, si, wi, fwd).g);
     // One-sided: black from below.
@@ -154,25 +161,32 @@ TEST(RoughDiffuse, SceneParameters) {
     // Defaults: reflectance 0.5, alpha 0.2, full model.
     expect_same_eval(*load_bsdf(R"(<bsdf type="roughdiffuse"/>)"),
                      RoughDiffuse(constant(0.5), constant(0.2), false));
-    expect_same_eval(*load_bsdf(R"(<bsdf type="roughdiffuse"><rgb name="reflectance" value="0.2, 0.3, 0.4"/>
+    expect_same_eval(
+        *load_bsdf(R"(<bsdf type="roughdiffuse"><rgb name="reflectance" value="0.2, 0.3, 0.4"/>
         <float name="alpha" value="0.7"/><boolean name="useFastApprox" value="true"/></bsdf>)"),
-                     RoughDiffuse(constant(Spectrum(0.2, 0.3, 0.4)), constant(0.7), true));
+        RoughDiffuse(constant(Spectrum(0.2, 0.3, 0.4)), constant(0.7), true));
     // `diffuseReflectance` is accepted as a synonym.
-    expect_same_eval(*load_bsdf(R"(<bsdf type="roughdiffuse"><spectrum name="diffuseReflectance" value="0.3"/></bsdf>)"),
-                     RoughDiffuse(constant(0.3), constant(0.2), false));
+    expect_same_eval(
+        *load_bsdf(
+            R"(<bsdf type="roughdiffuse"><spectrum name="diffuseReflectance" value="0.3"/></bsdf>)"),
+        RoughDiffuse(constant(0.3), constant(0.2), false));
     // A reflectance above one is scaled by 0.99 / max unless energy conservation is off.
-    expect_same_eval(*load_bsdf(R"(<bsdf type="roughdiffuse"><spectrum name="reflectance" value="2"/></bsdf>)"),
-                     RoughDiffuse(constant(0.99), constant(0.2), false));
-    expect_same_eval(*load_bsdf(R"(<bsdf type="roughdiffuse"><spectrum name="reflectance" value="2"/>
+    expect_same_eval(
+        *load_bsdf(R"(<bsdf type="roughdiffuse"><spectrum name="reflectance" value="2"/></bsdf>)"),
+        RoughDiffuse(constant(0.99), constant(0.2), false));
+    expect_same_eval(
+        *load_bsdf(R"(<bsdf type="roughdiffuse"><spectrum name="reflectance" value="2"/>
         <boolean name="ensureEnergyConservation" value="false"/></bsdf>)"),
-                     RoughDiffuse(constant(2.0), constant(0.2), false));
+        RoughDiffuse(constant(2.0), constant(0.2), false));
     // Bad input names the parameter, the value and the file.
     expect_load_error(R"(<bsdf type="roughdiffuse"><float name="alpha" value="-0.1"/></bsdf>)",
                       {"bad.xml:", "roughdiffuse", "alpha", "-0.1"});
-    expect_load_error(R"(<bsdf type="roughdiffuse"><spectrum name="reflectance" value="-1"/></bsdf>)",
-                      {"bad.xml:", "reflectance"});
+    expect_load_error(
+        R"(<bsdf type="roughdiffuse"><spectrum name="reflectance" value="-1"/></bsdf>)",
+        {"bad.xml:", "reflectance"});
     expect_load_error(R"(<bsdf type="roughdiffuse"><float name="roughness" value="0.1"/></bsdf>)",
                       {"bad.xml:", "roughness"});
-    expect_load_error(R"(<bsdf type="roughdiffuse"><string name="useFastApprox" value="yes"/></bsdf>)",
-                      {"bad.xml:", "useFastApprox"});
+    expect_load_error(
+        R"(<bsdf type="roughdiffuse"><string name="useFastApprox" value="yes"/></bsdf>)",
+        {"bad.xml:", "useFastApprox"});
 }

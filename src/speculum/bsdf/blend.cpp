@@ -54,7 +54,8 @@ Spectrum WeightedSumBSDF::diffuse_reflectance(const SurfaceInteraction &si) cons
     WeightBuffer w(m_nested.size());
     weights(si, w.scale, w.prob);
     Spectrum r;
-    for (size_t i = 0; i < m_nested.size(); ++i) r += m_nested[i]->diffuse_reflectance(si) * w.scale[i];
+    for (size_t i = 0; i < m_nested.size(); ++i)
+        r += m_nested[i]->diffuse_reflectance(si) * w.scale[i];
     return r;
 }
 
@@ -149,8 +150,10 @@ std::optional<BSDFSample> WeightedSumBSDF::sample_model(const BSDFContext &ctx,
     Float pdf = s->pdf * w.prob[k];
     for (size_t i = 0; i < m_nested.size(); ++i) {
         if (i == k) continue;
-        if (w.prob[i] > 0) pdf += nested_pdf(*m_nested[i], ctx, si, wi, s->wo, s->measure) * w.prob[i];
-        if (w.scale[i] > 0) f += nested_eval(*m_nested[i], ctx, si, wi, s->wo, s->measure) * w.scale[i];
+        if (w.prob[i] > 0)
+            pdf += nested_pdf(*m_nested[i], ctx, si, wi, s->wo, s->measure) * w.prob[i];
+        if (w.scale[i] > 0)
+            f += nested_eval(*m_nested[i], ctx, si, wi, s->wo, s->measure) * w.scale[i];
     }
     if (!(pdf > 0)) return std::nullopt;
     s->weight = f / pdf;

@@ -31,8 +31,8 @@ protected:
     /// of sampling it (the p_i sum to one). Both arrays hold nested().size() entries.
     virtual void weights(const SurfaceInteraction &si, Float *scale, Float *prob) const = 0;
 
-    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &,
-                        const Vec3 &, Measure) const override;
+    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
+                        Measure) const override;
     Float pdf_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
                     Measure) const override;
     std::optional<BSDFSample> sample_model(const BSDFContext &, const SurfaceInteraction &,

@@ -25,8 +25,8 @@ protected:
     // In importance mode these also carry the ratio that turns the public wrapper's adjoint
     // correction (written with si.sh_frame) into the one for the perturbed normal n':
     // |wi.n'| |wo.ng| / (|wi.ng| |wo.n'|) [Veach97, Eq. 5.19].
-    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &,
-                        const Vec3 &, Measure) const override;
+    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
+                        Measure) const override;
     Float pdf_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
                     Measure) const override;
     std::optional<BSDFSample> sample_model(const BSDFContext &, const SurfaceInteraction &,

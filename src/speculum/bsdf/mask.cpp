@@ -75,7 +75,8 @@ std::optional<BSDFSample> Mask::sample_model(const BSDFContext &ctx, const Surfa
         s->pdf *= prob;
         if (s->measure == Measure::Discrete && null && is_pass_through(wi, s->wo)) {
             // A nested delta lobe along -wi coincides with the pass-through lobe.
-            const Spectrum f = s->weight * s->pdf + (Spectrum(1) - opacity) * null_compensation(ctx, wi);
+            const Spectrum f =
+                s->weight * s->pdf + (Spectrum(1) - opacity) * null_compensation(ctx, wi);
             s->pdf += 1 - prob;
             s->weight = f / s->pdf;
         }

@@ -22,8 +22,7 @@ Phong::Phong(TexturePtr exponent, TexturePtr specular, TexturePtr diffuse,
              bool ensure_energy_conservation)
     : m_exponent(std::move(exponent)), m_specular(std::move(specular)),
       m_diffuse(std::move(diffuse)) {
-    if (ensure_energy_conservation)
-        m_scale = pair_energy_scale(*m_specular, *m_diffuse, "phong");
+    if (ensure_energy_conservation) m_scale = pair_energy_scale(*m_specular, *m_diffuse, "phong");
     // Lobe choice in proportion to the mean luminances (Mitsuba's configure()).
     const Float s = m_specular->mean().luminance(), d = m_diffuse->mean().luminance();
     m_spec_weight = s + d > 0 ? s / (s + d) : 0.5;

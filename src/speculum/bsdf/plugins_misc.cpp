@@ -21,7 +21,9 @@ namespace {
 // --- Parameter helpers ----------------------------------------------------------------------
 
 /// Mitsuba's BSDF base class reads this flag for every BSDF.
-bool energy_flag(const Properties &p) { return p.get_bool("ensureEnergyConservation", true); }
+bool energy_flag(const Properties &p) {
+    return p.get_bool("ensureEnergyConservation", true);
+}
 
 /// A texture parameter whose constant value must be finite and at least `min` (or above it,
 /// if `strict`). Textures that vary are not checked here.
@@ -32,8 +34,8 @@ TexturePtr bounded_texture(const Properties &p, const std::string &name, const S
         const Spectrum v = t->mean();
         for (int c = 0; c < 3; ++c)
             if (!std::isfinite(v[c]) || (strict ? !(v[c] > min) : !(v[c] >= min)))
-                p.raise(name, fmt::format("must be {} {}, got {}", strict ? "greater than" : "at least",
-                                          min, v[c]));
+                p.raise(name, fmt::format("must be {} {}, got {}",
+                                          strict ? "greater than" : "at least", min, v[c]));
     }
     return t;
 }
@@ -57,8 +59,9 @@ std::vector<BSDFPtr> nested_bsdfs(const Properties &p, size_t count, bool at_lea
     std::vector<BSDFPtr> out;
     for (auto &o : p.take_objects(ObjectKind::BSDF)) {
         auto b = std::dynamic_pointer_cast<BSDF>(o);
-        if (!b) throw_scene_error(p.location(), "{}: a nested BSDF is not supported by this build",
-                                  p.plugin_type());
+        if (!b)
+            throw_scene_error(p.location(), "{}: a nested BSDF is not supported by this build",
+                              p.plugin_type());
         out.push_back(b);
     }
     if (at_least ? out.size() < count : out.size() != count)
@@ -71,8 +74,7 @@ std::vector<BSDFPtr> nested_bsdfs(const Properties &p, size_t count, bool at_lea
 /// names the Mitsuba 3 parameter, which wins if present.
 TexturePtr single_texture_child(const Properties &p, const std::string &preferred,
                                 const char *what) {
-    if (p.type_of(preferred))
-        p.raise(preferred, "must be a texture, not a value");
+    if (p.type_of(preferred)) p.raise(preferred, "must be a texture, not a value");
     if (auto obj = p.get_object(preferred)) {
         auto t = std::dynamic_pointer_cast<Texture>(obj);
         if (!t) p.raise(preferred, "must be a texture");
@@ -96,8 +98,8 @@ ObjectPtr make_roughdiffuse(const Properties &p, const PluginContext &) {
     const bool energy = energy_flag(p);
     // Mitsuba accepts `diffuseReflectance` as a synonym.
     const std::string refl = p.has("reflectance") ? "reflectance" : "diffuseReflectance";
-    TexturePtr r = energy_conserving(p, refl, bounded_texture(p, refl, Spectrum(0.5), 0, false),
-                                     energy);
+    TexturePtr r =
+        energy_conserving(p, refl, bounded_texture(p, refl, Spectrum(0.5), 0, false), energy);
     TexturePtr alpha = bounded_texture(p, "alpha", Spectrum(0.2), 0, false);
     return std::make_shared<RoughDiffuse>(r, alpha, p.get_bool("useFastApprox", false));
 }
@@ -115,12 +117,16 @@ ObjectPtr make_ward(const Properties &p, const PluginContext &) {
     std::string v = p.get_string("variant", "balanced");
     for (char &c : v) c = char(std::tolower(static_cast<unsigned char>(c)));
     WardVariant variant;
-    if (v == "ward") variant = WardVariant::Ward;
-    else if (v == "ward-duer") variant = WardVariant::WardDuer;
-    else if (v == "balanced") variant = WardVariant::Balanced;
+    if (v == "ward")
+        variant = WardVariant::Ward;
+    else if (v == "ward-duer")
+        variant = WardVariant::WardDuer;
+    else if (v == "balanced")
+        variant = WardVariant::Balanced;
     else
         p.raise("variant", fmt::format("has unknown value '{}' (expected ward, ward-duer or "
-                                       "balanced)", p.get_string("variant")));
+                                       "balanced)",
+                                       p.get_string("variant")));
     TexturePtr alpha = bounded_texture(p, "alpha", Spectrum(0.1), 0, true);
     TexturePtr au = p.has("alphaU") ? bounded_texture(p, "alphaU", Spectrum(0.1), 0, true) : alpha;
     TexturePtr av = p.has("alphaV") ? bounded_texture(p, "alphaV", Spectrum(0.1), 0, true) : alpha;
@@ -194,10 +200,14 @@ ObjectPtr make_normalmap(const Properties &p, const PluginContext &) {
 
 std::vector<PluginEntry> misc_bsdf_plugins() {
     return {
-        {"roughdiffuse", make_roughdiffuse, true}, {"phong", make_phong, true},
-        {"ward", make_ward, true},                 {"mask", make_mask, true},
-        {"blendbsdf", make_blendbsdf, true},       {"mixturebsdf", make_mixturebsdf, true},
-        {"bumpmap", make_bumpmap, true},           {"normalmap", make_normalmap, true},
+        {"roughdiffuse", make_roughdiffuse, true},
+        {"phong", make_phong, true},
+        {"ward", make_ward, true},
+        {"mask", make_mask, true},
+        {"blendbsdf", make_blendbsdf, true},
+        {"mixturebsdf", make_mixturebsdf, true},
+        {"bumpmap", make_bumpmap, true},
+        {"normalmap", make_normalmap, true},
     };
 }
 

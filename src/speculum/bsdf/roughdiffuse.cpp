@@ -41,7 +41,8 @@ Spectrum RoughDiffuse::albedo_factor(const SurfaceInteraction &si, const Vec3 &w
     const Spectrum rho = m_reflectance->eval(si);
 
     if (m_fast_approx) {
-        // [Oren94], the qualitative model: f = rho / pi (A + B max(0, cos(phi_i - phi_o)) sin(alpha) tan(beta)).
+        // The qualitative model of [Oren94]: pi f / rho = A + B max(0, cos(phi_i - phi_o))
+        // sin(alpha) tan(beta).
         const Float A = 1 - 0.5 * sigma2 / (sigma2 + 0.33);
         const Float B = 0.45 * sigma2 / (sigma2 + 0.09);
         return rho * (A + B * std::max(cos_phi, Float(0)) * sin_alpha * tan_beta);
@@ -60,8 +61,8 @@ Spectrum RoughDiffuse::albedo_factor(const SurfaceInteraction &si, const Vec3 &w
     const Float C3 = 0.125 * t * t2 * t2;
     const Float C4 = 0.17 * sigma2 / (sigma2 + 0.13);
     // tan((alpha + beta) / 2) from the sines (half-angle formula).
-    const Float tan_half = (sin_alpha + sin_beta) /
-                           (safe_sqrt(1 - sin_alpha * sin_alpha) + safe_sqrt(1 - sin_beta * sin_beta));
+    const Float tan_half = (sin_alpha + sin_beta) / (safe_sqrt(1 - sin_alpha * sin_alpha) +
+                                                     safe_sqrt(1 - sin_beta * sin_beta));
     const Spectrum single =
         rho * (C1 + cos_phi * C2 * tan_beta + (1 - std::abs(cos_phi)) * C3 * tan_half);
     const Spectrum multiple = rho * rho * (C4 * (1 - cos_phi * t3 * t3));

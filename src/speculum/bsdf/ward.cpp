@@ -10,8 +10,7 @@ Ward::Ward(WardVariant variant, TexturePtr alpha_u, TexturePtr alpha_v, TextureP
            TexturePtr diffuse, bool ensure_energy_conservation)
     : m_variant(variant), m_alpha_u(std::move(alpha_u)), m_alpha_v(std::move(alpha_v)),
       m_specular(std::move(specular)), m_diffuse(std::move(diffuse)) {
-    if (ensure_energy_conservation)
-        m_scale = pair_energy_scale(*m_specular, *m_diffuse, "ward");
+    if (ensure_energy_conservation) m_scale = pair_energy_scale(*m_specular, *m_diffuse, "ward");
     const Float s = m_specular->mean().luminance(), d = m_diffuse->mean().luminance();
     m_spec_weight = s + d > 0 ? s / (s + d) : 0.5;
     add_lobe(BSDFFlags::GlossyReflection,
