@@ -23,7 +23,9 @@ using namespace speculum;
 
 namespace {
 
-TexturePtr constant(const Spectrum &s) { return std::make_shared<ConstantTexture>(s); }
+TexturePtr constant(const Spectrum &s) {
+    return std::make_shared<ConstantTexture>(s);
+}
 
 MicrofacetParams microfacet(MicrofacetType type, Float au, Float av, bool visible = true) {
     MicrofacetParams mp;
@@ -48,7 +50,8 @@ double fresnel_complex(double cos_i, double eta, double k) {
 
 std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
     const std::string xml = R"(<scene version="0.6.0"><sensor type="perspective"/>
-<shape type="sphere">)" + bsdf_xml + "</shape></scene>";
+<shape type="sphere">)" + bsdf_xml +
+                            "</shape></scene>";
     return load_scene_string(xml, "conductor.xml")->shapes().at(0)->bsdf_ptr();
 }
 
@@ -63,7 +66,8 @@ void expect_load_error(const std::string &bsdf_xml, std::initializer_list<std::s
     }
 }
 
-void expect_spectrum_near(const Spectrum &a, const Spectrum &b, double tol, const std::string &what) {
+void expect_spectrum_near(const Spectrum &a, const Spectrum &b, double tol,
+                          const std::string &what) {
     for (int c = 0; c < 3; ++c) EXPECT_NEAR(a[c], b[c], tol) << what << " channel " << c;
 }
 
@@ -83,7 +87,8 @@ TEST(ConductorFresnel, AnalyticValues) {
     }
     // k = 0 reduces to the dielectric Fresnel term.
     Float ct;
-    for (double c : {0.1, 0.5, 0.9}) EXPECT_NEAR(fresnel_conductor(c, 1.5, 0), fresnel_dielectric(c, 1.5, ct), 1e-12);
+    for (double c : {0.1, 0.5, 0.9})
+        EXPECT_NEAR(fresnel_conductor(c, 1.5, 0), fresnel_dielectric(c, 1.5, ct), 1e-12);
     // "none": eta 0, k 1 is a perfect mirror at every angle.
     for (double c : {1e-3, 0.3, 1.0}) EXPECT_NEAR(fresnel_conductor(c, 0, 1), 1, 1e-12);
     // Per channel.
@@ -101,7 +106,8 @@ TEST(ConductorData, NamedMaterials) {
     ASSERT_TRUE(none);
     EXPECT_EQ(none->eta.g, 0);
     EXPECT_EQ(none->k.g, 1);
-    for (const char *n : {"Au", "Ag", "Al", "Cr", "W", "a-C", "d-C", "Na_palik", "Ni_palik", "V_palik", "TiO2-e", "Cu_palik"})
+    for (const char *n : {"Au", "Ag", "Al", "Cr", "W", "a-C", "d-C", "Na_palik", "Ni_palik",
+                          "V_palik", "TiO2-e", "Cu_palik"})
         EXPECT_TRUE(lookup_conductor(n)) << n;
     EXPECT_FALSE(lookup_conductor("unobtainium"));
     EXPECT_FALSE(lookup_conductor("cu")); // Mitsuba's file names are case-sensitive
@@ -151,7 +157,8 @@ TEST(RoughConductor, Battery) {
         {MicrofacetType::GGX, 0.3, 0.3, false},
     };
     for (const Case &c : cases) {
-        RoughConductor b(microfacet(c.type, c.au, c.av, c.visible), cu.eta, cu.k, constant(Spectrum(1, 0.8, 0.5)));
+        RoughConductor b(microfacet(c.type, c.au, c.av, c.visible), cu.eta, cu.k,
+                         constant(Spectrum(1, 0.8, 0.5)));
         test::BSDFCheckOptions o;
         o.samples = 100000;
         o.test_count = int(cases.size());
@@ -160,8 +167,11 @@ TEST(RoughConductor, Battery) {
         o.res_theta = a < 0.1 ? 40 : a < 0.3 ? 20 : 10;
         o.res_phi = 2 * o.res_theta;
         o.integration_res = a < 0.1 ? 16 : 12;
-        EXPECT_TRUE(test::check_bsdf(b, fmt::format("roughconductor {} ({}, {}) visible {}",
-                                                    microfacet_type_name(c.type), c.au, c.av, c.visible), o));
+        EXPECT_TRUE(
+            test::check_bsdf(b,
+                             fmt::format("roughconductor {} ({}, {}) visible {}",
+                                         microfacet_type_name(c.type), c.au, c.av, c.visible),
+                             o));
     }
 }
 
@@ -170,24 +180,29 @@ TEST(RoughConductor, AnalyticLimits) {
     // A mirror (F = 1) of GGX: the albedo is int G1(wo) over visible normals, below 1 but near
     // 1 for low roughness; the mean sample weight estimates it (importance mode, no
     // corrections on flat geometry).
-    RoughConductor smooth(microfacet(MicrofacetType::GGX, 0.01, 0.01), Spectrum(0), Spectrum(1), constant(Spectrum(1)));
+    RoughConductor smooth(microfacet(MicrofacetType::GGX, 0.01, 0.01), Spectrum(0), Spectrum(1),
+                          constant(Spectrum(1)));
     PCG32 rng(1, 2);
     const Vec3 wi = normalize(Vec3(0.3, 0.1, 0.9));
     double sum = 0;
     const int n = 20000;
     for (int i = 0; i < n; ++i) {
-        auto s = smooth.sample({TransportMode::Importance}, si, wi, 0.5, {rng.next_double(), rng.next_double()});
+        auto s = smooth.sample({TransportMode::Importance}, si, wi, 0.5,
+                               {rng.next_double(), rng.next_double()});
         if (s) sum += s->weight.g;
     }
     EXPECT_NEAR(sum / n, 1.0, 2e-3);
     // eval at the mirror direction against the formula F D G / (4 cos wi).
     const auto cu = *lookup_conductor("Cu");
-    RoughConductor b(microfacet(MicrofacetType::Beckmann, 0.3, 0.3), cu.eta, cu.k, constant(Spectrum(1)));
+    RoughConductor b(microfacet(MicrofacetType::Beckmann, 0.3, 0.3), cu.eta, cu.k,
+                     constant(Spectrum(1)));
     const Vec3 wo = normalize(Vec3(-0.5, 0.2, 0.6));
     const Vec3 h = normalize(wi + wo);
     const MicrofacetDistribution d(MicrofacetType::Beckmann, 0.3, 0.3);
     const Spectrum f = b.eval({}, si, wi, wo);
-    EXPECT_NEAR(f.r, fresnel_conductor(dot(wi, h), cu.eta.r, cu.k.r) * d.D(h) * d.G(wi, wo, h) / (4 * wi.z), 1e-12);
+    EXPECT_NEAR(
+        f.r, fresnel_conductor(dot(wi, h), cu.eta.r, cu.k.r) * d.D(h) * d.G(wi, wo, h) / (4 * wi.z),
+        1e-12);
     // One-sided: nothing below the surface.
     EXPECT_TRUE(b.eval({}, si, wi, Vec3(0.1, 0.2, -0.97)).is_black());
     EXPECT_TRUE(b.eval({}, si, Vec3(0.1, 0.2, -0.97), wo).is_black());
@@ -207,8 +222,8 @@ TEST(ConductorPlugins, XmlParameters) {
         R"(<bsdf type="conductor"><string name="material" value="Au"/><string name="extEta" value="water"/></bsdf>)"));
     ASSERT_TRUE(au);
     expect_spectrum_near(au->eta_rgb(), lookup_conductor("Au")->eta / 1.333, 1e-12, "Au in water");
-    auto none = std::dynamic_pointer_cast<SmoothConductor>(load_bsdf(
-        R"(<bsdf type="conductor"><string name="material" value="none"/></bsdf>)"));
+    auto none = std::dynamic_pointer_cast<SmoothConductor>(
+        load_bsdf(R"(<bsdf type="conductor"><string name="material" value="none"/></bsdf>)"));
     ASSERT_TRUE(none);
     EXPECT_EQ(none->eta_rgb().r, 0);
     // eta / k override the material; specularReflectance scales.
@@ -229,7 +244,8 @@ TEST(ConductorPlugins, XmlParameters) {
     ASSERT_TRUE(s);
     EXPECT_LE(s->weight.r, 0.3 * fresnel_conductor(1, 2.8656, 3.03233) * 1.5);
     // roughconductor defaults: beckmann, alpha 0.1, visible normals, Cu.
-    auto rd = std::dynamic_pointer_cast<RoughConductor>(load_bsdf(R"(<bsdf type="roughconductor"/>)"));
+    auto rd =
+        std::dynamic_pointer_cast<RoughConductor>(load_bsdf(R"(<bsdf type="roughconductor"/>)"));
     ASSERT_TRUE(rd);
     EXPECT_EQ(rd->microfacet().type, MicrofacetType::Beckmann);
     EXPECT_TRUE(rd->microfacet().sample_visible);
@@ -242,20 +258,28 @@ TEST(ConductorPlugins, XmlParameters) {
     EXPECT_DOUBLE_EQ(an->microfacet().at(si).alpha_v(), 0.3);
 
     // Bad input.
-    expect_load_error(R"(<bsdf type="conductor"><string name="material" value="Unobtainium"/></bsdf>)",
-                      {"material", "Unobtainium", "Cu", "Au", "none", "conductor.xml:"});
-    expect_load_error(R"(<bsdf type="roughconductor"><string name="material" value="gold"/></bsdf>)",
-                      {"material", "gold"});
+    expect_load_error(
+        R"(<bsdf type="conductor"><string name="material" value="Unobtainium"/></bsdf>)",
+        {"material", "Unobtainium", "Cu", "Au", "none", "conductor.xml:"});
+    expect_load_error(
+        R"(<bsdf type="roughconductor"><string name="material" value="gold"/></bsdf>)",
+        {"material", "gold"});
     expect_load_error(R"(<bsdf type="roughconductor"><float name="alpha" value="-0.1"/></bsdf>)",
                       {"alpha", "-0.1"});
-    expect_load_error(R"(<bsdf type="roughconductor"><string name="distribution" value="blinn"/></bsdf>)",
-                      {"distribution", "blinn"});
-    expect_load_error(R"(<bsdf type="roughconductor"><float name="alphaU" value="0.1"/></bsdf>)", {"alphaV"});
-    expect_load_error(R"(<bsdf type="conductor"><float name="extEta" value="-1"/></bsdf>)", {"extEta"});
-    expect_load_error(R"(<bsdf type="conductor"><string name="extEta" value="vacuum2"/></bsdf>)", {"extEta", "vacuum2"});
-    expect_load_error(R"(<bsdf type="conductor"><rgb name="specularReflectance" value="-1, 0, 0"/></bsdf>)",
-                      {"specularReflectance"});
-    expect_load_error(R"(<bsdf type="conductor"><float name="alpha" value="0.1"/></bsdf>)", {"alpha"});
+    expect_load_error(
+        R"(<bsdf type="roughconductor"><string name="distribution" value="blinn"/></bsdf>)",
+        {"distribution", "blinn"});
+    expect_load_error(R"(<bsdf type="roughconductor"><float name="alphaU" value="0.1"/></bsdf>)",
+                      {"alphaV"});
+    expect_load_error(R"(<bsdf type="conductor"><float name="extEta" value="-1"/></bsdf>)",
+                      {"extEta"});
+    expect_load_error(R"(<bsdf type="conductor"><string name="extEta" value="vacuum2"/></bsdf>)",
+                      {"extEta", "vacuum2"});
+    expect_load_error(
+        R"(<bsdf type="conductor"><rgb name="specularReflectance" value="-1, 0, 0"/></bsdf>)",
+        {"specularReflectance"});
+    expect_load_error(R"(<bsdf type="conductor"><float name="alpha" value="0.1"/></bsdf>)",
+                      {"alpha"});
 }
 
 TEST(ConductorPlugins, SharedScenesUseNoFallback) {
@@ -268,7 +292,8 @@ TEST(ConductorPlugins, SharedScenesUseNoFallback) {
         EXPECT_GT(scene->stats().plugin_counts.count("bsdf:roughconductor"), 0u);
         size_t rough = 0;
         for (auto &s : scene->shapes())
-            if (s->bsdf() && s->bsdf()->to_string().find("roughconductor") != std::string::npos) ++rough;
+            if (s->bsdf() && s->bsdf()->to_string().find("roughconductor") != std::string::npos)
+                ++rough;
         EXPECT_GT(rough, 0u);
     }
 }

@@ -25,7 +25,8 @@ struct Case {
 
 std::vector<Case> all_cases() {
     std::vector<Case> cases;
-    for (MicrofacetType t : {MicrofacetType::Beckmann, MicrofacetType::GGX, MicrofacetType::Phong}) {
+    for (MicrofacetType t :
+         {MicrofacetType::Beckmann, MicrofacetType::GGX, MicrofacetType::Phong}) {
         for (Float a : {0.05, 0.2, 0.5, 1.0}) cases.push_back({t, a, a});
         cases.push_back({t, 0.05, 0.3});
         cases.push_back({t, 0.6, 0.15});
@@ -74,8 +75,8 @@ TEST(Microfacet, DistributionIsNormalised) {
     // integral of D(m) cos(m) dm = 1 [Walter07, Eq. 4].
     for (const Case &c : all_cases()) {
         const MicrofacetDistribution d(c.type, c.au, c.av);
-        const double I = integrate_hemisphere([&](const Vec3 &m) { return d.D(m) * m.z; },
-                                              std::min(c.au, c.av));
+        const double I =
+            integrate_hemisphere([&](const Vec3 &m) { return d.D(m) * m.z; }, std::min(c.au, c.av));
         EXPECT_NEAR(I, 1.0, 2e-3) << label(c);
         // The projected area onto a tilted plane (v.m over the visible hemisphere of m) is
         // v.z as well: integral of D(m) (v.m) dm = v.z for any v.
@@ -89,7 +90,8 @@ TEST(Microfacet, DistributionIsNormalised) {
 TEST(Microfacet, PointValuesAndPhongExponent) {
     // At m = z: Beckmann and GGX give 1 / (pi alpha_u alpha_v); Phong (e + 2) / 2pi.
     const Vec3 z(0, 0, 1);
-    EXPECT_NEAR(MicrofacetDistribution(MicrofacetType::Beckmann, 0.3, 0.3).D(z), 1 / (Pi * 0.09), 1e-12);
+    EXPECT_NEAR(MicrofacetDistribution(MicrofacetType::Beckmann, 0.3, 0.3).D(z), 1 / (Pi * 0.09),
+                1e-12);
     EXPECT_NEAR(MicrofacetDistribution(MicrofacetType::GGX, 0.2, 0.5).D(z), 1 / (Pi * 0.1), 1e-12);
     const MicrofacetDistribution p(MicrofacetType::Phong, 0.25, 0.25);
     EXPECT_NEAR(p.exponent_u(), 2 / 0.0625 - 2, 1e-12);
@@ -101,7 +103,8 @@ TEST(Microfacet, PointValuesAndPhongExponent) {
                 std::exp(-1.0) / (Pi * a * a * std::pow(std::cos(th), 4)), 1e-12);
     // Visible sampling is unavailable for Phong, as in Mitsuba 0.6; roughness is clamped.
     EXPECT_FALSE(MicrofacetDistribution(MicrofacetType::Phong, 0.2, 0.2, true).sample_visible());
-    EXPECT_EQ(MicrofacetDistribution(MicrofacetType::GGX, 0, 0).alpha_u(), MicrofacetDistribution::MinAlpha);
+    EXPECT_EQ(MicrofacetDistribution(MicrofacetType::GGX, 0, 0).alpha_u(),
+              MicrofacetDistribution::MinAlpha);
     // The lower hemisphere has no microfacets.
     EXPECT_EQ(MicrofacetDistribution(MicrofacetType::GGX, 0.5, 0.5).D(Vec3(0, 0.6, -0.8)), 0);
 }
@@ -114,8 +117,8 @@ TEST(Microfacet, VisibleNormalDensityIntegratesToOne) {
         const MicrofacetDistribution d(c.type, c.au, c.av, true);
         for (Float ct : {0.99, 0.6, 0.2, 0.05}) {
             const Vec3 wi = incident(ct);
-            const double I = integrate_hemisphere([&](const Vec3 &m) { return d.pdf_visible(wi, m); },
-                                                  std::min(c.au, c.av));
+            const double I = integrate_hemisphere(
+                [&](const Vec3 &m) { return d.pdf_visible(wi, m); }, std::min(c.au, c.av));
             EXPECT_NEAR(I, 1.0, 2e-3) << label(c) << " cos(theta_i) " << ct;
             // Walter's rational approximation stays within 0.35% (plus quadrature error) of
             // the exact G1.
@@ -130,8 +133,10 @@ TEST(Microfacet, ShadowingMaskingBounds) {
     for (const Case &c : all_cases()) {
         const MicrofacetDistribution d(c.type, c.au, c.av);
         for (int i = 0; i < 2000; ++i) {
-            const Vec3 v = warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
-            const Vec3 m = warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
+            const Vec3 v =
+                warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
+            const Vec3 m =
+                warp::square_to_uniform_hemisphere({rng.next_double(), rng.next_double()});
             const Float g = d.G1(v, m);
             ASSERT_GE(g, 0) << label(c);
             ASSERT_LE(g, 1 + 1e-3) << label(c);
@@ -169,7 +174,8 @@ TEST(Microfacet, SamplingMatchesDensity) {
             const MicrofacetDistribution d(c.type, c.au, c.av, visible);
             for (Float ct : cosines) {
                 const Vec3 wi = incident(ct);
-                const std::string where = fmt::format("{} visible {} cos(theta_i) {}", label(c), visible, ct);
+                const std::string where =
+                    fmt::format("{} visible {} cos(theta_i) {}", label(c), visible, ct);
                 int pdf_mismatch = 0;
                 auto draw = [&](PCG32 &rng) -> std::optional<MicrofacetSample> {
                     const MicrofacetSample s = d.sample(wi, {rng.next_double(), rng.next_double()});
@@ -188,13 +194,15 @@ TEST(Microfacet, SamplingMatchesDensity) {
                 o.integration_res = 64;
                 test::Chi2Result skipped;
                 skipped.passed = true;
-                const auto r1 = !broad ? skipped : test::chi2_directions(
-                    [&](PCG32 &rng) -> std::optional<test::DirectionSample> {
-                        auto s = draw(rng);
-                        if (!s) return std::nullopt;
-                        return test::DirectionSample{s->m};
-                    },
-                    [&](const Vec3 &m) { return d.pdf(wi, m); }, {}, o);
+                const auto r1 = !broad
+                                    ? skipped
+                                    : test::chi2_directions(
+                                          [&](PCG32 &rng) -> std::optional<test::DirectionSample> {
+                                              auto s = draw(rng);
+                                              if (!s) return std::nullopt;
+                                              return test::DirectionSample{s->m};
+                                          },
+                                          [&](const Vec3 &m) { return d.pdf(wi, m); }, {}, o);
                 EXPECT_TRUE(r1.passed) << where << " (directions): " << r1.message;
 
                 const Float k = std::sqrt(c.au * c.av);

@@ -21,7 +21,9 @@ using namespace speculum;
 
 namespace {
 
-TexturePtr constant(const Spectrum &s) { return std::make_shared<ConstantTexture>(s); }
+TexturePtr constant(const Spectrum &s) {
+    return std::make_shared<ConstantTexture>(s);
+}
 
 MicrofacetParams microfacet(MicrofacetType type, Float au, Float av, bool visible = true) {
     MicrofacetParams mp;
@@ -33,7 +35,8 @@ MicrofacetParams microfacet(MicrofacetType type, Float au, Float av, bool visibl
 }
 
 RoughDielectric rough(MicrofacetType type, Float au, Float av, Float eta, bool visible = true) {
-    return RoughDielectric(microfacet(type, au, av, visible), eta, constant(Spectrum(1)), constant(Spectrum(1)));
+    return RoughDielectric(microfacet(type, au, av, visible), eta, constant(Spectrum(1)),
+                           constant(Spectrum(1)));
 }
 
 Float fresnel(Float c, Float eta) {
@@ -43,7 +46,8 @@ Float fresnel(Float c, Float eta) {
 
 std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
     const std::string xml = R"(<scene version="0.6.0"><sensor type="perspective"/>
-<shape type="sphere">)" + bsdf_xml + "</shape></scene>";
+<shape type="sphere">)" + bsdf_xml +
+                            "</shape></scene>";
     return load_scene_string(xml, "dielectric.xml")->shapes().at(0)->bsdf_ptr();
 }
 
@@ -67,10 +71,14 @@ TEST(RoughDielectric, Battery) {
         bool visible;
     };
     const std::vector<Case> cases = {
-        {MicrofacetType::Beckmann, 0.05, 0.05, 1.5, true}, {MicrofacetType::Beckmann, 0.2, 0.2, 1.5, true},
-        {MicrofacetType::GGX, 0.6, 0.6, 1.5, true},        {MicrofacetType::GGX, 0.05, 0.05, 1.5, true},
-        {MicrofacetType::GGX, 0.2, 0.2, 1 / 1.33, true},   {MicrofacetType::Phong, 0.3, 0.3, 1.5, false},
-        {MicrofacetType::GGX, 0.1, 0.4, 1.5, true},        {MicrofacetType::Beckmann, 0.3, 0.3, 1.33, false},
+        {MicrofacetType::Beckmann, 0.05, 0.05, 1.5, true},
+        {MicrofacetType::Beckmann, 0.2, 0.2, 1.5, true},
+        {MicrofacetType::GGX, 0.6, 0.6, 1.5, true},
+        {MicrofacetType::GGX, 0.05, 0.05, 1.5, true},
+        {MicrofacetType::GGX, 0.2, 0.2, 1 / 1.33, true},
+        {MicrofacetType::Phong, 0.3, 0.3, 1.5, false},
+        {MicrofacetType::GGX, 0.1, 0.4, 1.5, true},
+        {MicrofacetType::Beckmann, 0.3, 0.3, 1.33, false},
         {MicrofacetType::Beckmann, 0.6, 0.2, 1.5, false},
     };
     for (const Case &c : cases) {
@@ -86,8 +94,11 @@ TEST(RoughDielectric, Battery) {
         o.res_theta = a < 0.1 ? 60 : a <= 0.3 ? 30 : 16;
         o.res_phi = 2 * o.res_theta;
         o.integration_res = a < 0.1 ? 16 : 12;
-        EXPECT_TRUE(test::check_bsdf(b, fmt::format("roughdielectric {} ({}, {}) eta {} visible {}",
-                                                    microfacet_type_name(c.type), c.au, c.av, c.eta, c.visible), o));
+        EXPECT_TRUE(test::check_bsdf(b,
+                                     fmt::format("roughdielectric {} ({}, {}) eta {} visible {}",
+                                                 microfacet_type_name(c.type), c.au, c.av, c.eta,
+                                                 c.visible),
+                                     o));
     }
 }
 
@@ -122,9 +133,9 @@ TEST(RoughDielectric, TransportSymmetry) {
 }
 
 TEST(RoughDielectric, SmoothLimitSplitsByFresnel) {
-    // At alpha = 0.005 (Beckmann: no long tails) the reflected and transmitted energies (importance mode, whose
-    // transmission weight has no eta^2) approach F(wi) and 1 - F(wi); sampled directions
-    // approach the mirror and Snell directions.
+    // At alpha = 0.005 (Beckmann: no long tails) the reflected and transmitted energies (importance
+    // mode, whose transmission weight has no eta^2) approach F(wi) and 1 - F(wi); sampled
+    // directions approach the mirror and Snell directions.
     const SurfaceInteraction si = test::flat_interaction();
     for (Float eta : {1.5, 1 / 1.5}) {
         const RoughDielectric b = rough(MicrofacetType::Beckmann, 0.005, 0.005, eta);
@@ -164,7 +175,8 @@ TEST(RoughDielectric, SmoothLimitSplitsByFresnel) {
     only_t.component = 1;
     PCG32 rng(2, 2);
     for (int i = 0; i < 200; ++i) {
-        auto s = b.sample(only_t, si, wi, rng.next_double(), {rng.next_double(), rng.next_double()});
+        auto s =
+            b.sample(only_t, si, wi, rng.next_double(), {rng.next_double(), rng.next_double()});
         if (s) {
             EXPECT_LT(s->wo.z, 0);
         }
@@ -204,7 +216,8 @@ TEST(ThinDielectric, SlabReflectanceAndBattery) {
 TEST(DielectricPlugins, XmlParameters) {
     const SurfaceInteraction si = test::flat_interaction();
     // roughdielectric defaults: beckmann, alpha 0.1, bk7 in air, visible normals.
-    auto d = std::dynamic_pointer_cast<RoughDielectric>(load_bsdf(R"(<bsdf type="roughdielectric"/>)"));
+    auto d =
+        std::dynamic_pointer_cast<RoughDielectric>(load_bsdf(R"(<bsdf type="roughdielectric"/>)"));
     ASSERT_TRUE(d);
     EXPECT_NEAR(d->eta(), 1.5046 / 1.000277, 1e-12);
     EXPECT_EQ(d->microfacet().type, MicrofacetType::Beckmann);
@@ -227,7 +240,8 @@ TEST(DielectricPlugins, XmlParameters) {
     EXPECT_NEAR(f.b / f.r, 0.7 / 0.5, 1e-9);
 
     // thindielectric.
-    auto t = std::dynamic_pointer_cast<ThinDielectric>(load_bsdf(R"(<bsdf type="thindielectric"/>)"));
+    auto t =
+        std::dynamic_pointer_cast<ThinDielectric>(load_bsdf(R"(<bsdf type="thindielectric"/>)"));
     ASSERT_TRUE(t);
     EXPECT_NEAR(t->slab_eta(), 1.5046 / 1.000277, 1e-12);
     auto t2 = std::dynamic_pointer_cast<ThinDielectric>(load_bsdf(
@@ -236,14 +250,22 @@ TEST(DielectricPlugins, XmlParameters) {
     EXPECT_NEAR(t2->slab_eta(), 1.33, 1e-12);
 
     // Bad input.
-    expect_load_error(R"(<bsdf type="roughdielectric"><float name="alpha" value="-0.2"/></bsdf>)", {"alpha", "-0.2"});
-    expect_load_error(R"(<bsdf type="roughdielectric"><string name="distribution" value="cook"/></bsdf>)",
-                      {"distribution", "cook", "dielectric.xml:"});
-    expect_load_error(R"(<bsdf type="roughdielectric"><string name="intIOR" value="glass?"/></bsdf>)", {"intIOR", "glass?"});
-    expect_load_error(R"(<bsdf type="roughdielectric"><float name="intIOR" value="1.2"/><float name="extIOR" value="1.2"/></bsdf>)",
-                      {"intIOR", "differ"});
-    expect_load_error(R"(<bsdf type="thindielectric"><float name="extIOR" value="0"/></bsdf>)", {"extIOR"});
-    expect_load_error(R"(<bsdf type="thindielectric"><float name="alpha" value="0.1"/></bsdf>)", {"alpha"});
-    expect_load_error(R"(<bsdf type="roughdielectric"><rgb name="specularTransmittance" value="0.5, -1, 0"/></bsdf>)",
-                      {"specularTransmittance"});
+    expect_load_error(R"(<bsdf type="roughdielectric"><float name="alpha" value="-0.2"/></bsdf>)",
+                      {"alpha", "-0.2"});
+    expect_load_error(
+        R"(<bsdf type="roughdielectric"><string name="distribution" value="cook"/></bsdf>)",
+        {"distribution", "cook", "dielectric.xml:"});
+    expect_load_error(
+        R"(<bsdf type="roughdielectric"><string name="intIOR" value="glass?"/></bsdf>)",
+        {"intIOR", "glass?"});
+    expect_load_error(
+        R"(<bsdf type="roughdielectric"><float name="intIOR" value="1.2"/><float name="extIOR" value="1.2"/></bsdf>)",
+        {"intIOR", "differ"});
+    expect_load_error(R"(<bsdf type="thindielectric"><float name="extIOR" value="0"/></bsdf>)",
+                      {"extIOR"});
+    expect_load_error(R"(<bsdf type="thindielectric"><float name="alpha" value="0.1"/></bsdf>)",
+                      {"alpha"});
+    expect_load_error(
+        R"(<bsdf type="roughdielectric"><rgb name="specularTransmittance" value="0.5, -1, 0"/></bsdf>)",
+        {"specularTransmittance"});
 }

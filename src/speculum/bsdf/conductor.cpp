@@ -34,7 +34,8 @@ Spectrum fresnel_conductor(Float cos_i, const Spectrum &eta, const Spectrum &k) 
 
 // --- conductor ----------------------------------------------------------------------------
 
-SmoothConductor::SmoothConductor(const Spectrum &eta, const Spectrum &k, TexturePtr specular_reflectance)
+SmoothConductor::SmoothConductor(const Spectrum &eta, const Spectrum &k,
+                                 TexturePtr specular_reflectance)
     : m_eta(eta), m_k(k), m_specular_reflectance(std::move(specular_reflectance)) {
     add_lobe(BSDFFlags::DeltaReflection);
 }
@@ -104,8 +105,8 @@ Spectrum RoughConductor::eval_model(const BSDFContext &ctx, const SurfaceInterac
            (D * G / (4 * wi.z));
 }
 
-Float RoughConductor::pdf_model(const BSDFContext &ctx, const SurfaceInteraction &si, const Vec3 &wi,
-                                const Vec3 &wo, Measure measure) const {
+Float RoughConductor::pdf_model(const BSDFContext &ctx, const SurfaceInteraction &si,
+                                const Vec3 &wi, const Vec3 &wo, Measure measure) const {
     if (measure != Measure::SolidAngle || !ctx.is_enabled(BSDFFlags::GlossyReflection, 0) ||
         wi.z <= 0 || wo.z <= 0)
         return 0;

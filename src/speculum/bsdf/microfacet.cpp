@@ -35,8 +35,7 @@ Vec2 beckmann_visible_slopes11(Float cos_theta, Float sin_theta, const Vec2 &u) 
 
     // --- Invert the x-marginal's CDF in the erf domain -------------------------------------
     Float lo = -1, hi = std::erf(cot_theta);
-    const Float norm =
-        1 / (1 + hi + InvSqrtPi * tan_theta * std::exp(-cot_theta * cot_theta));
+    const Float norm = 1 / (1 + hi + InvSqrtPi * tan_theta * std::exp(-cot_theta * cot_theta));
     Float b = lo + u1 * (hi - lo);
     for (int it = 0; it < 60; ++it) {
         if (!(b >= lo && b <= hi)) b = 0.5 * (lo + hi); // also catches NaN
@@ -59,9 +58,12 @@ Vec2 beckmann_visible_slopes11(Float cos_theta, Float sin_theta, const Vec2 &u) 
 
 const char *microfacet_type_name(MicrofacetType type) {
     switch (type) {
-    case MicrofacetType::Beckmann: return "beckmann";
-    case MicrofacetType::GGX: return "ggx";
-    case MicrofacetType::Phong: return "phong";
+    case MicrofacetType::Beckmann:
+        return "beckmann";
+    case MicrofacetType::GGX:
+        return "ggx";
+    case MicrofacetType::Phong:
+        return "phong";
     }
     return "?";
 }
@@ -151,8 +153,8 @@ Float MicrofacetDistribution::D(const Vec3 &m) const {
         result = std::sqrt((m_exponent_u + 2) * (m_exponent_v + 2)) * Inv2Pi * std::pow(m.z, e);
     } else {
         // Anisotropic tan^2(theta) scaled by the roughness along the azimuth of m.
-        const Float t = (m.x * m.x / (m_alpha_u * m_alpha_u) + m.y * m.y / (m_alpha_v * m_alpha_v)) /
-                        cos2;
+        const Float t =
+            (m.x * m.x / (m_alpha_u * m_alpha_u) + m.y * m.y / (m_alpha_v * m_alpha_v)) / cos2;
         if (m_type == MicrofacetType::Beckmann) {
             // [Walter07, Eq. 25]
             result = std::exp(-t) / (Pi * m_alpha_u * m_alpha_v * cos2 * cos2);
@@ -303,8 +305,8 @@ bool MicrofacetParams::is_anisotropic() const {
 std::string MicrofacetParams::to_string() const {
     if (alpha_u == alpha_v)
         return fmt::format("{}, alpha {}", microfacet_type_name(type), alpha_u->to_string());
-    return fmt::format("{}, alphaU {}, alphaV {}", microfacet_type_name(type),
-                       alpha_u->to_string(), alpha_v->to_string());
+    return fmt::format("{}, alphaU {}, alphaV {}", microfacet_type_name(type), alpha_u->to_string(),
+                       alpha_v->to_string());
 }
 
 MicrofacetParams read_microfacet(const Properties &props, Float default_alpha) {
@@ -313,7 +315,8 @@ MicrofacetParams read_microfacet(const Properties &props, Float default_alpha) {
     // --- distribution -------------------------------------------------------------------------
     if (props.has("distribution")) {
         std::string d = props.get_string("distribution");
-        std::transform(d.begin(), d.end(), d.begin(), [](unsigned char c) { return std::tolower(c); });
+        std::transform(d.begin(), d.end(), d.begin(),
+                       [](unsigned char c) { return std::tolower(c); });
         if (d == "beckmann")
             mp.type = MicrofacetType::Beckmann;
         else if (d == "ggx")
@@ -322,7 +325,8 @@ MicrofacetParams read_microfacet(const Properties &props, Float default_alpha) {
             mp.type = MicrofacetType::Phong;
         else
             props.raise("distribution", fmt::format("has unknown value '{}' (expected beckmann, "
-                                                    "ggx, or phong/as)", props.get_string("distribution")));
+                                                    "ggx, or phong/as)",
+                                                    props.get_string("distribution")));
     }
 
     // --- alpha or alphaU/alphaV ---------------------------------------------------------------
@@ -336,12 +340,14 @@ MicrofacetParams read_microfacet(const Properties &props, Float default_alpha) {
                                                   v[ch]));
             if (v.average() == 0)
                 log_warn("{}: {}: {} = 0 is clamped to {}; use the smooth variant of this "
-                         "material for zero roughness", props.location_of(name).str(),
-                         props.plugin_type(), name, MicrofacetDistribution::MinAlpha);
+                         "material for zero roughness",
+                         props.location_of(name).str(), props.plugin_type(), name,
+                         MicrofacetDistribution::MinAlpha);
         }
         return tex;
     };
-    const bool has_alpha = props.has("alpha"), has_u = props.has("alphaU"), has_v = props.has("alphaV");
+    const bool has_alpha = props.has("alpha"), has_u = props.has("alphaU"),
+               has_v = props.has("alphaV");
     if (has_alpha && (has_u || has_v))
         props.raise(has_u ? "alphaU" : "alphaV", "cannot be given together with 'alpha' (specify "
                                                  "either 'alpha' or 'alphaU'/'alphaV')");

@@ -37,7 +37,8 @@ TexturePtr read_albedo(const Properties &p, const std::string &name) {
     if (!t->is_constant()) return t;
     const Spectrum v = t->mean();
     if (!v.is_finite() || v.has_negative())
-        p.raise(name, fmt::format("must be finite and non-negative, got ({}, {}, {})", v.r, v.g, v.b));
+        p.raise(name,
+                fmt::format("must be finite and non-negative, got ({}, {}, {})", v.r, v.g, v.b));
     if (v.max_component() > 1) {
         log_warn("{}: {}: parameter '{}' has a component above 1 ({}); scaling it down to conserve "
                  "energy",
@@ -55,7 +56,8 @@ ConductorIOR read_conductor(const Properties &p) {
     if (!ior) {
         std::string valid;
         for (auto &n : conductor_names()) valid += (valid.empty() ? "" : ", ") + n;
-        p.raise("material", fmt::format("names an unknown conductor '{}' (valid: {})", material, valid));
+        p.raise("material",
+                fmt::format("names an unknown conductor '{}' (valid: {})", material, valid));
     }
     const Float ext_eta = read_ior(p, "extEta", "air");
     ConductorIOR out{p.get_spectrum("eta", ior->eta), p.get_spectrum("k", ior->k)};
@@ -92,7 +94,8 @@ ObjectPtr make_roughconductor(const Properties &p, const PluginContext &) {
 ObjectPtr make_roughdielectric(const Properties &p, const PluginContext &) {
     MicrofacetParams mp = read_microfacet(p);
     const Float eta = read_eta(p, true);
-    return std::make_shared<RoughDielectric>(std::move(mp), eta, read_albedo(p, "specularReflectance"),
+    return std::make_shared<RoughDielectric>(std::move(mp), eta,
+                                             read_albedo(p, "specularReflectance"),
                                              read_albedo(p, "specularTransmittance"));
 }
 

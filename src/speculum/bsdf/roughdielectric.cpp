@@ -18,8 +18,8 @@ Vec3 half_vector(const Vec3 &wi, const Vec3 &wo, bool reflect, Float eta_o) {
 
 } // namespace
 
-RoughDielectric::RoughDielectric(MicrofacetParams microfacet, Float eta, TexturePtr specular_reflectance,
-                                 TexturePtr specular_transmittance)
+RoughDielectric::RoughDielectric(MicrofacetParams microfacet, Float eta,
+                                 TexturePtr specular_reflectance, TexturePtr specular_transmittance)
     : m_microfacet(std::move(microfacet)), m_eta(eta),
       m_specular_reflectance(std::move(specular_reflectance)),
       m_specular_transmittance(std::move(specular_transmittance)) {
@@ -69,8 +69,8 @@ Spectrum RoughDielectric::eval_model(const BSDFContext &ctx, const SurfaceIntera
     return m_specular_transmittance->eval(si) * std::abs(value);
 }
 
-Float RoughDielectric::pdf_model(const BSDFContext &ctx, const SurfaceInteraction &si, const Vec3 &wi,
-                                 const Vec3 &wo, Measure measure) const {
+Float RoughDielectric::pdf_model(const BSDFContext &ctx, const SurfaceInteraction &si,
+                                 const Vec3 &wi, const Vec3 &wo, Measure measure) const {
     if (measure != Measure::SolidAngle || wi.z == 0 || wo.z == 0) return 0;
     const bool has_r = ctx.is_enabled(BSDFFlags::GlossyReflection, 0);
     const bool has_t = ctx.is_enabled(BSDFFlags::GlossyTransmission, 1);
@@ -101,8 +101,9 @@ Float RoughDielectric::pdf_model(const BSDFContext &ctx, const SurfaceInteractio
 }
 
 std::optional<BSDFSample> RoughDielectric::sample_model(const BSDFContext &ctx,
-                                                        const SurfaceInteraction &si, const Vec3 &wi,
-                                                        Float u_lobe, const Vec2 &u) const {
+                                                        const SurfaceInteraction &si,
+                                                        const Vec3 &wi, Float u_lobe,
+                                                        const Vec2 &u) const {
     const bool has_r = ctx.is_enabled(BSDFFlags::GlossyReflection, 0);
     const bool has_t = ctx.is_enabled(BSDFFlags::GlossyTransmission, 1);
     if ((!has_r && !has_t) || wi.z == 0) return std::nullopt;

@@ -23,8 +23,8 @@ public:
     std::string to_string() const override;
 
 protected:
-    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &,
-                        const Vec3 &, Measure) const override;
+    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
+                        Measure) const override;
     Float pdf_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
                     Measure) const override;
     std::optional<BSDFSample> sample_model(const BSDFContext &, const SurfaceInteraction &,
@@ -33,7 +33,8 @@ protected:
 private:
     /// The distribution that samples for wi: without visible-normal sampling, Walter's widened
     /// roughness alpha (1.2 - 0.2 sqrt|cos wi|) [Walter07, Sec. 5.3], as Mitsuba 0.6.
-    MicrofacetDistribution sampling_distribution(const MicrofacetDistribution &d, const Vec3 &wi) const;
+    MicrofacetDistribution sampling_distribution(const MicrofacetDistribution &d,
+                                                 const Vec3 &wi) const;
 
     MicrofacetParams m_microfacet;
     Float m_eta;

@@ -11,14 +11,17 @@ namespace {
 constexpr Float DeltaEpsilon = 1e-4;
 } // namespace
 
-ThinDielectric::ThinDielectric(Float eta, TexturePtr specular_reflectance, TexturePtr specular_transmittance)
+ThinDielectric::ThinDielectric(Float eta, TexturePtr specular_reflectance,
+                               TexturePtr specular_transmittance)
     : m_eta(eta), m_specular_reflectance(std::move(specular_reflectance)),
       m_specular_transmittance(std::move(specular_transmittance)) {
     add_lobe(BSDFFlags::DeltaReflection);
     add_lobe(BSDFFlags::DeltaTransmission);
 }
 
-std::string ThinDielectric::to_string() const { return fmt::format("thindielectric (eta {})", m_eta); }
+std::string ThinDielectric::to_string() const {
+    return fmt::format("thindielectric (eta {})", m_eta);
+}
 
 Float ThinDielectric::reflectance(Float cos_i) const {
     Float cos_t;
@@ -38,7 +41,8 @@ Spectrum ThinDielectric::eval_model(const BSDFContext &ctx, const SurfaceInterac
             return {};
         return m_specular_reflectance->eval(si) * R;
     }
-    if (!ctx.is_enabled(BSDFFlags::DeltaTransmission, 1) || std::abs(dot(-wi, wo) - 1) > DeltaEpsilon)
+    if (!ctx.is_enabled(BSDFFlags::DeltaTransmission, 1) ||
+        std::abs(dot(-wi, wo) - 1) > DeltaEpsilon)
         return {};
     return m_specular_transmittance->eval(si) * (1 - R);
 }

@@ -20,8 +20,8 @@ public:
     std::string to_string() const override;
 
 protected:
-    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &,
-                        const Vec3 &, Measure) const override;
+    Spectrum eval_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
+                        Measure) const override;
     Float pdf_model(const BSDFContext &, const SurfaceInteraction &, const Vec3 &, const Vec3 &,
                     Measure) const override;
     std::optional<BSDFSample> sample_model(const BSDFContext &, const SurfaceInteraction &,
