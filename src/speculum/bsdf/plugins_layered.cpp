@@ -39,23 +39,6 @@ Float read_eta(const Properties &p, const char *int_default, bool must_differ) {
     return int_ior / ext_ior;
 }
 
-/// A reflectance-like texture; constants must be non-negative and finite, and (as Mitsuba's
-/// ensureEnergyConservation) a constant above 1 is scaled down to 1 with a warning.
-TexturePtr read_albedo(const Properties &p, const std::string &name, Float def) {
-    TexturePtr t = texture_or_constant(p, name, Spectrum(def));
-    if (!t->is_constant()) return t;
-    const Spectrum v = t->mean();
-    if (!v.is_finite() || v.has_negative())
-        p.raise(name,
-                fmt::format("must be finite and non-negative, got ({}, {}, {})", v.r, v.g, v.b));
-    if (v.max_component() > 1) {
-        log_warn("{}: {}: parameter '{}' has a component above 1 ({}); scaling it down to conserve "
-                 "energy",
-                 p.location_of(name).str(), p.plugin_type(), name, v.max_component());
-        return std::make_shared<ConstantTexture>(v / v.max_component());
-    }
-    return t;
-}
 
 /// The one nested BSDF of a coating.
 BSDFPtr read_nested(const Properties &p) {
@@ -86,8 +69,8 @@ void read_layer(const Properties &p, Float &thickness, TexturePtr &sigma_a) {
 
 ObjectPtr make_plastic(const Properties &p, const PluginContext &) {
     const Float eta = read_eta(p, "polypropylene", false);
-    auto spec = read_albedo(p, "specularReflectance", 1);
-    auto diff = read_albedo(p, "diffuseReflectance", 0.5);
+    auto spec = read_albedo(p, "specularReflectance", Spectrum(1));
+    auto diff = read_albedo(p, "diffuseReflectance", Spectrum(0.5));
     return std::make_shared<SmoothPlastic>(eta, spec, diff, p.get_bool("nonlinear", false));
 }
 
@@ -104,8 +87,8 @@ MicrofacetParams read_isotropic_microfacet(const Properties &p) {
 ObjectPtr make_roughplastic(const Properties &p, const PluginContext &) {
     const Float eta = read_eta(p, "polypropylene", true);
     MicrofacetParams mf = read_isotropic_microfacet(p);
-    auto spec = read_albedo(p, "specularReflectance", 1);
-    auto diff = read_albedo(p, "diffuseReflectance", 0.5);
+    auto spec = read_albedo(p, "specularReflectance", Spectrum(1));
+    auto diff = read_albedo(p, "diffuseReflectance", Spectrum(0.5));
     return std::make_shared<RoughPlastic>(eta, std::move(mf), spec, diff,
                                           p.get_bool("nonlinear", false));
 }
@@ -115,7 +98,7 @@ ObjectPtr make_coating(const Properties &p, const PluginContext &) {
     Float thickness;
     TexturePtr sigma_a;
     read_layer(p, thickness, sigma_a);
-    auto spec = read_albedo(p, "specularReflectance", 1);
+    auto spec = read_albedo(p, "specularReflectance", Spectrum(1));
     return std::make_shared<SmoothCoating>(eta, thickness, sigma_a, spec, read_nested(p));
 }
 
@@ -125,13 +108,13 @@ ObjectPtr make_roughcoating(const Properties &p, const PluginContext &) {
     Float thickness;
     TexturePtr sigma_a;
     read_layer(p, thickness, sigma_a);
-    auto spec = read_albedo(p, "specularReflectance", 1);
+    auto spec = read_albedo(p, "specularReflectance", Spectrum(1));
     return std::make_shared<RoughCoating>(eta, std::move(mf), thickness, sigma_a, spec,
                                           read_nested(p));
 }
 
 ObjectPtr make_difftrans(const Properties &p, const PluginContext &) {
-    return std::make_shared<DiffuseTransmitter>(read_albedo(p, "transmittance", 0.5));
+    return std::make_shared<DiffuseTransmitter>(read_albedo(p, "transmittance", Spectrum(0.5)));
 }
 
 ObjectPtr make_null(const Properties &, const PluginContext &) {

@@ -30,23 +30,6 @@ Float read_ior(const Properties &p, const std::string &name, const char *default
     return v;
 }
 
-/// A reflectance/transmittance texture; a constant must be finite and non-negative, and a
-/// constant above 1 is scaled down to 1 with a warning (Mitsuba's ensureEnergyConservation).
-TexturePtr read_albedo(const Properties &p, const std::string &name) {
-    TexturePtr t = texture_or_constant(p, name, Spectrum(1));
-    if (!t->is_constant()) return t;
-    const Spectrum v = t->mean();
-    if (!v.is_finite() || v.has_negative())
-        p.raise(name,
-                fmt::format("must be finite and non-negative, got ({}, {}, {})", v.r, v.g, v.b));
-    if (v.max_component() > 1) {
-        log_warn("{}: {}: parameter '{}' has a component above 1 ({}); scaling it down to conserve "
-                 "energy",
-                 p.location_of(name).str(), p.plugin_type(), name, v.max_component());
-        return std::make_shared<ConstantTexture>(v / v.max_component());
-    }
-    return t;
-}
 
 /// `material` (default "Cu"), then `eta` / `k` overriding it, all divided by `extEta` (default
 /// "air"), as Mitsuba 0.6's conductor and roughconductor.
@@ -81,28 +64,28 @@ Float read_eta(const Properties &p, bool must_differ) {
 
 ObjectPtr make_conductor(const Properties &p, const PluginContext &) {
     const ConductorIOR ior = read_conductor(p);
-    return std::make_shared<SmoothConductor>(ior.eta, ior.k, read_albedo(p, "specularReflectance"));
+    return std::make_shared<SmoothConductor>(ior.eta, ior.k, read_albedo(p, "specularReflectance", Spectrum(1)));
 }
 
 ObjectPtr make_roughconductor(const Properties &p, const PluginContext &) {
     MicrofacetParams mp = read_microfacet(p);
     const ConductorIOR ior = read_conductor(p);
     return std::make_shared<RoughConductor>(std::move(mp), ior.eta, ior.k,
-                                            read_albedo(p, "specularReflectance"));
+                                            read_albedo(p, "specularReflectance", Spectrum(1)));
 }
 
 ObjectPtr make_roughdielectric(const Properties &p, const PluginContext &) {
     MicrofacetParams mp = read_microfacet(p);
     const Float eta = read_eta(p, true);
     return std::make_shared<RoughDielectric>(std::move(mp), eta,
-                                             read_albedo(p, "specularReflectance"),
-                                             read_albedo(p, "specularTransmittance"));
+                                             read_albedo(p, "specularReflectance", Spectrum(1)),
+                                             read_albedo(p, "specularTransmittance", Spectrum(1)));
 }
 
 ObjectPtr make_thindielectric(const Properties &p, const PluginContext &) {
     const Float eta = read_eta(p, false);
-    return std::make_shared<ThinDielectric>(eta, read_albedo(p, "specularReflectance"),
-                                            read_albedo(p, "specularTransmittance"));
+    return std::make_shared<ThinDielectric>(eta, read_albedo(p, "specularReflectance", Spectrum(1)),
+                                            read_albedo(p, "specularTransmittance", Spectrum(1)));
 }
 
 } // namespace

@@ -1,4 +1,5 @@
 #include "speculum/texture/texture.h"
+#include "speculum/core/log.h"
 
 #include <fmt/format.h>
 
@@ -18,6 +19,22 @@ TexturePtr texture_or_constant(const Properties &props, const std::string &name,
         return tex;
     }
     return std::make_shared<ConstantTexture>(props.get_spectrum(name, def));
+}
+
+TexturePtr read_albedo(const Properties &p, const std::string &name, const Spectrum &def) {
+    TexturePtr t = texture_or_constant(p, name, def);
+    if (!t->is_constant()) return t;
+    const Spectrum v = t->mean();
+    if (!v.is_finite() || v.has_negative())
+        p.raise(name,
+                fmt::format("must be finite and non-negative, got ({}, {}, {})", v.r, v.g, v.b));
+    if (v.max_component() > 1) {
+        log_warn("{}: {}: parameter '{}' has a component above 1 ({}); scaling it down to conserve "
+                 "energy",
+                 p.location_of(name).str(), p.plugin_type(), name, v.max_component());
+        return std::make_shared<ConstantTexture>(v / v.max_component());
+    }
+    return t;
 }
 
 } // namespace speculum

@@ -56,4 +56,9 @@ using TexturePtr = std::shared_ptr<Texture>;
 TexturePtr texture_or_constant(const Properties &props, const std::string &name,
                                const Spectrum &def);
 
+/// A reflectance-like parameter (albedo, specular reflectance, transmittance): as
+/// texture_or_constant, but a constant must be finite and non-negative, and a constant above 1
+/// is scaled down to 1 with a warning (Mitsuba's ensureEnergyConservation).
+TexturePtr read_albedo(const Properties &props, const std::string &name, const Spectrum &def);
+
 } // namespace speculum
