@@ -11,6 +11,7 @@
 #include <tiny_obj_loader.h>
 
 #include <charconv>
+#include <climits>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -118,12 +119,34 @@ int face_line(std::string_view text, size_t ordinal) {
     return result;
 }
 
-/// tinyobjloader reads "nan" and "inf" as 0; find such position values before it hides them.
+/// Face indices tinyobjloader would overflow silently (it parses them into an int without a range
+/// check, so a huge index can wrap into a valid one): each '/'-separated number of an "f"
+/// statement must fit in 32 bits.
+void check_face_index_range(const fs::path &path, int line, std::string_view args) {
+    size_t i = 0;
+    while ((i = args.find_first_of("0123456789", i)) != std::string_view::npos) {
+        size_t e = args.find_first_not_of("0123456789", i);
+        if (e == std::string_view::npos) e = args.size();
+        if (e - i > 10 || std::stoll(std::string(args.substr(i, e - i))) > INT32_MAX)
+            throw_scene_error(at(path, line), "face index '{}' is out of range",
+                              args.substr(i, e - i));
+        i = e;
+    }
+}
+
+/// tinyobjloader reads "nan" and "inf" as 0, and a missing coordinate as 0; find such position
+/// values (and out-of-range face indices) before it hides them.
 void check_textual_non_finite(const fs::path &path, std::string_view text) {
-    size_t ordinal = 0;
+    size_t ordinal = 0, short_vertices = 0;
+    int first_short_line = 0;
     for_each_line(text, [&](int line, std::string_view s) {
         std::string_view args;
+        if (statement_args(s, "f", args)) {
+            check_face_index_range(path, line, args);
+            return true;
+        }
         if (!statement_args(s, "v", args)) return true;
+        if (count_tokens(args) < 3 && short_vertices++ == 0) first_short_line = line;
         size_t i = 0;
         for (int c = 0; c < 3; ++c) {
             i = args.find_first_not_of(" \t", i);
@@ -147,6 +170,10 @@ void check_textual_non_finite(const fs::path &path, std::string_view text) {
         ++ordinal;
         return true;
     });
+    if (short_vertices > 0)
+        log_warn("{}:{}: {} vertex position(s) have fewer than 3 coordinates (missing ones are "
+                 "read as 0; is the file truncated?)",
+                 path.string(), first_short_line, short_vertices);
 }
 
 std::string trim(std::string s) {

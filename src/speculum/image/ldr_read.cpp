@@ -14,6 +14,7 @@
 #include <cstring>
 #include <fstream>
 #include <memory>
+#include <string>
 #include <vector>
 
 namespace speculum {
@@ -48,9 +49,30 @@ std::vector<unsigned char> read_file_bytes(const std::string &path) {
     return bytes;
 }
 
-const char *stb_reason() {
+/// stb_image's failure reason, which is a short code ("outofdata", or the first bytes of an
+/// unknown chunk's name), explained where the code is known.
+std::string stb_reason() {
     const char *r = stbi_failure_reason();
-    return r && *r ? r : "corrupt or truncated data";
+    const std::string code = r && *r ? r : "";
+    if (code == "outofdata") return "truncated file";
+    if (code == "too large") return "image too large";
+    if (code == "unknown image type") return "unknown image type";
+    return code.empty() ? "corrupt or truncated data"
+                        : "corrupt or truncated data (stb_image: '" + code + "')";
+}
+
+/// Width and height from a PNG's IHDR chunk, if the bytes start with one (stbi_info reports a
+/// too-large PNG as "unknown image type", so the header is checked here first).
+bool png_header_size(const std::vector<unsigned char> &b, long long &w, long long &h) {
+    static const unsigned char sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    if (b.size() < 24 || std::memcmp(b.data(), sig, 8) != 0 || std::memcmp(&b[12], "IHDR", 4))
+        return false;
+    auto be32 = [&](size_t i) {
+        return (long long)b[i] << 24 | (long long)b[i + 1] << 16 | (long long)b[i + 2] << 8 | b[i + 3];
+    };
+    w = be32(16);
+    h = be32(20);
+    return true;
 }
 
 } // namespace
@@ -61,6 +83,8 @@ Image read_ldr(const std::string &path, bool srgb) {
     const int len = int(bytes.size());
 
     // Header first, so that absurd dimensions are rejected before decoding.
+    long long png_w = 0, png_h = 0;
+    if (png_header_size(bytes, png_w, png_h)) check_image_dimensions(path, png_w, png_h);
     int width = 0, height = 0, comp = 0;
     if (!stbi_info_from_memory(buf, len, &width, &height, &comp))
         throw_scene_error({}, "{}: cannot read image: corrupt or unsupported file ({})", path,

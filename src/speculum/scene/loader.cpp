@@ -1,6 +1,7 @@
 #include "speculum/scene/loader.h"
 #include "speculum/bsdf/bsdf.h"
 #include "speculum/core/log.h"
+#include "speculum/emitter/emitter.h"
 #include "speculum/geometry/mesh.h"
 #include "speculum/integrator/integrator.h"
 #include "speculum/integrator/path/path.h"
@@ -23,6 +24,29 @@ std::vector<std::string> plugin_names(ObjectKind kind) {
 }
 
 namespace {
+
+/// Warns about shapes that render correctly but probably not as meant: degenerate (zero-area)
+/// mesh triangles, which are never hit nor sampled, and area emitters that emit nothing. Returns
+/// false for an area emitter on a shape of zero surface area, which has no density to sample
+/// (1 / area) and is left out of the scene's emitters.
+bool usable_area_emitter(const Shape &shape, const SourceLocation &loc) {
+    if (auto *mesh = dynamic_cast<const TriangleMesh *>(&shape); mesh && mesh->degenerate_count())
+        log_warn("{}: {} of the {} triangles of this mesh are degenerate (zero area) and are "
+                 "ignored",
+                 loc.str(), mesh->degenerate_count(), mesh->primitive_count());
+    const Emitter *e = shape.emitter_ptr().get();
+    if (!e) return true;
+    if (!(shape.surface_area() > 0)) {
+        log_warn("{}: the area emitter's shape has zero surface area; it emits nothing and is "
+                 "ignored",
+                 loc.str());
+        return false;
+    }
+    if (auto *area = dynamic_cast<const AreaEmitter *>(e);
+        area && !(area->radiance()->mean().max_component() > 0))
+        log_warn("{}: the area emitter's radiance is zero; it emits nothing", loc.str());
+    return true;
+}
 
 std::string join(const std::vector<std::string> &v) {
     std::string s;
@@ -219,7 +243,8 @@ std::unique_ptr<Scene> Instantiator::build(SceneNode &root) {
         case ObjectKind::Shape: {
             auto shape = std::dynamic_pointer_cast<Shape>(obj);
             shapes.push_back(shape);
-            if (shape->emitter_ptr()) emitters.push_back(shape->emitter_ptr());
+            if (usable_area_emitter(*shape, c.location) && shape->emitter_ptr())
+                emitters.push_back(shape->emitter_ptr());
             ++m_stats.shapes;
             m_stats.triangles += shape->mesh_buffers() ? shape->primitive_count() : 0;
             m_stats.meshes += shape->mesh_buffers() ? 1 : 0;

@@ -326,6 +326,9 @@ class Parser {
 public:
     explicit Parser(const ParseOptions &opts) : m_opts(opts) {}
 
+    /// Deepest accepted nesting of object tags (a bsdf in a bsdf in a shape is 3).
+    static constexpr int k_max_object_depth = 256;
+
     std::shared_ptr<SceneNode> run(std::unique_ptr<SourceFile> file, const fs::path &key) {
         Params params(m_opts.defines.begin(), m_opts.defines.end());
         m_include_stack.push_back({key, file->name});
@@ -354,6 +357,7 @@ private:
     };
 
     const ParseOptions &m_opts;
+    int m_object_depth = 0;
     std::unordered_map<std::string, IdEntry> m_ids;
     std::vector<std::string> m_alias_order;
     std::vector<PendingRef> m_refs;
@@ -598,7 +602,14 @@ private:
         node->props = Properties(node->type, e.location);
         node->props.set_id(node->id);
         if (!node->id.empty()) register_id(node->id, IdEntry{node, {}, e.location}, e.location);
+        // Parsing, instantiation and destruction all recurse over the nesting, so a
+        // pathologically deep file would overflow the stack; real scenes nest a few levels.
+        if (m_object_depth >= k_max_object_depth)
+            throw_scene_error(e.location, "objects are nested more than {} levels deep",
+                              k_max_object_depth);
+        ++m_object_depth;
         parse_children(e.xml, *node, ctx);
+        --m_object_depth;
         return node;
     }
 
