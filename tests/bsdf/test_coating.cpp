@@ -12,9 +12,13 @@
 #include "support/bsdf_check.h"
 
 #include <fmt/format.h>
+#include "support/snippets.h"
+
 #include <gtest/gtest.h>
 
 using namespace speculum;
+using test::expect_load_error;
+using test::load_bsdf;
 
 namespace {
 
@@ -31,24 +35,7 @@ std::shared_ptr<BSDF> diffuse(const Spectrum &rho) {
     return std::make_shared<Diffuse>(constant(rho));
 }
 
-std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
-    const std::string xml = R"(<scene version="0.6.0"><sensor type="perspective"/>
-<shape type="sphere">)" + bsdf_xml +
-                            "</shape></scene>";
-    auto scene = load_scene_string(xml, "coating.xml");
-    return scene->shapes().at(0)->bsdf_ptr();
-}
 
-void expect_load_error(const std::string &bsdf_xml, std::initializer_list<std::string> parts) {
-    try {
-        load_bsdf(bsdf_xml);
-        ADD_FAILURE() << "expected a SceneError for " << bsdf_xml;
-    } catch (const SceneError &e) {
-        for (auto &p : parts)
-            EXPECT_NE(std::string(e.what()).find(p), std::string::npos)
-                << "message '" << e.what() << "' lacks '" << p << "'";
-    }
-}
 
 template <typename G>
 double integrate_cos(G g, int n = 4000) {
@@ -177,7 +164,7 @@ TEST(CoatingXml, ParametersDefaultsAndErrors) {
     const Spectrum f = c->eval({}, si, n, n);
     EXPECT_NEAR(f.r / f.g, std::exp(-0.5 * 2 * 2), 1e-12); // absorbed along two vertical paths
 
-    expect_load_error(R"(<bsdf type="coating"/>)", {"coating.xml:", "nested BSDF"});
+    expect_load_error(R"(<bsdf type="coating"/>)", {"snippet.xml:", "nested BSDF"});
     expect_load_error(R"(<bsdf type="coating"><bsdf type="diffuse"/><bsdf type="diffuse"/></bsdf>)",
                       {"nested BSDF", "2"});
     expect_load_error(
@@ -307,7 +294,7 @@ TEST(RoughCoatingXml, ParametersDefaultsAndErrors) {
 
     expect_load_error(
         R"(<bsdf type="roughcoating"><float name="alpha" value="-0.2"/><bsdf type="diffuse"/></bsdf>)",
-        {"coating.xml:", "alpha", "-0.2"});
+        {"snippet.xml:", "alpha", "-0.2"});
     expect_load_error(
         R"(<bsdf type="roughcoating"><string name="distribution" value="gauss"/><bsdf type="diffuse"/></bsdf>)",
         {"distribution", "gauss"});

@@ -16,9 +16,13 @@
 #include "speculum/scene/loader.h"
 #include "support/bsdf_check.h"
 
+#include "support/snippets.h"
+
 #include <gtest/gtest.h>
 
 using namespace speculum;
+using test::expect_load_error;
+using test::load_bsdf;
 
 namespace {
 
@@ -35,25 +39,7 @@ BSDFPtr glass(Float eta = 1.5) {
     return std::make_shared<SmoothDielectric>(eta, Spectrum(1), Spectrum(1));
 }
 
-std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
-    const std::string xml = R"(<scene version="0.6.0">
-  <sensor type="perspective"><float name="fov" value="45"/></sensor>
-  <shape type="sphere">)" + bsdf_xml +
-                            "</shape>\n</scene>";
-    auto scene = load_scene_string(xml, "bad.xml");
-    return scene->shapes().at(0)->bsdf_ptr();
-}
 
-void expect_load_error(const std::string &bsdf_xml, std::initializer_list<std::string> parts) {
-    try {
-        load_bsdf(bsdf_xml);
-        FAIL() << "expected a SceneError for " << bsdf_xml;
-    } catch (const SceneError &e) {
-        for (auto &p : parts)
-            EXPECT_NE(std::string(e.what()).find(p), std::string::npos)
-                << "message '" << e.what() << "' lacks '" << p << "'";
-    }
-}
 
 Vec3 spherical(Float theta, Float phi) {
     return {std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta)};
@@ -428,10 +414,10 @@ TEST(Composite, SceneParameters) {
     ASSERT_TRUE(m);
     EXPECT_NEAR(m->pdf({}, si, wi, -wi, Measure::Discrete), 0.7, 1e-12);
     expect_load_error(R"(<bsdf type="mask"><float name="opacity" value="0.3"/></bsdf>)",
-                      {"bad.xml:", "mask", "nested BSDF"});
+                      {"snippet.xml:", "mask", "nested BSDF"});
     expect_load_error(
         R"(<bsdf type="mask"><float name="opacity" value="-0.3"/><bsdf type="diffuse"/></bsdf>)",
-        {"bad.xml:", "opacity"});
+        {"snippet.xml:", "opacity"});
 
     // blendbsdf: weight 0.5 by default, two nested BSDFs.
     auto b = std::dynamic_pointer_cast<BlendBSDF>(load_bsdf(
@@ -444,7 +430,7 @@ TEST(Composite, SceneParameters) {
     ASSERT_TRUE(b);
     EXPECT_NEAR(b->eval({}, si, wi, spherical(0.3, 2)).r, 0.2 * 0.5 * InvPi * std::cos(0.3), 1e-12);
     expect_load_error(R"(<bsdf type="blendbsdf"><bsdf type="diffuse"/></bsdf>)",
-                      {"bad.xml:", "blendbsdf", "2 nested BSDFs", "got 1"});
+                      {"snippet.xml:", "blendbsdf", "2 nested BSDFs", "got 1"});
 
     // mixturebsdf: "0.3, 0.7"-style weights, one per nested BSDF.
     auto x = std::dynamic_pointer_cast<MixtureBSDF>(
@@ -464,18 +450,18 @@ TEST(Composite, SceneParameters) {
     EXPECT_EQ(x->mixture_weights(), (std::vector<Float>{1, 1}));
     expect_load_error(
         R"(<bsdf type="mixturebsdf"><string name="weights" value="0.3, 0.3, 0.4"/><bsdf type="diffuse"/><bsdf type="dielectric"/></bsdf>)",
-        {"bad.xml:", "weights", "3 weights for 2"});
+        {"snippet.xml:", "weights", "3 weights for 2"});
     expect_load_error(
         R"(<bsdf type="mixturebsdf"><string name="weights" value="0.5, -0.5"/><bsdf type="diffuse"/><bsdf type="dielectric"/></bsdf>)",
-        {"bad.xml:", "weights", "-0.5"});
+        {"snippet.xml:", "weights", "-0.5"});
     expect_load_error(
         R"(<bsdf type="mixturebsdf"><string name="weights" value="0.5, half"/><bsdf type="diffuse"/><bsdf type="dielectric"/></bsdf>)",
-        {"bad.xml:", "weights", "half"});
+        {"snippet.xml:", "weights", "half"});
     expect_load_error(R"(<bsdf type="mixturebsdf"><bsdf type="diffuse"/></bsdf>)",
-                      {"bad.xml:", "weights"});
+                      {"snippet.xml:", "weights"});
     expect_load_error(
         R"(<bsdf type="mixturebsdf"><string name="weights" value="0, 0"/><bsdf type="diffuse"/><bsdf type="diffuse"/></bsdf>)",
-        {"bad.xml:", "weights", "positive"});
+        {"snippet.xml:", "weights", "positive"});
 
     // bumpmap / normalmap: one nested BSDF and one texture (unimplemented texture plugins load
     // as constants, which leave the frame unchanged).
@@ -486,16 +472,16 @@ TEST(Composite, SceneParameters) {
     EXPECT_TRUE(std::dynamic_pointer_cast<BumpMap>(load_bsdf(
         R"(<bsdf type="bumpmap"><float name="scale" value="10"/><texture name="map" type="nosuchtexture"/><bsdf type="diffuse"/></bsdf>)")));
     expect_load_error(R"(<bsdf type="bumpmap"><bsdf type="diffuse"/></bsdf>)",
-                      {"bad.xml:", "bumpmap", "texture"});
+                      {"snippet.xml:", "bumpmap", "texture"});
     expect_load_error(R"(<bsdf type="bumpmap"><texture type="nosuchtexture"/></bsdf>)",
-                      {"bad.xml:", "bumpmap", "nested BSDF"});
+                      {"snippet.xml:", "bumpmap", "nested BSDF"});
     expect_load_error(
         R"(<bsdf type="bumpmap"><texture type="nosuchtexture"/><texture type="nosuchtexture"/><bsdf type="diffuse"/></bsdf>)",
-        {"bad.xml:", "bumpmap", "got 2"});
+        {"snippet.xml:", "bumpmap", "got 2"});
     EXPECT_TRUE(std::dynamic_pointer_cast<NormalMap>(load_bsdf(
         R"(<bsdf type="normalmap"><texture name="normalmap" type="nosuchtexture"/><bsdf type="diffuse"/></bsdf>)")));
     EXPECT_TRUE(std::dynamic_pointer_cast<NormalMap>(load_bsdf(
         R"(<bsdf type="normalmap"><texture type="nosuchtexture"/><bsdf type="roughdiffuse"/></bsdf>)")));
     expect_load_error(R"(<bsdf type="normalmap"><bsdf type="diffuse"/></bsdf>)",
-                      {"bad.xml:", "normalmap", "texture"});
+                      {"snippet.xml:", "normalmap", "texture"});
 }

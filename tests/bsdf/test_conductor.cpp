@@ -15,11 +15,15 @@
 #include "support/paths.h"
 
 #include <fmt/format.h>
+#include "support/snippets.h"
+
 #include <gtest/gtest.h>
 
 #include <complex>
 
 using namespace speculum;
+using test::expect_load_error;
+using test::load_bsdf;
 
 namespace {
 
@@ -48,23 +52,7 @@ double fresnel_complex(double cos_i, double eta, double k) {
     return 0.5 * (std::norm(rs) + std::norm(rp));
 }
 
-std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
-    const std::string xml = R"(<scene version="0.6.0"><sensor type="perspective"/>
-<shape type="sphere">)" + bsdf_xml +
-                            "</shape></scene>";
-    return load_scene_string(xml, "conductor.xml")->shapes().at(0)->bsdf_ptr();
-}
 
-void expect_load_error(const std::string &bsdf_xml, std::initializer_list<std::string> parts) {
-    try {
-        load_bsdf(bsdf_xml);
-        ADD_FAILURE() << "expected a SceneError for " << bsdf_xml;
-    } catch (const SceneError &e) {
-        for (auto &p : parts)
-            EXPECT_NE(std::string(e.what()).find(p), std::string::npos)
-                << "message '" << e.what() << "' lacks '" << p << "'";
-    }
-}
 
 void expect_spectrum_near(const Spectrum &a, const Spectrum &b, double tol,
                           const std::string &what) {
@@ -260,7 +248,7 @@ TEST(ConductorPlugins, XmlParameters) {
     // Bad input.
     expect_load_error(
         R"(<bsdf type="conductor"><string name="material" value="Unobtainium"/></bsdf>)",
-        {"material", "Unobtainium", "Cu", "Au", "none", "conductor.xml:"});
+        {"material", "Unobtainium", "Cu", "Au", "none", "snippet.xml:"});
     expect_load_error(
         R"(<bsdf type="roughconductor"><string name="material" value="gold"/></bsdf>)",
         {"material", "gold"});

@@ -11,9 +11,13 @@
 #include "speculum/scene/loader.h"
 #include "support/bsdf_check.h"
 
+#include "support/snippets.h"
+
 #include <gtest/gtest.h>
 
 using namespace speculum;
+using test::expect_load_error;
+using test::load_bsdf;
 
 namespace {
 
@@ -21,13 +25,6 @@ TexturePtr constant(const Spectrum &s) {
     return std::make_shared<ConstantTexture>(s);
 }
 
-std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
-    const std::string xml = R"(<scene version="0.6.0"><sensor type="perspective"/>
-<shape type="sphere">)" + bsdf_xml +
-                            "</shape></scene>";
-    auto scene = load_scene_string(xml, "misc.xml");
-    return scene->shapes().at(0)->bsdf_ptr();
-}
 
 } // namespace
 

@@ -11,9 +11,13 @@
 #include "speculum/scene/loader.h"
 #include "support/bsdf_check.h"
 
+#include "support/snippets.h"
+
 #include <gtest/gtest.h>
 
 using namespace speculum;
+using test::expect_load_error;
+using test::load_bsdf;
 
 namespace {
 
@@ -24,25 +28,7 @@ TexturePtr constant(const Spectrum &v) {
     return std::make_shared<ConstantTexture>(v);
 }
 
-std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
-    const std::string xml = R"(<scene version="0.6.0">
-  <sensor type="perspective"><float name="fov" value="45"/></sensor>
-  <shape type="sphere">)" + bsdf_xml +
-                            "</shape>\n</scene>";
-    auto scene = load_scene_string(xml, "bad.xml");
-    return scene->shapes().at(0)->bsdf_ptr();
-}
 
-void expect_load_error(const std::string &bsdf_xml, std::initializer_list<std::string> parts) {
-    try {
-        load_bsdf(bsdf_xml);
-        FAIL() << "expected a SceneError for " << bsdf_xml;
-    } catch (const SceneError &e) {
-        for (auto &p : parts)
-            EXPECT_NE(std::string(e.what()).find(p), std::string::npos)
-                << "message '" << e.what() << "' lacks '" << p << "'";
-    }
-}
 
 void expect_same_eval(const BSDF &a, const BSDF &b) {
     const SurfaceInteraction si = test::flat_interaction();
@@ -159,12 +145,12 @@ TEST(Phong, SceneParameters) {
         <boolean name="ensureEnergyConservation" value="false"/></bsdf>)"),
         Phong(constant(30.0), constant(0.8), constant(0.5), false));
     expect_load_error(R"(<bsdf type="phong"><float name="exponent" value="-3"/></bsdf>)",
-                      {"bad.xml:", "phong", "exponent", "-3"});
+                      {"snippet.xml:", "phong", "exponent", "-3"});
     expect_load_error(
         R"(<bsdf type="phong"><spectrum name="diffuseReflectance" value="-0.5"/></bsdf>)",
-        {"bad.xml:", "diffuseReflectance"});
+        {"snippet.xml:", "diffuseReflectance"});
     expect_load_error(R"(<bsdf type="phong"><float name="alpha" value="0.1"/></bsdf>)",
-                      {"bad.xml:", "alpha"});
+                      {"snippet.xml:", "alpha"});
 }
 
 // --- ward ----------------------------------------------------------------------------------
@@ -254,11 +240,11 @@ TEST(Ward, SceneParameters) {
         <float name="alpha" value="0.3"/><float name="alphaV" value="0.15"/></bsdf>)"),
         Ward(WardVariant::Ward, constant(0.3), constant(0.15), constant(0.2), constant(0.5)));
     expect_load_error(R"(<bsdf type="ward"><string name="variant" value="ashikhmin"/></bsdf>)",
-                      {"bad.xml:", "variant", "ashikhmin"});
+                      {"snippet.xml:", "variant", "ashikhmin"});
     expect_load_error(R"(<bsdf type="ward"><float name="alphaU" value="0"/></bsdf>)",
-                      {"bad.xml:", "alphaU"});
+                      {"snippet.xml:", "alphaU"});
     expect_load_error(R"(<bsdf type="ward"><float name="alpha" value="-0.2"/></bsdf>)",
-                      {"bad.xml:", "alpha", "-0.2"});
+                      {"snippet.xml:", "alpha", "-0.2"});
     expect_load_error(R"(<bsdf type="ward"><float name="alphaX" value="0.2"/></bsdf>)",
-                      {"bad.xml:", "alphaX"});
+                      {"snippet.xml:", "alphaX"});
 }

@@ -11,9 +11,13 @@
 #include "support/bsdf_check.h"
 
 #include <fmt/format.h>
+#include "support/snippets.h"
+
 #include <gtest/gtest.h>
 
 using namespace speculum;
+using test::expect_load_error;
+using test::load_bsdf;
 
 namespace {
 
@@ -26,26 +30,7 @@ Float fresnel(Float c, Float eta) {
     return fresnel_dielectric(c, eta, ct);
 }
 
-/// The BSDF of the one shape of a scene made of `bsdf_xml`.
-std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
-    const std::string xml = R"(<scene version="0.6.0"><sensor type="perspective"/>
-<shape type="sphere">)" + bsdf_xml +
-                            "</shape></scene>";
-    auto scene = load_scene_string(xml, "plastic.xml");
-    return scene->shapes().at(0)->bsdf_ptr();
-}
 
-/// Expects loading `bsdf_xml` to fail with a message containing each of `parts`.
-void expect_load_error(const std::string &bsdf_xml, std::initializer_list<std::string> parts) {
-    try {
-        load_bsdf(bsdf_xml);
-        ADD_FAILURE() << "expected a SceneError for " << bsdf_xml;
-    } catch (const SceneError &e) {
-        for (auto &p : parts)
-            EXPECT_NE(std::string(e.what()).find(p), std::string::npos)
-                << "message '" << e.what() << "' lacks '" << p << "'";
-    }
-}
 
 /// Integral over the hemisphere of a function of cos(theta) only: 2 pi int_0^1 g(c) dc
 /// (composite Simpson).
@@ -214,7 +199,7 @@ TEST(PlasticXml, ParametersDefaultsAndErrors) {
     EXPECT_NEAR(numeric->interface_eta(), 1.7 / 1.1, 1e-12);
 
     expect_load_error(R"(<bsdf type="plastic"><string name="intIOR" value="unobtainium"/></bsdf>)",
-                      {"plastic.xml:", "intIOR", "unobtainium"});
+                      {"snippet.xml:", "intIOR", "unobtainium"});
     expect_load_error(R"(<bsdf type="plastic"><float name="extIOR" value="-1"/></bsdf>)",
                       {"extIOR", "-1"});
     expect_load_error(

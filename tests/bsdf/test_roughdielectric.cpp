@@ -15,9 +15,13 @@
 #include "support/bsdf_check.h"
 
 #include <fmt/format.h>
+#include "support/snippets.h"
+
 #include <gtest/gtest.h>
 
 using namespace speculum;
+using test::expect_load_error;
+using test::load_bsdf;
 
 namespace {
 
@@ -44,23 +48,7 @@ Float fresnel(Float c, Float eta) {
     return fresnel_dielectric(c, eta, ct);
 }
 
-std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
-    const std::string xml = R"(<scene version="0.6.0"><sensor type="perspective"/>
-<shape type="sphere">)" + bsdf_xml +
-                            "</shape></scene>";
-    return load_scene_string(xml, "dielectric.xml")->shapes().at(0)->bsdf_ptr();
-}
 
-void expect_load_error(const std::string &bsdf_xml, std::initializer_list<std::string> parts) {
-    try {
-        load_bsdf(bsdf_xml);
-        ADD_FAILURE() << "expected a SceneError for " << bsdf_xml;
-    } catch (const SceneError &e) {
-        for (auto &p : parts)
-            EXPECT_NE(std::string(e.what()).find(p), std::string::npos)
-                << "message '" << e.what() << "' lacks '" << p << "'";
-    }
-}
 
 } // namespace
 
@@ -254,7 +242,7 @@ TEST(DielectricPlugins, XmlParameters) {
                       {"alpha", "-0.2"});
     expect_load_error(
         R"(<bsdf type="roughdielectric"><string name="distribution" value="cook"/></bsdf>)",
-        {"distribution", "cook", "dielectric.xml:"});
+        {"distribution", "cook", "snippet.xml:"});
     expect_load_error(
         R"(<bsdf type="roughdielectric"><string name="intIOR" value="glass?"/></bsdf>)",
         {"intIOR", "glass?"});

@@ -10,9 +10,13 @@
 #include "speculum/scene/loader.h"
 #include "support/bsdf_check.h"
 
+#include "support/snippets.h"
+
 #include <gtest/gtest.h>
 
 using namespace speculum;
+using test::expect_load_error;
+using test::load_bsdf;
 
 namespace {
 
@@ -23,26 +27,7 @@ TexturePtr constant(const Spectrum &v) {
     return std::make_shared<ConstantTexture>(v);
 }
 
-/// Loads a one-shape scene whose shape carries `bsdf_xml` and returns that BSDF.
-std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
-    const std::string xml = R"(<scene version="0.6.0">
-  <sensor type="perspective"><float name="fov" value="45"/></sensor>
-  <shape type="sphere">)" + bsdf_xml +
-                            "</shape>\n</scene>";
-    auto scene = load_scene_string(xml, "bad.xml");
-    return scene->shapes().at(0)->bsdf_ptr();
-}
 
-void expect_load_error(const std::string &bsdf_xml, std::initializer_list<std::string> parts) {
-    try {
-        load_bsdf(bsdf_xml);
-        FAIL() << "expected a SceneError for " << bsdf_xml;
-    } catch (const SceneError &e) {
-        for (auto &p : parts)
-            EXPECT_NE(std::string(e.what()).find(p), std::string::npos)
-                << "message '" << e.what() << "' lacks '" << p << "'";
-    }
-}
 
 /// Both BSDFs give the same values (relative 1e-12) for random directions, both modes.
 void expect_same_eval(const BSDF &a, const BSDF &b) {
@@ -180,13 +165,13 @@ TEST(RoughDiffuse, SceneParameters) {
         RoughDiffuse(constant(2.0), constant(0.2), false));
     // Bad input names the parameter, the value and the file.
     expect_load_error(R"(<bsdf type="roughdiffuse"><float name="alpha" value="-0.1"/></bsdf>)",
-                      {"bad.xml:", "roughdiffuse", "alpha", "-0.1"});
+                      {"snippet.xml:", "roughdiffuse", "alpha", "-0.1"});
     expect_load_error(
         R"(<bsdf type="roughdiffuse"><spectrum name="reflectance" value="-1"/></bsdf>)",
-        {"bad.xml:", "reflectance"});
+        {"snippet.xml:", "reflectance"});
     expect_load_error(R"(<bsdf type="roughdiffuse"><float name="roughness" value="0.1"/></bsdf>)",
-                      {"bad.xml:", "roughness"});
+                      {"snippet.xml:", "roughness"});
     expect_load_error(
         R"(<bsdf type="roughdiffuse"><string name="useFastApprox" value="yes"/></bsdf>)",
-        {"bad.xml:", "useFastApprox"});
+        {"snippet.xml:", "useFastApprox"});
 }
