@@ -5,6 +5,7 @@
 #include "speculum/core/log.h"
 #include "speculum/image/image.h"
 #include "speculum/image/metrics.h"
+#include "speculum/integrator/checkpoint.h"
 #include "speculum/integrator/integrator.h"
 #include "speculum/scene/loader.h"
 
@@ -16,6 +17,7 @@
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <thread>
 
 namespace fs = std::filesystem;
@@ -77,8 +79,17 @@ LoadOptions load_options(const CommonArgs &a) {
     return o;
 }
 
+/// What a checkpoint must match to be resumed: the scene file and what it loads as.
+std::string render_fingerprint(const CommonArgs &a, const Scene &scene) {
+    std::error_code ec;
+    const fs::path abs = fs::absolute(a.scene, ec);
+    return fmt::format("scene {}; integrator {}; film {}; sampler {}", abs.string(),
+                       scene.integrator()->to_string(), scene.sensor().film().to_string(),
+                       scene.sensor().sampler().to_string());
+}
+
 int cmd_render(const CommonArgs &a, std::string out, bool png, uint64_t spp, double time_limit,
-               int threads, uint64_t seed, bool quiet) {
+               int threads, uint64_t seed, bool quiet, double checkpoint_minutes, bool resume) {
     const auto t0 = std::chrono::steady_clock::now();
     auto scene = load_scene(a.scene, load_options(a));
     const double load_s =
@@ -105,13 +116,59 @@ int cmd_render(const CommonArgs &a, std::string out, bool png, uint64_t spp, dou
     ro.threads = threads;
     ro.cancel = &g_cancel;
     ro.progress = !quiet;
-    RenderResult r = scene->integrator()->render(*scene, ro);
-
-    // --- Write what was rendered ---------------------------------------------------------
     WriteOptions wo;
     wo.exposure = scene->sensor().film().exposure;
     wo.gamma = scene->sensor().film().gamma > 0 ? scene->sensor().film().gamma : 0;
+
+    // --- Checkpoints and resume: the state lives beside the output, in "<output>.state" -----
+    const std::string state_path = out + ".state";
+    const std::string fingerprint = render_fingerprint(a, *scene);
+    const bool resumable = scene->integrator()->supports_resume();
+    std::optional<RenderCheckpoint> resume_state;
+    if (resume) {
+        if (!resumable)
+            throw SceneError(fmt::format("--resume: integrator {} cannot resume a render",
+                                         scene->integrator()->to_string()));
+        resume_state = read_checkpoint(state_path);
+        if (resume_state->fingerprint != fingerprint)
+            throw SceneError(fmt::format("{}: the checkpoint belongs to another render\n  "
+                                         "checkpoint: {}\n  this render: {}",
+                                         state_path, resume_state->fingerprint, fingerprint));
+        ro.resume = &*resume_state;
+        if (!quiet)
+            log_info("Resuming from {}: {} passes of {} spp done", state_path,
+                     resume_state->passes_done, resume_state->samples_per_pass);
+    }
+    if (checkpoint_minutes > 0 && !resumable)
+        log_warn("--checkpoint: integrator {} does not take checkpoints; only the final image is "
+                 "written",
+                 scene->integrator()->to_string());
+    if (checkpoint_minutes > 0 && resumable) {
+        ro.checkpoint_interval = checkpoint_minutes * 60;
+        ro.on_checkpoint = [&](const RenderCheckpoint &c) {
+            // A failed checkpoint must not end the render: warn and go on.
+            try {
+                write_image(c.image, out, wo);
+                RenderCheckpoint state = c;
+                state.fingerprint = fingerprint;
+                write_checkpoint(state, state_path);
+                if (!quiet)
+                    log_info("Checkpoint: {} passes ({} samples) in {} and {}", c.passes_done,
+                             c.samples, out, state_path);
+            } catch (const std::exception &e) {
+                log_warn("checkpoint failed: {}", e.what());
+            }
+        };
+    }
+    RenderResult r = scene->integrator()->render(*scene, ro);
+
+    // --- Write what was rendered ---------------------------------------------------------
     write_image(r.image, out, wo);
+    // A finished render needs no state; an unfinished one keeps it for --resume.
+    if ((resume || checkpoint_minutes > 0) && !r.cancelled && !r.time_limited) {
+        std::error_code ec;
+        fs::remove(state_path, ec);
+    }
     std::string written = out;
     if (png && fmt_out != ImageFormat::PNG) {
         const std::string png_path = fs::path(out).replace_extension(".png").string();
@@ -176,6 +233,8 @@ int main(int argc, char **argv) {
     uint64_t spp = 0, seed = 0;
     double time_limit = 0;
     int threads = 0;
+    double checkpoint_minutes = 0;
+    bool resume = false;
     auto *render = app.add_subcommand("render", "Render a scene to EXR/PNG");
     add_common(render, render_args);
     render->add_option("-o,--output", out, "Output image (.exr, .png or .pfm)");
@@ -186,6 +245,10 @@ int main(int argc, char **argv) {
         ->check(CLI::NonNegativeNumber);
     render->add_option("--seed", seed, "Random seed");
     render->add_flag("-q,--quiet", quiet, "No progress output");
+    render->add_option("--checkpoint", checkpoint_minutes,
+                       "Every MINUTES, write the image so far and <output>.state (resumable)")
+        ->check(CLI::PositiveNumber);
+    render->add_flag("--resume", resume, "Continue the render saved in <output>.state");
 
     auto *info = app.add_subcommand("info", "Print what a scene file loads");
     add_common(info, info_args);
@@ -198,7 +261,8 @@ int main(int argc, char **argv) {
     CLI11_PARSE(app, argc, argv);
     try {
         if (render->parsed())
-            return cmd_render(render_args, out, png, spp, time_limit, threads, seed, quiet);
+            return cmd_render(render_args, out, png, spp, time_limit, threads, seed, quiet,
+                              checkpoint_minutes, resume);
         if (diff->parsed()) return cmd_diff(diff_a, diff_b);
         return cmd_info(info_args);
     } catch (const SceneError &e) {

@@ -1,12 +1,15 @@
 #include "speculum/integrator/integrator.h"
+#include "speculum/core/error.h"
 #include "speculum/core/log.h"
 #include "speculum/core/progress.h"
 #include "speculum/scene/scene.h"
 
+#include <fmt/format.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
 #include <chrono>
 
 namespace speculum {
@@ -16,6 +19,7 @@ RenderResult SamplingIntegrator::render(const Scene &scene, const RenderOptions 
     Film &film = sensor.film();
     film.clear();
     const Vec2i off = film.crop_offset(), size = film.crop_size();
+    const uint64_t seed = opts.resume ? opts.resume->seed : opts.seed;
     // A time budget without a sample count renders until the budget is spent.
     const uint64_t spp = opts.spp                ? opts.spp
                          : opts.time_limit > 0 ? uint64_t(UINT32_MAX)
@@ -31,7 +35,34 @@ RenderResult SamplingIntegrator::render(const Scene &scene, const RenderOptions 
                                 &film.filter());
     const uint64_t per_pass = std::max<uint64_t>(1, std::min<uint64_t>(spp, 4));
     const uint64_t passes = (spp + per_pass - 1) / per_pass;
-    const uint64_t total = spp * uint64_t(size.x) * size.y;
+
+    // --- Resume: preload the film with the saved sums, skip the passes done -----------------
+    uint64_t first_pass = 0, samples_before = 0, invalid_before = 0;
+    double seconds_before = 0;
+    if (const RenderCheckpoint *r = opts.resume) {
+        if (r->crop_offset != off || r->crop_size != size)
+            throw SceneError(fmt::format(
+                "resume: the checkpoint covers a {}x{} window at ({}, {}), the film a {}x{} "
+                "window at ({}, {})",
+                r->crop_size.x, r->crop_size.y, r->crop_offset.x, r->crop_offset.y, size.x, size.y,
+                off.x, off.y));
+        if (r->samples_per_pass != per_pass)
+            throw SceneError(fmt::format("resume: the checkpoint was rendered with {} samples per "
+                                         "pass, this render uses {} (give a sample count >= 4)",
+                                         r->samples_per_pass, per_pass));
+        std::vector<ImageBlock::Pixel> px(r->film.size() / 4);
+        for (size_t i = 0; i < px.size(); ++i) {
+            px[i].sum = Spectrum(r->film[4 * i], r->film[4 * i + 1], r->film[4 * i + 2]);
+            px[i].weight = r->film[4 * i + 3];
+        }
+        film.set_pixel_sums(std::move(px));
+        first_pass = std::min(r->passes_done, passes);
+        samples_before = r->samples;
+        invalid_before = r->invalid_samples;
+        seconds_before = r->seconds;
+    }
+    const uint64_t total =
+        (spp - std::min(spp, first_pass * per_pass)) * uint64_t(size.x) * size.y;
 
     ProgressReporter progress("Rendering", total, "samples", opts.time_limit, opts.progress);
     const auto start = std::chrono::steady_clock::now();
@@ -47,10 +78,32 @@ RenderResult SamplingIntegrator::render(const Scene &scene, const RenderOptions 
 
     RenderResult result;
     std::atomic<uint64_t> samples{0}, invalid{0};
+
+    // --- Checkpoints: the state after the last complete pass ------------------------------
+    uint64_t passes_done = first_pass, boundary_samples = 0, boundary_invalid = 0;
+    double last_checkpoint = 0;
+    auto make_checkpoint = [&](const std::vector<ImageBlock::Pixel> &px) {
+        RenderCheckpoint c;
+        c.seed = seed;
+        c.samples_per_pass = per_pass;
+        c.passes_done = passes_done;
+        c.samples = samples_before + boundary_samples;
+        c.invalid_samples = invalid_before + boundary_invalid;
+        c.seconds = seconds_before + elapsed();
+        c.crop_offset = off;
+        c.crop_size = size;
+        c.film.resize(4 * px.size());
+        for (size_t i = 0; i < px.size(); ++i) {
+            for (int k = 0; k < 3; ++k) c.film[4 * i + k] = px[i].sum[k];
+            c.film[4 * i + 3] = px[i].weight;
+        }
+        return c;
+    };
+    std::vector<ImageBlock::Pixel> boundary; // film sums before an incomplete last pass
     const int threads = opts.threads > 0 ? opts.threads : tbb::this_task_arena::max_concurrency();
     tbb::task_arena arena(threads);
     std::vector<char> done(blocks.size());
-    for (uint64_t pass = 0; pass < passes && !should_stop(); ++pass) {
+    for (uint64_t pass = first_pass; pass < passes && !should_stop(); ++pass) {
         const uint64_t first = pass * per_pass, count = std::min(per_pass, spp - first);
         std::fill(done.begin(), done.end(), 0);
         arena.execute([&] {
@@ -64,7 +117,7 @@ RenderResult SamplingIntegrator::render(const Scene &scene, const RenderOptions 
                     for (int x = 0; x < block.size().x; ++x) {
                         const Vec2i pixel(block.offset().x + x, block.offset().y + y);
                         for (uint64_t s = first; s < first + count; ++s) {
-                            sampler->start(opts.seed, pixel, uint32_t(s));
+                            sampler->start(seed, pixel, uint32_t(s));
                             const Vec2 pos = Vec2(pixel.x, pixel.y) + sampler->next_2d();
                             const Vec2 u_lens = sampler->next_2d();
                             auto cs = sensor.sample_ray(pos, u_lens);
@@ -85,15 +138,34 @@ RenderResult SamplingIntegrator::render(const Scene &scene, const RenderOptions 
             });
         });
         // Merge in block order: the sum is independent of thread scheduling.
+        const bool complete = std::all_of(done.begin(), done.end(), [](char d) { return d; });
+        if (!complete && opts.on_checkpoint) boundary = film.pixel_sums();
         for (size_t b = 0; b < blocks.size(); ++b)
             if (done[b]) film.put_block(blocks[b]);
+        if (!complete) break;
+        ++passes_done;
+        boundary_samples = samples;
+        boundary_invalid = invalid;
+        if (opts.on_checkpoint && opts.checkpoint_interval > 0 && pass + 1 < passes &&
+            elapsed() - last_checkpoint >= opts.checkpoint_interval) {
+            RenderCheckpoint c = make_checkpoint(film.pixel_sums());
+            c.image = film.develop();
+            opts.on_checkpoint(c);
+            last_checkpoint = elapsed();
+        }
     }
     progress.finish();
 
     result.image = film.develop();
-    result.samples = samples;
-    result.invalid_samples = invalid;
-    result.seconds = elapsed();
+    result.samples = samples_before + samples;
+    result.invalid_samples = invalid_before + invalid;
+    result.seconds = seconds_before + elapsed();
+    // A render that stopped early leaves its state at the last complete pass.
+    if (opts.on_checkpoint && passes_done < passes) {
+        RenderCheckpoint c = make_checkpoint(boundary.empty() ? film.pixel_sums() : boundary);
+        c.image = result.image;
+        opts.on_checkpoint(c);
+    }
     result.cancelled = opts.cancel && opts.cancel->load();
     result.time_limited = out_of_time.load();
     return result;

@@ -8,9 +8,11 @@
 #include "speculum/core/spectrum.h"
 #include "speculum/geometry/ray.h"
 #include "speculum/image/image.h"
+#include "speculum/integrator/checkpoint.h"
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -32,6 +34,15 @@ struct RenderOptions {
     /// Set asynchronously (Ctrl-C) to stop the render early.
     const std::atomic<bool> *cancel = nullptr;
     bool progress = true;
+    /// Checkpoints (integrators with supports_resume()): `on_checkpoint` is called between
+    /// passes once `checkpoint_interval` seconds (wall clock) have passed since the start or the
+    /// last call, and once more at the end of a render that stopped early (cancelled or out of
+    /// time), with the state at the last complete pass. 0 = no periodic calls.
+    double checkpoint_interval = 0;
+    std::function<void(const RenderCheckpoint &)> on_checkpoint;
+    /// If set, the render continues from this state (same film crop and samples per pass; its
+    /// seed replaces `seed`) instead of starting from an empty film.
+    const RenderCheckpoint *resume = nullptr;
 };
 
 struct RenderResult {
@@ -49,6 +60,8 @@ public:
     ObjectKind kind() const override { return ObjectKind::Integrator; }
     /// Renders the scene's sensor into an image.
     virtual RenderResult render(const Scene &scene, const RenderOptions &opts) = 0;
+    /// Whether render() honours RenderOptions::on_checkpoint and RenderOptions::resume.
+    virtual bool supports_resume() const { return false; }
 };
 
 using IntegratorPtr = std::shared_ptr<Integrator>;
@@ -62,6 +75,10 @@ struct SampleStats {
 class SamplingIntegrator : public Integrator {
 public:
     RenderResult render(const Scene &scene, const RenderOptions &opts) override;
+    /// Checkpoints are taken between passes: a resumed render starts at the next pass and
+    /// adds its blocks in the same order, so resuming from a checkpoint gives the image of the
+    /// uninterrupted render bit for bit.
+    bool supports_resume() const override { return true; }
     /// Radiance arriving along `ray` (camera ray, unit direction).
     virtual Spectrum Li(const Scene &scene, Sampler &sampler, const Ray &ray) const = 0;
 };

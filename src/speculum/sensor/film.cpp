@@ -111,6 +111,14 @@ void Film::add_splat(const Vec2 &pos, const Spectrum &value) {
     for (int c = 0; c < 3; ++c) std::atomic_ref<double>(p[c]).fetch_add(value[c]);
 }
 
+void Film::set_pixel_sums(std::vector<ImageBlock::Pixel> pixels) {
+    if (pixels.size() != size_t(m_crop_size.x) * m_crop_size.y)
+        throw SceneError(fmt::format("film: {} saved pixels do not fit the {}x{} crop window",
+                                     pixels.size(), m_crop_size.x, m_crop_size.y));
+    m_pixels = std::move(pixels);
+    m_splats.assign(size_t(m_crop_size.x) * m_crop_size.y * 3, 0.0);
+}
+
 Image Film::develop(double splat_scale) const {
     Image img(m_crop_size.x, m_crop_size.y, 3);
     for (int y = 0; y < m_crop_size.y; ++y)

@@ -75,6 +75,12 @@ public:
     /// The image: weighted average of the samples plus splats times `splat_scale`.
     Image develop(double splat_scale = 1) const;
 
+    /// The accumulated (sum w L, sum w) of each crop pixel, row-major (for checkpoints).
+    const std::vector<ImageBlock::Pixel> &pixel_sums() const { return m_pixels; }
+    /// Replaces the accumulated sums (crop width * height pixels, else a SceneError) and clears
+    /// the splats: continues a render from a checkpoint.
+    void set_pixel_sums(std::vector<ImageBlock::Pixel> pixels);
+
 private:
     Type m_type;
     Vec2i m_size, m_crop_offset, m_crop_size;
