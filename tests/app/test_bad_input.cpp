@@ -111,7 +111,9 @@ TEST(BadInput, EveryCaseFailsClearlyOrWarnsAndRenders) {
             EXPECT_EQ(img.height(), 8);
             EXPECT_EQ(img.count_nonfinite(), 0u);
             EXPECT_FALSE(img.mean().has_negative());
-            if (!c.message.empty()) EXPECT_NE(r.output.find("warning: "), std::string::npos);
+            if (!c.message.empty()) {
+                EXPECT_NE(r.output.find("warning: "), std::string::npos);
+            }
         } else {
             ADD_FAILURE() << "no image written: " << r.output;
         }
