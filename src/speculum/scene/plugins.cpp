@@ -311,7 +311,7 @@ const std::vector<PluginEntry> &plugin_table(ObjectKind kind) {
          entry("dielectric", make_dielectric)},
         microfacet_bsdf_plugins(), layered_bsdf_plugins(), misc_bsdf_plugins()});
     static const std::vector<PluginEntry> emitters = joined({
-        {entry("area", make_area), entry("point", make_point)}, emitter_plugins()});
+        {entry("area", make_area), entry("point", make_point)}, emitter_plugins(), sunsky_plugins()});
     static const std::vector<PluginEntry> textures = texture_plugins();
     static const std::vector<PluginEntry> sensors = {
         entry("perspective", make_perspective),

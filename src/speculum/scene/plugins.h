@@ -42,6 +42,7 @@ std::vector<PluginEntry> layered_bsdf_plugins();    // bsdf/plugins_layered.cpp
 std::vector<PluginEntry> misc_bsdf_plugins();       // bsdf/plugins_misc.cpp
 std::vector<PluginEntry> texture_plugins();         // texture/plugins_texture.cpp
 std::vector<PluginEntry> emitter_plugins();         // emitter/plugins_emitter.cpp
+std::vector<PluginEntry> sunsky_plugins();          // emitter/plugins_sunsky.cpp
 
 /// The table of implemented plugins of a kind.
 const std::vector<PluginEntry> &plugin_table(ObjectKind kind);
