@@ -67,7 +67,20 @@ std::optional<EmitterRaySample> AreaEmitter::sample_ray(const Vec2 &u_pos, const
     // Le cos / (pdf_a * cos / pi) = Le pi / pdf_a.
     rs.weight = radiance_at(ps) * (Pi / ps.pdf_a);
     rs.offset_eps = ps.offset_eps;
+    rs.uv = ps.uv;
     return rs;
+}
+
+Spectrum AreaEmitter::eval_ray(const PositionSample &ps, const Vec3 &d) const {
+    return dot(ps.n, d) > 0 ? radiance_at(ps) : Spectrum();
+}
+
+Float AreaEmitter::pdf_ray_position(const PositionSample &ps) const {
+    return m_shape->pdf_position(ps.p);
+}
+
+Float AreaEmitter::pdf_ray_direction(const PositionSample &ps, const Vec3 &d) const {
+    return std::max<Float>(0, dot(ps.n, d)) * InvPi;
 }
 
 std::string AreaEmitter::to_string() const {

@@ -43,6 +43,7 @@ struct EmitterRaySample {
     Float pdf_dir = 0; ///< Solid-angle density of the direction.
     Spectrum weight;   ///< Le cos / (pdf_a pdf_dir).
     Float offset_eps = 0;
+    Vec2 uv;           ///< Surface parameters of the origin (area emitters).
 };
 
 class Emitter : public Object {
@@ -65,6 +66,17 @@ public:
     /// Samples a ray leaving the emitter.
     virtual std::optional<EmitterRaySample> sample_ray(const Vec2 &u_pos,
                                                        const Vec2 &u_dir) const = 0;
+    // --- Light tracing at a given emitter point -------------------------------------------
+    // `ps` describes a point of the emitter (p, n, uv), as sample_ray or a ray hit found it.
+
+    /// Emitted radiance (intensity, W/sr, for point lights) leaving `ps` in unit world
+    /// direction `d`.
+    virtual Spectrum eval_ray(const PositionSample &ps, const Vec3 &d) const { return {}; }
+    /// Area density of sample_ray's origin choosing `ps` (1 for delta positions).
+    virtual Float pdf_ray_position(const PositionSample &ps) const { return 0; }
+    /// Solid-angle density of sample_ray's direction `d` from `ps`.
+    virtual Float pdf_ray_direction(const PositionSample &ps, const Vec3 &d) const { return 0; }
+
     /// Radiance arriving along a ray that escapes the scene in unit world direction `d` (pointing
     /// away from the scene); zero unless this is an environment (Infinite, not delta).
     virtual Spectrum eval_environment(const Vec3 &d) const { return {}; }
@@ -97,6 +109,9 @@ public:
     std::optional<DirectSample> sample_direct(const Vec3 &ref, const Vec2 &u) const override;
     Float pdf_direct(const Vec3 &ref, const SurfaceInteraction &si) const override;
     std::optional<EmitterRaySample> sample_ray(const Vec2 &u_pos, const Vec2 &u_dir) const override;
+    Spectrum eval_ray(const PositionSample &ps, const Vec3 &d) const override;
+    Float pdf_ray_position(const PositionSample &ps) const override;
+    Float pdf_ray_direction(const PositionSample &ps, const Vec3 &d) const override;
     std::string to_string() const override;
     const TexturePtr &radiance() const { return m_radiance; }
 
@@ -112,6 +127,9 @@ public:
     PointEmitter(const Vec3 &position, const Spectrum &intensity);
     std::optional<DirectSample> sample_direct(const Vec3 &ref, const Vec2 &u) const override;
     std::optional<EmitterRaySample> sample_ray(const Vec2 &u_pos, const Vec2 &u_dir) const override;
+    Spectrum eval_ray(const PositionSample &, const Vec3 &) const override { return m_intensity; }
+    Float pdf_ray_position(const PositionSample &) const override { return 1; }
+    Float pdf_ray_direction(const PositionSample &, const Vec3 &) const override { return Inv4Pi; }
     std::string to_string() const override;
 
 private:

@@ -66,6 +66,10 @@ std::optional<EmitterRaySample> SpotEmitter::sample_ray(const Vec2 &, const Vec2
     return rs;
 }
 
+Float SpotEmitter::pdf_ray_direction(const PositionSample &, const Vec3 &d) const {
+    return warp::square_to_uniform_cone_pdf(normalize(m_to_local.vector(d)), m_cos_cutoff);
+}
+
 std::string SpotEmitter::to_string() const {
     return fmt::format("spot ([{}, {}, {}], cutoff {} deg, beam {} deg)", m_position.x,
                        m_position.y, m_position.z, rad_to_deg(m_cutoff), rad_to_deg(m_beam_width));

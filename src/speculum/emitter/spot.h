@@ -18,6 +18,9 @@ public:
     std::optional<DirectSample> sample_direct(const Vec3 &ref, const Vec2 &u) const override;
     /// Origin at the light, direction uniform in the cutoff cone; pdf_a = 1.
     std::optional<EmitterRaySample> sample_ray(const Vec2 &u_pos, const Vec2 &u_dir) const override;
+    Spectrum eval_ray(const PositionSample &, const Vec3 &d) const override { return intensity(d); }
+    Float pdf_ray_position(const PositionSample &) const override { return 1; }
+    Float pdf_ray_direction(const PositionSample &ps, const Vec3 &d) const override;
     /// Intensity (W/sr) emitted in unit world direction `w`.
     Spectrum intensity(const Vec3 &w) const;
     const Vec3 &position() const { return m_position; }

@@ -7,7 +7,9 @@
 #include "speculum/geometry/analytic.h"
 #include "speculum/geometry/mesh.h"
 #include "speculum/geometry/mesh_io.h"
+#include "speculum/integrator/bdpt/bdpt.h"
 #include "speculum/integrator/path/path.h"
+#include "speculum/integrator/ptracer/ptracer.h"
 #include "speculum/sampler/sampler.h"
 #include "speculum/sensor/film.h"
 #include "speculum/sensor/sensor.h"
@@ -347,6 +349,10 @@ const std::vector<PluginEntry> &plugin_table(ObjectKind kind) {
     static const std::vector<PluginEntry> integrators = {
         entry("path", [](const Properties &p, const PluginContext &) -> ObjectPtr {
             return std::make_shared<PathTracer>(PathTracerSettings::from_properties(p)); }),
+        entry("ptracer", [](const Properties &p, const PluginContext &) -> ObjectPtr {
+            return std::make_shared<ParticleTracer>(ParticleTracerSettings::from_properties(p)); }),
+        entry("bdpt", [](const Properties &p, const PluginContext &) -> ObjectPtr {
+            return std::make_shared<BDPTIntegrator>(BDPTSettings::from_properties(p)); }),
     };
     static const std::vector<PluginEntry> none;
     switch (kind) {

@@ -1,0 +1,76 @@
+#include "speculum/integrator/bdpt/bdpt.h"
+#include "speculum/core/properties.h"
+#include "speculum/pathspace/bidir.h"
+
+#include <fmt/format.h>
+
+namespace speculum {
+
+namespace {
+/// Vertex cap per subpath for unbounded depth (Russian roulette ends paths long before).
+constexpr int UnboundedVertices = 256;
+
+struct BDPTState final : TracerState {
+    Subpath light, camera;
+};
+} // namespace
+
+BDPTSettings BDPTSettings::from_properties(const Properties &props) {
+    BDPTSettings s;
+    s.max_depth = int(props.get_int("maxDepth", -1));
+    s.rr_depth = int(props.get_int("rrDepth", 5));
+    s.light_image = props.get_bool("lightImage", true);
+    s.sample_direct = props.get_bool("sampleDirect", true);
+    if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
+    if (s.rr_depth <= 0) props.raise("rrDepth", "must be positive");
+    return s;
+}
+
+std::string BDPTIntegrator::to_string() const {
+    return fmt::format("bdpt (maxDepth {}, rrDepth {}, lightImage {}, sampleDirect {})",
+                       m_settings.max_depth, m_settings.rr_depth, m_settings.light_image,
+                       m_settings.sample_direct);
+}
+
+std::unique_ptr<TracerState> BDPTIntegrator::make_state(const Scene &) const {
+    auto st = std::make_unique<BDPTState>();
+    const int d = m_settings.max_depth;
+    st->camera.reserve(d > 0 ? d + 1 : UnboundedVertices);
+    st->light.reserve(d > 0 ? d : UnboundedVertices);
+    return st;
+}
+
+void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &film_pos,
+                            TracerState &state, SampleSink &sink) const {
+    auto &st = static_cast<BDPTState &>(state);
+    const int d = m_settings.max_depth;
+
+    // --- Subpaths: camera (<= maxDepth + 1 vertices) and light (<= maxDepth) ---------------
+    WalkSettings cam_cfg, light_cfg;
+    cam_cfg.max_vertices = d > 0 ? d + 1 : UnboundedVertices;
+    light_cfg.max_vertices = d > 0 ? d : UnboundedVertices;
+    cam_cfg.rr_depth = light_cfg.rr_depth = m_settings.rr_depth;
+    const int nc = camera_subpath(scene, sampler, film_pos, cam_cfg, st.camera);
+    const int nl = light_subpath(scene, sampler, light_cfg, st.light);
+
+    // --- Every strategy with at most maxDepth edges --------------------------------------
+    StrategyOptions opts;
+    opts.light_image = m_settings.light_image;
+    Spectrum L;
+    for (int t = 1; t <= nc; ++t)
+        for (int s = 0; s <= nl; ++s) {
+            const int edges = s + t - 1;
+            if (edges < 1 || (d > 0 && edges > d)) continue;
+            if (t == 1 && !m_settings.light_image) continue;
+            const Connection c =
+                connect(scene, sampler, st.light, s, st.camera, t, m_settings.sample_direct, opts);
+            if (!c.valid || c.weight == 0) continue;
+            if (t == 1)
+                sink.splat(c.film_pos, c.value * c.weight);
+            else
+                L += c.value * c.weight;
+        }
+    sink.put(film_pos, L);
+}
+
+} // namespace speculum

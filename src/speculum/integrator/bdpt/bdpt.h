@@ -1,0 +1,43 @@
+#pragma once
+// Mitsuba's `bdpt`: bidirectional path tracing with every (s, t) strategy combined by the power
+// heuristic [Veach97, Ch. 10]. One camera and one light subpath per pixel sample; t = 1
+// strategies splat into the light image. Reproducibility: for a fixed seed the image is the
+// same bit for bit for any thread count, splats included (they are merged in block order by the
+// driver, never added concurrently).
+
+#include "speculum/integrator/splat_driver.h"
+
+namespace speculum {
+
+class Properties;
+
+struct BDPTSettings {
+    /// Longest path in edges (-1 = unbounded).
+    int max_depth = -1;
+    /// Path depth at which Russian roulette starts.
+    int rr_depth = 5;
+    /// Use the t = 1 strategies (light paths connected to the camera, splatted).
+    bool light_image = true;
+    /// s = 1 and t = 1 strategies sample a fresh emitter / lens point (next-event estimation)
+    /// instead of reusing the subpaths' endpoints.
+    bool sample_direct = true;
+
+    static BDPTSettings from_properties(const Properties &props);
+};
+
+class BDPTIntegrator final : public SplattingIntegrator {
+public:
+    explicit BDPTIntegrator(const BDPTSettings &s) : m_settings(s) {}
+    std::string to_string() const override;
+    const BDPTSettings &settings() const { return m_settings; }
+
+protected:
+    std::unique_ptr<TracerState> make_state(const Scene &scene) const override;
+    void sample(const Scene &scene, Sampler &sampler, const Vec2 &film_pos, TracerState &state,
+                SampleSink &sink) const override;
+
+private:
+    BDPTSettings m_settings;
+};
+
+} // namespace speculum

@@ -1,0 +1,39 @@
+#pragma once
+// Mitsuba's `ptracer`: light tracing [Veach97, Sec. 10.2 (t = 1 strategies)]. Light paths are
+// connected to the camera at every vertex (including the emitter itself, so directly visible
+// lights appear) and splatted; the image is the splats divided by the samples per pixel. One
+// light path per pixel sample, so work is split and seeded like the camera integrators.
+
+#include "speculum/integrator/splat_driver.h"
+
+namespace speculum {
+
+class Properties;
+
+struct ParticleTracerSettings {
+    /// Longest path in edges (-1 = unbounded).
+    int max_depth = -1;
+    /// Path depth at which Russian roulette starts.
+    int rr_depth = 5;
+    /// Mitsuba's work-unit size; accepted for compatibility (work is split by pixel blocks).
+    int granularity = 200000;
+
+    static ParticleTracerSettings from_properties(const Properties &props);
+};
+
+class ParticleTracer final : public SplattingIntegrator {
+public:
+    explicit ParticleTracer(const ParticleTracerSettings &s) : m_settings(s) {}
+    std::string to_string() const override;
+
+protected:
+    std::unique_ptr<TracerState> make_state(const Scene &scene) const override;
+    void sample(const Scene &scene, Sampler &sampler, const Vec2 &film_pos, TracerState &state,
+                SampleSink &sink) const override;
+    bool uses_camera_samples() const override { return false; }
+
+private:
+    ParticleTracerSettings m_settings;
+};
+
+} // namespace speculum

@@ -1,0 +1,156 @@
+#include "speculum/integrator/splat_driver.h"
+#include "speculum/core/progress.h"
+#include "speculum/scene/scene.h"
+
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <chrono>
+
+namespace speculum {
+
+namespace {
+
+/// Splats filtered by the film's reconstruction filter (normalised to unit integral).
+class SplatImage {
+public:
+    SplatImage(const Film &film)
+        : m_filter(film.filter()), m_off(film.crop_offset()), m_size(film.crop_size()),
+          m_data(size_t(m_size.x) * m_size.y * 3, 0.0) {
+        // 1D integral of the filter by the midpoint rule.
+        const int steps = 4096;
+        const Float r = m_filter.radius(), h = 2 * r / steps;
+        double sum = 0;
+        for (int i = 0; i < steps; ++i) sum += m_filter.eval(-r + (i + 0.5) * h) * h;
+        m_norm = sum > 0 ? 1 / (sum * sum) : 0;
+    }
+    void add(const Vec2 &pos, const Spectrum &v) {
+        const Float r = m_filter.radius();
+        const Float px = pos.x - 0.5 - m_off.x, py = pos.y - 0.5 - m_off.y;
+        const int x0 = std::max(0, int(std::ceil(px - r))),
+                  x1 = std::min(m_size.x - 1, int(std::floor(px + r)));
+        const int y0 = std::max(0, int(std::ceil(py - r))),
+                  y1 = std::min(m_size.y - 1, int(std::floor(py + r)));
+        for (int y = y0; y <= y1; ++y) {
+            const double wy = m_filter.eval(y - py) * m_norm;
+            if (wy == 0) continue;
+            for (int x = x0; x <= x1; ++x) {
+                const double w = wy * m_filter.eval(x - px);
+                if (w == 0) continue;
+                double *d = &m_data[(size_t(y) * m_size.x + x) * 3];
+                for (int c = 0; c < 3; ++c) d[c] += w * v[c];
+            }
+        }
+    }
+    void add_to(Image &img, double scale) const {
+        for (int y = 0; y < m_size.y; ++y)
+            for (int x = 0; x < m_size.x; ++x) {
+                const double *d = &m_data[(size_t(y) * m_size.x + x) * 3];
+                img.set_rgb(x, y, img.rgb(x, y) + Spectrum(d[0], d[1], d[2]) * scale);
+            }
+    }
+
+private:
+    const ReconstructionFilter &m_filter;
+    Vec2i m_off, m_size;
+    std::vector<double> m_data;
+    double m_norm = 1;
+};
+
+} // namespace
+
+RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions &opts) {
+    const Sensor &sensor = scene.sensor();
+    Film &film = sensor.film();
+    film.clear();
+    SplatImage splat_image(film);
+    const Vec2i off = film.crop_offset(), size = film.crop_size();
+    const uint64_t spp = opts.spp              ? opts.spp
+                         : opts.time_limit > 0 ? uint64_t(UINT32_MAX)
+                                               : sensor.sampler().sample_count();
+
+    // --- Blocks and passes ----------------------------------------------------------------
+    constexpr int BlockSize = 32;
+    struct Work {
+        ImageBlock block;
+        std::vector<std::pair<Vec2, Spectrum>> splats;
+        bool done = false;
+    };
+    std::vector<Work> work;
+    for (int y = 0; y < size.y; y += BlockSize)
+        for (int x = 0; x < size.x; x += BlockSize)
+            work.push_back(
+                {ImageBlock(Vec2i(off.x + x, off.y + y),
+                            Vec2i(std::min(BlockSize, size.x - x), std::min(BlockSize, size.y - y)),
+                            &film.filter()),
+                 {},
+                 false});
+    const uint64_t per_pass = std::max<uint64_t>(1, std::min<uint64_t>(spp, 4));
+    const uint64_t passes = (spp + per_pass - 1) / per_pass;
+    const uint64_t total = spp * uint64_t(size.x) * size.y;
+
+    ProgressReporter progress("Rendering", total, "samples", opts.time_limit, opts.progress);
+    const auto start = std::chrono::steady_clock::now();
+    auto elapsed = [&] {
+        return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    };
+    std::atomic<bool> out_of_time{false};
+    auto should_stop = [&] {
+        if (opts.cancel && opts.cancel->load()) return true;
+        if (opts.time_limit > 0 && elapsed() >= opts.time_limit) out_of_time = true;
+        return out_of_time.load();
+    };
+
+    std::atomic<uint64_t> samples{0}, invalid{0};
+    const int threads = opts.threads > 0 ? opts.threads : tbb::this_task_arena::max_concurrency();
+    tbb::task_arena arena(threads);
+    for (uint64_t pass = 0; pass < passes && !should_stop(); ++pass) {
+        const uint64_t first = pass * per_pass, count = std::min(per_pass, spp - first);
+        arena.execute([&] {
+            tbb::parallel_for(size_t(0), work.size(), [&](size_t b) {
+                Work &w = work[b];
+                w.done = false;
+                w.splats.clear();
+                if (should_stop()) return;
+                w.block.clear();
+                auto sampler = sensor.sampler().clone();
+                auto state = make_state(scene);
+                SampleSink sink(w.block, w.splats);
+                for (int y = 0; y < w.block.size().y; ++y)
+                    for (int x = 0; x < w.block.size().x; ++x) {
+                        const Vec2i pixel(w.block.offset().x + x, w.block.offset().y + y);
+                        for (uint64_t s = first; s < first + count; ++s) {
+                            sampler->start(opts.seed, pixel, uint32_t(s));
+                            const Vec2 pos = Vec2(pixel.x, pixel.y) + sampler->next_2d();
+                            sample(scene, *sampler, pos, *state, sink);
+                        }
+                    }
+                w.done = true;
+                invalid += sink.invalid();
+                const uint64_t n = count * uint64_t(w.block.size().x) * w.block.size().y;
+                samples += n;
+                progress.add(n);
+            });
+        });
+        // Merge in block order: the sums do not depend on thread scheduling.
+        for (Work &w : work)
+            if (w.done) {
+                if (uses_camera_samples()) film.put_block(w.block);
+                for (const auto &[pos, v] : w.splats) splat_image.add(pos, v);
+            }
+    }
+    progress.finish();
+
+    RenderResult result;
+    result.image = film.develop();
+    const double pixels = double(size.x) * size.y;
+    if (samples > 0) splat_image.add_to(result.image, pixels / double(samples.load()));
+    result.samples = samples;
+    result.invalid_samples = invalid;
+    result.seconds = elapsed();
+    result.cancelled = opts.cancel && opts.cancel->load();
+    result.time_limited = out_of_time.load();
+    return result;
+}
+
+} // namespace speculum

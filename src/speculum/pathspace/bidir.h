@@ -1,0 +1,105 @@
+#pragma once
+// The bidirectional core: random walks from the camera and from the lights, densities of a vertex
+// given its neighbours, connections of two subpaths with their contribution, the MIS weight of
+// an (s, t) strategy, and verification of cached densities [Veach97, Ch. 10].
+//
+// Notation: s light vertices y_0..y_{s-1}, t camera vertices z_0..z_{t-1}; the full path is
+// x_0..x_{n-1} = y_0..y_{s-1}, z_{t-1}..z_0 (light to camera), n = s + t vertices, n - 1 edges.
+// t = 0 (a light path hitting the lens) is not a strategy here (as in pbrt-v4); the weights of
+// the other strategies account for that.
+
+#include "speculum/bsdf/bsdf.h"
+#include "speculum/pathspace/vertex.h"
+
+#include <optional>
+
+namespace speculum {
+
+class Scene;
+class Sensor;
+class Sampler;
+
+// --- Densities ------------------------------------------------------------------------------
+
+/// Converts a solid-angle density at `from` towards `to` into area measure at `to`
+/// (|cos| at `to` / distance^2; no cosine at point-like vertices).
+Float convert_to_area(Float pdf_w, const PathVertex &from, const PathVertex &to);
+
+/// Density (area measure at `next`) that vertex `v`, reached from `prev` (null for endpoints),
+/// samples `next` through its smooth lobes (BSDF), or its emission / importance direction.
+/// `mode` is the transport mode of the walk that would do the sampling.
+Float vertex_pdf(const Scene &scene, const PathVertex &v, const PathVertex *prev,
+                 const PathVertex &next, TransportMode mode);
+
+/// Positional density of the light-tracing walk choosing emitter point `v` (emitter selection
+/// included).
+Float light_origin_pdf(const Scene &scene, const PathVertex &v);
+
+// --- Random walks ---------------------------------------------------------------------------
+
+struct WalkSettings {
+    /// Most vertices of the subpath, endpoint included.
+    int max_vertices = 8;
+    /// Vertex count at which Russian roulette starts (Mitsuba's rrDepth counts edges).
+    int rr_depth = 5;
+};
+
+/// A camera subpath through film position `film_pos` (full-film pixel coordinates), radiance
+/// transport; returns the vertex count (0 if the camera produced no ray).
+int camera_subpath(const Scene &scene, Sampler &sampler, const Vec2 &film_pos,
+                   const WalkSettings &cfg, Subpath &path);
+/// A light subpath: an emitter chosen by the scene's table, a ray from it, importance transport.
+/// Infinite emitters (environment, directional) are not supported and give 0 vertices.
+int light_subpath(const Scene &scene, Sampler &sampler, const WalkSettings &cfg, Subpath &path);
+
+// --- Connections and MIS --------------------------------------------------------------------
+
+/// The per-vertex densities of a full path, light to camera, that MIS weights read.
+struct MisVertex {
+    Float pdf_light = 0;  ///< Density of x_i generated from the light side.
+    Float pdf_camera = 0; ///< Density of x_i generated from the camera side.
+    bool delta = false;   ///< x_i scatters through a delta lobe.
+    bool degenerate = false;
+};
+
+struct StrategyOptions {
+    /// t = 1 strategies (splatting) are used (Mitsuba's lightImage).
+    bool light_image = true;
+    /// s = 0 strategies (camera paths that hit an emitter) are used.
+    bool hit_emitter = true;
+    /// Only the t = 1 strategies are used (light tracing, no MIS).
+    bool light_tracing_only = false;
+};
+
+/// Whether strategy k (k light vertices) can sample the full path `x` of n vertices.
+bool strategy_valid(const MisVertex *x, int n, int k, const StrategyOptions &opts);
+/// Power-heuristic weight [Veach97, Eq. 10.9 with beta = 2] of strategy s for path x, computed
+/// from ratios of neighbouring strategies' densities.
+Float mis_weight(const MisVertex *x, int n, int s, const StrategyOptions &opts);
+
+/// Result of one (s, t) connection.
+struct Connection {
+    /// Unweighted contribution f(x) / p_{s,t}(x) (throughputs, connection factors).
+    Spectrum value;
+    Float weight = 0;
+    /// t = 1: the film position to splat to.
+    Vec2 film_pos;
+    bool valid = false;
+};
+
+/// Connects the first s light vertices with the first t camera vertices; s = 1 and t = 1 sample
+/// a fresh endpoint when `sample_direct` (Mitsuba's sampleDirect) and reuse y_0 / z_0
+/// otherwise. Tests visibility. `mis_path` (optional, capacity s + t) receives the full path's
+/// densities.
+Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, Subpath &camera,
+                   int t, bool sample_direct, const StrategyOptions &opts,
+                   MisVertex *mis_path = nullptr);
+
+// --- Verification ---------------------------------------------------------------------------
+
+/// Recomputes every cached density (pdf_fwd, pdf_rev) and throughput of a subpath from its
+/// geometry and compares them with relative tolerance `tol`; returns an empty string when all
+/// agree, otherwise a description of the first mismatch [Mitsuba 0.6 libbidir/verification].
+std::string verify(const Scene &scene, const Subpath &path, TransportMode mode, double tol = 1e-4);
+
+} // namespace speculum

@@ -1,0 +1,283 @@
+// Connections of a light and a camera subpath, and the MIS weights of the (s, t) strategies
+// [Veach97, Sec. 10.2-10.3; pbrt-v4 ConnectBDPT / MISWeight; Mitsuba 0.6 libbidir].
+
+#include "speculum/emitter/emitter.h"
+#include "speculum/pathspace/bidir.h"
+#include "speculum/sampler/sampler.h"
+#include "speculum/scene/scene.h"
+
+#include <array>
+
+namespace speculum {
+
+namespace {
+
+constexpr int MaxPathVertices = 520;
+
+bool has_normal(const PathVertex &v) {
+    return v.kind == VertexKind::Surface || squared_norm(v.n) > 0;
+}
+
+/// The scattering / emission / importance factor of `v` between `prev` (null at endpoints) and
+/// `next`, including |cos| at v towards next (BSDFs include it; endpoints multiply it here).
+Spectrum vertex_f(const Scene &scene, const PathVertex &v, const PathVertex *prev,
+                  const PathVertex &next, TransportMode mode) {
+    const Vec3 d = normalize(next.p - v.p);
+    switch (v.kind) {
+    case VertexKind::Surface: {
+        const BSDF *bsdf = v.si.bsdf();
+        if (!bsdf || !prev) return {};
+        const Vec3 wi = normalize(prev->p - v.p);
+        return bsdf->eval(BSDFContext{mode}, v.si, v.si.to_local(wi), v.si.to_local(d));
+    }
+    case VertexKind::Emitter: {
+        const Float c = has_normal(v) ? std::abs(dot(v.n, d)) : 1;
+        return v.emitter->eval_ray(v.position_sample(), d) * c;
+    }
+    case VertexKind::Sensor:
+        return Spectrum(scene.sensor().eval_importance(v.p, d) * std::abs(dot(v.n, d)));
+    default:
+        return {};
+    }
+}
+
+/// Mutual visibility of two vertices (shadow ray offset at both ends).
+bool visible(const Scene &scene, const PathVertex &a, const PathVertex &b) {
+    const PathVertex *src = &a, *dst = &b;
+    if (src->kind != VertexKind::Surface && dst->kind == VertexKind::Surface) std::swap(src, dst);
+    if (src->kind == VertexKind::Surface)
+        return !scene.occluded(src->si.spawn_ray_to(dst->p, dst->n, dst->eps()));
+    // Two endpoints (a light seen directly by the camera).
+    const Vec3 dir = dst->p - src->p;
+    const Vec3 o = offset_point(src->p, src->n, src->eps(), dir);
+    const Vec3 t = offset_point(dst->p, dst->n, dst->eps(), -dir);
+    const Vec3 d = t - o;
+    const Float dist = norm(d);
+    return !scene.occluded(Ray(o, d / dist, 0, dist * (1 - 1e-6)));
+}
+
+} // namespace
+
+// --- MIS ------------------------------------------------------------------------------------
+
+bool strategy_valid(const MisVertex *x, int n, int k, const StrategyOptions &opts) {
+    if (k < 0 || k >= n) return false; // t = 0: light paths do not hit the lens
+    const int t = n - k;
+    // A delta-position light seen directly by the camera (s = 1, t = 1) has no pixel
+    // footprint: no camera path can find it, so it is not a strategy either (Mitsuba).
+    if (n == 2 && k == 1 && x[0].degenerate) return false;
+    if (opts.light_tracing_only) return t == 1 && !x[k - 1].delta;
+    if (t == 1 && !opts.light_image) return false;
+    if (k == 0) return opts.hit_emitter && !x[0].degenerate;
+    return !x[k - 1].delta && !x[k].delta;
+}
+
+Float mis_weight(const MisVertex *x, int n, int s, const StrategyOptions &opts) {
+    if (!strategy_valid(x, n, s, opts)) return 0;
+    // p_{k+1} / p_k = pdf_light(x_k) / pdf_camera(x_k): moving the connection towards the
+    // camera; the Dirac factors of vertices next to delta vertices cancel in the products.
+    auto ratio = [](Float num, Float den) { return den > 0 ? num / den : Float(0); };
+    double sum = 1, r = 1;
+    for (int k = s + 1; k < n; ++k) {
+        r *= ratio(x[k - 1].pdf_light, x[k - 1].pdf_camera);
+        if (strategy_valid(x, n, k, opts)) sum += r * r;
+    }
+    r = 1;
+    for (int k = s - 1; k >= 0; --k) {
+        r *= ratio(x[k].pdf_camera, x[k].pdf_light);
+        if (strategy_valid(x, n, k, opts)) sum += r * r;
+    }
+    return Float(1 / sum);
+}
+
+// --- Connections ----------------------------------------------------------------------------
+
+Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, Subpath &camera,
+                   int t, bool sample_direct, const StrategyOptions &opts, MisVertex *mis_path) {
+    Connection c;
+    const int n = s + t;
+    if (t < 1 || n < 2 || n > MaxPathVertices) return c;
+    const Sensor &sensor = scene.sensor();
+    PathVertex fresh; // an endpoint sampled by this strategy (s = 1 or t = 1)
+    const PathVertex *a = s >= 1 ? &light[s - 1] : nullptr; // light-side end
+    // Camera-side end (a fresh sensor point for t = 1 with sample_direct).
+    const PathVertex *b = t == 1 && sample_direct ? nullptr : &camera[t - 1];
+    const PathVertex *aprev = s >= 2 ? &light[s - 2] : nullptr;
+    const PathVertex *bprev = t >= 2 ? &camera[t - 2] : nullptr;
+
+    // --- The unweighted contribution of the strategy ------------------------------------
+    if (s == 0) {
+        // The camera path hit an emitter.
+        const Emitter *e = b->light();
+        if (!e || b->kind != VertexKind::Surface || !bprev) return c;
+        c.value = b->beta * e->eval(b->si, b->si.wi);
+    } else if (t == 1) {
+        // Connect a light vertex to the camera: the contribution splats.
+        if (!a->connectible()) return c;
+        if (sample_direct) {
+            auto ds = sensor.sample_direct(a->p, sampler.next_2d());
+            if (!ds) return c;
+            fresh.kind = VertexKind::Sensor;
+            fresh.p = ds->p;
+            fresh.n = ds->n;
+            fresh.film_pos = ds->film_pos;
+            fresh.degenerate = ds->delta;
+            fresh.beta = Spectrum(1);
+            fresh.pdf_fwd = sensor.pdf_position(ds->p);
+            b = &fresh;
+            c.film_pos = ds->film_pos;
+            c.value =
+                a->beta * vertex_f(scene, *a, aprev, *b, TransportMode::Importance) * ds->value;
+        } else {
+            if (sensor.eval_importance(b->p, normalize(a->p - b->p), &c.film_pos) <= 0) return c;
+            c.value = a->beta * vertex_f(scene, *a, aprev, *b, TransportMode::Importance) *
+                      vertex_f(scene, *b, nullptr, *a, TransportMode::Radiance) * b->beta /
+                      squared_norm(a->p - b->p);
+        }
+    } else if (s == 1 && sample_direct) {
+        // Next-event estimation: a fresh point on an emitter, seen from z_{t-1}.
+        if (!b->connectible()) return c;
+        Float u_sel = sampler.next_1d();
+        const Vec2 u = sampler.next_2d();
+        Float pmf = 0;
+        const Emitter *e = scene.sample_emitter(u_sel, pmf);
+        if (!e || (e->flags() & EmitterFlags::Infinite)) return c;
+        auto ds = e->sample_direct(b->p, u);
+        if (!ds || !(ds->pdf_w > 0)) return c;
+        fresh.kind = VertexKind::Emitter;
+        fresh.emitter = e;
+        fresh.p = ds->p;
+        fresh.n = ds->n;
+        fresh.offset_eps = ds->offset_eps;
+        fresh.degenerate = (e->flags() & EmitterFlags::DeltaPosition) != 0;
+        fresh.pdf_fwd = light_origin_pdf(scene, fresh);
+        a = &fresh;
+        c.value =
+            b->beta * vertex_f(scene, *b, bprev, *a, TransportMode::Radiance) * ds->value / pmf;
+    } else {
+        // Two stored vertices joined by a deterministic edge: G without cosines (they are
+        // inside the vertex factors).
+        if (!a->connectible() || !b->connectible()) return c;
+        c.value = a->beta * vertex_f(scene, *a, aprev, *b, TransportMode::Importance) *
+                  vertex_f(scene, *b, bprev, *a, TransportMode::Radiance) * b->beta /
+                  squared_norm(a->p - b->p);
+    }
+    if (c.value.is_black()) return c;
+    if (a && !visible(scene, *a, *b)) return c;
+
+    // --- The full path's densities, with the connection's neighbours recomputed ---------
+    std::array<MisVertex, MaxPathVertices> local;
+    MisVertex *x = mis_path ? mis_path : local.data();
+    for (int i = 0; i < s; ++i) {
+        const PathVertex &y = i == s - 1 ? *a : light[i];
+        x[i] = {y.pdf_fwd, y.pdf_rev, y.delta, y.degenerate};
+    }
+    for (int j = 0; j < t; ++j) {
+        const PathVertex &z = j == t - 1 ? *b : camera[j];
+        x[n - 1 - j] = {z.pdf_rev, z.pdf_fwd, z.delta, z.degenerate};
+    }
+    if (s == 0) {
+        x[0].pdf_light = light_origin_pdf(scene, *b);
+        x[0].delta = false;
+        x[0].degenerate = false;
+        PathVertex as_emitter;
+        as_emitter.kind = VertexKind::Emitter;
+        as_emitter.emitter = b->light();
+        as_emitter.p = b->p;
+        as_emitter.n = b->n;
+        as_emitter.uv = b->si.uv;
+        x[1].pdf_light = vertex_pdf(scene, as_emitter, nullptr, *bprev, TransportMode::Importance);
+    } else {
+        x[s - 1].delta = x[s].delta = false;
+        x[s - 1].pdf_camera = vertex_pdf(scene, *b, bprev, *a, TransportMode::Radiance);
+        if (s >= 2) x[s - 2].pdf_camera = vertex_pdf(scene, *a, b, *aprev, TransportMode::Radiance);
+        x[s].pdf_light = vertex_pdf(scene, *a, aprev, *b, TransportMode::Importance);
+        if (t >= 2)
+            x[s + 1].pdf_light = vertex_pdf(scene, *b, a, *bprev, TransportMode::Importance);
+    }
+    if (opts.light_tracing_only)
+        c.weight = strategy_valid(x, n, s, opts) ? 1 : 0;
+    else
+        c.weight = mis_weight(x, n, s, opts);
+    c.valid = c.weight > 0;
+    return c;
+}
+
+// --- Verification ---------------------------------------------------------------------------
+
+namespace {
+
+bool close(double a, double b, double tol) {
+    return std::abs(a - b) <= tol * std::max(std::abs(a), std::abs(b)) + 1e-30;
+}
+
+} // namespace
+
+std::string verify(const Scene &scene, const Subpath &path, TransportMode mode, double tol) {
+    const TransportMode adjoint =
+        mode == TransportMode::Radiance ? TransportMode::Importance : TransportMode::Radiance;
+    const Sensor &sensor = scene.sensor();
+    auto fail = [](const char *what, int i, double cached, double fresh) {
+        return std::string(what) + " of vertex " + std::to_string(i) + ": cached " +
+               std::to_string(cached) + ", recomputed " + std::to_string(fresh);
+    };
+    if (path.n == 0) return {};
+    const PathVertex &v0 = path[0];
+
+    // --- Endpoint ---------------------------------------------------------------------------
+    if (v0.kind == VertexKind::Sensor) {
+        if (!close(v0.pdf_fwd, sensor.pdf_position(v0.p), tol))
+            return fail("pdf_fwd", 0, v0.pdf_fwd, sensor.pdf_position(v0.p));
+    } else if (v0.kind == VertexKind::Emitter) {
+        const Float pdf = light_origin_pdf(scene, v0);
+        if (!close(v0.pdf_fwd, pdf, tol)) return fail("pdf_fwd", 0, v0.pdf_fwd, pdf);
+    }
+    for (int i = 1; i < path.n; ++i) {
+        const PathVertex &v = path[i], &u = path[i - 1];
+        // Directions are the traced edges' (positions carry the ray offsets' rounding); the
+        // area conversions use the positions.
+        const Vec3 d = path.e[i - 1].d;
+
+        // --- Forward density of v, from u ----------------------------------------------------
+        Float pdf_fwd = 0, pdf_w = 0;
+        Spectrum f;
+        if (u.kind == VertexKind::Surface) {
+            const BSDF *bsdf = u.si.bsdf();
+            const Measure m =
+                v.measure == PathMeasure::Discrete ? Measure::Discrete : Measure::SolidAngle;
+            const Vec3 wi = u.si.to_local(-path.e[i - 2].d), wo = u.si.to_local(d);
+            pdf_w = bsdf->pdf(BSDFContext{mode}, u.si, wi, wo, m);
+            f = bsdf->eval(BSDFContext{mode}, u.si, wi, wo, m);
+            pdf_fwd = m == Measure::Discrete ? pdf_w : convert_to_area(pdf_w, u, v);
+        } else if (u.kind == VertexKind::Sensor) {
+            pdf_w = sensor.pdf_direction(u.p, d);
+            // W_pos / pdf_position = 1 is already in beta_0.
+            f = Spectrum(sensor.eval_importance(u.p, d) * std::abs(dot(u.n, d)));
+            pdf_fwd = convert_to_area(pdf_w, u, v);
+        } else {
+            pdf_w = u.emitter->pdf_ray_direction(u.position_sample(), d);
+            f = u.emitter->eval_ray(u.position_sample(), d) *
+                (has_normal(u) ? std::abs(dot(u.n, d)) : 1);
+            pdf_fwd = convert_to_area(pdf_w, u, v);
+        }
+        if (!close(v.pdf_fwd, pdf_fwd, tol)) return fail("pdf_fwd", i, v.pdf_fwd, pdf_fwd);
+
+        // --- Throughput: beta_v = beta_u f / (pdf_w q_u) ------------------------------------
+        const Spectrum beta = u.beta * f / (pdf_w * u.rr);
+        for (int ch = 0; ch < 3; ++ch)
+            if (!close(v.beta[ch], beta[ch], tol)) return fail("beta", i, v.beta[ch], beta[ch]);
+
+        // --- Reverse density of u, from v (when v scattered towards a successor) -------------
+        if (i + 1 < path.n) {
+            Float pdf_rev = 0;
+            const Vec3 wi = v.si.to_local(path.e[i].d), wo = v.si.to_local(-path.e[i - 1].d);
+            const Measure m = v.delta ? Measure::Discrete : Measure::SolidAngle;
+            pdf_rev = v.si.bsdf()->pdf(BSDFContext{adjoint}, v.si, wi, wo, m);
+            if (!v.delta) pdf_rev = convert_to_area(pdf_rev, v, u);
+            if (!close(u.pdf_rev, pdf_rev, tol)) return fail("pdf_rev", i - 1, u.pdf_rev, pdf_rev);
+        }
+    }
+    return {};
+}
+
+} // namespace speculum

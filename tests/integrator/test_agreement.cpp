@@ -1,0 +1,418 @@
+// The cross-integrator agreement suite (issue 4): path, ptracer and bdpt render the same small
+// scenes, and every pair is compared per 4x4 region with a Z-test whose variance comes from K
+// independent seeds and whose threshold is the normal quantile with a Sidak correction over the
+// regions (as Mitsuba 3's test_renders.py), widened to the Student-t quantile with Welch's degrees
+// of freedom since the variances are estimated from K seeds; the image means must agree within a
+// few standard errors. The scenes include the asymmetric cases a furnace misses: a point light,
+// glass with eta 1.5 over a diffuse plane (caustics), glossy interreflection, a thin lens, and a
+// mesh with interpolated shading normals. Long* versions run more samples (ctest label "long").
+// Also: MIS weights of all strategies of sampled paths sum to 1, and verify() accepts every
+// subpath the walks produce.
+
+#include "speculum/image/image.h"
+#include "speculum/integrator/integrator.h"
+#include "speculum/pathspace/bidir.h"
+#include "speculum/sampler/sampler.h"
+#include "speculum/scene/loader.h"
+#include "speculum/scene/scene.h"
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+using namespace speculum;
+
+namespace {
+
+// --- Scenes -----------------------------------------------------------------------------------
+
+std::string header(const std::string &integrator, int w, int h, const std::string &sensor_extra,
+                   const std::string &sensor_type = "perspective",
+                   const std::string &origin = "0, 0, -3.4",
+                   const std::string &target = "0, 0, 0") {
+    return fmt::format(R"(<scene version="0.6.0">
+  {0}
+  <sensor type="{4}">
+    <float name="fov" value="45"/>{3}
+    <transform name="toWorld"><lookat origin="{5}" target="{6}" up="0, 1, 0"/></transform>
+    <sampler type="independent"><integer name="sampleCount" value="4"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="{1}"/><integer name="height" value="{2}"/>
+      <rfilter type="box"/></film>
+  </sensor>
+)",
+                       integrator, w, h, sensor_extra, sensor_type, origin, target);
+}
+
+/// An open-fronted box [-1, 1]^3 with coloured diffuse walls.
+std::string box_walls() {
+    return R"(
+  <shape type="rectangle"><transform name="toWorld"><rotate x="1" angle="-90"/><translate y="-1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.7, 0.7"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><rotate x="1" angle="90"/><translate y="1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.7, 0.7"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><rotate y="1" angle="180"/><translate z="1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.6, 0.6, 0.6"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><rotate y="1" angle="90"/><translate x="-1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.2, 0.2"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><rotate y="1" angle="-90"/><translate x="1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.2, 0.7, 0.2"/></bsdf></shape>
+)";
+}
+
+std::string area_light(double size = 0.35, double radiance = 12) {
+    return fmt::format(R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="{0}" y="{0}"/><rotate x="1" angle="90"/><translate y="0.99"/></transform>
+    <emitter type="area"><rgb name="radiance" value="{1}, {1}, {1}"/></emitter></shape>
+)",
+                       size, radiance);
+}
+
+std::string cornell_scene(const std::string &integ, int w = 32, int h = 32) {
+    return header(integ, w, h, "") + box_walls() + area_light() + R"(
+  <shape type="sphere"><point name="center" x="-0.35" y="-0.6" z="0.2"/><float name="radius" value="0.4"/>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.8, 0.5"/></bsdf></shape>
+</scene>)";
+}
+
+std::string point_light_scene(const std::string &integ, int w = 32, int h = 32) {
+    return header(integ, w, h, "") + box_walls() + R"(
+  <emitter type="point"><point name="position" x="0.3" y="0.7" z="0"/><rgb name="intensity" value="3, 3, 3"/></emitter>
+  <shape type="sphere"><point name="center" x="-0.3" y="-0.55" z="0.1"/><float name="radius" value="0.45"/>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.5, 0.6, 0.8"/></bsdf></shape>
+</scene>)";
+}
+
+std::string glass_scene(const std::string &integ, int w = 32, int h = 32) {
+    return header(integ, w, h, "", "perspective", "0, 1.2, -3.2", "0, -0.5, 0") + R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="3" y="3"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.6, 0.6, 0.6"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0" y="-0.45" z="0"/><float name="radius" value="0.55"/>
+    <bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.5" y="0.5"/><rotate x="1" angle="90"/><translate x="0.2" y="1.6" z="0.1"/></transform>
+    <emitter type="area"><rgb name="radiance" value="10, 10, 10"/></emitter></shape>
+</scene>)";
+}
+
+std::string glossy_scene(const std::string &integ, int w = 32, int h = 32) {
+    return header(integ, w, h, "") + box_walls() + area_light() + R"(
+  <shape type="sphere"><point name="center" x="-0.45" y="-0.6" z="0.25"/><float name="radius" value="0.4"/>
+    <bsdf type="roughconductor"><string name="material" value="Au"/><float name="alpha" value="0.15"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0.45" y="-0.6" z="-0.1"/><float name="radius" value="0.4"/>
+    <bsdf type="roughplastic"><float name="alpha" value="0.1"/><rgb name="diffuseReflectance" value="0.2, 0.3, 0.6"/></bsdf></shape>
+</scene>)";
+}
+
+std::string thinlens_scene(const std::string &integ, int w = 32, int h = 32) {
+    return header(
+               integ, w, h,
+               R"(<float name="apertureRadius" value="0.15"/><float name="focusDistance" value="3.2"/>)",
+               "thinlens") +
+           box_walls() + area_light() + R"(
+  <shape type="sphere"><point name="center" x="0.3" y="-0.5" z="-0.4"/><float name="radius" value="0.4"/>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.8, 0.8"/></bsdf></shape>
+</scene>)";
+}
+
+/// A coarse UV sphere as an OBJ with vertex normals: shading normals differ from the facets.
+std::string write_sphere_obj() {
+    const auto path = std::filesystem::temp_directory_path() / "speculum_agreement_sphere.obj";
+    std::ofstream f(path);
+    const int nu = 10, nv = 6;
+    for (int j = 0; j <= nv; ++j)
+        for (int i = 0; i <= nu; ++i) {
+            const double th = M_PI * j / nv, ph = 2 * M_PI * i / nu;
+            const double x = std::sin(th) * std::cos(ph), y = std::cos(th),
+                         z = std::sin(th) * std::sin(ph);
+            f << fmt::format("v {} {} {}\nvn {} {} {}\n", x, y, z, x, y, z);
+        }
+    auto id = [&](int i, int j) { return j * (nu + 1) + i + 1; };
+    for (int j = 0; j < nv; ++j)
+        for (int i = 0; i < nu; ++i) {
+            const int a = id(i, j), b = id(i + 1, j), c = id(i + 1, j + 1), d = id(i, j + 1);
+            if (j > 0) f << fmt::format("f {0}//{0} {1}//{1} {2}//{2}\n", a, b, c);
+            if (j < nv - 1) f << fmt::format("f {0}//{0} {1}//{1} {2}//{2}\n", a, c, d);
+        }
+    return path.string();
+}
+
+std::string mesh_scene(const std::string &integ, int w = 32, int h = 32) {
+    static const std::string obj = write_sphere_obj();
+    return header(integ, w, h, "") + box_walls() + area_light() +
+           fmt::format(R"(
+  <shape type="obj"><string name="filename" value="{}"/>
+    <transform name="toWorld"><scale value="0.5"/><translate x="0.1" y="-0.45" z="0.1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.7, 0.6"/></bsdf></shape>
+</scene>)",
+                       obj);
+}
+
+std::string glass_mesh_scene(const std::string &integ, int w = 32, int h = 32) {
+    static const std::string obj = write_sphere_obj();
+    return header(integ, w, h, "") + box_walls() + area_light() +
+           fmt::format(R"(
+  <shape type="obj"><string name="filename" value="{}"/>
+    <transform name="toWorld"><scale value="0.5"/><translate x="0.1" y="-0.45" z="0.1"/></transform>
+    <bsdf type="dielectric"><float name="intIOR" value="1.5"/></bsdf></shape>
+</scene>)",
+                       obj);
+}
+
+using SceneFn = std::string (*)(const std::string &, int, int);
+
+std::string integrator_block(const std::string &type, int max_depth) {
+    return fmt::format(
+        R"(<integrator type="{}"><integer name="maxDepth" value="{}"/></integrator>)", type,
+        max_depth);
+}
+
+// --- Statistics -------------------------------------------------------------------------------
+
+/// Per-region means over K seeds: the mean of the K estimates and the variance of that mean.
+struct RegionStats {
+    int rw = 0, rh = 0;
+    std::vector<double> mean, var;
+    double image_mean = 0, image_var = 0;
+};
+
+RegionStats render_stats(SceneFn scene_fn, const std::string &type, int max_depth, int spp, int K,
+                         int w, int h, uint64_t seed0, uint64_t *invalid = nullptr) {
+    auto scene = load_scene_string(scene_fn(integrator_block(type, max_depth), w, h), "agree.xml");
+    constexpr int R = 4;
+    RegionStats st;
+    st.rw = w / R;
+    st.rh = h / R;
+    const size_t nr = size_t(st.rw) * st.rh;
+    std::vector<double> sum(nr), sum2(nr);
+    double isum = 0, isum2 = 0;
+    for (int k = 0; k < K; ++k) {
+        RenderOptions opts;
+        opts.seed = seed0 + 7919 * k;
+        opts.spp = spp;
+        opts.progress = false;
+        const RenderResult r = scene->integrator()->render(*scene, opts);
+        if (invalid) *invalid += r.invalid_samples;
+        double im = 0;
+        for (int ry = 0; ry < st.rh; ++ry)
+            for (int rx = 0; rx < st.rw; ++rx) {
+                double v = 0;
+                for (int y = 0; y < R; ++y)
+                    for (int x = 0; x < R; ++x) v += r.image.rgb(rx * R + x, ry * R + y).average();
+                v /= R * R;
+                sum[ry * st.rw + rx] += v;
+                sum2[ry * st.rw + rx] += v * v;
+                im += v;
+            }
+        im /= nr;
+        isum += im;
+        isum2 += im * im;
+    }
+    st.mean.resize(nr);
+    st.var.resize(nr);
+    for (size_t i = 0; i < nr; ++i) {
+        st.mean[i] = sum[i] / K;
+        st.var[i] = std::max(0.0, (sum2[i] - K * st.mean[i] * st.mean[i]) / (K - 1)) / K;
+    }
+    st.image_mean = isum / K;
+    st.image_var = std::max(0.0, (isum2 - K * st.image_mean * st.image_mean) / (K - 1)) / K;
+    return st;
+}
+
+/// Two-sided normal quantile: z with P(|Z| > z) = p.
+double normal_quantile_two_sided(double p) {
+    double lo = 0, hi = 40;
+    for (int i = 0; i < 200; ++i) {
+        const double mid = (lo + hi) / 2;
+        (std::erfc(mid / std::sqrt(2.0)) > p ? lo : hi) = mid;
+    }
+    return lo;
+}
+
+/// Two-sided tail P(|T| > z) of Student's t with nu degrees of freedom (Simpson's rule).
+double t_tail_two_sided(double z, double nu) {
+    const double c =
+        std::exp(std::lgamma((nu + 1) / 2) - std::lgamma(nu / 2)) / std::sqrt(nu * M_PI);
+    auto f = [&](double x) { return c * std::pow(1 + x * x / nu, -(nu + 1) / 2); };
+    const int n = 4000;
+    const double h = z / n;
+    double s = f(0) + f(z);
+    for (int i = 1; i < n; ++i) s += f(i * h) * (i % 2 ? 4 : 2);
+    return std::max(0.0, 1 - 2 * s * h / 3);
+}
+
+/// Z-test per region with Sidak correction at family-wise level alpha, and the image means.
+void expect_agree(const RegionStats &a, const RegionStats &b, int K, const char *what,
+                  double alpha = 0.01) {
+    const size_t n = a.mean.size();
+    const double p = 1 - std::pow(1 - alpha, 1.0 / n);
+    // Each region's p-value comes from Student's t with Welch's degrees of freedom (the
+    // variances are estimated from K seeds), compared with the Sidak-corrected level p.
+    double worst = 0, worst_p = 1;
+    size_t worst_i = 0;
+    for (size_t i = 0; i < n; ++i) {
+        const double va = a.var[i], vb = b.var[i];
+        const double s = std::sqrt(va + vb);
+        const double d = std::abs(a.mean[i] - b.mean[i]);
+        const double z = s > 0 ? d / s : (d > 1e-12 ? INFINITY : 0);
+        const double nu = s > 0 ? (va + vb) * (va + vb) / ((va * va + vb * vb) / (K - 1)) : 1e9;
+        const double pv = std::isfinite(z) ? t_tail_two_sided(z, std::max(nu, double(K - 1))) : 0;
+        if (pv < worst_p) {
+            worst_p = pv;
+            worst = z;
+            worst_i = i;
+        }
+    }
+    const double z_max = normal_quantile_two_sided(p);
+    const double zi = std::abs(a.image_mean - b.image_mean) / std::sqrt(a.image_var + b.image_var);
+    std::printf("%s: image means %.5f vs %.5f (z %.2f); worst region z %.2f, p %.2g (level %.2g, "
+                "normal bound %.2f) at %zu: %.5f vs %.5f\n",
+                what, a.image_mean, b.image_mean, zi, worst, worst_p, p, z_max, worst_i,
+                a.mean[worst_i], b.mean[worst_i]);
+    EXPECT_GT(worst_p, p) << what << ": region " << worst_i << " differs: " << a.mean[worst_i]
+                          << " vs " << b.mean[worst_i];
+    EXPECT_LT(zi, 4.5) << what << ": image means " << a.image_mean << " vs " << b.image_mean;
+}
+
+struct Budget {
+    int path_spp, ptracer_spp, bdpt_spp, K;
+};
+
+/// Compares the integrators on one scene. ptracer is left out where pinhole-visible specular
+/// surfaces (glass seen directly) make light tracing miss paths by construction.
+void check_scene(SceneFn fn, uint64_t seed, int max_depth, const Budget &bud,
+                 bool with_ptracer = true, int w = 32, int h = 32) {
+    uint64_t invalid = 0;
+    const RegionStats p =
+        render_stats(fn, "path", max_depth, bud.path_spp, bud.K, w, h, seed + 11, &invalid);
+    const RegionStats b =
+        render_stats(fn, "bdpt", max_depth, bud.bdpt_spp, bud.K, w, h, seed + 23, &invalid);
+    expect_agree(p, b, bud.K, "path vs bdpt");
+    if (with_ptracer) {
+        const RegionStats l = render_stats(fn, "ptracer", max_depth, bud.ptracer_spp, bud.K, w, h,
+                                           seed + 37, &invalid);
+        expect_agree(p, l, bud.K, "path vs ptracer");
+        expect_agree(b, l, bud.K, "bdpt vs ptracer");
+    }
+    EXPECT_EQ(invalid, 0u);
+}
+
+const Budget Short{8, 8, 4, 16};
+const Budget Long{64, 64, 32, 32};
+
+} // namespace
+
+TEST(Agreement, CornellBox) {
+    check_scene(cornell_scene, 1000, 5, Short);
+}
+TEST(Agreement, PointLight) {
+    check_scene(point_light_scene, 2000, 5, Short);
+}
+TEST(Agreement, GlassCaustic) {
+    check_scene(glass_scene, 3000, 6, Short, false);
+}
+TEST(Agreement, GlossyInterreflection) {
+    check_scene(glossy_scene, 4000, 5, Short);
+}
+TEST(Agreement, ThinLens) {
+    check_scene(thinlens_scene, 5000, 4, Short);
+}
+TEST(Agreement, ShadingNormalsMesh) {
+    check_scene(mesh_scene, 6000, 5, Short);
+}
+TEST(Agreement, ShadingNormalsGlassMesh) {
+    check_scene(glass_mesh_scene, 7000, 6, Short, false);
+}
+
+TEST(LongAgreement, CornellBox) {
+    check_scene(cornell_scene, 8000, -1, Long, true, 64, 48);
+}
+TEST(LongAgreement, PointLight) {
+    check_scene(point_light_scene, 9000, -1, Long, true, 64, 48);
+}
+TEST(LongAgreement, GlassCaustic) {
+    check_scene(glass_scene, 10000, 8, Long, false, 64, 48);
+}
+TEST(LongAgreement, GlossyInterreflection) {
+    check_scene(glossy_scene, 11000, 8, Long, true, 64, 48);
+}
+TEST(LongAgreement, ThinLens) {
+    check_scene(thinlens_scene, 12000, 6, Long, true, 64, 48);
+}
+TEST(LongAgreement, ShadingNormalsMesh) {
+    check_scene(mesh_scene, 13000, 8, Long, true, 64, 48);
+}
+TEST(LongAgreement, ShadingNormalsGlassMesh) {
+    check_scene(glass_mesh_scene, 14000, 8, Long, false, 64, 48);
+}
+
+// --- Path space -------------------------------------------------------------------------------
+
+namespace {
+
+/// Samples subpaths in a suite scene: verify() on each, and for every valid (s, t) connection
+/// the MIS weights of all strategies of that path sum to 1.
+void check_paths(SceneFn fn, int max_depth, int samples) {
+    auto scene = load_scene_string(fn(integrator_block("bdpt", max_depth), 16, 16), "paths.xml");
+    IndependentSampler sampler(1);
+    WalkSettings cam_cfg, light_cfg;
+    cam_cfg.max_vertices = max_depth + 1;
+    light_cfg.max_vertices = max_depth;
+    cam_cfg.rr_depth = light_cfg.rr_depth = 2; // exercise the roulette factors too
+    Subpath cam, light;
+    std::vector<MisVertex> x(64);
+    StrategyOptions opts;
+    int connections = 0, verified = 0;
+    for (int i = 0; i < samples; ++i) {
+        sampler.start(5, Vec2i(i % 16, (i / 16) % 16), uint32_t(i));
+        const Vec2 pos(Float(i % 16) + sampler.next_1d(), Float((i / 16) % 16) + sampler.next_1d());
+        const int nc = camera_subpath(*scene, sampler, pos, cam_cfg, cam);
+        const int nl = light_subpath(*scene, sampler, light_cfg, light);
+        const std::string ec = verify(*scene, cam, TransportMode::Radiance);
+        ASSERT_EQ(ec, "") << "camera subpath " << i;
+        const std::string el = verify(*scene, light, TransportMode::Importance);
+        ASSERT_EQ(el, "") << "light subpath " << i;
+        verified += 2;
+        for (int t = 1; t <= nc; ++t)
+            for (int s = 0; s <= nl; ++s) {
+                if (s + t < 2 || s + t - 1 > max_depth) continue;
+                for (bool direct : {true, false}) {
+                    const Connection c =
+                        connect(*scene, sampler, light, s, cam, t, direct, opts, x.data());
+                    if (!c.valid) continue;
+                    ++connections;
+                    const int n = s + t;
+                    double sum = 0;
+                    for (int k = 0; k <= n; ++k) sum += mis_weight(x.data(), n, k, opts);
+                    ASSERT_NEAR(sum, 1.0, 1e-6) << "s " << s << " t " << t;
+                    ASSERT_NEAR(c.weight, mis_weight(x.data(), n, s, opts), 1e-12);
+                    ASSERT_GT(c.weight, 0);
+                }
+            }
+    }
+    EXPECT_GT(connections, samples / 2);
+    EXPECT_EQ(verified, 2 * samples);
+}
+
+} // namespace
+
+TEST(PathSpace, VerifyAndMisSumCornell) {
+    check_paths(cornell_scene, 6, 3000);
+}
+TEST(PathSpace, VerifyAndMisSumPointLight) {
+    check_paths(point_light_scene, 6, 3000);
+}
+TEST(PathSpace, VerifyAndMisSumGlass) {
+    check_paths(glass_scene, 8, 3000);
+}
+TEST(PathSpace, VerifyAndMisSumGlossy) {
+    check_paths(glossy_scene, 6, 3000);
+}
+TEST(PathSpace, VerifyAndMisSumThinLens) {
+    check_paths(thinlens_scene, 6, 3000);
+}
+TEST(PathSpace, VerifyAndMisSumGlassMesh) {
+    check_paths(glass_mesh_scene, 6, 3000);
+}
