@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build render test test-long bench clean
+.PHONY: all deps configure build render test test-long test-asan test-tsan fuzz bench clean
 
 all: build
 
@@ -26,6 +26,36 @@ test: build
 
 test-long: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS) -L long
+
+# Sanitizer builds (CMakePresets.json): the fast tests under ASan+UBSan in build-asan, under
+# TSan in build-tsan. Any report fails the test that triggered it.
+test-asan: deps
+	cmake --preset asan-ubsan
+	cmake --build build-asan -j $(JOBS)
+	ctest --preset asan-ubsan -j $(JOBS)
+
+test-tsan: deps
+	cmake --preset tsan
+	cmake --build build-tsan -j $(JOBS)
+	ctest --preset tsan -j $(JOBS)
+
+# libFuzzer targets (fuzz/), built with clang in build-fuzz; needs scripts/install-fuzz-deps.sh.
+# Each target runs FUZZ_SECONDS on a working corpus seeded from fuzz/corpus/; crashes are left
+# as build-fuzz/crash-* files and stop the run.
+FUZZ_SECONDS ?= 60
+FUZZ_TARGETS = xml obj ply serialized image
+fuzz:
+	bash scripts/install-fuzz-deps.sh
+	@if [ ! -f build-fuzz/build.ninja ]; then \
+	  CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	    -DSPECULUM_BUILD_TESTS=OFF -DSPECULUM_BUILD_BENCH=OFF -DSPECULUM_BUILD_FUZZ=ON \
+	    -DSPECULUM_SANITIZE=fuzzer-no-link,address,undefined; fi
+	cmake --build build-fuzz -j $(JOBS) $(addprefix --target fuzz_,$(FUZZ_TARGETS))
+	for t in $(FUZZ_TARGETS); do \
+	  mkdir -p build-fuzz/corpus/$$t && \
+	  (cd build-fuzz && ./fuzz/fuzz_$$t -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=2048 \
+	     -print_final_stats=1 corpus/$$t ../fuzz/corpus/$$t) || exit 1; \
+	done
 
 # Benchmarks (bench/README.md): builds just the two programs, then runs them from the repo root
 # so that they find ../shared/scenes. They print measurements and never fail on a timing.

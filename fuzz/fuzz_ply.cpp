@@ -1,0 +1,9 @@
+// libFuzzer target: the ply mesh reader.
+#include "fuzz_common.h"
+#include "speculum/geometry/mesh_io.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
+    const auto p = speculum::fuzz::input_file(data, size, ".ply");
+    speculum::fuzz::expect_clean([&] { speculum::read_ply(p); });
+    return 0;
+}
