@@ -334,8 +334,14 @@ public:
         m_include_stack.push_back({key, file->name});
         std::shared_ptr<SceneNode> root = parse_document(*file, params, nullptr);
         m_include_stack.pop_back();
-        resolve_ids();
-        check_cycles(*root);
+        try {
+            resolve_ids();
+            check_cycles(*root);
+        } catch (const SceneError &) {
+            // A reference cycle is also a shared_ptr cycle: break it, or its nodes would leak.
+            for (const PendingRef &r : m_refs) r.parent->children[r.index].node.reset();
+            throw;
+        }
         return root;
     }
 
