@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build render test test-long test-asan test-tsan fuzz bench clean
+.PHONY: all deps configure build render test test-long check-long test-asan test-tsan fuzz bench clean
 
 all: build
 
@@ -26,6 +26,9 @@ test: build
 
 test-long: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS) -L long
+
+# The long statistical runs (agreement suite, 64-spp references): the same as test-long.
+check-long: test-long
 
 # Sanitizer builds (CMakePresets.json): the fast tests under ASan+UBSan in build-asan, under
 # TSan in build-tsan. Any report fails the test that triggered it.

@@ -103,6 +103,8 @@ std::string glossy_scene(const std::string &integ, int w = 32, int h = 32) {
     <bsdf type="roughconductor"><string name="material" value="Au"/><float name="alpha" value="0.15"/></bsdf></shape>
   <shape type="sphere"><point name="center" x="0.45" y="-0.6" z="-0.1"/><float name="radius" value="0.4"/>
     <bsdf type="roughplastic"><float name="alpha" value="0.1"/><rgb name="diffuseReflectance" value="0.2, 0.3, 0.6"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0.5" y="0.3" z="0.5"/><float name="radius" value="0.08"/>
+    <emitter type="area"><rgb name="radiance" value="20, 15, 10"/></emitter></shape>
 </scene>)";
 }
 
@@ -348,12 +350,27 @@ TEST(LongAgreement, ShadingNormalsGlassMesh) {
     check_scene(glass_mesh_scene, 14000, 8, Long, false, 64, 48);
 }
 
+// The bdpt options change the strategies, not the answer.
+TEST(Agreement, BDPTWithoutLightImage) {
+    const RegionStats p = render_stats(cornell_scene, "path", 5, 8, 16, 32, 32, 8011);
+    const RegionStats b =
+        render_stats(cornell_scene, "bdpt:lightImage=false", 5, 4, 16, 32, 32, 8023);
+    expect_agree(p, b, 16, "path vs bdpt without light image");
+}
+TEST(Agreement, BDPTWithoutSampleDirect) {
+    const RegionStats p = render_stats(point_light_scene, "path", 5, 8, 16, 32, 32, 9011);
+    const RegionStats b =
+        render_stats(point_light_scene, "bdpt:sampleDirect=false", 5, 4, 16, 32, 32, 9023);
+    expect_agree(p, b, 16, "path vs bdpt without direct sampling");
+}
+
 // --- Path space -------------------------------------------------------------------------------
 
 namespace {
 
-/// Samples subpaths in a suite scene: verify() on each, and for every valid (s, t) connection
-/// the MIS weights of all strategies of that path sum to 1.
+/// Samples subpaths in a suite scene (the glossy one has a sphere light, whose next-event
+/// density differs from its light-tracing density): verify() on each, and for every valid (s, t)
+/// connection the MIS weights of all strategies of that path sum to 1.
 void check_paths(SceneFn fn, int max_depth, int samples) {
     auto scene = load_scene_string(fn(integrator_block("bdpt", max_depth), 16, 16), "paths.xml");
     IndependentSampler sampler(1);
@@ -379,6 +396,7 @@ void check_paths(SceneFn fn, int max_depth, int samples) {
             for (int s = 0; s <= nl; ++s) {
                 if (s + t < 2 || s + t - 1 > max_depth) continue;
                 for (bool direct : {true, false}) {
+                    opts.sample_direct = direct;
                     const Connection c =
                         connect(*scene, sampler, light, s, cam, t, direct, opts, x.data());
                     if (!c.valid) continue;

@@ -60,6 +60,10 @@ struct MisVertex {
     Float pdf_camera = 0; ///< Density of x_i generated from the camera side.
     bool delta = false;   ///< x_i scatters through a delta lobe.
     bool degenerate = false;
+    /// x_0 only: area density of next-event estimation choosing x_0 from x_1 (0: not used).
+    /// The s = 1 strategy's density uses it instead of pdf_light when it differs (a sphere
+    /// light sampled by its visible cone) [Mitsuba 0.6 bdpt with sampleDirect].
+    Float pdf_direct = 0;
 };
 
 struct StrategyOptions {
@@ -69,6 +73,9 @@ struct StrategyOptions {
     bool hit_emitter = true;
     /// Only the t = 1 strategies are used (light tracing, no MIS).
     bool light_tracing_only = false;
+    /// The s = 1 strategies sample the emitter point by next-event estimation (their density
+    /// is MisVertex::pdf_direct of x_0).
+    bool sample_direct = true;
 };
 
 /// Whether strategy k (k light vertices) can sample the full path `x` of n vertices.

@@ -77,15 +77,23 @@ Float mis_weight(const MisVertex *x, int n, int s, const StrategyOptions &opts) 
     // p_{k+1} / p_k = pdf_light(x_k) / pdf_camera(x_k): moving the connection towards the
     // camera; the Dirac factors of vertices next to delta vertices cancel in the products.
     auto ratio = [](Float num, Float den) { return den > 0 ? num / den : Float(0); };
+    // Next-event estimation replaces the light-origin density of x_0 in strategy 1 (t >= 2).
+    auto correction = [&](int k) -> double {
+        if (k != 1 || n < 3 || !opts.sample_direct || !(x[0].pdf_direct > 0)) return 1;
+        return x[0].pdf_light > 0 ? x[0].pdf_direct / x[0].pdf_light : 1;
+    };
+    const double cs = correction(s);
     double sum = 1, r = 1;
     for (int k = s + 1; k < n; ++k) {
         r *= ratio(x[k - 1].pdf_light, x[k - 1].pdf_camera);
-        if (strategy_valid(x, n, k, opts)) sum += r * r;
+        const double rk = r * correction(k) / cs;
+        if (strategy_valid(x, n, k, opts)) sum += rk * rk;
     }
     r = 1;
     for (int k = s - 1; k >= 0; --k) {
         r *= ratio(x[k].pdf_camera, x[k].pdf_light);
-        if (strategy_valid(x, n, k, opts)) sum += r * r;
+        const double rk = r * correction(k) / cs;
+        if (strategy_valid(x, n, k, opts)) sum += rk * rk;
     }
     return Float(1 / sum);
 }
@@ -170,11 +178,11 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
     MisVertex *x = mis_path ? mis_path : local.data();
     for (int i = 0; i < s; ++i) {
         const PathVertex &y = i == s - 1 ? *a : light[i];
-        x[i] = {y.pdf_fwd, y.pdf_rev, y.delta, y.degenerate};
+        x[i] = {y.pdf_fwd, y.pdf_rev, y.delta, y.degenerate, 0};
     }
     for (int j = 0; j < t; ++j) {
         const PathVertex &z = j == t - 1 ? *b : camera[j];
-        x[n - 1 - j] = {z.pdf_rev, z.pdf_fwd, z.delta, z.degenerate};
+        x[n - 1 - j] = {z.pdf_rev, z.pdf_fwd, z.delta, z.degenerate, 0};
     }
     if (s == 0) {
         x[0].pdf_light = light_origin_pdf(scene, *b);
@@ -195,6 +203,20 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
         if (t >= 2)
             x[s + 1].pdf_light = vertex_pdf(scene, *b, a, *bprev, TransportMode::Importance);
     }
+    // --- Next-event estimation's density of x_0 (area emitters; delta lights agree anyway) --
+    if (opts.sample_direct && n >= 3) {
+        const PathVertex &v0 = s == 0 ? *b : (s == 1 ? *a : light[0]);
+        const PathVertex &v1 = s >= 2 ? light[1] : (s == 1 ? *b : *bprev);
+        const Emitter *e = v0.light();
+        if (e && (e->flags() & EmitterFlags::Surface)) {
+            SurfaceInteraction si0;
+            si0.p = v0.p;
+            si0.n_g = v0.n;
+            const Float pdf_w = e->pdf_direct(v1.p, si0) * scene.emitter_pmf(e);
+            x[0].pdf_direct = convert_to_area(pdf_w, v1, v0);
+        }
+    }
+
     if (opts.light_tracing_only)
         c.weight = strategy_valid(x, n, s, opts) ? 1 : 0;
     else

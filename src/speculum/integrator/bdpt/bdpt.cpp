@@ -56,6 +56,7 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
     // --- Every strategy with at most maxDepth edges --------------------------------------
     StrategyOptions opts;
     opts.light_image = m_settings.light_image;
+    opts.sample_direct = m_settings.sample_direct;
     Spectrum L;
     for (int t = 1; t <= nc; ++t)
         for (int s = 0; s <= nl; ++s) {

@@ -1,0 +1,110 @@
+// ptracer and bdpt: bit-exact reproducibility for a fixed seed across thread counts (splats
+// included), time budgets and cancellation, and parameter errors.
+
+#include "speculum/core/error.h"
+#include "speculum/integrator/integrator.h"
+#include "speculum/scene/loader.h"
+#include "speculum/scene/scene.h"
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+using namespace speculum;
+
+namespace {
+
+std::string scene_xml(const std::string &integrator) {
+    return fmt::format(R"(<scene version="0.6.0">
+  {}
+  <sensor type="perspective"><float name="fov" value="45"/>
+    <transform name="toWorld"><lookat origin="0, 0, -3.4" target="0, 0, 0" up="0, 1, 0"/></transform>
+    <sampler type="independent"><integer name="sampleCount" value="4"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="40"/><integer name="height" value="36"/>
+      <rfilter type="tent"/></film>
+  </sensor>
+  <shape type="rectangle"><transform name="toWorld"><rotate x="1" angle="-90"/><translate y="-1"/></transform>
+    <bsdf type="diffuse"/></shape>
+  <shape type="rectangle"><transform name="toWorld"><rotate y="1" angle="180"/><translate z="1"/></transform>
+    <bsdf type="diffuse"/></shape>
+  <shape type="sphere"><point name="center" x="0" y="-0.5" z="0"/><float name="radius" value="0.5"/>
+    <bsdf type="dielectric"/></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.3" y="0.3"/><rotate x="1" angle="90"/><translate y="0.9"/></transform>
+    <emitter type="area"><rgb name="radiance" value="10, 10, 10"/></emitter></shape>
+  <emitter type="point"><point name="position" x="0.5" y="0.5" z="-0.5"/><rgb name="intensity" value="1, 1, 1"/></emitter>
+</scene>)",
+                       integrator);
+}
+
+RenderResult render(const std::string &integ, int threads, RenderOptions opts = {}) {
+    auto scene = load_scene_string(scene_xml(integ), "bdpt.xml");
+    opts.threads = threads;
+    opts.progress = false;
+    if (!opts.seed) opts.seed = 17;
+    return scene->integrator()->render(*scene, opts);
+}
+
+bool bit_equal(const Image &a, const Image &b) {
+    if (a.width() != b.width() || a.height() != b.height()) return false;
+    for (int y = 0; y < a.height(); ++y)
+        for (int x = 0; x < a.width(); ++x) {
+            const Spectrum p = a.rgb(x, y), q = b.rgb(x, y);
+            if (std::memcmp(&p, &q, sizeof(Spectrum)) != 0) return false;
+        }
+    return true;
+}
+
+const char *bdpt = R"(<integrator type="bdpt"><integer name="maxDepth" value="6"/></integrator>)";
+const char *ptracer =
+    R"(<integrator type="ptracer"><integer name="maxDepth" value="6"/></integrator>)";
+
+} // namespace
+
+TEST(BDPTDeterminism, SameSeedSameImageForAnyThreadCount) {
+    for (const char *integ : {bdpt, ptracer}) {
+        const RenderResult a = render(integ, 1), b = render(integ, 2), c = render(integ, 2);
+        EXPECT_TRUE(bit_equal(a.image, b.image)) << integ;
+        EXPECT_TRUE(bit_equal(b.image, c.image)) << integ;
+        EXPECT_EQ(a.invalid_samples, 0u);
+        RenderOptions other;
+        other.seed = 18;
+        EXPECT_FALSE(bit_equal(a.image, render(integ, 2, other).image)) << integ;
+    }
+}
+
+TEST(BDPTDriver, TimeBudgetAndCancellation) {
+    RenderOptions opts;
+    opts.time_limit = 0.3;
+    const RenderResult r = render(bdpt, 2, opts);
+    EXPECT_TRUE(r.time_limited);
+    EXPECT_GT(r.samples, 0u);
+    double sum = 0;
+    for (int y = 0; y < r.image.height(); ++y)
+        for (int x = 0; x < r.image.width(); ++x) sum += r.image.rgb(x, y).average();
+    EXPECT_TRUE(std::isfinite(sum));
+    EXPECT_GT(sum, 0);
+
+    std::atomic<bool> cancel{true};
+    RenderOptions c;
+    c.cancel = &cancel;
+    c.spp = 64;
+    const RenderResult rc = render(ptracer, 2, c);
+    EXPECT_TRUE(rc.cancelled);
+    EXPECT_EQ(rc.samples, 0u);
+}
+
+TEST(BDPTParameters, BadValuesNameTheParameter) {
+    for (const char *bad :
+         {R"(<integrator type="bdpt"><integer name="maxDepth" value="0"/></integrator>)",
+          R"(<integrator type="bdpt"><integer name="rrDepth" value="-2"/></integrator>)",
+          R"(<integrator type="ptracer"><integer name="maxDepth" value="-5"/></integrator>)"}) {
+        try {
+            load_scene_string(scene_xml(bad), "bad.xml");
+            ADD_FAILURE() << "accepted " << bad;
+        } catch (const SceneError &e) {
+            const std::string what = e.what();
+            EXPECT_TRUE(what.find("Depth") != std::string::npos) << what;
+        }
+    }
+}
