@@ -120,10 +120,10 @@ std::string thinlens_scene(const std::string &integ, int w = 32, int h = 32) {
 }
 
 /// A coarse UV sphere as an OBJ with vertex normals: shading normals differ from the facets.
-std::string write_sphere_obj() {
-    const auto path = std::filesystem::temp_directory_path() / "speculum_agreement_sphere.obj";
+std::string write_sphere_obj(int nu = 10, int nv = 6) {
+    const auto path = std::filesystem::temp_directory_path() /
+                      fmt::format("speculum_agreement_sphere_{}_{}.obj", nu, nv);
     std::ofstream f(path);
-    const int nu = 10, nv = 6;
     for (int j = 0; j <= nv; ++j)
         for (int i = 0; i <= nu; ++i) {
             const double th = M_PI * j / nv, ph = 2 * M_PI * i / nu;
@@ -148,6 +148,18 @@ std::string mesh_scene(const std::string &integ, int w = 32, int h = 32) {
   <shape type="obj"><string name="filename" value="{}"/>
     <transform name="toWorld"><scale value="0.5"/><translate x="0.1" y="-0.45" z="0.1"/></transform>
     <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.7, 0.6"/></bsdf></shape>
+</scene>)",
+                       obj);
+}
+
+/// A very coarse smooth-shaded sphere: shading normals up to ~45 degrees off the facets.
+std::string coarse_mesh_scene(const std::string &integ, int w = 32, int h = 32) {
+    static const std::string obj = write_sphere_obj(5, 3);
+    return header(integ, w, h, "") + box_walls() + area_light() +
+           fmt::format(R"(
+  <shape type="obj"><string name="filename" value="{}"/>
+    <transform name="toWorld"><scale value="0.6"/><translate x="0.1" y="-0.4" z="0.1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.9, 0.9, 0.9"/></bsdf></shape>
 </scene>)",
                        obj);
 }
@@ -324,6 +336,9 @@ TEST(Agreement, ThinLens) {
 TEST(Agreement, ShadingNormalsMesh) {
     check_scene(mesh_scene, 6000, 5, Short);
 }
+TEST(Agreement, CoarseShadingNormals) {
+    check_scene(coarse_mesh_scene, 7777, 5, Short);
+}
 TEST(Agreement, ShadingNormalsGlassMesh) {
     check_scene(glass_mesh_scene, 7000, 6, Short, false);
 }
@@ -345,6 +360,9 @@ TEST(LongAgreement, ThinLens) {
 }
 TEST(LongAgreement, ShadingNormalsMesh) {
     check_scene(mesh_scene, 13000, 8, Long, true, 64, 48);
+}
+TEST(LongAgreement, CoarseShadingNormals) {
+    check_scene(coarse_mesh_scene, 17777, 5, Long, true, 64, 48);
 }
 TEST(LongAgreement, ShadingNormalsGlassMesh) {
     check_scene(glass_mesh_scene, 14000, 8, Long, false, 64, 48);
