@@ -397,9 +397,13 @@ void check_paths(SceneFn fn, int max_depth, int samples) {
     light_cfg.max_vertices = max_depth;
     cam_cfg.rr_depth = light_cfg.rr_depth = 2; // exercise the roulette factors too
     Subpath cam, light;
-    std::vector<MisVertex> x(64);
+    std::vector<MisVertex> x(64), fresh(64);
+    std::vector<PathVertex> full(64);
     StrategyOptions opts;
-    int connections = 0, verified = 0;
+    int connections = 0, verified = 0, contributions = 0;
+    auto rel = [](double a, double b) {
+        return std::abs(a - b) / std::max({std::abs(a), std::abs(b), 1e-300});
+    };
     for (int i = 0; i < samples; ++i) {
         sampler.start(5, Vec2i(i % 16, (i / 16) % 16), uint32_t(i));
         const Vec2 pos(Float(i % 16) + sampler.next_1d(), Float((i / 16) % 16) + sampler.next_1d());
@@ -415,11 +419,49 @@ void check_paths(SceneFn fn, int max_depth, int samples) {
                 if (s + t < 2 || s + t - 1 > max_depth) continue;
                 for (bool direct : {true, false}) {
                     opts.sample_direct = direct;
-                    const Connection c =
-                        connect(*scene, sampler, light, s, cam, t, direct, opts, x.data());
+                    const Connection c = connect(*scene, sampler, light, s, cam, t, direct, opts,
+                                                 x.data(), full.data());
                     if (!c.valid) continue;
                     ++connections;
                     const int n = s + t;
+
+                    // The densities connect() assembled from cached and updated values equal
+                    // a recomputation from the full path's geometry (x_{n-1}'s light-side
+                    // density belongs to no strategy).
+                    // The walks' cached densities use the traced directions, which leave
+                    // surfaces from offset origins (eps): relative tolerance 1e-3 (grazing cosines)
+                    // plus the angular error eps / length of the shortest edge, amplified by 100.
+                    path_densities(*scene, full.data(), n, opts, fresh.data());
+                    double min_len = INFINITY, max_eps = 0;
+                    for (int k = 0; k < n; ++k) {
+                        max_eps = std::max<double>(max_eps, full[k].eps());
+                        if (k > 0)
+                            min_len = std::min<double>(min_len, norm(full[k].p - full[k - 1].p));
+                    }
+                    const double tol = 1e-3 + 100 * max_eps / min_len;
+                    for (int k = 0; k < n; ++k) {
+                        if (k < n - 1)
+                            ASSERT_LT(rel(x[k].pdf_light, fresh[k].pdf_light), tol)
+                                << "pdf_light x" << k << " s " << s << " t " << t << " min edge "
+                                << min_len;
+                        ASSERT_LT(rel(x[k].pdf_camera, fresh[k].pdf_camera), tol)
+                            << "pdf_camera x" << k << " s " << s << " t " << t << " min edge "
+                            << min_len;
+                    }
+                    ASSERT_LT(rel(x[0].pdf_direct, fresh[0].pdf_direct), tol);
+
+                    // The unweighted estimate is f(x) / p_s(x) (with the roulette factors).
+                    const Spectrum f = path_contribution(*scene, full.data(), n);
+                    if (!f.is_black()) {
+                        double q = 1;
+                        for (int i = 0; i + 1 < s; ++i) q *= full[i].rr;
+                        for (int j = 0; j + 1 < t; ++j) q *= full[n - 1 - j].rr;
+                        const double expected =
+                            f.average() / (strategy_density(x.data(), n, s, opts) * q);
+                        ASSERT_LT(rel(c.value.average(), expected), tol)
+                            << "s " << s << " t " << t << " direct " << direct;
+                        ++contributions;
+                    }
                     double sum = 0;
                     for (int k = 0; k <= n; ++k) sum += mis_weight(x.data(), n, k, opts);
                     ASSERT_NEAR(sum, 1.0, 1e-6) << "s " << s << " t " << t;
@@ -429,6 +471,7 @@ void check_paths(SceneFn fn, int max_depth, int samples) {
             }
     }
     EXPECT_GT(connections, samples / 2);
+    EXPECT_GT(contributions, samples / 10);
     EXPECT_EQ(verified, 2 * samples);
 }
 
@@ -448,6 +491,9 @@ TEST(PathSpace, VerifyAndMisSumGlossy) {
 }
 TEST(PathSpace, VerifyAndMisSumThinLens) {
     check_paths(thinlens_scene, 6, 3000);
+}
+TEST(PathSpace, VerifyAndMisSumShadingNormals) {
+    check_paths(coarse_mesh_scene, 6, 3000);
 }
 TEST(PathSpace, VerifyAndMisSumGlassMesh) {
     check_paths(glass_mesh_scene, 6, 3000);

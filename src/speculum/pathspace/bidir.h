@@ -97,10 +97,27 @@ struct Connection {
 /// Connects the first s light vertices with the first t camera vertices; s = 1 and t = 1 sample
 /// a fresh endpoint when `sample_direct` (Mitsuba's sampleDirect) and reuse y_0 / z_0
 /// otherwise. Tests visibility. `mis_path` (optional, capacity s + t) receives the full path's
-/// densities.
+/// densities; `full_path` (optional, capacity s + t) receives copies of the path's vertices,
+/// light to camera, with the strategy's fresh endpoints.
 Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, Subpath &camera,
                    int t, bool sample_direct, const StrategyOptions &opts,
-                   MisVertex *mis_path = nullptr);
+                   MisVertex *mis_path = nullptr, PathVertex *full_path = nullptr);
+
+// --- Full paths -----------------------------------------------------------------------------
+
+/// Measurement contribution f(x) of a full path x_0 (on an emitter) .. x_{n-1} (on the lens)
+/// in area measure [Veach97, Eq. 8.7], radiance form with shading normals: Le |cos_g x_0|,
+/// each interior vertex's BSDF (radiance mode, with its shading cosine towards the light side)
+/// times its geometric cosine towards the camera side, 1 / d^2 per edge, and the sensor's
+/// W |cos|. Paths with delta vertices have no strategy-independent area form: zero.
+Spectrum path_contribution(const Scene &scene, const PathVertex *x, int n);
+/// Recomputes the densities of every vertex of a full path from its geometry (from the light
+/// side and from the camera side), as connect() assembles them from cached and updated values.
+void path_densities(const Scene &scene, const PathVertex *x, int n, const StrategyOptions &opts,
+                    MisVertex *out);
+/// Density of strategy s (s light vertices) sampling path x: the product of the light-side
+/// densities of x_0..x_{s-1} and the camera-side densities of x_s..x_{n-1}.
+double strategy_density(const MisVertex *x, int n, int s, const StrategyOptions &opts);
 
 // --- Verification ---------------------------------------------------------------------------
 

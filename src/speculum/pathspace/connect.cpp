@@ -101,7 +101,8 @@ Float mis_weight(const MisVertex *x, int n, int s, const StrategyOptions &opts) 
 // --- Connections ----------------------------------------------------------------------------
 
 Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, Subpath &camera,
-                   int t, bool sample_direct, const StrategyOptions &opts, MisVertex *mis_path) {
+                   int t, bool sample_direct, const StrategyOptions &opts, MisVertex *mis_path,
+                   PathVertex *full_path) {
     Connection c;
     const int n = s + t;
     if (t < 1 || n < 2 || n > MaxPathVertices) return c;
@@ -217,12 +218,111 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
         }
     }
 
+    if (full_path) {
+        for (int i = 0; i < s; ++i) full_path[i] = i == s - 1 ? *a : light[i];
+        for (int j = 0; j < t; ++j) full_path[n - 1 - j] = j == t - 1 ? *b : camera[j];
+        if (s >= 1) full_path[s - 1].delta = false;
+        full_path[s].delta = false;
+    }
+
     if (opts.light_tracing_only)
         c.weight = strategy_valid(x, n, s, opts) ? 1 : 0;
     else
         c.weight = mis_weight(x, n, s, opts);
     c.valid = c.weight > 0;
     return c;
+}
+
+// --- Full paths -----------------------------------------------------------------------------
+
+namespace {
+
+/// x_0 of a full path as an emitter endpoint (an emitting surface hit by a camera path).
+PathVertex light_endpoint(const PathVertex &v) {
+    if (v.kind == VertexKind::Emitter) return v;
+    PathVertex e;
+    e.kind = VertexKind::Emitter;
+    e.emitter = v.light();
+    e.p = v.p;
+    e.n = v.n;
+    e.uv = v.si.uv;
+    return e;
+}
+
+/// Density of `from` (reached from `prev`) sampling `to`: discrete after a delta lobe.
+Float neighbour_pdf(const Scene &scene, const PathVertex &from, const PathVertex *prev,
+                    const PathVertex &to, TransportMode mode) {
+    if (from.kind == VertexKind::Surface && from.delta && prev) {
+        const Vec3 wi = from.si.to_local(normalize(prev->p - from.p));
+        const Vec3 wo = from.si.to_local(normalize(to.p - from.p));
+        return from.si.bsdf()->pdf(BSDFContext{mode}, from.si, wi, wo, Measure::Discrete);
+    }
+    return vertex_pdf(scene, from, prev, to, mode);
+}
+
+} // namespace
+
+Spectrum path_contribution(const Scene &scene, const PathVertex *x, int n) {
+    if (n < 2) return {};
+    for (int i = 0; i < n; ++i)
+        if (x[i].delta) return {};
+    const PathVertex e0 = light_endpoint(x[0]);
+    if (!e0.emitter) return {};
+    const Vec3 d01 = normalize(x[1].p - x[0].p);
+    Spectrum f = e0.emitter->eval_ray(e0.position_sample(), d01) *
+                 (has_normal(e0) ? std::abs(dot(e0.n, d01)) : 1);
+    for (int i = 1; i + 1 < n; ++i) {
+        f *= vertex_f(scene, x[i], &x[i + 1], x[i - 1], TransportMode::Radiance);
+        f *= std::abs(dot(x[i].n, normalize(x[i + 1].p - x[i].p)));
+    }
+    for (int i = 1; i < n; ++i) f = f / squared_norm(x[i].p - x[i - 1].p);
+    const PathVertex &cam = x[n - 1];
+    const Sensor &sensor = scene.sensor();
+    const Vec3 dc = normalize(x[n - 2].p - cam.p);
+    const Float w_pos = sensor.is_pinhole() ? 1 : sensor.pdf_position(cam.p);
+    return f * (w_pos * sensor.eval_importance(cam.p, dc) * std::abs(dot(cam.n, dc)));
+}
+
+void path_densities(const Scene &scene, const PathVertex *x, int n, const StrategyOptions &opts,
+                    MisVertex *out) {
+    const PathVertex e0 = light_endpoint(x[0]);
+    for (int i = 0; i < n; ++i) {
+        MisVertex &m = out[i];
+        m = MisVertex{};
+        m.delta = x[i].delta;
+        m.degenerate = x[i].degenerate;
+        // --- From the light side --------------------------------------------------------
+        if (i == 0)
+            m.pdf_light = light_origin_pdf(scene, e0);
+        else if (i == 1)
+            m.pdf_light = neighbour_pdf(scene, e0, nullptr, x[1], TransportMode::Importance);
+        else
+            m.pdf_light =
+                neighbour_pdf(scene, x[i - 1], &x[i - 2], x[i], TransportMode::Importance);
+        // --- From the camera side -------------------------------------------------------
+        if (i == n - 1)
+            m.pdf_camera = scene.sensor().pdf_position(x[i].p);
+        else if (i == n - 2)
+            m.pdf_camera = neighbour_pdf(scene, x[n - 1], nullptr, x[i], TransportMode::Radiance);
+        else
+            m.pdf_camera = neighbour_pdf(scene, x[i + 1], &x[i + 2], x[i], TransportMode::Radiance);
+    }
+    out[0].degenerate = (e0.emitter->flags() & EmitterFlags::DeltaPosition) != 0;
+    if (opts.sample_direct && n >= 3 && (e0.emitter->flags() & EmitterFlags::Surface)) {
+        SurfaceInteraction si0;
+        si0.p = e0.p;
+        si0.n_g = e0.n;
+        const Float pdf_w = e0.emitter->pdf_direct(x[1].p, si0) * scene.emitter_pmf(e0.emitter);
+        out[0].pdf_direct = convert_to_area(pdf_w, x[1], e0);
+    }
+}
+
+double strategy_density(const MisVertex *x, int n, int s, const StrategyOptions &opts) {
+    double p = 1;
+    for (int i = 0; i < n; ++i) p *= i < s ? x[i].pdf_light : x[i].pdf_camera;
+    if (s == 1 && n >= 3 && opts.sample_direct && x[0].pdf_direct > 0 && x[0].pdf_light > 0)
+        p *= x[0].pdf_direct / x[0].pdf_light;
+    return p;
 }
 
 // --- Verification ---------------------------------------------------------------------------
