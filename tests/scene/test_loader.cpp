@@ -73,7 +73,7 @@ TEST(Loader, StrictModeRejectsFallbacks) {
     LoadOptions o;
     o.strict = true;
     try {
-        load_scene(*dir / "veach-bidir" / "scene.xml", o);
+        load_scene(*dir / "volumetric-caustic" / "scene.xml", o);
         FAIL() << "strict mode accepted an unimplemented plugin";
     } catch (const SceneError &e) {
         EXPECT_NE(std::string(e.what()).find("scene.xml:"), std::string::npos);

@@ -1,4 +1,5 @@
 #include "speculum/integrator/bdpt/bdpt.h"
+#include "speculum/core/log.h"
 #include "speculum/core/properties.h"
 #include "speculum/pathspace/bidir.h"
 
@@ -21,6 +22,11 @@ BDPTSettings BDPTSettings::from_properties(const Properties &props) {
     s.rr_depth = int(props.get_int("rrDepth", 5));
     s.light_image = props.get_bool("lightImage", true);
     s.sample_direct = props.get_bool("sampleDirect", true);
+    // Mitsuba 0.6 scenes carry strictNormals over from their path-tracer blocks; Mitsuba's
+    // bdpt ignores it, and so does ours (with a warning only when it asks for something).
+    if (props.get_bool("strictNormals", false))
+        log_warn("{}: bdpt ignores strictNormals=true (as Mitsuba 0.6 does)",
+                 props.location_of("strictNormals").str());
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
     if (s.rr_depth <= 0) props.raise("rrDepth", "must be positive");
     return s;
