@@ -5,6 +5,8 @@
 
 #include <fmt/format.h>
 
+#include <stdexcept>
+
 namespace speculum {
 
 namespace {
@@ -58,6 +60,13 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
     cam_cfg.rr_depth = light_cfg.rr_depth = m_settings.rr_depth;
     const int nc = camera_subpath(scene, sampler, film_pos, cam_cfg, st.camera);
     const int nl = light_subpath(scene, sampler, light_cfg, st.light);
+#ifdef SPECULUM_VERIFY_PATHS
+    // Debug builds (-DSPECULUM_VERIFY_PATHS): every cached density is recomputed and compared.
+    for (const auto &[path, mode] : {std::pair{&st.camera, TransportMode::Radiance},
+                                     std::pair{&st.light, TransportMode::Importance}})
+        if (const std::string e = verify(scene, *path, mode, 1e-3); !e.empty())
+            throw std::logic_error("bdpt: path verification failed: " + e);
+#endif
 
     // --- Every strategy with at most maxDepth edges --------------------------------------
     StrategyOptions opts;
