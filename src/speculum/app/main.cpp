@@ -1,8 +1,10 @@
-// The `speculum` command line: render and info. Errors in the input are reported once, here,
+// The `speculum` command line: render, info, diff, convert and compare. Errors in the input are reported once, here,
 // with the file, line and value they concern, and a non-zero exit status.
 
 #include "speculum/core/error.h"
 #include "speculum/core/log.h"
+#include "speculum/eval/compare.h"
+#include "speculum/image/colormap.h"
 #include "speculum/image/image.h"
 #include "speculum/image/metrics.h"
 #include "speculum/integrator/checkpoint.h"
@@ -209,7 +211,7 @@ int cmd_info(const CommonArgs &a) {
     return 0;
 }
 
-int cmd_diff(const std::string &a, const std::string &b) {
+int cmd_diff(const std::string &a, const std::string &b, const std::string &error_out) {
     const Image x = read_image(a), ref = read_image(b);
     const ImageDifference d = compare_images(x, ref);
     fmt::print("image      {} ({}x{}), mean [{:.5f}, {:.5f}, {:.5f}], {} non-finite\n", a, x.width(),
@@ -218,6 +220,37 @@ int cmd_diff(const std::string &a, const std::string &b) {
                ref.width(), ref.height(), d.mean_ref.r, d.mean_ref.g, d.mean_ref.b, d.nonfinite_ref);
     fmt::print("relMSE     {:.6g}\nMSE        {:.6g}\nMAE        {:.6g}\nmean ratio {:.5f}\n",
                d.rel_mse, d.mse, d.mae, d.mean_luminance_ratio);
+    if (!error_out.empty()) {
+        const ErrorMapRange range;
+        write_error_map_png(relative_error_image(x, ref), error_out, range);
+        fmt::print("error map  {} (log10 relative squared error, {} .. {}, viridis; magenta = "
+                   "NaN/Inf)\n",
+                   error_out, range.log10_min, range.log10_max);
+    }
+    return 0;
+}
+
+int cmd_convert(const std::string &in, const std::string &out, double exposure, double gamma) {
+    WriteOptions wo;
+    wo.exposure = exposure;
+    wo.gamma = gamma;
+    write_image(read_image(in), out, wo);
+    return 0;
+}
+
+int cmd_compare(const CommonArgs &a, CompareOptions o, const std::string &integrators) {
+    o.scene = a.scene;
+    o.load = load_options(a);
+    o.configs = parse_integrator_configs(integrators);
+    const CompareReport r = run_compare(o);
+    for (const ConfigResult &c : r.results) {
+        const RunMetrics &m = c.mean_per_snapshot.back();
+        fmt::print("{:32} {:8.3f} s {:10.1f} spp  relMSE {:<10.4g} MAE {:<10.4g} mean ratio {:.4f}"
+                   "  invalid {}  NaN/Inf {}\n",
+                   c.config.label(), m.seconds, m.spp, m.rel_mse, m.mae, m.mean_ratio,
+                   m.invalid_samples, m.nonfinite);
+    }
+    fmt::print("report     {}/index.html\n", o.output_dir);
     return 0;
 }
 
@@ -257,13 +290,51 @@ int main(int argc, char **argv) {
     auto *diff = app.add_subcommand("diff", "Compare an image with a reference (relMSE, MAE, means)");
     diff->add_option("image", diff_a, "Image")->required();
     diff->add_option("reference", diff_b, "Reference image")->required();
+    std::string diff_out;
+    diff->add_option("-o,--output", diff_out,
+                     "Write a false-colour PNG of log10 per-pixel relative squared error");
+
+    std::string conv_in, conv_out;
+    double conv_exposure = 0, conv_gamma = 0;
+    auto *convert = app.add_subcommand("convert", "Convert an image (EXR/PFM/HDR -> PNG, ...)");
+    convert->add_option("input", conv_in, "Input image")->required();
+    convert->add_option("output", conv_out, "Output image (.png, .exr or .pfm)")->required();
+    convert->add_option("--exposure", conv_exposure, "Scale by 2^E before 8-bit output");
+    convert->add_option("--gamma", conv_gamma, "Gamma curve instead of sRGB (8-bit output)")
+        ->check(CLI::PositiveNumber);
+
+    CommonArgs compare_args;
+    CompareOptions cmp;
+    std::string cmp_integrators;
+    auto *compare = app.add_subcommand(
+        "compare", "Equal-time comparison of integrators against a reference; HTML/JSON/CSV report");
+    add_common(compare, compare_args);
+    compare->add_option("--ref", cmp.reference, "Reference image (EXR)")->required();
+    compare->add_option("--time", cmp.time, "Time budget per render (s)")
+        ->required()
+        ->check(CLI::PositiveNumber);
+    compare->add_option("--integrators", cmp_integrators,
+                        "Configurations 'path;bdpt maxDepth=5' (';' or ',' between them)")
+        ->required();
+    compare->add_option("--repeat", cmp.repeat, "Repetitions with different seeds")
+        ->check(CLI::PositiveNumber);
+    compare->add_option("--snapshots", cmp.snapshots,
+                        "Points K on the error curve: separate renders of T*k/K s")
+        ->check(CLI::PositiveNumber);
+    compare->add_option("--threads", cmp.threads, "Worker threads (default: all cores)")
+        ->check(CLI::NonNegativeNumber);
+    compare->add_option("--seed", cmp.seed, "Base random seed");
+    compare->add_option("-o,--output", cmp.output_dir, "Report folder")->required();
+    compare->add_flag("-q,--quiet", cmp.quiet, "No per-run log lines");
 
     CLI11_PARSE(app, argc, argv);
     try {
         if (render->parsed())
             return cmd_render(render_args, out, png, spp, time_limit, threads, seed, quiet,
                               checkpoint_minutes, resume);
-        if (diff->parsed()) return cmd_diff(diff_a, diff_b);
+        if (diff->parsed()) return cmd_diff(diff_a, diff_b, diff_out);
+        if (convert->parsed()) return cmd_convert(conv_in, conv_out, conv_exposure, conv_gamma);
+        if (compare->parsed()) return cmd_compare(compare_args, cmp, cmp_integrators);
         return cmd_info(info_args);
     } catch (const SceneError &e) {
         log_message(LogLevel::Error, e.what());

@@ -1,0 +1,103 @@
+#pragma once
+// Equal-time comparison of integrator configurations on one scene against a reference image:
+// the engine behind `speculum compare`. Every configuration renders the same scene on the same
+// thread count with the same wall-clock budget T; the error-versus-time curve comes from
+// separate, independent renders with budgets t_k = T * k / K (k = 1..K, K = `snapshots`), so
+// each point is an honest "what would I get with t_k seconds" measurement (the total cost is
+// T (K + 1) / 2 per repetition and configuration). Repetitions use different seeds; the report
+// gives per-run numbers and their mean.
+
+#include "speculum/image/image.h"
+#include "speculum/scene/loader.h"
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace speculum {
+
+/// One integrator configuration: a Mitsuba plugin name and name=value parameters.
+struct IntegratorConfig {
+    std::string name;
+    std::vector<std::pair<std::string, std::string>> params;
+    /// "name p1=v1 p2=v2": the label in the report.
+    std::string label() const;
+    /// Label reduced to [a-z0-9_-] (file names in the report folder); unique within a list
+    /// after make_unique_slugs.
+    std::string slug;
+};
+
+/// Parses "path;bdpt maxDepth=5;mlt" (configurations separated by ';' or ',', words by spaces;
+/// the first word is the plugin name, the others name=value). Throws SceneError on an empty
+/// configuration or a parameter without '='. Slugs are filled in and unique.
+std::vector<IntegratorConfig> parse_integrator_configs(const std::string &spec);
+
+struct CompareOptions {
+    std::string scene;
+    /// Defines, search folders, film size (integrator_type/params are set per configuration).
+    /// Without a film size the film is resized to the reference's resolution (same field of
+    /// view); a film crop that still differs from the reference is a SceneError.
+    LoadOptions load;
+    std::string reference;
+    std::vector<IntegratorConfig> configs;
+    /// Wall-clock budget T per final render, in seconds (> 0).
+    double time = 10;
+    /// Independent repetitions (different seeds) of every measurement (>= 1).
+    int repeat = 1;
+    /// Number K of points on the error-versus-time curve (>= 1; 1: only the final render).
+    int snapshots = 4;
+    int threads = 0;
+    uint64_t seed = 0;
+    std::string output_dir;
+    bool quiet = false;
+};
+
+/// Error of one render against the reference.
+struct RunMetrics {
+    double budget = 0;  ///< requested time budget (s)
+    double seconds = 0; ///< wall time the render reported (s)
+    int repetition = 0;
+    uint64_t seed = 0;
+    uint64_t samples = 0;
+    double spp = 0;
+    uint64_t invalid_samples = 0;
+    size_t nonfinite = 0; ///< NaN/Inf channel values in the image
+    double rel_mse = 0, mse = 0, mae = 0, mean_ratio = 0;
+};
+
+struct ConfigResult {
+    IntegratorConfig config;
+    std::string integrator; ///< the loaded integrator's to_string()
+    /// Every run: repetition-major, snapshots in increasing budget.
+    std::vector<RunMetrics> runs;
+    /// Mean over repetitions per snapshot (budget order).
+    std::vector<RunMetrics> mean_per_snapshot;
+    /// Files written in the report folder (relative names).
+    std::string image_exr, image_png, error_png, crop_png;
+};
+
+struct CompareReport {
+    std::string scene, reference;
+    int width = 0, height = 0;
+    double time = 0;
+    int repeat = 1, snapshots = 1, threads = 0;
+    /// The crop shown side by side: [x, x + w) x [y, y + h).
+    int crop_x = 0, crop_y = 0, crop_w = 0, crop_h = 0;
+    std::string reference_png, reference_crop_png;
+    /// log10 range of the error maps.
+    double error_log10_min = -4, error_log10_max = 1;
+    std::vector<ConfigResult> results;
+};
+
+/// Runs the comparison and writes the report folder: index.html, results.json, results.csv,
+/// reference.png, and per configuration <slug>.exr (final render of repetition 0), <slug>.png
+/// (tonemapped like reference.png: the scene film's exposure/gamma, sRGB), <slug>_error.png
+/// (false-colour log10 relative squared error, colormap.h) and crop_<slug>.png. Throws
+/// SceneError on bad options, scene or reference.
+CompareReport run_compare(const CompareOptions &opts);
+
+/// Writes results.json and results.csv for `report` into `dir`.
+void write_report_data(const CompareReport &report, const std::string &dir);
+
+} // namespace speculum
