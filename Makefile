@@ -43,11 +43,14 @@ test-tsan: deps
 	ctest --preset tsan -j $(JOBS)
 
 # libFuzzer targets (fuzz/), built with clang in build-fuzz; needs scripts/install-fuzz-deps.sh.
-# Each target runs FUZZ_SECONDS on a working corpus seeded from fuzz/corpus/; crashes are left
-# as build-fuzz/crash-* files and stop the run.
+# Each target runs FUZZ_SECONDS, one process at a time, on a working corpus (build-fuzz/corpus/,
+# not committed) seeded from fuzz/corpus/; an input that crashes, leaks or takes longer than
+# FUZZ_TIMEOUT seconds stops the run and is left as build-fuzz/artifacts/<target>-crash-* (or
+# -leak-*, -timeout-*). Reproduce with build-fuzz/fuzz/fuzz_<target> <file>.
 FUZZ_SECONDS ?= 60
+FUZZ_TIMEOUT ?= 10
 FUZZ_TARGETS = xml obj ply serialized image
-fuzz:
+fuzz: deps
 	bash scripts/install-fuzz-deps.sh
 	@if [ ! -f build-fuzz/build.ninja ]; then \
 	  CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
@@ -55,9 +58,10 @@ fuzz:
 	    -DSPECULUM_SANITIZE=fuzzer-no-link,address,undefined; fi
 	cmake --build build-fuzz -j $(JOBS) $(addprefix --target fuzz_,$(FUZZ_TARGETS))
 	for t in $(FUZZ_TARGETS); do \
-	  mkdir -p build-fuzz/corpus/$$t && \
-	  (cd build-fuzz && ./fuzz/fuzz_$$t -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=2048 \
-	     -print_final_stats=1 corpus/$$t ../fuzz/corpus/$$t) || exit 1; \
+	  mkdir -p build-fuzz/corpus/$$t build-fuzz/artifacts && \
+	  (cd build-fuzz && ./fuzz/fuzz_$$t -max_total_time=$(FUZZ_SECONDS) -timeout=$(FUZZ_TIMEOUT) \
+	     -rss_limit_mb=2048 -print_final_stats=1 -artifact_prefix=artifacts/$$t- \
+	     corpus/$$t ../fuzz/corpus/$$t) || exit 1; \
 	done
 
 # Benchmarks (bench/README.md): builds just the two programs, then runs them from the repo root
