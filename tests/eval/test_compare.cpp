@@ -1,0 +1,308 @@
+// `speculum compare` engine and report: configuration parsing, the SVG plot, and a tiny real run
+// (16x16 scene, two integrators, 0.2 s each) whose JSON/CSV numbers must equal the metrics
+// recomputed from the images it wrote, and whose page must reference only files that exist.
+// The browser test opens the page in headless Chromium (skipped when it is not installed).
+
+#include "speculum/core/error.h"
+#include "speculum/eval/compare.h"
+#include "speculum/eval/report_html.h"
+#include "speculum/image/colormap.h"
+#include "speculum/image/metrics.h"
+#include "speculum/integrator/integrator.h"
+#include "speculum/scene/scene.h"
+#include "support/paths.h"
+#include "support/process.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <map>
+#include <regex>
+#include <sstream>
+
+namespace fs = std::filesystem;
+using namespace speculum;
+
+namespace {
+
+const char *k_scene_xml = R"(<scene version="0.6.0">
+  <sensor type="perspective"><float name="fov" value="60"/>
+    <transform name="toWorld"><lookat origin="0, 0, -3" target="0, 0, 0" up="0, 1, 0"/></transform>
+    <sampler type="independent"><integer name="sampleCount" value="4"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="16"/><integer name="height" value="16"/></film>
+  </sensor>
+  <shape type="sphere"><bsdf type="diffuse"/></shape>
+  <shape type="rectangle">
+    <transform name="toWorld"><rotate x="1" angle="90"/><translate y="3"/></transform>
+    <emitter type="area"><rgb name="radiance" value="4, 4, 4"/></emitter></shape>
+</scene>)";
+
+std::string read_text(const fs::path &p) {
+    std::ifstream f(p);
+    std::stringstream s;
+    s << f.rdbuf();
+    return s.str();
+}
+
+/// The number after `"key": ` at or after position `from` in a JSON text (null -> NaN).
+double json_number_after(const std::string &js, size_t from, const std::string &key) {
+    const std::string k = "\"" + key + "\": ";
+    const size_t p = js.find(k, from);
+    if (p == std::string::npos) {
+        ADD_FAILURE() << "no " << key << " after offset " << from;
+        return std::nan("");
+    }
+    const std::string rest = js.substr(p + k.size(), 40);
+    if (rest.rfind("null", 0) == 0) return std::nan("");
+    return std::strtod(rest.c_str(), nullptr);
+}
+
+struct TinyReport {
+    fs::path dir, reference;
+    CompareReport report;
+};
+
+/// Renders a reference (path, 256 spp) and runs the comparison once for the whole file.
+const TinyReport &tiny_report() {
+    static const TinyReport r = [] {
+        TinyReport t;
+        const fs::path base = test::temp_dir("eval_tiny");
+        const fs::path scene = base / "scene.xml";
+        std::ofstream(scene) << k_scene_xml;
+        LoadOptions lo;
+        lo.integrator_type = "path";
+        auto s = load_scene(scene, lo);
+        RenderOptions ro;
+        ro.spp = 256;
+        ro.seed = 99;
+        ro.progress = false;
+        t.reference = base / "ref.exr";
+        write_image(s->integrator()->render(*s, ro).image, t.reference.string());
+
+        CompareOptions o;
+        o.scene = scene.string();
+        o.reference = t.reference.string();
+        o.configs = parse_integrator_configs("path;ptracer");
+        o.time = 0.2;
+        o.snapshots = 2;
+        o.repeat = 1;
+        o.threads = 2;
+        o.quiet = true;
+        t.dir = base / "report";
+        o.output_dir = t.dir.string();
+        t.report = run_compare(o);
+        return t;
+    }();
+    return r;
+}
+
+std::optional<fs::path> find_chromium() {
+    for (const char *name : {"chromium", "chromium-browser"}) {
+        const char *path = std::getenv("PATH");
+        std::stringstream dirs(path ? path : "/usr/bin");
+        std::string d;
+        while (std::getline(dirs, d, ':'))
+            if (!d.empty() && fs::exists(fs::path(d) / name)) return fs::path(d) / name;
+    }
+    return std::nullopt;
+}
+
+/// Opens `page` in headless Chromium and returns the DOM after load (and the virtual-time
+/// budget that lets the page's load handler run).
+test::ProcessResult dump_dom(const fs::path &chromium, const fs::path &page,
+                             const std::string &profile_name) {
+    const fs::path profile = test::temp_dir(profile_name);
+    return test::run_process(
+        chromium,
+        {"--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--disable-dev-shm-usage", "--user-data-dir=" + profile.string(),
+         "--virtual-time-budget=5000", "--dump-dom", "file://" + fs::absolute(page).string()},
+        std::chrono::seconds(90));
+}
+
+size_t count_of(const std::string &s, const std::string &what) {
+    size_t n = 0;
+    for (size_t p = s.find(what); p != std::string::npos; p = s.find(what, p + 1)) ++n;
+    return n;
+}
+
+} // namespace
+
+TEST(CompareConfigs, Parse) {
+    const auto c = parse_integrator_configs(" path ;bdpt maxDepth=5 rrDepth=3, bdpt maxDepth=5");
+    ASSERT_EQ(c.size(), 3u);
+    EXPECT_EQ(c[0].name, "path");
+    EXPECT_TRUE(c[0].params.empty());
+    EXPECT_EQ(c[1].name, "bdpt");
+    ASSERT_EQ(c[1].params.size(), 2u);
+    EXPECT_EQ(c[1].params[0], (std::pair<std::string, std::string>{"maxDepth", "5"}));
+    EXPECT_EQ(c[1].params[1], (std::pair<std::string, std::string>{"rrDepth", "3"}));
+    EXPECT_EQ(c[1].label(), "bdpt maxDepth=5 rrDepth=3");
+    EXPECT_EQ(c[0].slug, "path");
+    EXPECT_EQ(c[1].slug, "bdpt_maxdepth_5_rrdepth_3");
+    EXPECT_EQ(c[2].slug, "bdpt_maxdepth_5");
+    const auto d = parse_integrator_configs("bdpt maxDepth=5;bdpt   maxDepth=5");
+    EXPECT_NE(d[0].slug, d[1].slug); // file names never collide
+
+    EXPECT_THROW(parse_integrator_configs("path;;bdpt"), SceneError);
+    EXPECT_THROW(parse_integrator_configs("bdpt maxDepth"), SceneError);
+    EXPECT_THROW(parse_integrator_configs("bdpt =5"), SceneError);
+    EXPECT_THROW(parse_integrator_configs(""), SceneError);
+}
+
+TEST(CompareOptionsCheck, BadOptionsAreErrors) {
+    CompareOptions o;
+    o.scene = "none.xml";
+    o.reference = "none.exr";
+    o.configs = parse_integrator_configs("path");
+    o.output_dir = test::temp_dir("eval_bad").string();
+    o.time = 0;
+    EXPECT_THROW(run_compare(o), SceneError);
+    o.time = 1;
+    o.snapshots = 0;
+    EXPECT_THROW(run_compare(o), SceneError);
+    o.snapshots = 1;
+    o.repeat = 0;
+    EXPECT_THROW(run_compare(o), SceneError);
+    o.repeat = 1;
+    EXPECT_THROW(run_compare(o), SceneError); // the reference does not exist
+}
+
+TEST(ReportHtml, LogLogPlotAndEscaping) {
+    EXPECT_EQ(html_escape("a<b & \"c\" 'd'>"), "a&lt;b &amp; &quot;c&quot; &#39;d&#39;&gt;");
+    const std::string svg = svg_loglog_plot(
+        "t<1>", "x", "y",
+        {{"one", {{0.1, 1.0}, {1.0, 0.1}, {-1.0, 0.5}, {2.0, 0.0}, {3.0, std::nan("")}}},
+         {"two", {{0.5, 0.5}}}});
+    EXPECT_EQ(svg.rfind("<svg class=\"plot\"", 0), 0u);
+    EXPECT_EQ(count_of(svg, "<polyline"), 2u);
+    // Points with x <= 0, y <= 0 or NaN are left out: 2 + 1 circles.
+    EXPECT_EQ(count_of(svg, "<circle"), 3u);
+    EXPECT_NE(svg.find("t&lt;1&gt;"), std::string::npos);
+    // Decade labels 1e-1 and 1e0 on both axes.
+    EXPECT_GE(count_of(svg, ">1e-1<"), 2u);
+    EXPECT_GE(count_of(svg, ">1e0<"), 2u);
+    // Log axes: x = 0.1 is at the left edge (70), x = 1 at the right edge (70 + 360).
+    EXPECT_NE(svg.find("<circle cx=\"70.0\""), std::string::npos);
+    EXPECT_NE(svg.find("<circle cx=\"430.0\""), std::string::npos);
+}
+
+TEST(CompareReport, JsonAndCsvMatchMetricsOfWrittenImages) {
+    const TinyReport &t = tiny_report();
+    const Image ref = read_image(t.reference.string());
+    ASSERT_EQ(t.report.results.size(), 2u);
+    EXPECT_EQ(t.report.width, 16);
+    EXPECT_EQ(t.report.height, 16);
+    const std::string js = read_text(t.dir / "results.json");
+    const std::string csv = read_text(t.dir / "results.csv");
+    ASSERT_FALSE(js.empty());
+    ASSERT_FALSE(csv.empty());
+    for (const std::string slug : {"path", "ptracer"}) {
+        SCOPED_TRACE(slug);
+        const Image img = read_image((t.dir / (slug + ".exr")).string());
+        const size_t at = js.find("\"slug\": \"" + slug + "\"");
+        ASSERT_NE(at, std::string::npos);
+        const size_t fin = js.find("\"final\": ", at);
+        ASSERT_NE(fin, std::string::npos);
+        // The final run of repetition 0 is the written image: its numbers, recomputed.
+        EXPECT_DOUBLE_EQ(json_number_after(js, fin, "rel_mse"), relative_mse(img, ref));
+        EXPECT_DOUBLE_EQ(json_number_after(js, fin, "mse"), mse(img, ref));
+        EXPECT_DOUBLE_EQ(json_number_after(js, fin, "mae"), mae(img, ref));
+        EXPECT_DOUBLE_EQ(json_number_after(js, fin, "mean_ratio"), mean_luminance_ratio(img, ref));
+        EXPECT_EQ(json_number_after(js, fin, "nonfinite"), double(count_nonfinite(img)));
+        EXPECT_DOUBLE_EQ(json_number_after(js, fin, "budget_s"), 0.2);
+        const double samples = json_number_after(js, fin, "samples");
+        EXPECT_GT(samples, 0);
+        EXPECT_DOUBLE_EQ(json_number_after(js, fin, "spp"), samples / 256.0);
+        // A converging estimate of the same scene.
+        EXPECT_GT(mean_luminance_ratio(img, ref), 0.8);
+        EXPECT_LT(mean_luminance_ratio(img, ref), 1.25);
+
+        // The CSV row of the same run (repetition 0, budget 0.2) carries the same numbers.
+        std::stringstream lines(csv);
+        std::string line;
+        bool found = false;
+        while (std::getline(lines, line)) {
+            if (line.rfind(slug + ",", 0) != 0) continue;
+            std::vector<std::string> f;
+            std::string cell;
+            // Fields are unquoted except the integrator description, which holds commas.
+            const size_t q0 = line.find('"'), q1 = line.find('"', q0 + 1);
+            const std::string tail = line.substr(q1 + 2);
+            std::stringstream cells(tail);
+            while (std::getline(cells, cell, ',')) f.push_back(cell);
+            ASSERT_EQ(f.size(), 12u) << line;
+            if (std::stod(f[1]) != 0.2) continue;
+            found = true;
+            EXPECT_DOUBLE_EQ(std::stod(f[8]), relative_mse(img, ref));
+            EXPECT_DOUBLE_EQ(std::stod(f[10]), mae(img, ref));
+            EXPECT_DOUBLE_EQ(std::stod(f[11]), mean_luminance_ratio(img, ref));
+            EXPECT_EQ(std::stod(f[4]), samples);
+        }
+        EXPECT_TRUE(found) << csv;
+
+        // The error map is the false-colour map of the recomputed per-pixel error.
+        const Image map = read_image((t.dir / (slug + "_error.png")).string(), false);
+        const Image want = false_colour_log_error(relative_error_image(img, ref));
+        ASSERT_EQ(map.width(), 16);
+        double worst = 0;
+        for (int y = 0; y < 16; ++y)
+            for (int x = 0; x < 16; ++x)
+                for (int c = 0; c < 3; ++c)
+                    worst = std::max(worst, double(std::abs(map.at(x, y, c) - want.at(x, y, c))));
+        EXPECT_LE(worst, 1.0 / 255.0 + 1e-6);
+    }
+    // Two snapshots per configuration: budgets T/2 and T, each a separate render.
+    for (const ConfigResult &c : t.report.results) {
+        ASSERT_EQ(c.runs.size(), 2u);
+        EXPECT_DOUBLE_EQ(c.runs[0].budget, 0.1);
+        EXPECT_DOUBLE_EQ(c.runs[1].budget, 0.2);
+        EXPECT_NE(c.runs[0].seed, c.runs[1].seed);
+        EXPECT_LT(c.runs[0].samples, c.runs[1].samples);
+    }
+}
+
+TEST(CompareReport, EveryReferencedFileExists) {
+    const TinyReport &t = tiny_report();
+    const std::string html = read_text(t.dir / "index.html");
+    const std::regex ref_re("(src|href)=\"([^\"]+)\"");
+    size_t images = 0, links = 0;
+    for (auto it = std::sregex_iterator(html.begin(), html.end(), ref_re);
+         it != std::sregex_iterator(); ++it) {
+        const std::string target = (*it)[2];
+        EXPECT_TRUE(fs::is_regular_file(t.dir / target)) << target;
+        ((*it)[1] == "src" ? images : links)++;
+    }
+    // reference + its crop, and per configuration: image, error map, crop.
+    EXPECT_EQ(images, 2u + 3u * 2u);
+    EXPECT_EQ(count_of(html, "<img "), images);
+    EXPECT_GE(links, 2u); // results.json, results.csv (and the EXRs)
+    EXPECT_EQ(count_of(html, "<svg class=\"plot\""), 2u);
+    EXPECT_NE(html.find("id=\"report-status\""), std::string::npos);
+}
+
+TEST(CompareReport, OpensInHeadlessChromium) {
+    const auto chromium = find_chromium();
+    if (!chromium) GTEST_SKIP() << "chromium is not installed (scripts/install-deps.sh)";
+    const TinyReport &t = tiny_report();
+    const size_t images = count_of(read_text(t.dir / "index.html"), "<img ");
+
+    const test::ProcessResult r = dump_dom(*chromium, t.dir / "index.html", "eval_chromium");
+    ASSERT_FALSE(r.timed_out) << r.output.substr(0, 2000);
+    ASSERT_EQ(r.status, 0) << r.output.substr(0, 2000);
+    const std::string want = fmt::format("report-ok images={0}/{0} plots=2/2", images);
+    EXPECT_NE(r.output.find("data-status=\"ok\""), std::string::npos) << r.output.substr(0, 4000);
+    EXPECT_NE(r.output.find(want), std::string::npos) << r.output.substr(0, 4000);
+
+    // The check can fail: a copy of the report with one image missing is reported as such.
+    const fs::path broken = test::temp_dir("eval_broken");
+    for (const auto &e : fs::directory_iterator(t.dir))
+        if (e.path().filename() != "crop_path.png") fs::copy(e.path(), broken / e.path().filename());
+    const test::ProcessResult b = dump_dom(*chromium, broken / "index.html", "eval_chromium_b");
+    ASSERT_FALSE(b.timed_out);
+    EXPECT_NE(b.output.find("data-status=\"fail\""), std::string::npos) << b.output.substr(0, 4000);
+    EXPECT_NE(b.output.find("missing=crop_path.png"), std::string::npos);
+}
