@@ -195,6 +195,12 @@ CompareReport run_compare(const CompareOptions &opts) {
         lo.integrator_params = cfg.params;
         if (!lo.film_size) lo.film_size = Vec2i(reference.width(), reference.height());
         auto scene = load_scene(opts.scene, lo);
+        // A fallback integrator would silently compare something else than what was asked.
+        for (const auto &[plugin, n] : scene->stats().fallbacks)
+            if (plugin.rfind("integrator:", 0) == 0)
+                throw_scene_error({}, "compare: integrator '{}' is not implemented (the loader "
+                                      "would fall back to another one)",
+                                  cfg.name);
         const Vec2i crop = scene->sensor().film().crop_size();
         if (crop.x != reference.width() || crop.y != reference.height())
             throw_scene_error({}, "compare: {} renders {}x{} but the reference {} is {}x{}",
