@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build render test test-long check-long test-asan test-tsan fuzz bench clean
+.PHONY: all deps configure build render test test-long check-long test-asan test-tsan fuzz bench bench-equal-time clean
 
 all: build
 
@@ -70,6 +70,13 @@ bench: configure
 	cmake --build $(BUILD) -j $(JOBS) --target bench_intersect bench_load
 	$(BUILD)/bench/bench_intersect
 	$(BUILD)/bench/bench_load
+	$(MAKE) bench-equal-time
+
+# Equal-time integrator comparisons on the shared scenes (bench/equal_time/): one HTML report
+# per scene in $(BUILD)/bench-equal-time/. BENCH_TIME=SECONDS changes the budget per render.
+bench-equal-time: configure
+	cmake --build $(BUILD) -j $(JOBS) --target speculum
+	SPECULUM=$(BUILD)/src/speculum OUT=$(BUILD)/bench-equal-time bash bench/equal_time/run.sh
 
 clean:
 	rm -rf $(BUILD)
