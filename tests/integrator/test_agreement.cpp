@@ -175,6 +175,53 @@ std::string glass_mesh_scene(const std::string &integ, int w = 32, int h = 32) {
                        obj);
 }
 
+/// A diffuse sphere on a diffuse plane, seen from above, lit by `emitter` (an infinite one).
+std::string outdoor_scene(const std::string &integ, int w, int h, const std::string &emitter) {
+    return header(integ, w, h, "", "perspective", "0, 1.6, -3.0", "0, -0.3, 0") + R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="2" y="2"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.6, 0.6, 0.6"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0.1" y="-0.45" z="0.1"/><float name="radius" value="0.55"/>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.5, 0.3"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="-0.8" y="-0.8" z="-0.5"/><float name="radius" value="0.2"/>
+    <bsdf type="roughplastic"><float name="alpha" value="0.15"/><rgb name="diffuseReflectance" value="0.2, 0.3, 0.6"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0.75" y="-0.7" z="-0.6"/><float name="radius" value="0.3"/>
+    <bsdf type="plastic"><boolean name="nonlinear" value="true"/><rgb name="diffuseReflectance" value="0.9, 0.9, 0.9"/></bsdf></shape>
+)" + emitter + "\n</scene>";
+}
+
+std::string constant_scene(const std::string &integ, int w = 32, int h = 32) {
+    return outdoor_scene(integ, w, h,
+                         R"(<emitter type="constant"><rgb name="radiance" value="1.5, 1.2, 1"/></emitter>)");
+}
+
+/// A 16x8 latitude-longitude map with a bright patch and a coloured gradient, written once.
+std::string write_envmap() {
+    const auto path = std::filesystem::temp_directory_path() / "speculum_agreement_envmap.exr";
+    Image img(16, 8);
+    for (int y = 0; y < 8; ++y)
+        for (int x = 0; x < 16; ++x) {
+            Spectrum v(0.2 + 0.1 * x / 16.0, 0.3, 0.2 + 0.5 * y / 8.0);
+            if (y == 2 && (x == 5 || x == 6)) v = Spectrum(30, 28, 20);
+            img.set_rgb(x, y, v);
+        }
+    write_exr(img, path.string());
+    return path.string();
+}
+
+std::string envmap_scene(const std::string &integ, int w = 32, int h = 32) {
+    static const std::string file = write_envmap();
+    return outdoor_scene(integ, w, h,
+                         fmt::format(R"(<emitter type="envmap"><string name="filename" value="{}"/>
+    <transform name="toWorld"><rotate y="1" angle="30"/></transform></emitter>)",
+                                     file));
+}
+
+std::string directional_scene(const std::string &integ, int w = 32, int h = 32) {
+    return outdoor_scene(integ, w, h,
+                         R"(<emitter type="directional"><vector name="direction" x="0.4" y="-1" z="0.5"/>
+    <rgb name="irradiance" value="3, 3, 2.5"/></emitter>)");
+}
+
 using SceneFn = std::string (*)(const std::string &, int, int);
 
 std::string integrator_block(const std::string &type, int max_depth) {
@@ -342,6 +389,19 @@ TEST(Agreement, CoarseShadingNormals) {
 TEST(Agreement, ShadingNormalsGlassMesh) {
     check_scene(glass_mesh_scene, 7000, 6, Short, false);
 }
+// Emitters at infinity: light subpaths start on the bounding-sphere disk, escaped camera paths
+// end on the environment. The environment is visible directly in these views, which light tracing
+// cannot reach (no s = 1, t = 1 for emitters at infinity; t = 0 is no strategy): ptracer is
+// compared only under the directional light, which the camera cannot see.
+TEST(Agreement, ConstantEnvironment) {
+    check_scene(constant_scene, 15000, 5, Short, false);
+}
+TEST(Agreement, EnvironmentMap) {
+    check_scene(envmap_scene, 16000, 5, Short, false);
+}
+TEST(Agreement, DirectionalLight) {
+    check_scene(directional_scene, 17000, 5, Short);
+}
 
 TEST(LongAgreement, CornellBox) {
     check_scene(cornell_scene, 8000, -1, Long, true, 64, 48);
@@ -497,4 +557,13 @@ TEST(PathSpace, VerifyAndMisSumShadingNormals) {
 }
 TEST(PathSpace, VerifyAndMisSumGlassMesh) {
     check_paths(glass_mesh_scene, 6, 3000);
+}
+TEST(PathSpace, VerifyAndMisSumConstant) {
+    check_paths(constant_scene, 6, 3000);
+}
+TEST(PathSpace, VerifyAndMisSumEnvmap) {
+    check_paths(envmap_scene, 6, 3000);
+}
+TEST(PathSpace, VerifyAndMisSumDirectional) {
+    check_paths(directional_scene, 6, 3000);
 }

@@ -46,6 +46,12 @@ std::optional<EmitterRaySample> ConstantEmitter::sample_ray(const Vec2 &u_pos,
     return rs;
 }
 
+Float ConstantEmitter::pdf_ray_position(const PositionSample &) const {
+    // sample_ray's uniform sphere point with a cosine-weighted inward direction is a uniform
+    // direction with a uniform point on the perpendicular disk.
+    return m_geo_sphere.valid() ? 1 / (Pi * m_geo_sphere.radius * m_geo_sphere.radius) : 0;
+}
+
 std::string ConstantEmitter::to_string() const {
     return fmt::format("constant (radiance [{}, {}, {}])", m_radiance.r, m_radiance.g,
                        m_radiance.b);

@@ -19,6 +19,12 @@ public:
     /// sampleRay): pdf_a = 1 / (4 pi r^2), pdf_dir = cos / pi. The ray directions are uniform
     /// on the sphere of directions.
     std::optional<EmitterRaySample> sample_ray(const Vec2 &u_pos, const Vec2 &u_dir) const override;
+    // Light tracing (bidirectional core): a ray is a direction d (travelling into the scene) and
+    // a point of the disk of the scene's bounding sphere perpendicular to d; pdf_ray_position is
+    // that disk's area density (1 / (pi r^2)), pdf_ray_direction the solid-angle density of d.
+    Spectrum eval_ray(const PositionSample &, const Vec3 &) const override { return m_radiance; }
+    Float pdf_ray_position(const PositionSample &) const override;
+    Float pdf_ray_direction(const PositionSample &, const Vec3 &) const override { return Inv4Pi; }
     void set_scene_bounds(const Bounds3 &bounds) override;
     std::string to_string() const override;
 

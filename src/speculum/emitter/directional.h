@@ -18,6 +18,14 @@ public:
     /// Origin uniform on the disk of the bounding sphere's radius perpendicular to the
     /// direction, one radius behind the centre (Mitsuba: radius 1.1 r); n = d, pdf_dir = 1.
     std::optional<EmitterRaySample> sample_ray(const Vec2 &u_pos, const Vec2 &u_dir) const override;
+    // Light tracing (bidirectional core): rays travel along the light's direction from a point
+    // of the disk of the (enlarged) bounding sphere; eval_ray is the irradiance, the direction's
+    // density is discrete (1).
+    Spectrum eval_ray(const PositionSample &, const Vec3 &) const override { return m_irradiance; }
+    Float pdf_ray_position(const PositionSample &) const override {
+        return m_bsphere.valid() ? 1 / (Pi * m_bsphere.radius * m_bsphere.radius) : 0;
+    }
+    Float pdf_ray_direction(const PositionSample &, const Vec3 &) const override { return 1; }
     void set_scene_bounds(const Bounds3 &bounds) override;
     const Vec3 &direction() const { return m_direction; }
     std::string to_string() const override;

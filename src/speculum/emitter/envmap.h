@@ -38,6 +38,18 @@ public:
     /// the scene's bounding sphere perpendicular to it, one radius behind the centre (Mitsuba's
     /// sampleRay): pdf_a = 1 / (pi r^2), pdf_dir = pdf_w of the direction, n = ray direction.
     std::optional<EmitterRaySample> sample_ray(const Vec2 &u_pos, const Vec2 &u_dir) const override;
+    // Light tracing (bidirectional core): a ray is a direction d (travelling into the scene) and
+    // a point of the disk of the scene's bounding sphere perpendicular to d; pdf_ray_position is
+    // that disk's area density (1 / (pi r^2)), pdf_ray_direction the solid-angle density of d.
+    Spectrum eval_ray(const PositionSample &, const Vec3 &d) const override {
+        return eval_environment(-d);
+    }
+    Float pdf_ray_position(const PositionSample &) const override {
+        return m_geo_sphere.valid() ? 1 / (Pi * m_geo_sphere.radius * m_geo_sphere.radius) : 0;
+    }
+    Float pdf_ray_direction(const PositionSample &ps, const Vec3 &d) const override {
+        return pdf_environment(ps.p, -d);
+    }
     void set_scene_bounds(const Bounds3 &bounds) override;
     std::string to_string() const override;
 

@@ -65,11 +65,6 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
     Film &film = sensor.film();
     film.clear();
     SplatImage splat_image(film);
-    // The bidirectional core does not handle emitters at infinity yet.
-    for (const auto &e : scene.emitters())
-        if (e->flags() & EmitterFlags::Infinite)
-            log_warn("{}: emitters at infinity ({}) are ignored by light tracing and BDPT",
-                     to_string(), e->to_string());
     const Vec2i off = film.crop_offset(), size = film.crop_size();
     const uint64_t spp = opts.spp              ? opts.spp
                          : opts.time_limit > 0 ? uint64_t(UINT32_MAX)

@@ -21,8 +21,16 @@ class Sampler;
 
 // --- Densities ------------------------------------------------------------------------------
 
+/// Unit direction from `from` to `to` (vertices at infinity are directions).
+Vec3 edge_direction(const PathVertex &from, const PathVertex &to);
+/// Squared distance between two vertices; 1 when one is at infinity (its measure is solid
+/// angle, so the edge's geometry term has no 1/d^2).
+Float edge_dist2(const PathVertex &a, const PathVertex &b);
+
 /// Converts a solid-angle density at `from` towards `to` into area measure at `to`
-/// (|cos| at `to` / distance^2; no cosine at point-like vertices).
+/// (|cos| at `to` / distance^2; no cosine at point-like vertices). Towards a vertex at infinity
+/// the density stays in solid angle; from one, `pdf_w` is the disk's area density and only the
+/// |cos| at `to` is applied.
 Float convert_to_area(Float pdf_w, const PathVertex &from, const PathVertex &to);
 
 /// Density (area measure at `next`) that vertex `v`, reached from `prev` (null for endpoints),
@@ -49,7 +57,7 @@ struct WalkSettings {
 int camera_subpath(const Scene &scene, Sampler &sampler, const Vec2 &film_pos,
                    const WalkSettings &cfg, Subpath &path);
 /// A light subpath: an emitter chosen by the scene's table, a ray from it, importance transport.
-/// Infinite emitters (environment, directional) are not supported and give 0 vertices.
+/// Infinite emitters (environment, directional) start with a vertex at infinity.
 int light_subpath(const Scene &scene, Sampler &sampler, const WalkSettings &cfg, Subpath &path);
 
 // --- Connections and MIS --------------------------------------------------------------------
@@ -64,6 +72,8 @@ struct MisVertex {
     /// The s = 1 strategy's density uses it instead of pdf_light when it differs (a sphere
     /// light sampled by its visible cone) [Mitsuba 0.6 bdpt with sampleDirect].
     Float pdf_direct = 0;
+    /// x_0 is at infinity (its densities are in solid angle).
+    bool infinite = false;
 };
 
 struct StrategyOptions {

@@ -22,15 +22,18 @@ bool has_normal(const PathVertex &v) {
 /// `next`, including |cos| at v towards next (BSDFs include it; endpoints multiply it here).
 Spectrum vertex_f(const Scene &scene, const PathVertex &v, const PathVertex *prev,
                   const PathVertex &next, TransportMode mode) {
-    const Vec3 d = normalize(next.p - v.p);
+    const Vec3 d = edge_direction(v, next);
     switch (v.kind) {
     case VertexKind::Surface: {
         const BSDF *bsdf = v.si.bsdf();
         if (!bsdf || !prev) return {};
-        const Vec3 wi = normalize(prev->p - v.p);
+        const Vec3 wi = edge_direction(v, *prev);
         return bsdf->eval(BSDFContext{mode}, v.si, v.si.to_local(wi), v.si.to_local(d));
     }
     case VertexKind::Emitter: {
+        // At infinity: radiance (irradiance for directional lights) along the direction; the
+        // |cos| belongs to the receiving vertex.
+        if (v.infinite) return v.emitter->eval_ray(v.position_sample(), v.n);
         const Float c = has_normal(v) ? std::abs(dot(v.n, d)) : 1;
         return v.emitter->eval_ray(v.position_sample(), d) * c;
     }
@@ -43,6 +46,13 @@ Spectrum vertex_f(const Scene &scene, const PathVertex &v, const PathVertex *pre
 
 /// Mutual visibility of two vertices (shadow ray offset at both ends).
 bool visible(const Scene &scene, const PathVertex &a, const PathVertex &b) {
+    if (a.infinite || b.infinite) {
+        // An unbounded shadow ray from the finite vertex towards the one at infinity.
+        const PathVertex &f = a.infinite ? b : a, &inf = a.infinite ? a : b;
+        const Vec3 d = -inf.n;
+        if (f.kind == VertexKind::Surface) return !scene.occluded(f.si.spawn_ray(d));
+        return !scene.occluded(Ray(offset_point(f.p, f.n, f.eps(), d), d));
+    }
     const PathVertex *src = &a, *dst = &b;
     if (src->kind != VertexKind::Surface && dst->kind == VertexKind::Surface) std::swap(src, dst);
     if (src->kind == VertexKind::Surface)
@@ -65,7 +75,8 @@ bool strategy_valid(const MisVertex *x, int n, int k, const StrategyOptions &opt
     const int t = n - k;
     // A delta-position light seen directly by the camera (s = 1, t = 1) has no pixel
     // footprint: no camera path can find it, so it is not a strategy either (Mitsuba).
-    if (n == 2 && k == 1 && x[0].degenerate) return false;
+    // Nor is an emitter at infinity connected to the lens (pbrt-v4 skips s = t = 1 too).
+    if (n == 2 && k == 1 && (x[0].degenerate || x[0].infinite)) return false;
     if (opts.light_tracing_only) return t == 1 && !x[k - 1].delta;
     if (t == 1 && !opts.light_image) return false;
     if (k == 0) return opts.hit_emitter && !x[0].degenerate;
@@ -113,16 +124,23 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
     const PathVertex *b = t == 1 && sample_direct ? nullptr : &camera[t - 1];
     const PathVertex *aprev = s >= 2 ? &light[s - 2] : nullptr;
     const PathVertex *bprev = t >= 2 ? &camera[t - 2] : nullptr;
+    // The environment vertex of an escaped camera path only serves s = 0.
+    if (b && b->infinite && s >= 1) return c;
 
     // --- The unweighted contribution of the strategy ------------------------------------
     if (s == 0) {
         // The camera path hit an emitter.
         const Emitter *e = b->light();
-        if (!e || b->kind != VertexKind::Surface || !bprev) return c;
-        c.value = b->beta * e->eval(b->si, b->si.wi);
+        if (!e || !bprev) return c;
+        if (b->infinite)
+            c.value = b->beta * e->eval_environment(-b->n);
+        else if (b->kind == VertexKind::Surface)
+            c.value = b->beta * e->eval(b->si, b->si.wi);
+        else
+            return c;
     } else if (t == 1) {
         // Connect a light vertex to the camera: the contribution splats.
-        if (!a->connectible()) return c;
+        if (!a->connectible() || a->infinite) return c;
         if (sample_direct) {
             auto ds = sensor.sample_direct(a->p, sampler.next_2d());
             if (!ds) return c;
@@ -141,7 +159,7 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
             if (sensor.eval_importance(b->p, normalize(a->p - b->p), &c.film_pos) <= 0) return c;
             c.value = a->beta * vertex_f(scene, *a, aprev, *b, TransportMode::Importance) *
                       vertex_f(scene, *b, nullptr, *a, TransportMode::Radiance) * b->beta /
-                      squared_norm(a->p - b->p);
+                      edge_dist2(*a, *b);
         }
     } else if (s == 1 && sample_direct) {
         // Next-event estimation: a fresh point on an emitter, seen from z_{t-1}.
@@ -150,7 +168,7 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
         const Vec2 u = sampler.next_2d();
         Float pmf = 0;
         const Emitter *e = scene.sample_emitter(u_sel, pmf);
-        if (!e || (e->flags() & EmitterFlags::Infinite)) return c;
+        if (!e) return c;
         auto ds = e->sample_direct(b->p, u);
         if (!ds || !(ds->pdf_w > 0)) return c;
         fresh.kind = VertexKind::Emitter;
@@ -159,6 +177,13 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
         fresh.n = ds->n;
         fresh.offset_eps = ds->offset_eps;
         fresh.degenerate = (e->flags() & EmitterFlags::DeltaPosition) != 0;
+        if (e->flags() & EmitterFlags::Infinite) {
+            // A direction: its next-event density (solid angle, or discrete) is the one light
+            // tracing gives it, so no pdf_direct correction is needed.
+            fresh.infinite = true;
+            fresh.n = -ds->d;
+            fresh.degenerate = e->is_delta();
+        }
         fresh.pdf_fwd = light_origin_pdf(scene, fresh);
         a = &fresh;
         c.value =
@@ -169,7 +194,7 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
         if (!a->connectible() || !b->connectible()) return c;
         c.value = a->beta * vertex_f(scene, *a, aprev, *b, TransportMode::Importance) *
                   vertex_f(scene, *b, bprev, *a, TransportMode::Radiance) * b->beta /
-                  squared_norm(a->p - b->p);
+                  edge_dist2(*a, *b);
     }
     if (c.value.is_black()) return c;
     if (a && !visible(scene, *a, *b)) return c;
@@ -179,22 +204,26 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
     MisVertex *x = mis_path ? mis_path : local.data();
     for (int i = 0; i < s; ++i) {
         const PathVertex &y = i == s - 1 ? *a : light[i];
-        x[i] = {y.pdf_fwd, y.pdf_rev, y.delta, y.degenerate, 0};
+        x[i] = {y.pdf_fwd, y.pdf_rev, y.delta, y.degenerate, 0, y.infinite};
     }
     for (int j = 0; j < t; ++j) {
         const PathVertex &z = j == t - 1 ? *b : camera[j];
-        x[n - 1 - j] = {z.pdf_rev, z.pdf_fwd, z.delta, z.degenerate, 0};
+        x[n - 1 - j] = {z.pdf_rev, z.pdf_fwd, z.delta, z.degenerate, 0, z.infinite};
     }
     if (s == 0) {
         x[0].pdf_light = light_origin_pdf(scene, *b);
         x[0].delta = false;
         x[0].degenerate = false;
         PathVertex as_emitter;
-        as_emitter.kind = VertexKind::Emitter;
-        as_emitter.emitter = b->light();
-        as_emitter.p = b->p;
-        as_emitter.n = b->n;
-        as_emitter.uv = b->si.uv;
+        if (b->infinite) {
+            as_emitter = *b;
+        } else {
+            as_emitter.kind = VertexKind::Emitter;
+            as_emitter.emitter = b->light();
+            as_emitter.p = b->p;
+            as_emitter.n = b->n;
+            as_emitter.uv = b->si.uv;
+        }
         x[1].pdf_light = vertex_pdf(scene, as_emitter, nullptr, *bprev, TransportMode::Importance);
     } else {
         x[s - 1].delta = x[s].delta = false;
@@ -253,8 +282,8 @@ PathVertex light_endpoint(const PathVertex &v) {
 Float neighbour_pdf(const Scene &scene, const PathVertex &from, const PathVertex *prev,
                     const PathVertex &to, TransportMode mode) {
     if (from.kind == VertexKind::Surface && from.delta && prev) {
-        const Vec3 wi = from.si.to_local(normalize(prev->p - from.p));
-        const Vec3 wo = from.si.to_local(normalize(to.p - from.p));
+        const Vec3 wi = from.si.to_local(edge_direction(from, *prev));
+        const Vec3 wo = from.si.to_local(edge_direction(from, to));
         return from.si.bsdf()->pdf(BSDFContext{mode}, from.si, wi, wo, Measure::Discrete);
     }
     return vertex_pdf(scene, from, prev, to, mode);
@@ -268,17 +297,18 @@ Spectrum path_contribution(const Scene &scene, const PathVertex *x, int n) {
         if (x[i].delta) return {};
     const PathVertex e0 = light_endpoint(x[0]);
     if (!e0.emitter) return {};
-    const Vec3 d01 = normalize(x[1].p - x[0].p);
+    const Vec3 d01 = edge_direction(x[0], x[1]);
+    // At infinity: Le in solid-angle measure (no cosine at x_0, no 1/d^2 on its edge).
     Spectrum f = e0.emitter->eval_ray(e0.position_sample(), d01) *
-                 (has_normal(e0) ? std::abs(dot(e0.n, d01)) : 1);
+                 (has_normal(e0) && !e0.infinite ? std::abs(dot(e0.n, d01)) : 1);
     for (int i = 1; i + 1 < n; ++i) {
         f *= vertex_f(scene, x[i], &x[i + 1], x[i - 1], TransportMode::Radiance);
-        f *= std::abs(dot(x[i].n, normalize(x[i + 1].p - x[i].p)));
+        f *= std::abs(dot(x[i].n, edge_direction(x[i], x[i + 1])));
     }
-    for (int i = 1; i < n; ++i) f = f / squared_norm(x[i].p - x[i - 1].p);
+    for (int i = 1; i < n; ++i) f = f / edge_dist2(x[i], x[i - 1]);
     const PathVertex &cam = x[n - 1];
     const Sensor &sensor = scene.sensor();
-    const Vec3 dc = normalize(x[n - 2].p - cam.p);
+    const Vec3 dc = edge_direction(cam, x[n - 2]);
     const Float w_pos = sensor.is_pinhole() ? 1 : sensor.pdf_position(cam.p);
     return f * (w_pos * sensor.eval_importance(cam.p, dc) * std::abs(dot(cam.n, dc)));
 }
@@ -307,7 +337,9 @@ void path_densities(const Scene &scene, const PathVertex *x, int n, const Strate
         else
             m.pdf_camera = neighbour_pdf(scene, x[i + 1], &x[i + 2], x[i], TransportMode::Radiance);
     }
-    out[0].degenerate = (e0.emitter->flags() & EmitterFlags::DeltaPosition) != 0;
+    out[0].degenerate = (e0.emitter->flags() & EmitterFlags::DeltaPosition) != 0 ||
+                        (e0.infinite && e0.emitter->is_delta());
+    out[0].infinite = e0.infinite;
     if (opts.sample_direct && n >= 3 && (e0.emitter->flags() & EmitterFlags::Surface)) {
         SurfaceInteraction si0;
         si0.p = e0.p;
@@ -375,6 +407,11 @@ std::string verify(const Scene &scene, const Subpath &path, TransportMode mode, 
             pdf_w = sensor.pdf_direction(u.p, d);
             // W_pos / pdf_position = 1 is already in beta_0.
             f = Spectrum(sensor.eval_importance(u.p, d) * std::abs(dot(u.n, d)));
+            pdf_fwd = convert_to_area(pdf_w, u, v);
+        } else if (u.infinite) {
+            // From infinity: the disk point's density, times |cos| at v.
+            pdf_w = u.emitter->pdf_ray_position(u.position_sample());
+            f = u.emitter->eval_ray(u.position_sample(), u.n);
             pdf_fwd = convert_to_area(pdf_w, u, v);
         } else {
             pdf_w = u.emitter->pdf_ray_direction(u.position_sample(), d);

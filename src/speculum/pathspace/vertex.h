@@ -34,11 +34,20 @@ struct PathVertex {
     /// Measure of `pdf_fwd`: Area for endpoints and vertices found by a smooth lobe or a
     /// sensor/emitter direction (converted), Discrete after a delta lobe.
     PathMeasure measure = PathMeasure::Area;
-    /// The vertex scattered through a delta lobe (or a null interface): it cannot be an
-    /// endpoint of a connection.
+    /// The vertex scattered through a delta lobe (or a null interface) towards its successor:
+    /// no strategy can connect to that successor here. It may still end a connection through
+    /// its BSDF's smooth part (connectible()).
     bool delta = false;
-    /// A delta-position endpoint (point or spot light, pinhole camera).
+    /// A delta endpoint: delta position (point or spot light, pinhole camera) or delta direction
+    /// (directional light).
     bool degenerate = false;
+    /// An Emitter endpoint at infinity (constant, envmap, directional): it is a direction, not a
+    /// point. `n` is the direction the light travels (into the scene), `p` only a proxy point.
+    /// Its density is in solid angle (discrete for directional lights), and the density of the
+    /// next light vertex is the area density of the bounding-sphere disk perpendicular to `n`
+    /// times |cos| there. Light subpaths start on one; camera subpaths that escape the scene end
+    /// on one (the scene's environment) [pbrt-v4 BDPT infinite lights; Veach97, Sec. 8.3.2].
+    bool infinite = false;
     /// Component of the BSDF that was sampled at this vertex (-1: none / endpoint).
     int component = -1;
     uint32_t sampled_flags = 0;

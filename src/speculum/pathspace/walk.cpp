@@ -16,7 +16,10 @@ bool PathVertex::connectible() const {
     case VertexKind::Emitter:
         return true;
     case VertexKind::Surface:
-        return !delta && si.bsdf() && si.bsdf()->has_smooth();
+        // Whether the BSDF has a smooth part, not which lobe the walk sampled here: a plastic
+        // vertex that continued through its specular coating still connects through its
+        // diffuse base, and the MIS weights count that strategy [pbrt-v4 IsConnectible].
+        return si.bsdf() && si.bsdf()->has_smooth();
     default:
         return false;
     }
@@ -38,7 +41,24 @@ PositionSample PathVertex::position_sample() const {
     return ps;
 }
 
+Vec3 edge_direction(const PathVertex &from, const PathVertex &to) {
+    if (to.infinite) return -to.n;
+    if (from.infinite) return from.n;
+    return normalize(to.p - from.p);
+}
+
+Float edge_dist2(const PathVertex &a, const PathVertex &b) {
+    if (a.infinite || b.infinite) return 1;
+    return squared_norm(b.p - a.p);
+}
+
 Float convert_to_area(Float pdf_w, const PathVertex &from, const PathVertex &to) {
+    if (to.infinite) return pdf_w;
+    if (from.infinite) {
+        const bool to_normal = to.kind == VertexKind::Surface || squared_norm(to.n) > 0;
+        return to_normal && to.kind != VertexKind::Medium ? pdf_w * std::abs(dot(to.n, from.n))
+                                                          : pdf_w;
+    }
     const Vec3 d = to.p - from.p;
     const Float dist2 = squared_norm(d);
     if (!(dist2 > 0)) return 0;
@@ -50,15 +70,20 @@ Float convert_to_area(Float pdf_w, const PathVertex &from, const PathVertex &to)
 Float light_origin_pdf(const Scene &scene, const PathVertex &v) {
     const Emitter *e = v.light();
     if (!e) return 0;
+    // At infinity: the density of the direction (the disk point belongs to the next vertex).
+    if (v.infinite) return e->pdf_ray_direction(v.position_sample(), v.n) * scene.emitter_pmf(e);
     return e->pdf_ray_position(v.position_sample()) * scene.emitter_pmf(e);
 }
 
 Float vertex_pdf(const Scene &scene, const PathVertex &v, const PathVertex *prev,
                  const PathVertex &next, TransportMode mode) {
-    Vec3 d = next.p - v.p;
-    const Float dist = norm(d);
-    if (!(dist > 0)) return 0;
-    d = d / dist;
+    if (v.infinite) {
+        // The next vertex's density: the disk point, times |cos| at next.
+        if (v.kind != VertexKind::Emitter || !v.emitter) return 0;
+        return convert_to_area(v.emitter->pdf_ray_position(v.position_sample()), v, next);
+    }
+    if (!next.infinite && !(squared_norm(next.p - v.p) > 0)) return 0;
+    const Vec3 d = edge_direction(v, next);
     Float pdf_w = 0;
     switch (v.kind) {
     case VertexKind::Sensor:
@@ -70,7 +95,7 @@ Float vertex_pdf(const Scene &scene, const PathVertex &v, const PathVertex *prev
     case VertexKind::Surface: {
         const BSDF *bsdf = v.si.bsdf();
         if (!bsdf || !prev) return 0;
-        const Vec3 wi = normalize(prev->p - v.p);
+        const Vec3 wi = edge_direction(v, *prev);
         const BSDFContext ctx{mode};
         pdf_w = bsdf->pdf(ctx, v.si, v.si.to_local(wi), v.si.to_local(d));
         break;
@@ -96,7 +121,28 @@ int random_walk(const Scene &scene, Sampler &sampler, Ray ray, Spectrum beta, Fl
     Float eta = 1;
     while (path.n < cfg.max_vertices) {
         SurfaceInteraction si;
-        if (!scene.intersect(ray, si)) break; // escaped (environments: not supported here)
+        if (!scene.intersect(ray, si)) {
+            // A camera path escaping the scene ends on the environment: a vertex at infinity
+            // whose density stays in solid angle (discrete after a delta lobe).
+            const Emitter *env = scene.environment();
+            if (mode == TransportMode::Radiance && env) {
+                PathVertex &v = path.v[path.n];
+                v = PathVertex{};
+                v.kind = VertexKind::Emitter;
+                v.infinite = true;
+                v.emitter = env;
+                v.n = -ray.d;
+                v.p = ray.o + ray.d;
+                v.beta = beta;
+                v.measure = measure;
+                v.pdf_fwd = pdf_w;
+                path.e[path.n - 1] = PathEdge{};
+                path.e[path.n - 1].length = Infinity;
+                path.e[path.n - 1].d = ray.d;
+                ++path.n;
+            }
+            break;
+        }
 
         // --- A surface vertex with its forward density ------------------------------------
         PathVertex &prev = path.v[path.n - 1];
@@ -184,10 +230,31 @@ int light_subpath(const Scene &scene, Sampler &sampler, const WalkSettings &cfg,
     const Vec2 u_pos = sampler.next_2d(), u_dir = sampler.next_2d();
     Float pmf = 0;
     const Emitter *e = scene.sample_emitter(u_sel, pmf);
-    if (!e || (e->flags() & EmitterFlags::Infinite) || cfg.max_vertices < 1) return 0;
+    if (!e || cfg.max_vertices < 1) return 0;
     auto rs = e->sample_ray(u_pos, u_dir);
     if (!rs || !(rs->pdf_a > 0) || !(rs->pdf_dir > 0)) return 0;
     PathVertex &y0 = path.v[0];
+    if (e->flags() & EmitterFlags::Infinite) {
+        // A direction (y_0 at infinity) and a point on the disk perpendicular to it; the disk
+        // density goes to y_1 [pbrt-v4 GenerateLightSubpath].
+        y0 = PathVertex{};
+        y0.kind = VertexKind::Emitter;
+        y0.emitter = e;
+        y0.infinite = true;
+        y0.p = rs->p;
+        y0.n = rs->d;
+        y0.offset_eps = rs->offset_eps;
+        y0.degenerate = e->is_delta();
+        y0.measure = e->is_delta() ? PathMeasure::Discrete : PathMeasure::SolidAngle;
+        y0.pdf_fwd = light_origin_pdf(scene, y0);
+        if (!(y0.pdf_fwd > 0)) return 0;
+        y0.beta = Spectrum(1 / y0.pdf_fwd);
+        path.n = 1;
+        const Float pdf_pos = e->pdf_ray_position(y0.position_sample());
+        if (!(pdf_pos > 0)) return 0;
+        return random_walk(scene, sampler, Ray(rs->p, rs->d), rs->weight / pmf, pdf_pos,
+                           PathMeasure::Area, TransportMode::Importance, cfg, path);
+    }
     y0 = PathVertex{};
     y0.kind = VertexKind::Emitter;
     y0.emitter = e;
