@@ -306,3 +306,33 @@ TEST(CompareReport, OpensInHeadlessChromium) {
     EXPECT_NE(b.output.find("data-status=\"fail\""), std::string::npos) << b.output.substr(0, 4000);
     EXPECT_NE(b.output.find("missing=crop_path.png"), std::string::npos);
 }
+
+TEST(CompareReport, MakesTheReferenceWhenAsked) {
+    const fs::path base = test::temp_dir("eval_makeref");
+    std::ofstream(base / "scene.xml") << k_scene_xml;
+    CompareOptions o;
+    o.scene = (base / "scene.xml").string();
+    o.reference = (base / "made" / "ref.exr").string(); // parent folder created by write_image
+    o.make_reference = parse_integrator_configs("path maxDepth=4")[0];
+    o.reference_spp = 16;
+    o.configs = parse_integrator_configs("path maxDepth=4");
+    o.time = 0.05;
+    o.snapshots = 1;
+    o.threads = 1;
+    o.quiet = true;
+    o.output_dir = (base / "report").string();
+    const CompareReport r = run_compare(o);
+    const Image ref = read_image(o.reference);
+    EXPECT_EQ(ref.width(), 16);
+    EXPECT_NE(r.reference_made_by.find("16.0 spp"), std::string::npos) << r.reference_made_by;
+    EXPECT_NE(read_text(base / "report" / "results.json").find("\"reference_made_by\": \"path"),
+              std::string::npos);
+    EXPECT_NE(read_text(base / "report" / "index.html").find("reference was rendered"),
+              std::string::npos);
+    // The numbers are against the reference it made.
+    const Image img = read_image((base / "report" / "path_maxdepth_4.exr").string());
+    EXPECT_DOUBLE_EQ(r.results[0].runs[0].rel_mse, relative_mse(img, ref));
+
+    o.make_reference = parse_integrator_configs("nosuchintegrator")[0];
+    EXPECT_THROW(run_compare(o), SceneError);
+}

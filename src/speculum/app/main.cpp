@@ -238,10 +238,17 @@ int cmd_convert(const std::string &in, const std::string &out, double exposure, 
     return 0;
 }
 
-int cmd_compare(const CommonArgs &a, CompareOptions o, const std::string &integrators) {
+int cmd_compare(const CommonArgs &a, CompareOptions o, const std::string &integrators,
+                const std::string &make_ref) {
     o.scene = a.scene;
     o.load = load_options(a);
     o.configs = parse_integrator_configs(integrators);
+    if (!make_ref.empty()) {
+        const auto r = parse_integrator_configs(make_ref);
+        if (r.size() != 1)
+            throw SceneError(fmt::format("--make-ref '{}' must be one configuration", make_ref));
+        o.make_reference = r[0];
+    }
     const CompareReport r = run_compare(o);
     for (const ConfigResult &c : r.results) {
         const RunMetrics &m = c.mean_per_snapshot.back();
@@ -305,7 +312,7 @@ int main(int argc, char **argv) {
 
     CommonArgs compare_args;
     CompareOptions cmp;
-    std::string cmp_integrators;
+    std::string cmp_integrators, cmp_make_ref;
     auto *compare = app.add_subcommand(
         "compare", "Equal-time comparison of integrators against a reference; HTML/JSON/CSV report");
     add_common(compare, compare_args);
@@ -316,6 +323,12 @@ int main(int argc, char **argv) {
     compare->add_option("--integrators", cmp_integrators,
                         "Configurations 'path;bdpt maxDepth=5' (';' or ',' between them)")
         ->required();
+    compare->add_option("--make-ref", cmp_make_ref,
+                        "Render the reference first with this configuration and write it to "
+                        "--ref (e.g. 'bdpt maxDepth=7')");
+    compare->add_option("--ref-time", cmp.reference_time, "Time budget of --make-ref (s)")
+        ->check(CLI::PositiveNumber);
+    compare->add_option("--ref-spp", cmp.reference_spp, "Samples per pixel of --make-ref");
     compare->add_option("--repeat", cmp.repeat, "Repetitions with different seeds")
         ->check(CLI::PositiveNumber);
     compare->add_option("--snapshots", cmp.snapshots,
@@ -334,7 +347,7 @@ int main(int argc, char **argv) {
                               checkpoint_minutes, resume);
         if (diff->parsed()) return cmd_diff(diff_a, diff_b, diff_out);
         if (convert->parsed()) return cmd_convert(conv_in, conv_out, conv_exposure, conv_gamma);
-        if (compare->parsed()) return cmd_compare(compare_args, cmp, cmp_integrators);
+        if (compare->parsed()) return cmd_compare(compare_args, cmp, cmp_integrators, cmp_make_ref);
         return cmd_info(info_args);
     } catch (const SceneError &e) {
         log_message(LogLevel::Error, e.what());

@@ -129,6 +129,21 @@ std::pair<int, int> worst_window(const std::vector<Image> &errors, int width, in
     return {best_x, best_y};
 }
 
+/// The scene with the integrator of `cfg`. A fallback integrator would silently compare
+/// something else than what was asked: that is a SceneError.
+std::unique_ptr<Scene> load_with(const std::string &file, LoadOptions lo,
+                                 const IntegratorConfig &cfg) {
+    lo.integrator_type = cfg.name;
+    lo.integrator_params = cfg.params;
+    auto scene = load_scene(file, lo);
+    for (const auto &[plugin, n] : scene->stats().fallbacks)
+        if (plugin.rfind("integrator:", 0) == 0)
+            throw_scene_error({}, "compare: integrator '{}' is not implemented (the loader would "
+                                  "fall back to another one)",
+                              cfg.name);
+    return scene;
+}
+
 } // namespace
 
 std::vector<IntegratorConfig> parse_integrator_configs(const std::string &spec) {
@@ -172,11 +187,30 @@ CompareReport run_compare(const CompareOptions &opts) {
     if (opts.configs.empty()) throw_scene_error({}, "compare: no integrator configurations");
     if (opts.output_dir.empty()) throw_scene_error({}, "compare: no output folder (-o)");
 
+    CompareReport rep;
+    if (opts.make_reference) {
+        if (!(opts.reference_time > 0) && opts.reference_spp == 0)
+            throw_scene_error({}, "compare: the reference needs a time or a sample count");
+        auto scene = load_with(opts.scene, opts.load, *opts.make_reference);
+        RenderOptions ro;
+        ro.seed = opts.seed + 7919;
+        ro.threads = opts.threads;
+        ro.progress = !opts.quiet;
+        if (opts.reference_spp > 0) ro.spp = opts.reference_spp;
+        else ro.time_limit = opts.reference_time;
+        const RenderResult rr = scene->integrator()->render(*scene, ro);
+        write_image(rr.image, opts.reference);
+        rep.reference_made_by = fmt::format(
+            "{}: {:.1f} spp in {:.1f} s", scene->integrator()->to_string(),
+            double(rr.samples) / (double(rr.image.width()) * rr.image.height()), rr.seconds);
+        if (!opts.quiet)
+            log_info("compare: reference {} rendered with {}", opts.reference,
+                     rep.reference_made_by);
+    }
     const Image reference = read_image(opts.reference);
     const fs::path dir(opts.output_dir);
     fs::create_directories(dir);
 
-    CompareReport rep;
     rep.scene = opts.scene;
     rep.reference = opts.reference;
     rep.width = reference.width();
@@ -191,16 +225,10 @@ CompareReport run_compare(const CompareOptions &opts) {
     std::vector<Image> finals, error_maps;
     for (const IntegratorConfig &cfg : opts.configs) {
         LoadOptions lo = opts.load;
-        lo.integrator_type = cfg.name;
-        lo.integrator_params = cfg.params;
         if (!lo.film_size) lo.film_size = Vec2i(reference.width(), reference.height());
-        auto scene = load_scene(opts.scene, lo);
-        // A fallback integrator would silently compare something else than what was asked.
-        for (const auto &[plugin, n] : scene->stats().fallbacks)
-            if (plugin.rfind("integrator:", 0) == 0)
-                throw_scene_error({}, "compare: integrator '{}' is not implemented (the loader "
-                                      "would fall back to another one)",
-                                  cfg.name);
+        auto scene = load_with(opts.scene, lo, cfg);
+        if (rep.results.empty())
+            for (const auto &[plugin, n] : scene->stats().fallbacks) rep.fallbacks.push_back(plugin);
         const Vec2i crop = scene->sensor().film().crop_size();
         if (crop.x != reference.width() || crop.y != reference.height())
             throw_scene_error({}, "compare: {} renders {}x{} but the reference {} is {}x{}",
@@ -309,6 +337,11 @@ void write_report_data(const CompareReport &rep, const std::string &dir_name) {
        << ", \"height\": " << rep.height << ",\n  \"time_s\": " << json_number(rep.time)
        << ", \"repeat\": " << rep.repeat << ", \"snapshots\": " << rep.snapshots
        << ", \"threads\": " << rep.threads << ",\n  \"rel_mse_eps\": " << json_number(k_rel_mse_eps)
+       << ",\n  \"reference_made_by\": " << json_string(rep.reference_made_by)
+       << ",\n  \"fallbacks\": [";
+    for (size_t i = 0; i < rep.fallbacks.size(); ++i)
+        js << (i ? ", " : "") << json_string(rep.fallbacks[i]);
+    js << "]"
        << ",\n  \"snapshot_budgets\": \"t_k = time_s * k / snapshots, separate renders\""
        << ",\n  \"crop\": [" << rep.crop_x << ", " << rep.crop_y << ", " << rep.crop_w << ", "
        << rep.crop_h << "],\n  \"configs\": [";

@@ -11,6 +11,7 @@
 #include "speculum/scene/loader.h"
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -40,6 +41,12 @@ struct CompareOptions {
     /// view); a film crop that still differs from the reference is a SceneError.
     LoadOptions load;
     std::string reference;
+    /// If set, the reference is rendered first with this configuration (for
+    /// `reference_time` seconds, or `reference_spp` samples per pixel if that is > 0; seed
+    /// `seed` + 7919) and written to `reference` (overwriting it), instead of being read.
+    std::optional<IntegratorConfig> make_reference;
+    double reference_time = 60;
+    uint64_t reference_spp = 0;
     std::vector<IntegratorConfig> configs;
     /// Wall-clock budget T per final render, in seconds (> 0).
     double time = 10;
@@ -85,6 +92,11 @@ struct CompareReport {
     /// The crop shown side by side: [x, x + w) x [y, y + h).
     int crop_x = 0, crop_y = 0, crop_w = 0, crop_h = 0;
     std::string reference_png, reference_crop_png;
+    /// How the reference was made when compare rendered it ("" if it was read as given).
+    std::string reference_made_by;
+    /// Plugins of the scene that loaded as fallbacks ("kind:name"), not as what the file asks
+    /// for: the comparison is then not of the scene as written (a warning in the report).
+    std::vector<std::string> fallbacks;
     /// log10 range of the error maps.
     double error_log10_min = -4, error_log10_max = 1;
     std::vector<ConfigResult> results;

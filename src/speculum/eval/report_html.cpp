@@ -40,6 +40,7 @@ img.full { width: 320px; height: auto; image-rendering: pixelated; display: bloc
 .crop:hover img { transform: scale(2.5); }
 svg.plot { background: #fff; border: 1px solid #ddd; }
 #report-status { font-size: 0.75em; color: #888; }
+.warn { background: #fff3cd; border: 1px solid #e0c060; padding: 6px 10px; }
 )";
 
 constexpr const char *k_script = R"(
@@ -200,6 +201,16 @@ std::string report_html(const CompareReport &rep) {
       << ") over pixels and RGB; MAE = mean |x &minus; ref|; mean ratio = luminance of the mean "
          "colour / the reference's. Numbers also in <a href=\"results.json\">results.json</a> "
          "and <a href=\"results.csv\">results.csv</a>.</p>\n";
+    if (!rep.reference_made_by.empty())
+        h << "<p>The reference was rendered for this report with " << html_escape(rep.reference_made_by)
+          << ".</p>\n";
+    if (!rep.fallbacks.empty()) {
+        h << "<p class=\"warn\">Warning: these plugins of the scene are not implemented and loaded as "
+             "fallbacks, so every configuration renders a different scene than the file "
+             "describes:";
+        for (const std::string &f : rep.fallbacks) h << " <code>" << html_escape(f) << "</code>";
+        h << "</p>\n";
+    }
 
     // --- Table of the final budget -------------------------------------------------------
     h << "<h2>At the full budget (mean over repetitions)</h2>\n<table><tr><th>configuration</th>"
