@@ -17,7 +17,9 @@ using namespace speculum;
 
 namespace {
 
-fs::path binary() { return test::binary_dir() / "src" / "speculum"; }
+fs::path binary() {
+    return test::binary_dir() / "src" / "speculum";
+}
 
 test::ProcessResult run(const std::vector<std::string> &args) {
     return test::run_process(binary(), args, std::chrono::seconds(120));
@@ -88,8 +90,8 @@ TEST(ImgTool, CompareCommandWritesReport) {
     <emitter type="area"><rgb name="radiance" value="4, 4, 4"/></emitter></shape>
 </scene>)";
     // A 12x12 reference: the film is resized to the reference (--size not needed).
-    ASSERT_EQ(run({"render", (dir / "s.xml").string(), "--size", "12x12", "--spp", "64", "-q",
-                   "-o", (dir / "ref.exr").string()})
+    ASSERT_EQ(run({"render", (dir / "s.xml").string(), "--size", "12x12", "--spp", "64", "-q", "-o",
+                   (dir / "ref.exr").string()})
                   .status,
               0);
     const auto r = run({"compare", (dir / "s.xml").string(), "--ref", (dir / "ref.exr").string(),
@@ -103,19 +105,19 @@ TEST(ImgTool, CompareCommandWritesReport) {
     EXPECT_EQ(read_image((dir / "rep" / "ptracer.exr").string()).width(), 12);
 
     // Bad configurations and a reference of another size than --size are errors.
-    const auto bad = run({"compare", (dir / "s.xml").string(), "--ref", (dir / "ref.exr").string(),
-                          "--time", "0.1", "--integrators", "path maxDepth", "-o",
-                          (dir / "rep2").string()});
+    const auto bad =
+        run({"compare", (dir / "s.xml").string(), "--ref", (dir / "ref.exr").string(), "--time",
+             "0.1", "--integrators", "path maxDepth", "-o", (dir / "rep2").string()});
     EXPECT_EQ(bad.status, 1);
     EXPECT_NE(bad.output.find("name=value"), std::string::npos) << bad.output;
-    const auto size = run({"compare", (dir / "s.xml").string(), "--ref", (dir / "ref.exr").string(),
-                           "--time", "0.1", "--size", "8x8", "--integrators", "path", "-o",
-                           (dir / "rep3").string()});
+    const auto size =
+        run({"compare", (dir / "s.xml").string(), "--ref", (dir / "ref.exr").string(), "--time",
+             "0.1", "--size", "8x8", "--integrators", "path", "-o", (dir / "rep3").string()});
     EXPECT_EQ(size.status, 1);
     EXPECT_NE(size.output.find("12x12"), std::string::npos) << size.output;
-    const auto unknown = run({"compare", (dir / "s.xml").string(), "--ref",
-                              (dir / "ref.exr").string(), "--time", "0.1", "--integrators",
-                              "nosuchintegrator", "-o", (dir / "rep4").string()});
+    const auto unknown =
+        run({"compare", (dir / "s.xml").string(), "--ref", (dir / "ref.exr").string(), "--time",
+             "0.1", "--integrators", "nosuchintegrator", "-o", (dir / "rep4").string()});
     EXPECT_EQ(unknown.status, 1); // not a silent fallback to another integrator
     EXPECT_NE(unknown.output.find("nosuchintegrator"), std::string::npos) << unknown.output;
 }

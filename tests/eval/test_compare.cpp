@@ -300,7 +300,8 @@ TEST(CompareReport, OpensInHeadlessChromium) {
     // The check can fail: a copy of the report with one image missing is reported as such.
     const fs::path broken = test::temp_dir("eval_broken");
     for (const auto &e : fs::directory_iterator(t.dir))
-        if (e.path().filename() != "crop_path.png") fs::copy(e.path(), broken / e.path().filename());
+        if (e.path().filename() != "crop_path.png")
+            fs::copy(e.path(), broken / e.path().filename());
     const test::ProcessResult b = dump_dom(*chromium, broken / "index.html", "eval_chromium_b");
     ASSERT_FALSE(b.timed_out);
     EXPECT_NE(b.output.find("data-status=\"fail\""), std::string::npos) << b.output.substr(0, 4000);

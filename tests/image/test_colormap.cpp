@@ -40,10 +40,10 @@ TEST(Colormap, ViridisEndsAndMonotoneLightness) {
 
 TEST(Colormap, LogErrorMapping) {
     Image e(6, 1, 1);
-    e.at(0, 0, 0) = 0;                             // no error -> dark end
-    e.at(1, 0, 0) = 1e-4f;                         // log10 = -4 -> t = 0
-    e.at(2, 0, 0) = float(std::pow(10.0, -1.5));   // midpoint -> t = 0.5
-    e.at(3, 0, 0) = 1e3f;                          // beyond the range -> t = 1
+    e.at(0, 0, 0) = 0;                           // no error -> dark end
+    e.at(1, 0, 0) = 1e-4f;                       // log10 = -4 -> t = 0
+    e.at(2, 0, 0) = float(std::pow(10.0, -1.5)); // midpoint -> t = 0.5
+    e.at(3, 0, 0) = 1e3f;                        // beyond the range -> t = 1
     e.at(4, 0, 0) = std::nanf("");
     e.at(5, 0, 0) = INFINITY;
     const Image m = false_colour_log_error(e, ErrorMapRange{-4, 1});

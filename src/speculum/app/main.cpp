@@ -1,5 +1,5 @@
-// The `speculum` command line: render, info, diff, convert and compare. Errors in the input are reported once, here,
-// with the file, line and value they concern, and a non-zero exit status.
+// The `speculum` command line: render, info, diff, convert and compare. Errors in the input are
+// reported once, here, with the file, line and value they concern, and a non-zero exit status.
 
 #include "speculum/core/error.h"
 #include "speculum/core/log.h"

@@ -37,8 +37,10 @@ std::string make_slug(const std::string &label) {
     std::string s;
     for (char c : label) {
         const unsigned char u = static_cast<unsigned char>(c);
-        if (std::isalnum(u) || c == '-') s += char(std::tolower(u));
-        else if (!s.empty() && s.back() != '_') s += '_';
+        if (std::isalnum(u) || c == '-')
+            s += char(std::tolower(u));
+        else if (!s.empty() && s.back() != '_')
+            s += '_';
     }
     while (!s.empty() && s.back() == '_') s.pop_back();
     return s.empty() ? "config" : s;
@@ -75,13 +77,23 @@ std::string json_string(const std::string &s) {
     std::string out = "\"";
     for (char c : s) {
         switch (c) {
-        case '"': out += "\\\""; break;
-        case '\\': out += "\\\\"; break;
-        case '\n': out += "\\n"; break;
-        case '\t': out += "\\t"; break;
+        case '"':
+            out += "\\\"";
+            break;
+        case '\\':
+            out += "\\\\";
+            break;
+        case '\n':
+            out += "\\n";
+            break;
+        case '\t':
+            out += "\\t";
+            break;
         default:
-            if (static_cast<unsigned char>(c) < 0x20) out += fmt::format("\\u{:04x}", int(c));
-            else out += c;
+            if (static_cast<unsigned char>(c) < 0x20)
+                out += fmt::format("\\u{:04x}", int(c));
+            else
+                out += c;
         }
     }
     return out + "\"";
@@ -138,8 +150,9 @@ std::unique_ptr<Scene> load_with(const std::string &file, LoadOptions lo,
     auto scene = load_scene(file, lo);
     for (const auto &[plugin, n] : scene->stats().fallbacks)
         if (plugin.rfind("integrator:", 0) == 0)
-            throw_scene_error({}, "compare: integrator '{}' is not implemented (the loader would "
-                                  "fall back to another one)",
+            throw_scene_error({},
+                              "compare: integrator '{}' is not implemented (the loader would "
+                              "fall back to another one)",
                               cfg.name);
     return scene;
 }
@@ -151,8 +164,9 @@ std::vector<IntegratorConfig> parse_integrator_configs(const std::string &spec) 
     for (const std::string &part : split_any(spec, ";,")) {
         const std::string p = trim(part);
         if (p.empty())
-            throw_scene_error({}, "--integrators '{}': empty configuration (separate "
-                                  "configurations with ';' or ',')",
+            throw_scene_error({},
+                              "--integrators '{}': empty configuration (separate "
+                              "configurations with ';' or ',')",
                               spec);
         std::istringstream words(p);
         IntegratorConfig c;
@@ -161,8 +175,9 @@ std::vector<IntegratorConfig> parse_integrator_configs(const std::string &spec) 
         while (words >> w) {
             const auto eq = w.find('=');
             if (eq == std::string::npos || eq == 0 || eq + 1 == w.size())
-                throw_scene_error({}, "--integrators: parameter '{}' of '{}' must have the form "
-                                      "name=value",
+                throw_scene_error({},
+                                  "--integrators: parameter '{}' of '{}' must have the form "
+                                  "name=value",
                                   w, c.name);
             c.params.emplace_back(w.substr(0, eq), w.substr(eq + 1));
         }
@@ -196,8 +211,10 @@ CompareReport run_compare(const CompareOptions &opts) {
         ro.seed = opts.seed + 7919;
         ro.threads = opts.threads;
         ro.progress = !opts.quiet;
-        if (opts.reference_spp > 0) ro.spp = opts.reference_spp;
-        else ro.time_limit = opts.reference_time;
+        if (opts.reference_spp > 0)
+            ro.spp = opts.reference_spp;
+        else
+            ro.time_limit = opts.reference_time;
         const RenderResult rr = scene->integrator()->render(*scene, ro);
         write_image(rr.image, opts.reference);
         rep.reference_made_by = fmt::format(
@@ -228,7 +245,8 @@ CompareReport run_compare(const CompareOptions &opts) {
         if (!lo.film_size) lo.film_size = Vec2i(reference.width(), reference.height());
         auto scene = load_with(opts.scene, lo, cfg);
         if (rep.results.empty())
-            for (const auto &[plugin, n] : scene->stats().fallbacks) rep.fallbacks.push_back(plugin);
+            for (const auto &[plugin, n] : scene->stats().fallbacks)
+                rep.fallbacks.push_back(plugin);
         const Vec2i crop = scene->sensor().film().crop_size();
         if (crop.x != reference.width() || crop.y != reference.height())
             throw_scene_error({}, "compare: {} renders {}x{} but the reference {} is {}x{}",
@@ -249,9 +267,11 @@ CompareReport run_compare(const CompareOptions &opts) {
                 ro.threads = opts.threads;
                 ro.progress = false;
                 RenderResult rr = scene->integrator()->render(*scene, ro);
-                if (rr.image.width() != reference.width() || rr.image.height() != reference.height())
-                    throw_scene_error({}, "compare: {} rendered {}x{} but the reference {} is "
-                                          "{}x{}",
+                if (rr.image.width() != reference.width() ||
+                    rr.image.height() != reference.height())
+                    throw_scene_error({},
+                                      "compare: {} rendered {}x{} but the reference {} is "
+                                      "{}x{}",
                                       opts.scene, rr.image.width(), rr.image.height(),
                                       opts.reference, reference.width(), reference.height());
                 const ImageDifference d = compare_images(rr.image, reference);
@@ -353,8 +373,8 @@ void write_report_data(const CompareReport &rep, const std::string &dir_name) {
            << ",\n     \"image_exr\": " << json_string(c.image_exr)
            << ", \"image_png\": " << json_string(c.image_png)
            << ", \"error_png\": " << json_string(c.error_png)
-           << ", \"crop_png\": " << json_string(c.crop_png) << ",\n     \"final\": "
-           << run_json(c.runs[size_t(rep.snapshots - 1)])
+           << ", \"crop_png\": " << json_string(c.crop_png)
+           << ",\n     \"final\": " << run_json(c.runs[size_t(rep.snapshots - 1)])
            << ",\n     \"mean\": [";
         for (size_t k = 0; k < c.mean_per_snapshot.size(); ++k)
             js << (k ? ",\n       " : "\n       ") << run_json(c.mean_per_snapshot[k]);
@@ -377,8 +397,8 @@ void write_report_data(const CompareReport &rep, const std::string &dir_name) {
             csv << csv_field(c.config.label()) << "," << csv_field(c.integrator) << ","
                 << m.repetition << "," << fmt::format("{}", m.budget) << ","
                 << fmt::format("{}", m.seconds) << "," << m.seed << "," << m.samples << ","
-                << fmt::format("{}", m.spp) << "," << m.invalid_samples << "," << m.nonfinite
-                << "," << fmt::format("{}", m.rel_mse) << "," << fmt::format("{}", m.mse) << ","
+                << fmt::format("{}", m.spp) << "," << m.invalid_samples << "," << m.nonfinite << ","
+                << fmt::format("{}", m.rel_mse) << "," << fmt::format("{}", m.mse) << ","
                 << fmt::format("{}", m.mae) << "," << fmt::format("{}", m.mean_ratio) << "\n";
     std::ofstream csv_file(dir / "results.csv");
     csv_file << csv.str();

@@ -61,7 +61,8 @@ window.addEventListener('load', function () {
 /// A horizontal bar of the error map's colours with its log10 range.
 std::string colour_bar(double lo, double hi) {
     std::ostringstream s;
-    s << "<svg class=\"colourbar\" width=\"340\" height=\"40\" xmlns=\"http://www.w3.org/2000/svg\">"
+    s << "<svg class=\"colourbar\" width=\"340\" height=\"40\" "
+         "xmlns=\"http://www.w3.org/2000/svg\">"
       << "<defs><linearGradient id=\"viridis\">";
     for (int i = 0; i <= 16; ++i) {
         const Spectrum c = viridis(i / 16.0);
@@ -87,12 +88,23 @@ std::string html_escape(const std::string &s) {
     std::string out;
     for (char c : s) {
         switch (c) {
-        case '&': out += "&amp;"; break;
-        case '<': out += "&lt;"; break;
-        case '>': out += "&gt;"; break;
-        case '"': out += "&quot;"; break;
-        case '\'': out += "&#39;"; break;
-        default: out += c;
+        case '&':
+            out += "&amp;";
+            break;
+        case '<':
+            out += "&lt;";
+            break;
+        case '>':
+            out += "&gt;";
+            break;
+        case '"':
+            out += "&quot;";
+            break;
+        case '\'':
+            out += "&#39;";
+            break;
+        default:
+            out += c;
         }
     }
     return out;
@@ -175,10 +187,11 @@ std::string svg_loglog_plot(const std::string &title, const std::string &x_label
                              col, pts);
         s << dots << "</g>";
         const double ly = top + 14 + 18 * double(i);
-        s << fmt::format("<line x1=\"{0}\" y1=\"{1}\" x2=\"{2}\" y2=\"{1}\" stroke=\"{3}\" "
-                         "stroke-width=\"3\"/><text x=\"{4}\" y=\"{5}\" font-size=\"11\">{6}</text>",
-                         left + pw + 10, ly, left + pw + 30, col, left + pw + 35, ly + 4,
-                         html_escape(series[i].label.substr(0, 24)));
+        s << fmt::format(
+            "<line x1=\"{0}\" y1=\"{1}\" x2=\"{2}\" y2=\"{1}\" stroke=\"{3}\" "
+            "stroke-width=\"3\"/><text x=\"{4}\" y=\"{5}\" font-size=\"11\">{6}</text>",
+            left + pw + 10, ly, left + pw + 30, col, left + pw + 35, ly + 4,
+            html_escape(series[i].label.substr(0, 24)));
     }
     s << "</svg>";
     return s.str();
@@ -194,7 +207,8 @@ std::string report_html(const CompareReport &rep) {
       << rep.height << "). Budget " << num(rep.time) << " s per render, " << rep.repeat
       << " repetition(s), threads " << (rep.threads > 0 ? std::to_string(rep.threads) : "all")
       << ". The curves come from " << rep.snapshots
-      << " separate renders per repetition with budgets t<sub>k</sub> = T&middot;k/" << rep.snapshots
+      << " separate renders per repetition with budgets t<sub>k</sub> = T&middot;k/"
+      << rep.snapshots
       << "; each point is the mean over repetitions. relMSE = mean of (x &minus; ref)&sup2; / "
          "(ref&sup2; + "
       << num(k_rel_mse_eps)
@@ -202,10 +216,11 @@ std::string report_html(const CompareReport &rep) {
          "colour / the reference's. Numbers also in <a href=\"results.json\">results.json</a> "
          "and <a href=\"results.csv\">results.csv</a>.</p>\n";
     if (!rep.reference_made_by.empty())
-        h << "<p>The reference was rendered for this report with " << html_escape(rep.reference_made_by)
-          << ".</p>\n";
+        h << "<p>The reference was rendered for this report with "
+          << html_escape(rep.reference_made_by) << ".</p>\n";
     if (!rep.fallbacks.empty()) {
-        h << "<p class=\"warn\">Warning: these plugins of the scene are not implemented and loaded as "
+        h << "<p class=\"warn\">Warning: these plugins of the scene are not implemented and loaded "
+             "as "
              "fallbacks, so every configuration renders a different scene than the file "
              "describes:";
         for (const std::string &f : rep.fallbacks) h << " <code>" << html_escape(f) << "</code>";
@@ -218,12 +233,11 @@ std::string report_html(const CompareReport &rep) {
          "<th>mean ratio</th><th>invalid samples</th><th>NaN/Inf values</th></tr>\n";
     for (const ConfigResult &c : rep.results) {
         const RunMetrics &m = c.mean_per_snapshot.back();
-        h << "<tr><td>" << html_escape(c.config.label()) << "</td><td>"
-          << html_escape(c.integrator) << "</td><td class=\"n\">" << num(m.seconds)
-          << "</td><td class=\"n\">" << num(m.spp) << "</td><td class=\"n\">" << num(m.rel_mse)
-          << "</td><td class=\"n\">" << num(m.mae) << "</td><td class=\"n\">" << num(m.mean_ratio)
-          << "</td><td class=\"n\">" << m.invalid_samples << "</td><td class=\"n\">"
-          << m.nonfinite << "</td></tr>\n";
+        h << "<tr><td>" << html_escape(c.config.label()) << "</td><td>" << html_escape(c.integrator)
+          << "</td><td class=\"n\">" << num(m.seconds) << "</td><td class=\"n\">" << num(m.spp)
+          << "</td><td class=\"n\">" << num(m.rel_mse) << "</td><td class=\"n\">" << num(m.mae)
+          << "</td><td class=\"n\">" << num(m.mean_ratio) << "</td><td class=\"n\">"
+          << m.invalid_samples << "</td><td class=\"n\">" << m.nonfinite << "</td></tr>\n";
     }
     h << "</table>\n";
 
@@ -258,7 +272,8 @@ std::string report_html(const CompareReport &rep) {
     h << "<h2>Images and error maps</h2>\n<p>Error maps: per-pixel relative squared error "
          "(averaged over RGB), log10 scale from 1e"
       << num(rep.error_log10_min) << " (dark) to 1e" << num(rep.error_log10_max)
-      << " (yellow); magenta marks NaN/Inf.</p>" << colour_bar(rep.error_log10_min, rep.error_log10_max)
+      << " (yellow); magenta marks NaN/Inf.</p>"
+      << colour_bar(rep.error_log10_min, rep.error_log10_max)
       << "\n<div class=\"grid\"><figure><img class=\"full\" src=\""
       << html_escape(rep.reference_png) << "\" alt=\"reference\"><figcaption>reference"
       << "</figcaption></figure>";
@@ -267,9 +282,9 @@ std::string report_html(const CompareReport &rep) {
         h << "<figure><img class=\"full\" src=\"" << html_escape(c.image_png) << "\" alt=\""
           << html_escape(c.config.label()) << "\"><img class=\"full\" src=\""
           << html_escape(c.error_png) << "\" alt=\"" << html_escape(c.config.label())
-          << " error\"><figcaption>" << html_escape(c.config.label()) << " (repetition 0): "
-          << num(m.spp) << " spp, relMSE " << num(m.rel_mse) << "; <a href=\""
-          << html_escape(c.image_exr) << "\">EXR</a></figcaption></figure>";
+          << " error\"><figcaption>" << html_escape(c.config.label())
+          << " (repetition 0): " << num(m.spp) << " spp, relMSE " << num(m.rel_mse)
+          << "; <a href=\"" << html_escape(c.image_exr) << "\">EXR</a></figcaption></figure>";
     }
     h << "</div>\n<p id=\"report-status\" data-status=\"pending\">report-pending</p>\n<script>"
       << k_script << "</script>\n</body></html>\n";

@@ -50,9 +50,9 @@ Image false_colour_log_error(const Image &error, const ErrorMapRange &range) {
                 out.set_rgb(x, y, error_map_nonfinite_colour());
                 continue;
             }
-            const double t = e > 0 ? (std::log10(e) - range.log10_min) /
-                                         (range.log10_max - range.log10_min)
-                                   : 0.0;
+            const double t =
+                e > 0 ? (std::log10(e) - range.log10_min) / (range.log10_max - range.log10_min)
+                      : 0.0;
             out.set_rgb(x, y, viridis(t));
         }
     return out;
@@ -75,7 +75,8 @@ Image crop_image(const Image &image, int x0, int y0, int w, int h) {
     Image out(w, h, image.channels());
     for (int y = 0; y < h; ++y)
         for (int x = 0; x < w; ++x)
-            for (int c = 0; c < image.channels(); ++c) out.at(x, y, c) = image.at(x0 + x, y0 + y, c);
+            for (int c = 0; c < image.channels(); ++c)
+                out.at(x, y, c) = image.at(x0 + x, y0 + y, c);
     return out;
 }
 

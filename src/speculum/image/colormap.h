@@ -19,7 +19,9 @@ struct ErrorMapRange {
 };
 
 /// Colour for a non-finite error (NaN or Inf in either image): magenta, absent from the map.
-inline Spectrum error_map_nonfinite_colour() { return Spectrum(1.0f, 0.0f, 1.0f); }
+inline Spectrum error_map_nonfinite_colour() {
+    return Spectrum(1.0f, 0.0f, 1.0f);
+}
 
 /// Maps a one-channel error image (e.g. relative_error_image: the relative squared error per
 /// pixel, averaged over RGB) to a three-channel display image: t = (log10(e) - log10_min) /
