@@ -59,6 +59,11 @@ const char *bdpt = R"(<integrator type="bdpt"><integer name="maxDepth" value="6"
 const char *ptracer =
     R"(<integrator type="ptracer"><integer name="maxDepth" value="6"/></integrator>)";
 
+std::string bdpt_depth(int depth) {
+    return fmt::format(R"(<integrator type="bdpt"><integer name="maxDepth" value="{}"/></integrator>)",
+                       depth);
+}
+
 } // namespace
 
 TEST(BDPTDeterminism, SameSeedSameImageForAnyThreadCount) {
@@ -107,4 +112,48 @@ TEST(BDPTParameters, BadValuesNameTheParameter) {
             EXPECT_TRUE(what.find("Depth") != std::string::npos) << what;
         }
     }
+}
+
+// visualizeStrategies: one image per (s, t) of every depth up to maxDepth, named s<S>_t<T>, and
+// the strategy images sum to the main image (camera estimates and splats alike). The scene has
+// glass (only some strategies), a point light (no s = 0) and an area light, lit by all.
+TEST(BDPTStrategyImages, SumToTheMainImage) {
+    const int depth = 4;
+    const std::string integ = fmt::format(R"(<integrator type="bdpt"><integer name="maxDepth" value="{}"/>
+      <boolean name="visualizeStrategies" value="true"/></integrator>)",
+                                          depth);
+    RenderOptions opts;
+    opts.spp = 4;
+    const RenderResult r = render(integ, 2, opts);
+    ASSERT_EQ(int(r.aux_images.size()), depth * (depth + 3) / 2);
+    EXPECT_EQ(r.aux_images.front().first, "s0_t2");
+    EXPECT_EQ(r.aux_images.back().first, fmt::format("s{}_t1", depth));
+    double main_sum = 0, max_rel = 0;
+    std::vector<double> layer_sum(r.aux_images.size());
+    for (int y = 0; y < r.image.height(); ++y)
+        for (int x = 0; x < r.image.width(); ++x) {
+            Spectrum sum;
+            for (size_t i = 0; i < r.aux_images.size(); ++i) {
+                const Spectrum v = r.aux_images[i].second.rgb(x, y);
+                sum += v;
+                layer_sum[i] += v.average();
+            }
+            const Spectrum m = r.image.rgb(x, y);
+            main_sum += m.average();
+            for (int c = 0; c < 3; ++c)
+                max_rel = std::max(max_rel, std::abs(double(sum[c]) - m[c]) /
+                                                std::max(1e-6, std::abs(double(m[c]))));
+        }
+    EXPECT_LT(max_rel, 1e-4);
+    EXPECT_GT(main_sum, 0);
+    // Several strategies contribute (not everything in one image), camera-side and splats.
+    int nonzero = 0;
+    for (size_t i = 0; i < layer_sum.size(); ++i) nonzero += layer_sum[i] > 1e-3 * main_sum;
+    EXPECT_GE(nonzero, 6);
+    EXPECT_GT(layer_sum.back(), 0); // s = depth, t = 1: a light path splatted
+    EXPECT_GT(layer_sum.front(), 0); // s = 0, t = 2: the camera sees the area light
+    // Without the option there are no strategy images, and the main image is the same.
+    const RenderResult plain = render(bdpt_depth(depth), 2, opts);
+    EXPECT_TRUE(plain.aux_images.empty());
+    EXPECT_TRUE(bit_equal(plain.image, r.image));
 }

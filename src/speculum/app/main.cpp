@@ -172,6 +172,15 @@ int cmd_render(const CommonArgs &a, std::string out, bool png, uint64_t spp, dou
         fs::remove(state_path, ec);
     }
     std::string written = out;
+    // Further images (bdpt's visualizeStrategies): "<output stem>_<name>.exr" beside the output.
+    for (const auto &[name, img] : r.aux_images) {
+        const fs::path p = fs::path(out).parent_path() /
+                           (fs::path(out).stem().string() + "_" + name + ".exr");
+        write_image(img, p.string());
+    }
+    if (!r.aux_images.empty())
+        written += fmt::format(" and {} images {}_*.exr", r.aux_images.size(),
+                               (fs::path(out).parent_path() / fs::path(out).stem()).string());
     if (png && fmt_out != ImageFormat::PNG) {
         const std::string png_path = fs::path(out).replace_extension(".png").string();
         write_image(r.image, png_path, wo);

@@ -15,6 +15,8 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace speculum {
 
@@ -53,6 +55,10 @@ struct RenderResult {
     double seconds = 0;
     bool cancelled = false;
     bool time_limited = false;
+    /// Further images an integrator produced (bdpt's visualizeStrategies: one per (s, t)
+    /// strategy), each with a name suffix; the command line writes them next to the output as
+    /// "<output stem>_<name>.exr".
+    std::vector<std::pair<std::string, Image>> aux_images;
 };
 
 class Integrator : public Object {

@@ -76,6 +76,8 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
         ImageBlock block;
         std::vector<std::pair<Vec2, Spectrum>> splats;
         bool done = false;
+        std::vector<ImageBlock> layer_blocks;
+        std::vector<LayerSplat> layer_splats;
     };
     std::vector<Work> work;
     for (int y = 0; y < size.y; y += BlockSize)
@@ -86,6 +88,34 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
                             &film.filter()),
                  {},
                  false});
+    // --- Layers: per block an ImageBlock each; merged like Film::put_block ----------------
+    const int layers = layer_count();
+    struct LayerFilm {
+        std::vector<ImageBlock::Pixel> pixels;
+        SplatImage splats;
+    };
+    std::vector<LayerFilm> layer_films;
+    for (int i = 0; i < layers; ++i)
+        layer_films.push_back({std::vector<ImageBlock::Pixel>(size_t(size.x) * size.y),
+                               SplatImage(film)});
+    for (Work &w : work)
+        w.layer_blocks.assign(layers, ImageBlock(w.block.offset(), w.block.size(), &film.filter()));
+    auto merge_layer = [&](LayerFilm &lf, const ImageBlock &block) {
+        const int b = block.border(), stride = block.stride();
+        const auto &src = block.pixels();
+        for (int y = 0; y < block.size().y + 2 * b; ++y) {
+            const int fy = block.offset().y - b + y - off.y;
+            if (fy < 0 || fy >= size.y) continue;
+            for (int x = 0; x < stride; ++x) {
+                const int fx = block.offset().x - b + x - off.x;
+                if (fx < 0 || fx >= size.x) continue;
+                auto &d = lf.pixels[size_t(fy) * size.x + fx];
+                d.sum += src[size_t(y) * stride + x].sum;
+                d.weight += src[size_t(y) * stride + x].weight;
+            }
+        }
+    };
+
     const uint64_t per_pass = std::max<uint64_t>(1, std::min<uint64_t>(spp, 4));
     const uint64_t passes = (spp + per_pass - 1) / per_pass;
     const uint64_t total = spp * uint64_t(size.x) * size.y;
@@ -112,11 +142,14 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
                 Work &w = work[b];
                 w.done = false;
                 w.splats.clear();
+                w.layer_splats.clear();
                 if (should_stop()) return;
                 w.block.clear();
+                for (ImageBlock &lb : w.layer_blocks) lb.clear();
                 auto sampler = sensor.sampler().clone();
                 auto state = make_state(scene);
-                SampleSink sink(w.block, w.splats);
+                SampleSink sink(w.block, w.splats, layers ? &w.layer_blocks : nullptr,
+                                layers ? &w.layer_splats : nullptr);
                 for (int y = 0; y < w.block.size().y; ++y)
                     for (int x = 0; x < w.block.size().x; ++x) {
                         const Vec2i pixel(w.block.offset().x + x, w.block.offset().y + y);
@@ -138,6 +171,10 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
             if (w.done) {
                 if (uses_camera_samples()) film.put_block(w.block);
                 for (const auto &[pos, v] : w.splats) splat_image.add(pos, v);
+                for (int i = 0; i < layers; ++i)
+                    if (uses_camera_samples()) merge_layer(layer_films[i], w.layer_blocks[i]);
+                for (const LayerSplat &ls : w.layer_splats)
+                    layer_films[ls.layer].splats.add(ls.pos, ls.value);
             }
     }
     progress.finish();
@@ -146,6 +183,16 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
     result.image = film.develop();
     const double pixels = double(size.x) * size.y;
     if (samples > 0) splat_image.add_to(result.image, pixels / double(samples.load()));
+    for (int i = 0; i < layers; ++i) {
+        Image img(size.x, size.y, 3);
+        for (int y = 0; y < size.y; ++y)
+            for (int x = 0; x < size.x; ++x) {
+                const auto &p = layer_films[i].pixels[size_t(y) * size.x + x];
+                img.set_rgb(x, y, p.weight != 0 ? p.sum / p.weight : Spectrum());
+            }
+        if (samples > 0) layer_films[i].splats.add_to(img, pixels / double(samples.load()));
+        result.aux_images.emplace_back(layer_name(i), std::move(img));
+    }
     result.samples = samples;
     result.invalid_samples = invalid;
     result.seconds = elapsed();

@@ -15,20 +15,47 @@
 
 namespace speculum {
 
-/// Where one pixel sample's estimates go.
+/// A light-image contribution to one layer.
+struct LayerSplat {
+    Vec2 pos;
+    Spectrum value;
+    int layer = 0;
+};
+
+/// Where one pixel sample's estimates go. With layers (SplattingIntegrator::layer_count()), each
+/// estimate may also be attributed to one layer (an image of its own, developed like the main
+/// one: the layers of all estimates sum to the main image).
 class SampleSink {
 public:
-    SampleSink(ImageBlock &block, std::vector<std::pair<Vec2, Spectrum>> &splats)
-        : m_block(block), m_splats(splats) {}
+    SampleSink(ImageBlock &block, std::vector<std::pair<Vec2, Spectrum>> &splats,
+               std::vector<ImageBlock> *layer_blocks = nullptr,
+               std::vector<LayerSplat> *layer_splats = nullptr)
+        : m_block(block), m_splats(splats), m_layer_blocks(layer_blocks),
+          m_layer_splats(layer_splats) {
+        if (m_layer_blocks) m_layer_L.assign(m_layer_blocks->size(), Spectrum());
+    }
+    /// Part `v` of the current sample's camera-path estimate belongs to `layer` (call before
+    /// put(); ignored without layers).
+    void add_to_layer(int layer, const Spectrum &v) {
+        if (m_layer_blocks && layer >= 0 && layer < int(m_layer_L.size())) m_layer_L[layer] += v;
+    }
     /// Adds a camera-path estimate at film position `pos` (once per sample).
     void put(const Vec2 &pos, Spectrum L) {
-        if (!valid(L)) L = Spectrum();
+        const bool ok = valid(L);
+        if (!ok) L = Spectrum();
         m_block.put(pos, L);
+        if (!m_layer_blocks) return;
+        for (size_t i = 0; i < m_layer_L.size(); ++i) {
+            (*m_layer_blocks)[i].put(pos, ok ? m_layer_L[i] : Spectrum());
+            m_layer_L[i] = Spectrum();
+        }
     }
-    /// Adds a light-image contribution at film position `pos`.
-    void splat(const Vec2 &pos, const Spectrum &v) {
+    /// Adds a light-image contribution at film position `pos` (to `layer` too, if >= 0).
+    void splat(const Vec2 &pos, const Spectrum &v, int layer = -1) {
         if (!valid(v)) return;
-        if (!v.is_black()) m_splats.emplace_back(pos, v);
+        if (v.is_black()) return;
+        m_splats.emplace_back(pos, v);
+        if (m_layer_splats && layer >= 0) m_layer_splats->push_back({pos, v, layer});
     }
     uint64_t invalid() const { return m_invalid; }
 
@@ -40,6 +67,9 @@ private:
     }
     ImageBlock &m_block;
     std::vector<std::pair<Vec2, Spectrum>> &m_splats;
+    std::vector<ImageBlock> *m_layer_blocks;
+    std::vector<LayerSplat> *m_layer_splats;
+    std::vector<Spectrum> m_layer_L;
     uint64_t m_invalid = 0;
 };
 
@@ -60,6 +90,10 @@ protected:
                         TracerState &state, SampleSink &sink) const = 0;
     /// Whether camera samples are averaged into the image (false: splats only, ptracer).
     virtual bool uses_camera_samples() const { return true; }
+    /// Number of layer images (0: none) and their names; render() returns them as
+    /// RenderResult::aux_images.
+    virtual int layer_count() const { return 0; }
+    virtual std::string layer_name(int layer) const { return {}; }
 };
 
 } // namespace speculum

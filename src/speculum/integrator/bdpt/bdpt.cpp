@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace speculum {
@@ -29,15 +30,47 @@ BDPTSettings BDPTSettings::from_properties(const Properties &props) {
     if (props.get_bool("strictNormals", false))
         log_warn("{}: bdpt ignores strictNormals=true (as Mitsuba 0.6 does)",
                  props.location_of("strictNormals").str());
+    s.visualize_strategies = props.get_bool("visualizeStrategies", false);
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
+    if (s.visualize_strategies && (s.max_depth < 0 || s.max_depth > StrategyImageMaxDepth))
+        log_warn("{}: visualizeStrategies makes images of paths up to {} edges only; the "
+                 "strategy images do not sum to the main image when maxDepth ({}) is larger",
+                 props.location_of("visualizeStrategies").str(), StrategyImageMaxDepth,
+                 s.max_depth);
     if (s.rr_depth <= 0) props.raise("rrDepth", "must be positive");
     return s;
 }
 
+int BDPTSettings::strategy_image_depth() const {
+    if (!visualize_strategies) return 0;
+    return max_depth > 0 ? std::min(max_depth, StrategyImageMaxDepth) : StrategyImageMaxDepth;
+}
+
+int BDPTSettings::strategy_image_index(int s, int t) const {
+    // Depth d = s + t - 1 has the d + 1 strategies s = 0..d; depths 1..d-1 come first.
+    const int d = s + t - 1;
+    if (t < 1 || s < 0 || d < 1 || d > strategy_image_depth()) return -1;
+    return (d - 1) * (d + 2) / 2 + s;
+}
+
+int BDPTIntegrator::layer_count() const {
+    const int D = m_settings.strategy_image_depth();
+    return D * (D + 3) / 2;
+}
+
+std::string BDPTIntegrator::layer_name(int layer) const {
+    for (int d = 1; d <= m_settings.strategy_image_depth(); ++d)
+        for (int s = 0; s <= d; ++s)
+            if (m_settings.strategy_image_index(s, d + 1 - s) == layer)
+                return fmt::format("s{}_t{}", s, d + 1 - s);
+    return {};
+}
+
 std::string BDPTIntegrator::to_string() const {
-    return fmt::format("bdpt (maxDepth {}, rrDepth {}, lightImage {}, sampleDirect {})",
+    return fmt::format("bdpt (maxDepth {}, rrDepth {}, lightImage {}, sampleDirect {}{})",
                        m_settings.max_depth, m_settings.rr_depth, m_settings.light_image,
-                       m_settings.sample_direct);
+                       m_settings.sample_direct,
+                       m_settings.visualize_strategies ? ", visualizeStrategies" : "");
 }
 
 std::unique_ptr<TracerState> BDPTIntegrator::make_state(const Scene &) const {
@@ -81,10 +114,13 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
             const Connection c =
                 connect(scene, sampler, st.light, s, st.camera, t, m_settings.sample_direct, opts);
             if (!c.valid || c.weight == 0) continue;
-            if (t == 1)
-                sink.splat(c.film_pos, c.value * c.weight);
-            else
+            const int layer = m_settings.strategy_image_index(s, t);
+            if (t == 1) {
+                sink.splat(c.film_pos, c.value * c.weight, layer);
+            } else {
                 L += c.value * c.weight;
+                sink.add_to_layer(layer, c.value * c.weight);
+            }
         }
     sink.put(film_pos, L);
 }

@@ -21,6 +21,17 @@ struct BDPTSettings {
     /// s = 1 and t = 1 strategies sample a fresh emitter / lens point (next-event estimation)
     /// instead of reusing the subpaths' endpoints.
     bool sample_direct = true;
+    /// Also produce one image per (s, t) strategy, weighted by its MIS weight, so that the
+    /// strategy images sum to the main image (pbrt-v4's visualizeStrategies; not a Mitsuba 0.6
+    /// parameter). Strategies of paths up to StrategyImageMaxDepth edges (or maxDepth if
+    /// smaller) get images; the command line writes them beside the output as
+    /// "<output stem>_s<S>_t<T>.exr" (S light vertices, T camera vertices, path depth S+T-1).
+    bool visualize_strategies = false;
+    static constexpr int StrategyImageMaxDepth = 8;
+    /// Depth up to which strategy images are made (0: none).
+    int strategy_image_depth() const;
+    /// Index of strategy (s, t) among the strategy images, or -1.
+    int strategy_image_index(int s, int t) const;
 
     static BDPTSettings from_properties(const Properties &props);
 };
@@ -30,6 +41,8 @@ public:
     explicit BDPTIntegrator(const BDPTSettings &s) : m_settings(s) {}
     std::string to_string() const override;
     const BDPTSettings &settings() const { return m_settings; }
+    int layer_count() const override;
+    std::string layer_name(int layer) const override;
 
 protected:
     std::unique_ptr<TracerState> make_state(const Scene &scene) const override;
