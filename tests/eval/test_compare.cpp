@@ -209,6 +209,8 @@ TEST(CompareReport, JsonAndCsvMatchMetricsOfWrittenImages) {
         ASSERT_NE(fin, std::string::npos);
         // The final run of repetition 0 is the written image: its numbers, recomputed.
         EXPECT_DOUBLE_EQ(json_number_after(js, fin, "rel_mse"), relative_mse(img, ref));
+        EXPECT_DOUBLE_EQ(json_number_after(js, fin, "rel_mse_trimmed"),
+                         relative_mse_trimmed(img, ref));
         EXPECT_DOUBLE_EQ(json_number_after(js, fin, "mse"), mse(img, ref));
         EXPECT_DOUBLE_EQ(json_number_after(js, fin, "mae"), mae(img, ref));
         EXPECT_DOUBLE_EQ(json_number_after(js, fin, "mean_ratio"), mean_luminance_ratio(img, ref));
@@ -234,13 +236,14 @@ TEST(CompareReport, JsonAndCsvMatchMetricsOfWrittenImages) {
             const std::string tail = line.substr(q1 + 2);
             std::stringstream cells(tail);
             while (std::getline(cells, cell, ',')) f.push_back(cell);
-            ASSERT_EQ(f.size(), 12u) << line;
+            ASSERT_EQ(f.size(), 14u) << line;
             if (std::stod(f[1]) != 0.2) continue;
             found = true;
-            EXPECT_DOUBLE_EQ(std::stod(f[8]), relative_mse(img, ref));
-            EXPECT_DOUBLE_EQ(std::stod(f[10]), mae(img, ref));
-            EXPECT_DOUBLE_EQ(std::stod(f[11]), mean_luminance_ratio(img, ref));
-            EXPECT_EQ(std::stod(f[4]), samples);
+            EXPECT_DOUBLE_EQ(std::stod(f[9]), relative_mse(img, ref));
+            EXPECT_DOUBLE_EQ(std::stod(f[10]), relative_mse_trimmed(img, ref));
+            EXPECT_DOUBLE_EQ(std::stod(f[12]), mae(img, ref));
+            EXPECT_DOUBLE_EQ(std::stod(f[13]), mean_luminance_ratio(img, ref));
+            EXPECT_EQ(std::stod(f[5]), samples);
         }
         EXPECT_TRUE(found) << csv;
 
@@ -336,4 +339,35 @@ TEST(CompareReport, MakesTheReferenceWhenAsked) {
 
     o.make_reference = parse_integrator_configs("nosuchintegrator")[0];
     EXPECT_THROW(run_compare(o), SceneError);
+}
+
+TEST(CompareReport, EqualSampleBudgets) {
+    const TinyReport &t = tiny_report(); // for its scene and reference
+    CompareOptions o;
+    o.scene = (t.dir.parent_path() / "scene.xml").string();
+    o.reference = t.reference.string();
+    o.configs = parse_integrator_configs("path");
+    o.time = 0;
+    o.spp = 8;
+    o.snapshots = 2;
+    o.repeat = 2;
+    o.threads = 1;
+    o.quiet = true;
+    o.output_dir = test::temp_dir("eval_spp").string();
+    const CompareReport r = run_compare(o);
+    const auto &runs = r.results[0].runs;
+    ASSERT_EQ(runs.size(), 4u); // 2 repetitions x 2 snapshots
+    for (int rep = 0; rep < 2; ++rep) {
+        EXPECT_EQ(runs[2 * rep].budget_spp, 4u);
+        EXPECT_EQ(runs[2 * rep].samples, 4u * 256u);
+        EXPECT_EQ(runs[2 * rep + 1].budget_spp, 8u);
+        EXPECT_EQ(runs[2 * rep + 1].samples, 8u * 256u);
+    }
+    EXPECT_NE(runs[1].seed, runs[3].seed); // repetitions are independent
+    EXPECT_NE(runs[1].rel_mse, runs[3].rel_mse);
+    // The per-snapshot mean is the mean over the repetitions.
+    EXPECT_DOUBLE_EQ(r.results[0].mean_per_snapshot[1].rel_mse,
+                     0.5 * (runs[1].rel_mse + runs[3].rel_mse));
+    o.spp = 0;
+    EXPECT_THROW(run_compare(o), SceneError); // neither time nor samples
 }

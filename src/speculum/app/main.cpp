@@ -326,9 +326,10 @@ int main(int argc, char **argv) {
         "compare", "Equal-time comparison of integrators against a reference; HTML/JSON/CSV report");
     add_common(compare, compare_args);
     compare->add_option("--ref", cmp.reference, "Reference image (EXR)")->required();
+    cmp.time = 0;
     compare->add_option("--time", cmp.time, "Time budget per render (s)")
-        ->required()
         ->check(CLI::PositiveNumber);
+    compare->add_option("--spp", cmp.spp, "Samples per pixel per render (with or without --time)");
     compare->add_option("--integrators", cmp_integrators,
                         "Configurations 'path;bdpt maxDepth=5' (';' or ',' between them)")
         ->required();

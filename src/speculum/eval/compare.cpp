@@ -107,13 +107,16 @@ std::string csv_field(const std::string &s) {
 }
 
 std::string run_json(const RunMetrics &m) {
-    return fmt::format(
-        "{{\"repetition\": {}, \"budget_s\": {}, \"seconds\": {}, \"seed\": {}, \"samples\": {}, "
-        "\"spp\": {}, \"invalid_samples\": {}, \"nonfinite\": {}, \"rel_mse\": {}, \"mse\": {}, "
-        "\"mae\": {}, \"mean_ratio\": {}}}",
-        m.repetition, json_number(m.budget), json_number(m.seconds), m.seed, m.samples,
-        json_number(m.spp), m.invalid_samples, m.nonfinite, json_number(m.rel_mse),
-        json_number(m.mse), json_number(m.mae), json_number(m.mean_ratio));
+    return fmt::format("{{\"repetition\": {}, \"budget_s\": {}, \"budget_spp\": {}, \"seconds\": "
+                       "{}, \"seed\": {}, "
+                       "\"samples\": {}, \"spp\": {}, \"invalid_samples\": {}, \"nonfinite\": {}, "
+                       "\"rel_mse\": {}, "
+                       "\"rel_mse_trimmed\": {}, \"mse\": {}, "
+                       "\"mae\": {}, \"mean_ratio\": {}}}",
+                       m.repetition, json_number(m.budget), m.budget_spp, json_number(m.seconds),
+                       m.seed, m.samples, json_number(m.spp), m.invalid_samples, m.nonfinite,
+                       json_number(m.rel_mse), json_number(m.rel_mse_trimmed), json_number(m.mse),
+                       json_number(m.mae), json_number(m.mean_ratio));
 }
 
 /// The window of size w x h (a grid of half-window steps) with the largest summed finite
@@ -195,7 +198,10 @@ std::vector<IntegratorConfig> parse_integrator_configs(const std::string &spec) 
 }
 
 CompareReport run_compare(const CompareOptions &opts) {
-    if (!(opts.time > 0)) throw_scene_error({}, "compare: --time {} must be positive", opts.time);
+    if (!(opts.time >= 0) || !std::isfinite(opts.time))
+        throw_scene_error({}, "compare: --time {} must be positive", opts.time);
+    if (opts.time == 0 && opts.spp == 0)
+        throw_scene_error({}, "compare: give a time budget (--time) or samples per pixel (--spp)");
     if (opts.repeat < 1) throw_scene_error({}, "compare: --repeat {} must be >= 1", opts.repeat);
     if (opts.snapshots < 1)
         throw_scene_error({}, "compare: --snapshots {} must be >= 1", opts.snapshots);
@@ -233,6 +239,7 @@ CompareReport run_compare(const CompareOptions &opts) {
     rep.width = reference.width();
     rep.height = reference.height();
     rep.time = opts.time;
+    rep.spp = opts.spp;
     rep.repeat = opts.repeat;
     rep.snapshots = opts.snapshots;
     rep.threads = opts.threads;
@@ -264,6 +271,9 @@ CompareReport run_compare(const CompareOptions &opts) {
                 RenderOptions ro;
                 ro.seed = opts.seed + uint64_t(r) * 1000003u + uint64_t(k);
                 ro.time_limit = opts.time * double(k) / double(opts.snapshots);
+                if (opts.spp > 0)
+                    ro.spp =
+                        std::max<uint64_t>(1, opts.spp * uint64_t(k) / uint64_t(opts.snapshots));
                 ro.threads = opts.threads;
                 ro.progress = false;
                 RenderResult rr = scene->integrator()->render(*scene, ro);
@@ -277,6 +287,7 @@ CompareReport run_compare(const CompareOptions &opts) {
                 const ImageDifference d = compare_images(rr.image, reference);
                 RunMetrics m;
                 m.budget = ro.time_limit;
+                m.budget_spp = ro.spp;
                 m.seconds = rr.seconds;
                 m.repetition = r;
                 m.seed = ro.seed;
@@ -285,6 +296,7 @@ CompareReport run_compare(const CompareOptions &opts) {
                 m.invalid_samples = rr.invalid_samples;
                 m.nonfinite = d.nonfinite_x;
                 m.rel_mse = d.rel_mse;
+                m.rel_mse_trimmed = relative_mse_trimmed(rr.image, reference);
                 m.mse = d.mse;
                 m.mae = d.mae;
                 m.mean_ratio = d.mean_luminance_ratio;
@@ -298,6 +310,7 @@ CompareReport run_compare(const CompareOptions &opts) {
         for (int k = 0; k < opts.snapshots; ++k) {
             RunMetrics mean;
             mean.budget = res.runs[size_t(k)].budget;
+            mean.budget_spp = res.runs[size_t(k)].budget_spp;
             mean.repetition = -1;
             for (int r = 0; r < opts.repeat; ++r) {
                 const RunMetrics &m = res.runs[size_t(r) * opts.snapshots + k];
@@ -307,6 +320,7 @@ CompareReport run_compare(const CompareOptions &opts) {
                 mean.invalid_samples += m.invalid_samples;
                 mean.nonfinite += m.nonfinite;
                 mean.rel_mse += m.rel_mse / opts.repeat;
+                mean.rel_mse_trimmed += m.rel_mse_trimmed / opts.repeat;
                 mean.mse += m.mse / opts.repeat;
                 mean.mae += m.mae / opts.repeat;
                 mean.mean_ratio += m.mean_ratio / opts.repeat;
@@ -355,8 +369,9 @@ void write_report_data(const CompareReport &rep, const std::string &dir_name) {
     js << "{\n  \"scene\": " << json_string(rep.scene)
        << ",\n  \"reference\": " << json_string(rep.reference) << ",\n  \"width\": " << rep.width
        << ", \"height\": " << rep.height << ",\n  \"time_s\": " << json_number(rep.time)
-       << ", \"repeat\": " << rep.repeat << ", \"snapshots\": " << rep.snapshots
-       << ", \"threads\": " << rep.threads << ",\n  \"rel_mse_eps\": " << json_number(k_rel_mse_eps)
+       << ", \"spp\": " << rep.spp << ", \"repeat\": " << rep.repeat
+       << ", \"snapshots\": " << rep.snapshots << ", \"threads\": " << rep.threads
+       << ",\n  \"rel_mse_eps\": " << json_number(k_rel_mse_eps)
        << ",\n  \"reference_made_by\": " << json_string(rep.reference_made_by)
        << ",\n  \"fallbacks\": [";
     for (size_t i = 0; i < rep.fallbacks.size(); ++i)
@@ -390,16 +405,17 @@ void write_report_data(const CompareReport &rep, const std::string &dir_name) {
         throw_scene_error({}, "compare: cannot write {}", (dir / "results.json").string());
 
     std::ostringstream csv;
-    csv << "config,integrator,repetition,budget_s,seconds,seed,samples,spp,invalid_samples,"
-           "nonfinite,rel_mse,mse,mae,mean_ratio\n";
+    csv << "config,integrator,repetition,budget_s,budget_spp,seconds,seed,samples,spp,"
+           "invalid_samples,nonfinite,rel_mse,rel_mse_trimmed,mse,mae,mean_ratio\n";
     for (const ConfigResult &c : rep.results)
         for (const RunMetrics &m : c.runs)
             csv << csv_field(c.config.label()) << "," << csv_field(c.integrator) << ","
-                << m.repetition << "," << fmt::format("{}", m.budget) << ","
+                << m.repetition << "," << fmt::format("{}", m.budget) << "," << m.budget_spp << ","
                 << fmt::format("{}", m.seconds) << "," << m.seed << "," << m.samples << ","
                 << fmt::format("{}", m.spp) << "," << m.invalid_samples << "," << m.nonfinite << ","
-                << fmt::format("{}", m.rel_mse) << "," << fmt::format("{}", m.mse) << ","
-                << fmt::format("{}", m.mae) << "," << fmt::format("{}", m.mean_ratio) << "\n";
+                << fmt::format("{}", m.rel_mse) << "," << fmt::format("{}", m.rel_mse_trimmed)
+                << "," << fmt::format("{}", m.mse) << "," << fmt::format("{}", m.mae) << ","
+                << fmt::format("{}", m.mean_ratio) << "\n";
     std::ofstream csv_file(dir / "results.csv");
     csv_file << csv.str();
     if (!csv_file.flush())

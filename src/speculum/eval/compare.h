@@ -48,8 +48,11 @@ struct CompareOptions {
     double reference_time = 60;
     uint64_t reference_spp = 0;
     std::vector<IntegratorConfig> configs;
-    /// Wall-clock budget T per final render, in seconds (> 0).
+    /// Wall-clock budget T per final render, in seconds (0: none; then `spp` must be set).
     double time = 10;
+    /// Samples per pixel S per final render (0: as many as the time allows). With both, a
+    /// render stops at whichever comes first; snapshot k uses S * k / K (at least 1).
+    uint64_t spp = 0;
     /// Independent repetitions (different seeds) of every measurement (>= 1).
     int repeat = 1;
     /// Number K of points on the error-versus-time curve (>= 1; 1: only the final render).
@@ -62,8 +65,9 @@ struct CompareOptions {
 
 /// Error of one render against the reference.
 struct RunMetrics {
-    double budget = 0;  ///< requested time budget (s)
-    double seconds = 0; ///< wall time the render reported (s)
+    double budget = 0;       ///< requested time budget (s; 0 = none)
+    uint64_t budget_spp = 0; ///< requested samples per pixel (0 = none)
+    double seconds = 0;      ///< wall time the render reported (s)
     int repetition = 0;
     uint64_t seed = 0;
     uint64_t samples = 0;
@@ -71,6 +75,8 @@ struct RunMetrics {
     uint64_t invalid_samples = 0;
     size_t nonfinite = 0; ///< NaN/Inf channel values in the image
     double rel_mse = 0, mse = 0, mae = 0, mean_ratio = 0;
+    /// relMSE without the largest 0.1% of the per-value terms (robust to a few fireflies).
+    double rel_mse_trimmed = 0;
 };
 
 struct ConfigResult {
@@ -88,6 +94,7 @@ struct CompareReport {
     std::string scene, reference;
     int width = 0, height = 0;
     double time = 0;
+    uint64_t spp = 0;
     int repeat = 1, snapshots = 1, threads = 0;
     /// The crop shown side by side: [x, x + w) x [y, y + h).
     int crop_x = 0, crop_y = 0, crop_w = 0, crop_h = 0;

@@ -204,7 +204,11 @@ std::string report_html(const CompareReport &rep) {
       << "</style></head><body>\n";
     h << "<h1>Equal-time comparison: " << html_escape(rep.scene) << "</h1>\n";
     h << "<p>Reference <code>" << html_escape(rep.reference) << "</code> (" << rep.width << "x"
-      << rep.height << "). Budget " << num(rep.time) << " s per render, " << rep.repeat
+      << rep.height
+      << "). Budget per render: " << (rep.time > 0 ? num(rep.time) + " s" : std::string())
+      << (rep.time > 0 && rep.spp > 0 ? " or " : "")
+      << (rep.spp > 0 ? std::to_string(rep.spp) + " spp" : std::string())
+      << (rep.time > 0 && rep.spp > 0 ? ", whichever comes first" : "") << "; " << rep.repeat
       << " repetition(s), threads " << (rep.threads > 0 ? std::to_string(rep.threads) : "all")
       << ". The curves come from " << rep.snapshots
       << " separate renders per repetition with budgets t<sub>k</sub> = T&middot;k/"
@@ -230,7 +234,8 @@ std::string report_html(const CompareReport &rep) {
     // --- Table of the final budget -------------------------------------------------------
     h << "<h2>At the full budget (mean over repetitions)</h2>\n<table><tr><th>configuration</th>"
          "<th>integrator</th><th>time (s)</th><th>spp</th><th>relMSE</th><th>MAE</th>"
-         "<th>mean ratio</th><th>invalid samples</th><th>NaN/Inf values</th></tr>\n";
+         "<th>relMSE, 0.1% trimmed</th><th>mean ratio</th><th>invalid samples</th><th>NaN/Inf "
+         "values</th></tr>\n";
     for (const ConfigResult &c : rep.results) {
         const RunMetrics &m = c.mean_per_snapshot.back();
         h << "<tr><td>" << html_escape(c.config.label()) << "</td><td>" << html_escape(c.integrator)
