@@ -285,6 +285,22 @@ TEST(CompareReport, EveryReferencedFileExists) {
     EXPECT_GE(links, 2u); // results.json, results.csv (and the EXRs)
     EXPECT_EQ(count_of(html, "<svg class=\"plot\""), 2u);
     EXPECT_NE(html.find("id=\"report-status\""), std::string::npos);
+    // The table of final numbers: every row has as many cells as the header.
+    const size_t t0 = html.find("<table>"), t1 = html.find("</table>");
+    ASSERT_NE(t0, std::string::npos);
+    const std::string table = html.substr(t0, t1 - t0);
+    std::stringstream rows(table);
+    std::string row;
+    const size_t columns = count_of(table.substr(0, table.find("</tr>")), "<th>");
+    EXPECT_EQ(columns, 10u);
+    size_t data_rows = 0;
+    for (size_t p = table.find("<tr><td>"); p != std::string::npos;
+         p = table.find("<tr><td>", p + 1)) {
+        const std::string r = table.substr(p, table.find("</tr>", p) - p);
+        EXPECT_EQ(count_of(r, "<td"), columns) << r;
+        ++data_rows;
+    }
+    EXPECT_EQ(data_rows, 2u);
 }
 
 TEST(CompareReport, OpensInHeadlessChromium) {

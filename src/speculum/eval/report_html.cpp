@@ -213,6 +213,8 @@ std::string report_html(const CompareReport &rep) {
       << ". The curves come from " << rep.snapshots
       << " separate renders per repetition with budgets t<sub>k</sub> = T&middot;k/"
       << rep.snapshots
+      << (rep.spp > 0 ? fmt::format(" and S&middot;k/{} samples per pixel", rep.snapshots)
+                      : std::string())
       << "; each point is the mean over repetitions. relMSE = mean of (x &minus; ref)&sup2; / "
          "(ref&sup2; + "
       << num(k_rel_mse_eps)
@@ -241,8 +243,9 @@ std::string report_html(const CompareReport &rep) {
         h << "<tr><td>" << html_escape(c.config.label()) << "</td><td>" << html_escape(c.integrator)
           << "</td><td class=\"n\">" << num(m.seconds) << "</td><td class=\"n\">" << num(m.spp)
           << "</td><td class=\"n\">" << num(m.rel_mse) << "</td><td class=\"n\">" << num(m.mae)
-          << "</td><td class=\"n\">" << num(m.mean_ratio) << "</td><td class=\"n\">"
-          << m.invalid_samples << "</td><td class=\"n\">" << m.nonfinite << "</td></tr>\n";
+          << "</td><td class=\"n\">" << num(m.rel_mse_trimmed) << "</td><td class=\"n\">"
+          << num(m.mean_ratio) << "</td><td class=\"n\">" << m.invalid_samples
+          << "</td><td class=\"n\">" << m.nonfinite << "</td></tr>\n";
     }
     h << "</table>\n";
 
