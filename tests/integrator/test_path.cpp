@@ -160,3 +160,23 @@ TEST(PathReference, CornellBoxMatchesMitsuba) {
     EXPECT_LT(d.rel_mse, 2 * 0.001322 * 64.0 / 16.0);
     EXPECT_EQ(d.nonfinite_x, 0u);
 }
+
+TEST(TimeBudget, EvenATinyBudgetRendersEveryPixel) {
+    // The budget never cuts the first pass short: no block may stay black (a black block is a
+    // biased image, not an image of what was done). The furnace is bright everywhere, so every
+    // pixel of a camera-path estimator is positive after one pass. (Not ptracer: a light
+    // tracer's pixel may receive no splat in a few samples, legitimately.)
+    for (const char *integrator : {"path", "bdpt"}) {
+        LoadOptions lo;
+        lo.integrator_type = integrator;
+        auto scene = load_scene_string(furnace_scene(0.5, 3, 64), "furnace.xml", lo);
+        RenderOptions opts;
+        opts.time_limit = 1e-9;
+        opts.progress = false;
+        const RenderResult r = scene->integrator()->render(*scene, opts);
+        EXPECT_TRUE(r.time_limited) << integrator;
+        for (int y = 0; y < r.image.height(); ++y)
+            for (int x = 0; x < r.image.width(); ++x)
+                ASSERT_GT(r.image.rgb(x, y).average(), 0) << integrator << " pixel " << x << ", " << y;
+    }
+}

@@ -75,6 +75,10 @@ RenderResult SamplingIntegrator::render(const Scene &scene, const RenderOptions 
         if (opts.time_limit > 0 && elapsed() >= opts.time_limit) out_of_time = true;
         return out_of_time.load();
     };
+    // The time budget never interrupts the first pass: an image where blocks the render has
+    // not reached yet are black would not be an image of what was done (it would be biased).
+    // Cancellation (Ctrl-C) still stops at once.
+    auto cancelled = [&] { return opts.cancel && opts.cancel->load(); };
 
     RenderResult result;
     std::atomic<uint64_t> samples{0}, invalid{0};
@@ -103,12 +107,13 @@ RenderResult SamplingIntegrator::render(const Scene &scene, const RenderOptions 
     const int threads = opts.threads > 0 ? opts.threads : tbb::this_task_arena::max_concurrency();
     tbb::task_arena arena(threads);
     std::vector<char> done(blocks.size());
-    for (uint64_t pass = first_pass; pass < passes && !should_stop(); ++pass) {
+    for (uint64_t pass = first_pass;
+         pass < passes && (pass == first_pass ? !cancelled() : !should_stop()); ++pass) {
         const uint64_t first = pass * per_pass, count = std::min(per_pass, spp - first);
         std::fill(done.begin(), done.end(), 0);
         arena.execute([&] {
             tbb::parallel_for(size_t(0), blocks.size(), [&](size_t b) {
-                if (should_stop()) return;
+                if (pass > first_pass ? should_stop() : cancelled()) return;
                 ImageBlock &block = blocks[b];
                 block.clear();
                 auto sampler = sensor.sampler().clone();

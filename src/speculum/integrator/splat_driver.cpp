@@ -131,11 +131,15 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
         if (opts.time_limit > 0 && elapsed() >= opts.time_limit) out_of_time = true;
         return out_of_time.load();
     };
+    // The time budget never interrupts the first pass: an image where blocks the render has
+    // not reached yet are black would not be an image of what was done (it would be biased).
+    // Cancellation (Ctrl-C) still stops at once.
+    auto cancelled = [&] { return opts.cancel && opts.cancel->load(); };
 
     std::atomic<uint64_t> samples{0}, invalid{0};
     const int threads = opts.threads > 0 ? opts.threads : tbb::this_task_arena::max_concurrency();
     tbb::task_arena arena(threads);
-    for (uint64_t pass = 0; pass < passes && !should_stop(); ++pass) {
+    for (uint64_t pass = 0; pass < passes && (pass == 0 ? !cancelled() : !should_stop()); ++pass) {
         const uint64_t first = pass * per_pass, count = std::min(per_pass, spp - first);
         arena.execute([&] {
             tbb::parallel_for(size_t(0), work.size(), [&](size_t b) {
@@ -143,7 +147,7 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
                 w.done = false;
                 w.splats.clear();
                 w.layer_splats.clear();
-                if (should_stop()) return;
+                if (pass > 0 ? should_stop() : cancelled()) return;
                 w.block.clear();
                 for (ImageBlock &lb : w.layer_blocks) lb.clear();
                 auto sampler = sensor.sampler().clone();
