@@ -175,8 +175,12 @@ std::string glass_mesh_scene(const std::string &integ, int w = 32, int h = 32) {
                        obj);
 }
 
-/// A diffuse sphere on a diffuse plane, seen from above, lit by `emitter` (an infinite one).
-std::string outdoor_scene(const std::string &integ, int w, int h, const std::string &emitter) {
+/// A diffuse sphere on a diffuse plane, seen from above, with a glossy sphere and (`smooth`) a
+/// smooth plastic one, lit by `emitter` (an infinite one). Under a directional light the smooth
+/// coating is left out: its caustics of a delta light are out of the path tracer's reach, and its
+/// mirror image out of light tracing's.
+std::string outdoor_scene(const std::string &integ, int w, int h, const std::string &emitter,
+                          bool smooth = true) {
     return header(integ, w, h, "", "perspective", "0, 1.6, -3.0", "0, -0.3, 0") + R"(
   <shape type="rectangle"><transform name="toWorld"><scale x="2" y="2"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
     <bsdf type="diffuse"><rgb name="reflectance" value="0.6, 0.6, 0.6"/></bsdf></shape>
@@ -184,9 +188,10 @@ std::string outdoor_scene(const std::string &integ, int w, int h, const std::str
     <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.5, 0.3"/></bsdf></shape>
   <shape type="sphere"><point name="center" x="-0.8" y="-0.8" z="-0.5"/><float name="radius" value="0.2"/>
     <bsdf type="roughplastic"><float name="alpha" value="0.15"/><rgb name="diffuseReflectance" value="0.2, 0.3, 0.6"/></bsdf></shape>
+)" + std::string(smooth ? R"(
   <shape type="sphere"><point name="center" x="0.75" y="-0.7" z="-0.6"/><float name="radius" value="0.3"/>
     <bsdf type="plastic"><boolean name="nonlinear" value="true"/><rgb name="diffuseReflectance" value="0.9, 0.9, 0.9"/></bsdf></shape>
-)" + emitter + "\n</scene>";
+)" : "") + emitter + "\n</scene>";
 }
 
 std::string constant_scene(const std::string &integ, int w = 32, int h = 32) {
@@ -219,7 +224,8 @@ std::string envmap_scene(const std::string &integ, int w = 32, int h = 32) {
 std::string directional_scene(const std::string &integ, int w = 32, int h = 32) {
     return outdoor_scene(integ, w, h,
                          R"(<emitter type="directional"><vector name="direction" x="0.4" y="-1" z="0.5"/>
-    <rgb name="irradiance" value="3, 3, 2.5"/></emitter>)");
+    <rgb name="irradiance" value="3, 3, 2.5"/></emitter>)",
+                         false);
 }
 
 using SceneFn = std::string (*)(const std::string &, int, int);
@@ -426,6 +432,15 @@ TEST(LongAgreement, CoarseShadingNormals) {
 }
 TEST(LongAgreement, ShadingNormalsGlassMesh) {
     check_scene(glass_mesh_scene, 14000, 8, Long, false, 64, 48);
+}
+TEST(LongAgreement, ConstantEnvironment) {
+    check_scene(constant_scene, 18000, -1, Long, false, 64, 48);
+}
+TEST(LongAgreement, EnvironmentMap) {
+    check_scene(envmap_scene, 19000, 8, Long, false, 64, 48);
+}
+TEST(LongAgreement, DirectionalLight) {
+    check_scene(directional_scene, 20000, -1, Long, true, 64, 48);
 }
 
 // The bdpt options change the strategies, not the answer.
