@@ -2,6 +2,7 @@
 #include "speculum/core/error.h"
 #include "speculum/core/log.h"
 #include "speculum/core/progress.h"
+#include "speculum/core/tsan.h"
 #include "speculum/scene/scene.h"
 
 #include <fmt/format.h>
@@ -111,8 +112,11 @@ RenderResult SamplingIntegrator::render(const Scene &scene, const RenderOptions 
          pass < passes && (pass == first_pass ? !cancelled() : !should_stop()); ++pass) {
         const uint64_t first = pass * per_pass, count = std::min(per_pass, spp - first);
         std::fill(done.begin(), done.end(), 0);
+        ForkJoin fork_join; // TSan: the loop's spawn and wait edges (core/tsan.h)
+        fork_join.fork();
         arena.execute([&] {
             tbb::parallel_for(size_t(0), blocks.size(), [&](size_t b) {
+                const ForkJoin::Iteration tsan_iteration;
                 if (pass > first_pass ? should_stop() : cancelled()) return;
                 ImageBlock &block = blocks[b];
                 block.clear();
@@ -142,6 +146,7 @@ RenderResult SamplingIntegrator::render(const Scene &scene, const RenderOptions 
                 progress.add(n);
             });
         });
+        fork_join.join();
         // Merge in block order: the sum is independent of thread scheduling.
         const bool complete = std::all_of(done.begin(), done.end(), [](char d) { return d; });
         if (!complete && opts.on_checkpoint) boundary = film.pixel_sums();

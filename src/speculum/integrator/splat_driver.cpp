@@ -1,6 +1,7 @@
 #include "speculum/integrator/splat_driver.h"
 #include "speculum/core/log.h"
 #include "speculum/core/progress.h"
+#include "speculum/core/tsan.h"
 #include "speculum/scene/scene.h"
 
 #include <tbb/parallel_for.h>
@@ -141,8 +142,11 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
     tbb::task_arena arena(threads);
     for (uint64_t pass = 0; pass < passes && (pass == 0 ? !cancelled() : !should_stop()); ++pass) {
         const uint64_t first = pass * per_pass, count = std::min(per_pass, spp - first);
+        ForkJoin fork_join; // TSan: the loop's spawn and wait edges (core/tsan.h)
+        fork_join.fork();
         arena.execute([&] {
             tbb::parallel_for(size_t(0), work.size(), [&](size_t b) {
+                const ForkJoin::Iteration tsan_iteration;
                 Work &w = work[b];
                 w.done = false;
                 w.splats.clear();
@@ -170,6 +174,7 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
                 progress.add(n);
             });
         });
+        fork_join.join();
         // Merge in block order: the sums do not depend on thread scheduling.
         for (Work &w : work)
             if (w.done) {
