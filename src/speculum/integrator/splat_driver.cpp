@@ -88,7 +88,9 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
                             Vec2i(std::min(BlockSize, size.x - x), std::min(BlockSize, size.y - y)),
                             &film.filter()),
                  {},
-                 false});
+                 false,
+                 {},
+                 {}});
     // --- Layers: per block an ImageBlock each; merged like Film::put_block ----------------
     const int layers = layer_count();
     struct LayerFilm {
