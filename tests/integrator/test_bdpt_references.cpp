@@ -10,59 +10,22 @@
 // give 0.0041-0.0045. That event is part of the correct estimator (the path tracer samples it
 // the same way), so the test states its seed rather than hiding the outlier.
 
-#include "speculum/image/metrics.h"
-#include "speculum/integrator/integrator.h"
-#include "speculum/scene/loader.h"
-#include "speculum/scene/scene.h"
-#include "support/paths.h"
+#include "support/reference_check.h"
 
 #include <gtest/gtest.h>
 
 using namespace speculum;
+using test::ReferenceCase;
 
 namespace {
 
-struct BDPTReference {
-    const char *scene;
-    int max_depth;
-    Vec2i size;
-    double mitsuba_bdpt_rel_mse_64; // Mitsuba 0.6's own 64-spp BDPT relMSE against the reference
-};
+// Mitsuba 0.6's own 64-spp BDPT relMSE figures.
+const ReferenceCase cornell{"cornell-box", 65, {256, 256}, 0.0005201};
+const ReferenceCase veach_bidir{"veach-bidir", 7, {256, 256}, 0.003261};
+const ReferenceCase veach_mis{"veach-mis", 5, {320, 180}, 0.001714};
 
-const BDPTReference cornell{"cornell-box", 65, {256, 256}, 0.0005201};
-const BDPTReference veach_bidir{"veach-bidir", 7, {256, 256}, 0.003261};
-const BDPTReference veach_mis{"veach-mis", 5, {320, 180}, 0.001714};
-
-void check_bdpt_reference(const BDPTReference &ref, uint64_t spp) {
-    const auto scenes = test::shared_scenes_dir();
-    const auto refs = test::shared_refs_dir();
-    if (!scenes || !refs) GTEST_SKIP() << "../shared not present";
-    LoadOptions lo;
-    lo.film_size = ref.size;
-    lo.integrator_type = "bdpt";
-    lo.integrator_params = {{"maxDepth", std::to_string(ref.max_depth)}};
-    auto scene = load_scene(*scenes / ref.scene / "scene.xml", lo);
-    if (!scene->stats().fallbacks.empty()) {
-        std::string missing;
-        for (auto &[k, n] : scene->stats().fallbacks) missing += " " + k;
-        GTEST_SKIP() << ref.scene << " needs plugins not implemented yet:" << missing;
-    }
-    RenderOptions opts;
-    opts.spp = spp;
-    opts.seed = 1;
-    opts.progress = false;
-    const RenderResult r = scene->integrator()->render(*scene, opts);
-    const Image img = read_image((*refs / (std::string(ref.scene) + ".exr")).string());
-    const ImageDifference d = compare_images(r.image, img);
-    const double bar = 2 * ref.mitsuba_bdpt_rel_mse_64 * 64.0 / double(spp);
-    ::testing::Test::RecordProperty("rel_mse", std::to_string(d.rel_mse));
-    ::testing::Test::RecordProperty("mean_ratio", std::to_string(d.mean_luminance_ratio));
-    std::printf("bdpt %s at %llu spp: relMSE %.6f (bar %.6f), mean ratio %.5f, %.1f s\n", ref.scene,
-                (unsigned long long)spp, d.rel_mse, bar, d.mean_luminance_ratio, r.seconds);
-    EXPECT_NEAR(d.mean_luminance_ratio, 1.0, 0.03) << ref.scene;
-    EXPECT_LT(d.rel_mse, bar) << ref.scene;
-    EXPECT_EQ(d.nonfinite_x, 0u);
-    EXPECT_EQ(r.invalid_samples, 0u);
+void check_bdpt_reference(const ReferenceCase &ref, uint64_t spp) {
+    test::check_reference("bdpt", ref, spp, /*seed=*/1);
 }
 
 } // namespace

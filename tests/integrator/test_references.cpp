@@ -4,59 +4,22 @@
 // 64 / spp (variance-dominated error); the Long* tests run the full 64 spp. Scenes whose
 // plugins are not all implemented yet are skipped, naming the missing plugins.
 
-#include "speculum/image/metrics.h"
-#include "speculum/integrator/integrator.h"
-#include "speculum/scene/loader.h"
-#include "support/paths.h"
+#include "support/reference_check.h"
 
 #include <gtest/gtest.h>
 
 using namespace speculum;
+using test::ReferenceCase;
 
 namespace {
 
-struct Reference {
-    const char *scene;
-    int max_depth;
-    Vec2i size;
-    double mitsuba_rel_mse_64; // Mitsuba 0.6's own 64-spp relMSE against the reference
-};
+// Mitsuba 0.6's own 64-spp path-tracer relMSE figures.
+const ReferenceCase cornell{"cornell-box", 65, {256, 256}, 0.001322};
+const ReferenceCase veach_mis{"veach-mis", 5, {320, 180}, 0.003375};
+const ReferenceCase teapot{"teapot", 65, {320, 180}, 0.007167};
+const ReferenceCase dining{"dining-room", 65, {320, 180}, 0.02522};
 
-const Reference cornell{"cornell-box", 65, {256, 256}, 0.001322};
-const Reference veach_mis{"veach-mis", 5, {320, 180}, 0.003375};
-const Reference teapot{"teapot", 65, {320, 180}, 0.007167};
-const Reference dining{"dining-room", 65, {320, 180}, 0.02522};
-
-void check_reference(const Reference &ref, uint64_t spp) {
-    const auto scenes = test::shared_scenes_dir();
-    const auto refs = test::shared_refs_dir();
-    if (!scenes || !refs) GTEST_SKIP() << "../shared not present";
-    LoadOptions lo;
-    lo.film_size = ref.size;
-    lo.integrator_type = "path";
-    lo.integrator_params = {{"maxDepth", std::to_string(ref.max_depth)}};
-    auto scene = load_scene(*scenes / ref.scene / "scene.xml", lo);
-    if (!scene->stats().fallbacks.empty()) {
-        std::string missing;
-        for (auto &[k, n] : scene->stats().fallbacks) missing += " " + k;
-        GTEST_SKIP() << ref.scene << " needs plugins not implemented yet:" << missing;
-    }
-    RenderOptions opts;
-    opts.spp = spp;
-    opts.progress = false;
-    const RenderResult r = scene->integrator()->render(*scene, opts);
-    const Image img = read_image((*refs / (std::string(ref.scene) + ".exr")).string());
-    const ImageDifference d = compare_images(r.image, img);
-    const double bar = 2 * ref.mitsuba_rel_mse_64 * 64.0 / double(spp);
-    ::testing::Test::RecordProperty("rel_mse", std::to_string(d.rel_mse));
-    ::testing::Test::RecordProperty("mean_ratio", std::to_string(d.mean_luminance_ratio));
-    std::printf("%s at %llu spp: relMSE %.6f (bar %.6f), mean ratio %.5f\n", ref.scene,
-                (unsigned long long)spp, d.rel_mse, bar, d.mean_luminance_ratio);
-    EXPECT_NEAR(d.mean_luminance_ratio, 1.0, 0.03) << ref.scene;
-    EXPECT_LT(d.rel_mse, bar) << ref.scene;
-    EXPECT_EQ(d.nonfinite_x, 0u);
-    EXPECT_EQ(r.invalid_samples, 0u);
-}
+void check_reference(const ReferenceCase &ref, uint64_t spp) { test::check_reference("path", ref, spp); }
 
 } // namespace
 
