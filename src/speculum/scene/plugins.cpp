@@ -346,14 +346,14 @@ const std::vector<PluginEntry> &plugin_table(ObjectKind kind) {
         entry("hammersley", [](const Properties &p, const PluginContext &) { return make_sampler(p, "hammersley"); }),
         entry("stratified", [](const Properties &p, const PluginContext &) { return make_sampler(p, "stratified"); }),
     };
-    static const std::vector<PluginEntry> integrators = {
+    static const std::vector<PluginEntry> integrators = joined({{
         entry("path", [](const Properties &p, const PluginContext &) -> ObjectPtr {
             return std::make_shared<PathTracer>(PathTracerSettings::from_properties(p)); }),
         entry("ptracer", [](const Properties &p, const PluginContext &) -> ObjectPtr {
             return std::make_shared<ParticleTracer>(ParticleTracerSettings::from_properties(p)); }),
         entry("bdpt", [](const Properties &p, const PluginContext &) -> ObjectPtr {
             return std::make_shared<BDPTIntegrator>(BDPTSettings::from_properties(p)); }),
-    };
+    }, pssmlt_plugins(), path_mcmc_plugins()});
     static const std::vector<PluginEntry> none;
     switch (kind) {
     case ObjectKind::Shape: return shapes;

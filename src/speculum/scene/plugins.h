@@ -43,6 +43,8 @@ std::vector<PluginEntry> misc_bsdf_plugins();       // bsdf/plugins_misc.cpp
 std::vector<PluginEntry> texture_plugins();         // texture/plugins_texture.cpp
 std::vector<PluginEntry> emitter_plugins();         // emitter/plugins_emitter.cpp
 std::vector<PluginEntry> sunsky_plugins();          // emitter/plugins_sunsky.cpp
+std::vector<PluginEntry> pssmlt_plugins();          // integrator/pssmlt/plugins_pssmlt.cpp
+std::vector<PluginEntry> path_mcmc_plugins();       // integrator/plugins_path_mcmc.cpp (mlt, erpt)
 
 /// The table of implemented plugins of a kind.
 const std::vector<PluginEntry> &plugin_table(ObjectKind kind);
