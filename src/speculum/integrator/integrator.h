@@ -59,6 +59,9 @@ struct RenderResult {
     /// strategy), each with a name suffix; the command line writes them next to the output as
     /// "<output stem>_<name>.exr".
     std::vector<std::pair<std::string, Image>> aux_images;
+    /// Health counters an integrator exposes (name, value), e.g. "mlt.bidirectional.acceptance"
+    /// or "erpt.chains"; printed after the render and listed in `speculum compare` reports.
+    std::vector<std::pair<std::string, double>> stats;
 };
 
 class Integrator : public Object {
