@@ -1,0 +1,335 @@
+// The agreement suite's scenes and statistics (see agreement.h).
+
+#include "support/agreement.h"
+
+#include "speculum/image/image.h"
+#include "speculum/scene/loader.h"
+#include "speculum/scene/scene.h"
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+namespace speculum::test {
+
+// --- Scenes -----------------------------------------------------------------------------------
+
+std::string header(const std::string &integrator, int w, int h, const std::string &sensor_extra,
+                   const std::string &sensor_type,
+                   const std::string &origin,
+                   const std::string &target) {
+    return fmt::format(R"(<scene version="0.6.0">
+  {0}
+  <sensor type="{4}">
+    <float name="fov" value="45"/>{3}
+    <transform name="toWorld"><lookat origin="{5}" target="{6}" up="0, 1, 0"/></transform>
+    <sampler type="independent"><integer name="sampleCount" value="4"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="{1}"/><integer name="height" value="{2}"/>
+      <rfilter type="box"/></film>
+  </sensor>
+)",
+                       integrator, w, h, sensor_extra, sensor_type, origin, target);
+}
+
+/// An open-fronted box [-1, 1]^3 with coloured diffuse walls.
+std::string box_walls() {
+    return R"(
+  <shape type="rectangle"><transform name="toWorld"><rotate x="1" angle="-90"/><translate y="-1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.7, 0.7"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><rotate x="1" angle="90"/><translate y="1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.7, 0.7"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><rotate y="1" angle="180"/><translate z="1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.6, 0.6, 0.6"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><rotate y="1" angle="90"/><translate x="-1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.2, 0.2"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><rotate y="1" angle="-90"/><translate x="1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.2, 0.7, 0.2"/></bsdf></shape>
+)";
+}
+
+std::string area_light(double size, double radiance) {
+    return fmt::format(R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="{0}" y="{0}"/><rotate x="1" angle="90"/><translate y="0.99"/></transform>
+    <emitter type="area"><rgb name="radiance" value="{1}, {1}, {1}"/></emitter></shape>
+)",
+                       size, radiance);
+}
+
+std::string cornell_scene(const std::string &integ, int w, int h) {
+    return header(integ, w, h, "") + box_walls() + area_light() + R"(
+  <shape type="sphere"><point name="center" x="-0.35" y="-0.6" z="0.2"/><float name="radius" value="0.4"/>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.8, 0.5"/></bsdf></shape>
+</scene>)";
+}
+
+std::string point_light_scene(const std::string &integ, int w, int h) {
+    return header(integ, w, h, "") + box_walls() + R"(
+  <emitter type="point"><point name="position" x="0.3" y="0.7" z="0"/><rgb name="intensity" value="3, 3, 3"/></emitter>
+  <shape type="sphere"><point name="center" x="-0.3" y="-0.55" z="0.1"/><float name="radius" value="0.45"/>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.5, 0.6, 0.8"/></bsdf></shape>
+</scene>)";
+}
+
+std::string glass_scene(const std::string &integ, int w, int h) {
+    return header(integ, w, h, "", "perspective", "0, 1.2, -3.2", "0, -0.5, 0") + R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="3" y="3"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.6, 0.6, 0.6"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0" y="-0.45" z="0"/><float name="radius" value="0.55"/>
+    <bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.5" y="0.5"/><rotate x="1" angle="90"/><translate x="0.2" y="1.6" z="0.1"/></transform>
+    <emitter type="area"><rgb name="radiance" value="10, 10, 10"/></emitter></shape>
+</scene>)";
+}
+
+std::string glossy_scene(const std::string &integ, int w, int h) {
+    return header(integ, w, h, "") + box_walls() + area_light() + R"(
+  <shape type="sphere"><point name="center" x="-0.45" y="-0.6" z="0.25"/><float name="radius" value="0.4"/>
+    <bsdf type="roughconductor"><string name="material" value="Au"/><float name="alpha" value="0.15"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0.45" y="-0.6" z="-0.1"/><float name="radius" value="0.4"/>
+    <bsdf type="roughplastic"><float name="alpha" value="0.1"/><rgb name="diffuseReflectance" value="0.2, 0.3, 0.6"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0.5" y="0.3" z="0.5"/><float name="radius" value="0.08"/>
+    <emitter type="area"><rgb name="radiance" value="20, 15, 10"/></emitter></shape>
+</scene>)";
+}
+
+std::string thinlens_scene(const std::string &integ, int w, int h) {
+    return header(
+               integ, w, h,
+               R"(<float name="apertureRadius" value="0.15"/><float name="focusDistance" value="3.2"/>)",
+               "thinlens") +
+           box_walls() + area_light() + R"(
+  <shape type="sphere"><point name="center" x="0.3" y="-0.5" z="-0.4"/><float name="radius" value="0.4"/>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.8, 0.8"/></bsdf></shape>
+</scene>)";
+}
+
+/// A coarse UV sphere as an OBJ with vertex normals: shading normals differ from the facets.
+std::string write_sphere_obj(int nu, int nv) {
+    const auto path = std::filesystem::temp_directory_path() /
+                      fmt::format("speculum_agreement_sphere_{}_{}.obj", nu, nv);
+    std::ofstream f(path);
+    for (int j = 0; j <= nv; ++j)
+        for (int i = 0; i <= nu; ++i) {
+            const double th = M_PI * j / nv, ph = 2 * M_PI * i / nu;
+            const double x = std::sin(th) * std::cos(ph), y = std::cos(th),
+                         z = std::sin(th) * std::sin(ph);
+            f << fmt::format("v {} {} {}\nvn {} {} {}\n", x, y, z, x, y, z);
+        }
+    auto id = [&](int i, int j) { return j * (nu + 1) + i + 1; };
+    for (int j = 0; j < nv; ++j)
+        for (int i = 0; i < nu; ++i) {
+            const int a = id(i, j), b = id(i + 1, j), c = id(i + 1, j + 1), d = id(i, j + 1);
+            if (j > 0) f << fmt::format("f {0}//{0} {1}//{1} {2}//{2}\n", a, b, c);
+            if (j < nv - 1) f << fmt::format("f {0}//{0} {1}//{1} {2}//{2}\n", a, c, d);
+        }
+    return path.string();
+}
+
+std::string mesh_scene(const std::string &integ, int w, int h) {
+    static const std::string obj = write_sphere_obj();
+    return header(integ, w, h, "") + box_walls() + area_light() +
+           fmt::format(R"(
+  <shape type="obj"><string name="filename" value="{}"/>
+    <transform name="toWorld"><scale value="0.5"/><translate x="0.1" y="-0.45" z="0.1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.7, 0.6"/></bsdf></shape>
+</scene>)",
+                       obj);
+}
+
+/// A very coarse smooth-shaded sphere: shading normals up to ~45 degrees off the facets.
+std::string coarse_mesh_scene(const std::string &integ, int w, int h) {
+    static const std::string obj = write_sphere_obj(5, 3);
+    return header(integ, w, h, "") + box_walls() + area_light() +
+           fmt::format(R"(
+  <shape type="obj"><string name="filename" value="{}"/>
+    <transform name="toWorld"><scale value="0.6"/><translate x="0.1" y="-0.4" z="0.1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.9, 0.9, 0.9"/></bsdf></shape>
+</scene>)",
+                       obj);
+}
+
+std::string glass_mesh_scene(const std::string &integ, int w, int h) {
+    static const std::string obj = write_sphere_obj();
+    return header(integ, w, h, "") + box_walls() + area_light() +
+           fmt::format(R"(
+  <shape type="obj"><string name="filename" value="{}"/>
+    <transform name="toWorld"><scale value="0.5"/><translate x="0.1" y="-0.45" z="0.1"/></transform>
+    <bsdf type="dielectric"><float name="intIOR" value="1.5"/></bsdf></shape>
+</scene>)",
+                       obj);
+}
+
+/// A diffuse sphere on a diffuse plane, seen from above, with a glossy sphere and (`smooth`) a
+/// smooth plastic one, lit by `emitter` (an infinite one). Under a directional light the smooth
+/// coating is left out: its caustics of a delta light are out of the path tracer's reach, and its
+/// mirror image out of light tracing's.
+std::string outdoor_scene(const std::string &integ, int w, int h, const std::string &emitter,
+                          bool smooth) {
+    return header(integ, w, h, "", "perspective", "0, 1.6, -3.0", "0, -0.3, 0") + R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="2" y="2"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.6, 0.6, 0.6"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0.1" y="-0.45" z="0.1"/><float name="radius" value="0.55"/>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.5, 0.3"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="-0.8" y="-0.8" z="-0.5"/><float name="radius" value="0.2"/>
+    <bsdf type="roughplastic"><float name="alpha" value="0.15"/><rgb name="diffuseReflectance" value="0.2, 0.3, 0.6"/></bsdf></shape>
+)" + std::string(smooth ? R"(
+  <shape type="sphere"><point name="center" x="0.75" y="-0.7" z="-0.6"/><float name="radius" value="0.3"/>
+    <bsdf type="plastic"><boolean name="nonlinear" value="true"/><rgb name="diffuseReflectance" value="0.9, 0.9, 0.9"/></bsdf></shape>
+)" : "") + emitter + "\n</scene>";
+}
+
+std::string constant_scene(const std::string &integ, int w, int h) {
+    return outdoor_scene(integ, w, h,
+                         R"(<emitter type="constant"><rgb name="radiance" value="1.5, 1.2, 1"/></emitter>)");
+}
+
+/// A 16x8 latitude-longitude map with a bright patch and a coloured gradient, written once.
+std::string write_envmap() {
+    const auto path = std::filesystem::temp_directory_path() / "speculum_agreement_envmap.exr";
+    Image img(16, 8);
+    for (int y = 0; y < 8; ++y)
+        for (int x = 0; x < 16; ++x) {
+            Spectrum v(0.2 + 0.1 * x / 16.0, 0.3, 0.2 + 0.5 * y / 8.0);
+            if (y == 2 && (x == 5 || x == 6)) v = Spectrum(30, 28, 20);
+            img.set_rgb(x, y, v);
+        }
+    write_exr(img, path.string());
+    return path.string();
+}
+
+std::string envmap_scene(const std::string &integ, int w, int h) {
+    static const std::string file = write_envmap();
+    return outdoor_scene(integ, w, h,
+                         fmt::format(R"(<emitter type="envmap"><string name="filename" value="{}"/>
+    <transform name="toWorld"><rotate y="1" angle="30"/></transform></emitter>)",
+                                     file));
+}
+
+std::string directional_scene(const std::string &integ, int w, int h) {
+    return outdoor_scene(integ, w, h,
+                         R"(<emitter type="directional"><vector name="direction" x="0.4" y="-1" z="0.5"/>
+    <rgb name="irradiance" value="3, 3, 2.5"/></emitter>)",
+                         false);
+}
+
+
+std::string integrator_block(const std::string &type, int max_depth) {
+    return fmt::format(
+        R"(<integrator type="{}"><integer name="maxDepth" value="{}"/></integrator>)", type,
+        max_depth);
+}
+
+// --- Statistics -------------------------------------------------------------------------------
+
+
+RegionStats render_stats(SceneFn scene_fn, const std::string &type, int max_depth, int spp, int K,
+                         int w, int h, uint64_t seed0, uint64_t *invalid) {
+    return render_stats_xml(scene_fn, integrator_block(type, max_depth), spp, K, w, h, seed0,
+                            invalid);
+}
+
+RegionStats render_stats_xml(SceneFn scene_fn, const std::string &integrator_xml, int spp, int K,
+                             int w, int h, uint64_t seed0, uint64_t *invalid, int threads) {
+    auto scene = load_scene_string(scene_fn(integrator_xml, w, h), "agree.xml");
+    constexpr int R = 4;
+    RegionStats st;
+    st.rw = w / R;
+    st.rh = h / R;
+    const size_t nr = size_t(st.rw) * st.rh;
+    std::vector<double> sum(nr), sum2(nr);
+    double isum = 0, isum2 = 0;
+    for (int k = 0; k < K; ++k) {
+        RenderOptions opts;
+        opts.seed = seed0 + 7919 * k;
+        opts.spp = spp;
+        opts.progress = false;
+        opts.threads = threads;
+        const RenderResult r = scene->integrator()->render(*scene, opts);
+        if (invalid) *invalid += r.invalid_samples;
+        double im = 0;
+        for (int ry = 0; ry < st.rh; ++ry)
+            for (int rx = 0; rx < st.rw; ++rx) {
+                double v = 0;
+                for (int y = 0; y < R; ++y)
+                    for (int x = 0; x < R; ++x) v += r.image.rgb(rx * R + x, ry * R + y).average();
+                v /= R * R;
+                sum[ry * st.rw + rx] += v;
+                sum2[ry * st.rw + rx] += v * v;
+                im += v;
+            }
+        im /= nr;
+        isum += im;
+        isum2 += im * im;
+    }
+    st.mean.resize(nr);
+    st.var.resize(nr);
+    for (size_t i = 0; i < nr; ++i) {
+        st.mean[i] = sum[i] / K;
+        st.var[i] = std::max(0.0, (sum2[i] - K * st.mean[i] * st.mean[i]) / (K - 1)) / K;
+    }
+    st.image_mean = isum / K;
+    st.image_var = std::max(0.0, (isum2 - K * st.image_mean * st.image_mean) / (K - 1)) / K;
+    return st;
+}
+
+/// Two-sided normal quantile: z with P(|Z| > z) = p.
+double normal_quantile_two_sided(double p) {
+    double lo = 0, hi = 40;
+    for (int i = 0; i < 200; ++i) {
+        const double mid = (lo + hi) / 2;
+        (std::erfc(mid / std::sqrt(2.0)) > p ? lo : hi) = mid;
+    }
+    return lo;
+}
+
+/// Two-sided tail P(|T| > z) of Student's t with nu degrees of freedom (Simpson's rule).
+double t_tail_two_sided(double z, double nu) {
+    const double c =
+        std::exp(std::lgamma((nu + 1) / 2) - std::lgamma(nu / 2)) / std::sqrt(nu * M_PI);
+    auto f = [&](double x) { return c * std::pow(1 + x * x / nu, -(nu + 1) / 2); };
+    const int n = 4000;
+    const double h = z / n;
+    double s = f(0) + f(z);
+    for (int i = 1; i < n; ++i) s += f(i * h) * (i % 2 ? 4 : 2);
+    return std::max(0.0, 1 - 2 * s * h / 3);
+}
+
+/// Z-test per region with Sidak correction at family-wise level alpha, and the image means.
+void expect_agree(const RegionStats &a, const RegionStats &b, int K, const char *what,
+                  double alpha) {
+    const size_t n = a.mean.size();
+    const double p = 1 - std::pow(1 - alpha, 1.0 / n);
+    // Each region's p-value comes from Student's t with Welch's degrees of freedom (the
+    // variances are estimated from K seeds), compared with the Sidak-corrected level p.
+    double worst = 0, worst_p = 1;
+    size_t worst_i = 0;
+    for (size_t i = 0; i < n; ++i) {
+        const double va = a.var[i], vb = b.var[i];
+        const double s = std::sqrt(va + vb);
+        const double d = std::abs(a.mean[i] - b.mean[i]);
+        const double z = s > 0 ? d / s : (d > 1e-12 ? INFINITY : 0);
+        const double nu = s > 0 ? (va + vb) * (va + vb) / ((va * va + vb * vb) / (K - 1)) : 1e9;
+        const double pv = std::isfinite(z) ? t_tail_two_sided(z, std::max(nu, double(K - 1))) : 0;
+        if (pv < worst_p) {
+            worst_p = pv;
+            worst = z;
+            worst_i = i;
+        }
+    }
+    const double z_max = normal_quantile_two_sided(p);
+    const double zi = std::abs(a.image_mean - b.image_mean) / std::sqrt(a.image_var + b.image_var);
+    std::printf("%s: image means %.5f vs %.5f (z %.2f); worst region z %.2f, p %.2g (level %.2g, "
+                "normal bound %.2f) at %zu: %.5f vs %.5f\n",
+                what, a.image_mean, b.image_mean, zi, worst, worst_p, p, z_max, worst_i,
+                a.mean[worst_i], b.mean[worst_i]);
+    EXPECT_GT(worst_p, p) << what << ": region " << worst_i << " differs: " << a.mean[worst_i]
+                          << " vs " << b.mean[worst_i];
+    EXPECT_LT(zi, 4.5) << what << ": image means " << a.image_mean << " vs " << b.image_mean;
+}
+
+} // namespace speculum::test

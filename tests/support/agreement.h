@@ -1,0 +1,90 @@
+#pragma once
+// The cross-integrator agreement machinery (issue 4), shared by the integrator test suites
+// (path/ptracer/bdpt agreement, pssmlt, mlt, erpt): small scene generators with awkward cases
+// (point light, glass caustic, glossy interreflection, thin lens, shading normals, emitters at
+// infinity), and a per-region comparison of two integrators. Each integrator renders K
+// independent seeds; per 4x4 region the difference of the means is tested with Student's t
+// (Welch's degrees of freedom, variances from the K seeds) at a Sidak-corrected family-wise level
+// (as Mitsuba 3's test_renders.py), and the image means must agree within 4.5 standard errors.
+
+#include "speculum/integrator/integrator.h"
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace speculum::test {
+
+// --- Scenes -----------------------------------------------------------------------------------
+// Every generator takes the integrator XML block (e.g. integrator_block("bdpt", 5), or any
+// `<integrator type="...">...</integrator>` text) and the film size in pixels; the sensor uses
+// an independent sampler with sampleCount 4 and a box filter.
+
+/// The scene header: `<scene>`, the integrator block and the sensor.
+std::string header(const std::string &integrator, int w, int h, const std::string &sensor_extra,
+                   const std::string &sensor_type = "perspective",
+                   const std::string &origin = "0, 0, -3.4", const std::string &target = "0, 0, 0");
+/// An open-fronted box [-1, 1]^3 with coloured diffuse walls.
+std::string box_walls();
+/// A square area light of half-size `size` under the box ceiling (radiance per channel).
+std::string area_light(double size = 0.35, double radiance = 12);
+
+std::string cornell_scene(const std::string &integ, int w = 32, int h = 32);
+std::string point_light_scene(const std::string &integ, int w = 32, int h = 32);
+/// A glass sphere (eta 1.5) over a diffuse plane, lit from above: caustics.
+std::string glass_scene(const std::string &integ, int w = 32, int h = 32);
+/// Rough gold and rough plastic spheres in the box, plus a small sphere light.
+std::string glossy_scene(const std::string &integ, int w = 32, int h = 32);
+std::string thinlens_scene(const std::string &integ, int w = 32, int h = 32);
+/// A coarse UV sphere as an OBJ with vertex normals (written once to the temp directory).
+std::string write_sphere_obj(int nu = 10, int nv = 6);
+std::string mesh_scene(const std::string &integ, int w = 32, int h = 32);
+/// A very coarse smooth-shaded sphere: shading normals up to ~45 degrees off the facets.
+std::string coarse_mesh_scene(const std::string &integ, int w = 32, int h = 32);
+std::string glass_mesh_scene(const std::string &integ, int w = 32, int h = 32);
+/// Spheres on a plane seen from above, lit by `emitter` (an infinite one); `smooth` adds a
+/// smooth plastic sphere.
+std::string outdoor_scene(const std::string &integ, int w, int h, const std::string &emitter,
+                          bool smooth = true);
+std::string constant_scene(const std::string &integ, int w = 32, int h = 32);
+/// A 16x8 latitude-longitude map with a bright patch (written once).
+std::string write_envmap();
+std::string envmap_scene(const std::string &integ, int w = 32, int h = 32);
+std::string directional_scene(const std::string &integ, int w = 32, int h = 32);
+
+using SceneFn = std::string (*)(const std::string &, int, int);
+
+/// `<integrator type="TYPE"><integer name="maxDepth" value="MAX_DEPTH"/></integrator>`.
+std::string integrator_block(const std::string &type, int max_depth);
+
+// --- Statistics -------------------------------------------------------------------------------
+
+/// Per-region means over K seeds: the mean of the K estimates and the variance of that mean
+/// (regions of 4x4 pixels, value = channel average).
+struct RegionStats {
+    int rw = 0, rh = 0;
+    std::vector<double> mean, var;
+    double image_mean = 0, image_var = 0;
+};
+
+/// Renders `scene_fn(integrator_xml, w, h)` with K seeds (seed0 + 7919 k) at `spp` samples per
+/// pixel (for the MCMC integrators: mutations per pixel) on `threads` threads (0 = all) and
+/// gathers the region statistics; adds the integrators' invalid-sample counts to `*invalid`.
+RegionStats render_stats_xml(SceneFn scene_fn, const std::string &integrator_xml, int spp, int K,
+                             int w, int h, uint64_t seed0, uint64_t *invalid = nullptr,
+                             int threads = 0);
+/// render_stats_xml with integrator_block(type, max_depth).
+RegionStats render_stats(SceneFn scene_fn, const std::string &type, int max_depth, int spp, int K,
+                         int w, int h, uint64_t seed0, uint64_t *invalid = nullptr);
+
+/// Two-sided normal quantile: z with P(|Z| > z) = p.
+double normal_quantile_two_sided(double p);
+/// Two-sided tail P(|T| > z) of Student's t with nu degrees of freedom.
+double t_tail_two_sided(double z, double nu);
+
+/// Per-region t-test with Sidak correction at family-wise level alpha, and the image means
+/// within 4.5 standard errors; records GoogleTest failures and prints a summary line.
+void expect_agree(const RegionStats &a, const RegionStats &b, int K, const char *what,
+                  double alpha = 0.01);
+
+} // namespace speculum::test
