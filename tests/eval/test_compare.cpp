@@ -387,3 +387,145 @@ TEST(CompareReport, EqualSampleBudgets) {
     o.spp = 0;
     EXPECT_THROW(run_compare(o), SceneError); // neither time nor samples
 }
+
+// --- Integrator statistics --------------------------------------------------------------------
+
+namespace {
+
+/// Renders with the wrapped integrator and reports statistics that the test can predict:
+/// "fake.seed" (the run's seed), "fake.spp" (its samples per pixel) and, in the runs of
+/// repetition 0 only (seed below 1000003), "fake.first_repetition" = 1.
+class StatsIntegrator final : public Integrator {
+public:
+    explicit StatsIntegrator(IntegratorPtr inner) : m_inner(std::move(inner)) {}
+    RenderResult render(const Scene &scene, const RenderOptions &opts) override {
+        RenderResult r = m_inner->render(scene, opts);
+        const double px = double(r.image.width()) * r.image.height();
+        r.stats.emplace_back("fake.seed", double(opts.seed));
+        r.stats.emplace_back("fake.spp", double(r.samples) / px);
+        if (opts.seed < 1000003u) r.stats.emplace_back("fake.first_repetition", 1.0);
+        return r;
+    }
+    std::string to_string() const override { return "stats(" + m_inner->to_string() + ")"; }
+
+private:
+    IntegratorPtr m_inner;
+};
+
+} // namespace
+
+TEST(CompareStats, MeanOverTheRunsThatReportEach) {
+    const StatList m = mean_stats({{{"a", 1}, {"b", 10}}, {{"b", 20}, {"c", 5}}, {{"a", 4}}});
+    ASSERT_EQ(m.size(), 3u);
+    EXPECT_EQ(m[0].first, "a");
+    EXPECT_DOUBLE_EQ(m[0].second, 2.5);
+    EXPECT_EQ(m[1].first, "b");
+    EXPECT_DOUBLE_EQ(m[1].second, 15);
+    EXPECT_EQ(m[2].first, "c");
+    EXPECT_DOUBLE_EQ(m[2].second, 5);
+    EXPECT_TRUE(mean_stats({{}, {}}).empty());
+}
+
+TEST(CompareStats, ReportTableOnlyWithStatistics) {
+    CompareReport rep;
+    rep.scene = "s.xml";
+    rep.width = rep.height = 4;
+    rep.snapshots = 1;
+    for (const char *name : {"mlt", "path"}) {
+        ConfigResult c;
+        c.config = parse_integrator_configs(name)[0];
+        RunMetrics m;
+        if (std::string(name) == "mlt")
+            m.stats = {{"mlt.bidirectional.acceptance", 0.25}, {"mlt.luminance", 1.5}};
+        c.runs.push_back(m);
+        c.mean_per_snapshot.push_back(m);
+        rep.results.push_back(c);
+    }
+    const std::string html = report_html(rep);
+    const size_t t0 = html.find("<table class=\"stats\">");
+    ASSERT_NE(t0, std::string::npos) << html;
+    const std::string table = html.substr(t0, html.find("</table>", t0) - t0);
+    EXPECT_NE(table.find("<th>mlt</th><th>path</th>"), std::string::npos) << table;
+    EXPECT_NE(table.find("<tr><td><code>mlt.bidirectional.acceptance</code></td><td "
+                         "class=\"n\">0.25</td><td class=\"n\">&ndash;</td></tr>"),
+              std::string::npos)
+        << table;
+    EXPECT_NE(table.find("<code>mlt.luminance</code></td><td class=\"n\">1.5</td>"),
+              std::string::npos)
+        << table;
+    EXPECT_EQ(count_of(table, "<tr>"), 3u); // header and two statistics
+
+    for (ConfigResult &c : rep.results) c.runs[0].stats = c.mean_per_snapshot[0].stats = {};
+    EXPECT_EQ(report_html(rep).find("class=\"stats\""), std::string::npos);
+    EXPECT_EQ(report_html(rep).find("Integrator statistics"), std::string::npos);
+}
+
+TEST(CompareStats, IntegratorWithoutStatisticsHasNoTable) {
+    const TinyReport &t = tiny_report(); // path and ptracer report no statistics
+    EXPECT_EQ(read_text(t.dir / "index.html").find("Integrator statistics"), std::string::npos);
+    EXPECT_EQ(read_text(t.dir / "results.csv").find("stat:"), std::string::npos);
+    EXPECT_NE(read_text(t.dir / "results.json").find("\"stats\": {}"), std::string::npos);
+}
+
+TEST(CompareStats, CollectedPerRunAndAveragedOverRepetitions) {
+    const TinyReport &t = tiny_report(); // for its scene and reference
+    CompareOptions o;
+    o.scene = (t.dir.parent_path() / "scene.xml").string();
+    o.reference = t.reference.string();
+    o.configs = parse_integrator_configs("path");
+    o.time = 0;
+    o.spp = 4;
+    o.snapshots = 2;
+    o.repeat = 3;
+    o.threads = 1;
+    o.seed = 5;
+    o.quiet = true;
+    o.output_dir = test::temp_dir("eval_stats").string();
+    o.wrap_integrator = [](IntegratorPtr i) { return std::make_shared<StatsIntegrator>(i); };
+    const CompareReport r = run_compare(o);
+    const ConfigResult &c = r.results[0];
+    EXPECT_EQ(c.integrator.rfind("stats(", 0), 0u) << c.integrator; // the wrapper rendered
+    ASSERT_EQ(c.runs.size(), 6u);
+    for (const RunMetrics &m : c.runs) {
+        ASSERT_GE(m.stats.size(), 2u);
+        EXPECT_EQ(m.stats[0].second, double(m.seed));
+        EXPECT_EQ(m.stats[1].second, m.spp);
+        EXPECT_EQ(m.stats.size(), m.repetition == 0 ? 3u : 2u);
+    }
+    for (int k = 0; k < 2; ++k) {
+        const StatList &mean = c.mean_per_snapshot[size_t(k)].stats;
+        ASSERT_EQ(mean.size(), 3u);
+        double seeds = 0;
+        for (int rep = 0; rep < 3; ++rep) seeds += double(c.runs[size_t(rep * 2 + k)].seed);
+        EXPECT_DOUBLE_EQ(mean[0].second, seeds / 3);
+        EXPECT_DOUBLE_EQ(mean[1].second, k == 0 ? 2.0 : 4.0);
+        EXPECT_EQ(mean[2].first, "fake.first_repetition");
+        EXPECT_DOUBLE_EQ(mean[2].second, 1.0); // averaged over the one run that has it
+    }
+
+    // JSON: per run and in the means; CSV: one column per statistic, empty where missing.
+    const fs::path dir(o.output_dir);
+    const std::string js = read_text(dir / "results.json");
+    EXPECT_NE(js.find(fmt::format("\"stats\": {{\"fake.seed\": {}, \"fake.spp\": 4, "
+                                  "\"fake.first_repetition\": 1}}",
+                                  c.runs[1].seed)),
+              std::string::npos)
+        << js;
+    EXPECT_NE(js.find(fmt::format("\"stats\": {{\"fake.seed\": {}, \"fake.spp\": 4}}",
+                                  c.runs[5].seed)),
+              std::string::npos)
+        << js;
+    const std::string csv = read_text(dir / "results.csv");
+    const std::string header = csv.substr(0, csv.find('\n'));
+    EXPECT_NE(header.find(",mean_ratio,stat:fake.seed,stat:fake.spp,stat:fake.first_repetition"),
+              std::string::npos)
+        << header;
+    size_t rows_without_first = 0;
+    std::stringstream lines(csv);
+    std::string line;
+    while (std::getline(lines, line))
+        if (line.size() > 1 && line.back() == ',') ++rows_without_first;
+    EXPECT_EQ(rows_without_first, 4u) << csv; // repetitions 1 and 2, two snapshots each
+    const std::string html = read_text(dir / "index.html");
+    EXPECT_NE(html.find("<code>fake.spp</code></td><td class=\"n\">4</td>"), std::string::npos);
+}

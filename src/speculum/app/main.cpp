@@ -14,6 +14,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -190,6 +191,13 @@ int cmd_render(const CommonArgs &a, std::string out, bool png, uint64_t spp, dou
     log_info("Rendered {:.0f} samples ({:.1f} spp) in {:.2f} s{}; {} invalid samples dropped; wrote {}",
              double(r.samples), px > 0 ? double(r.samples) / px : 0.0, r.seconds,
              r.time_limited ? " (time budget reached)" : "", r.invalid_samples, written);
+    // The integrator's health counters (RenderResult::stats), one per line.
+    if (!r.stats.empty()) {
+        size_t w = 0;
+        for (const auto &st : r.stats) w = std::max(w, st.first.size());
+        log_info("Integrator statistics:");
+        for (const auto &[name, value] : r.stats) log_info("  {:<{}}  {:.6g}", name, w, value);
+    }
     if (r.cancelled) {
         log_message(LogLevel::Error, "interrupted: the image holds the samples rendered so far");
         return 130;
@@ -265,6 +273,7 @@ int cmd_compare(const CommonArgs &a, CompareOptions o, const std::string &integr
                    "  invalid {}  NaN/Inf {}\n",
                    c.config.label(), m.seconds, m.spp, m.rel_mse, m.mae, m.mean_ratio,
                    m.invalid_samples, m.nonfinite);
+        for (const auto &[name, value] : m.stats) fmt::print("    {:40} {:.6g}\n", name, value);
     }
     fmt::print("report     {}/index.html\n", o.output_dir);
     return 0;

@@ -106,17 +106,24 @@ std::string csv_field(const std::string &s) {
     return out + "\"";
 }
 
+std::string stats_json(const StatList &stats) {
+    std::string s = "{";
+    for (size_t i = 0; i < stats.size(); ++i)
+        s += (i ? ", " : "") + json_string(stats[i].first) + ": " + json_number(stats[i].second);
+    return s + "}";
+}
+
 std::string run_json(const RunMetrics &m) {
     return fmt::format("{{\"repetition\": {}, \"budget_s\": {}, \"budget_spp\": {}, \"seconds\": "
                        "{}, \"seed\": {}, "
                        "\"samples\": {}, \"spp\": {}, \"invalid_samples\": {}, \"nonfinite\": {}, "
                        "\"rel_mse\": {}, "
                        "\"rel_mse_trimmed\": {}, \"mse\": {}, "
-                       "\"mae\": {}, \"mean_ratio\": {}}}",
+                       "\"mae\": {}, \"mean_ratio\": {}, \"stats\": {}}}",
                        m.repetition, json_number(m.budget), m.budget_spp, json_number(m.seconds),
                        m.seed, m.samples, json_number(m.spp), m.invalid_samples, m.nonfinite,
                        json_number(m.rel_mse), json_number(m.rel_mse_trimmed), json_number(m.mse),
-                       json_number(m.mae), json_number(m.mean_ratio));
+                       json_number(m.mae), json_number(m.mean_ratio), stats_json(m.stats));
 }
 
 /// The window of size w x h (a grid of half-window steps) with the largest summed finite
@@ -161,6 +168,34 @@ std::unique_ptr<Scene> load_with(const std::string &file, LoadOptions lo,
 }
 
 } // namespace
+
+StatList mean_stats(const std::vector<StatList> &lists) {
+    StatList sum;
+    std::vector<int> count;
+    for (const StatList &l : lists)
+        for (const auto &[name, v] : l) {
+            size_t i = 0;
+            while (i < sum.size() && sum[i].first != name) ++i;
+            if (i == sum.size()) {
+                sum.emplace_back(name, 0.0);
+                count.push_back(0);
+            }
+            sum[i].second += v;
+            ++count[i];
+        }
+    for (size_t i = 0; i < sum.size(); ++i) sum[i].second /= count[i];
+    return sum;
+}
+
+std::vector<std::string> stat_names(const CompareReport &rep) {
+    std::vector<std::string> names;
+    for (const ConfigResult &c : rep.results)
+        for (const RunMetrics &m : c.runs)
+            for (const auto &st : m.stats)
+                if (std::find(names.begin(), names.end(), st.first) == names.end())
+                    names.push_back(st.first);
+    return names;
+}
 
 std::vector<IntegratorConfig> parse_integrator_configs(const std::string &spec) {
     std::vector<IntegratorConfig> out;
@@ -251,6 +286,7 @@ CompareReport run_compare(const CompareOptions &opts) {
         LoadOptions lo = opts.load;
         if (!lo.film_size) lo.film_size = Vec2i(reference.width(), reference.height());
         auto scene = load_with(opts.scene, lo, cfg);
+        if (opts.wrap_integrator) scene->set_integrator(opts.wrap_integrator(scene->integrator()));
         if (rep.results.empty())
             for (const auto &[plugin, n] : scene->stats().fallbacks)
                 rep.fallbacks.push_back(plugin);
@@ -300,6 +336,7 @@ CompareReport run_compare(const CompareOptions &opts) {
                 m.mse = d.mse;
                 m.mae = d.mae;
                 m.mean_ratio = d.mean_luminance_ratio;
+                m.stats = rr.stats;
                 res.runs.push_back(m);
                 if (!opts.quiet)
                     log_info("compare: {} rep {} budget {:.3g} s: {:.3g} s, {:.1f} spp, relMSE "
@@ -312,8 +349,10 @@ CompareReport run_compare(const CompareOptions &opts) {
             mean.budget = res.runs[size_t(k)].budget;
             mean.budget_spp = res.runs[size_t(k)].budget_spp;
             mean.repetition = -1;
+            std::vector<StatList> stats;
             for (int r = 0; r < opts.repeat; ++r) {
                 const RunMetrics &m = res.runs[size_t(r) * opts.snapshots + k];
+                stats.push_back(m.stats);
                 mean.seconds += m.seconds / opts.repeat;
                 mean.samples += m.samples;
                 mean.spp += m.spp / opts.repeat;
@@ -326,6 +365,7 @@ CompareReport run_compare(const CompareOptions &opts) {
                 mean.mean_ratio += m.mean_ratio / opts.repeat;
             }
             mean.samples /= uint64_t(opts.repeat); // mean; the totals over repetitions are in runs
+            mean.stats = mean_stats(stats);
             res.mean_per_snapshot.push_back(mean);
         }
         res.image_exr = cfg.slug + ".exr";
@@ -406,16 +446,30 @@ void write_report_data(const CompareReport &rep, const std::string &dir_name) {
 
     std::ostringstream csv;
     csv << "config,integrator,repetition,budget_s,budget_spp,seconds,seed,samples,spp,"
-           "invalid_samples,nonfinite,rel_mse,rel_mse_trimmed,mse,mae,mean_ratio\n";
+           "invalid_samples,nonfinite,rel_mse,rel_mse_trimmed,mse,mae,mean_ratio";
+    // One column per statistic any run reported ("stat:<name>"), empty where a run has none.
+    const std::vector<std::string> names = stat_names(rep);
+    for (const std::string &n : names) csv << "," << csv_field("stat:" + n);
+    csv << "\n";
     for (const ConfigResult &c : rep.results)
-        for (const RunMetrics &m : c.runs)
+        for (const RunMetrics &m : c.runs) {
             csv << csv_field(c.config.label()) << "," << csv_field(c.integrator) << ","
                 << m.repetition << "," << fmt::format("{}", m.budget) << "," << m.budget_spp << ","
                 << fmt::format("{}", m.seconds) << "," << m.seed << "," << m.samples << ","
                 << fmt::format("{}", m.spp) << "," << m.invalid_samples << "," << m.nonfinite << ","
                 << fmt::format("{}", m.rel_mse) << "," << fmt::format("{}", m.rel_mse_trimmed)
                 << "," << fmt::format("{}", m.mse) << "," << fmt::format("{}", m.mae) << ","
-                << fmt::format("{}", m.mean_ratio) << "\n";
+                << fmt::format("{}", m.mean_ratio);
+            for (const std::string &n : names) {
+                csv << ",";
+                for (const auto &[k, v] : m.stats)
+                    if (k == n) {
+                        csv << fmt::format("{}", v);
+                        break;
+                    }
+            }
+            csv << "\n";
+        }
     std::ofstream csv_file(dir / "results.csv");
     csv_file << csv.str();
     if (!csv_file.flush())

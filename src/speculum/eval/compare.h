@@ -11,12 +11,23 @@
 #include "speculum/scene/loader.h"
 
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
 namespace speculum {
+
+class Integrator;
+
+/// Named integrator statistics (RenderResult::stats), in the order the integrator gave them.
+using StatList = std::vector<std::pair<std::string, double>>;
+
+/// Mean of each statistic over the lists that report it (a statistic missing from some runs is
+/// averaged over the runs that have it); names in order of first appearance.
+StatList mean_stats(const std::vector<StatList> &lists);
 
 /// One integrator configuration: a Mitsuba plugin name and name=value parameters.
 struct IntegratorConfig {
@@ -61,6 +72,9 @@ struct CompareOptions {
     uint64_t seed = 0;
     std::string output_dir;
     bool quiet = false;
+    /// Test hook: if set, every loaded integrator is replaced by wrap_integrator(integrator)
+    /// before it renders (e.g. a wrapper that adds statistics or cancels).
+    std::function<std::shared_ptr<Integrator>(std::shared_ptr<Integrator>)> wrap_integrator;
 };
 
 /// Error of one render against the reference.
@@ -77,6 +91,9 @@ struct RunMetrics {
     double rel_mse = 0, mse = 0, mae = 0, mean_ratio = 0;
     /// relMSE without the largest 0.1% of the per-value terms (robust to a few fireflies).
     double rel_mse_trimmed = 0;
+    /// The integrator's statistics (RenderResult::stats); in a mean over repetitions, the
+    /// mean of each (mean_stats).
+    StatList stats;
 };
 
 struct ConfigResult {
@@ -115,6 +132,9 @@ struct CompareReport {
 /// (false-colour log10 relative squared error, colormap.h) and crop_<slug>.png. Throws
 /// SceneError on bad options, scene or reference.
 CompareReport run_compare(const CompareOptions &opts);
+
+/// Names of all statistics reported by any run of `report`, in order of first appearance.
+std::vector<std::string> stat_names(const CompareReport &report);
 
 /// Writes results.json and results.csv for `report` into `dir`.
 void write_report_data(const CompareReport &report, const std::string &dir);

@@ -249,6 +249,28 @@ std::string report_html(const CompareReport &rep) {
     }
     h << "</table>\n";
 
+    // --- Integrator statistics (only when some configuration reports any) --------------------
+    const std::vector<std::string> names = stat_names(rep);
+    if (!names.empty()) {
+        h << "<h2>Integrator statistics (mean over repetitions, full budget)</h2>\n"
+             "<table class=\"stats\"><tr><th>statistic</th>";
+        for (const ConfigResult &c : rep.results)
+            h << "<th>" << html_escape(c.config.label()) << "</th>";
+        h << "</tr>\n";
+        for (const std::string &n : names) {
+            h << "<tr><td><code>" << html_escape(n) << "</code></td>";
+            for (const ConfigResult &c : rep.results) {
+                const StatList &st = c.mean_per_snapshot.back().stats;
+                const auto it = std::find_if(st.begin(), st.end(),
+                                             [&](const auto &p) { return p.first == n; });
+                h << "<td class=\"n\">" << (it == st.end() ? "&ndash;" : num(it->second))
+                  << "</td>";
+            }
+            h << "</tr>\n";
+        }
+        h << "</table>\n";
+    }
+
     // --- Convergence plots ---------------------------------------------------------------
     std::vector<PlotSeries> rel, mae;
     for (const ConfigResult &c : rep.results) {
