@@ -2,7 +2,8 @@
 // after a checkpoint leaves a valid image and a state from which --resume finishes the render
 // with the uninterrupted image bit for bit (checkpoints lie at pass boundaries and the sampler
 // is seeded per pixel and sample); a resumed render also agrees in expectation with an
-// independent render; SIGTERM in the middle of a pass saves the last complete pass. Also: the
+// independent render; SIGTERM in the middle of a pass saves the last complete pass; the same for
+// the splatting integrators (bdpt, ptracer), whose state includes the light image. Also: the
 // shipped scenes render without invalid (NaN/Inf/negative) samples.
 
 #include "speculum/image/image.h"
@@ -39,8 +40,11 @@ const char *scene_xml = R"(<scene version="0.6.0">
     <emitter type="area"><rgb name="radiance" value="4, 4, 4"/></emitter></shape>
 </scene>)";
 
-fs::path write_scene(const fs::path &dir) {
-    std::ofstream(dir / "s.xml") << scene_xml;
+/// The test scene, with `integrator` (an <integrator> element) inserted when given.
+fs::path write_scene(const fs::path &dir, const std::string &integrator = {}) {
+    std::string xml = scene_xml;
+    if (!integrator.empty()) xml.insert(xml.find('\n') + 1, "  " + integrator + "\n");
+    std::ofstream(dir / "s.xml") << xml;
     return dir / "s.xml";
 }
 
@@ -146,6 +150,36 @@ TEST(Checkpoint, SigtermSavesTheLastCompletePassAndResumes) {
                                      std::chrono::minutes(5));
     ASSERT_EQ(resumed.status, 0) << resumed.output;
     EXPECT_TRUE(same_pixels(read_image((dir / "full.exr").string()), read_image(out.string())));
+}
+
+// The splatting integrators: the state holds the light image (splat buffer) too, so a killed
+// bdpt or ptracer render resumes to the uninterrupted image bit for bit.
+TEST(Checkpoint, KilledSplattingRenderResumesToTheSameImage) {
+    for (const char *integrator : {R"(<integrator type="bdpt"><integer name="maxDepth" value="4"/></integrator>)",
+                                   R"(<integrator type="ptracer"><integer name="maxDepth" value="4"/></integrator>)"}) {
+        SCOPED_TRACE(integrator);
+        const fs::path dir = test::temp_dir("ckpt_splat");
+        const fs::path scene = write_scene(dir, integrator);
+        const std::string spp = "800"; // 200 passes
+        auto full = test::run_process(binary(), render_args(scene, dir / "full.exr", spp, "3"),
+                                      std::chrono::minutes(5));
+        ASSERT_EQ(full.status, 0) << full.output;
+        const fs::path out = dir / "part.exr";
+        const int st = interrupt_after_checkpoint(scene, out, SIGKILL, spp);
+        ASSERT_TRUE(WIFSIGNALED(st) && WTERMSIG(st) == SIGKILL)
+            << "the render ended before a checkpoint";
+        ASSERT_TRUE(fs::exists(out.string() + ".state"));
+        const Image checkpoint_image = read_image(out.string());
+        EXPECT_EQ(checkpoint_image.count_nonfinite(), 0u);
+        EXPECT_GT(checkpoint_image.mean().average(), 0);
+        auto resumed = test::run_process(binary(), render_args(scene, out, spp, "77", {"--resume"}),
+                                         std::chrono::minutes(5));
+        ASSERT_EQ(resumed.status, 0) << resumed.output;
+        EXPECT_FALSE(fs::exists(out.string() + ".state"));
+        const Image a = read_image((dir / "full.exr").string()), b = read_image(out.string());
+        EXPECT_GT(a.mean().average(), 0);
+        EXPECT_TRUE(same_pixels(a, b)) << "resumed render differs from the uninterrupted one";
+    }
 }
 
 TEST(Checkpoint, ResumeErrorsNameTheStateFile) {

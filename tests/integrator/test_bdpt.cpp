@@ -1,5 +1,6 @@
 // ptracer and bdpt: bit-exact reproducibility for a fixed seed across thread counts (splats
-// included), time budgets and cancellation, and parameter errors.
+// included), time budgets and cancellation, parameter errors, strategy images, and
+// checkpoint/resume (bit-identical to the uninterrupted render).
 
 #include "speculum/core/error.h"
 #include "speculum/integrator/integrator.h"
@@ -9,7 +10,10 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cstring>
+#include <filesystem>
+#include <unistd.h>
 
 using namespace speculum;
 
@@ -156,4 +160,96 @@ TEST(BDPTStrategyImages, SumToTheMainImage) {
     const RenderResult plain = render(bdpt_depth(depth), 2, opts);
     EXPECT_TRUE(plain.aux_images.empty());
     EXPECT_TRUE(bit_equal(plain.image, r.image));
+}
+
+// --- Checkpoints and resume of the splatting integrators ------------------------------------
+// The state holds the camera-sample film and the splat buffer: a render resumed from any
+// checkpoint (or from the state a cancelled render left) equals the uninterrupted one bit for
+// bit, for bdpt (both images) and ptracer (splats only).
+
+TEST(SplatResume, FromEveryCheckpointIsBitIdentical) {
+    for (const char *integ : {bdpt, ptracer}) {
+        SCOPED_TRACE(integ);
+        RenderOptions ro;
+        ro.spp = 20; // 5 passes of 4
+        const RenderResult full = render(integ, 2, ro);
+        ASSERT_GT(full.image.mean().average(), 0);
+
+        std::vector<RenderCheckpoint> states;
+        ro.checkpoint_interval = 1e-12;
+        ro.on_checkpoint = [&](const RenderCheckpoint &c) { states.push_back(c); };
+        const RenderResult again = render(integ, 2, ro);
+        ASSERT_TRUE(bit_equal(full.image, again.image)) << "checkpoints change the render";
+        ASSERT_EQ(states.size(), 4u); // after passes 1..4 (none after the last)
+
+        for (const RenderCheckpoint &s : states) {
+            SCOPED_TRACE(fmt::format("resumed after pass {}", s.passes_done));
+            EXPECT_EQ(s.samples, s.passes_done * 4 * 40 * 36);
+            ASSERT_EQ(s.splats.size(), 3u * 40 * 36);
+            double splat_sum = 0;
+            for (double v : s.splats) splat_sum += v;
+            EXPECT_GT(splat_sum, 0) << "the light image is part of the state";
+            EXPECT_EQ(s.image.count_nonfinite(), 0u);
+            EXPECT_GT(s.image.mean().average(), 0);
+            RenderOptions rr;
+            rr.spp = 20;
+            rr.seed = 999; // ignored: the checkpoint's seed is used
+            rr.resume = &s;
+            const RenderResult resumed = render(integ, 1, rr);
+            EXPECT_EQ(resumed.samples, full.samples);
+            EXPECT_TRUE(bit_equal(resumed.image, full.image));
+        }
+        // A state without the splat buffer (the path tracer's) is refused.
+        RenderCheckpoint no_splats = states.front();
+        no_splats.splats.clear();
+        RenderOptions rr;
+        rr.spp = 20;
+        rr.resume = &no_splats;
+        EXPECT_THROW(render(integ, 1, rr), SceneError);
+    }
+}
+
+TEST(SplatResume, CancelledRenderLeavesStateAtAPassBoundary) {
+    for (const char *integ : {bdpt, ptracer}) {
+        SCOPED_TRACE(integ);
+        RenderOptions ro;
+        ro.spp = 24;
+        ro.seed = 5;
+        const RenderResult full = render(integ, 2, ro);
+
+        std::atomic<bool> cancel{false};
+        std::vector<RenderCheckpoint> states;
+        ro.cancel = &cancel;
+        ro.checkpoint_interval = 1e-12;
+        ro.on_checkpoint = [&](const RenderCheckpoint &c) {
+            states.push_back(c);
+            if (c.passes_done == 3) cancel = true;
+        };
+        const RenderResult stopped = render(integ, 2, ro);
+        EXPECT_TRUE(stopped.cancelled);
+        ASSERT_EQ(states.size(), 4u); // periodic after passes 1, 2, 3, then the final one
+        EXPECT_EQ(states.back().passes_done, 3u);
+        EXPECT_TRUE(bit_equal(states.back().image, stopped.image));
+
+        // Through the state file, as the command line resumes.
+        const auto path = std::filesystem::temp_directory_path() /
+                          fmt::format("speculum_splat_resume_{}.state", ::getpid());
+        write_checkpoint(states.back(), path);
+        const RenderCheckpoint read = read_checkpoint(path);
+        std::filesystem::remove(path);
+        EXPECT_EQ(read.splats, states.back().splats);
+        RenderOptions rr;
+        rr.spp = 24;
+        rr.resume = &read;
+        EXPECT_TRUE(bit_equal(render(integ, 2, rr).image, full.image));
+    }
+}
+
+TEST(SplatResume, StrategyImagesDoNotResume) {
+    const std::string integ = R"(<integrator type="bdpt"><integer name="maxDepth" value="3"/>
+      <boolean name="visualizeStrategies" value="true"/></integrator>)";
+    auto scene = load_scene_string(scene_xml(integ), "layers.xml");
+    EXPECT_FALSE(scene->integrator()->supports_resume());
+    auto plain = load_scene_string(scene_xml(bdpt), "plain.xml");
+    EXPECT_TRUE(plain->integrator()->supports_resume());
 }

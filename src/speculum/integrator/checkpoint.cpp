@@ -16,9 +16,11 @@ namespace {
 
 // Layout (host byte order, little-endian on every supported machine): magic, version, then the
 // fields in declaration order, the fingerprint as u64 length + bytes, the film as u64 count +
-// doubles, and an FNV-1a 64 checksum of all preceding bytes.
+// doubles, (version 2) the splats as u64 count + doubles, and an FNV-1a 64 checksum of all
+// preceding bytes. Version 1 files (no splats) are still read.
 constexpr char k_magic[8] = {'S', 'P', 'E', 'C', 'K', 'P', 'T', '\n'};
-constexpr uint32_t k_version = 1;
+constexpr uint32_t k_version = 2;
+constexpr uint32_t k_oldest_version = 1;
 
 uint64_t fnv1a(const std::string &bytes, size_t n) {
     uint64_t h = 0xcbf29ce484222325ull;
@@ -69,6 +71,8 @@ void write_checkpoint(const RenderCheckpoint &s, const fs::path &path) {
     out += s.fingerprint;
     put(out, uint64_t(s.film.size()));
     out.append(reinterpret_cast<const char *>(s.film.data()), s.film.size() * sizeof(double));
+    put(out, uint64_t(s.splats.size()));
+    out.append(reinterpret_cast<const char *>(s.splats.data()), s.splats.size() * sizeof(double));
     put(out, fnv1a(out, out.size()));
 
     // --- Write a temporary, flush it to disk, rename over the old state ---------------------
@@ -98,10 +102,10 @@ RenderCheckpoint read_checkpoint(const fs::path &path) {
     if (std::memcmp(magic, k_magic, sizeof(k_magic)) != 0)
         throw_scene_error({}, "{}: not a Speculum checkpoint file", path.string());
     const auto version = r.get<uint32_t>();
-    if (version != k_version)
+    if (version < k_oldest_version || version > k_version)
         throw_scene_error({}, "{}: checkpoint format version {} is not supported (this build "
-                              "reads version {})",
-                          path.string(), version, k_version);
+                              "reads versions {} to {})",
+                          path.string(), version, k_oldest_version, k_version);
     if (bytes.size() < sizeof(uint64_t) ||
         fnv1a(bytes, bytes.size() - sizeof(uint64_t)) !=
             [&] {
@@ -133,6 +137,14 @@ RenderCheckpoint read_checkpoint(const fs::path &path) {
                           path.string(), n, s.crop_size.x, s.crop_size.y);
     s.film.resize(n);
     r.take(s.film.data(), n * sizeof(double));
+    if (version >= 2) {
+        const auto m = r.get<uint64_t>();
+        if (m != 0 && m != 3 * uint64_t(s.crop_size.x) * uint64_t(s.crop_size.y))
+            throw_scene_error({}, "{}: corrupt checkpoint file ({} splat values for a {}x{} window)",
+                              path.string(), m, s.crop_size.x, s.crop_size.y);
+        s.splats.resize(m);
+        r.take(s.splats.data(), m * sizeof(double));
+    }
     return s;
 }
 

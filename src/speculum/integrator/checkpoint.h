@@ -1,6 +1,7 @@
 #pragma once
 // Render checkpoints: the state a block-parallel render needs to continue where it stopped (the
-// seed, the number of complete passes and the film's accumulated sums), and its binary file,
+// seed, the number of complete passes, the film's accumulated sums and, for the splatting
+// integrators, the light image's sums), and its binary file,
 // written atomically (temporary file, then rename) so that a crash never leaves half a state.
 
 #include "speculum/core/vector.h"
@@ -30,6 +31,10 @@ struct RenderCheckpoint {
     Vec2i crop_offset, crop_size;
     /// Per crop pixel, row-major: sum of w L (r, g, b) and sum of w, as the film holds them.
     std::vector<double> film;
+    /// Splatting integrators (ptracer, bdpt): per crop pixel, row-major, the filtered sums of
+    /// the light-image splats (r, g, b), before the final 1 / (samples per pixel) scale; empty
+    /// for the other integrators.
+    std::vector<double> splats;
     /// The image developed from `film` (for writing beside the state; not stored in the file).
     Image image;
 };

@@ -1,12 +1,15 @@
 #include "speculum/integrator/splat_driver.h"
+#include "speculum/core/error.h"
 #include "speculum/core/log.h"
 #include "speculum/core/progress.h"
 #include "speculum/core/tsan.h"
 #include "speculum/scene/scene.h"
 
+#include <fmt/format.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
 #include <chrono>
 
 namespace speculum {
@@ -44,6 +47,9 @@ public:
             }
         }
     }
+    /// The filtered sums (r, g, b per crop pixel, row-major): the checkpoint state.
+    const std::vector<double> &data() const { return m_data; }
+    void set_data(std::vector<double> data) { m_data = std::move(data); }
     void add_to(Image &img, double scale) const {
         for (int y = 0; y < m_size.y; ++y)
             for (int x = 0; x < m_size.x; ++x) {
@@ -67,6 +73,7 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
     film.clear();
     SplatImage splat_image(film);
     const Vec2i off = film.crop_offset(), size = film.crop_size();
+    const uint64_t seed = opts.resume ? opts.resume->seed : opts.seed;
     const uint64_t spp = opts.spp              ? opts.spp
                          : opts.time_limit > 0 ? uint64_t(UINT32_MAX)
                                                : sensor.sampler().sample_count();
@@ -121,7 +128,42 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
 
     const uint64_t per_pass = std::max<uint64_t>(1, std::min<uint64_t>(spp, 4));
     const uint64_t passes = (spp + per_pass - 1) / per_pass;
-    const uint64_t total = spp * uint64_t(size.x) * size.y;
+
+    // --- Resume: preload the film and the splat sums, skip the passes done ------------------
+    // The state holds no layer images, so renders with layers neither resume nor checkpoint.
+    uint64_t first_pass = 0, samples_before = 0, invalid_before = 0;
+    double seconds_before = 0;
+    if (const RenderCheckpoint *r = opts.resume) {
+        if (layers > 0)
+            throw SceneError("resume: renders with per-strategy images (visualizeStrategies) "
+                             "cannot be resumed");
+        if (r->crop_offset != off || r->crop_size != size)
+            throw SceneError(fmt::format(
+                "resume: the checkpoint covers a {}x{} window at ({}, {}), the film a {}x{} "
+                "window at ({}, {})",
+                r->crop_size.x, r->crop_size.y, r->crop_offset.x, r->crop_offset.y, size.x, size.y,
+                off.x, off.y));
+        if (r->samples_per_pass != per_pass)
+            throw SceneError(fmt::format("resume: the checkpoint was rendered with {} samples per "
+                                         "pass, this render uses {} (give a sample count >= 4)",
+                                         r->samples_per_pass, per_pass));
+        if (r->splats.size() != splat_image.data().size())
+            throw SceneError("resume: the checkpoint holds no light image (it was not written by "
+                             "a splatting integrator)");
+        std::vector<ImageBlock::Pixel> px(r->film.size() / 4);
+        for (size_t i = 0; i < px.size(); ++i) {
+            px[i].sum = Spectrum(r->film[4 * i], r->film[4 * i + 1], r->film[4 * i + 2]);
+            px[i].weight = r->film[4 * i + 3];
+        }
+        film.set_pixel_sums(std::move(px));
+        splat_image.set_data(r->splats);
+        first_pass = std::min(r->passes_done, passes);
+        samples_before = r->samples;
+        invalid_before = r->invalid_samples;
+        seconds_before = r->seconds;
+    }
+    const uint64_t total =
+        (spp - std::min(spp, first_pass * per_pass)) * uint64_t(size.x) * size.y;
 
     ProgressReporter progress("Rendering", total, "samples", opts.time_limit, opts.progress);
     const auto start = std::chrono::steady_clock::now();
@@ -140,9 +182,45 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
     auto cancelled = [&] { return opts.cancel && opts.cancel->load(); };
 
     std::atomic<uint64_t> samples{0}, invalid{0};
+
+    // --- Checkpoints: the state after the last complete pass ------------------------------
+    const bool checkpoints = opts.on_checkpoint && layers == 0;
+    uint64_t passes_done = first_pass, boundary_samples = 0, boundary_invalid = 0;
+    double last_checkpoint = 0;
+    // The image a state develops to: the film plus the splats scaled by 1 / (samples per pixel).
+    auto develop = [&](const Film &f, const SplatImage &sp, uint64_t n) {
+        Image img = f.develop();
+        if (n > 0) sp.add_to(img, double(size.x) * size.y / double(n));
+        return img;
+    };
+    auto make_checkpoint = [&](const std::vector<ImageBlock::Pixel> &px,
+                               const std::vector<double> &splats) {
+        RenderCheckpoint c;
+        c.seed = seed;
+        c.samples_per_pass = per_pass;
+        c.passes_done = passes_done;
+        c.samples = samples_before + boundary_samples;
+        c.invalid_samples = invalid_before + boundary_invalid;
+        c.seconds = seconds_before + elapsed();
+        c.crop_offset = off;
+        c.crop_size = size;
+        c.film.resize(4 * px.size());
+        for (size_t i = 0; i < px.size(); ++i) {
+            for (int k = 0; k < 3; ++k) c.film[4 * i + k] = px[i].sum[k];
+            c.film[4 * i + 3] = px[i].weight;
+        }
+        c.splats = splats;
+        return c;
+    };
+    // Film and splat sums before an incomplete last pass.
+    std::vector<ImageBlock::Pixel> boundary;
+    std::vector<double> boundary_splats;
+    bool have_boundary = false;
+
     const int threads = opts.threads > 0 ? opts.threads : tbb::this_task_arena::max_concurrency();
     tbb::task_arena arena(threads);
-    for (uint64_t pass = 0; pass < passes && (pass == 0 ? !cancelled() : !should_stop()); ++pass) {
+    for (uint64_t pass = first_pass;
+         pass < passes && (pass == first_pass ? !cancelled() : !should_stop()); ++pass) {
         const uint64_t first = pass * per_pass, count = std::min(per_pass, spp - first);
         ForkJoin fork_join; // TSan: the loop's spawn and wait edges (core/tsan.h)
         fork_join.fork();
@@ -153,7 +231,7 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
                 w.done = false;
                 w.splats.clear();
                 w.layer_splats.clear();
-                if (pass > 0 ? should_stop() : cancelled()) return;
+                if (pass > first_pass ? should_stop() : cancelled()) return;
                 w.block.clear();
                 for (ImageBlock &lb : w.layer_blocks) lb.clear();
                 auto sampler = sensor.sampler().clone();
@@ -164,7 +242,7 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
                     for (int x = 0; x < w.block.size().x; ++x) {
                         const Vec2i pixel(w.block.offset().x + x, w.block.offset().y + y);
                         for (uint64_t s = first; s < first + count; ++s) {
-                            sampler->start(opts.seed, pixel, uint32_t(s));
+                            sampler->start(seed, pixel, uint32_t(s));
                             const Vec2 pos = Vec2(pixel.x, pixel.y) + sampler->next_2d();
                             sample(scene, *sampler, pos, *state, sink);
                         }
@@ -178,6 +256,13 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
         });
         fork_join.join();
         // Merge in block order: the sums do not depend on thread scheduling.
+        const bool complete =
+            std::all_of(work.begin(), work.end(), [](const Work &w) { return w.done; });
+        if (!complete && checkpoints) {
+            boundary = film.pixel_sums();
+            boundary_splats = splat_image.data();
+            have_boundary = true;
+        }
         for (Work &w : work)
             if (w.done) {
                 if (uses_camera_samples()) film.put_block(w.block);
@@ -187,13 +272,24 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
                 for (const LayerSplat &ls : w.layer_splats)
                     layer_films[ls.layer].splats.add(ls.pos, ls.value);
             }
+        if (!complete) break;
+        ++passes_done;
+        boundary_samples = samples;
+        boundary_invalid = invalid;
+        if (checkpoints && opts.checkpoint_interval > 0 && pass + 1 < passes &&
+            elapsed() - last_checkpoint >= opts.checkpoint_interval) {
+            RenderCheckpoint c = make_checkpoint(film.pixel_sums(), splat_image.data());
+            c.image = develop(film, splat_image, c.samples);
+            opts.on_checkpoint(c);
+            last_checkpoint = elapsed();
+        }
     }
     progress.finish();
 
     RenderResult result;
-    result.image = film.develop();
+    const uint64_t all_samples = samples_before + samples.load();
+    result.image = develop(film, splat_image, all_samples);
     const double pixels = double(size.x) * size.y;
-    if (samples > 0) splat_image.add_to(result.image, pixels / double(samples.load()));
     for (int i = 0; i < layers; ++i) {
         Image img(size.x, size.y, 3);
         for (int y = 0; y < size.y; ++y)
@@ -204,9 +300,17 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
         if (samples > 0) layer_films[i].splats.add_to(img, pixels / double(samples.load()));
         result.aux_images.emplace_back(layer_name(i), std::move(img));
     }
-    result.samples = samples;
-    result.invalid_samples = invalid;
-    result.seconds = elapsed();
+    result.samples = all_samples;
+    result.invalid_samples = invalid_before + invalid;
+    result.seconds = seconds_before + elapsed();
+    // A render that stopped early leaves its state at the last complete pass.
+    if (checkpoints && passes_done < passes) {
+        RenderCheckpoint c = have_boundary
+                                 ? make_checkpoint(boundary, boundary_splats)
+                                 : make_checkpoint(film.pixel_sums(), splat_image.data());
+        c.image = result.image;
+        opts.on_checkpoint(c);
+    }
     result.cancelled = opts.cancel && opts.cancel->load();
     result.time_limited = out_of_time.load();
     return result;

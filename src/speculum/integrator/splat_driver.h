@@ -6,6 +6,8 @@
 // same image bit for bit for any thread count (splats included: they are never added
 // concurrently). Splats go through the film's reconstruction filter, normalised to unit
 // integral, into a buffer scaled by (pixels / samples) = 1 / (samples per pixel) at the end.
+// Checkpoints and resume work as SamplingIntegrator's (integrator.h), with the splat buffer in
+// the state.
 
 #include "speculum/integrator/integrator.h"
 #include "speculum/sensor/film.h"
@@ -81,6 +83,11 @@ struct TracerState {
 class SplattingIntegrator : public Integrator {
 public:
     RenderResult render(const Scene &scene, const RenderOptions &opts) override;
+    /// Checkpoints are taken between passes and hold the camera-sample film and the splat
+    /// buffer (RenderCheckpoint::splats, unscaled); a resumed render starts at the next pass and
+    /// merges blocks and splats in the same order, so it gives the uninterrupted image bit for
+    /// bit. Renders with layer images (visualizeStrategies) do not resume.
+    bool supports_resume() const override { return layer_count() == 0; }
 
 protected:
     virtual std::unique_ptr<TracerState> make_state(const Scene &scene) const = 0;
