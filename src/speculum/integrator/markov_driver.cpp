@@ -1,0 +1,239 @@
+#include "speculum/integrator/markov_driver.h"
+#include "speculum/core/log.h"
+#include "speculum/core/progress.h"
+#include "speculum/core/tsan.h"
+#include "speculum/integrator/path/path.h"
+#include "speculum/scene/scene.h"
+#include "speculum/sensor/film.h"
+#include "speculum/sensor/sensor.h"
+
+#include <fmt/format.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+
+namespace speculum {
+
+// --- ChainSplatter ---------------------------------------------------------------------------
+
+ChainSplatter::ChainSplatter(const Film &film)
+    : m_filter(&film.filter()), m_off(film.crop_offset()), m_size(film.crop_size()),
+      m_data(size_t(m_size.x) * m_size.y * 3, 0.0) {
+    // 1D integral of the separable filter by the midpoint rule; the 2D integral is its square.
+    const int steps = 4096;
+    const Float r = m_filter->radius(), h = 2 * r / steps;
+    double sum = 0;
+    for (int i = 0; i < steps; ++i) sum += m_filter->eval(-r + (i + 0.5) * h) * h;
+    m_norm = sum > 0 ? 1 / (sum * sum) : 0;
+}
+
+void ChainSplatter::splat(const Vec2 &pos, const Spectrum &v) {
+    if (!v.is_finite() || v.has_negative()) {
+        ++m_invalid;
+        return;
+    }
+    if (v.is_black()) return;
+    const Float r = m_filter->radius();
+    const Float px = pos.x - 0.5 - m_off.x, py = pos.y - 0.5 - m_off.y;
+    const int x0 = std::max(0, int(std::ceil(px - r))),
+              x1 = std::min(m_size.x - 1, int(std::floor(px + r)));
+    const int y0 = std::max(0, int(std::ceil(py - r))),
+              y1 = std::min(m_size.y - 1, int(std::floor(py + r)));
+    for (int y = y0; y <= y1; ++y) {
+        const double wy = m_filter->eval(y - py) * m_norm;
+        if (wy == 0) continue;
+        for (int x = x0; x <= x1; ++x) {
+            const double w = wy * m_filter->eval(x - px);
+            if (w == 0) continue;
+            double *d = &m_data[(size_t(y) * m_size.x + x) * 3];
+            for (int c = 0; c < 3; ++c) d[c] += w * v[c];
+        }
+    }
+}
+
+void ChainSplatter::clear() {
+    std::fill(m_data.begin(), m_data.end(), 0.0);
+    m_invalid = 0;
+}
+
+// --- MarkovResult ----------------------------------------------------------------------------
+
+Image MarkovResult::image(double scale) const {
+    Image img(size.x, size.y);
+    for (int y = 0; y < size.y; ++y)
+        for (int x = 0; x < size.x; ++x) {
+            const double *d = &sums[(size_t(y) * size.x + x) * 3];
+            img.set_rgb(x, y, Spectrum(d[0], d[1], d[2]) * scale);
+        }
+    return img;
+}
+
+double MarkovResult::mean_luminance() const {
+    const size_t n = size_t(size.x) * size.y;
+    if (n == 0) return 0;
+    double sum = 0;
+    for (size_t i = 0; i < n; ++i)
+        sum += Spectrum(sums[3 * i], sums[3 * i + 1], sums[3 * i + 2]).luminance();
+    return sum / double(n);
+}
+
+// --- The driver ------------------------------------------------------------------------------
+
+MarkovResult run_markov_chains(const Scene &scene, const RenderOptions &opts,
+                               const MarkovWork &work, MarkovChains &chains) {
+    const Film &film = scene.sensor().film();
+    MarkovResult res;
+    res.size = film.crop_size();
+    const size_t pixels = size_t(res.size.x) * res.size.y;
+    res.sums.assign(pixels * 3, 0.0);
+    if (work.chains == 0) return res;
+
+    // Work units: a fixed count from the chain count and the film size (at most ~256 MB of
+    // unit buffers, at most 64 units), never from the thread count.
+    const uint64_t budget_units = std::max<uint64_t>(1, (uint64_t(256) << 20) / (pixels * 24 + 1));
+    const uint64_t units = std::min<uint64_t>({work.chains, 64, budget_units});
+    const uint64_t per_unit = (work.chains + units - 1) / units;
+    std::vector<ChainSplatter> splatters(units, ChainSplatter(film));
+
+    const bool timed = opts.time_limit > 0;
+    const uint64_t limit = work.steps_per_chain > 0 ? work.steps_per_chain : UINT64_MAX;
+    if (!timed && work.steps_per_chain == 0) return res;
+    const uint64_t round = work.round_steps > 0 ? work.round_steps
+                           : timed             ? std::min<uint64_t>(limit, 4096)
+                                               : limit;
+
+    const uint64_t total = work.steps_per_chain > 0 ? work.chains * work.steps_per_chain : 0;
+    ProgressReporter progress("Rendering", total, "mutations", opts.time_limit, opts.progress);
+    const auto start = std::chrono::steady_clock::now();
+    auto elapsed = [&] {
+        return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    };
+    auto cancelled = [&] { return opts.cancel && opts.cancel->load(); };
+
+    const int threads = opts.threads > 0 ? opts.threads : tbb::this_task_arena::max_concurrency();
+    tbb::task_arena arena(threads);
+    std::atomic<uint64_t> steps{0};
+    uint64_t done = 0; // steps per chain so far
+    bool stop = false;
+    while (done < limit && !stop) {
+        const uint64_t n = std::min(round, limit - done);
+        ForkJoin fork_join; // TSan: the loop's spawn and wait edges (core/tsan.h)
+        fork_join.fork();
+        arena.execute([&] {
+            tbb::parallel_for(uint64_t(0), units, [&](uint64_t u) {
+                const ForkJoin::Iteration tsan_iteration;
+                const uint64_t c0 = u * per_unit, c1 = std::min(work.chains, c0 + per_unit);
+                for (uint64_t c = c0; c < c1; ++c) {
+                    if (cancelled()) return;
+                    chains.advance(c, n, splatters[u]);
+                    steps += n;
+                    progress.add(n);
+                }
+            });
+        });
+        fork_join.join();
+        done += n;
+        if (cancelled()) {
+            res.cancelled = true;
+            stop = true;
+        } else if (timed && elapsed() >= opts.time_limit && done < limit) {
+            res.time_limited = true;
+            stop = true;
+        }
+    }
+
+    // Finish every chain (its pending splat), then sum the units in order.
+    {
+        ForkJoin fork_join;
+        fork_join.fork();
+        arena.execute([&] {
+            tbb::parallel_for(uint64_t(0), units, [&](uint64_t u) {
+                const ForkJoin::Iteration tsan_iteration;
+                const uint64_t c0 = u * per_unit, c1 = std::min(work.chains, c0 + per_unit);
+                for (uint64_t c = c0; c < c1; ++c) chains.finish(c, splatters[u]);
+            });
+        });
+        fork_join.join();
+    }
+    for (const ChainSplatter &s : splatters) {
+        for (size_t i = 0; i < res.sums.size(); ++i) res.sums[i] += s.data()[i];
+        res.invalid += s.invalid();
+    }
+    progress.finish();
+    res.steps = steps.load();
+    res.steps_per_chain = done;
+    res.seconds = elapsed();
+    return res;
+}
+
+// --- Direct illumination ---------------------------------------------------------------------
+
+Image render_direct(const Scene &scene, int spp, const RenderOptions &opts) {
+    PathTracerSettings s;
+    s.max_depth = 2;
+    PathTracer pt(s);
+    RenderOptions o;
+    o.seed = mix_bits(opts.seed ^ 0xd1ec7ULL);
+    o.spp = uint64_t(std::max(spp, 1));
+    o.threads = opts.threads;
+    o.cancel = opts.cancel;
+    o.progress = false;
+    return pt.render(scene, o).image;
+}
+
+void add_image(Image &a, const Image &b) {
+    for (int y = 0; y < a.height(); ++y)
+        for (int x = 0; x < a.width(); ++x) a.set_rgb(x, y, a.rgb(x, y) + b.rgb(x, y));
+}
+
+// --- MarkovStats -----------------------------------------------------------------------------
+
+MarkovStats::MarkovStats(const std::vector<std::string> &names) {
+    for (const std::string &n : names) kinds.emplace_back(n, MutationCounters{});
+}
+
+MutationCounters &MarkovStats::kind(const std::string &name) {
+    for (auto &[n, c] : kinds)
+        if (n == name) return c;
+    kinds.emplace_back(name, MutationCounters{});
+    return kinds.back().second;
+}
+
+void MarkovStats::merge(const MarkovStats &o) {
+    chains += o.chains;
+    for (const auto &[n, c] : o.kinds) {
+        MutationCounters &d = kind(n);
+        d.proposed += c.proposed;
+        d.accepted += c.accepted;
+        d.invalid += c.invalid;
+    }
+}
+
+void MarkovStats::log(const std::string &integrator) const {
+    uint64_t proposed = 0, accepted = 0;
+    for (const auto &[n, c] : kinds) {
+        proposed += c.proposed;
+        accepted += c.accepted;
+    }
+    log_info("{}: {} chains, {} proposals, acceptance {:.1f}%", integrator, chains, proposed,
+             proposed ? 100.0 * double(accepted) / double(proposed) : 0.0);
+    for (const auto &[n, c] : kinds)
+        log_info("{}:   {:<14} {:>12} proposed, {:>12} accepted ({:.1f}%), {:>10} invalid",
+                 integrator, n, c.proposed, c.accepted, 100 * c.acceptance(), c.invalid);
+}
+
+void MarkovStats::append_to(RenderResult &r, const std::string &prefix) const {
+    r.stats.emplace_back(prefix + ".chains", double(chains));
+    for (const auto &[n, c] : kinds) {
+        r.stats.emplace_back(prefix + "." + n + ".proposed", double(c.proposed));
+        r.stats.emplace_back(prefix + "." + n + ".accepted", double(c.accepted));
+        r.stats.emplace_back(prefix + "." + n + ".acceptance", c.acceptance());
+        r.stats.emplace_back(prefix + "." + n + ".invalid", double(c.invalid));
+    }
+}
+
+} // namespace speculum

@@ -1,0 +1,143 @@
+#pragma once
+// The Markov chain driver shared by pssmlt, mlt and erpt: many independent chains run in
+// parallel, reproducibly, within a time budget, with cancellation, progress and splatting.
+//
+// Structure. Chains 0..N-1 are grouped into a fixed number of work units (consecutive chains;
+// the count depends on the chain count and the film size only, never on threads). Work proceeds
+// in rounds: in each round every unit runs all its chains, in order, for `round_steps` steps
+// each (MarkovChains::advance), splatting into the unit's own double buffer (ChainSplatter);
+// after the last round every chain is finished (MarkovChains::finish, e.g. the last pending
+// splat of its current state) and the unit buffers are summed in unit order. So for a fixed seed
+// the image is the same bit for bit for ANY thread count. With a time limit, a new round starts
+// only while the budget lasts (rounds are short then), so every chain has done the same number
+// of steps; cancellation stops between chains. The result reports the steps actually done, for
+// the caller's scale (e.g. b * pixels / steps).
+//
+// Also: render_direct (Mitsuba's directSamples: paths of <= 2 edges rendered by the path
+// tracer) and MarkovStats (health counters printed after the render).
+
+#include "speculum/core/spectrum.h"
+#include "speculum/core/vector.h"
+#include "speculum/image/image.h"
+#include "speculum/integrator/integrator.h"
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace speculum {
+
+class Film;
+class ReconstructionFilter;
+class Scene;
+
+/// Splats of the chains of one work unit, through the film's reconstruction filter
+/// (normalised to unit integral, as splat_driver's light image) into a double buffer over the
+/// film's crop window. Not thread-safe (one unit = one thread at a time).
+class ChainSplatter {
+public:
+    explicit ChainSplatter(const Film &film);
+    /// Adds `v` at film position `film_pos` (full-film pixel coordinates); drops and counts
+    /// NaN / infinite / negative values.
+    void splat(const Vec2 &film_pos, const Spectrum &v);
+    uint64_t invalid() const { return m_invalid; }
+    /// r, g, b per crop pixel, row-major.
+    const std::vector<double> &data() const { return m_data; }
+    std::vector<double> &data() { return m_data; }
+    void clear();
+
+private:
+    const ReconstructionFilter *m_filter;
+    Vec2i m_off, m_size;
+    std::vector<double> m_data;
+    double m_norm = 1;
+    uint64_t m_invalid = 0;
+};
+
+/// How much work: `chains` chains of `steps_per_chain` steps (0 with a time limit: until the
+/// budget ends).
+struct MarkovWork {
+    uint64_t chains = 0;
+    uint64_t steps_per_chain = 0;
+    /// Steps per chain and round; 0 = all at once without a time limit, else a default that
+    /// keeps rounds short (a few thousand steps).
+    uint64_t round_steps = 0;
+};
+
+/// The chains a driver runs. advance() is called for a chain from one thread at a time, rounds
+/// in order; chains of different units run concurrently, so per-chain state must live in the
+/// implementation (indexed by chain) and shared state must be read-only.
+class MarkovChains {
+public:
+    virtual ~MarkovChains() = default;
+    /// Advances chain `chain` by `steps` steps (the first call for a chain also initialises it,
+    /// e.g. from its seed), splatting into `out`.
+    virtual void advance(uint64_t chain, uint64_t steps, ChainSplatter &out) = 0;
+    /// Called once per chain after its last round: splat what it still holds (e.g. the
+    /// accumulated weight of its current state) and release its memory.
+    virtual void finish(uint64_t chain, ChainSplatter &out) {}
+};
+
+struct MarkovResult {
+    /// Summed splats, r, g, b per crop pixel, row-major (un-normalised).
+    std::vector<double> sums;
+    Vec2i size;
+    /// Steps done over all chains, and per chain.
+    uint64_t steps = 0;
+    uint64_t steps_per_chain = 0;
+    uint64_t invalid = 0;
+    bool cancelled = false;
+    bool time_limited = false;
+    double seconds = 0;
+
+    /// The image sums * scale (crop size).
+    Image image(double scale) const;
+    /// Mean luminance of the sums over the crop pixels.
+    double mean_luminance() const;
+};
+
+/// Runs the chains (see the file comment); threads, cancellation, time limit and progress come
+/// from `opts`.
+MarkovResult run_markov_chains(const Scene &scene, const RenderOptions &opts,
+                               const MarkovWork &work, MarkovChains &chains);
+
+/// Mitsuba's directSamples: the paths of <= 2 edges (emitters seen directly and direct
+/// illumination) rendered by the path tracer (maxDepth 2) at `spp` samples per pixel, with
+/// `opts`' seed (salted), threads and cancellation (no time limit, no progress bar).
+Image render_direct(const Scene &scene, int spp, const RenderOptions &opts);
+
+/// Adds `b` to `a` pixel by pixel (same size).
+void add_image(Image &a, const Image &b);
+
+/// Counters of one mutation (or step) kind.
+struct MutationCounters {
+    uint64_t proposed = 0;
+    uint64_t accepted = 0;
+    /// Proposals that produced no valid path (rejected before the acceptance test).
+    uint64_t invalid = 0;
+    double acceptance() const { return proposed ? double(accepted) / double(proposed) : 0; }
+};
+
+/// Health counters of a Markov chain render: chains started and, per named mutation kind
+/// (e.g. "large", "small" for pssmlt; "bidirectional", "lens", "caustic", "multichain",
+/// "manifold" for mlt), proposals, acceptances and invalid proposals. Each chain (or unit)
+/// keeps its own and they are merged after the render.
+struct MarkovStats {
+    uint64_t chains = 0;
+    std::vector<std::pair<std::string, MutationCounters>> kinds;
+
+    MarkovStats() = default;
+    explicit MarkovStats(const std::vector<std::string> &names);
+    /// The counters of `name` (added if missing; prefer keeping the index of a fixed list).
+    MutationCounters &kind(const std::string &name);
+    MutationCounters &operator[](size_t i) { return kinds[i].second; }
+    void merge(const MarkovStats &o);
+    /// Prints the counters (log_info), one line per kind, prefixed by `integrator`.
+    void log(const std::string &integrator) const;
+    /// Appends "<prefix>.chains", "<prefix>.<kind>.proposed/.accepted/.acceptance/.invalid" to
+    /// the result's stats.
+    void append_to(RenderResult &r, const std::string &prefix) const;
+};
+
+} // namespace speculum

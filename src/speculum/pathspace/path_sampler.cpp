@@ -1,0 +1,185 @@
+#include "speculum/pathspace/path_sampler.h"
+#include "speculum/core/rng.h"
+#include "speculum/pathspace/bidir.h"
+#include "speculum/sampler/sampler.h"
+#include "speculum/scene/scene.h"
+#include "speculum/sensor/film.h"
+#include "speculum/sensor/sensor.h"
+
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+
+namespace speculum {
+
+namespace {
+/// Vertex cap per subpath for unbounded depth (as bdpt: Russian roulette ends paths first).
+constexpr int UnboundedVertices = 256;
+/// Bootstrap samples per parallel work item (fixed: the merge order never depends on threads).
+constexpr uint64_t BootstrapChunk = 1024;
+} // namespace
+
+BidirPathSampler::BidirPathSampler(const Scene &scene, const PathSamplerSettings &s)
+    : m_scene(scene), m_settings(s) {}
+
+BidirPathSampler::Workspace BidirPathSampler::make_workspace() const {
+    Workspace ws;
+    const int d = m_settings.max_depth;
+    ws.camera.reserve(d > 0 ? d + 1 : UnboundedVertices);
+    ws.light.reserve(d > 0 ? d : UnboundedVertices);
+    ws.full.resize(ws.camera.capacity() + ws.light.capacity());
+    return ws;
+}
+
+double BidirPathSampler::crop_area() const {
+    const Vec2i size = m_scene.sensor().film().crop_size();
+    return double(size.x) * size.y;
+}
+
+Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sampler &conn_sampler,
+                            Workspace &ws, std::vector<PathSampleRecord> *out, int stop_s,
+                            int stop_t, int *n_out, Spectrum *value_out) const {
+    if (out) out->clear();
+    if (n_out) *n_out = 0;
+    const Film &film = m_scene.sensor().film();
+    const Vec2i off = film.crop_offset(), size = film.crop_size();
+    const int d = m_settings.max_depth;
+
+    // Film position uniform over the crop window, then the two subpaths (as bdpt.cpp).
+    const Vec2 u = cam_sampler.next_2d();
+    const Vec2 film_pos(off.x + u.x * size.x, off.y + u.y * size.y);
+    WalkSettings cam_cfg, light_cfg;
+    cam_cfg.max_vertices = d > 0 ? d + 1 : UnboundedVertices;
+    light_cfg.max_vertices = d > 0 ? d : UnboundedVertices;
+    cam_cfg.rr_depth = light_cfg.rr_depth = m_settings.rr_depth;
+    const int nc = camera_subpath(m_scene, cam_sampler, film_pos, cam_cfg, ws.camera);
+    const int nl = light_subpath(m_scene, light_sampler, light_cfg, ws.light);
+    if (int(ws.full.size()) < nc + nl) ws.full.resize(nc + nl);
+
+    StrategyOptions opts;
+    opts.light_image = m_settings.light_image;
+    opts.sample_direct = m_settings.sample_direct;
+    Float total = 0;
+    for (int t = 1; t <= nc; ++t)
+        for (int s = 0; s <= nl; ++s) {
+            const int edges = s + t - 1;
+            if (edges < 1 || (d > 0 && edges > d)) continue;
+            if (t == 1 && !m_settings.light_image) continue;
+            if (m_settings.exclude_direct && edges <= 2) continue;
+            const bool stop = s == stop_s && t == stop_t;
+            const Connection c =
+                connect(m_scene, conn_sampler, ws.light, s, ws.camera, t,
+                        m_settings.sample_direct, opts, nullptr, stop ? ws.full.data() : nullptr);
+            if (stop) {
+                const bool ok = c.valid && c.weight > 0 && !c.value.is_black() &&
+                                c.value.is_finite() && !c.value.has_negative();
+                if (ok && n_out) *n_out = s + t;
+                if (ok && value_out) *value_out = c.value;
+                return ok ? (c.value * c.weight).luminance() : 0;
+            }
+            if (!c.valid || c.weight == 0) continue;
+            const Spectrum v = c.value * c.weight;
+            if (v.is_black()) continue;
+            if (!v.is_finite() || v.has_negative()) {
+                ++ws.invalid;
+                continue;
+            }
+            total += v.luminance();
+            if (out) out->push_back({t == 1 ? c.film_pos : film_pos, v, s, t});
+        }
+    return total;
+}
+
+Float BidirPathSampler::sample(Sampler &sampler, Workspace &ws,
+                               std::vector<PathSampleRecord> &out) const {
+    return run(sampler, sampler, sampler, ws, &out, -1, -1, nullptr, nullptr);
+}
+
+Float BidirPathSampler::sample(Sampler &camera, Sampler &light, Sampler &connection, Workspace &ws,
+                               std::vector<PathSampleRecord> &out) const {
+    return run(camera, light, connection, ws, &out, -1, -1, nullptr, nullptr);
+}
+
+int BidirPathSampler::rebuild(Sampler &sampler, Workspace &ws, int s, int t,
+                              Spectrum *value) const {
+    return rebuild(sampler, sampler, sampler, ws, s, t, value);
+}
+
+int BidirPathSampler::rebuild(Sampler &camera, Sampler &light, Sampler &connection, Workspace &ws,
+                              int s, int t, Spectrum *value) const {
+    if (s < 0 || t < 1) return 0;
+    int n = 0;
+    run(camera, light, connection, ws, nullptr, s, t, &n, value);
+    return n;
+}
+
+void seed_sampler_start(Sampler &sampler, uint64_t seed, uint64_t index) {
+    // A "pixel" per 2^31 samples and a salted seed: disjoint from the render's pixel streams.
+    sampler.start(mix_bits(seed ^ 0xb0075a3bULL),
+                  Vec2i(int(index & 0x7fffffff), int((index >> 31) & 0x7fffffff)), 0);
+}
+
+Bootstrap bootstrap(const BidirPathSampler &ps, uint64_t count, uint64_t seed, bool per_strategy,
+                    int threads) {
+    struct Chunk {
+        double sum = 0;
+        uint64_t invalid = 0;
+        std::vector<PathSeed> candidates;
+    };
+    const uint64_t chunks = (count + BootstrapChunk - 1) / BootstrapChunk;
+    std::vector<Chunk> results(chunks);
+    const int nt = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
+    tbb::task_arena arena(nt);
+    arena.execute([&] {
+        tbb::parallel_for(uint64_t(0), chunks, [&](uint64_t c) {
+            IndependentSampler sampler(1);
+            auto ws = ps.make_workspace();
+            std::vector<PathSampleRecord> records;
+            Chunk &r = results[c];
+            const uint64_t end = std::min(count, (c + 1) * BootstrapChunk);
+            for (uint64_t i = c * BootstrapChunk; i < end; ++i) {
+                seed_sampler_start(sampler, seed, i);
+                const Float lum = ps.sample(sampler, ws, records);
+                r.sum += lum;
+                if (per_strategy) {
+                    for (const PathSampleRecord &rec : records)
+                        if (const Float l = rec.value.luminance(); l > 0)
+                            r.candidates.push_back({i, l, rec.s, rec.t});
+                } else if (lum > 0) {
+                    r.candidates.push_back({i, lum, -1, -1});
+                }
+            }
+            r.invalid = ws.invalid;
+        });
+    });
+    Bootstrap b;
+    b.samples = count;
+    double sum = 0;
+    for (Chunk &r : results) {
+        sum += r.sum;
+        b.invalid += r.invalid;
+        b.candidates.insert(b.candidates.end(), r.candidates.begin(), r.candidates.end());
+    }
+    b.mean_luminance = count > 0 ? sum / double(count) : 0;
+    return b;
+}
+
+std::vector<PathSeed> select_seeds(const Bootstrap &b, size_t k, uint64_t rng_seed) {
+    std::vector<PathSeed> seeds;
+    if (b.candidates.empty() || k == 0) return seeds;
+    std::vector<double> cdf(b.candidates.size());
+    double acc = 0;
+    for (size_t i = 0; i < cdf.size(); ++i) cdf[i] = acc += b.candidates[i].luminance;
+    PCG32 rng(mix_bits(rng_seed ^ 0x5e1ec7ULL), rng_seed);
+    seeds.reserve(k);
+    for (size_t j = 0; j < k; ++j) {
+        const double u = rng.next_double() * acc;
+        size_t i = size_t(std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
+        i = std::min(i, cdf.size() - 1);
+        seeds.push_back(b.candidates[i]);
+    }
+    return seeds;
+}
+
+} // namespace speculum

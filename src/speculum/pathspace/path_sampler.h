@@ -1,0 +1,133 @@
+#pragma once
+// The BDPT path sampler of the Markov chain integrators: it turns a stream of random numbers
+// into the MIS-weighted contributions of all (s, t) strategies of one bidirectional sample
+// (exactly what bdpt adds to the image for that sample), and can replay a sample to rebuild the
+// full path of one strategy. PSSMLT runs on it directly (its samplers are primary-sample-space
+// samplers) [Kelemen02]; MLT and ERPT draw their seed paths from its bootstrap pass
+// [Veach97, Sec. 11.3.1; Jakob12]. After Mitsuba 0.6's libbidir PathSampler (written anew).
+//
+// Estimator: with film position u uniform over the crop window (area A_crop in pixels), the
+// image of pixel j is I_j = A_crop * E[ sum_k h_j(p_k) v_k ] where v_k are the records' values
+// and p_k their film positions, h_j the pixel's reconstruction filter normalised to unit
+// integral. The normalisation constant of MLT is b = E[ sum_k lum(v_k) ] (per sample).
+
+#include "speculum/core/spectrum.h"
+#include "speculum/core/vector.h"
+#include "speculum/pathspace/vertex.h"
+
+#include <cstdint>
+#include <vector>
+
+namespace speculum {
+
+class Scene;
+class Sampler;
+
+struct PathSamplerSettings {
+    /// Longest path in edges (-1 = unbounded).
+    int max_depth = -1;
+    /// Path depth at which Russian roulette starts (WalkSettings::rr_depth).
+    int rr_depth = 5;
+    /// s = 1 and t = 1 strategies sample fresh endpoints (Mitsuba's sampleDirect).
+    bool sample_direct = true;
+    /// Use the t = 1 (light image) strategies.
+    bool light_image = true;
+    /// Skip paths with <= 2 edges (direct illumination and directly seen emitters), which the
+    /// MCMC integrators render separately (Mitsuba's directSamples).
+    bool exclude_direct = false;
+};
+
+struct PathSampleRecord {
+    /// Film position (full-film pixel coordinates) the contribution belongs to.
+    Vec2 film_pos;
+    /// MIS-weighted contribution of one (s, t) strategy: weight * f / p (radiance units, the
+    /// estimate of one uniformly placed film sample).
+    Spectrum value;
+    int s = 0, t = 0;
+};
+
+class BidirPathSampler {
+public:
+    BidirPathSampler(const Scene &scene, const PathSamplerSettings &s);
+
+    /// Scratch (subpaths) for one thread.
+    struct Workspace {
+        Subpath light, camera;
+        std::vector<PathVertex> full;
+        /// Records dropped because their value was NaN, infinite or negative.
+        uint64_t invalid = 0;
+    };
+    Workspace make_workspace() const;
+
+    /// One BDPT sample: film position uniform over the film's crop window from the sampler's
+    /// first 2D sample, then all (s, t) strategies (as bdpt.cpp: t outer, s inner); appends each
+    /// nonzero valid MIS-weighted contribution to `out` (cleared first); returns the sum of
+    /// their luminances.
+    Float sample(Sampler &sampler, Workspace &ws, std::vector<PathSampleRecord> &out) const;
+    /// The same with three random number streams (Mitsuba's pssmlt uses one primary-sample
+    /// sampler each): `camera` gives the film position and the camera subpath, `light` the
+    /// light subpath, `connection` the fresh endpoints of the s = 1 / t = 1 connections.
+    Float sample(Sampler &camera, Sampler &light, Sampler &connection, Workspace &ws,
+                 std::vector<PathSampleRecord> &out) const;
+
+    /// Replays the sample that `sampler` (positioned exactly as for the original call)
+    /// produces and returns the full path x_0 (emitter) .. x_{n-1} (sensor) of strategy (s, t)
+    /// — the vertices connect() writes into full_path, with the strategy's fresh endpoints —
+    /// in ws.full; returns n = s + t (0 if that strategy gave nothing). `value` (optional)
+    /// receives its unweighted f / p.
+    int rebuild(Sampler &sampler, Workspace &ws, int s, int t, Spectrum *value = nullptr) const;
+    /// rebuild() with three streams (as the three-stream sample()).
+    int rebuild(Sampler &camera, Sampler &light, Sampler &connection, Workspace &ws, int s, int t,
+                Spectrum *value = nullptr) const;
+
+    const PathSamplerSettings &settings() const { return m_settings; }
+    const Scene &scene() const { return m_scene; }
+    /// Area of the film's crop window in pixels (the estimator's film-position density is its
+    /// inverse).
+    double crop_area() const;
+
+private:
+    /// The shared body of sample() and rebuild(): runs the strategies in order; with
+    /// `stop_s >= 0` stops at (stop_s, stop_t) and writes that path into ws.full.
+    Float run(Sampler &camera, Sampler &light, Sampler &connection, Workspace &ws,
+              std::vector<PathSampleRecord> *out, int stop_s, int stop_t, int *n_out,
+              Spectrum *value_out) const;
+
+    const Scene &m_scene;
+    PathSamplerSettings m_settings;
+};
+
+/// A candidate start state of a Markov chain: bootstrap sample `index`, its luminance, and for
+/// per-strategy candidates the strategy (s, t) (-1 = the whole sample).
+struct PathSeed {
+    uint64_t index = 0;
+    Float luminance = 0;
+    int s = -1, t = -1;
+};
+
+/// The result of the bootstrap pass.
+struct Bootstrap {
+    /// The MLT normalisation constant b = E[sum of luminances of a sample's records].
+    double mean_luminance = 0;
+    uint64_t samples = 0;
+    /// Candidates with luminance > 0, in sample order.
+    std::vector<PathSeed> candidates;
+    /// Records dropped as NaN / infinite / negative.
+    uint64_t invalid = 0;
+};
+
+/// The bootstrap pass: `count` BDPT samples; sample i uses an IndependentSampler started at
+/// seed_sampler_start(seed, i). Records the mean luminance and the candidate seeds: per sample
+/// (s = t = -1) or, with per_strategy, one per (s, t) record. Parallel over `threads`
+/// (0 = all) and deterministic for a fixed seed regardless of thread count.
+Bootstrap bootstrap(const BidirPathSampler &ps, uint64_t count, uint64_t seed, bool per_strategy,
+                    int threads = 0);
+
+/// Draws k start states from the candidates with probability proportional to luminance
+/// (resampling: no start-up bias [Veach97, Sec. 11.3.1]), deterministic for rng_seed.
+std::vector<PathSeed> select_seeds(const Bootstrap &b, size_t k, uint64_t rng_seed);
+
+/// Starts `sampler` where bootstrap sample `index` of render seed `seed` started (replay).
+void seed_sampler_start(Sampler &sampler, uint64_t seed, uint64_t index);
+
+} // namespace speculum

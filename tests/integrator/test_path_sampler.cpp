@@ -1,0 +1,338 @@
+// The Markov chain machinery shared by pssmlt, mlt and erpt: the BDPT path sampler (replaying a
+// bootstrap seed rebuilds the identical path; a sample's records are what bdpt adds, so the
+// bootstrap's mean luminance equals bdpt's image mean luminance), seed selection proportional to
+// luminance (chi-square), and the chain driver (bit-identical images for any thread count,
+// steps accounting, cancellation, expected image of a toy chain).
+
+#include "speculum/integrator/markov_driver.h"
+#include "speculum/pathspace/bidir.h"
+#include "speculum/pathspace/path_sampler.h"
+#include "speculum/sampler/sampler.h"
+#include "speculum/scene/loader.h"
+#include "speculum/scene/scene.h"
+#include "support/agreement.h"
+#include "support/chi2.h"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstring>
+#include <map>
+
+using namespace speculum;
+using namespace speculum::test;
+
+namespace {
+
+std::unique_ptr<Scene> load(SceneFn fn, int max_depth, int w = 16, int h = 16) {
+    return load_scene_string(fn(integrator_block("bdpt", max_depth), w, h), "ps.xml");
+}
+
+/// Replays bootstrap candidates: the rebuilt path equals the vertices a plain replay of the
+/// sample produces (bit for bit), its MIS-weighted luminance equals the candidate's, and two
+/// rebuilds agree exactly.
+void check_replay(SceneFn fn, int max_depth, bool sample_direct, int candidates) {
+    auto scene = load(fn, max_depth);
+    PathSamplerSettings cfg;
+    cfg.max_depth = max_depth;
+    cfg.sample_direct = sample_direct;
+    BidirPathSampler ps(*scene, cfg);
+    const uint64_t seed = 77;
+    const Bootstrap b = bootstrap(ps, 4000, seed, true, 2);
+    ASSERT_GT(b.candidates.size(), size_t(candidates));
+    auto ws = ps.make_workspace(), ws2 = ps.make_workspace();
+    IndependentSampler sampler(1);
+    std::vector<PathSampleRecord> records;
+    StrategyOptions opts;
+    opts.sample_direct = sample_direct;
+    std::vector<MisVertex> mis(600);
+    int checked = 0, specular = 0;
+    const size_t step = b.candidates.size() / candidates;
+    for (size_t ci = 0; ci < b.candidates.size(); ci += step) {
+        const PathSeed &c = b.candidates[ci];
+        seed_sampler_start(sampler, seed, c.index);
+        Spectrum value;
+        const int n = ps.rebuild(sampler, ws, c.s, c.t, &value);
+        ASSERT_EQ(n, c.s + c.t) << "candidate " << ci;
+        seed_sampler_start(sampler, seed, c.index);
+        Spectrum value2;
+        ASSERT_EQ(ps.rebuild(sampler, ws2, c.s, c.t, &value2), n);
+        EXPECT_EQ(value, value2);
+        for (int i = 0; i < n; ++i) {
+            ASSERT_EQ(std::memcmp(&ws.full[i].p, &ws2.full[i].p, sizeof(Vec3)), 0);
+        }
+        // A plain replay gives the same subpath vertices.
+        seed_sampler_start(sampler, seed, c.index);
+        ps.sample(sampler, ws2, records);
+        for (int i = 0; i < c.s; ++i) {
+            if (i == 0 && c.s == 1 && sample_direct) continue; // fresh emitter point
+            ASSERT_EQ(std::memcmp(&ws.full[i].p, &ws2.light[i].p, sizeof(Vec3)), 0);
+        }
+        for (int j = 0; j < c.t; ++j) {
+            if (j == 0 && c.t == 1 && sample_direct) continue; // fresh lens point
+            ASSERT_EQ(std::memcmp(&ws.full[n - 1 - j].p, &ws2.camera[j].p, sizeof(Vec3)), 0);
+        }
+        // The record of (s, t) in the replayed sample has the candidate's luminance.
+        bool found = false;
+        for (const PathSampleRecord &r : records)
+            if (r.s == c.s && r.t == c.t) {
+                EXPECT_EQ(r.value.luminance(), c.luminance);
+                found = true;
+            }
+        EXPECT_TRUE(found);
+        // The rebuilt path's MIS weight, recomputed from its geometry, reproduces it.
+        bool has_delta = false;
+        for (int i = 0; i < n; ++i) has_delta |= ws.full[i].delta;
+        specular += has_delta;
+        path_densities(*scene, ws.full.data(), n, opts, mis.data());
+        const double w = mis_weight(mis.data(), n, c.s, opts);
+        EXPECT_NEAR((value * w).luminance() / c.luminance, 1.0, 2e-3)
+            << "s " << c.s << " t " << c.t;
+        ++checked;
+    }
+    EXPECT_GE(checked, candidates);
+    if (fn == glass_scene) {
+        EXPECT_GT(specular, checked / 10);
+    }
+}
+
+} // namespace
+
+TEST(PathSampler, ReplayRebuildsGlassPaths) {
+    check_replay(glass_scene, 8, true, 300);
+}
+TEST(PathSampler, ReplayRebuildsGlassPathsWithoutSampleDirect) {
+    check_replay(glass_scene, 8, false, 200);
+}
+TEST(PathSampler, ReplayRebuildsCornellPaths) {
+    check_replay(cornell_scene, 6, true, 200);
+}
+
+TEST(PathSampler, BootstrapDeterministicAcrossThreads) {
+    auto scene = load(glass_scene, 6);
+    BidirPathSampler ps(*scene, PathSamplerSettings{});
+    const Bootstrap a = bootstrap(ps, 3000, 5, true, 1), b = bootstrap(ps, 3000, 5, true, 2);
+    EXPECT_EQ(a.mean_luminance, b.mean_luminance);
+    ASSERT_EQ(a.candidates.size(), b.candidates.size());
+    for (size_t i = 0; i < a.candidates.size(); ++i) {
+        EXPECT_EQ(a.candidates[i].index, b.candidates[i].index);
+        EXPECT_EQ(a.candidates[i].luminance, b.candidates[i].luminance);
+        EXPECT_EQ(a.candidates[i].s, b.candidates[i].s);
+    }
+    const Bootstrap c = bootstrap(ps, 3000, 6, true, 2);
+    EXPECT_NE(a.mean_luminance, c.mean_luminance);
+}
+
+namespace {
+
+/// b from K bootstrap seeds vs the mean luminance of K bdpt images with the same number of
+/// samples; Welch z-test. exclude_direct: compared with the path tracer's image of paths with
+/// more than 2 edges (full minus maxDepth 2), through bdpt's images.
+void check_normalisation(SceneFn fn, int max_depth, int K, int spp, uint64_t seed) {
+    const int w = 16, h = 16;
+    auto scene = load(fn, max_depth, w, h);
+    PathSamplerSettings cfg;
+    cfg.max_depth = max_depth;
+    BidirPathSampler ps(*scene, cfg);
+    double bs = 0, bs2 = 0, is = 0, is2 = 0;
+    for (int k = 0; k < K; ++k) {
+        const double b = bootstrap(ps, uint64_t(spp) * w * h, seed + k, false).mean_luminance;
+        bs += b;
+        bs2 += b * b;
+        RenderOptions o;
+        o.seed = seed + 1000 + k;
+        o.spp = spp;
+        o.progress = false;
+        const Image img = scene->integrator()->render(*scene, o).image;
+        double m = 0;
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x) m += img.rgb(x, y).luminance();
+        m /= w * h;
+        is += m;
+        is2 += m * m;
+    }
+    const double bm = bs / K, im = is / K;
+    const double bv = (bs2 - K * bm * bm) / (K - 1) / K, iv = (is2 - K * im * im) / (K - 1) / K;
+    const double z = std::abs(bm - im) / std::sqrt(bv + iv);
+    std::printf("bootstrap b %.5f +- %.5f, bdpt image mean luminance %.5f +- %.5f, z %.2f\n", bm,
+                std::sqrt(bv), im, std::sqrt(iv), z);
+    EXPECT_LT(z, 4.0);
+    EXPECT_GT(bm, 0);
+}
+
+} // namespace
+
+TEST(PathSampler, BootstrapLuminanceMatchesBDPTCornell) {
+    check_normalisation(cornell_scene, 5, 8, 8, 100);
+}
+TEST(PathSampler, BootstrapLuminanceMatchesBDPTGlass) {
+    check_normalisation(glass_scene, 6, 8, 8, 200);
+}
+TEST(LongPathSampler, BootstrapLuminanceMatchesBDPTGlass) {
+    check_normalisation(glass_scene, 8, 32, 64, 300);
+}
+
+TEST(PathSampler, SelectSeedsProportionalToLuminance) {
+    Bootstrap b;
+    const int cells = 12;
+    double total = 0;
+    for (int i = 0; i < cells; ++i) {
+        const double l = i == 3 ? 0.05 : 1 + i * 0.7;
+        b.candidates.push_back({uint64_t(i), l, -1, -1});
+        total += l;
+    }
+    const size_t k = 200000;
+    const auto seeds = select_seeds(b, k, 42);
+    ASSERT_EQ(seeds.size(), k);
+    std::vector<double> count(cells);
+    for (const PathSeed &s : seeds) count[s.index] += 1;
+    double chi2 = 0;
+    for (int i = 0; i < cells; ++i) {
+        const double e = k * b.candidates[i].luminance / total;
+        chi2 += (count[i] - e) * (count[i] - e) / e;
+    }
+    const double p = chi2_survival(chi2, cells - 1);
+    std::printf("select_seeds chi2 %.2f, dof %d, p %.3f\n", chi2, cells - 1, p);
+    EXPECT_GT(p, 0.001);
+    // Deterministic for a seed, different for another.
+    const auto again = select_seeds(b, 100, 42), other = select_seeds(b, 100, 43);
+    int same = 0, diff = 0;
+    for (size_t i = 0; i < 100; ++i) {
+        same += again[i].index == seeds[i].index;
+        diff += other[i].index != seeds[i].index;
+    }
+    EXPECT_EQ(same, 100);
+    EXPECT_GT(diff, 10);
+}
+
+// --- The driver ------------------------------------------------------------------------------
+
+namespace {
+
+/// A toy chain: independent uniform film positions (a "chain" that always accepts a large
+/// step), splatting radiance 1 per step: the summed image is steps / pixels per pixel.
+class ToyChains final : public MarkovChains {
+public:
+    ToyChains(const Scene &scene, uint64_t n, uint64_t seed)
+        : m_film(scene.sensor().film()), m_rng(n), m_steps(n, 0), m_seed(seed) {}
+    void advance(uint64_t chain, uint64_t steps, ChainSplatter &out) override {
+        if (m_steps[chain] == 0) m_rng[chain].set_sequence(chain, m_seed);
+        const Vec2i size = m_film.crop_size();
+        for (uint64_t i = 0; i < steps; ++i) {
+            const Vec2 p(m_rng[chain].next_double() * size.x, m_rng[chain].next_double() * size.y);
+            out.splat(p, Spectrum(1.0 + 0.25 * m_rng[chain].next_double()));
+        }
+        m_steps[chain] += steps;
+    }
+    void finish(uint64_t chain, ChainSplatter &out) override {
+        out.splat(Vec2(0.5, 0.5), Spectrum(NAN)); // counted as invalid
+        ++finished;
+    }
+    std::atomic<int> finished{0};
+    const Film &m_film;
+    std::vector<PCG32> m_rng;
+    std::vector<uint64_t> m_steps;
+    uint64_t m_seed;
+};
+
+} // namespace
+
+TEST(MarkovDriver, DeterministicAcrossThreadsAndCounts) {
+    auto scene = load(cornell_scene, 3, 24, 20);
+    const MarkovWork work{37, 5000, 0};
+    std::vector<std::vector<double>> sums;
+    for (int threads : {1, 2, 3}) {
+        ToyChains toy(*scene, work.chains, 9);
+        RenderOptions o;
+        o.threads = threads;
+        o.progress = false;
+        const MarkovResult r = run_markov_chains(*scene, o, work, toy);
+        EXPECT_EQ(r.steps, work.chains * work.steps_per_chain);
+        EXPECT_EQ(r.steps_per_chain, work.steps_per_chain);
+        EXPECT_EQ(r.invalid, work.chains);
+        EXPECT_EQ(toy.finished.load(), int(work.chains));
+        EXPECT_FALSE(r.cancelled);
+        EXPECT_FALSE(r.time_limited);
+        for (uint64_t s : toy.m_steps) EXPECT_EQ(s, work.steps_per_chain);
+        sums.push_back(r.sums);
+        // Expected image: 1.125 * steps / pixels per pixel (box filter, unit integral).
+        const double pixels = 24 * 20, expect = 1.125 * double(r.steps) / pixels;
+        EXPECT_NEAR(r.mean_luminance() / expect, 1.0, 1e-3);
+    }
+    EXPECT_EQ(sums[0], sums[1]);
+    EXPECT_EQ(sums[0], sums[2]);
+}
+
+TEST(MarkovDriver, RoundsGiveTheSameImage) {
+    // Several rounds of a chain are the same chain: the image does not depend on round_steps.
+    auto scene = load(cornell_scene, 3, 16, 16);
+    RenderOptions o;
+    o.progress = false;
+    ToyChains a(*scene, 5, 3), b(*scene, 5, 3);
+    const MarkovResult ra = run_markov_chains(*scene, o, {5, 3000, 0}, a);
+    const MarkovResult rb = run_markov_chains(*scene, o, {5, 3000, 700}, b);
+    EXPECT_EQ(ra.sums, rb.sums);
+    EXPECT_EQ(rb.steps, 15000u);
+}
+
+TEST(MarkovDriver, Cancellation) {
+    auto scene = load(cornell_scene, 3, 16, 16);
+    std::atomic<bool> cancel{true};
+    RenderOptions o;
+    o.progress = false;
+    o.cancel = &cancel;
+    ToyChains toy(*scene, 8, 1);
+    const MarkovResult r = run_markov_chains(*scene, o, {8, 1000, 0}, toy);
+    EXPECT_TRUE(r.cancelled);
+    EXPECT_EQ(r.steps, 0u);
+}
+
+TEST(MarkovDriver, StatsMergeAndAppend) {
+    MarkovStats a({"large", "small"}), b({"large", "small"});
+    a.chains = 2;
+    a[0].proposed = 10;
+    a[0].accepted = 4;
+    b.chains = 3;
+    b.kind("small").proposed = 5;
+    b.kind("small").accepted = 5;
+    b.kind("extra").invalid = 1;
+    a.merge(b);
+    EXPECT_EQ(a.chains, 5u);
+    EXPECT_EQ(a.kind("large").acceptance(), 0.4);
+    EXPECT_EQ(a.kind("small").acceptance(), 1.0);
+    EXPECT_EQ(a.kind("extra").invalid, 1u);
+    RenderResult r;
+    a.append_to(r, "pssmlt");
+    std::map<std::string, double> m(r.stats.begin(), r.stats.end());
+    EXPECT_EQ(m["pssmlt.chains"], 5);
+    EXPECT_EQ(m["pssmlt.large.acceptance"], 0.4);
+}
+
+TEST(MarkovDriver, RenderDirectMatchesPathDepth2) {
+    // render_direct is the path tracer at maxDepth 2: its mean equals that of bdpt at maxDepth 2.
+    const int K = 8;
+    auto scene = load(cornell_scene, 2);
+    double ds = 0, ds2 = 0, bs = 0, bs2 = 0;
+    for (int k = 0; k < K; ++k) {
+        RenderOptions o;
+        o.seed = 10 + k;
+        o.spp = 8;
+        o.progress = false;
+        auto mean = [](const Image &img) {
+            double m = 0;
+            for (int y = 0; y < img.height(); ++y)
+                for (int x = 0; x < img.width(); ++x) m += img.rgb(x, y).average();
+            return m / (img.width() * img.height());
+        };
+        const double d = mean(render_direct(*scene, 8, o));
+        const double b = mean(scene->integrator()->render(*scene, o).image);
+        ds += d;
+        ds2 += d * d;
+        bs += b;
+        bs2 += b * b;
+    }
+    const double dm = ds / K, bm = bs / K;
+    const double v = (ds2 - K * dm * dm + bs2 - K * bm * bm) / (K - 1) / K;
+    EXPECT_LT(std::abs(dm - bm) / std::sqrt(v), 4.0) << dm << " vs " << bm;
+}
