@@ -6,6 +6,7 @@
 #include "speculum/integrator/integrator.h"
 #include "speculum/scene/loader.h"
 #include "speculum/scene/scene.h"
+#include "support/agreement.h"
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
@@ -252,4 +253,74 @@ TEST(SplatResume, StrategyImagesDoNotResume) {
     EXPECT_FALSE(scene->integrator()->supports_resume());
     auto plain = load_scene_string(scene_xml(bdpt), "plain.xml");
     EXPECT_TRUE(plain->integrator()->supports_resume());
+}
+
+// --- ptracer and the environment seen directly ------------------------------------------------
+// Light tracing reaches the environment the camera sees through the s = 1, t = 1 connection of
+// the emitter at infinity to a lens point (StrategyOptions::infinite_light_image), as Mitsuba
+// 0.6's ptracer does through its bounding-sphere emission: ptracer agrees with path per region
+// on scenes where the environment fills part of the view (pinhole and thin lens), and the
+// sky-only region is not black. No smooth (delta) surfaces: their mirror images of the
+// environment are out of light tracing's reach by construction.
+
+namespace {
+
+const char *constant_emitter =
+    R"(<emitter type="constant"><rgb name="radiance" value="1.5, 1.2, 1"/></emitter>)";
+
+std::string constant_visible(const std::string &integ, int w, int h) {
+    return test::outdoor_scene(integ, w, h, constant_emitter, false);
+}
+
+std::string envmap_visible(const std::string &integ, int w, int h) {
+    static const std::string file = test::write_envmap();
+    return test::outdoor_scene(
+        integ, w, h,
+        fmt::format(R"(<emitter type="envmap"><string name="filename" value="{}"/>
+    <transform name="toWorld"><rotate y="1" angle="30"/></transform></emitter>)",
+                    file),
+        false);
+}
+
+/// A thin lens looking at a sphere against the constant environment (most of the view is sky).
+std::string constant_thinlens(const std::string &integ, int w, int h) {
+    return test::header(integ, w, h,
+                        R"(<float name="apertureRadius" value="0.2"/><float name="focusDistance" value="3"/>)",
+                        "thinlens") +
+           R"(
+  <shape type="sphere"><point name="center" x="0.2" y="-0.2" z="0.3"/><float name="radius" value="0.6"/>
+    <bsdf type="roughplastic"><float name="alpha" value="0.2"/><rgb name="diffuseReflectance" value="0.7, 0.4, 0.3"/></bsdf></shape>
+  )" + std::string(constant_emitter) +
+           "\n</scene>";
+}
+
+void check_ptracer_against_path(test::SceneFn fn, uint64_t seed, int spp, int K) {
+    uint64_t invalid = 0;
+    const test::RegionStats p =
+        test::render_stats(fn, "path", 5, spp, K, 32, 32, seed, &invalid);
+    const test::RegionStats l =
+        test::render_stats(fn, "ptracer", 5, spp, K, 32, 32, seed + 101, &invalid);
+    test::expect_agree(p, l, K, "path vs ptracer");
+    EXPECT_EQ(invalid, 0u);
+    // The top-left region is sky in these views (without the strategy ptracer leaves it black,
+    // which the region test above catches too).
+    EXPECT_GT(p.mean[0], 0.1);
+    EXPECT_GT(l.mean[0], 0);
+}
+
+} // namespace
+
+TEST(PTracerEnvironment, ConstantSeenDirectlyAgreesWithPath) {
+    check_ptracer_against_path(constant_visible, 31000, 8, 16);
+}
+TEST(PTracerEnvironment, EnvmapSeenDirectlyAgreesWithPath) {
+    check_ptracer_against_path(envmap_visible, 32000, 8, 16);
+}
+TEST(PTracerEnvironment, ThinLensSeenDirectlyAgreesWithPath) {
+    check_ptracer_against_path(constant_thinlens, 33000, 8, 16);
+}
+TEST(LongPTracerEnvironment, ConstantAndEnvmapSeenDirectly) {
+    check_ptracer_against_path(constant_visible, 34000, 64, 32);
+    check_ptracer_against_path(envmap_visible, 35000, 64, 32);
+    check_ptracer_against_path(constant_thinlens, 36000, 64, 32);
 }

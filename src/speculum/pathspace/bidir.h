@@ -6,7 +6,8 @@
 // Notation: s light vertices y_0..y_{s-1}, t camera vertices z_0..z_{t-1}; the full path is
 // x_0..x_{n-1} = y_0..y_{s-1}, z_{t-1}..z_0 (light to camera), n = s + t vertices, n - 1 edges.
 // t = 0 (a light path hitting the lens) is not a strategy here (as in pbrt-v4); the weights of
-// the other strategies account for that.
+// the other strategies account for that. For light tracing alone, s = 1, t = 1 with an emitter
+// at infinity is (StrategyOptions::infinite_light_image): the environment seen by the camera.
 
 #include "speculum/bsdf/bsdf.h"
 #include "speculum/pathspace/vertex.h"
@@ -86,6 +87,13 @@ struct StrategyOptions {
     /// The s = 1 strategies sample the emitter point by next-event estimation (their density
     /// is MisVertex::pdf_direct of x_0).
     bool sample_direct = true;
+    /// With light_tracing_only: s = 1, t = 1 for a non-delta emitter at infinity, i.e. the lens
+    /// sees the environment directly. y_0 is the direction n the light travels (density in solid
+    /// angle, light_origin_pdf); the connection takes a lens point z_0 (uniform on the aperture,
+    /// a delta for a pinhole) and the ray from z_0 along -n, contribution
+    /// Le(n) W(z_0, -n) |cos theta_lens| / p(n). Mitsuba 0.6's ptracer reaches the same paths by
+    /// emitting from the scene's bounding sphere and connecting that point to the camera.
+    bool infinite_light_image = false;
 };
 
 /// Whether strategy k (k light vertices) can sample the full path `x` of n vertices.

@@ -76,7 +76,11 @@ bool strategy_valid(const MisVertex *x, int n, int k, const StrategyOptions &opt
     // A delta-position light seen directly by the camera (s = 1, t = 1) has no pixel
     // footprint: no camera path can find it, so it is not a strategy either (Mitsuba).
     // Nor is an emitter at infinity connected to the lens (pbrt-v4 skips s = t = 1 too).
-    if (n == 2 && k == 1 && (x[0].degenerate || x[0].infinite)) return false;
+    // Light tracing alone may take the latter (StrategyOptions::infinite_light_image).
+    if (n == 2 && k == 1 &&
+        (x[0].degenerate ||
+         (x[0].infinite && !(opts.light_tracing_only && opts.infinite_light_image))))
+        return false;
     if (opts.light_tracing_only) return t == 1 && !x[k - 1].delta;
     if (t == 1 && !opts.light_image) return false;
     if (k == 0) return opts.hit_emitter && !x[0].degenerate;
@@ -140,8 +144,30 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
             return c;
     } else if (t == 1) {
         // Connect a light vertex to the camera: the contribution splats.
-        if (!a->connectible() || a->infinite) return c;
-        if (sample_direct) {
+        if (!a->connectible()) return c;
+        if (a->infinite) {
+            // The environment seen directly (light tracing only): the ray from a lens point
+            // along -n. W_pos / p(z_0) = 1 for a uniform lens point (and for a pinhole).
+            if (s != 1 || a->degenerate || !opts.light_tracing_only || !opts.infinite_light_image)
+                return c;
+            if (sample_direct) {
+                const Vec2i fs = sensor.film().size();
+                auto cs = sensor.sample_ray(Vec2(Float(fs.x) / 2, Float(fs.y) / 2), sampler.next_2d());
+                if (!cs) return c;
+                fresh.kind = VertexKind::Sensor;
+                fresh.p = cs->ray.o;
+                fresh.n = normalize(sensor.forward());
+                fresh.degenerate = sensor.is_pinhole();
+                fresh.beta = Spectrum(1);
+                fresh.pdf_fwd = sensor.pdf_position(fresh.p);
+                b = &fresh;
+            }
+            const Vec3 d = -a->n;
+            const Float we = sensor.eval_importance(b->p, d, &c.film_pos);
+            if (!(we > 0)) return c;
+            c.value = a->beta * vertex_f(scene, *a, nullptr, *b, TransportMode::Importance) *
+                      (we * std::abs(dot(b->n, d))) * b->beta;
+        } else if (sample_direct) {
             auto ds = sensor.sample_direct(a->p, sampler.next_2d());
             if (!ds) return c;
             fresh.kind = VertexKind::Sensor;

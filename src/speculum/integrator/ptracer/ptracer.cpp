@@ -49,6 +49,7 @@ void ParticleTracer::sample(const Scene &scene, Sampler &sampler, const Vec2 &, 
     const int nl = light_subpath(scene, sampler, cfg, st.light);
     StrategyOptions opts;
     opts.light_tracing_only = true;
+    opts.infinite_light_image = true; // the environment seen directly (as Mitsuba's ptracer)
     for (int s = 1; s <= nl; ++s) {
         const Connection c = connect(scene, sampler, st.light, s, st.camera, 1, true, opts);
         if (c.valid) sink.splat(c.film_pos, c.value);

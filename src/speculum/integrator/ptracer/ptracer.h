@@ -3,6 +3,11 @@
 // connected to the camera at every vertex (including the emitter itself, so directly visible
 // lights appear) and splatted; the image is the splats divided by the samples per pixel. One
 // light path per pixel sample, so work is split and seeded like the camera integrators.
+// Environment emitters seen directly: a light path starting at infinity (direction n) is also
+// connected to a lens point along -n (s = 1, t = 1; StrategyOptions::infinite_light_image), the
+// counterpart of Mitsuba 0.6's ptracer emitting from the scene's bounding sphere and connecting
+// that point to the camera. Delta surfaces seen directly (glass, smooth plastic coatings, and
+// their mirror images of lights) stay out of light tracing's reach, as in Mitsuba.
 
 #include "speculum/integrator/splat_driver.h"
 
