@@ -193,9 +193,14 @@ TEST(ReportHtml, LogLogPlotAndEscaping) {
 TEST(CompareReport, JsonAndCsvMatchMetricsOfWrittenImages) {
     const TinyReport &t = tiny_report();
     const Image ref = read_image(t.reference.string());
-    ASSERT_EQ(t.report.results.size(), 2u);
-    EXPECT_EQ(t.report.width, 16);
-    EXPECT_EQ(t.report.height, 16);
+    ASSERT_EQ(t.report.scenes.size(), 1u);
+    const SceneResult &sr = t.report.scenes[0];
+    ASSERT_EQ(sr.results.size(), 2u);
+    EXPECT_EQ(sr.width, 16);
+    EXPECT_EQ(sr.height, 16);
+    EXPECT_TRUE(sr.complete);
+    EXPECT_FALSE(t.report.interrupted);
+    EXPECT_EQ(sr.folder, ""); // one scene: its files at the top of the report folder
     const std::string js = read_text(t.dir / "results.json");
     const std::string csv = read_text(t.dir / "results.csv");
     ASSERT_FALSE(js.empty());
@@ -228,7 +233,8 @@ TEST(CompareReport, JsonAndCsvMatchMetricsOfWrittenImages) {
         std::string line;
         bool found = false;
         while (std::getline(lines, line)) {
-            if (line.rfind(slug + ",", 0) != 0) continue;
+            // The first field is the scene's label (its folder: eval_tiny).
+            if (line.rfind("eval_tiny," + slug + ",", 0) != 0) continue;
             std::vector<std::string> f;
             std::string cell;
             // Fields are unquoted except the integrator description, which holds commas.
@@ -259,8 +265,9 @@ TEST(CompareReport, JsonAndCsvMatchMetricsOfWrittenImages) {
         EXPECT_LE(worst, 1.0 / 255.0 + 1e-6);
     }
     // Two snapshots per configuration: budgets T/2 and T, each a separate render.
-    for (const ConfigResult &c : t.report.results) {
+    for (const ConfigResult &c : sr.results) {
         ASSERT_EQ(c.runs.size(), 2u);
+        EXPECT_EQ(c.image_run, 1);
         EXPECT_DOUBLE_EQ(c.runs[0].budget, 0.1);
         EXPECT_DOUBLE_EQ(c.runs[1].budget, 0.2);
         EXPECT_NE(c.runs[0].seed, c.runs[1].seed);
@@ -344,14 +351,15 @@ TEST(CompareReport, MakesTheReferenceWhenAsked) {
     const CompareReport r = run_compare(o);
     const Image ref = read_image(o.reference);
     EXPECT_EQ(ref.width(), 16);
-    EXPECT_NE(r.reference_made_by.find("16.0 spp"), std::string::npos) << r.reference_made_by;
+    EXPECT_NE(r.scenes[0].reference_made_by.find("16.0 spp"), std::string::npos)
+        << r.scenes[0].reference_made_by;
     EXPECT_NE(read_text(base / "report" / "results.json").find("\"reference_made_by\": \"path"),
               std::string::npos);
     EXPECT_NE(read_text(base / "report" / "index.html").find("reference was rendered"),
               std::string::npos);
     // The numbers are against the reference it made.
     const Image img = read_image((base / "report" / "path_maxdepth_4.exr").string());
-    EXPECT_DOUBLE_EQ(r.results[0].runs[0].rel_mse, relative_mse(img, ref));
+    EXPECT_DOUBLE_EQ(r.scenes[0].results[0].runs[0].rel_mse, relative_mse(img, ref));
 
     o.make_reference = parse_integrator_configs("nosuchintegrator")[0];
     EXPECT_THROW(run_compare(o), SceneError);
@@ -371,7 +379,7 @@ TEST(CompareReport, EqualSampleBudgets) {
     o.quiet = true;
     o.output_dir = test::temp_dir("eval_spp").string();
     const CompareReport r = run_compare(o);
-    const auto &runs = r.results[0].runs;
+    const auto &runs = r.scenes[0].results[0].runs;
     ASSERT_EQ(runs.size(), 4u); // 2 repetitions x 2 snapshots
     for (int rep = 0; rep < 2; ++rep) {
         EXPECT_EQ(runs[2 * rep].budget_spp, 4u);
@@ -382,7 +390,7 @@ TEST(CompareReport, EqualSampleBudgets) {
     EXPECT_NE(runs[1].seed, runs[3].seed); // repetitions are independent
     EXPECT_NE(runs[1].rel_mse, runs[3].rel_mse);
     // The per-snapshot mean is the mean over the repetitions.
-    EXPECT_DOUBLE_EQ(r.results[0].mean_per_snapshot[1].rel_mse,
+    EXPECT_DOUBLE_EQ(r.scenes[0].results[0].mean_per_snapshot[1].rel_mse,
                      0.5 * (runs[1].rel_mse + runs[3].rel_mse));
     o.spp = 0;
     EXPECT_THROW(run_compare(o), SceneError); // neither time nor samples
@@ -428,9 +436,10 @@ TEST(CompareStats, MeanOverTheRunsThatReportEach) {
 
 TEST(CompareStats, ReportTableOnlyWithStatistics) {
     CompareReport rep;
-    rep.scene = "s.xml";
-    rep.width = rep.height = 4;
     rep.snapshots = 1;
+    rep.scenes.resize(1);
+    rep.scenes[0].scene = "s.xml";
+    rep.scenes[0].width = rep.scenes[0].height = 4;
     for (const char *name : {"mlt", "path"}) {
         ConfigResult c;
         c.config = parse_integrator_configs(name)[0];
@@ -439,7 +448,7 @@ TEST(CompareStats, ReportTableOnlyWithStatistics) {
             m.stats = {{"mlt.bidirectional.acceptance", 0.25}, {"mlt.luminance", 1.5}};
         c.runs.push_back(m);
         c.mean_per_snapshot.push_back(m);
-        rep.results.push_back(c);
+        rep.scenes[0].results.push_back(c);
     }
     const std::string html = report_html(rep);
     const size_t t0 = html.find("<table class=\"stats\">");
@@ -455,7 +464,7 @@ TEST(CompareStats, ReportTableOnlyWithStatistics) {
         << table;
     EXPECT_EQ(count_of(table, "<tr>"), 3u); // header and two statistics
 
-    for (ConfigResult &c : rep.results) c.runs[0].stats = c.mean_per_snapshot[0].stats = {};
+    for (ConfigResult &c : rep.scenes[0].results) c.runs[0].stats = c.mean_per_snapshot[0].stats = {};
     EXPECT_EQ(report_html(rep).find("class=\"stats\""), std::string::npos);
     EXPECT_EQ(report_html(rep).find("Integrator statistics"), std::string::npos);
 }
@@ -483,7 +492,7 @@ TEST(CompareStats, CollectedPerRunAndAveragedOverRepetitions) {
     o.output_dir = test::temp_dir("eval_stats").string();
     o.wrap_integrator = [](IntegratorPtr i) { return std::make_shared<StatsIntegrator>(i); };
     const CompareReport r = run_compare(o);
-    const ConfigResult &c = r.results[0];
+    const ConfigResult &c = r.scenes[0].results[0];
     EXPECT_EQ(c.integrator.rfind("stats(", 0), 0u) << c.integrator; // the wrapper rendered
     ASSERT_EQ(c.runs.size(), 6u);
     for (const RunMetrics &m : c.runs) {
@@ -528,4 +537,293 @@ TEST(CompareStats, CollectedPerRunAndAveragedOverRepetitions) {
     EXPECT_EQ(rows_without_first, 4u) << csv; // repetitions 1 and 2, two snapshots each
     const std::string html = read_text(dir / "index.html");
     EXPECT_NE(html.find("<code>fake.spp</code></td><td class=\"n\">4</td>"), std::string::npos);
+}
+
+// --- Several scenes, unknown integrators, interruption ------------------------------------------
+
+namespace {
+
+/// Two scene folders "a" and "b" (b's light is twice as bright) with 16 spp references, and a
+/// scene list naming them (b with maxDepth=2 for every configuration).
+struct TwoScenes {
+    fs::path base, list;
+};
+
+const TwoScenes &two_scenes() {
+    static const TwoScenes t = [] {
+        TwoScenes s;
+        s.base = test::temp_dir("eval_two");
+        for (const char *name : {"a", "b"}) {
+            fs::create_directories(s.base / name);
+            std::string xml = k_scene_xml;
+            if (std::string(name) == "b") xml.replace(xml.find("4, 4, 4"), 7, "8, 8, 8");
+            std::ofstream(s.base / name / "scene.xml") << xml;
+            LoadOptions lo;
+            lo.integrator_type = "path";
+            auto sc = load_scene(s.base / name / "scene.xml", lo);
+            RenderOptions ro;
+            ro.spp = 16;
+            ro.progress = false;
+            write_image(sc->integrator()->render(*sc, ro).image,
+                        (s.base / (std::string(name) + "_ref.exr")).string());
+        }
+        s.list = s.base / "scenes.txt";
+        std::ofstream(s.list) << "# two scenes\n\na/scene.xml a_ref.exr\n"
+                                 "b/scene.xml  b_ref.exr   maxDepth=2  # b: direct light only\n";
+        return s;
+    }();
+    return t;
+}
+
+CompareOptions two_scene_options(const std::string &out) {
+    CompareOptions o;
+    o.scenes = read_scene_list(two_scenes().list.string());
+    o.configs = parse_integrator_configs("path;ptracer maxDepth=3");
+    o.time = 0;
+    o.spp = 2;
+    o.snapshots = 2;
+    o.threads = 1;
+    o.quiet = true;
+    o.output_dir = test::temp_dir(out).string();
+    return o;
+}
+
+/// Wraps an integrator and cancels on its `n`-th render: sets the flag and reports the render
+/// as cancelled, as a render stopped by Ctrl-C does.
+class CancellingIntegrator final : public Integrator {
+public:
+    CancellingIntegrator(IntegratorPtr inner, std::atomic<bool> *flag, int *calls, int n)
+        : m_inner(std::move(inner)), m_flag(flag), m_calls(calls), m_n(n) {}
+    RenderResult render(const Scene &scene, const RenderOptions &opts) override {
+        const bool cancel = ++*m_calls == m_n;
+        if (cancel) m_flag->store(true);
+        RenderResult r = m_inner->render(scene, opts);
+        if (cancel) r.cancelled = true;
+        return r;
+    }
+    std::string to_string() const override { return m_inner->to_string(); }
+
+private:
+    IntegratorPtr m_inner;
+    std::atomic<bool> *m_flag;
+    int *m_calls;
+    int m_n;
+};
+
+/// Every src= and href= of the page that is not an anchor names a file of the report folder.
+void expect_references_exist(const fs::path &dir, const std::string &html) {
+    const std::regex ref_re("(src|href)=\"([^\"#][^\"]*)\"");
+    for (auto it = std::sregex_iterator(html.begin(), html.end(), ref_re);
+         it != std::sregex_iterator(); ++it)
+        EXPECT_TRUE(fs::is_regular_file(dir / (*it)[2].str())) << (*it)[2];
+}
+
+} // namespace
+
+TEST(CompareScenes, ReadSceneList) {
+    const TwoScenes &t = two_scenes();
+    const auto s = read_scene_list(t.list.string());
+    ASSERT_EQ(s.size(), 2u);
+    EXPECT_EQ(s[0].scene, (t.base / "a/scene.xml").string()); // relative to the list
+    EXPECT_EQ(s[0].reference, (t.base / "a_ref.exr").string());
+    EXPECT_TRUE(s[0].params.empty());
+    EXPECT_EQ(s[1].reference, (t.base / "b_ref.exr").string());
+    ASSERT_EQ(s[1].params.size(), 1u);
+    EXPECT_EQ(s[1].params[0], (std::pair<std::string, std::string>{"maxDepth", "2"}));
+
+    const fs::path dir = test::temp_dir("eval_list_bad");
+    auto error_of = [&](const std::string &text) {
+        std::ofstream(dir / "l.txt") << text;
+        try {
+            read_scene_list((dir / "l.txt").string());
+        } catch (const SceneError &e) {
+            return std::string(e.what());
+        }
+        return std::string("no error");
+    };
+    EXPECT_NE(error_of("a.xml a.exr\nb.xml\n").find("l.txt:2:"), std::string::npos);
+    EXPECT_NE(error_of("a.xml maxDepth=3\n").find("l.txt:1:"), std::string::npos);
+    EXPECT_NE(error_of("\n\na.xml a.exr maxDepth\n").find("l.txt:3:"), std::string::npos);
+    EXPECT_NE(error_of("# nothing\n").find("no scenes"), std::string::npos);
+    EXPECT_THROW(read_scene_list((dir / "none.txt").string()), SceneError);
+}
+
+TEST(CompareScenes, OneReportWithASectionPerScene) {
+    const CompareOptions o = two_scene_options("eval_two_report");
+    const CompareReport r = run_compare(o);
+    const fs::path dir(o.output_dir);
+    ASSERT_EQ(r.scenes.size(), 2u);
+    EXPECT_FALSE(r.interrupted);
+    EXPECT_EQ(r.runs_done(), 8u);
+    EXPECT_EQ(r.runs_planned(), 8u);
+    const TwoScenes &t = two_scenes();
+    for (int i = 0; i < 2; ++i) {
+        const SceneResult &s = r.scenes[size_t(i)];
+        const std::string name = i == 0 ? "a" : "b";
+        SCOPED_TRACE(name);
+        EXPECT_EQ(s.label, name);
+        EXPECT_EQ(s.folder, name + "/");
+        EXPECT_TRUE(s.complete);
+        EXPECT_TRUE(s.error.empty());
+        ASSERT_EQ(s.results.size(), 2u);
+        // The scene's parameters are added; a configuration's own value wins.
+        EXPECT_EQ(s.results[0].config.label(), i == 0 ? "path" : "path maxDepth=2");
+        EXPECT_EQ(s.results[1].config.label(), "ptracer maxDepth=3");
+        EXPECT_NE(s.results[0].integrator.find(i == 0 ? "maxDepth -1" : "maxDepth 2"),
+                  std::string::npos)
+            << s.results[0].integrator;
+        // Each scene is measured against its own reference.
+        const Image ref = read_image((t.base / (name + "_ref.exr")).string());
+        const Image img = read_image((dir / name / "path.exr").string());
+        EXPECT_DOUBLE_EQ(s.results[0].runs[1].rel_mse, relative_mse(img, ref));
+        for (const char *f : {"reference.png", "crop_reference.png", "path.png", "path_error.png",
+                              "crop_path.png", "ptracer_maxdepth_3.exr"})
+            EXPECT_TRUE(fs::is_regular_file(dir / name / f)) << f;
+    }
+
+    const std::string html = read_text(dir / "index.html");
+    expect_references_exist(dir, html);
+    EXPECT_NE(html.find("<table class=\"index\">"), std::string::npos);
+    EXPECT_NE(html.find("<a href=\"#scene-a\">a</a></td><td>complete</td>"), std::string::npos);
+    EXPECT_NE(html.find("<a href=\"#scene-b\">b</a></td><td>complete</td>"), std::string::npos);
+    EXPECT_NE(html.find("<section id=\"scene-a\">"), std::string::npos);
+    EXPECT_NE(html.find("<section id=\"scene-b\">"), std::string::npos);
+    EXPECT_LT(html.find("<table class=\"index\">"), html.find("<section id=\"scene-a\">"));
+    EXPECT_EQ(count_of(html, "<svg class=\"plot\""), 4u);
+    EXPECT_EQ(count_of(html, "<img "), 2u * (2u + 3u * 2u));
+    EXPECT_EQ(html.find("Incomplete"), std::string::npos);
+
+    const std::string js = read_text(dir / "results.json");
+    EXPECT_NE(js.find("\"label\": \"a\", \"slug\": \"a\""), std::string::npos);
+    EXPECT_NE(js.find("\"label\": \"b\", \"slug\": \"b\""), std::string::npos);
+    EXPECT_NE(js.find("\"params\": {\"maxDepth\": \"2\"}"), std::string::npos);
+    EXPECT_NE(js.find("\"image_exr\": \"b/path.exr\""), std::string::npos);
+    EXPECT_NE(js.find("\"interrupted\": false, \"runs_done\": 8, \"runs_planned\": 8"),
+              std::string::npos);
+    const std::string csv = read_text(dir / "results.csv");
+    EXPECT_EQ(count_of(csv, "\na,path,"), 2u);
+    EXPECT_EQ(count_of(csv, "\nb,path maxDepth=2,"), 2u);
+    EXPECT_EQ(count_of(csv, "\nb,ptracer maxDepth=3,"), 2u);
+    EXPECT_EQ(count_of(csv, "\n"), 9u); // header and 8 runs
+}
+
+TEST(CompareScenes, AFailingSceneDoesNotStopTheOthers) {
+    CompareOptions o = two_scene_options("eval_two_fail");
+    o.scenes[0].reference = (two_scenes().base / "missing.exr").string();
+    const CompareReport r = run_compare(o);
+    EXPECT_FALSE(r.scenes[0].error.empty());
+    EXPECT_NE(r.scenes[0].error.find("missing.exr"), std::string::npos) << r.scenes[0].error;
+    EXPECT_TRUE(r.scenes[1].complete);
+    const std::string html = read_text(fs::path(o.output_dir) / "index.html");
+    EXPECT_NE(html.find("<td>failed: "), std::string::npos);
+    expect_references_exist(o.output_dir, html);
+    // With one scene the error is the comparison's.
+    o.scenes.resize(1);
+    EXPECT_THROW(run_compare(o), SceneError);
+}
+
+TEST(CompareScenes, UnknownIntegratorsFailOrAreSkipped) {
+    CompareOptions o = two_scene_options("eval_unknown");
+    o.scenes.resize(1);
+    o.configs = parse_integrator_configs("path;nosuchintegrator maxDepth=3");
+    try {
+        run_compare(o);
+        ADD_FAILURE() << "no error";
+    } catch (const SceneError &e) {
+        EXPECT_NE(std::string(e.what()).find("'nosuchintegrator' is not implemented"),
+                  std::string::npos)
+            << e.what();
+        EXPECT_NE(std::string(e.what()).find("path"), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(fs::exists(fs::path(o.output_dir) / "index.html")); // nothing ran
+    o.skip_unknown = true;
+    const CompareReport r = run_compare(o);
+    ASSERT_EQ(r.skipped.size(), 1u);
+    EXPECT_NE(r.skipped[0].find("nosuchintegrator maxDepth=3"), std::string::npos);
+    ASSERT_EQ(r.scenes[0].results.size(), 1u);
+    EXPECT_EQ(r.scenes[0].results[0].config.name, "path");
+    EXPECT_NE(read_text(fs::path(o.output_dir) / "index.html").find("Configurations left out"),
+              std::string::npos);
+    EXPECT_NE(read_text(fs::path(o.output_dir) / "results.json").find("\"skipped\": [\"nosuch"),
+              std::string::npos);
+    o.configs = parse_integrator_configs("nosuchintegrator");
+    EXPECT_THROW(run_compare(o), SceneError); // nothing left to run
+}
+
+TEST(CompareInterrupted, ReportHoldsTheCompletedRuns) {
+    CompareOptions o = two_scene_options("eval_cancel");
+    o.repeat = 2; // per scene: 2 configurations x 2 repetitions x 2 snapshots
+    std::atomic<bool> flag{false};
+    int calls = 0;
+    o.cancel = &flag;
+    // The third render (path, repetition 1, first snapshot) is interrupted.
+    o.wrap_integrator = [&](IntegratorPtr i) {
+        return std::make_shared<CancellingIntegrator>(i, &flag, &calls, 3);
+    };
+    const CompareReport r = run_compare(o);
+    EXPECT_EQ(calls, 3); // nothing ran after the interruption
+    EXPECT_TRUE(r.interrupted);
+    EXPECT_EQ(r.runs_done(), 2u);
+    EXPECT_EQ(r.runs_planned(), 16u);
+    const SceneResult &a = r.scenes[0];
+    EXPECT_TRUE(a.started);
+    EXPECT_FALSE(a.complete);
+    ASSERT_EQ(a.results.size(), 1u); // ptracer never started
+    const ConfigResult &c = a.results[0];
+    ASSERT_EQ(c.runs.size(), 2u); // repetition 0; the interrupted render is not kept
+    EXPECT_EQ(c.image_run, 1);
+    ASSERT_EQ(c.mean_per_snapshot.size(), 2u);
+    EXPECT_EQ(c.mean_per_snapshot[1].averaged, 1);
+    EXPECT_DOUBLE_EQ(c.mean_per_snapshot[1].rel_mse, c.runs[1].rel_mse);
+    EXPECT_FALSE(r.scenes[1].started);
+
+    const fs::path dir(o.output_dir);
+    const std::string html = read_text(dir / "index.html");
+    expect_references_exist(dir, html);
+    EXPECT_NE(html.find("id=\"report-incomplete\""), std::string::npos);
+    EXPECT_NE(html.find("interrupted after 2 of 16 runs"), std::string::npos);
+    EXPECT_NE(html.find("<td>incomplete: 2 of 8 runs</td>"), std::string::npos) << html;
+    EXPECT_NE(html.find("<td>not run (interrupted before)</td>"), std::string::npos);
+    EXPECT_NE(html.find("(incomplete: 2 of 4 runs"), std::string::npos);
+    EXPECT_TRUE(fs::is_regular_file(dir / "a" / "path.exr"));
+    EXPECT_FALSE(fs::exists(dir / "a" / "ptracer_maxdepth_3.exr"));
+    const std::string js = read_text(dir / "results.json");
+    EXPECT_NE(js.find("\"interrupted\": true, \"runs_done\": 2, \"runs_planned\": 16"),
+              std::string::npos);
+    EXPECT_NE(js.find("\"started\": false, \"complete\": false"), std::string::npos);
+    EXPECT_EQ(count_of(read_text(dir / "results.csv"), "\n"), 3u);
+
+    // Interrupted in the very first render: a report without any run, still a valid page.
+    flag = false;
+    calls = 0;
+    o.wrap_integrator = [&](IntegratorPtr i) {
+        return std::make_shared<CancellingIntegrator>(i, &flag, &calls, 1);
+    };
+    o.output_dir = test::temp_dir("eval_cancel_first").string();
+    const CompareReport r0 = run_compare(o);
+    EXPECT_TRUE(r0.interrupted);
+    EXPECT_EQ(r0.runs_done(), 0u);
+    ASSERT_EQ(r0.scenes[0].results.size(), 1u);
+    EXPECT_EQ(r0.scenes[0].results[0].image_run, -1);
+    const std::string html0 = read_text(fs::path(o.output_dir) / "index.html");
+    expect_references_exist(o.output_dir, html0);
+    EXPECT_EQ(count_of(html0, "<svg class=\"plot\""), 0u);
+    EXPECT_NE(read_text(fs::path(o.output_dir) / "results.json").find("\"final\": null"),
+              std::string::npos);
+}
+
+TEST(CompareScenes, MultiSceneReportOpensInHeadlessChromium) {
+    const auto chromium = find_chromium();
+    if (!chromium) GTEST_SKIP() << "chromium is not installed (scripts/install-deps.sh)";
+    const CompareOptions o = two_scene_options("eval_two_chromium");
+    run_compare(o);
+    const fs::path page = fs::path(o.output_dir) / "index.html";
+    const size_t images = count_of(read_text(page), "<img ");
+    EXPECT_EQ(images, 16u);
+    const test::ProcessResult r = dump_dom(*chromium, page, "eval_chromium_two");
+    ASSERT_FALSE(r.timed_out) << r.output.substr(0, 2000);
+    ASSERT_EQ(r.status, 0) << r.output.substr(0, 2000);
+    EXPECT_NE(r.output.find(fmt::format("report-ok images={0}/{0} plots=4/4", images)),
+              std::string::npos)
+        << r.output.substr(0, 4000);
 }

@@ -44,14 +44,19 @@ struct CommonArgs {
     std::string size;
 };
 
-void add_common(CLI::App *cmd, CommonArgs &a) {
-    cmd->add_option("scene", a.scene, "Mitsuba 0.5/0.6 XML scene file")->required();
+/// The options that say how a scene loads (without the scene and the integrator).
+void add_load_flags(CLI::App *cmd, CommonArgs &a) {
     cmd->add_option("-D,--define", a.defines, "Scene parameter name=value (overrides <default>)");
     cmd->add_option("-a,--search-dir", a.search_dirs, "Extra folder searched for scene files");
     cmd->add_flag("--strict", a.strict, "Plugins not implemented yet are errors, not fallbacks");
+    cmd->add_option("--size", a.size, "Film resolution WxH (keeps the field of view)");
+}
+
+void add_common(CLI::App *cmd, CommonArgs &a) {
+    cmd->add_option("scene", a.scene, "Mitsuba 0.5/0.6 XML scene file")->required();
+    add_load_flags(cmd, a);
     cmd->add_option("--integrator", a.integrator, "Replace the scene's integrator (Mitsuba name)");
     cmd->add_option("--set", a.set, "Integrator parameter name=value (Mitsuba names)");
-    cmd->add_option("--size", a.size, "Film resolution WxH (keeps the field of view)");
 }
 
 std::pair<std::string, std::string> split_kv(const std::string &s, const char *what) {
@@ -255,28 +260,70 @@ int cmd_convert(const std::string &in, const std::string &out, double exposure, 
     return 0;
 }
 
-int cmd_compare(const CommonArgs &a, CompareOptions o, const std::string &integrators,
-                const std::string &make_ref) {
-    o.scene = a.scene;
+struct CompareArgs {
+    std::vector<std::string> scenes, refs;
+    std::string scene_list, integrators, make_ref;
+};
+
+int cmd_compare(const CommonArgs &a, const CompareArgs &c, CompareOptions o) {
     o.load = load_options(a);
-    o.configs = parse_integrator_configs(integrators);
-    if (!make_ref.empty()) {
-        const auto r = parse_integrator_configs(make_ref);
+    if (!c.scene_list.empty()) {
+        if (!c.scenes.empty() || !c.refs.empty())
+            throw SceneError("compare: give the scenes either as arguments with --ref or as "
+                             "--scenes FILE, not both");
+        o.scenes = read_scene_list(c.scene_list);
+    } else {
+        if (c.scenes.empty())
+            throw SceneError("compare: no scene (give scene files with --ref, or --scenes FILE)");
+        if (c.refs.size() != c.scenes.size())
+            throw SceneError(fmt::format("compare: {} scene(s) but {} reference(s) in --ref (one "
+                                         "per scene, in the same order, separated by ',')",
+                                         c.scenes.size(), c.refs.size()));
+        for (size_t i = 0; i < c.scenes.size(); ++i) o.scenes.push_back({c.scenes[i], c.refs[i], {}});
+    }
+    o.configs = parse_integrator_configs(c.integrators);
+    if (!c.make_ref.empty()) {
+        const auto r = parse_integrator_configs(c.make_ref);
         if (r.size() != 1)
-            throw SceneError(fmt::format("--make-ref '{}' must be one configuration", make_ref));
+            throw SceneError(fmt::format("--make-ref '{}' must be one configuration", c.make_ref));
         o.make_reference = r[0];
     }
+    // Ctrl-C or SIGTERM: the run under way stops, the report keeps what completed.
+    std::signal(SIGINT, on_signal);
+    std::signal(SIGTERM, on_signal);
+    o.cancel = &g_cancel;
     const CompareReport r = run_compare(o);
-    for (const ConfigResult &c : r.results) {
-        const RunMetrics &m = c.mean_per_snapshot.back();
-        fmt::print("{:32} {:8.3f} s {:10.1f} spp  relMSE {:<10.4g} MAE {:<10.4g} mean ratio {:.4f}"
-                   "  invalid {}  NaN/Inf {}\n",
-                   c.config.label(), m.seconds, m.spp, m.rel_mse, m.mae, m.mean_ratio,
-                   m.invalid_samples, m.nonfinite);
-        for (const auto &[name, value] : m.stats) fmt::print("    {:40} {:.6g}\n", name, value);
+    bool failed = false;
+    const bool multi = r.scenes.size() > 1;
+    const std::string indent = multi ? "  " : "";
+    for (const SceneResult &s : r.scenes) {
+        if (multi) fmt::print("{}\n", s.label);
+        if (!s.error.empty()) {
+            fmt::print("  failed: {}\n", s.error);
+            failed = true;
+        }
+        for (const ConfigResult &cr : s.results) {
+            if (cr.mean_per_snapshot.empty()) {
+                fmt::print("{}{:32} no completed run\n", indent, cr.config.label());
+                continue;
+            }
+            const RunMetrics &m = cr.mean_per_snapshot.back();
+            fmt::print("{}{:32} {:8.3f} s {:10.1f} spp  relMSE {:<10.4g} MAE {:<10.4g} mean ratio "
+                       "{:.4f}  invalid {}  NaN/Inf {}\n",
+                       indent, cr.config.label(), m.seconds, m.spp, m.rel_mse, m.mae, m.mean_ratio,
+                       m.invalid_samples, m.nonfinite);
+            for (const auto &[name, value] : m.stats)
+                fmt::print("{}    {:40} {:.6g}\n", indent, name, value);
+        }
     }
     fmt::print("report     {}/index.html\n", o.output_dir);
-    return 0;
+    if (r.interrupted) {
+        log_message(LogLevel::Error,
+                    fmt::format("interrupted: the report holds the {} of {} runs that completed",
+                                r.runs_done(), r.runs_planned()));
+        return 130;
+    }
+    return failed ? 1 : 0;
 }
 
 } // namespace
@@ -329,22 +376,39 @@ int main(int argc, char **argv) {
         ->check(CLI::PositiveNumber);
 
     CommonArgs compare_args;
+    CompareArgs cmp_args;
     CompareOptions cmp;
-    std::string cmp_integrators, cmp_make_ref;
     auto *compare = app.add_subcommand(
-        "compare", "Equal-time comparison of integrators against a reference; HTML/JSON/CSV report");
-    add_common(compare, compare_args);
-    compare->add_option("--ref", cmp.reference, "Reference image (EXR)")->required();
+        "compare",
+        "Equal-time comparison of integrators against references, on one or more scenes; one "
+        "HTML/JSON/CSV report with a section per scene. Ctrl-C stops and writes the report of "
+        "the runs that completed (exit status 130)");
+    compare->add_option("scenes", cmp_args.scenes,
+                        "Scene files (Mitsuba XML), each with its reference in --ref");
+    add_load_flags(compare, compare_args);
+    compare->add_option("--ref", cmp_args.refs,
+                        "Reference images (EXR), one per scene in the same order: --ref a.exr,b.exr")
+        ->delimiter(',')
+        ->expected(1)
+        ->allow_extra_args(false) // "--ref a.exr b.xml": b.xml is a scene, not a reference
+        ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+    compare->add_option("--scenes", cmp_args.scene_list,
+                        "Scene list instead of arguments: lines 'scene.xml ref.exr [name=value "
+                        "...]' (parameters added to every configuration for that scene; paths "
+                        "relative to the list)");
     cmp.time = 0;
     compare->add_option("--time", cmp.time, "Time budget per render (s)")
         ->check(CLI::PositiveNumber);
     compare->add_option("--spp", cmp.spp, "Samples per pixel per render (with or without --time)");
-    compare->add_option("--integrators", cmp_integrators,
+    compare->add_option("--integrators", cmp_args.integrators,
                         "Configurations 'path;bdpt maxDepth=5' (';' or ',' between them)")
         ->required();
-    compare->add_option("--make-ref", cmp_make_ref,
-                        "Render the reference first with this configuration and write it to "
-                        "--ref (e.g. 'bdpt maxDepth=7')");
+    compare->add_flag("--skip-unknown", cmp.skip_unknown,
+                      "Leave out configurations whose integrator this build does not implement "
+                      "(with a warning) instead of failing");
+    compare->add_option("--make-ref", cmp_args.make_ref,
+                        "Render each reference first with this configuration and write it to "
+                        "its --ref path (e.g. 'bdpt maxDepth=7')");
     compare->add_option("--ref-time", cmp.reference_time, "Time budget of --make-ref (s)")
         ->check(CLI::PositiveNumber);
     compare->add_option("--ref-spp", cmp.reference_spp, "Samples per pixel of --make-ref");
@@ -366,7 +430,7 @@ int main(int argc, char **argv) {
                               checkpoint_minutes, resume);
         if (diff->parsed()) return cmd_diff(diff_a, diff_b, diff_out);
         if (convert->parsed()) return cmd_convert(conv_in, conv_out, conv_exposure, conv_gamma);
-        if (compare->parsed()) return cmd_compare(compare_args, cmp, cmp_integrators, cmp_make_ref);
+        if (compare->parsed()) return cmd_compare(compare_args, cmp_args, cmp);
         return cmd_info(info_args);
     } catch (const SceneError &e) {
         log_message(LogLevel::Error, e.what());

@@ -10,6 +10,7 @@
 #include "speculum/image/image.h"
 #include "speculum/scene/loader.h"
 
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -45,20 +46,46 @@ struct IntegratorConfig {
 /// configuration or a parameter without '='. Slugs are filled in and unique.
 std::vector<IntegratorConfig> parse_integrator_configs(const std::string &spec);
 
+/// One scene of a comparison: a scene file, its reference image, and integrator parameters
+/// added to every configuration for this scene (e.g. the maxDepth its reference was rendered
+/// with); a configuration's own parameter of the same name wins.
+struct SceneSpec {
+    std::string scene;
+    std::string reference;
+    std::vector<std::pair<std::string, std::string>> params;
+};
+
+/// Reads a scene list (`speculum compare --scenes FILE`): one scene per line,
+/// "scene.xml reference.exr [name=value ...]"; '#' starts a comment, blank lines are skipped;
+/// relative paths are relative to the list's folder. Throws SceneError (file:line) on a line
+/// without a reference, a parameter without '=', an unreadable or empty list.
+std::vector<SceneSpec> read_scene_list(const std::string &file);
+
+/// Names of the integrator plugins this build implements (the loader's plugin table).
+std::vector<std::string> implemented_integrators();
+
 struct CompareOptions {
+    /// The scenes, one report section each, run in this order. If empty, the one scene
+    /// `scene` with the reference `reference` (and no parameters).
+    std::vector<SceneSpec> scenes;
     std::string scene;
     /// Defines, search folders, film size (integrator_type/params are set per configuration).
     /// Without a film size the film is resized to the reference's resolution (same field of
     /// view); a film crop that still differs from the reference is a SceneError.
     LoadOptions load;
     std::string reference;
-    /// If set, the reference is rendered first with this configuration (for
-    /// `reference_time` seconds, or `reference_spp` samples per pixel if that is > 0; seed
-    /// `seed` + 7919) and written to `reference` (overwriting it), instead of being read.
+    /// If set, each scene's reference is rendered first with this configuration (plus the
+    /// scene's parameters; for `reference_time` seconds, or `reference_spp` samples per pixel
+    /// if that is > 0; seed `seed` + 7919) and written to its reference path (overwriting it),
+    /// instead of being read.
     std::optional<IntegratorConfig> make_reference;
     double reference_time = 60;
     uint64_t reference_spp = 0;
     std::vector<IntegratorConfig> configs;
+    /// Configurations whose integrator this build does not implement: false = SceneError
+    /// before anything renders; true = left out with a warning and listed in the report
+    /// (CompareReport::skipped). Without any implemented configuration it is a SceneError.
+    bool skip_unknown = false;
     /// Wall-clock budget T per final render, in seconds (0: none; then `spp` must be set).
     double time = 10;
     /// Samples per pixel S per final render (0: as many as the time allows). With both, a
@@ -72,17 +99,23 @@ struct CompareOptions {
     uint64_t seed = 0;
     std::string output_dir;
     bool quiet = false;
+    /// Set asynchronously (Ctrl-C) to stop: the render under way stops (RenderOptions::cancel)
+    /// and is discarded, nothing further runs, and the report is written with the runs that
+    /// completed (CompareReport::interrupted).
+    const std::atomic<bool> *cancel = nullptr;
     /// Test hook: if set, every loaded integrator is replaced by wrap_integrator(integrator)
     /// before it renders (e.g. a wrapper that adds statistics or cancels).
     std::function<std::shared_ptr<Integrator>(std::shared_ptr<Integrator>)> wrap_integrator;
 };
 
-/// Error of one render against the reference.
+/// Error of one render against the reference, or (repetition -1) the mean of `averaged`
+/// completed renders with the same budget.
 struct RunMetrics {
     double budget = 0;       ///< requested time budget (s; 0 = none)
     uint64_t budget_spp = 0; ///< requested samples per pixel (0 = none)
     double seconds = 0;      ///< wall time the render reported (s)
     int repetition = 0;
+    int averaged = 1; ///< renders in this mean (1 for a single render)
     uint64_t seed = 0;
     uint64_t samples = 0;
     double spp = 0;
@@ -97,22 +130,36 @@ struct RunMetrics {
 };
 
 struct ConfigResult {
+    /// The configuration as rendered: its own parameters plus the scene's (SceneSpec::params);
+    /// `slug` is that of the configuration as given (file names are the same in every scene).
     IntegratorConfig config;
     std::string integrator; ///< the loaded integrator's to_string()
-    /// Every run: repetition-major, snapshots in increasing budget.
+    /// Every completed run: repetition-major, snapshots in increasing budget (a run stopped by
+    /// CompareOptions::cancel is not kept).
     std::vector<RunMetrics> runs;
-    /// Mean over repetitions per snapshot (budget order).
+    /// Mean over the completed repetitions per snapshot (budget order; snapshots without a
+    /// completed run are left out).
     std::vector<RunMetrics> mean_per_snapshot;
-    /// Files written in the report folder (relative names).
+    /// Index in `runs` of the render whose image is written: repetition 0 at the largest
+    /// completed budget (the full budget in a complete report); -1 if none completed.
+    int image_run = -1;
+    /// Files written in the report folder (paths relative to it; empty without image_run).
     std::string image_exr, image_png, error_png, crop_png;
 };
 
-struct CompareReport {
+/// One scene's section of the report.
+struct SceneResult {
     std::string scene, reference;
+    std::vector<std::pair<std::string, std::string>> params;
+    /// Name in the report: the scene file's folder for ".../NAME/scene.xml", else its stem;
+    /// unique within the report.
+    std::string label;
+    /// Label reduced to [a-z0-9_-]: the section's anchor ("scene-<slug>").
+    std::string slug;
+    /// Prefix of this scene's files in the report folder: "" with one scene, "<slug>/" with
+    /// several.
+    std::string folder;
     int width = 0, height = 0;
-    double time = 0;
-    uint64_t spp = 0;
-    int repeat = 1, snapshots = 1, threads = 0;
     /// The crop shown side by side: [x, x + w) x [y, y + h).
     int crop_x = 0, crop_y = 0, crop_w = 0, crop_h = 0;
     std::string reference_png, reference_crop_png;
@@ -121,22 +168,50 @@ struct CompareReport {
     /// Plugins of the scene that loaded as fallbacks ("kind:name"), not as what the file asks
     /// for: the comparison is then not of the scene as written (a warning in the report).
     std::vector<std::string> fallbacks;
+    std::vector<ConfigResult> results;
+    /// Whether the scene was started, and whether every run of every configuration completed.
+    bool started = false, complete = false;
+    /// The error that stopped this scene (with several scenes the comparison goes on with the
+    /// next one); "" if none.
+    std::string error;
+};
+
+struct CompareReport {
+    double time = 0;
+    uint64_t spp = 0;
+    int repeat = 1, snapshots = 1, threads = 0;
     /// log10 range of the error maps.
     double error_log10_min = -4, error_log10_max = 1;
-    std::vector<ConfigResult> results;
+    /// Configurations left out (CompareOptions::skip_unknown): "label: reason".
+    std::vector<std::string> skipped;
+    /// Stopped by CompareOptions::cancel: the report holds the runs completed before.
+    bool interrupted = false;
+    std::vector<SceneResult> scenes;
+    /// The configurations run in every scene (as given, without the scenes' parameters; after
+    /// skip_unknown); ConfigResult i of every scene is of configs[i].
+    std::vector<IntegratorConfig> configs;
+    /// Runs completed in all scenes, and runs planned.
+    size_t runs_done() const;
+    size_t runs_planned() const;
 };
 
 /// Runs the comparison and writes the report folder: index.html, results.json, results.csv,
-/// reference.png, and per configuration <slug>.exr (final render of repetition 0), <slug>.png
-/// (tonemapped like reference.png: the scene film's exposure/gamma, sRGB), <slug>_error.png
-/// (false-colour log10 relative squared error, colormap.h) and crop_<slug>.png. Throws
-/// SceneError on bad options, scene or reference.
+/// and per scene (in <folder>, see SceneResult) reference.png, crop_reference.png and per
+/// configuration <slug>.exr (the render of ConfigResult::image_run), <slug>.png (tonemapped
+/// like reference.png: the scene film's exposure/gamma, sRGB), <slug>_error.png (false-colour
+/// log10 relative squared error, colormap.h) and crop_<slug>.png. Throws SceneError on bad
+/// options; with one scene also on a bad scene or reference (with several, that scene's
+/// section reports the error and the others run). On cancellation it returns normally with
+/// `interrupted` set, after writing the report.
 CompareReport run_compare(const CompareOptions &opts);
 
-/// Names of all statistics reported by any run of `report`, in order of first appearance.
-std::vector<std::string> stat_names(const CompareReport &report);
+/// Names of all statistics reported by any run of `results`, in order of first appearance.
+std::vector<std::string> stat_names(const std::vector<ConfigResult> &results);
 
 /// Writes results.json and results.csv for `report` into `dir`.
 void write_report_data(const CompareReport &report, const std::string &dir);
+
+/// Writes results.json, results.csv and index.html for `report` into `dir`.
+void write_report(const CompareReport &report, const std::string &dir);
 
 } // namespace speculum
