@@ -64,12 +64,13 @@ fuzz: deps
 	     corpus/$$t ../fuzz/corpus/$$t) || exit 1; \
 	done
 
-# Benchmarks (bench/README.md): builds just the two programs, then runs them from the repo root
+# Benchmarks (bench/README.md): builds just the three programs, then runs them from the repo root
 # so that they find ../shared/scenes. They print measurements and never fail on a timing.
 bench: configure
-	cmake --build $(BUILD) -j $(JOBS) --target bench_intersect bench_load
+	cmake --build $(BUILD) -j $(JOBS) --target bench_intersect bench_load bench_raycast
 	$(BUILD)/bench/bench_intersect
 	$(BUILD)/bench/bench_load
+	$(BUILD)/bench/bench_raycast
 	$(MAKE) bench-equal-time
 
 # Equal-time integrator comparisons on the shared scenes (bench/equal_time/): one HTML report

@@ -6,3 +6,11 @@ foreach(src ${BENCH_SOURCES})
   # Lets the benchmarks find ../shared/scenes when run from outside the repository root.
   target_compile_definitions(${name} PRIVATE SPECULUM_REPO_ROOT="${PROJECT_SOURCE_DIR}")
 endforeach()
+
+# bench_raycast counts and records the renderer's rays by wrapping the two Accel entry points at
+# link time (GNU ld --wrap), so the renderer itself carries no counter.
+if(TARGET bench_raycast)
+  target_link_options(bench_raycast PRIVATE
+    "LINKER:--wrap=_ZNK8speculum5Accel9intersectERKNS_3RayERNS_14PreliminaryHitE"
+    "LINKER:--wrap=_ZNK8speculum5Accel8occludedERKNS_3RayE")
+endif()
