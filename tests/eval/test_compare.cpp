@@ -827,3 +827,26 @@ TEST(CompareScenes, MultiSceneReportOpensInHeadlessChromium) {
               std::string::npos)
         << r.output.substr(0, 4000);
 }
+
+TEST(CompareScenes, AFailingConfigurationDoesNotStopTheOthers) {
+    CompareOptions o = two_scene_options("eval_two_badcfg");
+    o.configs = parse_integrator_configs("path;path maxDepth=oops");
+    const CompareReport r = run_compare(o);
+    for (const SceneResult &s : r.scenes) {
+        ASSERT_EQ(s.results.size(), 2u);
+        EXPECT_TRUE(s.results[0].error.empty());
+        EXPECT_EQ(s.results[0].runs.size(), 2u);
+        EXPECT_NE(s.results[1].error.find("maxDepth"), std::string::npos) << s.results[1].error;
+        EXPECT_TRUE(s.results[1].runs.empty());
+        EXPECT_FALSE(s.complete);
+    }
+    const fs::path dir(o.output_dir);
+    const std::string html = read_text(dir / "index.html");
+    expect_references_exist(dir, html);
+    EXPECT_NE(html.find("<td>1 of 2 configurations failed</td>"), std::string::npos) << html;
+    EXPECT_NE(html.find("path maxDepth=oops failed: "), std::string::npos);
+    EXPECT_EQ(html.find("interrupted"), std::string::npos); // it was not
+    EXPECT_NE(read_text(dir / "results.json").find("\"error\": \"" ), std::string::npos);
+    o.scenes.resize(1);
+    EXPECT_THROW(run_compare(o), SceneError); // one scene: the error is the comparison's
+}

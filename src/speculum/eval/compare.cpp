@@ -374,7 +374,7 @@ std::vector<RunMetrics> means_per_snapshot(const std::vector<RunMetrics> &runs, 
 /// when cancelled (the runs completed so far are kept).
 void run_scene(const CompareOptions &opts, const SceneSpec &spec,
                const std::vector<IntegratorConfig> &configs, const ErrorMapRange &range,
-               const fs::path &dir, SceneResult &sr) {
+               const fs::path &dir, bool keep_going, SceneResult &sr) {
     sr.started = true;
     if (opts.make_reference) {
         const IntegratorConfig cfg = with_scene_params(*opts.make_reference, spec);
@@ -416,63 +416,79 @@ void run_scene(const CompareOptions &opts, const SceneSpec &spec,
             break;
         }
         const IntegratorConfig cfg = with_scene_params(base, spec);
-        LoadOptions lo = opts.load;
-        if (!lo.film_size) lo.film_size = Vec2i(reference.width(), reference.height());
-        auto scene = load_with(spec.scene, lo, cfg);
-        if (opts.wrap_integrator) scene->set_integrator(opts.wrap_integrator(scene->integrator()));
-        if (sr.results.empty())
-            for (const auto &[plugin, n] : scene->stats().fallbacks) sr.fallbacks.push_back(plugin);
-        const Vec2i crop = scene->sensor().film().crop_size();
-        if (crop.x != reference.width() || crop.y != reference.height())
-            throw_scene_error({}, "compare: {} renders {}x{} but the reference {} is {}x{}",
-                              spec.scene, crop.x, crop.y, spec.reference, reference.width(),
-                              reference.height());
-        tonemap.exposure = scene->sensor().film().exposure;
-        tonemap.gamma = scene->sensor().film().gamma > 0 ? scene->sensor().film().gamma : 0;
-
         ConfigResult res;
         res.config = cfg;
-        res.integrator = scene->integrator()->to_string();
         Image image;
-        for (int r = 0; r < opts.repeat && !stopped; ++r)
-            for (int k = 1; k <= opts.snapshots; ++k) {
-                if (is_cancelled(opts)) {
-                    stopped = true;
-                    break;
+        // Loads the scene with this configuration and renders every run into `res`.
+        auto run_config = [&] {
+            LoadOptions lo = opts.load;
+            if (!lo.film_size) lo.film_size = Vec2i(reference.width(), reference.height());
+            auto scene = load_with(spec.scene, lo, cfg);
+            if (opts.wrap_integrator)
+                scene->set_integrator(opts.wrap_integrator(scene->integrator()));
+            if (sr.results.empty())
+                for (const auto &[plugin, n] : scene->stats().fallbacks)
+                    sr.fallbacks.push_back(plugin);
+            const Vec2i crop = scene->sensor().film().crop_size();
+            if (crop.x != reference.width() || crop.y != reference.height())
+                throw_scene_error({}, "compare: {} renders {}x{} but the reference {} is {}x{}",
+                                  spec.scene, crop.x, crop.y, spec.reference, reference.width(),
+                                  reference.height());
+            tonemap.exposure = scene->sensor().film().exposure;
+            tonemap.gamma = scene->sensor().film().gamma > 0 ? scene->sensor().film().gamma : 0;
+
+            res.integrator = scene->integrator()->to_string();
+            for (int r = 0; r < opts.repeat && !stopped; ++r)
+                for (int k = 1; k <= opts.snapshots; ++k) {
+                    if (is_cancelled(opts)) {
+                        stopped = true;
+                        break;
+                    }
+                    RenderOptions ro;
+                    ro.seed = opts.seed + uint64_t(r) * 1000003u + uint64_t(k);
+                    ro.time_limit = opts.time * double(k) / double(opts.snapshots);
+                    if (opts.spp > 0)
+                        ro.spp = std::max<uint64_t>(1, opts.spp * uint64_t(k) /
+                                                           uint64_t(opts.snapshots));
+                    ro.threads = opts.threads;
+                    ro.progress = false;
+                    ro.cancel = opts.cancel;
+                    RenderResult rr = scene->integrator()->render(*scene, ro);
+                    if (rr.cancelled || is_cancelled(opts)) {
+                        // Stopped before its budget: not a measurement at that budget.
+                        stopped = true;
+                        break;
+                    }
+                    if (rr.image.width() != reference.width() ||
+                        rr.image.height() != reference.height())
+                        throw_scene_error({},
+                                          "compare: {} rendered {}x{} but the reference {} is "
+                                          "{}x{}",
+                                          spec.scene, rr.image.width(), rr.image.height(),
+                                          spec.reference, reference.width(), reference.height());
+                    const RunMetrics m = measure(rr, reference, ro, r);
+                    res.runs.push_back(m);
+                    if (!opts.quiet)
+                        log_info("compare: {}: {} rep {} budget {:.3g} s: {:.3g} s, {:.1f} spp, "
+                                 "relMSE {:.4g}",
+                                 sr.label, cfg.label(), r, m.budget, m.seconds, m.spp, m.rel_mse);
+                    if (r == 0) {
+                        image = std::move(rr.image);
+                        res.image_run = int(res.runs.size()) - 1;
+                    }
                 }
-                RenderOptions ro;
-                ro.seed = opts.seed + uint64_t(r) * 1000003u + uint64_t(k);
-                ro.time_limit = opts.time * double(k) / double(opts.snapshots);
-                if (opts.spp > 0)
-                    ro.spp =
-                        std::max<uint64_t>(1, opts.spp * uint64_t(k) / uint64_t(opts.snapshots));
-                ro.threads = opts.threads;
-                ro.progress = false;
-                ro.cancel = opts.cancel;
-                RenderResult rr = scene->integrator()->render(*scene, ro);
-                if (rr.cancelled || is_cancelled(opts)) {
-                    // Stopped before its budget: not a measurement at that budget.
-                    stopped = true;
-                    break;
-                }
-                if (rr.image.width() != reference.width() ||
-                    rr.image.height() != reference.height())
-                    throw_scene_error({},
-                                      "compare: {} rendered {}x{} but the reference {} is "
-                                      "{}x{}",
-                                      spec.scene, rr.image.width(), rr.image.height(),
-                                      spec.reference, reference.width(), reference.height());
-                const RunMetrics m = measure(rr, reference, ro, r);
-                res.runs.push_back(m);
-                if (!opts.quiet)
-                    log_info("compare: {}: {} rep {} budget {:.3g} s: {:.3g} s, {:.1f} spp, "
-                             "relMSE {:.4g}",
-                             sr.label, cfg.label(), r, m.budget, m.seconds, m.spp, m.rel_mse);
-                if (r == 0) {
-                    image = std::move(rr.image);
-                    res.image_run = int(res.runs.size()) - 1;
-                }
-            }
+        };
+        try {
+            run_config();
+        } catch (const std::exception &e) {
+            // With several scenes, a configuration that fails (e.g. a parameter its integrator
+            // rejects) is reported in its row and the others go on.
+            if (!keep_going) throw;
+            res.error = e.what();
+            res.runs.clear();
+            res.image_run = -1;
+            log_warn("compare: {}: {}: {}", sr.label, cfg.label(), e.what());
+        }
         res.mean_per_snapshot = means_per_snapshot(res.runs, opts.snapshots);
         if (res.image_run >= 0) {
             res.image_exr = sr.folder + cfg.slug + ".exr";
@@ -491,7 +507,8 @@ void run_scene(const CompareOptions &opts, const SceneSpec &spec,
     }
     sr.complete = !stopped && sr.results.size() == configs.size();
     for (const ConfigResult &c : sr.results)
-        if (c.runs.size() != size_t(opts.repeat) * size_t(opts.snapshots)) sr.complete = false;
+        if (c.runs.size() != size_t(opts.repeat) * size_t(opts.snapshots) || !c.error.empty())
+            sr.complete = false;
 
     sr.reference_png = sr.folder + "reference.png";
     write_image(reference, (dir / sr.reference_png).string(), tonemap);
@@ -592,7 +609,7 @@ CompareReport run_compare(const CompareOptions &opts) {
     for (size_t i = 0; i < specs.size(); ++i) {
         if (is_cancelled(opts)) break;
         try {
-            run_scene(opts, specs[i], configs, range, dir, rep.scenes[i]);
+            run_scene(opts, specs[i], configs, range, dir, specs.size() > 1, rep.scenes[i]);
         } catch (const std::exception &e) {
             if (specs.size() == 1) throw;
             rep.scenes[i].error = e.what();
@@ -650,6 +667,7 @@ void write_report_data(const CompareReport &rep, const std::string &dir_name) {
             js << (i ? "," : "") << "\n    {\"label\": " << json_string(c.config.label())
                << ", \"slug\": " << json_string(c.config.slug)
                << ", \"integrator\": " << json_string(c.integrator)
+               << ", \"error\": " << json_string(c.error)
                << ",\n     \"image_exr\": " << json_string(c.image_exr)
                << ", \"image_png\": " << json_string(c.image_png)
                << ", \"error_png\": " << json_string(c.error_png)

@@ -143,6 +143,9 @@ struct ConfigResult {
     /// Index in `runs` of the render whose image is written: repetition 0 at the largest
     /// completed budget (the full budget in a complete report); -1 if none completed.
     int image_run = -1;
+    /// The error that stopped this configuration in this scene ("" if none); only with
+    /// several scenes, where the comparison goes on (with one scene it is the comparison's).
+    std::string error;
     /// Files written in the report folder (paths relative to it; empty without image_run).
     std::string image_exr, image_png, error_png, crop_png;
 };
@@ -200,8 +203,8 @@ struct CompareReport {
 /// configuration <slug>.exr (the render of ConfigResult::image_run), <slug>.png (tonemapped
 /// like reference.png: the scene film's exposure/gamma, sRGB), <slug>_error.png (false-colour
 /// log10 relative squared error, colormap.h) and crop_<slug>.png. Throws SceneError on bad
-/// options; with one scene also on a bad scene or reference (with several, that scene's
-/// section reports the error and the others run). On cancellation it returns normally with
+/// options; with one scene also on a bad scene, reference or configuration (with several,
+/// the scene's section or the configuration's row reports the error and the others run). On cancellation it returns normally with
 /// `interrupted` set, after writing the report.
 CompareReport run_compare(const CompareOptions &opts);
 

@@ -213,10 +213,17 @@ std::string scene_status(const CompareReport &rep, const SceneResult &s) {
     size_t done = 0;
     for (const ConfigResult &c : s.results) done += c.runs.size();
     const size_t planned = rep.configs.size() * size_t(rep.repeat) * size_t(rep.snapshots);
+    size_t failed = 0;
+    for (const ConfigResult &c : s.results) failed += c.error.empty() ? 0 : 1;
     if (!s.error.empty()) return "failed: " + s.error;
     if (!s.started) return "not run (interrupted before)";
     if (s.complete) return "complete";
-    return fmt::format("incomplete: {} of {} runs", done, planned);
+    std::string st = failed ? fmt::format("{} of {} configurations failed", failed,
+                                          rep.configs.size())
+                            : std::string();
+    if (done + failed * size_t(rep.repeat) * size_t(rep.snapshots) < planned)
+        st += (st.empty() ? "" : "; ") + fmt::format("incomplete: {} of {} runs", done, planned);
+    return st;
 }
 
 /// One scene's section: tables, plots, crops, images. `hx` is the heading level of its parts.
@@ -242,7 +249,11 @@ void scene_section(std::ostringstream &h, const CompareReport &rep, const SceneR
         h << "<p class=\"warn error\">This scene failed: " << html_escape(s.error) << "</p>\n";
     else if (!s.started)
         h << "<p class=\"warn\">Not run: the comparison was interrupted before this scene.</p>\n";
-    else if (!s.complete) {
+    for (const ConfigResult &c : s.results)
+        if (!c.error.empty())
+            h << "<p class=\"warn error\">" << html_escape(c.config.label())
+              << " failed: " << html_escape(c.error) << "</p>\n";
+    if (s.error.empty() && s.started && !s.complete && rep.interrupted) {
         size_t done = 0;
         for (const ConfigResult &c : s.results) done += c.runs.size();
         h << "<p class=\"warn incomplete\">Incomplete: " << done << " of "
@@ -274,7 +285,9 @@ void scene_section(std::ostringstream &h, const CompareReport &rep, const SceneR
          "values</th></tr>\n";
     for (const ConfigResult &c : s.results) {
         h << "<tr><td>" << html_escape(c.config.label());
-        if (c.runs.size() != planned)
+        if (!c.error.empty())
+            h << " <em>(failed)</em>";
+        else if (c.runs.size() != planned)
             h << fmt::format(" <em>(incomplete: {} of {} runs{})</em>", c.runs.size(), planned,
                              c.mean_per_snapshot.empty()
                                  ? std::string()
