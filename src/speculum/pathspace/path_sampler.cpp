@@ -10,6 +10,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <cmath>
 
 namespace speculum {
 
@@ -18,6 +19,23 @@ namespace {
 constexpr int UnboundedVertices = 256;
 /// Bootstrap samples per parallel work item (fixed: the merge order never depends on threads).
 constexpr uint64_t BootstrapChunk = 1024;
+/// Power-heuristic weight of strategy s in {0, 1} against the other one of a path tracer with
+/// next-event estimation (s = 1 needs t >= 2) [Veach97, Eq. 9.13 with beta = 2].
+Float unidirectional_weight(const MisVertex *x, int n, int s, const StrategyOptions &opts) {
+    auto valid = [&](int k) { return (k == 0 || n - k >= 2) && strategy_valid(x, n, k, opts); };
+    if (!valid(s)) return 0;
+    if (!valid(1 - s)) return 1;
+    // p_1 / p_0 = pdf_light(x_0) / pdf_camera(x_0), with next-event estimation's density of x_0
+    // (as strategy_density; ratios avoid the products' under- and overflow).
+    double p1 = x[0].pdf_light, p0 = x[0].pdf_camera;
+    if (n >= 3 && opts.sample_direct && x[0].pdf_direct > 0 && p1 > 0) p1 = x[0].pdf_direct;
+    if (!(p0 > 0)) return s == 1 ? 1 : 0;
+    if (!(p1 > 0)) return s == 0 ? 1 : 0;
+    const double r2 = (p1 / p0) * (p1 / p0);
+    if (!std::isfinite(r2)) return s == 1 ? 1 : 0;
+    return Float(s == 0 ? 1 / (1 + r2) : r2 / (1 + r2));
+}
+
 } // namespace
 
 BidirPathSampler::BidirPathSampler(const Scene &scene, const PathSamplerSettings &s)
@@ -29,6 +47,7 @@ BidirPathSampler::Workspace BidirPathSampler::make_workspace() const {
     ws.camera.reserve(d > 0 ? d + 1 : UnboundedVertices);
     ws.light.reserve(d > 0 ? d : UnboundedVertices);
     ws.full.resize(ws.camera.capacity() + ws.light.capacity());
+    ws.mis.resize(ws.full.size());
     return ws;
 }
 
@@ -53,9 +72,12 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
     cam_cfg.max_vertices = d > 0 ? d + 1 : UnboundedVertices;
     light_cfg.max_vertices = d > 0 ? d : UnboundedVertices;
     cam_cfg.rr_depth = light_cfg.rr_depth = m_settings.rr_depth;
+    const bool uni = m_settings.unidirectional;
+    if (uni) light_cfg.max_vertices = 1; // s <= 1: an emitter point at most
     const int nc = camera_subpath(m_scene, cam_sampler, film_pos, cam_cfg, ws.camera);
     const int nl = light_subpath(m_scene, light_sampler, light_cfg, ws.light);
     if (int(ws.full.size()) < nc + nl) ws.full.resize(nc + nl);
+    if (ws.mis.size() < ws.full.size()) ws.mis.resize(ws.full.size());
 
     StrategyOptions opts;
     opts.light_image = m_settings.light_image;
@@ -67,10 +89,12 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
             if (edges < 1 || (d > 0 && edges > d)) continue;
             if (t == 1 && !m_settings.light_image) continue;
             if (m_settings.exclude_direct && edges <= 2) continue;
+            if (uni && (s > 1 || t < 2)) continue;
             const bool stop = s == stop_s && t == stop_t;
-            const Connection c =
-                connect(m_scene, conn_sampler, ws.light, s, ws.camera, t,
-                        m_settings.sample_direct, opts, nullptr, stop ? ws.full.data() : nullptr);
+            Connection c = connect(m_scene, conn_sampler, ws.light, s, ws.camera, t,
+                                   m_settings.sample_direct, opts, uni ? ws.mis.data() : nullptr,
+                                   stop ? ws.full.data() : nullptr);
+            if (uni && c.valid) c.weight = unidirectional_weight(ws.mis.data(), s + t, s, opts);
             if (stop) {
                 const bool ok = c.valid && c.weight > 0 && !c.value.is_black() &&
                                 c.value.is_finite() && !c.value.has_negative();

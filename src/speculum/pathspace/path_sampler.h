@@ -22,6 +22,7 @@ namespace speculum {
 
 class Scene;
 class Sampler;
+struct MisVertex;
 
 struct PathSamplerSettings {
     /// Longest path in edges (-1 = unbounded).
@@ -35,6 +36,10 @@ struct PathSamplerSettings {
     /// Skip paths with <= 2 edges (direct illumination and directly seen emitters), which the
     /// MCMC integrators render separately (Mitsuba's directSamples).
     bool exclude_direct = false;
+    /// A unidirectional path tracer instead of BDPT (Mitsuba's pssmlt bidirectional = false):
+    /// only the strategies s = 0 (the camera path hits an emitter) and s = 1 with t >= 2
+    /// (next-event estimation), weighted against each other by the power heuristic.
+    bool unidirectional = false;
 };
 
 struct PathSampleRecord {
@@ -54,6 +59,7 @@ public:
     struct Workspace {
         Subpath light, camera;
         std::vector<PathVertex> full;
+        std::vector<MisVertex> mis;
         /// Records dropped because their value was NaN, infinite or negative.
         uint64_t invalid = 0;
     };
