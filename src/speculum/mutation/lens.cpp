@@ -1,0 +1,103 @@
+// Veach's lens perturbation and the specular-chain retracing the perturbations share
+// [Veach97, Sec. 11.4.2.2].
+
+#include "speculum/mutation/lens.h"
+
+#include "speculum/sampler/sampler.h"
+#include "speculum/scene/scene.h"
+#include "speculum/sensor/sensor.h"
+
+#include <cmath>
+
+namespace speculum {
+
+int first_diffuse_from_camera(const Path &x) {
+    for (int c = x.n - 2; c >= 1; --c)
+        if (!x.x[c].delta) return c;
+    return -1;
+}
+
+bool trace_specular_chain(const Scene &scene, const Path &x, PathVertex *out, int start, int step,
+                          int stop, Vec3 d, TransportMode mode) {
+    for (int i = start;;) {
+        const int next = i + step;
+        PathVertex &v = out[next];
+        if (!trace_vertex(scene, out[i], d, v)) return false;
+        const BSDF *bsdf = v.si.bsdf();
+        if (!bsdf) return false;
+        v.component = x.x[next].component;
+        if (next == stop) {
+            // The chain ends on a vertex with a smooth part (a connection or a perturbation).
+            if (!bsdf->has_smooth()) return false;
+            v.delta = false;
+            return true;
+        }
+        if (!x.x[next].delta) return false;
+        // --- The same delta component as in x: a deterministic direction --------------------
+        BSDFContext ctx{mode};
+        ctx.type_mask = BSDFFlags::Delta;
+        ctx.component = v.component;
+        const Vec3 wi = -d;
+        v.si.wi = wi;
+        auto bs = bsdf->sample(ctx, v.si, v.si.to_local(wi), 0.5, Vec2(0.5, 0.5));
+        if (!bs || bs->measure != Measure::Discrete || !(bs->pdf > 0)) return false;
+        if (v.component >= 0 && bs->sampled_component != v.component) return false;
+        v.delta = true;
+        v.sampled_flags = bs->sampled_flags;
+        d = normalize(v.si.to_world(bs->wo));
+        i = next;
+    }
+}
+
+bool trace_camera_chain(const Scene &scene, const Path &x, const Vec2 &film, int c,
+                        PathVertex *out) {
+    const int n = x.n;
+    const Vec2i size = scene.sensor().film().size();
+    if (!(film.x >= 0 && film.y >= 0 && film.x < size.x && film.y < size.y)) return false;
+    auto cs = scene.sensor().sample_ray(film, Vec2(0.5, 0.5));
+    if (!cs) return false;
+    out[n - 1] = x.x[n - 1];
+    out[n - 1].film_pos = film;
+    return trace_specular_chain(scene, x, out, n - 1, -1, c, cs->ray.d, TransportMode::Radiance);
+}
+
+Float LensPerturbation::suitability(const Path &x) const {
+    if (!m_sizes.pinhole || x.n < 3) return 0;
+    const int c = first_diffuse_from_camera(x);
+    return c >= 1 && x.is_connectible(c) && x.is_connectible(c - 1) ? 1 : 0;
+}
+
+bool LensPerturbation::sample(const Scene &scene, Sampler &rng, const Path &x, Path &y,
+                              MutationRecord &rec) {
+    if (suitability(x) == 0) return false;
+    const int n = x.n, c = first_diffuse_from_camera(x);
+
+    // --- A film offset with density proportional to 1/r, uniform angle ---------------------
+    const Float r = m_sizes.film.sample(rng.next_1d());
+    const Float phi = 2 * Pi * rng.next_1d();
+    const Vec2 film = x.film_pos() + Vec2(r * std::cos(phi), r * std::sin(phi));
+
+    // --- Retrace E S* D, keep x_0 .. x_{c-1}, reconnect --------------------------------------
+    if (int(m_scratch.size()) < n) m_scratch.resize(n);
+    for (int i = 0; i < c; ++i) m_scratch[i] = x.x[i];
+    if (!trace_camera_chain(scene, x, film, c, m_scratch.data())) return false;
+    if (!y.assign(scene, m_scratch.data(), n) || !y.strategy_valid(c)) return false;
+    if (!path_visible(scene, y.x[c - 1], y.x[c])) return false;
+    rec.l = c - 1;
+    rec.m = n - 1;
+    return true;
+}
+
+Float LensPerturbation::Q(const Scene &scene, const Path &source, const Path &proposal,
+                          const MutationRecord &rec) const {
+    const int n = proposal.n, c = rec.l + 1;
+    if (source.n != n || !proposal.strategy_valid(c)) return 0;
+    const double lum = proposal.contribution_in(scene, c).luminance();
+    if (!(lum > 0)) return 0;
+    const Vec2 d = proposal.film_pos() - source.film_pos();
+    const Float g = m_sizes.film.pdf_plane(std::sqrt(d.x * d.x + d.y * d.y));
+    const double t = g * m_sizes.film_area * proposal.densities()[n - 2].pdf_camera;
+    return std::isfinite(t) ? Float(t / lum) : 0;
+}
+
+} // namespace speculum

@@ -1,0 +1,102 @@
+// Veach's multi-chain perturbation [Veach97, Sec. 11.4.2.4] (see multichain.h for the one
+// deviation).
+
+#include "speculum/mutation/multichain.h"
+
+#include "speculum/mutation/lens.h"
+#include "speculum/sampler/sampler.h"
+#include "speculum/scene/scene.h"
+
+#include <cmath>
+
+namespace speculum {
+
+namespace {
+
+/// The old outgoing direction at D vertex `d` of `from` (towards d - 1), carried into the
+/// shading frame of the same vertex of `to`.
+Vec3 carried_direction(const Path &from, const Path &to, int d) {
+    const Vec3 w = edge_direction(from.x[d], from.x[d - 1]);
+    return normalize(to.x[d].si.to_world(from.x[d].si.to_local(w)));
+}
+
+} // namespace
+
+bool MultiChainPerturbation::structure(const Path &x, std::vector<int> &chain, int &e) const {
+    chain.clear();
+    if (!m_sizes.pinhole || x.n < 4) return false;
+    int d = first_diffuse_from_camera(x);
+    if (d < 1 || !x.is_connectible(d) || !x.x[d - 1].delta) return false;
+    // Walk towards the light: each D followed by S+ ends on the next D.
+    while (d >= 1 && x.x[d - 1].delta) {
+        chain.push_back(d);
+        int k = d - 1;
+        while (k >= 1 && x.x[k].delta) --k;
+        if (k < 1 || !x.is_connectible(k)) return false; // reached the emitter through S+
+        d = k;
+    }
+    e = d;
+    return e >= 1 && x.is_connectible(e - 1);
+}
+
+Float MultiChainPerturbation::suitability(const Path &x) const {
+    int e;
+    return structure(x, m_chain, e) ? 1 : 0;
+}
+
+bool MultiChainPerturbation::sample(const Scene &scene, Sampler &rng, const Path &x, Path &y,
+                                    MutationRecord &rec) {
+    int e;
+    if (!structure(x, m_chain, e)) return false;
+    const int n = x.n;
+
+    // --- The lens part: a film offset, retracing E S* D ----------------------------------------
+    const Float r = m_sizes.film.sample(rng.next_1d());
+    const Float phi = 2 * Pi * rng.next_1d();
+    const Vec2 film = x.film_pos() + Vec2(r * std::cos(phi), r * std::sin(phi));
+    if (int(m_scratch.size()) < n) m_scratch.resize(n);
+    PathVertex *v = m_scratch.data();
+    for (int i = 0; i < e; ++i) v[i] = x.x[i];
+    if (!trace_camera_chain(scene, x, film, m_chain[0], v)) return false;
+
+    // --- Each further D S+ D chain: perturb the carried direction, retrace ---------------------
+    for (size_t k = 0; k < m_chain.size(); ++k) {
+        const int d = m_chain[k];
+        const int stop = k + 1 < m_chain.size() ? m_chain[k + 1] : e;
+        const Vec3 w_old = edge_direction(x.x[d], x.x[d - 1]);
+        const Vec3 base = normalize(v[d].si.to_world(x.x[d].si.to_local(w_old)));
+        const Float theta = m_sizes.angle.sample(rng.next_1d());
+        const Vec3 w = perturb_direction(base, theta, 2 * Pi * rng.next_1d());
+        if (!trace_specular_chain(scene, x, v, d, -1, stop, w, TransportMode::Radiance))
+            return false;
+    }
+
+    // --- Connect the last D to the kept light part ----------------------------------------------
+    if (!y.assign(scene, v, n) || !y.strategy_valid(e)) return false;
+    if (!path_visible(scene, y.x[e - 1], y.x[e])) return false;
+    rec.l = e - 1;
+    rec.m = n - 1;
+    return true;
+}
+
+Float MultiChainPerturbation::Q(const Scene &scene, const Path &source, const Path &proposal,
+                                const MutationRecord &) const {
+    const int n = proposal.n;
+    int e;
+    if (source.n != n || !structure(proposal, m_chain2, e) || !proposal.strategy_valid(e))
+        return 0;
+    const double lum = proposal.contribution_in(scene, e).luminance();
+    if (!(lum > 0)) return 0;
+    const Vec2 fd = proposal.film_pos() - source.film_pos();
+    double t = m_sizes.film.pdf_plane(std::sqrt(fd.x * fd.x + fd.y * fd.y)) * m_sizes.film_area *
+               proposal.densities()[n - 2].pdf_camera;
+    for (int d : m_chain2) {
+        const Vec3 base = carried_direction(source, proposal, d);
+        const Vec3 w = edge_direction(proposal.x[d], proposal.x[d - 1]);
+        t *= m_sizes.angle.pdf_sphere(angle_between(base, w)) *
+             convert_to_area(1, proposal.x[d], proposal.x[d - 1]);
+    }
+    return std::isfinite(t) ? Float(t / lum) : 0;
+}
+
+} // namespace speculum

@@ -1,0 +1,77 @@
+// The mutator factory and the perturbation distributions [Veach97, Sec. 11.4.2].
+
+#include "speculum/mutation/mutation.h"
+
+#include "speculum/core/frame.h"
+#include "speculum/mutation/bidirectional.h"
+#include "speculum/mutation/caustic.h"
+#include "speculum/mutation/lens.h"
+#include "speculum/mutation/multichain.h"
+#include "speculum/scene/scene.h"
+#include "speculum/sensor/sensor.h"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace speculum {
+
+Float LogRadius::sample(Float u) const { return r1 * std::pow(r2 / r1, u); }
+
+Float LogRadius::pdf(Float r) const {
+    if (!(r >= r1 && r <= r2)) return 0;
+    return 1 / (r * std::log(r2 / r1));
+}
+
+Float LogRadius::pdf_plane(Float r) const {
+    const Float p = pdf(r);
+    return p > 0 ? p / (2 * Pi * r) : 0;
+}
+
+Float LogRadius::pdf_sphere(Float theta) const {
+    const Float p = pdf(theta);
+    return p > 0 ? p / (2 * Pi * std::sin(theta)) : 0;
+}
+
+Vec3 perturb_direction(const Vec3 &axis, Float theta, Float phi) {
+    const Frame f(axis);
+    const Float st = std::sin(theta);
+    return normalize(f.to_world(Vec3(st * std::cos(phi), st * std::sin(phi), std::cos(theta))));
+}
+
+Float angle_between(const Vec3 &a, const Vec3 &b) {
+    // 2 atan2(|a - b|, |a + b|): accurate for small and large angles.
+    return 2 * std::atan2(norm(a - b), norm(a + b));
+}
+
+namespace {
+
+/// Veach's jump sizes: r1 = 0.1 pixel, r2 = sqrt(0.05 A_img / pi) (an offset disk covering 5% of
+/// the image) [Veach97, Sec. 11.4.2.2]; angles via the angle of one pixel.
+PerturbationSizes perturbation_sizes(const Scene &scene) {
+    PerturbationSizes s;
+    const Vec2i size = scene.sensor().film().size();
+    s.film = LogRadius{0.1, std::sqrt(0.05 * Float(size.x) * Float(size.y) / Pi)};
+    Float fov = 45;
+    if (auto *p = dynamic_cast<const PerspectiveCamera *>(&scene.sensor())) fov = p->fov_x();
+    const Float pixel_angle = fov * Pi / 180 / Float(size.x);
+    s.angle = LogRadius{s.film.r1 * pixel_angle, s.film.r2 * pixel_angle};
+    s.film_area = Float(size.x) * Float(size.y);
+    s.pinhole = scene.sensor().is_pinhole();
+    return s;
+}
+
+} // namespace
+
+std::unique_ptr<Mutator> make_mutator(const std::string &name, const Scene &scene,
+                                      const MutatorSettings &s) {
+    if (name == "bidirectional") return std::make_unique<BidirectionalMutation>(s);
+    if (name == "lens") return std::make_unique<LensPerturbation>(perturbation_sizes(scene));
+    if (name == "caustic")
+        return std::make_unique<CausticPerturbation>(perturbation_sizes(scene));
+    if (name == "multichain")
+        return std::make_unique<MultiChainPerturbation>(perturbation_sizes(scene));
+    throw std::invalid_argument("unknown mutation \"" + name +
+                                "\" (valid: bidirectional, lens, caustic, multichain)");
+}
+
+} // namespace speculum
