@@ -20,6 +20,7 @@
 #include <fstream>
 #include <map>
 #include <regex>
+#include <set>
 #include <sstream>
 
 namespace fs = std::filesystem;
@@ -849,4 +850,32 @@ TEST(CompareScenes, AFailingConfigurationDoesNotStopTheOthers) {
     EXPECT_NE(read_text(dir / "results.json").find("\"error\": \"" ), std::string::npos);
     o.scenes.resize(1);
     EXPECT_THROW(run_compare(o), SceneError); // one scene: the error is the comparison's
+}
+
+// --- The equal-time benchmark set ----------------------------------------------------------------
+
+TEST(EqualTimeBench, ConfigListsEveryImplementedIntegrator) {
+    // bench/equal_time/scenes.conf must compare every light-transport integrator of the build:
+    // one "integrator NAME ..." line at least per implemented plugin.
+    std::stringstream conf(read_text(test::source_dir() / "bench" / "equal_time" / "scenes.conf"));
+    std::set<std::string> listed;
+    std::string line;
+    size_t scenes = 0;
+    while (std::getline(conf, line)) {
+        std::stringstream words(line.substr(0, line.find('#')));
+        std::string key, spec, rest;
+        words >> key;
+        if (key == "scene") ++scenes;
+        if (key != "integrator") continue;
+        std::getline(words, rest);
+        const auto cfgs = parse_integrator_configs(rest); // each line parses as a configuration
+        ASSERT_EQ(cfgs.size(), 1u) << line;
+        listed.insert(cfgs[0].name);
+    }
+    EXPECT_GE(scenes, 5u);
+    for (const std::string &name : implemented_integrators())
+        EXPECT_TRUE(listed.count(name)) << "bench/equal_time/scenes.conf has no 'integrator "
+                                        << name << "' line";
+    // And the ones about to land, which the script leaves out until the binary has them.
+    for (const char *name : {"pssmlt", "mlt", "erpt"}) EXPECT_TRUE(listed.count(name)) << name;
 }

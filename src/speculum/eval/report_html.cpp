@@ -201,6 +201,13 @@ std::string svg_loglog_plot(const std::string &title, const std::string &x_label
 
 namespace {
 
+/// A statistic's value: integers as integers (counts), others with 4 significant digits.
+std::string stat_num(double v) {
+    if (std::isfinite(v) && v == std::round(v) && std::abs(v) < 1e15)
+        return fmt::format("{}", static_cast<long long>(v));
+    return num(v);
+}
+
 /// Budget text "5 s", "16 spp", "5 s or 16 spp".
 std::string budget_text(double time, uint64_t spp) {
     std::string t = time > 0 ? num(time) + " s" : std::string();
@@ -325,7 +332,7 @@ void scene_section(std::ostringstream &h, const CompareReport &rep, const SceneR
                     c.mean_per_snapshot.empty() ? empty : c.mean_per_snapshot.back().stats;
                 const auto it = std::find_if(st.begin(), st.end(),
                                              [&](const auto &p) { return p.first == n; });
-                h << "<td class=\"n\">" << (it == st.end() ? "&ndash;" : num(it->second))
+                h << "<td class=\"n\">" << (it == st.end() ? "&ndash;" : stat_num(it->second))
                   << "</td>";
             }
             h << "</tr>\n";
