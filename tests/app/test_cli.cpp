@@ -291,3 +291,20 @@ TEST(CliCompare, CtrlCWritesTheIncompleteReport) {
     const Image img = read_image((out / "path.exr").string());
     EXPECT_GT(img.mean().average(), 0);
 }
+
+TEST(CliCompare, RenderPrintsIntegratorStatistics) {
+    // Integrator statistics (RenderResult::stats) follow the summary line; path reports none.
+    const fs::path dir = test::temp_dir("cli_stats");
+    const fs::path scene = write_file(dir, "s.xml", scene_xml);
+    CliRun r = run("render " + scene.string() + " -D spp=4 -q -o " + (dir / "p.exr").string());
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_EQ(r.output.find("Integrator statistics"), std::string::npos) << r.output;
+    r = run("render " + scene.string() + " -D spp=4 --integrator pssmlt -q -o " +
+            (dir / "m.exr").string());
+    ASSERT_EQ(r.status, 0) << r.output;
+    const size_t summary = r.output.find("invalid samples dropped");
+    const size_t stats = r.output.find("Integrator statistics:");
+    ASSERT_NE(stats, std::string::npos) << r.output;
+    EXPECT_LT(summary, stats);
+    EXPECT_NE(r.output.find("\n  pssmlt.", stats), std::string::npos) << r.output;
+}
