@@ -879,3 +879,16 @@ TEST(EqualTimeBench, ConfigListsEveryImplementedIntegrator) {
     // And the ones about to land, which the script leaves out until the binary has them.
     for (const char *name : {"pssmlt", "mlt", "erpt"}) EXPECT_TRUE(listed.count(name)) << name;
 }
+
+TEST(CompareInterrupted, BeforeAnyScene) {
+    CompareOptions o = two_scene_options("eval_cancel_before");
+    std::atomic<bool> flag{true};
+    o.cancel = &flag;
+    const CompareReport r = run_compare(o);
+    EXPECT_TRUE(r.interrupted);
+    EXPECT_EQ(r.runs_done(), 0u);
+    for (const SceneResult &s : r.scenes) EXPECT_FALSE(s.started);
+    const std::string html = read_text(fs::path(o.output_dir) / "index.html");
+    EXPECT_EQ(count_of(html, "<td>not run (interrupted before)</td>"), 2u);
+    expect_references_exist(o.output_dir, html);
+}
