@@ -109,6 +109,40 @@ TEST(PathSampler, ReplayRebuildsCornellPaths) {
     check_replay(cornell_scene, 6, true, 200);
 }
 
+TEST(PathSampler, SampleAtGivenFilmPositionReplays) {
+    // Per-pixel seeds (ERPT): the caller places the film position; rebuild_at replays it.
+    auto scene = load(glass_scene, 6);
+    BidirPathSampler ps(*scene, PathSamplerSettings{});
+    auto ws = ps.make_workspace(), ws2 = ps.make_workspace();
+    IndependentSampler sampler(1);
+    std::vector<PathSampleRecord> records;
+    int rebuilt = 0;
+    for (int i = 0; i < 400; ++i) {
+        const Vec2i pixel(i % 16, (i / 16) % 16);
+        sampler.start(3, pixel, uint32_t(i));
+        const Vec2 pos = Vec2(pixel.x, pixel.y) + sampler.next_2d();
+        ps.sample_at(sampler, pos, ws, records);
+        for (const PathSampleRecord &r : records) {
+            if (r.t >= 2) {
+                EXPECT_EQ(r.film_pos.x, pos.x);
+                EXPECT_EQ(r.film_pos.y, pos.y);
+            }
+            sampler.start(3, pixel, uint32_t(i));
+            const Vec2 again = Vec2(pixel.x, pixel.y) + sampler.next_2d();
+            Spectrum v;
+            const int n = ps.rebuild_at(sampler, again, ws2, r.s, r.t, &v);
+            ASSERT_EQ(n, r.s + r.t);
+            if (r.t >= 2) {
+                EXPECT_EQ(ws2.full[n - 1].film_pos.x, pos.x);
+                EXPECT_EQ(ws2.full[n - 1].film_pos.y, pos.y);
+            }
+            EXPECT_GT(v.luminance(), 0);
+            ++rebuilt;
+        }
+    }
+    EXPECT_GT(rebuilt, 100);
+}
+
 TEST(PathSampler, BootstrapDeterministicAcrossThreads) {
     auto scene = load(glass_scene, 6);
     BidirPathSampler ps(*scene, PathSamplerSettings{});

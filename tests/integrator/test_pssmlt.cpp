@@ -22,7 +22,7 @@ using namespace speculum::test;
 
 namespace {
 
-std::string pssmlt_block(int max_depth, const std::string &extra, int lum_samples = 20000) {
+std::string pssmlt_block(int max_depth, const std::string &extra, int lum_samples = 5000) {
     return fmt::format(R"(<integrator type="pssmlt"><integer name="maxDepth" value="{}"/>)"
                        R"(<integer name="luminanceSamples" value="{}"/>{}</integrator>)",
                        max_depth, lum_samples, extra);

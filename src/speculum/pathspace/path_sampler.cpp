@@ -58,7 +58,8 @@ double BidirPathSampler::crop_area() const {
 
 Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sampler &conn_sampler,
                             Workspace &ws, std::vector<PathSampleRecord> *out, int stop_s,
-                            int stop_t, int *n_out, Spectrum *value_out) const {
+                            int stop_t, int *n_out, Spectrum *value_out,
+                            const Vec2 *given_pos) const {
     if (out) out->clear();
     if (n_out) *n_out = 0;
     const Film &film = m_scene.sensor().film();
@@ -66,8 +67,13 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
     const int d = m_settings.max_depth;
 
     // Film position uniform over the crop window, then the two subpaths (as bdpt.cpp).
-    const Vec2 u = cam_sampler.next_2d();
-    const Vec2 film_pos(off.x + u.x * size.x, off.y + u.y * size.y);
+    Vec2 film_pos;
+    if (given_pos) {
+        film_pos = *given_pos;
+    } else {
+        const Vec2 u = cam_sampler.next_2d();
+        film_pos = Vec2(off.x + u.x * size.x, off.y + u.y * size.y);
+    }
     WalkSettings cam_cfg, light_cfg;
     cam_cfg.max_vertices = d > 0 ? d + 1 : UnboundedVertices;
     light_cfg.max_vertices = d > 0 ? d : UnboundedVertices;
@@ -123,6 +129,19 @@ Float BidirPathSampler::sample(Sampler &sampler, Workspace &ws,
 Float BidirPathSampler::sample(Sampler &camera, Sampler &light, Sampler &connection, Workspace &ws,
                                std::vector<PathSampleRecord> &out) const {
     return run(camera, light, connection, ws, &out, -1, -1, nullptr, nullptr);
+}
+
+Float BidirPathSampler::sample_at(Sampler &sampler, const Vec2 &film_pos, Workspace &ws,
+                                  std::vector<PathSampleRecord> &out) const {
+    return run(sampler, sampler, sampler, ws, &out, -1, -1, nullptr, nullptr, &film_pos);
+}
+
+int BidirPathSampler::rebuild_at(Sampler &sampler, const Vec2 &film_pos, Workspace &ws, int s,
+                                 int t, Spectrum *value) const {
+    if (s < 0 || t < 1) return 0;
+    int n = 0;
+    run(sampler, sampler, sampler, ws, nullptr, s, t, &n, value, &film_pos);
+    return n;
 }
 
 int BidirPathSampler::rebuild(Sampler &sampler, Workspace &ws, int s, int t,

@@ -76,6 +76,14 @@ public:
     Float sample(Sampler &camera, Sampler &light, Sampler &connection, Workspace &ws,
                  std::vector<PathSampleRecord> &out) const;
 
+    /// One BDPT sample through a given film position (full-film pixel coordinates; no 2D sample
+    /// is drawn for it), e.g. per-pixel seeds (ERPT). Records as sample().
+    Float sample_at(Sampler &sampler, const Vec2 &film_pos, Workspace &ws,
+                    std::vector<PathSampleRecord> &out) const;
+    /// rebuild() of a sample_at() sample.
+    int rebuild_at(Sampler &sampler, const Vec2 &film_pos, Workspace &ws, int s, int t,
+                   Spectrum *value = nullptr) const;
+
     /// Replays the sample that `sampler` (positioned exactly as for the original call)
     /// produces and returns the full path x_0 (emitter) .. x_{n-1} (sensor) of strategy (s, t)
     /// — the vertices connect() writes into full_path, with the strategy's fresh endpoints —
@@ -94,10 +102,11 @@ public:
 
 private:
     /// The shared body of sample() and rebuild(): runs the strategies in order; with
-    /// `stop_s >= 0` stops at (stop_s, stop_t) and writes that path into ws.full.
+    /// `stop_s >= 0` stops at (stop_s, stop_t) and writes that path into ws.full. `film_pos`
+    /// null: drawn from the camera stream.
     Float run(Sampler &camera, Sampler &light, Sampler &connection, Workspace &ws,
               std::vector<PathSampleRecord> *out, int stop_s, int stop_t, int *n_out,
-              Spectrum *value_out) const;
+              Spectrum *value_out, const Vec2 *film_pos = nullptr) const;
 
     const Scene &m_scene;
     PathSamplerSettings m_settings;
