@@ -58,13 +58,13 @@ std::vector<Ray> g_intersect_rays, g_occluded_rays;
 
 extern "C" {
 bool __real__ZNK8speculum5Accel9intersectERKNS_3RayERNS_14PreliminaryHitE(const Accel *,
-                                                                           const Ray &,
-                                                                           PreliminaryHit &);
+                                                                          const Ray &,
+                                                                          PreliminaryHit &);
 bool __real__ZNK8speculum5Accel8occludedERKNS_3RayE(const Accel *, const Ray &);
 
 bool __wrap__ZNK8speculum5Accel9intersectERKNS_3RayERNS_14PreliminaryHitE(const Accel *a,
-                                                                           const Ray &r,
-                                                                           PreliminaryHit &h) {
+                                                                          const Ray &r,
+                                                                          PreliminaryHit &h) {
     const uint64_t n = g_intersect_count.fetch_add(1, std::memory_order_relaxed);
     if (g_record && n % RecordEvery == 0) g_intersect_rays.push_back(r);
     return __real__ZNK8speculum5Accel9intersectERKNS_3RayERNS_14PreliminaryHitE(a, r, h);
@@ -173,14 +173,19 @@ int main(int argc, char **argv) {
     double scale = 0.5;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
-        if (a == "--spp" && i + 1 < argc) spp = std::strtoull(argv[++i], nullptr, 10);
-        else if (a == "--scale" && i + 1 < argc) scale = std::atof(argv[++i]);
-        else scenes.emplace_back(a);
+        if (a == "--spp" && i + 1 < argc)
+            spp = std::strtoull(argv[++i], nullptr, 10);
+        else if (a == "--scale" && i + 1 < argc)
+            scale = std::atof(argv[++i]);
+        else
+            scenes.emplace_back(a);
     }
     if (scenes.empty())
         for (const char *name : {"cornell-box", "veach-bidir"})
-            if (fs::path p = find_scene(name); !p.empty()) scenes.push_back(p);
-            else std::printf("WARNING: ../shared/scenes/%s not found, skipped\n", name);
+            if (fs::path p = find_scene(name); !p.empty())
+                scenes.push_back(p);
+            else
+                std::printf("WARNING: ../shared/scenes/%s not found, skipped\n", name);
 
     std::printf("Fraction of render time in ray casting (one thread, %llu spp, film x%.2g)\n",
                 (unsigned long long)spp, scale);
@@ -195,8 +200,8 @@ int main(int argc, char **argv) {
                 const double full = (m.n_int * m.full_int_s + m.n_occ * m.occ_s) / m.render_s;
                 std::printf("%-14s %-6s %8.2f %10.0f %12llu %12llu %9.1f %9.1f %7.1f%% %7.1f%%\n",
                             name.c_str(), integ, m.render_s, m.samples / m.render_s,
-                            (unsigned long long)m.n_int, (unsigned long long)m.n_occ,
-                            m.int_s * 1e9, m.occ_s * 1e9, 100 * accel, 100 * full);
+                            (unsigned long long)m.n_int, (unsigned long long)m.n_occ, m.int_s * 1e9,
+                            m.occ_s * 1e9, 100 * accel, 100 * full);
             } catch (const std::exception &e) {
                 std::printf("%-14s %-6s failed: %s\n", name.c_str(), integ, e.what());
             }

@@ -65,8 +65,8 @@ const char *ptracer =
     R"(<integrator type="ptracer"><integer name="maxDepth" value="6"/></integrator>)";
 
 std::string bdpt_depth(int depth) {
-    return fmt::format(R"(<integrator type="bdpt"><integer name="maxDepth" value="{}"/></integrator>)",
-                       depth);
+    return fmt::format(
+        R"(<integrator type="bdpt"><integer name="maxDepth" value="{}"/></integrator>)", depth);
 }
 
 } // namespace
@@ -124,9 +124,10 @@ TEST(BDPTParameters, BadValuesNameTheParameter) {
 // glass (only some strategies), a point light (no s = 0) and an area light, lit by all.
 TEST(BDPTStrategyImages, SumToTheMainImage) {
     const int depth = 4;
-    const std::string integ = fmt::format(R"(<integrator type="bdpt"><integer name="maxDepth" value="{}"/>
+    const std::string integ =
+        fmt::format(R"(<integrator type="bdpt"><integer name="maxDepth" value="{}"/>
       <boolean name="visualizeStrategies" value="true"/></integrator>)",
-                                          depth);
+                    depth);
     RenderOptions opts;
     opts.spp = 4;
     const RenderResult r = render(integ, 2, opts);
@@ -155,7 +156,7 @@ TEST(BDPTStrategyImages, SumToTheMainImage) {
     int nonzero = 0;
     for (size_t i = 0; i < layer_sum.size(); ++i) nonzero += layer_sum[i] > 1e-3 * main_sum;
     EXPECT_GE(nonzero, 6);
-    EXPECT_GT(layer_sum.back(), 0); // s = depth, t = 1: a light path splatted
+    EXPECT_GT(layer_sum.back(), 0);  // s = depth, t = 1: a light path splatted
     EXPECT_GT(layer_sum.front(), 0); // s = 0, t = 2: the camera sees the area light
     // Without the option there are no strategy images, and the main image is the same.
     const RenderResult plain = render(bdpt_depth(depth), 2, opts);
@@ -284,9 +285,10 @@ std::string envmap_visible(const std::string &integ, int w, int h) {
 
 /// A thin lens looking at a sphere against the constant environment (most of the view is sky).
 std::string constant_thinlens(const std::string &integ, int w, int h) {
-    return test::header(integ, w, h,
-                        R"(<float name="apertureRadius" value="0.2"/><float name="focusDistance" value="3"/>)",
-                        "thinlens") +
+    return test::header(
+               integ, w, h,
+               R"(<float name="apertureRadius" value="0.2"/><float name="focusDistance" value="3"/>)",
+               "thinlens") +
            R"(
   <shape type="sphere"><point name="center" x="0.2" y="-0.2" z="0.3"/><float name="radius" value="0.6"/>
     <bsdf type="roughplastic"><float name="alpha" value="0.2"/><rgb name="diffuseReflectance" value="0.7, 0.4, 0.3"/></bsdf></shape>
@@ -296,8 +298,7 @@ std::string constant_thinlens(const std::string &integ, int w, int h) {
 
 void check_ptracer_against_path(test::SceneFn fn, uint64_t seed, int spp, int K) {
     uint64_t invalid = 0;
-    const test::RegionStats p =
-        test::render_stats(fn, "path", 5, spp, K, 32, 32, seed, &invalid);
+    const test::RegionStats p = test::render_stats(fn, "path", 5, spp, K, 32, 32, seed, &invalid);
     const test::RegionStats l =
         test::render_stats(fn, "ptracer", 5, spp, K, 32, 32, seed + 101, &invalid);
     test::expect_agree(p, l, K, "path vs ptracer");

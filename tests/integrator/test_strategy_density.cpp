@@ -51,7 +51,9 @@ std::string scene_xml(const std::string &wall_bsdf) {
 }
 
 /// Floor point of the unit-square coordinates (u, v) and back; the square has area 4.
-Vec3 floor_point(const Vec2 &uv) { return Vec3(2 * uv.x - 1, 0, 2 * uv.y - 1); }
+Vec3 floor_point(const Vec2 &uv) {
+    return Vec3(2 * uv.x - 1, 0, 2 * uv.y - 1);
+}
 std::optional<Vec2> floor_uv(const PathVertex &v) {
     if (v.kind != VertexKind::Surface || v.infinite || !(v.si.n_g.y > 0.99)) return std::nullopt;
     if (std::abs(v.p.y) > 1e-4 || std::abs(v.p.x) > 1 || std::abs(v.p.z) > 1) return std::nullopt;
@@ -172,9 +174,9 @@ void check_camera_vertex(const std::string &wall_bsdf,
         const double expect = density(z0, z1, path[2].p, &path.e[1].d);
         ++checked;
         if (!close(path[2].pdf_fwd, expect, 1e-3) && !mismatches++)
-            first_mismatch = fmt::format("pdf_fwd z2 {} (expected {}) at ({}, {}, {})",
-                                         path[2].pdf_fwd, expect, path[2].p.x, path[2].p.y,
-                                         path[2].p.z);
+            first_mismatch =
+                fmt::format("pdf_fwd z2 {} (expected {}) at ({}, {}, {})", path[2].pdf_fwd, expect,
+                            path[2].p.x, path[2].p.y, path[2].p.z);
         return uv;
     };
     auto pdf_uv = [&](const Vec2 &uv) { return 4 * density(z0, z1, floor_point(uv), nullptr); };
@@ -188,11 +190,10 @@ void check_camera_vertex(const std::string &wall_bsdf,
 } // namespace
 
 TEST(StrategyDensity, CameraVertexAfterADiffuseBounce) {
-    check_camera_vertex(R"(<bsdf type="diffuse"/>)",
-                        [](const PathVertex &, const PathVertex &z1, const Vec3 &p,
-                           const Vec3 *traced) {
-                            return lambert_area_density(z1.p, Vec3(0, 0, -1), p, traced);
-                        });
+    check_camera_vertex(R"(<bsdf type="diffuse"/>)", [](const PathVertex &, const PathVertex &z1,
+                                                        const Vec3 &p, const Vec3 *traced) {
+        return lambert_area_density(z1.p, Vec3(0, 0, -1), p, traced);
+    });
 }
 
 TEST(StrategyDensity, CameraVertexSampledByAGlossyBSDF) {

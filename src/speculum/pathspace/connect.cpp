@@ -152,7 +152,8 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
                 return c;
             if (sample_direct) {
                 const Vec2i fs = sensor.film().size();
-                auto cs = sensor.sample_ray(Vec2(Float(fs.x) / 2, Float(fs.y) / 2), sampler.next_2d());
+                auto cs =
+                    sensor.sample_ray(Vec2(Float(fs.x) / 2, Float(fs.y) / 2), sampler.next_2d());
                 if (!cs) return c;
                 fresh.kind = VertexKind::Sensor;
                 fresh.p = cs->ray.o;
