@@ -70,11 +70,21 @@ int BidirectionalMutation::max_vertices() const {
 
 // --- Discrete choices ---------------------------------------------------------------------------
 
+void BidirectionalMutation::deletion_starts(int n, int kd, int &lo, int &hi) {
+    // The kept light part ends before the sensor and the kept camera part starts after the
+    // emitter: l <= n - 2, m = l + kd >= 1.
+    lo = std::max(-1, 1 - kd);
+    hi = std::min(n - kd, n - 2);
+}
+
 Float BidirectionalMutation::pdf_deletion(int n, int l, int kd) const {
-    if (kd < 1 || kd > n + 1 || l < -1 || l > n - kd) return 0;
+    if (kd < 1 || kd > n + 1) return 0;
+    int lo, hi;
+    deletion_starts(n, kd, lo, hi);
+    if (l < lo || l > hi) return 0;
     Float total = 0;
     for (int k = 1; k <= n + 1; ++k) total += deletion_weight(k);
-    return deletion_weight(kd) / total / Float(n - kd + 2);
+    return deletion_weight(kd) / total / Float(hi - lo + 1);
 }
 
 Float BidirectionalMutation::pdf_addition(int n, int kd, int ka) const {
@@ -93,6 +103,8 @@ void BidirectionalMutation::split_range(int n, int l, int m, int added, int &lo,
     if (l == 0) hi = 0;            // a kept emitter point is not extended
     if (m == n - 1) lo = added;    // nor a kept sensor point
     if (m == n) hi = std::min(hi, added - 1); // a new sensor point starts the camera side
+    // Both endpoints kept: the reverse move could not re-add what this one deletes.
+    if (l == 0 && m == n - 1) lo = hi + 1;
 }
 
 double BidirectionalMutation::transition_density(const Path &x, const Path &y, int l,
@@ -133,9 +145,11 @@ bool BidirectionalMutation::sample(const Scene &scene, Sampler &rng, const Path 
         if (u < deletion_weight(kd)) break;
         u -= deletion_weight(kd);
     }
-    const int starts = n - kd + 2;
-    const int l = std::min(int(rng.next_1d() * starts), starts - 1) - 1;
-    const int m = l + kd;
+    int l_lo, l_hi;
+    deletion_starts(n, kd, l_lo, l_hi);
+    if (l_lo > l_hi) return false;
+    const int starts = l_hi - l_lo + 1;
+    const int l = l_lo + std::min(int(rng.next_1d() * starts), starts - 1);
 
     // --- Addition: length ka, then the split s' + t' = ka - 1 ------------------------------
     const int ny_min = m_settings.exclude_direct ? 4 : 2;
@@ -150,6 +164,13 @@ bool BidirectionalMutation::sample(const Scene &scene, Sampler &rng, const Path 
         if (u < w) break;
         u -= w;
     }
+    return sample_choice(scene, rng, x, y, rec, l, kd, ka);
+}
+
+bool BidirectionalMutation::sample_choice(const Scene &scene, Sampler &rng, const Path &x, Path &y,
+                                          MutationRecord &rec, int l, int kd, int ka) {
+    const int n = x.n, m = l + kd;
+    if (!(pdf_deletion(n, l, kd) > 0) || !(pdf_addition(n, kd, ka) > 0)) return false;
     const int added = ka - 1, ny = n - kd + ka;
     int lo, hi;
     split_range(n, l, m, added, lo, hi);
@@ -230,7 +251,7 @@ bool BidirectionalMutation::sample(const Scene &scene, Sampler &rng, const Path 
     rec.added_light = s_new;
     rec.added_camera = t_new;
     rec.weight = Spectrum(1);
-    return true;
+    return Q(scene, x, y, rec) > 0;
 }
 
 Float BidirectionalMutation::Q(const Scene &scene, const Path &source, const Path &proposal,

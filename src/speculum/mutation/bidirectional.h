@@ -19,11 +19,18 @@ public:
     MutationRecord reverse(const Path &source, const Path &proposal,
                            const MutationRecord &rec) const override;
 
+    /// The proposal after the discrete choices (deletion after x_l of kd extended edges,
+    /// addition of ka): the split, the walks, the connection.
+    bool sample_choice(const Scene &scene, Sampler &rng, const Path &x, Path &y,
+                       MutationRecord &rec, int l, int kd, int ka);
+
     // --- The discrete choices, exposed for the tests ----------------------------------------
     // Indices extend the path by virtual vertices -1 and n: a path of n vertices has n + 1
     // "extended edges". Deleting kd extended edges removes kd - 1 vertices; adding ka adds
     // ka - 1.
 
+    /// Range [lo, hi] of deletion starts l for kd extended edges: l <= n - 2, l + kd >= 1.
+    static void deletion_starts(int n, int kd, int &lo, int &hi);
     /// Probability of deleting kd extended edges starting after vertex l (uniform start):
     /// P(kd) proportional to 1/4, 1/2, 2^-kd for kd = 1, 2, >= 3 [Veach97, Sec. 11.4.1].
     Float pdf_deletion(int n, int l, int kd) const;
@@ -32,7 +39,8 @@ public:
     Float pdf_addition(int n, int kd, int ka) const;
     /// Range [lo, hi] of s' (new light vertices) for added vertex count `added`; empty when
     /// lo > hi. A kept emitter x_0 (l = 0) cannot be extended (s' = 0), a kept sensor
-    /// (m = n - 1) neither (t' = 0); a replaced sensor (m = n) needs t' >= 1.
+    /// (m = n - 1) neither (t' = 0); a replaced sensor (m = n) needs t' >= 1; keeping both
+    /// endpoints alone is not a move (its reverse could not add the deleted vertices).
     void split_range(int n, int l, int m, int added, int &lo, int &hi) const;
     /// T(x -> y | l, m) over the area measure of y's new vertices, summed over the splits
     /// [Veach97, Sec. 11.4.1: T = sum_j P(j) p_j]; meaningful for paths without delta vertices

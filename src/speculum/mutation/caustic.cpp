@@ -43,7 +43,8 @@ bool CausticPerturbation::sample(const Scene &scene, Sampler &rng, const Path &x
     if (!path_visible(scene, y.x[n - 2], y.x[n - 1])) return false;
     rec.l = b;
     rec.m = n - 1;
-    return true;
+    // Directions recomputed from the offset ray hits can leave the jump range: no move.
+    return Q(scene, x, y, rec) > 0;
 }
 
 Float CausticPerturbation::Q(const Scene &scene, const Path &source, const Path &proposal,

@@ -85,7 +85,8 @@ bool LensPerturbation::sample(const Scene &scene, Sampler &rng, const Path &x, P
     if (!path_visible(scene, y.x[c - 1], y.x[c])) return false;
     rec.l = c - 1;
     rec.m = n - 1;
-    return true;
+    // Directions recomputed from the offset ray hits can leave the jump range: no move.
+    return Q(scene, x, y, rec) > 0;
 }
 
 Float LensPerturbation::Q(const Scene &scene, const Path &source, const Path &proposal,

@@ -76,7 +76,8 @@ bool MultiChainPerturbation::sample(const Scene &scene, Sampler &rng, const Path
     if (!path_visible(scene, y.x[e - 1], y.x[e])) return false;
     rec.l = e - 1;
     rec.m = n - 1;
-    return true;
+    // Directions recomputed from the offset ray hits can leave the jump range: no move.
+    return Q(scene, x, y, rec) > 0;
 }
 
 Float MultiChainPerturbation::Q(const Scene &scene, const Path &source, const Path &proposal,
