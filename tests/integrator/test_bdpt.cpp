@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <unistd.h>
@@ -324,4 +325,53 @@ TEST(LongPTracerEnvironment, ConstantAndEnvmapSeenDirectly) {
     check_ptracer_against_path(constant_visible, 34000, 64, 32);
     check_ptracer_against_path(envmap_visible, 35000, 64, 32);
     check_ptracer_against_path(constant_thinlens, 36000, 64, 32);
+}
+
+TEST(SplatResume, CheckpointFileVersion1IsStillRead) {
+    // A version-1 file (before the splat buffer): the same fields, no splats, FNV-1a 64 checksum.
+    std::string bytes("SPECKPT\n", 8);
+    auto put = [&](const auto &v) { bytes.append(reinterpret_cast<const char *>(&v), sizeof(v)); };
+    put(uint32_t(1));
+    put(uint64_t(9));  // seed
+    put(uint64_t(4));  // samples per pass
+    put(uint64_t(2));  // passes done
+    put(uint64_t(64)); // samples
+    put(uint64_t(0));  // invalid samples
+    put(double(0.25)); // seconds
+    put(int32_t(0));
+    put(int32_t(0));
+    put(int32_t(2));
+    put(int32_t(2));
+    const std::string fp = "scene v1";
+    put(uint64_t(fp.size()));
+    bytes += fp;
+    put(uint64_t(16));
+    for (int i = 0; i < 16; ++i) put(double(i));
+    uint64_t h = 0xcbf29ce484222325ull;
+    for (unsigned char c : bytes) h = (h ^ c) * 0x100000001b3ull;
+    put(h);
+    const auto path = std::filesystem::temp_directory_path() /
+                      fmt::format("speculum_ckpt_v1_{}.state", ::getpid());
+    {
+        FILE *f = std::fopen(path.c_str(), "wb");
+        ASSERT_TRUE(f);
+        std::fwrite(bytes.data(), 1, bytes.size(), f);
+        std::fclose(f);
+    }
+    const RenderCheckpoint c = read_checkpoint(path);
+    EXPECT_EQ(c.seed, 9u);
+    EXPECT_EQ(c.passes_done, 2u);
+    EXPECT_EQ(c.fingerprint, fp);
+    EXPECT_EQ(c.film.size(), 16u);
+    EXPECT_TRUE(c.splats.empty());
+    // Written again, it is a version-2 file with its splats.
+    RenderCheckpoint d = c;
+    d.splats.assign(12, 0.5);
+    write_checkpoint(d, path);
+    EXPECT_EQ(read_checkpoint(path).splats, d.splats);
+    // A splat buffer of the wrong size is a corrupt file.
+    d.splats.assign(5, 0.5);
+    write_checkpoint(d, path);
+    EXPECT_THROW(read_checkpoint(path), SceneError);
+    std::filesystem::remove(path);
 }
