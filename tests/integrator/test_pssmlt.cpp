@@ -85,6 +85,11 @@ TEST(PSSMLT, UnidirectionalAgreesWithBDPTCornell) {
 TEST(PSSMLT, TwoStageAgreesWithBDPTGlossy) {
     check_against_bdpt(glossy_scene, 5, TwoStage, 900, Short, "bdpt vs two-stage pssmlt (glossy)");
 }
+TEST(PSSMLT, TwoStageAgreesWithBDPTCornellDirectInChains) {
+    // With the direct component in the chains the importance map varies most (the light).
+    check_against_bdpt(cornell_scene, 5, std::string(TwoStage) + NoDirect, 950, Short,
+                       "bdpt vs two-stage pssmlt, directSamples -1 (cornell)");
+}
 
 TEST(LongPSSMLT, AgreesWithBDPTCornell) {
     check_against_bdpt(cornell_scene, -1, "", 1100, Long, "bdpt vs pssmlt (cornell)");

@@ -102,9 +102,11 @@ MarkovResult run_markov_chains(const Scene &scene, const RenderOptions &opts,
     const bool timed = opts.time_limit > 0;
     const uint64_t limit = work.steps_per_chain > 0 ? work.steps_per_chain : UINT64_MAX;
     if (!timed && work.steps_per_chain == 0) return res;
-    const uint64_t round = work.round_steps > 0 ? work.round_steps
-                           : timed             ? std::min<uint64_t>(limit, 4096)
-                                               : limit;
+    // Without a time limit one round does everything (unless round_steps says otherwise).
+    // With one, rounds adapt to the measured speed: the first is short, the next ones take
+    // about a twentieth of the budget (at least 0.1 s, at most what remains).
+    const bool adaptive = timed && work.round_steps == 0;
+    uint64_t round = work.round_steps > 0 ? work.round_steps : timed ? 64 : limit;
 
     const uint64_t total = work.steps_per_chain > 0 ? work.chains * work.steps_per_chain : 0;
     ProgressReporter progress("Rendering", total, "mutations", opts.time_limit, opts.progress);
@@ -137,6 +139,12 @@ MarkovResult run_markov_chains(const Scene &scene, const RenderOptions &opts,
         });
         fork_join.join();
         done += n;
+        if (adaptive) {
+            const double now = elapsed(), per_step = now / double(done);
+            const double left = opts.time_limit - now;
+            const double target = std::min(left, std::max(0.1, opts.time_limit / 20));
+            round = std::max<uint64_t>(16, uint64_t(target / std::max(per_step, 1e-12)));
+        }
         if (cancelled()) {
             res.cancelled = true;
             stop = true;

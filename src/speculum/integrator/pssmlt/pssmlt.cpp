@@ -351,6 +351,7 @@ struct StageResult {
 /// One pssmlt stage: bootstrap, seeds, chains, normalisation to mean luminance b.
 StageResult run_stage(const Scene &scene, const PSSMLTSettings &s, const RenderOptions &opts,
                       uint64_t total_mutations, bool exclude_direct, const ImportanceMap &imp) {
+    const auto start = std::chrono::steady_clock::now();
     StageResult out;
     PathSamplerSettings pss;
     pss.max_depth = s.max_depth;
@@ -395,18 +396,21 @@ StageResult run_stage(const Scene &scene, const PSSMLTSettings &s, const RenderO
 
     PSSMLTChains mc(ev, s, select_seeds(boot, chains, mix_bits(seed ^ 0x5eedULL)), seed,
                     out.b, imp);
-    out.mr = run_markov_chains(scene, opts, work, mc);
+    RenderOptions chain_opts = opts;
+    if (opts.time_limit > 0) // the bootstrap's time counts against the budget
+        chain_opts.time_limit = std::max(
+            1e-3, opts.time_limit - std::chrono::duration<double>(
+                                        std::chrono::steady_clock::now() - start)
+                                        .count());
+    out.mr = run_markov_chains(scene, chain_opts, work, mc);
     out.stats = mc.stats();
     out.chains = chains;
     out.mismatches = mc.replay_mismatches();
 
-    // Normalisation (Mitsuba's develop()): the image's mean luminance is b; with an importance
-    // map the splats are multiplied back by it.
+    // Normalisation (Mitsuba's develop()): the image's mean luminance is b. With an importance
+    // map the splats v / I(x) already estimate the image (the stationary density is I / b_I
+    // whatever I is); Mitsuba splats v * imp / I instead and multiplies by 1 / imp here.
     Image img = out.mr.image(1.0);
-    if (!imp.empty())
-        for (int y = 0; y < size.y; ++y)
-            for (int x = 0; x < size.x; ++x)
-                img.set_rgb(x, y, img.rgb(x, y) * imp.w[size_t(y) * size.x + x]);
     double mean = 0;
     for (int y = 0; y < size.y; ++y)
         for (int x = 0; x < size.x; ++x) mean += img.rgb(x, y).luminance();
@@ -418,9 +422,11 @@ StageResult run_stage(const Scene &scene, const PSSMLTSettings &s, const RenderO
     return out;
 }
 
-/// The two-stage importance map [Mitsuba's mltLuminancePass]: a short first stage, its
-/// luminance averaged over blocks of `reduction` x `reduction` pixels, inverted; blocks darker
-/// than 1/100 of the mean (or black) are clamped to that.
+/// The two-stage importance map [after Mitsuba's mltLuminancePass]: a first stage of
+/// total / reduction mutations at full resolution, its luminance averaged over blocks of
+/// `reduction` x `reduction` pixels (Mitsuba renders a reduced film and upsamples it with a
+/// Gaussian instead), inverted; blocks darker than 1/100 of the mean (or black) are clamped to
+/// that. Any positive map leaves the estimate unbiased; it only moves effort.
 ImportanceMap first_stage(const Scene &scene, const PSSMLTSettings &s, const RenderOptions &opts,
                           uint64_t total, bool exclude_direct) {
     const Film &film = scene.sensor().film();
@@ -431,9 +437,8 @@ ImportanceMap first_stage(const Scene &scene, const PSSMLTSettings &s, const Ren
     o.seed = mix_bits(opts.seed ^ 0xf125ULL);
     o.progress = false;
     o.time_limit = opts.time_limit > 0 ? opts.time_limit * 0.1 : 0;
-    // About 64 mutations per first-stage pixel, and a tenth of the second stage at most.
-    const uint64_t first = std::max<uint64_t>(
-        1000, std::min<uint64_t>(total / 10, uint64_t(64) * uint64_t(bw) * uint64_t(bh)));
+    // Mitsuba: sampleCount * reduction mutations per first-stage pixel, i.e. total / reduction.
+    const uint64_t first = std::max<uint64_t>(1000, total / uint64_t(r));
     PSSMLTSettings s1 = s;
     s1.two_stage = false;
     const StageResult st = run_stage(scene, s1, o, first, exclude_direct, {});
@@ -458,6 +463,9 @@ ImportanceMap first_stage(const Scene &scene, const PSSMLTSettings &s, const Ren
             const size_t i = size_t(y / r) * bw + x / r;
             imp.w[size_t(y) * size.x + x] = 1 / std::max(block[i] / count[i], floor);
         }
+    const auto [lo, hi] = std::minmax_element(imp.w.begin(), imp.w.end());
+    log_info("pssmlt: first stage ({} mutations, {}x{} blocks): importance from {:.4g} to {:.4g}",
+             first, bw, bh, *lo, *hi);
     return imp;
 }
 
