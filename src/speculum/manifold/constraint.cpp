@@ -1,0 +1,271 @@
+#include "speculum/manifold/constraint.h"
+
+#include "speculum/bsdf/bsdf.h"
+
+#include <cmath>
+
+namespace speculum::manifold {
+
+const char *to_string(VertexType t) {
+    switch (t) {
+    case VertexType::PinnedPosition: return "pinned-position";
+    case VertexType::PinnedDirection: return "pinned-direction";
+    case VertexType::Movable: return "movable";
+    case VertexType::Reflection: return "reflection";
+    case VertexType::Refraction: return "refraction";
+    case VertexType::IndexMatched: return "index-matched";
+    case VertexType::Medium: return "medium";
+    }
+    return "?";
+}
+
+bool orthonormalize(ManifoldVertex &v) {
+    // Gram-Schmidt on dp/du, dp/dv; the same linear map carries dn/du, dn/dv [Mitsuba init]
+    const Float lu = norm(v.dpdu);
+    if (!(lu > 0) || !std::isfinite(lu)) return false;
+    v.dpdu = v.dpdu / lu;
+    v.dndu = v.dndu / lu;
+    const Float proj = dot(v.dpdu, v.dpdv);
+    const Vec3 dpdv = v.dpdv - v.dpdu * proj;
+    const Vec3 dndv = v.dndv - v.dndu * proj;
+    const Float lv = norm(dpdv);
+    if (!(lv > 1e-12 * norm(v.dpdv)) || !std::isfinite(lv)) return false;
+    v.dpdv = dpdv / lv;
+    v.dndv = dndv / lv;
+    return true;
+}
+
+bool surface_vertex(const SurfaceInteraction &si, ManifoldVertex &v) {
+    v = ManifoldVertex();
+    v.type = VertexType::Reflection;
+    v.p = si.p;
+    v.n_g = si.n_g;
+    v.n = si.sh_frame.n;
+    v.dpdu = si.dpdu;
+    v.dpdv = si.dpdv;
+    v.dndu = si.dndu;
+    v.dndv = si.dndv;
+    v.shape = si.shape;
+    v.bsdf = si.shape ? si.bsdf() : nullptr;
+    v.eta = v.bsdf ? v.bsdf->eta() : 1;
+    v.offset_eps = si.offset_eps;
+    return orthonormalize(v);
+}
+
+ManifoldVertex pinned_position(const Vec3 &p, const Vec3 &n, Float offset_eps) {
+    ManifoldVertex v;
+    v.offset_eps = offset_eps;
+    v.type = VertexType::PinnedPosition;
+    v.p = p;
+    v.n = n;
+    if (squared_norm(n) > 0) coordinate_system(n, v.dpdu, v.dpdv);
+    return v;
+}
+
+ManifoldVertex pinned_direction(const Vec3 &p, const Vec3 &d) {
+    ManifoldVertex v;
+    v.type = VertexType::PinnedDirection;
+    v.p = p;
+    v.n = d;
+    coordinate_system(d, v.dpdu, v.dpdv);
+    return v;
+}
+
+ManifoldVertex movable(const Vec3 &p, const Vec3 &n) {
+    ManifoldVertex v;
+    v.type = VertexType::Movable;
+    v.p = p;
+    v.n = n;
+    coordinate_system(n, v.dpdu, v.dpdv);
+    return v;
+}
+
+bool classify(ManifoldChain &chain) {
+    for (size_t i = 1; i + 1 < chain.size(); ++i) {
+        ManifoldVertex &v = chain[i];
+        if (!v.is_surface()) continue;
+        const Vec3 wp = chain[i - 1].p - v.p, ws = chain[i + 1].p - v.p;
+        if (squared_norm(wp) == 0 || squared_norm(ws) == 0) return false;
+        // Geometric-normal test [Mitsuba SpecularManifold::init]
+        if (dot(v.n_g, wp) * dot(v.n_g, ws) < 0)
+            v.type = v.eta == 1 ? VertexType::IndexMatched : VertexType::Refraction;
+        else
+            v.type = VertexType::Reflection;
+    }
+    return true;
+}
+
+Float relative_eta(const ManifoldVertex &v, const Vec3 &wi) {
+    if (v.type != VertexType::Refraction) return 1;
+    return dot(wi, v.n_g) >= 0 ? v.eta : 1 / v.eta;
+}
+
+namespace {
+
+/// Unnormalised shading tangents s = dpdu - (dpdu.n) n, t = dpdv - (dpdv.n) n.
+void shading_tangents(const ManifoldVertex &v, Vec3 &s, Vec3 &t) {
+    s = v.dpdu - v.n * dot(v.dpdu, v.n);
+    t = v.dpdv - v.n * dot(v.dpdv, v.n);
+}
+
+/// Unnormalised generalised half vector H and whether the constraint normalises it.
+Vec3 raw_half_vector(const ManifoldChain &chain, size_t i, Vec3 &wi, Vec3 &wo, Float &di,
+                     Float &d_o, Float &eta, bool &normalize_h) {
+    const ManifoldVertex &v = chain[i];
+    wi = chain[i - 1].p - v.p;
+    wo = chain[i + 1].p - v.p;
+    di = norm(wi);
+    d_o = norm(wo);
+    wi = wi / di;
+    wo = wo / d_o;
+    eta = relative_eta(v, wi);
+    normalize_h = v.type != VertexType::IndexMatched;
+    return wi + wo * eta;
+}
+
+} // namespace
+
+Vec3 half_vector(const ManifoldChain &chain, size_t i) {
+    Vec3 wi, wo;
+    Float di, d_o, eta;
+    bool normalize_h;
+    const Vec3 H = raw_half_vector(chain, i, wi, wo, di, d_o, eta, normalize_h);
+    return normalize_h ? H / norm(H) : H;
+}
+
+Vec2 constraint_raw(const ManifoldChain &chain, size_t i) {
+    const ManifoldVertex &v = chain[i];
+    if (v.type == VertexType::PinnedDirection) {
+        const Vec3 w = normalize(chain[i + 1].p - v.p);
+        return {dot(v.dpdu, w), dot(v.dpdv, w)};
+    }
+    if (!v.is_surface()) return {};
+    const Vec3 h = half_vector(chain, i);
+    Vec3 s, t;
+    shading_tangents(v, s, t);
+    return {dot(s, h), dot(t, h)};
+}
+
+Vec2 constraint(const ManifoldChain &chain, size_t i) {
+    return constraint_raw(chain, i) - chain[i].o;
+}
+
+void store_offsets(ManifoldChain &chain) {
+    for (size_t i = 1; i + 1 < chain.size(); ++i) {
+        ManifoldVertex &v = chain[i];
+        if (!v.is_surface()) continue;
+        v.o = constraint_raw(chain, i);
+        if (v.type == VertexType::IndexMatched) {
+            v.m = Vec3(0, 0, 1);
+            continue;
+        }
+        // Microfacet normal in the orthonormal shading frame, oriented towards n_g
+        const Vec3 h = half_vector(chain, i);
+        const Frame f = Frame::from_normal_and_tangent(v.n, v.dpdu);
+        v.m = f.to_local(h);
+        if (dot(h, v.n_g) < 0) v.m = -v.m;
+    }
+}
+
+bool constraint_blocks(const ManifoldChain &chain, size_t i, BlockRow &row) {
+    const ManifoldVertex &v = chain[i];
+    row = BlockRow();
+    if (i + 1 >= chain.size()) return false;
+
+    // Row 0: the fixed end
+    if (v.type == VertexType::PinnedPosition) {
+        row.B = Mat2::identity();
+        return true;
+    }
+    if (v.type == VertexType::PinnedDirection) {
+        // d/dx of w = unit(x_1 - x_0), projected on x_0's plane frame
+        const ManifoldVertex &nx = chain[i + 1];
+        Vec3 w = nx.p - v.p;
+        const Float d = norm(w);
+        if (!(d > 0)) return false;
+        w = w / d;
+        const Vec3 dnext_u = (nx.dpdu - w * dot(w, nx.dpdu)) / d;
+        const Vec3 dnext_v = (nx.dpdv - w * dot(w, nx.dpdv)) / d;
+        const Vec3 dcur_u = (w * dot(w, v.dpdu) - v.dpdu) / d;
+        const Vec3 dcur_v = (w * dot(w, v.dpdv) - v.dpdv) / d;
+        row.B = Mat2(dot(v.dpdu, dcur_u), dot(v.dpdu, dcur_v), dot(v.dpdv, dcur_u),
+                     dot(v.dpdv, dcur_v));
+        row.C = Mat2(dot(v.dpdu, dnext_u), dot(v.dpdu, dnext_v), dot(v.dpdv, dnext_u),
+                     dot(v.dpdv, dnext_v));
+        return true;
+    }
+    if (!v.is_surface() || i == 0) return false; // medium vertices: not implemented yet
+
+    // Half vector and its projector P_h = I - h h^T (skipped when index-matched)
+    Vec3 wi, wo;
+    Float di, d_o, eta;
+    bool normalize_h;
+    const Vec3 H = raw_half_vector(chain, i, wi, wo, di, d_o, eta, normalize_h);
+    if (!(di > 0) || !(d_o > 0)) return false;
+    const Float inv_h = normalize_h ? 1 / norm(H) : Float(1);
+    if (!std::isfinite(inv_h)) return false;
+    const Vec3 h = H * inv_h;
+    auto project_h = [&](const Vec3 &dH) {
+        const Vec3 d = dH * inv_h;
+        return normalize_h ? d - h * dot(h, d) : d;
+    };
+    // Derivatives of wi and wo along a displacement delta of a vertex
+    auto dw = [](const Vec3 &w, Float len, const Vec3 &delta) {
+        return (delta - w * dot(w, delta)) / len;
+    };
+
+    Vec3 s, t;
+    shading_tangents(v, s, t);
+    const ManifoldVertex &pv = chain[i - 1], &nv = chain[i + 1];
+
+    // A_i: x_{i-1} moves wi only [Jakob12, App. A]
+    const Vec3 a_u = project_h(dw(wi, di, pv.dpdu)), a_v = project_h(dw(wi, di, pv.dpdv));
+    row.A = Mat2(dot(s, a_u), dot(s, a_v), dot(t, a_u), dot(t, a_v));
+
+    // C_i: x_{i+1} moves wo only, scaled by eta
+    const Vec3 c_u = project_h(dw(wo, d_o, nv.dpdu) * eta),
+               c_v = project_h(dw(wo, d_o, nv.dpdv) * eta);
+    row.C = Mat2(dot(s, c_u), dot(s, c_v), dot(t, c_u), dot(t, c_v));
+
+    // B_i: x_i moves both directions, and the tangent frame rotates with the normal:
+    // d s/du = -(dpdu . dndu) n - (dpdu . n) dndu (second derivatives of p neglected)
+    const Vec3 b_u = project_h(-(dw(wi, di, v.dpdu) + dw(wo, d_o, v.dpdu) * eta));
+    const Vec3 b_v = project_h(-(dw(wi, di, v.dpdv) + dw(wo, d_o, v.dpdv) * eta));
+    const Float h_n = dot(h, v.n), h_dndu = dot(h, v.dndu), h_dndv = dot(h, v.dndv);
+    const Float u_n = dot(v.dpdu, v.n), v_n = dot(v.dpdv, v.n);
+    row.B = Mat2(dot(s, b_u) - dot(v.dpdu, v.dndu) * h_n - u_n * h_dndu,
+                 dot(s, b_v) - dot(v.dpdu, v.dndv) * h_n - u_n * h_dndv,
+                 dot(t, b_u) - dot(v.dpdv, v.dndu) * h_n - v_n * h_dndu,
+                 dot(t, b_v) - dot(v.dpdv, v.dndv) * h_n - v_n * h_dndv);
+    return row.A.is_finite() && row.B.is_finite() && row.C.is_finite();
+}
+
+bool assemble_rows(const ManifoldChain &chain, std::vector<BlockRow> &rows) {
+    if (chain.size() < 2) return false;
+    rows.resize(chain.size() - 1);
+    for (size_t i = 0; i + 1 < chain.size(); ++i)
+        if (!constraint_blocks(chain, i, rows[i])) return false;
+    return true;
+}
+
+bool compute_tangents(const ManifoldChain &chain, std::vector<Mat2> &Tp) {
+    std::vector<BlockRow> rows;
+    if (!assemble_rows(chain, rows)) return false;
+    return solve_tangents(rows, Tp);
+}
+
+bool refract(const Vec3 &wi, Vec3 m, Float eta_rel, Vec3 &wo) {
+    Float cos_i = dot(wi, m);
+    if (cos_i < 0) {
+        m = -m;
+        cos_i = -cos_i;
+    }
+    const Float inv_eta = 1 / eta_rel;
+    const Float sin2_t = (1 - cos_i * cos_i) * inv_eta * inv_eta;
+    if (sin2_t >= 1) return false;
+    const Float cos_t = std::sqrt(1 - sin2_t);
+    wo = -wi * inv_eta + m * (cos_i * inv_eta - cos_t);
+    return true;
+}
+
+} // namespace speculum::manifold

@@ -1,0 +1,109 @@
+#include "speculum/manifold/geometric.h"
+
+#include <cmath>
+
+namespace speculum::manifold {
+
+Float generalized_G(const ManifoldChain &chain_in, const Vec3 &n_end) {
+    if (chain_in.size() < 2) return 0;
+    ManifoldChain chain = chain_in;
+    ManifoldVertex &last = chain.back();
+    last.type = VertexType::Movable;
+    last.n = n_end;
+    coordinate_system(n_end, last.dpdu, last.dpdv);
+
+    std::vector<Mat2> Tp;
+    if (!compute_tangents(chain, Tp)) return 0;
+
+    const ManifoldVertex &v0 = chain[0];
+    if (v0.type == VertexType::PinnedDirection) return std::abs(Tp[0].det());
+    if (v0.type != VertexType::PinnedPosition) return 0;
+
+    // [Jakob12, Eq. 9]: G(x_0 <-> x_1) times the area ratio dA(x_1)/dA(x_n)
+    const ManifoldVertex &v1 = chain[1];
+    const Vec3 d = v1.p - v0.p;
+    const Float dist2 = squared_norm(d);
+    if (!(dist2 > 0)) return 0;
+    const Vec3 w = d / std::sqrt(dist2);
+    Float g = std::abs(Tp[1].det()) / dist2;
+    if (squared_norm(v0.n) > 0) g *= abs_dot(w, v0.n);
+    g *= abs_dot(w, chain.size() == 2 ? n_end : v1.n);
+    return std::isfinite(g) ? g : 0;
+}
+
+namespace {
+
+/// Interior rows 1..n-1 of the chain with b's row replaced by the identity; false if a row
+/// cannot be formed. Vertex b's frame is the coordinate system of its shading normal.
+bool interior_rows(const ManifoldChain &chain_in, size_t b, std::vector<BlockRow> &rows,
+                   std::vector<bool> &dirac, int &n_glossy) {
+    const size_t n = chain_in.size() - 1;
+    if (chain_in.size() < 3 || b < 1 || b >= n) return false;
+    ManifoldChain chain = chain_in;
+    coordinate_system(chain[b].n, chain[b].dpdu, chain[b].dpdv);
+    rows.assign(n - 1, BlockRow());
+    dirac.assign(n - 1, false);
+    n_glossy = 0;
+    for (size_t i = 1; i < n; ++i) {
+        if (!chain[i].degenerate) ++n_glossy;
+        dirac[i - 1] = chain[i].degenerate && i != b;
+        if (i == b) {
+            rows[i - 1].B = Mat2::identity();
+            continue;
+        }
+        if (!constraint_blocks(chain, i, rows[i - 1])) return false;
+    }
+    return true;
+}
+
+} // namespace
+
+Float offset_determinant(const ManifoldChain &chain, size_t b) {
+    std::vector<BlockRow> rows;
+    std::vector<bool> dirac;
+    int n_glossy = 0;
+    if (!interior_rows(chain, b, rows, dirac, n_glossy)) return 0;
+    if (n_glossy <= 1) return 1;
+
+    bool any_dirac = false;
+    for (bool d : dirac) any_dirac |= d;
+    if (any_dirac) return offset_determinant_dense(chain, b);
+
+    // Block LU determinant recurrence: D_1 = B_1, D_i = B_i - A_i D_{i-1}^{-1} C_{i-1}
+    Mat2 D = rows[0].B, Di;
+    Float det = D.det();
+    for (size_t i = 1; i < rows.size(); ++i) {
+        if (!D.invert(Di)) return 0;
+        D = rows[i].B - rows[i].A * Di * rows[i - 1].C;
+        det *= D.det();
+    }
+    const Float r = std::abs(1 / det);
+    return std::isfinite(r) ? r : 0;
+}
+
+Float offset_determinant_dense(const ManifoldChain &chain, size_t b) {
+    std::vector<BlockRow> rows;
+    std::vector<bool> dirac;
+    int n_glossy = 0;
+    if (!interior_rows(chain, b, rows, dirac, n_glossy)) return 0;
+    if (n_glossy <= 1) return 1;
+
+    // Invert the interior matrix, cross out the Dirac vertices, take |det| of the rest
+    const DenseMatrix M = assemble_dense(rows);
+    DenseMatrix Mi;
+    if (!dense_inverse(M, Mi)) return 0;
+    for (size_t k = 0; k < dirac.size(); ++k) {
+        if (!dirac[k]) continue;
+        for (int j = 0; j < Mi.rows; ++j)
+            for (int r = 0; r < 2; ++r) {
+                Mi(2 * int(k) + r, j) = 0;
+                Mi(j, 2 * int(k) + r) = 0;
+            }
+        Mi(2 * int(k), 2 * int(k)) = 1;
+        Mi(2 * int(k) + 1, 2 * int(k) + 1) = 1;
+    }
+    const Float r = std::abs(dense_determinant(Mi));
+    return std::isfinite(r) ? r : 0;
+}
+
+} // namespace speculum::manifold

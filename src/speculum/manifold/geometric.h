@@ -1,0 +1,37 @@
+#pragma once
+// Geometric factors of specular chains: the generalized geometric term [Jakob12, Sec. 4.2, Eq. 9]
+// and the offset-manifold Jacobian of glossy vertices treated as specular (Mitsuba 0.6
+// `SpecularManifold::G` and `SpecularManifold::det`).
+
+#include "speculum/manifold/constraint.h"
+
+namespace speculum::manifold {
+
+/// Generalized geometric term G(x_0 <-> x_n) = d omega_perp(x_0) / dA(x_n) across the specular
+/// chain (units 1/area):
+///   pinned position:  |cos theta_0| |cos theta_1| / d_01^2 * |det Tp_1|,
+///   pinned direction: |det Tp_0| (area ratio dA_perp(x_0) / dA(x_n)),
+/// where Tp is the tangent map with the endpoint moving in the plane of `n_end` (the endpoint's
+/// shading normal), so |det Tp_1| = dA(x_1)/dA(x_n) in orthonormal frames. cos theta_0 uses
+/// chain[0].n (omitted when it is zero: point lights, pinhole sensors), cos theta_1 the shading
+/// normal of x_1 (or n_end when the chain has no specular vertex: the ordinary G). Returns 0 for
+/// a non-manifold configuration (singular block).
+Float generalized_G(const ManifoldChain &chain, const Vec3 &n_end);
+
+/// Offset-manifold Jacobian for a chain a = chain[0] (pinned) .. c = chain.back() (fixed) whose
+/// interior holds Dirac vertices (degenerate = true) and glossy vertices treated as specular
+/// (degenerate = false), with x_b = chain[b] (1 <= b < n) the free vertex. The constraint matrix
+/// over the interior vertices has b's row replaced by the identity; b moves in the tangent plane
+/// of its shading normal (Mitsuba). Returns
+///   1 if b is the only glossy vertex,
+///   1 / |det M| if there is no Dirac vertex (block LU determinant recurrence,
+///       [Salkuyeh 2006, "Comments on 'A note on a three-term recurrence for a tridiagonal
+///       matrix'"]),
+///   |det M^{-1}| with the Dirac rows and columns crossed out (replaced by identity) otherwise,
+/// i.e. |det dx_glossy / d(h_glossy, x_b)|. 0 on a singular matrix.
+Float offset_determinant(const ManifoldChain &chain, size_t b);
+
+/// The same quantity by dense elimination in every case (reference for tests).
+Float offset_determinant_dense(const ManifoldChain &chain, size_t b);
+
+} // namespace speculum::manifold

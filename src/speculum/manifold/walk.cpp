@@ -1,0 +1,221 @@
+#include "speculum/manifold/walk.h"
+
+#include "speculum/scene/scene.h"
+
+#include <cmath>
+
+namespace speculum::manifold {
+
+const char *to_string(WalkStatus s) {
+    switch (s) {
+    case WalkStatus::Success: return "success";
+    case WalkStatus::NonManifold: return "non-manifold";
+    case WalkStatus::MaxIterations: return "max-iterations";
+    case WalkStatus::CoincidentEndpoints: return "coincident-endpoints";
+    case WalkStatus::Unsupported: return "unsupported";
+    }
+    return "?";
+}
+
+void WalkStats::merge(const WalkStats &o) {
+    walks += o.walks;
+    successes += o.successes;
+    non_manifold += o.non_manifold;
+    max_iterations += o.max_iterations;
+    coincident += o.coincident;
+    unsupported += o.unsupported;
+    iterations += o.iterations;
+    iterations_success += o.iterations_success;
+    steps_accepted += o.steps_accepted;
+    steps_too_far += o.steps_too_far;
+    proj_miss += o.proj_miss;
+    proj_wrong_shape += o.proj_wrong_shape;
+    proj_tir += o.proj_tir;
+    proj_type_changed += o.proj_type_changed;
+    proj_plane += o.proj_plane;
+}
+
+namespace {
+
+Float max_abs_coord(const Vec3 &p) {
+    return std::max(std::abs(p.x), std::max(std::abs(p.y), std::abs(p.z)));
+}
+
+} // namespace
+
+ManifoldWalk::ManifoldWalk(const Scene &scene, WalkOptions options)
+    : m_scene(scene), m_options(options) {
+    const Bounds3 &b = scene.bounds();
+    m_scale = 1e-3;
+    if (b.valid()) m_scale = std::max({m_scale, max_abs_coord(b.min), max_abs_coord(b.max)});
+}
+
+bool ManifoldWalk::project(const ManifoldChain &chain, const std::vector<Mat2> &Tp,
+                           const Vec3 &d, ManifoldChain &out) {
+    const size_t n = chain.size() - 1;
+    const ManifoldVertex &last = chain[n];
+    const Vec2 duv(dot(d, last.dpdu), dot(d, last.dpdv));
+    out = chain;
+
+    // First ray: from the (possibly displaced) fixed vertex towards the predicted x_1
+    const ManifoldVertex &v0 = chain[0];
+    const Vec3 p0 = v0.p + v0.map(Tp[0] * duv);
+    Vec3 dir;
+    if (v0.type == VertexType::PinnedDirection) {
+        dir = v0.n; // the direction is enforced exactly
+    } else {
+        const Vec3 p1 = chain[1].p + chain[1].map(Tp[1] * duv);
+        dir = p1 - p0;
+        const Float len = norm(dir);
+        if (!(len > 0)) return false;
+        dir = dir / len;
+    }
+    out[0].p = p0;
+    Ray ray(v0.type == VertexType::PinnedPosition && squared_norm(v0.n) > 0
+                ? offset_point(p0, v0.n, v0.offset_eps, dir)
+                : p0,
+            dir);
+
+    for (size_t i = 1; i < n; ++i) {
+        const ManifoldVertex &old = chain[i];
+        // Trace to the next surface; it must be the same shape
+        SurfaceInteraction si;
+        if (!m_scene.intersect(ray, si)) {
+            ++m_stats.proj_miss;
+            return false;
+        }
+        if (si.shape != old.shape) {
+            ++m_stats.proj_wrong_shape;
+            return false;
+        }
+        ManifoldVertex v;
+        if (!surface_vertex(si, v)) {
+            ++m_stats.proj_miss;
+            return false;
+        }
+        v.type = old.type;
+        v.eta = old.eta;
+        v.m = old.m;
+        v.o = old.o;
+        v.degenerate = old.degenerate;
+
+        // Scatter about the stored microfacet normal in the new local frame
+        const Vec3 wi = -ray.d;
+        Vec3 wo;
+        if (v.type == VertexType::IndexMatched) {
+            wo = ray.d;
+        } else {
+            const Frame f = Frame::from_normal_and_tangent(v.n, v.dpdu);
+            Vec3 m = f.to_world(v.m);
+            if (dot(m, v.n_g) < 0) m = -m;
+            if (v.type == VertexType::Reflection) {
+                wo = reflect(wi, m);
+            } else if (!refract(wi, m, relative_eta(v, wi), wo)) {
+                ++m_stats.proj_tir;
+                return false;
+            }
+            // The reflection/refraction type must be preserved [SMS post-check]
+            const bool refraction = dot(v.n_g, wi) * dot(v.n_g, wo) < 0;
+            if (refraction != (v.type == VertexType::Refraction)) {
+                ++m_stats.proj_type_changed;
+                return false;
+            }
+        }
+        wo = normalize(wo);
+        v.offset_eps = si.offset_eps;
+        out[i] = v;
+        ray = si.spawn_ray(wo);
+    }
+
+    // Endpoint: intersect the ray with the endpoint's plane
+    const Float dp = dot(ray.d, last.n);
+    if (!(std::abs(dp) > 1e-9)) {
+        ++m_stats.proj_plane;
+        return false;
+    }
+    const Float t = dot(last.p - ray.o, last.n) / dp;
+    if (!(t > 0) || !std::isfinite(t)) {
+        ++m_stats.proj_plane;
+        return false;
+    }
+    out[n].p = ray.o + ray.d * t;
+    return true;
+}
+
+WalkStatus ManifoldWalk::move(ManifoldChain &chain, const Vec3 &target, const Vec3 &target_n) {
+    ++m_stats.walks;
+    m_iterations = 0;
+
+    // Supported chains: pinned start, surface interior, movable end
+    const size_t n = chain.size() - 1;
+    bool ok = chain.size() >= 2 && chain[n].type == VertexType::Movable &&
+              (chain[0].type == VertexType::PinnedPosition ||
+               chain[0].type == VertexType::PinnedDirection);
+    for (size_t i = 1; ok && i < n; ++i) ok = chain[i].is_surface();
+    if (!ok) {
+        ++m_stats.unsupported;
+        return WalkStatus::Unsupported;
+    }
+
+    // The endpoint moves in the plane with the target's normal (Mitsuba `move`)
+    ManifoldVertex &last = chain[n];
+    last.n = target_n;
+    coordinate_system(target_n, last.dpdu, last.dpdv);
+    const Float tol = m_options.epsilon * std::max(m_scale, max_abs_coord(target));
+
+    Float beta = 1;
+    std::vector<Mat2> Tp;
+    ManifoldChain proposal;
+    while (true) {
+        // Converged?
+        const Vec3 r = target - chain[n].p;
+        const Float dist = norm(r);
+        if (dist < tol) {
+            if (norm(chain[n].p - chain[n - 1].p) < 1e-9 * m_scale) {
+                ++m_stats.coincident;
+                m_stats.iterations += m_iterations;
+                return WalkStatus::CoincidentEndpoints;
+            }
+            ++m_stats.successes;
+            m_stats.iterations += m_iterations;
+            m_stats.iterations_success += m_iterations;
+            return WalkStatus::Success;
+        }
+        if (m_iterations >= m_options.max_iterations) break;
+        ++m_iterations;
+
+        // First-order step with the tangent map, then projection onto the scene
+        if (!compute_tangents(chain, Tp)) {
+            ++m_stats.non_manifold;
+            m_stats.iterations += m_iterations;
+            return WalkStatus::NonManifold;
+        }
+        if (!project(chain, Tp, r * beta, proposal)) {
+            beta *= 0.5;
+            continue;
+        }
+        if (norm(target - proposal[n].p) > dist) {
+            ++m_stats.steps_too_far;
+            beta *= 0.5;
+            continue;
+        }
+        ++m_stats.steps_accepted;
+        chain.swap(proposal);
+        beta = std::min(Float(1), beta * 2);
+    }
+    ++m_stats.max_iterations;
+    m_stats.iterations += m_iterations;
+    return WalkStatus::MaxIterations;
+}
+
+Float max_constraint(const ManifoldChain &chain) {
+    Float worst = 0;
+    for (size_t i = 0; i + 1 < chain.size(); ++i) {
+        if (chain[i].type == VertexType::PinnedPosition) continue;
+        const Vec2 c = constraint(chain, i);
+        worst = std::max(worst, std::max(std::abs(c.x), std::abs(c.y)));
+    }
+    return worst;
+}
+
+} // namespace speculum::manifold

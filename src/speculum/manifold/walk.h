@@ -1,0 +1,116 @@
+#pragma once
+// The manifold walk [Jakob12, Sec. 4.3]: moves the movable endpoint of a specular chain to a
+// target while the first vertex stays fixed and every specular constraint holds. Each iteration
+// takes a first-order step with the tangent map (block Thomas solve) and projects the chain back
+// onto the scene by tracing it from the fixed end: the same shapes in the same order, reflection
+// and refraction about the stored (offset) microfacet normals in the new local frames, and an
+// intersection with the endpoint's plane. Accepted iterates therefore satisfy the constraints up
+// to ray-tracing precision; only the endpoint distance is iterated to convergence. Mitsuba 0.6:
+// `SpecularManifold::move` / `project`.
+//
+// Decisions:
+// - Step size beta starts at 1, halves when the projection fails or lands farther from the
+//   target than before, and doubles (capped at 1) after an accepted step (Mitsuba).
+// - Convergence: |x_n' - x_n| < epsilon * scale, with scale the largest absolute coordinate of
+//   the scene's bounding box and of the target (Mitsuba uses the target's coordinates only,
+//   which degenerates near the origin). Default epsilon 1e-5 (Mitsuba's float build: 1e-4;
+//   positions here are double but Embree meshes are traversed in single precision).
+// - Iteration cap 20 (MTS_MANIFOLD_MAX_ITERATIONS).
+// - A converged chain whose last two vertices coincide is a failure (Mitsuba's corner case).
+// - Projection requires the same shape at every vertex (Mitsuba compares the BSDF pointer),
+//   rejects total internal reflection, and rejects any vertex whose reflection/refraction type
+//   (geometric-normal test) differs from the original: a refraction chain never accepts a
+//   reflection solution (SMS post-check). The plane intersection must lie ahead of the ray.
+// - Visibility of the last segment (last specular vertex -> endpoint) is not tested here: the
+//   caller re-traces the real path and checks it (Mitsuba `update`).
+// - No MLT state: the walker holds a scene pointer, options and statistics only.
+
+#include "speculum/manifold/constraint.h"
+
+#include <cstdint>
+
+namespace speculum {
+class Scene;
+}
+
+namespace speculum::manifold {
+
+/// Why a walk or a projection step ended.
+enum class WalkStatus {
+    Success,
+    /// A singular block in the tangent solve (implicit function theorem fails).
+    NonManifold,
+    /// The iteration cap was reached.
+    MaxIterations,
+    /// Converged, but the endpoint coincides with the last specular vertex.
+    CoincidentEndpoints,
+    /// Chain or arguments unsupported (medium vertices, bad endpoint types).
+    Unsupported,
+};
+
+const char *to_string(WalkStatus s);
+
+/// Counters of walks, steps and failure causes (summable across threads with `merge`).
+struct WalkStats {
+    uint64_t walks = 0, successes = 0;
+    uint64_t non_manifold = 0, max_iterations = 0, coincident = 0, unsupported = 0;
+    /// Iterations of all walks and of the successful ones.
+    uint64_t iterations = 0, iterations_success = 0;
+    /// Accepted steps; rejected steps that increased the distance.
+    uint64_t steps_accepted = 0, steps_too_far = 0;
+    /// Projection failures by cause.
+    uint64_t proj_miss = 0, proj_wrong_shape = 0, proj_tir = 0, proj_type_changed = 0,
+             proj_plane = 0;
+
+    uint64_t projection_failures() const {
+        return proj_miss + proj_wrong_shape + proj_tir + proj_type_changed + proj_plane;
+    }
+    Float success_rate() const { return walks ? Float(successes) / Float(walks) : 0; }
+    Float mean_iterations() const { return walks ? Float(iterations) / Float(walks) : 0; }
+    void merge(const WalkStats &o);
+};
+
+struct WalkOptions {
+    /// Iteration cap (MTS_MANIFOLD_MAX_ITERATIONS).
+    int max_iterations = 20;
+    /// Convergence threshold relative to the scene scale (dimensionless).
+    Float epsilon = 1e-5;
+};
+
+class ManifoldWalk {
+public:
+    explicit ManifoldWalk(const Scene &scene, WalkOptions options = {});
+
+    /// Walks `chain` (vertex 0 pinned position or direction, interior surface vertices with
+    /// types from `classify` and offsets from `store_offsets`, last vertex Movable) so that its
+    /// endpoint reaches `target`, moving in the plane through the endpoint with unit normal
+    /// `target_n`. On success `chain` holds the converged chain (its endpoint within
+    /// epsilon * scale of the target); on failure it is left at the last accepted iterate.
+    WalkStatus move(ManifoldChain &chain, const Vec3 &target, const Vec3 &target_n);
+
+    /// One projection: displaces vertices 0 and 1 by their tangent maps applied to the world
+    /// displacement `d` of the endpoint (projected on its plane frame), traces the chain from
+    /// the fixed end and writes the result into `out`. False on a miss, a different shape,
+    /// total internal reflection, a changed vertex type or a ray parallel to/behind the plane.
+    bool project(const ManifoldChain &chain, const std::vector<Mat2> &Tp, const Vec3 &d,
+                 ManifoldChain &out);
+
+    /// Length scale of the convergence test (largest absolute scene coordinate, >= 1e-3).
+    Float scale() const { return m_scale; }
+    int last_iterations() const { return m_iterations; }
+    const WalkStats &stats() const { return m_stats; }
+    WalkStats &stats() { return m_stats; }
+    const WalkOptions &options() const { return m_options; }
+
+private:
+    const Scene &m_scene;
+    WalkOptions m_options;
+    Float m_scale = 1;
+    int m_iterations = 0;
+    WalkStats m_stats;
+};
+
+/// Largest |c_i| over the interior constraints and a pinned-direction row (offsets included).
+Float max_constraint(const ManifoldChain &chain);
+
+} // namespace speculum::manifold
