@@ -142,7 +142,7 @@ TEST(PSSMLT, ReproducibleForAnyThreadCount) {
                            c = render_once(block, 5, 2), d = render_once(block, 6, 2);
         expect_identical(a.image, b.image);
         expect_identical(b.image, c.image);
-        EXPECT_EQ(a.samples, 32u * 256u / 1 - (32u * 256u) % 1);
+        EXPECT_EQ(a.samples, 32u * 256u); // mutations = spp * pixels
         int diff = 0;
         for (int y = 0; y < 16; ++y)
             for (int x = 0; x < 16; ++x) diff += !(a.image.rgb(x, y) == d.image.rgb(x, y));

@@ -15,6 +15,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <memory>
@@ -169,7 +170,7 @@ public:
     PSSMLTChains(const SampleEvaluator &ev, const PSSMLTSettings &s, std::vector<PathSeed> seeds,
                  uint64_t render_seed, double b, const ImportanceMap &imp)
         : m_ev(ev), m_settings(s), m_seeds(std::move(seeds)), m_render_seed(render_seed), m_b(b),
-          m_imp(imp), m_chains(m_seeds.size()),
+          m_imp(imp), m_chains(m_seeds.size()), m_chain_stats(m_seeds.size()),
           m_ws([&ev] { return ev.path_sampler().make_workspace(); }) {}
 
     void advance(uint64_t c, uint64_t steps, ChainSplatter &out) override {
@@ -230,12 +231,16 @@ public:
         Chain &ch = *m_chains[c];
         splat(ch.current, ch.current_target, ch.cumulative, out);
         ch.cumulative = 0;
-        m_stats.merge(ch.stats);
+        m_chain_stats[c] = ch.stats; // units finish concurrently: merged later, in chain order
         m_chains[c].reset();
     }
 
     /// Merged counters of the finished chains (call after the driver returned).
-    const MarkovStats &stats() const { return m_stats; }
+    MarkovStats stats() const {
+        MarkovStats s({"large", "small"});
+        for (const MarkovStats &c : m_chain_stats) s.merge(c);
+        return s;
+    }
     uint64_t replay_mismatches() const { return m_mismatch; }
 
 private:
@@ -292,8 +297,8 @@ private:
     double m_b;
     const ImportanceMap &m_imp;
     std::vector<std::unique_ptr<Chain>> m_chains;
+    std::vector<MarkovStats> m_chain_stats;
     tbb::enumerable_thread_specific<BidirPathSampler::Workspace> m_ws;
-    MarkovStats m_stats{{"large", "small"}};
     std::atomic<uint64_t> m_mismatch{0};
 };
 
