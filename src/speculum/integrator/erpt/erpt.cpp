@@ -1,0 +1,255 @@
+#include "speculum/integrator/erpt/erpt.h"
+#include "speculum/core/log.h"
+#include "speculum/core/properties.h"
+#include "speculum/core/rng.h"
+#include "speculum/integrator/markov_driver.h"
+#include "speculum/mutation/scratch_pool.h"
+#include "speculum/scene/scene.h"
+#include "speculum/sensor/sensor.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+namespace speculum {
+
+std::vector<std::string> ERPTSettings::mutator_names() const {
+    std::vector<std::string> r;
+    if (bidirectional_mutation) r.emplace_back("bidirectional");
+    if (lens_perturbation) r.emplace_back("lens");
+    if (caustic_perturbation) r.emplace_back("caustic");
+    if (multi_chain_perturbation) r.emplace_back("multichain");
+    return r;
+}
+
+ERPTSettings ERPTSettings::from_properties(const Properties &props) {
+    ERPTSettings s;
+    s.max_depth = int(props.get_int("maxDepth", -1));
+    s.rr_depth = int(props.get_int("rrDepth", 5));
+    s.direct_samples = int(props.get_int("directSamples", 16));
+    s.luminance_samples = props.get_int("luminanceSamples", 15000);
+    s.num_chains = props.get_float("numChains", 1);
+    // Mitsuba's documentation calls maxChains a Float; its code reads an integer.
+    s.max_chains = props.get_int("maxChains", 0);
+    // Mitsuba's documentation says the default is 1; its code uses 100.
+    s.chain_length = props.get_int("chainLength", 100);
+    s.bidirectional_mutation = props.get_bool("bidirectionalMutation", false);
+    s.lens_perturbation = props.get_bool("lensPerturbation", true);
+    s.caustic_perturbation = props.get_bool("causticPerturbation", true);
+    s.multi_chain_perturbation = props.get_bool("multiChainPerturbation", true);
+    s.manifold_perturbation = props.get_bool("manifoldPerturbation", false);
+    s.lambda = props.has("probFactor") ? props.get_float("probFactor")
+                                       : props.get_float("lambda", 50);
+    props.get_float("avgAngleChangeSurface", 0);
+    props.get_float("avgAngleChangeMedium", 0);
+
+    if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
+    if (s.rr_depth <= 0) props.raise("rrDepth", "must be positive");
+    if (s.direct_samples < -1) props.raise("directSamples", "must be -1 or >= 0");
+    if (s.luminance_samples <= 0) props.raise("luminanceSamples", "must be positive");
+    if (!(s.num_chains > 0) || !std::isfinite(s.num_chains))
+        props.raise("numChains", "must be positive");
+    if (s.max_chains < 0) props.raise("maxChains", "must be >= 0");
+    if (s.chain_length <= 0) props.raise("chainLength", "must be positive");
+    if (!(s.lambda > 0)) props.raise(props.has("probFactor") ? "probFactor" : "lambda",
+                                     "must be positive");
+    if (s.manifold_perturbation)
+        props.raise("manifoldPerturbation",
+                    "the manifold perturbation is not implemented yet (issue 6)");
+    if (s.mutator_names().empty())
+        props.raise("lensPerturbation", "at least one mutation must be enabled");
+    return s;
+}
+
+std::string ERPTIntegrator::to_string() const {
+    std::string m;
+    for (const std::string &n : m_settings.mutator_names()) m += (m.empty() ? "" : ", ") + n;
+    return fmt::format("erpt (maxDepth {}, numChains {}, chainLength {}, directSamples {}, "
+                       "mutations: {})",
+                       m_settings.max_depth, m_settings.num_chains, m_settings.chain_length,
+                       m_settings.direct_samples, m);
+}
+
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+/// Stream c of the driver processes seed samples c, c + streams, c + 2 streams, ...; one driver
+/// step = one seed sample with all the chains it starts.
+class ERPTStreams final : public MarkovChains {
+public:
+    ERPTStreams(const Scene &scene, const BidirPathSampler &ps, ChainScratchPool &pool,
+                const ERPTSettings &cfg, uint64_t streams, double mean_luminance,
+                double spp, uint64_t seed)
+        : m_scene(scene), m_ps(ps), m_pool(pool), m_cfg(cfg), m_streams(streams),
+          m_chain_scale(cfg.num_chains / (mean_luminance * spp)),
+          m_seed_seed(mix_bits(seed ^ 0x65727074ULL)), m_rng_seed(mix_bits(seed ^ 0x636861ULL)),
+          m_states(streams) {}
+
+    void advance(uint64_t c, uint64_t steps, ChainSplatter &out) override {
+        State &st = m_states[c];
+        ChainScratchPool::Lease scratch(m_pool);
+        for (uint64_t k = 0; k < steps; ++k, ++st.done)
+            seed_sample(c + m_streams * st.done, st, *scratch.operator->(), out);
+    }
+
+    void finish(uint64_t c, ChainSplatter &) override {
+        State &st = m_states[c];
+        st.chain.release();
+        st.records = {};
+        st.start = {};
+    }
+
+    MarkovStats stats(const std::vector<std::string> &names, uint64_t *stuck) const {
+        MarkovStats s(names);
+        *stuck = 0;
+        for (const State &st : m_states) {
+            s.chains += st.chains;
+            *stuck += st.chain.stuck_steps();
+            const auto &cs = st.chain.counters();
+            for (size_t i = 0; i < cs.size() && i < names.size(); ++i) {
+                s[i].proposed += cs[i].proposed;
+                s[i].accepted += cs[i].accepted;
+                s[i].invalid += cs[i].invalid;
+            }
+        }
+        return s;
+    }
+    uint64_t failed_starts() const {
+        uint64_t n = 0;
+        for (const State &st : m_states) n += st.failed;
+        return n;
+    }
+
+private:
+    struct State {
+        MutationChain chain;
+        IndependentSampler rng{1};
+        std::vector<PathSampleRecord> records;
+        std::vector<PathVertex> start;
+        uint64_t done = 0, chains = 0, failed = 0;
+    };
+
+    void seed_sample(uint64_t i, State &st, ChainScratch &scratch, ChainSplatter &out) {
+        seed_sampler_start(scratch.replay, m_seed_seed, i);
+        m_ps.sample(scratch.replay, scratch.ws, st.records);
+        if (st.records.empty()) return;
+        st.rng.start(m_rng_seed, Vec2i(int(i & 0x7fffffff), int(i >> 31)), 0);
+        for (const PathSampleRecord &rec : st.records) {
+            const Float w = rec.value.luminance();
+            if (!(w > 0)) continue;
+            // Chains for this record: floor(xi + n), n = numChains * w / (L * spp) [Cline05].
+            Float mean = m_chain_scale * w;
+            if (m_cfg.max_chains > 0) mean = std::min(mean, Float(m_cfg.max_chains));
+            const int64_t count = int64_t(std::floor(st.rng.next_1d() + mean));
+            if (count <= 0) continue;
+            const Float energy = w / (mean * Float(m_cfg.chain_length));
+
+            // The record's full path (replaying the sample up to this strategy).
+            seed_sampler_start(scratch.replay, m_seed_seed, i);
+            const int n = m_ps.rebuild(scratch.replay, scratch.ws, rec.s, rec.t);
+            st.start.assign(scratch.ws.full.begin(), scratch.ws.full.begin() + n);
+            auto splat = [&](const Path &p, Float weight) {
+                out.splat(p.film_pos(), p.relative_weight() * (weight * energy));
+            };
+            for (int64_t j = 0; j < count; ++j) {
+                ++st.chains;
+                if (n == 0 || !st.chain.start(m_scene, st.start.data(), n)) {
+                    // Keep the energy: deposit it at the seed itself.
+                    ++st.failed;
+                    out.splat(rec.film_pos, rec.value / mean);
+                    continue;
+                }
+                for (int64_t k = 0; k < m_cfg.chain_length; ++k)
+                    st.chain.step(m_scene, st.rng, scratch.set, splat);
+                st.chain.flush(splat);
+            }
+        }
+    }
+
+    const Scene &m_scene;
+    const BidirPathSampler &m_ps;
+    ChainScratchPool &m_pool;
+    const ERPTSettings &m_cfg;
+    uint64_t m_streams;
+    double m_chain_scale;
+    uint64_t m_seed_seed, m_rng_seed;
+    std::vector<State> m_states;
+};
+
+} // namespace
+
+RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opts) {
+    RenderResult result;
+    const auto t0 = std::chrono::steady_clock::now();
+    const Sensor &sensor = scene.sensor();
+    const Vec2i size = sensor.film().crop_size();
+    const ERPTSettings &cfg = m_settings;
+
+    const bool separate_direct = cfg.direct_samples >= 0;
+    Image direct;
+    if (cfg.direct_samples > 0) direct = render_direct(scene, cfg.direct_samples, opts);
+
+    PathSamplerSettings pss;
+    pss.max_depth = cfg.max_depth;
+    pss.rr_depth = cfg.rr_depth;
+    pss.exclude_direct = separate_direct;
+    const BidirPathSampler ps(scene, pss);
+    const Bootstrap boot = bootstrap(ps, uint64_t(cfg.luminance_samples),
+                                     mix_bits(opts.seed ^ 0x6c756dULL), false, opts.threads);
+    const double L = boot.mean_luminance;
+
+    const double area = ps.crop_area();
+    const uint64_t nominal_spp = opts.spp ? opts.spp : sensor.sampler().sample_count();
+    const uint64_t total = opts.spp || opts.time_limit <= 0
+                               ? uint64_t(double(nominal_spp) * area)
+                               : 0;
+    const uint64_t streams = total > 0 ? std::clamp<uint64_t>(total / 256, 1, 1024) : 256;
+    MarkovWork work;
+    work.chains = streams;
+    work.steps_per_chain = total > 0 ? (total + streams - 1) / streams : 0;
+    // Short rounds: one seed sample can start many chains.
+    work.round_steps = opts.time_limit > 0 ? 16 : 0;
+
+    MutatorSettings ms;
+    ms.max_depth = cfg.max_depth;
+    ms.exclude_direct = separate_direct;
+    const std::vector<std::string> names = cfg.mutator_names();
+    ChainScratchPool pool(scene, ps, names, ms);
+
+    MarkovResult mr;
+    MarkovStats stats(names);
+    uint64_t stuck = 0, failed = 0;
+    if (L > 0) {
+        ERPTStreams impl(scene, ps, pool, cfg, streams, L, double(nominal_spp), opts.seed);
+        RenderOptions o = opts;
+        if (o.time_limit > 0) o.time_limit = std::max(1e-3, o.time_limit - seconds_since(t0));
+        mr = run_markov_chains(scene, o, work, impl);
+        stats = impl.stats(names, &stuck);
+        failed = impl.failed_starts();
+    }
+    result.image = mr.steps > 0 ? mr.image(area / double(mr.steps)) : Image(size.x, size.y);
+    if (cfg.direct_samples > 0) add_image(result.image, direct);
+    result.samples = mr.steps;
+    result.invalid_samples = mr.invalid + boot.invalid;
+    result.seconds = seconds_since(t0);
+    result.cancelled = mr.cancelled;
+    result.time_limited = mr.time_limited;
+
+    log_info("erpt: mean sample luminance {:.6g} from {} samples; {} seed samples", L,
+             boot.samples, mr.steps);
+    stats.log("erpt");
+    if (failed) log_warn("erpt: {} chains could not start from their seed path", failed);
+    if (stuck) log_warn("erpt: {} steps on paths no mutation applies to", stuck);
+    stats.append_to(result, "erpt");
+    result.stats.emplace_back("erpt.mean_luminance", L);
+    result.stats.emplace_back("erpt.stuck_steps", double(stuck));
+    result.stats.emplace_back("erpt.failed_starts", double(failed));
+    return result;
+}
+
+} // namespace speculum

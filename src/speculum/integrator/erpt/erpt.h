@@ -1,0 +1,59 @@
+#pragma once
+// Mitsuba's `erpt`: energy redistribution path tracing [Cline, Talbot, Egbert 2005], seeded by
+// the bidirectional path sampler as Mitsuba does (not by a unidirectional path tracer), without
+// the biased post-filters.
+//
+// Every seed sample is one BDPT sample (film position uniform over the crop window); each of its
+// MIS-weighted (s, t) records of luminance w starts floor(xi + n) Markov chains of
+// `chainLength` steps, n = numChains * w / (L * spp) (capped at maxChains), L the mean sample
+// luminance from `luminanceSamples` samples. Every step deposits e = w / (n * chainLength),
+// coloured by the current path's f / lum(f), with expected-value splitting between the current
+// and the proposed path; a seed thus deposits w in expectation, and because every mutation
+// leaves lum(f) invariant and the records' MIS weights sum to one over strategies, the image is
+// unbiased for any chain length [Cline05, Sec. 4]. Paths of <= 2 edges are rendered separately
+// (directSamples), as in mlt.
+//
+// The seed samples are spp (sampleCount, or --spp) per pixel; with --time they continue until the
+// budget ends. For a fixed seed the image is the same for any thread count.
+
+#include "speculum/integrator/integrator.h"
+
+#include <string>
+#include <vector>
+
+namespace speculum {
+
+class Properties;
+
+struct ERPTSettings {
+    int max_depth = -1;
+    int rr_depth = 5;
+    int direct_samples = 16;
+    int64_t luminance_samples = 15000;
+    /// Average number of chains started per pixel, a cap per seed (0 = none), steps per chain.
+    Float num_chains = 1;
+    int64_t max_chains = 0;
+    int64_t chain_length = 100;
+    bool bidirectional_mutation = false;
+    bool lens_perturbation = true;
+    bool caustic_perturbation = true;
+    bool multi_chain_perturbation = true;
+    bool manifold_perturbation = false;
+    Float lambda = 50;
+
+    std::vector<std::string> mutator_names() const;
+    static ERPTSettings from_properties(const Properties &props);
+};
+
+class ERPTIntegrator final : public Integrator {
+public:
+    explicit ERPTIntegrator(const ERPTSettings &s) : m_settings(s) {}
+    RenderResult render(const Scene &scene, const RenderOptions &opts) override;
+    std::string to_string() const override;
+    const ERPTSettings &settings() const { return m_settings; }
+
+private:
+    ERPTSettings m_settings;
+};
+
+} // namespace speculum

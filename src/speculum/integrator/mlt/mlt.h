@@ -1,0 +1,59 @@
+#pragma once
+// Mitsuba's `mlt`: path-space Metropolis light transport [Veach & Guibas 1997; Veach97, Ch. 11].
+//
+// 1. Paths of <= 2 edges are rendered separately by the path tracer at `directSamples` samples
+//    per pixel (Mitsuba's default; -1 leaves them to the chains).
+// 2. A bootstrap pass of `luminanceSamples` BDPT samples estimates the normalisation
+//    b = E[sum of the sample's strategy luminances] and provides the candidate start paths, one
+//    per MIS-weighted (s, t) record; the chains' start paths are resampled from them in
+//    proportion to luminance, so the chains start in the stationary distribution (no start-up
+//    bias) [Veach97, Sec. 11.3.1].
+// 3. Each chain runs the Metropolis-Hastings step of mutation/chain.h with the enabled
+//    mutators (bidirectional, lens, caustic, multi-chain) and expected-value splatting of the
+//    colour f / lum(f); the image is b * A_crop / (steps) times the splats.
+// The number of mutations is sampleCount (or --spp) per pixel, Mitsuba's convention; with
+// --time the chains run until the budget ends. The image is the same for a fixed seed for any
+// thread count (markov_driver.h).
+
+#include "speculum/integrator/integrator.h"
+
+#include <string>
+#include <vector>
+
+namespace speculum {
+
+class Properties;
+
+struct MLTSettings {
+    int max_depth = -1;
+    int rr_depth = 5;
+    /// Direct illumination samples per pixel (-1: the chains render direct illumination too).
+    int direct_samples = 16;
+    int64_t luminance_samples = 100000;
+    bool bidirectional_mutation = true;
+    bool lens_perturbation = true;
+    bool caustic_perturbation = true;
+    bool multi_chain_perturbation = true;
+    /// The manifold perturbation (issue 6) and its jump size.
+    bool manifold_perturbation = false;
+    Float lambda = 50;
+    /// Chains (Mitsuba's workUnits); 0 = automatic (from the film size, never the threads).
+    int64_t work_units = 0;
+
+    /// The mutator names in the order the chain picks from.
+    std::vector<std::string> mutator_names() const;
+    static MLTSettings from_properties(const Properties &props);
+};
+
+class MLTIntegrator final : public Integrator {
+public:
+    explicit MLTIntegrator(const MLTSettings &s) : m_settings(s) {}
+    RenderResult render(const Scene &scene, const RenderOptions &opts) override;
+    std::string to_string() const override;
+    const MLTSettings &settings() const { return m_settings; }
+
+private:
+    MLTSettings m_settings;
+};
+
+} // namespace speculum

@@ -1,0 +1,174 @@
+// Path-space MLT and ERPT (issue 5): stationarity against BDPT on small scenes (a diffuse box, a
+// glass-sphere caustic, glossy interreflection) with the per-region statistics of the agreement
+// suite (K independent seeds each; the variance of an MCMC render is estimated across seeds, so
+// chain correlation is accounted for), normalisation (image means agree), reproducibility for a
+// fixed seed across thread counts, health counters, and parameter errors. Long* versions run
+// more mutations.
+
+#include "speculum/core/error.h"
+#include "speculum/integrator/integrator.h"
+#include "speculum/scene/loader.h"
+#include "speculum/scene/scene.h"
+#include "support/agreement.h"
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+
+using namespace speculum;
+using namespace speculum::test;
+
+namespace {
+
+std::string mlt_block(int max_depth, const std::string &extra = "",
+                      const std::string &type = "mlt") {
+    return fmt::format(R"(<integrator type="{}"><integer name="maxDepth" value="{}"/>
+      <integer name="luminanceSamples" value="20000"/>{}</integrator>)",
+                       type, max_depth, extra);
+}
+
+std::string erpt_block(int max_depth, const std::string &extra = "") {
+    return mlt_block(max_depth, R"(<integer name="chainLength" value="20"/>)" + extra, "erpt");
+}
+
+struct Case {
+    SceneFn scene;
+    int max_depth;
+    int w, h;
+    int spp;     // mutations (mlt) / seed samples (erpt) per pixel
+    int ref_spp; // bdpt
+    int K;
+};
+
+void check(const Case &c, const std::string &block, const char *what) {
+    const RegionStats ref =
+        render_stats(c.scene, "bdpt", c.max_depth, c.ref_spp, c.K, c.w, c.h, 101);
+    uint64_t invalid = 0;
+    const RegionStats got =
+        render_stats_xml(c.scene, block, c.spp, c.K, c.w, c.h, 202, &invalid);
+    EXPECT_EQ(invalid, 0u) << what;
+    expect_agree(ref, got, c.K, what);
+}
+
+RenderResult render_once(const std::string &xml, uint64_t spp, uint64_t seed, int threads) {
+    const auto scene = load_scene_string(xml, "mlt_test.xml");
+    RenderOptions o;
+    o.spp = spp;
+    o.seed = seed;
+    o.threads = threads;
+    o.progress = false;
+    return scene->integrator()->render(*scene, o);
+}
+
+} // namespace
+
+// --- Stationarity: MLT --------------------------------------------------------------------------
+
+TEST(MLT, CornellBoxAgreesWithBDPT) {
+    check({cornell_scene, 5, 16, 16, 64, 64, 8}, mlt_block(5), "mlt cornell");
+}
+TEST(MLT, GlassCausticAgreesWithBDPT) {
+    check({glass_scene, 6, 16, 16, 64, 64, 8}, mlt_block(6), "mlt glass caustic");
+}
+TEST(MLT, GlossyAgreesWithBDPT) {
+    check({glossy_scene, 5, 16, 16, 64, 64, 8}, mlt_block(5), "mlt glossy");
+}
+TEST(MLT, BidirectionalOnlyWithDirectInChains) {
+    check({cornell_scene, 4, 16, 16, 64, 64, 8},
+          mlt_block(4, R"(<integer name="directSamples" value="-1"/>
+            <boolean name="lensPerturbation" value="false"/>
+            <boolean name="causticPerturbation" value="false"/>
+            <boolean name="multiChainPerturbation" value="false"/>)"),
+          "mlt bidirectional only, direct in chains");
+}
+
+// --- Stationarity: ERPT -------------------------------------------------------------------------
+
+TEST(ERPT, CornellBoxAgreesWithBDPT) {
+    check({cornell_scene, 5, 16, 16, 8, 64, 8},
+          erpt_block(5, R"(<boolean name="bidirectionalMutation" value="true"/>)"),
+          "erpt cornell");
+}
+TEST(ERPT, GlassCausticAgreesWithBDPT) {
+    check({glass_scene, 6, 16, 16, 8, 64, 8}, erpt_block(6), "erpt glass caustic");
+}
+TEST(ERPT, GlossyAgreesWithBDPT) {
+    check({glossy_scene, 5, 16, 16, 8, 64, 8}, erpt_block(5), "erpt glossy");
+}
+
+// --- Reproducibility, counters, errors ----------------------------------------------------------
+
+TEST(MLT, SameSeedSameImageForAnyThreadCount) {
+    for (const std::string &block : {mlt_block(5), erpt_block(5)}) {
+        const std::string xml = glass_scene(block, 16, 16);
+        const RenderResult a = render_once(xml, 16, 3, 1), b = render_once(xml, 16, 3, 2),
+                           c = render_once(xml, 16, 4, 2);
+        ASSERT_EQ(a.image.width(), b.image.width());
+        bool same = true, differs = false;
+        for (int y = 0; y < a.image.height(); ++y)
+            for (int x = 0; x < a.image.width(); ++x) {
+                same &= a.image.rgb(x, y) == b.image.rgb(x, y);
+                differs |= a.image.rgb(x, y) != c.image.rgb(x, y);
+            }
+        EXPECT_TRUE(same) << block;
+        EXPECT_TRUE(differs) << "another seed must give another image: " << block;
+    }
+}
+
+TEST(MLT, HealthCountersReported) {
+    const RenderResult r = render_once(glass_scene(mlt_block(6), 16, 16), 16, 1, 0);
+    auto stat = [&](const std::string &name) -> double {
+        for (const auto &[n, v] : r.stats)
+            if (n == name) return v;
+        ADD_FAILURE() << "missing stat " << name;
+        return -1;
+    };
+    EXPECT_GT(stat("mlt.chains"), 0);
+    for (const char *m : {"bidirectional", "lens", "caustic", "multichain"}) {
+        const double acc = stat(fmt::format("mlt.{}.acceptance", m));
+        EXPECT_GE(acc, 0);
+        EXPECT_LE(acc, 1);
+    }
+    EXPECT_GT(stat("mlt.bidirectional.proposed"), 0);
+    EXPECT_GT(stat("mlt.bidirectional.accepted"), 0);
+    EXPECT_GT(stat("mlt.normalisation"), 0);
+
+    const RenderResult e = render_once(glass_scene(erpt_block(6), 16, 16), 4, 1, 0);
+    bool chains = false;
+    for (const auto &[n, v] : e.stats) chains |= n == "erpt.chains" && v > 0;
+    EXPECT_TRUE(chains);
+}
+
+TEST(MLT, BadParametersAreErrors) {
+    for (const std::string &block :
+         {mlt_block(5, R"(<boolean name="manifoldPerturbation" value="true"/>)"),
+          mlt_block(5, R"(<integer name="luminanceSamples" value="0"/>)"),
+          mlt_block(5, R"(<boolean name="bidirectionalMutation" value="false"/>
+              <boolean name="lensPerturbation" value="false"/>
+              <boolean name="causticPerturbation" value="false"/>
+              <boolean name="multiChainPerturbation" value="false"/>)"),
+          erpt_block(5, R"(<integer name="maxChains" value="-1"/>)"),
+          mlt_block(5, R"(<integer name="chainLength" value="0"/>)", "erpt"),
+          mlt_block(5, R"(<float name="numChains" value="0"/>)", "erpt")}) {
+        EXPECT_THROW(load_scene_string(cornell_scene(block, 8, 8), "bad.xml"), SceneError) << block;
+    }
+}
+
+// --- Long versions ------------------------------------------------------------------------------
+
+TEST(LongMLT, CornellBoxAgreesWithBDPT) {
+    check({cornell_scene, 5, 32, 32, 256, 256, 16}, mlt_block(5), "long mlt cornell");
+}
+TEST(LongMLT, GlassCausticAgreesWithBDPT) {
+    check({glass_scene, 6, 32, 32, 256, 256, 16}, mlt_block(6), "long mlt glass");
+}
+TEST(LongMLT, GlossyAgreesWithBDPT) {
+    check({glossy_scene, 5, 32, 32, 256, 256, 16}, mlt_block(5), "long mlt glossy");
+}
+TEST(LongERPT, GlassCausticAgreesWithBDPT) {
+    check({glass_scene, 6, 32, 32, 32, 256, 16}, erpt_block(6), "long erpt glass");
+}
+TEST(LongERPT, GlossyAgreesWithBDPT) {
+    check({glossy_scene, 5, 32, 32, 32, 256, 16}, erpt_block(5), "long erpt glossy");
+}
