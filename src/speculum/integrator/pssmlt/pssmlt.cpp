@@ -487,6 +487,10 @@ RenderResult PSSMLTIntegrator::render(const Scene &scene, const RenderOptions &o
     const uint64_t spp = opts.spp ? opts.spp : sensor.sampler().sample_count();
     const uint64_t total = spp * pixels;
     const bool separate_direct = s.direct_samples >= 0;
+    if (sensor.sampler().to_string() != "independent")
+        log_warn("pssmlt: Mitsuba requires the independent sampler; the scene's {} sampler "
+                 "only sets the mutation count ({} per pixel)",
+                 sensor.sampler().to_string(), spp);
 
     RenderResult result;
     Image direct;

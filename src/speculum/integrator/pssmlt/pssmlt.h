@@ -21,10 +21,16 @@
 // depth chains in proportion to its b_d. Expected-value weights; maxDepth = -1 caps depths at
 // MultiplexedMaxDepth edges.
 //
-// twoStage (Mitsuba): a first pssmlt pass renders a firstStageSizeReduction times smaller
-// image; the second stage's target is luminance times the inverse of that image's luminance
-// (regularised), so that chains spend time uniformly over the image; its splats are multiplied
-// back.
+// twoStage (Mitsuba): a first pssmlt pass (total / firstStageSizeReduction mutations) gives the
+// luminance per block of firstStageSizeReduction^2 pixels; the second stage's target weights
+// each record's luminance by the inverse of its block's (clamped at 1/100 of the mean), so that
+// chains spend their time more uniformly over the image. The splats v / I(x) estimate the
+// image for any such target. (Mitsuba renders the first stage on a reduced film and upsamples
+// its luminance with a Gaussian; ours averages blocks of a full-resolution first stage.)
+//
+// Deviations from Mitsuba: more chains for small renders (above); the lens/film position of a
+// sample is uniform over the crop window from the camera stream's first two numbers; a
+// non-independent scene sampler is a warning, not an error (only its sampleCount is used).
 //
 // Sample counts: the total number of mutations is spp * pixels (Mitsuba's sampleCount: "average
 // number of mutations per pixel"), over `workUnits` chains (-1: Mitsuba's
