@@ -70,6 +70,8 @@ std::vector<PooledPath> path_pool(const Scene &scene, int samples, int max_depth
                 PooledPath p;
                 if (!p.path.assign(scene, full.data(), s + t)) continue;
                 p.weight = (c.value * c.weight).luminance();
+                p.s = s;
+                p.value = c.value;
                 pool.push_back(std::move(p));
             }
     }

@@ -31,6 +31,9 @@ struct PooledPath {
     /// MIS-weighted BDPT contribution luminance of the sample that produced it (for seeding
     /// chains in proportion to contribution).
     double weight = 0;
+    /// The BDPT strategy (light vertices) that produced it and its unweighted contribution.
+    int s = 0;
+    Spectrum value;
 };
 
 /// Runs `samples` BDPT samples (strategies of Path::strategy_options(), at most max_depth

@@ -4,8 +4,10 @@
 // the film that BDPT computes (MIS-weighted contributions of the same strategies, same maximum
 // depth). Both are normalised to sum 1 (MLT's image is relative); per 4x4 region the means of K
 // independent chains and K independent BDPT batches are compared with Welch's t at a
-// Sidak-corrected level (support/agreement.h). The real mlt integrator lives elsewhere; this
-// test proves the mutations.
+// Sidak-corrected level (support/agreement.h). The same comparison is made per path class (the
+// L/D/S/E pattern, e.g. LDSSDE), which is sharper than the film: a wrong density ratio between
+// classes (say across a refraction) shows even where the film averages it out. The real mlt
+// integrator lives elsewhere; this test proves the mutations.
 
 #include "mutation_support.h"
 
@@ -14,25 +16,43 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <map>
 
 using namespace speculum;
 using namespace speculum::test;
 
 namespace {
 
+/// The class of a path: its L/D/S/E pattern.
+std::string path_class(const Path &p) {
+    std::string s(p.n, 'D');
+    s[0] = 'L';
+    s[p.n - 1] = 'E';
+    for (int i = 1; i + 1 < p.n; ++i)
+        if (p.is_specular(i)) s[i] = 'S';
+    return s;
+}
+
 struct Histogram {
     int w, h, rw, rh;
     std::vector<double> v;
+    std::map<std::string, double> classes;
     Histogram(int w_, int h_) : w(w_), h(h_), rw(w_ / 4), rh(h_ / 4), v(rw * rh, 0) {}
     void splat(const Vec2 &p, double weight) {
         const int x = std::clamp(int(p.x / 4), 0, rw - 1), y = std::clamp(int(p.y / 4), 0, rh - 1);
         v[y * rw + x] += weight;
     }
+    void splat(const Path &p, double weight) {
+        splat(p.film_pos(), weight);
+        classes[path_class(p)] += weight;
+    }
     void normalise() {
         double s = 0;
         for (double x : v) s += x;
         for (double &x : v) x /= s;
+        for (auto &[k, x] : classes) x /= s;
     }
 };
 
@@ -61,11 +81,8 @@ Histogram bdpt_histogram(const Scene &scene, int samples, int max_depth, uint64_
                 if (!c.valid) continue;
                 const double lum = (c.value * c.weight).luminance();
                 if (!(lum > 0)) continue;
-                if (t == 1) {
-                    hist.splat(c.film_pos, lum);
-                } else {
-                    hist.splat(film, lum);
-                }
+                hist.splat(t == 1 ? c.film_pos : film, lum);
+                if (p.assign(scene, full.data(), s + t)) hist.classes[path_class(p)] += lum;
             }
     }
     hist.normalise();
@@ -77,11 +94,9 @@ struct ChainCounters {
     double accepted = 0;
 };
 
-/// One chain of `steps` mutations from `start`; returns its normalised histogram.
-Histogram run_chain(const Scene &scene, std::vector<std::unique_ptr<Mutator>> &muts,
-                    const Path &start, long steps, uint64_t seed, ChainCounters &cnt) {
-    const Vec2i size = scene.sensor().film().size();
-    Histogram hist(size.x, size.y);
+/// One chain of `steps` mutations from `start`, splatted into `hist` (total mass `steps`).
+void run_chain(const Scene &scene, std::vector<std::unique_ptr<Mutator>> &muts, const Path &start,
+               long steps, uint64_t seed, ChainCounters &cnt, Histogram &hist) {
     IndependentSampler rng(1);
     rng.start(seed, Vec2i(1, 0), 0);
     Path x = start, y;
@@ -102,7 +117,7 @@ Histogram run_chain(const Scene &scene, std::vector<std::unique_ptr<Mutator>> &m
         ++cnt.proposed;
         if (!muts[i]->sample(scene, rng, x, y, rec)) {
             ++cnt.invalid;
-            hist.splat(x.film_pos(), 1);
+            hist.splat(x, 1);
             continue;
         }
         // --- Acceptance with the normalised suitabilities ----------------------------------------
@@ -112,8 +127,8 @@ Histogram run_chain(const Scene &scene, std::vector<std::unique_ptr<Mutator>> &m
         double a = 0;
         if (q_xy > 0 && ty > 0) a = std::min(1.0, (sy[i] / ty) * q_yx / ((sx[i] / tx) * q_xy));
         // --- Expected-value splatting ------------------------------------------------------------
-        hist.splat(x.film_pos(), 1 - a);
-        hist.splat(y.film_pos(), a);
+        hist.splat(x, 1 - a);
+        hist.splat(y, a);
         cnt.accepted += a;
         if (rng.next_1d() < a) {
             std::swap(x, y);
@@ -121,8 +136,40 @@ Histogram run_chain(const Scene &scene, std::vector<std::unique_ptr<Mutator>> &m
             std::swap(sx, sy);
         }
     }
-    hist.normalise();
-    return hist;
+}
+
+/// Per-class statistics over the classes holding at least 0.5% of the reference's luminance
+/// (the rest pooled into one class).
+RegionStats class_stats(const std::vector<Histogram> &hs, const std::vector<Histogram> &ref) {
+    std::map<std::string, double> mean_ref;
+    for (const Histogram &h : ref)
+        for (const auto &[k, x] : h.classes) mean_ref[k] += x / ref.size();
+    std::vector<std::string> keys;
+    for (const auto &[k, x] : mean_ref)
+        if (x >= 0.005) keys.push_back(k);
+    const int K = int(hs.size()), m = int(keys.size()) + 1;
+    RegionStats r;
+    r.rw = m;
+    r.rh = 1;
+    r.mean.assign(m, 0);
+    r.var.assign(m, 0);
+    std::vector<std::vector<double>> vals(K, std::vector<double>(m, 0));
+    for (int k = 0; k < K; ++k) {
+        for (const auto &[key, x] : hs[k].classes) {
+            const auto it = std::find(keys.begin(), keys.end(), key);
+            vals[k][it == keys.end() ? m - 1 : int(it - keys.begin())] += x;
+        }
+        for (int i = 0; i < m; ++i) r.mean[i] += vals[k][i] / K;
+    }
+    for (int k = 0; k < K; ++k)
+        for (int i = 0; i < m; ++i)
+            r.var[i] += (vals[k][i] - r.mean[i]) * (vals[k][i] - r.mean[i]) / (K - 1) / K;
+    r.image_mean = 1;
+    r.image_var = 1;
+    for (int i = 0; i < m; ++i)
+        std::printf("  class %d %s: %.5f +- %.5f\n", i, i + 1 < m ? keys[i].c_str() : "other",
+                    r.mean[i], std::sqrt(r.var[i]));
+    return r;
 }
 
 RegionStats stats(const std::vector<Histogram> &hs) {
@@ -142,64 +189,78 @@ RegionStats stats(const std::vector<Histogram> &hs) {
     return r;
 }
 
+/// K independent batches; each draws a fresh BDPT pool of `pool_samples` samples, starts
+/// `chains` chains from it in proportion to contribution (approximately the stationary
+/// distribution: no start-up bias, and rare path classes get their share of starts), runs
+/// `steps` mutations per chain, and is compared with an independent BDPT batch.
 void check_convergence(const std::string &xml, const std::vector<std::string> &names,
-                       int max_depth, int K, long steps, int bdpt_samples, uint64_t seed,
-                       const char *what) {
+                       int max_depth, int K, int chains, long steps, int pool_samples,
+                       int bdpt_samples, uint64_t seed, const char *what) {
     auto scene = load(xml);
     MutatorSettings ms;
     ms.max_depth = max_depth;
-    const auto pool = path_pool(*scene, 4000, max_depth, seed);
-    ASSERT_FALSE(pool.empty());
-    double total = 0;
-    for (const PooledPath &p : pool) total += p.weight;
-
+    const Vec2i size = scene->sensor().film().size();
     std::vector<Histogram> mlt, ref;
     ChainCounters cnt;
     IndependentSampler pick(1);
     pick.start(seed + 1, Vec2i(2, 0), 0);
+    std::vector<std::unique_ptr<Mutator>> muts;
+    for (const std::string &n : names) muts.push_back(make_mutator(n, *scene, ms));
     for (int k = 0; k < K; ++k) {
-        // --- A start state drawn in proportion to its contribution (no start-up bias) ---------
-        double u = pick.next_1d() * total;
-        size_t s = 0;
-        while (s + 1 < pool.size() && u >= pool[s].weight) u -= pool[s++].weight;
-        std::vector<std::unique_ptr<Mutator>> muts;
-        for (const std::string &n : names) muts.push_back(make_mutator(n, *scene, ms));
-        mlt.push_back(run_chain(*scene, muts, pool[s].path, steps, seed + 17 * k, cnt));
+        const auto pool = path_pool(*scene, pool_samples, max_depth, seed + 7919 * k);
+        ASSERT_FALSE(pool.empty());
+        double total = 0;
+        for (const PooledPath &p : pool) total += p.weight;
+        Histogram batch(size.x, size.y);
+        for (int c = 0; c < chains; ++c) {
+            // --- A start state drawn in proportion to its contribution ---------------------
+            double u = pick.next_1d() * total;
+            size_t s = 0;
+            while (s + 1 < pool.size() && u >= pool[s].weight) u -= pool[s++].weight;
+            run_chain(*scene, muts, pool[s].path, steps, seed + 17 * (k * chains + c), cnt, batch);
+        }
+        batch.normalise();
+        mlt.push_back(std::move(batch));
         ref.push_back(bdpt_histogram(*scene, bdpt_samples, max_depth, seed + 1000 + 31 * k));
     }
     std::printf("%s: %ld proposals, %.1f%% invalid, acceptance %.3f\n", what, cnt.proposed,
                 100.0 * cnt.invalid / cnt.proposed, cnt.accepted / (cnt.proposed - cnt.invalid));
     expect_agree(stats(mlt), stats(ref), K, what);
+    std::printf("MLT:\n");
+    const RegionStats cm = class_stats(mlt, ref);
+    std::printf("BDPT:\n");
+    const RegionStats cr = class_stats(ref, ref);
+    expect_agree(cm, cr, K, (std::string(what) + " (path classes)").c_str());
 }
 
 } // namespace
 
 TEST(Metropolis, BidirectionalDiffuseBox) {
-    check_convergence(diffuse_box_scene(16, 16), {"bidirectional"}, 4, 16, 60000, 15000, 101,
-                      "bidirectional / diffuse box");
+    check_convergence(diffuse_box_scene(16, 16), {"bidirectional"}, 4, 16, 32, 1250, 3000, 15000,
+                      101, "bidirectional / diffuse box");
 }
 
 TEST(Metropolis, AllMutationsGlassPoint) {
     check_convergence(glass_point_scene(16, 16), {"bidirectional", "lens", "caustic", "multichain"},
-                      6, 16, 60000, 15000, 202, "all / glass + point light");
+                      6, 16, 32, 1250, 3000, 15000, 202, "all / glass + point light");
 }
 
 TEST(Metropolis, AllMutationsGlassBox) {
     check_convergence(glass_box_scene(16, 16), {"bidirectional", "lens", "caustic", "multichain"},
-                      6, 16, 60000, 15000, 303, "all / glass in box");
+                      6, 16, 32, 1250, 3000, 15000, 303, "all / glass in box");
 }
 
 TEST(Metropolis, LongBidirectionalDiffuseBox) {
-    check_convergence(diffuse_box_scene(16, 16), {"bidirectional"}, 5, 32, 200000, 40000, 111,
-                      "long bidirectional / diffuse box");
+    check_convergence(diffuse_box_scene(16, 16), {"bidirectional"}, 5, 32, 64, 5000, 10000,
+                      60000, 111, "long bidirectional / diffuse box");
 }
 
 TEST(Metropolis, LongAllMutationsGlassPoint) {
     check_convergence(glass_point_scene(16, 16), {"bidirectional", "lens", "caustic", "multichain"},
-                      7, 32, 200000, 40000, 212, "long all / glass + point light");
+                      7, 32, 64, 5000, 10000, 60000, 212, "long all / glass + point light");
 }
 
 TEST(Metropolis, LongAllMutationsGlassBox) {
     check_convergence(glass_box_scene(16, 16), {"bidirectional", "lens", "caustic", "multichain"},
-                      7, 32, 200000, 40000, 313, "long all / glass in box");
+                      7, 32, 64, 5000, 10000, 60000, 313, "long all / glass in box");
 }

@@ -20,7 +20,7 @@ void check_pool(const std::string &xml, int samples, bool expect_delta) {
     const auto pool = path_pool(*scene, samples, 6, 7);
     ASSERT_GT(pool.size(), 100u);
     int with_delta = 0, multi = 0;
-    double worst_area = 0, worst_k = 0, worst_colour = 0;
+    double worst_area = 0, worst_k = 0, worst_colour = 0, worst_bdpt = 0;
     int refracted = 0;
     for (const PooledPath &pp : pool) {
         const Path &p = pp.path;
@@ -46,6 +46,9 @@ void check_pool(const std::string &xml, int samples, bool expect_delta) {
             else ++refracted;
         }
         multi += valid >= 2;
+        // --- C_s against the BDPT connection that produced the path (independent code) ------
+        const Spectrum c = p.strategy_contribution(*scene, pp.s);
+        for (int ch = 0; ch < 3; ++ch) worst_bdpt = std::max(worst_bdpt, rel_diff(c[ch], pp.value[ch]));
         if (!delta) worst_area = std::max(worst_area, rel_diff(area_contribution(*scene, p),
                                                                 p.luminance()));
         const Spectrum w = p.relative_weight();
@@ -53,6 +56,7 @@ void check_pool(const std::string &xml, int samples, bool expect_delta) {
     }
     EXPECT_LT(worst_k, 1e-6) << "C_k p_k differs between strategies";
     EXPECT_LT(worst_colour, 1e-6) << "f_j / f_k is not colourless";
+    EXPECT_LT(worst_bdpt, 1e-6) << "C_s differs from BDPT's unweighted contribution";
     EXPECT_LT(worst_area, 1e-6) << "f~ differs from path_contribution";
     EXPECT_GT(multi, int(pool.size()) / 4);
     if (expect_delta) EXPECT_GT(with_delta, 20);
