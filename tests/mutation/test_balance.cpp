@@ -2,14 +2,17 @@
 // (BDPT paths) and proposals y, Q(y -> x | reverse(rec)) / Q(x -> y | rec) must equal
 // f(y) T(y -> x) / (f(x) T(x -> y)), with f = path_contribution() and T recomputed here
 // independently (Veach's discrete probabilities written out again, vertex densities from
-// vertex_pdf / light_origin_pdf). Paths with delta vertices have no area-measure f: for them
-// the test checks reversibility (Q of the reverse move is positive), that the kept vertices are
-// bit-identical, that the perturbations keep every vertex's type and component, and that the
-// caches of y agree with a fresh assign(). Convergence (test_metropolis) covers the rest.
+// vertex_pdf / light_origin_pdf, the film density from its formula). Paths with delta vertices
+// have no area-measure f: for them Q is recomputed from the same independent densities over the
+// contribution C_k p_k in the measure of the proposal's strategy (C_k is checked against BDPT
+// in test_path). Also: the kept vertices are bit-identical, the perturbations keep every
+// vertex's type and component, y's caches agree with a fresh assign(), and perturbations are
+// always reversible. Convergence (test_metropolis) covers the rest.
 
 #include "mutation_support.h"
 
 #include "speculum/mutation/bidirectional.h"
+#include "speculum/mutation/multichain.h"
 #include "speculum/sensor/sensor.h"
 
 #include <gtest/gtest.h>
@@ -82,6 +85,36 @@ double lens_T(const Scene &scene, const Path &x, const Path &y) {
     return g * size.x * size.y * camera_density(scene, y, y.n - 2);
 }
 
+/// f_k(y) = C_k(y) p_k(y) with p_k recomputed here (C_k is checked against BDPT in test_path).
+double contribution_in(const Scene &scene, const Path &y, int k) {
+    double p = 1;
+    for (int i = 0; i < y.n; ++i) p *= i < k ? light_density(scene, y, i) : camera_density(scene, y, i);
+    return (y.strategy_contribution(scene, k) * p).luminance();
+}
+
+/// Q(x -> y) of the bidirectional mutation for any path: each split's density over the
+/// contribution in its own strategy's measure.
+double bidir_Q(const Scene &scene, const Path &x, const Path &y, int l, int m,
+               const MutatorSettings &s) {
+    const int n = x.n, ny = y.n, kd = m - l, ka = ny - n + kd, added = ka - 1;
+    int lo = 0, hi = added;
+    if (l == 0) hi = 0;
+    if (m == n - 1) lo = added;
+    if (m == n) hi = std::min(hi, added - 1);
+    if (l == 0 && m == n - 1) return 0;
+    if (lo > hi) return 0;
+    double sum = 0;
+    for (int sp = lo; sp <= hi; ++sp) {
+        const int j = l + 1 + sp;
+        if (!y.strategy_valid(j)) continue;
+        double p = 1;
+        for (int i = l + 1; i <= l + added; ++i)
+            p *= i < j ? light_density(scene, y, i) : camera_density(scene, y, i);
+        sum += p / contribution_in(scene, y, j);
+    }
+    return veach_deletion(n, l, kd) * veach_addition(n, kd, ka, s) * sum / (hi - lo + 1);
+}
+
 bool same_bits(const Vec3 &a, const Vec3 &b) { return std::memcmp(&a, &b, sizeof(Vec3)) == 0; }
 
 struct BalanceStats {
@@ -93,7 +126,9 @@ struct BalanceStats {
 /// delta vertices, when `T` is given) the Q ratio.
 BalanceStats run(const Scene &scene, const std::vector<PooledPath> &pool, Mutator &mut, int want,
                  uint64_t seed,
-                 const std::function<double(const Path &, const Path &, const MutationRecord &)> &T) {
+                 const std::function<double(const Path &, const Path &, const MutationRecord &)> &T,
+                 const std::function<double(const Path &, const Path &, const MutationRecord &)>
+                     &Q_ind = nullptr) {
     BalanceStats st;
     IndependentSampler rng(1);
     rng.start(seed, Vec2i(0, 0), 0);
@@ -144,6 +179,15 @@ BalanceStats run(const Scene &scene, const std::vector<PooledPath> &pool, Mutato
                                << rec.added_camera << " x0 degenerate " << x.x[0].degenerate
                                << " y0 degenerate " << y.x[0].degenerate << " rev m " << rev.m;
         st.reversible += q_yx > 0;
+        if (Q_ind && q_xy > 0 && q_yx > 0) {
+            // Any path: Q against the independent formula (ratio of both directions).
+            const double expect = Q_ind(y, x, rev) / Q_ind(x, y, rec);
+            const double e = rel_diff(q_yx / q_xy, expect);
+            st.worst = std::max(st.worst, e);
+            EXPECT_LT(e, 1e-6) << mut.name() << ": Q ratio " << q_yx / q_xy << ", expected "
+                               << expect;
+            ++st.checked;
+        }
         if (delta || !T || !(q_xy > 0)) continue;
         const double fx = area_contribution(scene, x), fy = area_contribution(scene, y);
         const double expect = fy * T(y, x, rev) / (fx * T(x, y, rec));
@@ -211,14 +255,58 @@ TEST(DetailedBalance, LensDiffuse) {
     std::printf("lens: %d proposals checked, worst relative error %.2g\n", st.checked, st.worst);
 }
 
-TEST(DetailedBalance, DeltaPathsReversible) {
+TEST(DetailedBalance, DeltaPaths) {
     for (auto fn : {glass_point_scene, glass_box_scene}) {
         auto scene = load(fn(32, 32));
         const auto pool = path_pool(*scene, 3000, 7, 6);
+        const Vec2i size = scene->sensor().film().size();
+        const double r2 = std::sqrt(0.05 * size.x * size.y / M_PI), pixel = 45 * M_PI / 180 / size.x;
+        const LogRadius angle{0.1 * pixel, r2 * pixel};
         for (const char *name : {"bidirectional", "lens", "caustic", "multichain"}) {
             auto mut = make_mutator(name, *scene, {});
-            const BalanceStats st = run(*scene, pool, *mut, 300, 13, nullptr);
-            std::printf("%s: %d proposals, %d reversible\n", name, st.proposals, st.reversible);
+            std::function<double(const Path &, const Path &, const MutationRecord &)> q;
+            const std::string nm = name;
+            if (nm == "bidirectional")
+                q = [&](const Path &a, const Path &b, const MutationRecord &r) {
+                    return bidir_Q(*scene, a, b, r.l, r.m, MutatorSettings{});
+                };
+            else if (nm == "lens")
+                q = [&](const Path &a, const Path &b, const MutationRecord &r) {
+                    return lens_T(*scene, a, b) / contribution_in(*scene, b, r.l + 1);
+                };
+            else if (nm == "caustic")
+                q = [&](const Path &a, const Path &b, const MutationRecord &r) {
+                    const int k = r.l;
+                    const double theta = angle_between(edge_direction(a.x[k], a.x[k + 1]),
+                                                       edge_direction(b.x[k], b.x[k + 1]));
+                    const Vec3 d = b.x[k + 1].p - b.x[k].p;
+                    const double conv =
+                        std::abs(dot(b.x[k + 1].n, normalize(d))) / squared_norm(d);
+                    return angle.pdf(theta) / (2 * M_PI * std::sin(theta)) * conv /
+                           contribution_in(*scene, b, b.n - 1);
+                };
+            else if (nm == "multichain")
+                q = [&](const Path &a, const Path &b, const MutationRecord &r) {
+                    std::vector<int> chain;
+                    int e = 0;
+                    if (!static_cast<const MultiChainPerturbation &>(*mut).structure(b, chain, e))
+                        return 0.0;
+                    double t = lens_T(*scene, a, b);
+                    for (int d : chain) {
+                        // The old direction carried into the new vertex's shading frame.
+                        const Vec3 w_old = normalize(a.x[d - 1].p - a.x[d].p);
+                        const Vec3 base = normalize(b.x[d].si.sh_frame.to_world(
+                            a.x[d].si.sh_frame.to_local(w_old)));
+                        const Vec3 dv = b.x[d - 1].p - b.x[d].p;
+                        const double theta = angle_between(base, normalize(dv));
+                        t *= angle.pdf(theta) / (2 * M_PI * std::sin(theta)) *
+                             std::abs(dot(b.x[d - 1].n, normalize(dv))) / squared_norm(dv);
+                    }
+                    return t / contribution_in(*scene, b, e);
+                };
+            const BalanceStats st = run(*scene, pool, *mut, 300, 13, nullptr, q);
+            std::printf("%s: %d proposals, %d reversible, %d Q ratios checked (worst %.2g)\n",
+                        name, st.proposals, st.reversible, st.checked, st.worst);
             if (std::string(name) != "multichain" || fn == glass_box_scene)
                 EXPECT_GT(st.proposals, 20) << name;
         }
