@@ -8,6 +8,8 @@
 
 #include "speculum/core/error.h"
 #include "speculum/integrator/integrator.h"
+#include "speculum/integrator/pssmlt/pssmlt.h"
+#include "speculum/sampler/pss_sampler.h"
 #include "speculum/scene/loader.h"
 #include "speculum/scene/scene.h"
 #include "support/agreement.h"
@@ -15,6 +17,7 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <map>
 
 using namespace speculum;
@@ -182,4 +185,113 @@ TEST(PSSMLT, ParameterErrors) {
     expect_error(R"(<integer name="rrDepth" value="0"/>)", "rrDepth");
     expect_error(R"(<boolean name="multiplexed" value="true"/><boolean name="bidirectional" value="false"/>)",
                  "multiplexed");
+}
+
+// --- The Metropolis step on a toy target with a known answer --------------------------------
+
+namespace {
+
+/// Hands out fixed values (the start state of a toy chain, replayed into a PSSSampler).
+class FixedSampler final : public Sampler {
+public:
+    explicit FixedSampler(std::vector<Float> v) : m_v(std::move(v)) {}
+    std::unique_ptr<Sampler> clone() const override { return std::make_unique<FixedSampler>(*this); }
+    void start(uint64_t, Vec2i, uint32_t) override { m_i = 0; }
+    Float next_1d() override { return m_v[m_i++ % m_v.size()]; }
+    Vec2 next_2d() override {
+        const Float a = next_1d();
+        return {a, next_1d()};
+    }
+    std::string to_string() const override { return "fixed"; }
+
+private:
+    std::vector<Float> m_v;
+    size_t m_i = 0;
+};
+
+/// A dim floor, a smooth ramp and a bright narrow band over the unit square.
+double toy_f(double x, double y) { return 0.05 + 4 * x * x * y + (x > 0.7 && x < 0.75 ? 6 : 0); }
+constexpr double ToyIntegral = 0.05 + 4.0 / 6 + 6 * 0.05;
+/// Exact integral of toy_f over [x0, x1] x [0, 1].
+double toy_integral(double x0, double x1) {
+    const double band = std::max(0.0, std::min(x1, 0.75) - std::max(x0, 0.7));
+    return 0.05 * (x1 - x0) + 4 * (x1 * x1 * x1 - x0 * x0 * x0) / 6 + 6 * band;
+}
+
+/// One chain on toy_f with the integrator's step weights: the integral of f over `bins` bins
+/// in x, normalised like pssmlt (the estimates sum to the known total).
+std::vector<double> toy_chain(bool kelemen, uint64_t seed, int steps, int bins) {
+    PCG32 rng(seed, 17);
+    PSSSampler s(&rng);
+    const double p_large = 0.3;
+    // Start state exactly proportional to f (rejection), replayed into the sampler.
+    double x, y;
+    do {
+        x = rng.next_double();
+        y = rng.next_double();
+    } while (rng.next_double() * 10.3 > toy_f(x, y));
+    FixedSampler start({x, y});
+    s.set_replay(&start);
+    Vec2 cur = s.next_2d();
+    s.set_replay(nullptr);
+    s.accept();
+    double Ic = toy_f(cur.x, cur.y), cumulative = 0;
+    std::vector<double> acc(bins);
+    auto bin = [&](const Vec2 &u) { return std::min(bins - 1, int(u.x * bins)); };
+    for (int i = 0; i < steps; ++i) {
+        const bool large = rng.next_double() < p_large;
+        s.set_large_step(large);
+        const Vec2 prop = s.next_2d();
+        const double I = toy_f(prop.x, prop.y);
+        const double a = std::min(1.0, I / Ic);
+        const StepWeights w = pssmlt_step_weights(a, Ic, I, ToyIntegral, p_large, large, kelemen);
+        cumulative += w.current;
+        // The record's value is f itself: a splat value / I * weight is the weight.
+        if (a == 1 || rng.next_double() < a) {
+            acc[bin(cur)] += cumulative;
+            cumulative = w.proposed;
+            cur = prop;
+            Ic = I;
+            s.accept();
+        } else {
+            acc[bin(prop)] += w.proposed;
+            s.reject();
+        }
+    }
+    acc[bin(cur)] += cumulative;
+    double sum = 0;
+    for (double v : acc) sum += v;
+    for (double &v : acc) v *= ToyIntegral / sum;
+    return acc;
+}
+
+void check_toy(bool kelemen) {
+    const int chains = 32, steps = 20000, bins = 20;
+    std::vector<double> mean(bins), m2(bins);
+    for (int c = 0; c < chains; ++c) {
+        const auto e = toy_chain(kelemen, 1000 + c, steps, bins);
+        for (int b = 0; b < bins; ++b) {
+            mean[b] += e[b] / chains;
+            m2[b] += e[b] * e[b] / chains;
+        }
+    }
+    const double alpha = 1 - std::pow(1 - 0.01, 1.0 / bins);
+    const double zmax = normal_quantile_two_sided(alpha) * 1.1; // t with 31 dof, roughly
+    double worst = 0;
+    for (int b = 0; b < bins; ++b) {
+        const double exact = toy_integral(double(b) / bins, double(b + 1) / bins);
+        const double se = std::sqrt(std::max(0.0, m2[b] - mean[b] * mean[b]) / (chains - 1));
+        const double z = std::abs(mean[b] - exact) / se;
+        worst = std::max(worst, z);
+        EXPECT_LT(z, zmax) << "bin " << b << ": " << mean[b] << " vs exact " << exact;
+    }
+    std::printf("toy target (%s weights): worst bin z %.2f (bound %.2f)\n",
+                kelemen ? "Kelemen" : "expected-value", worst, zmax);
+}
+
+} // namespace
+
+TEST(PSSMLT, StepWeightsAreUnbiasedOnToyTarget) {
+    check_toy(true);
+    check_toy(false);
 }

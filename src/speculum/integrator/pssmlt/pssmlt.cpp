@@ -75,6 +75,24 @@ std::string PSSMLTIntegrator::to_string() const {
                        s.multiplexed ? ", multiplexed" : "", s.two_stage ? ", twoStage" : "");
 }
 
+StepWeights pssmlt_step_weights(double a, double I_x, double I_y, double b, double p_large,
+                                bool large, bool kelemen) {
+    StepWeights w;
+    if (a > 0) {
+        if (kelemen) {
+            w.current = (1 - a) * I_x / (I_x / b + p_large);
+            w.proposed = (a + (large ? 1 : 0)) * I_y / (I_y / b + p_large);
+        } else {
+            w.current = 1 - a;
+            w.proposed = a;
+        }
+    } else {
+        w.current = kelemen ? I_x / (I_x / b + p_large) : 1;
+        w.proposed = 0;
+    }
+    return w;
+}
+
 namespace {
 
 /// Bootstrap samples per parallel work item (fixed, so the result does not depend on threads).
@@ -195,21 +213,8 @@ public:
                 a = 0;
                 ++mc.invalid;
             }
-            double wc, wp;
-            if (a > 0) {
-                if (kelemen) {
-                    // [Kelemen02, Sec. 5]: large steps are also importance samples of the
-                    // (normalised) target; the weights combine both estimators.
-                    wc = (1 - a) * Ic / (Ic / m_b + pl);
-                    wp = (a + (large ? 1 : 0)) * I / (I / m_b + pl);
-                } else {
-                    wc = 1 - a;
-                    wp = a;
-                }
-            } else {
-                wc = kelemen ? Ic / (Ic / m_b + pl) : 1;
-                wp = 0;
-            }
+            const StepWeights sw = pssmlt_step_weights(a, Ic, I, m_b, pl, large, kelemen);
+            const double wc = sw.current, wp = sw.proposed;
             const bool accept = a > 0 && (a == 1 || ch.rng.next_double() < a);
             ch.cumulative += wc;
             if (accept) {

@@ -70,6 +70,19 @@ struct PSSMLTSettings {
     static PSSMLTSettings from_properties(const Properties &props);
 };
 
+/// Splat weights of one Metropolis step from state x (target I_x) to the proposal y (target
+/// I_y), accepted with probability a: Kelemen's weights [Kelemen02, Sec. 5] combine the chain
+/// (density I / b) with the large steps as uniform samples (probability p_large) by the balance
+/// heuristic — current (1 - a) I_x / (I_x / b + p_large), proposal (a + [large]) I_y /
+/// (I_y / b + p_large); a = 0 gives the current I_x / (I_x / b + p_large) and the proposal 0.
+/// Otherwise Veach's expected values 1 - a and a [Veach97, Sec. 11.5]. Splats are
+/// value / I * weight.
+struct StepWeights {
+    double current = 0, proposed = 0;
+};
+StepWeights pssmlt_step_weights(double a, double I_x, double I_y, double b, double p_large,
+                                bool large, bool kelemen);
+
 class PSSMLTIntegrator final : public Integrator {
 public:
     explicit PSSMLTIntegrator(const PSSMLTSettings &s) : m_settings(s) {}
