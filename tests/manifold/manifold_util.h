@@ -1,8 +1,10 @@
 #pragma once
 // Shared helpers of the manifold tests: small scenes from XML strings, hits, chains.
 
+#include "speculum/bsdf/bsdf.h"
 #include "speculum/core/rng.h"
 #include "speculum/manifold/constraint.h"
+#include "speculum/manifold/walk.h"
 #include "speculum/scene/loader.h"
 #include "speculum/scene/scene.h"
 
@@ -89,6 +91,53 @@ inline Vec3 random_dir(PCG32 &rng) {
     const Float z = 2 * rng.next_double() - 1, phi = 2 * M_PI * rng.next_double();
     const Float r = std::sqrt(std::max(0.0, 1 - z * z));
     return {r * std::cos(phi), r * std::sin(phi), z};
+}
+
+/// Traces a specular chain from `o` in direction `d`: at each hit, 'R' reflects and 'T' refracts
+/// about the shading normal (eta from the BSDF); the last ray is intersected with the plane
+/// (plane_p, plane_n). Returns the hits and the endpoint; false on a miss, total internal
+/// reflection or a ray parallel to / away from the plane.
+inline bool trace_specular(const Scene &scene, const Vec3 &o, const Vec3 &d, const std::string &types,
+                           const Vec3 &plane_p, const Vec3 &plane_n,
+                           std::vector<SurfaceInteraction> &hits, Vec3 &end) {
+    hits.clear();
+    Ray ray(o, normalize(d));
+    for (char c : types) {
+        SurfaceInteraction si;
+        if (!intersect_precise(scene, ray, si)) return false;
+        const Vec3 wi = -ray.d, n = si.sh_frame.n;
+        Vec3 wo;
+        if (c == 'R') {
+            wo = reflect(wi, n);
+        } else {
+            const Float eta = si.bsdf()->eta();
+            if (!refract(wi, n, dot(wi, si.n_g) >= 0 ? eta : 1 / eta, wo)) return false;
+        }
+        hits.push_back(si);
+        wo = normalize(wo);
+        ray = Ray(si.p, wo, 2 * si.offset_eps / std::max(std::abs(dot(wo, si.n_g)), 1e-2));
+    }
+    const Float dp = dot(ray.d, plane_n);
+    if (std::abs(dp) < 1e-12) return false;
+    const Float t = dot(plane_p - ray.o, plane_n) / dp;
+    if (!(t > 0)) return false;
+    end = ray.o + ray.d * t;
+    return true;
+}
+
+/// A classified chain with stored offsets from a pinned vertex, traced hits and an endpoint.
+inline bool make_chain(const ManifoldVertex &first, const std::vector<SurfaceInteraction> &hits,
+                       const Vec3 &end, const Vec3 &end_n, ManifoldChain &chain) {
+    chain = {first};
+    for (const SurfaceInteraction &si : hits) {
+        ManifoldVertex v;
+        if (!surface_vertex(si, v)) return false;
+        chain.push_back(v);
+    }
+    chain.push_back(movable(end, end_n));
+    if (!classify(chain)) return false;
+    store_offsets(chain);
+    return true;
 }
 
 } // namespace speculum::manifold::test

@@ -1,5 +1,6 @@
 #include "speculum/manifold/walk.h"
 
+#include "speculum/geometry/mesh.h"
 #include "speculum/scene/scene.h"
 
 #include <cmath>
@@ -43,6 +44,33 @@ Float max_abs_coord(const Vec3 &p) {
 
 } // namespace
 
+bool intersect_precise(const Scene &scene, const Ray &ray, SurfaceInteraction &si) {
+    PreliminaryHit hit;
+    if (!scene.intersect_preliminary(ray, hit)) return false;
+    const Shape *shape = scene.shapes()[hit.shape_index].get();
+    if (auto *mesh = dynamic_cast<const TriangleMesh *>(shape)) {
+        // Moller-Trumbore in double on the same triangle
+        const uint32_t *idx = &mesh->data().indices[3 * size_t(hit.prim_index)];
+        const Vec3 p0 = mesh->vertex(idx[0]);
+        const Vec3 e1 = mesh->vertex(idx[1]) - p0, e2 = mesh->vertex(idx[2]) - p0;
+        const Vec3 pv = cross(ray.d, e2);
+        const Float det = dot(e1, pv);
+        if (std::abs(det) > 0) {
+            const Float inv = 1 / det;
+            const Vec3 tv = ray.o - p0;
+            const Float b1 = dot(tv, pv) * inv;
+            const Vec3 qv = cross(tv, e1);
+            const Float b2 = dot(ray.d, qv) * inv, t = dot(e2, qv) * inv;
+            if (std::isfinite(t) && t > 0 && std::abs(t - hit.t) <= 1e-3 * (1 + hit.t)) {
+                hit.t = t;
+                hit.uv = Vec2(b1, b2);
+            }
+        }
+    }
+    scene.compute_interaction(ray, hit, si);
+    return true;
+}
+
 ManifoldWalk::ManifoldWalk(const Scene &scene, WalkOptions options)
     : m_scene(scene), m_options(options) {
     const Bounds3 &b = scene.bounds();
@@ -71,16 +99,13 @@ bool ManifoldWalk::project(const ManifoldChain &chain, const std::vector<Mat2> &
         dir = dir / len;
     }
     out[0].p = p0;
-    Ray ray(v0.type == VertexType::PinnedPosition && squared_norm(v0.n) > 0
-                ? offset_point(p0, v0.n, v0.offset_eps, dir)
-                : p0,
-            dir);
+    Ray ray(p0, dir, 2 * v0.offset_eps / std::max(std::abs(dot(dir, v0.n)), Float(1e-2)));
 
     for (size_t i = 1; i < n; ++i) {
         const ManifoldVertex &old = chain[i];
         // Trace to the next surface; it must be the same shape
         SurfaceInteraction si;
-        if (!m_scene.intersect(ray, si)) {
+        if (!intersect_precise(m_scene, ray, si)) {
             ++m_stats.proj_miss;
             return false;
         }
@@ -124,7 +149,9 @@ bool ManifoldWalk::project(const ManifoldChain &chain, const std::vector<Mat2> &
         wo = normalize(wo);
         v.offset_eps = si.offset_eps;
         out[i] = v;
-        ray = si.spawn_ray(wo);
+        // Leave from the exact hit point (an origin offset along n_g would shift the rest of the
+        // chain off the constraint); tmin skips the self-intersection instead
+        ray = Ray(si.p, wo, 2 * si.offset_eps / std::max(std::abs(dot(wo, si.n_g)), Float(1e-2)));
     }
 
     // Endpoint: intersect the ray with the endpoint's plane
@@ -140,6 +167,10 @@ bool ManifoldWalk::project(const ManifoldChain &chain, const std::vector<Mat2> &
     }
     out[n].p = ray.o + ray.d * t;
     return true;
+}
+
+Float ManifoldWalk::tolerance(const Vec3 &target) const {
+    return m_options.epsilon * std::max(m_scale, max_abs_coord(target));
 }
 
 WalkStatus ManifoldWalk::move(ManifoldChain &chain, const Vec3 &target, const Vec3 &target_n) {
@@ -161,7 +192,7 @@ WalkStatus ManifoldWalk::move(ManifoldChain &chain, const Vec3 &target, const Ve
     ManifoldVertex &last = chain[n];
     last.n = target_n;
     coordinate_system(target_n, last.dpdu, last.dpdv);
-    const Float tol = m_options.epsilon * std::max(m_scale, max_abs_coord(target));
+    const Float tol = tolerance(target);
 
     Float beta = 1;
     std::vector<Mat2> Tp;

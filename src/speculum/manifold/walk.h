@@ -97,6 +97,8 @@ public:
 
     /// Length scale of the convergence test (largest absolute scene coordinate, >= 1e-3).
     Float scale() const { return m_scale; }
+    /// Convergence distance for a target: epsilon * max(scale, largest |coordinate| of target).
+    Float tolerance(const Vec3 &target) const;
     int last_iterations() const { return m_iterations; }
     const WalkStats &stats() const { return m_stats; }
     WalkStats &stats() { return m_stats; }
@@ -109,6 +111,11 @@ private:
     int m_iterations = 0;
     WalkStats m_stats;
 };
+
+/// Scene::intersect with triangle hits re-intersected in double precision against the hit
+/// triangle (Moller-Trumbore on the mesh's vertices); Embree's single-precision t and
+/// barycentrics would otherwise limit walks on meshes to ~1e-6 relative accuracy.
+bool intersect_precise(const Scene &scene, const Ray &ray, SurfaceInteraction &si);
 
 /// Largest |c_i| over the interior constraints and a pinned-direction row (offsets included).
 Float max_constraint(const ManifoldChain &chain);
