@@ -133,20 +133,20 @@ TEST(LongAgreement, DirectionalLight) {
 // The bdpt options change the strategies, not the answer.
 TEST(Agreement, BDPTWithoutLightImage) {
     const RegionStats p = render_stats(cornell_scene, "path", 5, 8, 16, 32, 32, 8011);
-    const RegionStats b = render_stats_xml(
-        cornell_scene,
-        R"(<integrator type="bdpt"><integer name="maxDepth" value="5"/>)"
-        R"(<boolean name="lightImage" value="false"/></integrator>)",
-        4, 16, 32, 32, 8023);
+    const RegionStats b =
+        render_stats_xml(cornell_scene,
+                         R"(<integrator type="bdpt"><integer name="maxDepth" value="5"/>)"
+                         R"(<boolean name="lightImage" value="false"/></integrator>)",
+                         4, 16, 32, 32, 8023);
     expect_agree(p, b, 16, "path vs bdpt without light image");
 }
 TEST(Agreement, BDPTWithoutSampleDirect) {
     const RegionStats p = render_stats(point_light_scene, "path", 5, 8, 16, 32, 32, 9011);
-    const RegionStats b = render_stats_xml(
-        point_light_scene,
-        R"(<integrator type="bdpt"><integer name="maxDepth" value="5"/>)"
-        R"(<boolean name="sampleDirect" value="false"/></integrator>)",
-        4, 16, 32, 32, 9023);
+    const RegionStats b =
+        render_stats_xml(point_light_scene,
+                         R"(<integrator type="bdpt"><integer name="maxDepth" value="5"/>)"
+                         R"(<boolean name="sampleDirect" value="false"/></integrator>)",
+                         4, 16, 32, 32, 9023);
     expect_agree(p, b, 16, "path vs bdpt without direct sampling");
 }
 

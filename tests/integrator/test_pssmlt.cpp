@@ -183,8 +183,9 @@ TEST(PSSMLT, ParameterErrors) {
     expect_error(R"(<integer name="directSamples" value="-2"/>)", "directSamples");
     expect_error(R"(<float name="mutationSizeHigh" value="0.0001"/>)", "mutationSizeHigh");
     expect_error(R"(<integer name="rrDepth" value="0"/>)", "rrDepth");
-    expect_error(R"(<boolean name="multiplexed" value="true"/><boolean name="bidirectional" value="false"/>)",
-                 "multiplexed");
+    expect_error(
+        R"(<boolean name="multiplexed" value="true"/><boolean name="bidirectional" value="false"/>)",
+        "multiplexed");
 }
 
 // --- The Metropolis step on a toy target with a known answer --------------------------------
@@ -195,7 +196,9 @@ namespace {
 class FixedSampler final : public Sampler {
 public:
     explicit FixedSampler(std::vector<Float> v) : m_v(std::move(v)) {}
-    std::unique_ptr<Sampler> clone() const override { return std::make_unique<FixedSampler>(*this); }
+    std::unique_ptr<Sampler> clone() const override {
+        return std::make_unique<FixedSampler>(*this);
+    }
     void start(uint64_t, Vec2i, uint32_t) override { m_i = 0; }
     Float next_1d() override { return m_v[m_i++ % m_v.size()]; }
     Vec2 next_2d() override {
@@ -210,7 +213,9 @@ private:
 };
 
 /// A dim floor, a smooth ramp and a bright narrow band over the unit square.
-double toy_f(double x, double y) { return 0.05 + 4 * x * x * y + (x > 0.7 && x < 0.75 ? 6 : 0); }
+double toy_f(double x, double y) {
+    return 0.05 + 4 * x * x * y + (x > 0.7 && x < 0.75 ? 6 : 0);
+}
 constexpr double ToyIntegral = 0.05 + 4.0 / 6 + 6 * 0.05;
 /// Exact integral of toy_f over [x0, x1] x [0, 1].
 double toy_integral(double x0, double x1) {

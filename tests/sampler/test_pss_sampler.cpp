@@ -145,8 +145,8 @@ TEST(PSSSampler, RejectRestoresExactValues) {
             }
         }
     }
-    std::printf("%d rejects, %d restored coordinates checked (%d had changed)\n", rejected,
-                checked, changed);
+    std::printf("%d rejects, %d restored coordinates checked (%d had changed)\n", rejected, checked,
+                changed);
     EXPECT_GT(rejected, 5000);
     EXPECT_GT(checked, 5000);
     EXPECT_GT(changed, checked / 2);

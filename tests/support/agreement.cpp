@@ -20,8 +20,7 @@ namespace speculum::test {
 // --- Scenes -----------------------------------------------------------------------------------
 
 std::string header(const std::string &integrator, int w, int h, const std::string &sensor_extra,
-                   const std::string &sensor_type,
-                   const std::string &origin,
+                   const std::string &sensor_type, const std::string &origin,
                    const std::string &target) {
     return fmt::format(R"(<scene version="0.6.0">
   {0}
@@ -177,15 +176,19 @@ std::string outdoor_scene(const std::string &integ, int w, int h, const std::str
     <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.5, 0.3"/></bsdf></shape>
   <shape type="sphere"><point name="center" x="-0.8" y="-0.8" z="-0.5"/><float name="radius" value="0.2"/>
     <bsdf type="roughplastic"><float name="alpha" value="0.15"/><rgb name="diffuseReflectance" value="0.2, 0.3, 0.6"/></bsdf></shape>
-)" + std::string(smooth ? R"(
+)" +
+           std::string(smooth ? R"(
   <shape type="sphere"><point name="center" x="0.75" y="-0.7" z="-0.6"/><float name="radius" value="0.3"/>
     <bsdf type="plastic"><boolean name="nonlinear" value="true"/><rgb name="diffuseReflectance" value="0.9, 0.9, 0.9"/></bsdf></shape>
-)" : "") + emitter + "\n</scene>";
+)"
+                              : "") +
+           emitter + "\n</scene>";
 }
 
 std::string constant_scene(const std::string &integ, int w, int h) {
-    return outdoor_scene(integ, w, h,
-                         R"(<emitter type="constant"><rgb name="radiance" value="1.5, 1.2, 1"/></emitter>)");
+    return outdoor_scene(
+        integ, w, h,
+        R"(<emitter type="constant"><rgb name="radiance" value="1.5, 1.2, 1"/></emitter>)");
 }
 
 /// A 16x8 latitude-longitude map with a bright patch and a coloured gradient, written once.
@@ -211,12 +214,12 @@ std::string envmap_scene(const std::string &integ, int w, int h) {
 }
 
 std::string directional_scene(const std::string &integ, int w, int h) {
-    return outdoor_scene(integ, w, h,
-                         R"(<emitter type="directional"><vector name="direction" x="0.4" y="-1" z="0.5"/>
+    return outdoor_scene(
+        integ, w, h,
+        R"(<emitter type="directional"><vector name="direction" x="0.4" y="-1" z="0.5"/>
     <rgb name="irradiance" value="3, 3, 2.5"/></emitter>)",
-                         false);
+        false);
 }
-
 
 std::string integrator_block(const std::string &type, int max_depth) {
     return fmt::format(
@@ -225,7 +228,6 @@ std::string integrator_block(const std::string &type, int max_depth) {
 }
 
 // --- Statistics -------------------------------------------------------------------------------
-
 
 RegionStats render_stats(SceneFn scene_fn, const std::string &type, int max_depth, int spp, int K,
                          int w, int h, uint64_t seed0, uint64_t *invalid) {

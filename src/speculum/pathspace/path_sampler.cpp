@@ -97,9 +97,9 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
             if (m_settings.exclude_direct && edges <= 2) continue;
             if (uni && (s > 1 || t < 2)) continue;
             const bool stop = s == stop_s && t == stop_t;
-            Connection c = connect(m_scene, conn_sampler, ws.light, s, ws.camera, t,
-                                   m_settings.sample_direct, opts, uni ? ws.mis.data() : nullptr,
-                                   stop ? ws.full.data() : nullptr);
+            Connection c =
+                connect(m_scene, conn_sampler, ws.light, s, ws.camera, t, m_settings.sample_direct,
+                        opts, uni ? ws.mis.data() : nullptr, stop ? ws.full.data() : nullptr);
             if (uni && c.valid) c.weight = unidirectional_weight(ws.mis.data(), s + t, s, opts);
             if (stop) {
                 const bool ok = c.valid && c.weight > 0 && !c.value.is_black() &&

@@ -14,9 +14,13 @@ PSSSampler::PSSSampler(PCG32 *rng, double s1, double s2)
     m_sample_count = 1;
 }
 
-std::unique_ptr<Sampler> PSSSampler::clone() const { return std::make_unique<PSSSampler>(*this); }
+std::unique_ptr<Sampler> PSSSampler::clone() const {
+    return std::make_unique<PSSSampler>(*this);
+}
 
-void PSSSampler::start(uint64_t, Vec2i, uint32_t) { reset(); }
+void PSSSampler::start(uint64_t, Vec2i, uint32_t) {
+    reset();
+}
 
 void PSSSampler::reset() {
     m_u.clear();
@@ -74,7 +78,9 @@ Float PSSSampler::primary(size_t i) {
     return c.value;
 }
 
-Float PSSSampler::next_1d() { return primary(m_index++); }
+Float PSSSampler::next_1d() {
+    return primary(m_index++);
+}
 
 Vec2 PSSSampler::next_2d() {
     const Float a = primary(m_index++);

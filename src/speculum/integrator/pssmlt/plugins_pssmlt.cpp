@@ -1,4 +1,5 @@
-// Markov chain integrators in primary sample space: pssmlt (Kelemen et al. 2002; multiplexed, Hachisuka et al. 2014).
+// Markov chain integrators in primary sample space: pssmlt (Kelemen et al. 2002; multiplexed,
+// Hachisuka et al. 2014).
 
 #include "speculum/integrator/pssmlt/pssmlt.h"
 #include "speculum/scene/plugins.h"

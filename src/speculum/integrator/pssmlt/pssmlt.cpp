@@ -62,7 +62,8 @@ PSSMLTSettings PSSMLTSettings::from_properties(const Properties &props) {
         props.raise("multiplexed", "needs the bidirectional path sampler (bidirectional = true)");
     if (s.multiplexed && s.max_depth > 0 && s.direct_samples >= 0 && s.max_depth <= 2)
         log_warn("{}: pssmlt with maxDepth {} and directSamples >= 0 leaves nothing to the "
-                 "Markov chains", props.location_of("maxDepth").str(), s.max_depth);
+                 "Markov chains",
+                 props.location_of("maxDepth").str(), s.max_depth);
     return s;
 }
 
@@ -70,9 +71,10 @@ std::string PSSMLTIntegrator::to_string() const {
     const PSSMLTSettings &s = m_settings;
     return fmt::format("pssmlt (maxDepth {}, rrDepth {}, {}, pLarge {}, luminanceSamples {}, "
                        "directSamples {}{}{})",
-                       s.max_depth, s.rr_depth, s.bidirectional ? "bidirectional" : "unidirectional",
-                       s.p_large, s.luminance_samples, s.direct_samples,
-                       s.multiplexed ? ", multiplexed" : "", s.two_stage ? ", twoStage" : "");
+                       s.max_depth, s.rr_depth,
+                       s.bidirectional ? "bidirectional" : "unidirectional", s.p_large,
+                       s.luminance_samples, s.direct_samples, s.multiplexed ? ", multiplexed" : "",
+                       s.two_stage ? ", twoStage" : "");
 }
 
 StepWeights pssmlt_step_weights(double a, double I_x, double I_y, double b, double p_large,
@@ -141,8 +143,8 @@ public:
         StrategyOptions opts;
         opts.light_image = m_settings.light_image;
         opts.sample_direct = m_settings.sample_direct;
-        const Connection c = connect(m_scene, conn, ws.light, s, ws.camera, t,
-                                     m_settings.sample_direct, opts);
+        const Connection c =
+            connect(m_scene, conn, ws.light, s, ws.camera, t, m_settings.sample_direct, opts);
         if (!c.valid || !(c.weight > 0)) return 0;
         const Spectrum v = c.value * (c.weight * strategies);
         if (v.is_black()) return 0;
@@ -404,14 +406,14 @@ StageResult run_stage(const Scene &scene, const PSSMLTSettings &s, const RenderO
     const bool unlimited = opts.time_limit > 0 && opts.spp == 0;
     work.steps_per_chain = unlimited ? 0 : std::max<uint64_t>(1, total_mutations / chains);
 
-    PSSMLTChains mc(ev, s, select_seeds(boot, chains, mix_bits(seed ^ 0x5eedULL)), seed,
-                    out.b, imp);
+    PSSMLTChains mc(ev, s, select_seeds(boot, chains, mix_bits(seed ^ 0x5eedULL)), seed, out.b,
+                    imp);
     RenderOptions chain_opts = opts;
     if (opts.time_limit > 0) // the bootstrap's time counts against the budget
         chain_opts.time_limit = std::max(
-            1e-3, opts.time_limit - std::chrono::duration<double>(
-                                        std::chrono::steady_clock::now() - start)
-                                        .count());
+            1e-3,
+            opts.time_limit -
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
     out.mr = run_markov_chains(scene, chain_opts, work, mc);
     out.stats = mc.stats();
     out.chains = chains;
@@ -499,7 +501,8 @@ RenderResult PSSMLTIntegrator::render(const Scene &scene, const RenderOptions &o
 
     RenderResult result;
     Image direct;
-    if (separate_direct && s.direct_samples > 0) direct = render_direct(scene, s.direct_samples, opts);
+    if (separate_direct && s.direct_samples > 0)
+        direct = render_direct(scene, s.direct_samples, opts);
 
     ImportanceMap imp;
     if (s.two_stage) imp = first_stage(scene, s, opts, total, separate_direct);
