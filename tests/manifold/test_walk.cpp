@@ -378,3 +378,72 @@ TEST(ManifoldWalk, RefractionChainsNeverAcceptReflectionSolutions) {
     EXPECT_GT(rejected_tir, 0u);
     EXPECT_GT(rejected_type, 0u);
 }
+
+// Proves: walks along longer chains (two glass spheres in a row: 4 refractions; glass sphere then
+// a tilted planar mirror: T T R; a pinned-direction beam through a glass sphere) reach targets
+// whose solutions are known (endpoints of traced rays from nearby start directions) and land on
+// those solutions, with all constraints ~ 0.
+TEST(ManifoldWalk, LongerChainsReachTracedSolutions) {
+    struct Case {
+        const char *label;
+        std::string xml;
+        Vec3 x1, aim;
+        std::string types;
+        Vec3 plane_p, plane_n;
+        Float spread;
+        bool pinned_dir;
+    };
+    const std::string sphere = R"(<shape type="sphere"><float name="radius" value="1"/>)" + glass() + "</shape>";
+    const Case cases[] = {
+        {"two glass spheres (TTTT)",
+         sphere + R"(<shape type="sphere"><point name="center" x="0" y="0" z="-4"/><float name="radius" value="1"/>)" + glass() + "</shape>",
+         Vec3(0.1, 0.05, 4), Vec3(0.05, 0.1, 0), "TTTT", Vec3(0, 0, -6), Vec3(0, 0, 1), 0.08, false},
+        {"glass sphere + tilted mirror (TTR)",
+         sphere + R"(<shape type="rectangle"><transform name="toWorld"><scale x="3" y="3"/><rotate y="1" angle="30"/><translate z="-2.5"/></transform>)" + mirror() + "</shape>",
+         Vec3(0.2, 0.1, 3), Vec3(0.1, 0.15, 0), "TTR", Vec3(3, 0, 0), Vec3(-1, 0, 0), 0.3, false},
+        {"pinned direction through glass sphere (TT)", sphere, Vec3(0.1, 0.2, 3), Vec3(0, 0, -1), "TT",
+         Vec3(0, 0, -1.2), Vec3(0, 0, 1), 0.3, true},
+    };
+    PCG32 rng(77, 1);
+    for (const Case &cs : cases) {
+        auto scene = make_scene(cs.xml);
+        std::vector<SurfaceInteraction> hits;
+        Vec3 end;
+        const Vec3 d0 = cs.pinned_dir ? cs.aim : cs.aim - cs.x1;
+        ASSERT_TRUE(trace_specular(*scene, cs.x1, d0, cs.types, cs.plane_p, cs.plane_n, hits, end)) << cs.label;
+        ManifoldChain chain;
+        ASSERT_TRUE(make_chain(cs.pinned_dir ? pinned_direction(cs.x1, normalize(d0)) : pinned_position(cs.x1), hits,
+                               end, cs.plane_n, chain));
+        ManifoldWalk walk(*scene);
+        const int N = 200;
+        int ok = 0, traced = 0;
+        Float worst_sol = 0, worst_c = 0;
+        for (int k = 0; k < N; ++k) {
+            // A nearby traced path gives a target with a known solution
+            const Float r = cs.spread * std::sqrt(rng.next_double()), phi = 2 * Pi * rng.next_double();
+            Vec3 s, t;
+            coordinate_system(normalize(d0), s, t);
+            const Vec3 off = (s * std::cos(phi) + t * std::sin(phi)) * r;
+            std::vector<SurfaceInteraction> th;
+            Vec3 target;
+            const bool hit_ok = cs.pinned_dir
+                ? trace_specular(*scene, cs.x1 + off, d0, cs.types, cs.plane_p, cs.plane_n, th, target)
+                : trace_specular(*scene, cs.x1, normalize(cs.aim + off - cs.x1), cs.types, cs.plane_p, cs.plane_n, th, target);
+            if (!hit_ok) continue;
+            ++traced;
+            ManifoldChain c = chain;
+            if (walk.move(c, target, cs.plane_n) != WalkStatus::Success) continue;
+            ++ok;
+            EXPECT_LT(norm(c.back().p - target), walk.tolerance(target));
+            for (size_t i = 0; i < th.size(); ++i) worst_sol = std::max(worst_sol, norm(c[i + 1].p - th[i].p));
+            worst_c = std::max(worst_c, max_constraint(c));
+        }
+        std::printf("[longer chains] %-44s %d/%d traced targets reached, worst |x - traced| %.2e, worst |c| %.2e, "
+                    "mean iterations %.2f\n",
+                    cs.label, ok, traced, worst_sol, worst_c, walk.stats().mean_iterations());
+        EXPECT_GT(traced, N * 9 / 10) << cs.label;
+        EXPECT_GE(ok, traced * 95 / 100) << cs.label;
+        EXPECT_LT(worst_c, 1e-9) << cs.label;
+        EXPECT_LT(worst_sol, 1e-3) << cs.label;
+    }
+}
