@@ -208,10 +208,11 @@ void check_paths(SceneFn fn, int max_depth, int samples) {
                     }
                     const double tol = 1e-3 + 100 * max_eps / min_len;
                     for (int k = 0; k < n; ++k) {
-                        if (k < n - 1)
+                        if (k < n - 1) {
                             ASSERT_LT(rel(x[k].pdf_light, fresh[k].pdf_light), tol)
                                 << "pdf_light x" << k << " s " << s << " t " << t << " min edge "
                                 << min_len;
+                        }
                         ASSERT_LT(rel(x[k].pdf_camera, fresh[k].pdf_camera), tol)
                             << "pdf_camera x" << k << " s " << s << " t " << t << " min edge "
                             << min_len;
