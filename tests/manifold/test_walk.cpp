@@ -447,3 +447,57 @@ TEST(ManifoldWalk, LongerChainsReachTracedSolutions) {
         EXPECT_LT(worst_sol, 1e-3) << cs.label;
     }
 }
+
+// Proves: offset manifolds (glossy vertices treated as specular, Sec. 1.7): a chain traced about
+// tilted microfacet normals stores those normals as offsets; walks keep every vertex's local half
+// vector equal to its stored offset (the path slides along the offset manifold), so c_i - o_i
+// stays ~ 0, and the offsets are never resampled.
+TEST(ManifoldWalk, OffsetManifoldKeepsHalfVectors) {
+    auto scene = make_scene(R"(<shape type="sphere"><float name="radius" value="1"/>)" + glass() + "</shape>");
+    const Vec3 x1(0.2, 0.1, 3), n_end(0, 0, 1);
+    const Vec3 m_local[2] = {normalize(Vec3(0.06, -0.03, 1)), normalize(Vec3(-0.02, 0.05, 1))};
+    // Trace about the tilted normals
+    std::vector<SurfaceInteraction> hits;
+    Ray ray(x1, normalize(Vec3(0.1, 0.25, 0) - x1));
+    for (int k = 0; k < 2; ++k) {
+        SurfaceInteraction si;
+        ASSERT_TRUE(intersect_precise(*scene, ray, si));
+        const Frame f = Frame::from_normal_and_tangent(si.sh_frame.n, si.dpdu);
+        Vec3 m = f.to_world(m_local[k]), wo;
+        const Vec3 wi = -ray.d;
+        ASSERT_TRUE(refract(wi, m, dot(wi, si.n_g) >= 0 ? 1.5 : 1 / 1.5, wo));
+        hits.push_back(si);
+        ray = Ray(si.p, normalize(wo), 1e-6);
+    }
+    const Float t = (-1.3 - ray.o.z) / ray.d.z;
+    ManifoldChain chain;
+    ASSERT_TRUE(make_chain(pinned_position(x1), hits, ray.o + ray.d * t, n_end, chain));
+    for (int k = 0; k < 2; ++k) {
+        chain[k + 1].degenerate = false;
+        EXPECT_LT(norm(chain[k + 1].m - m_local[k]), 1e-12);
+        EXPECT_GT(std::max(std::abs(chain[k + 1].o.x), std::abs(chain[k + 1].o.y)), 0.01);
+    }
+    ManifoldWalk walk(*scene);
+    PCG32 rng(5, 5);
+    int ok = 0;
+    Float worst_c = 0, worst_m = 0;
+    for (int k = 0; k < 100; ++k) {
+        const Float r = 0.05 * std::sqrt(rng.next_double()), phi = 2 * Pi * rng.next_double();
+        ManifoldChain c = chain;
+        if (walk.move(c, chain.back().p + Vec3(r * std::cos(phi), r * std::sin(phi), 0), n_end) != WalkStatus::Success)
+            continue;
+        ++ok;
+        worst_c = std::max(worst_c, max_constraint(c));
+        for (int j = 1; j <= 2; ++j) {
+            const Frame f = Frame::from_normal_and_tangent(c[j].n, c[j].dpdu);
+            Vec3 h = f.to_local(half_vector(c, j));
+            if (h.z < 0) h = -h;
+            worst_m = std::max(worst_m, norm(h - chain[j].m));
+            EXPECT_EQ(c[j].m, chain[j].m);
+        }
+    }
+    std::printf("[offset manifold] %d/100 walks, worst |c - o| %.2e, worst |h_local - m| %.2e\n", ok, worst_c, worst_m);
+    EXPECT_GE(ok, 95);
+    EXPECT_LT(worst_c, 1e-9);
+    EXPECT_LT(worst_m, 1e-9);
+}
