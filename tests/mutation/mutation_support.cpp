@@ -24,7 +24,9 @@ std::string empty_box_scene(int w, int h) {
     return hdr(w, h) + box_walls() + area_light(0.35, 12) + "</scene>";
 }
 
-std::string diffuse_box_scene(int w, int h) { return cornell_scene(R"(<integrator type="bdpt"/>)", w, h); }
+std::string diffuse_box_scene(int w, int h) {
+    return cornell_scene(R"(<integrator type="bdpt"/>)", w, h);
+}
 
 std::string glass_point_scene(int w, int h) {
     return hdr(w, h, "0, 1.2, -3.2", "0, -0.5, 0") + R"(
@@ -43,7 +45,9 @@ std::string glass_box_scene(int w, int h) {
 </scene>)";
 }
 
-std::unique_ptr<Scene> load(const std::string &xml) { return load_scene_string(xml, "mutation.xml"); }
+std::unique_ptr<Scene> load(const std::string &xml) {
+    return load_scene_string(xml, "mutation.xml");
+}
 
 std::vector<PooledPath> path_pool(const Scene &scene, int samples, int max_depth, uint64_t seed) {
     std::vector<PooledPath> pool;
@@ -64,8 +68,8 @@ std::vector<PooledPath> path_pool(const Scene &scene, int samples, int max_depth
         for (int t = 1; t <= nc; ++t)
             for (int s = 0; s <= nl; ++s) {
                 if (s + t < 2 || s + t > max_v) continue;
-                const Connection c = connect(scene, rng, light, s, camera, t, false, opts, nullptr,
-                                             full.data());
+                const Connection c =
+                    connect(scene, rng, light, s, camera, t, false, opts, nullptr, full.data());
                 if (!c.valid || c.value.is_black()) continue;
                 PooledPath p;
                 if (!p.path.assign(scene, full.data(), s + t)) continue;

@@ -88,7 +88,8 @@ double lens_T(const Scene &scene, const Path &x, const Path &y) {
 /// f_k(y) = C_k(y) p_k(y) with p_k recomputed here (C_k is checked against BDPT in test_path).
 double contribution_in(const Scene &scene, const Path &y, int k) {
     double p = 1;
-    for (int i = 0; i < y.n; ++i) p *= i < k ? light_density(scene, y, i) : camera_density(scene, y, i);
+    for (int i = 0; i < y.n; ++i)
+        p *= i < k ? light_density(scene, y, i) : camera_density(scene, y, i);
     return (y.strategy_contribution(scene, k) * p).luminance();
 }
 
@@ -115,7 +116,9 @@ double bidir_Q(const Scene &scene, const Path &x, const Path &y, int l, int m,
     return veach_deletion(n, l, kd) * veach_addition(n, kd, ka, s) * sum / (hi - lo + 1);
 }
 
-bool same_bits(const Vec3 &a, const Vec3 &b) { return std::memcmp(&a, &b, sizeof(Vec3)) == 0; }
+bool same_bits(const Vec3 &a, const Vec3 &b) {
+    return std::memcmp(&a, &b, sizeof(Vec3)) == 0;
+}
 
 struct BalanceStats {
     int proposals = 0, checked = 0, reversible = 0;
@@ -124,11 +127,11 @@ struct BalanceStats {
 
 /// Proposes from random pool states; checks kept vertices, caches, reversibility, and (without
 /// delta vertices, when `T` is given) the Q ratio.
-BalanceStats run(const Scene &scene, const std::vector<PooledPath> &pool, Mutator &mut, int want,
-                 uint64_t seed,
-                 const std::function<double(const Path &, const Path &, const MutationRecord &)> &T,
-                 const std::function<double(const Path &, const Path &, const MutationRecord &)>
-                     &Q_ind = nullptr) {
+BalanceStats
+run(const Scene &scene, const std::vector<PooledPath> &pool, Mutator &mut, int want, uint64_t seed,
+    const std::function<double(const Path &, const Path &, const MutationRecord &)> &T,
+    const std::function<double(const Path &, const Path &, const MutationRecord &)> &Q_ind =
+        nullptr) {
     BalanceStats st;
     IndependentSampler rng(1);
     rng.start(seed, Vec2i(0, 0), 0);
@@ -157,7 +160,9 @@ BalanceStats run(const Scene &scene, const std::vector<PooledPath> &pool, Mutato
             EXPECT_EQ(n, ny);
             for (int i = 0; i < n; ++i) {
                 EXPECT_EQ(x.is_specular(i), y.is_specular(i)) << mut.name() << " vertex " << i;
-                if (x.is_specular(i)) EXPECT_EQ(x.x[i].component, y.x[i].component);
+                if (x.is_specular(i)) {
+                    EXPECT_EQ(x.x[i].component, y.x[i].component);
+                }
             }
         }
         // --- Caches agree with a fresh assign ----------------------------------------------------
@@ -173,11 +178,11 @@ BalanceStats run(const Scene &scene, const std::vector<PooledPath> &pool, Mutato
         EXPECT_GT(q_xy, 0) << mut.name();
         // A bidirectional move may have no reverse when x's regenerated part needs a connection
         // at a delta vertex (L D S S E with the sensor kept): then Q(y -> x) = 0 rejects it.
-        if (!delta || std::string(mut.name()) != "bidirectional")
+        if (!delta || std::string(mut.name()) != "bidirectional") {
             EXPECT_GT(q_yx, 0) << mut.name() << ": n " << n << " -> " << ny << ", l " << rec.l
                                << " m " << rec.m << " s' " << rec.added_light << " t' "
-                               << rec.added_camera << " x0 degenerate " << x.x[0].degenerate
-                               << " y0 degenerate " << y.x[0].degenerate << " rev m " << rev.m;
+                               << rec.added_camera << " rev m " << rev.m;
+        }
         st.reversible += q_yx > 0;
         if (Q_ind && q_xy > 0 && q_yx > 0) {
             // Any path: Q against the independent formula (ratio of both directions).
@@ -194,8 +199,8 @@ BalanceStats run(const Scene &scene, const std::vector<PooledPath> &pool, Mutato
         const double got = q_yx / q_xy;
         const double e = rel_diff(got, expect);
         st.worst = std::max(st.worst, e);
-        EXPECT_LT(e, 1e-6) << mut.name() << ": n " << n << " -> " << ny << ", l " << rec.l
-                           << " m " << rec.m << ": Q ratio " << got << ", expected " << expect;
+        EXPECT_LT(e, 1e-6) << mut.name() << ": n " << n << " -> " << ny << ", l " << rec.l << " m "
+                           << rec.m << ": Q ratio " << got << ", expected " << expect;
         ++st.checked;
     }
     return st;
@@ -217,8 +222,9 @@ TEST(DetailedBalance, BidirectionalDiffuse) {
             if (!s.exclude_direct || pp.path.edges() >= 3) states.push_back(pp);
         const BalanceStats st = run(*scene, states, mut, 1500, 11, T);
         EXPECT_GT(st.checked, 1000);
-        std::printf("bidirectional (max_depth %d): %d proposals checked, worst relative error %.2g\n",
-                    s.max_depth, st.checked, st.worst);
+        std::printf(
+            "bidirectional (max_depth %d): %d proposals checked, worst relative error %.2g\n",
+            s.max_depth, st.checked, st.worst);
     }
 }
 
@@ -260,7 +266,8 @@ TEST(DetailedBalance, DeltaPaths) {
         auto scene = load(fn(32, 32));
         const auto pool = path_pool(*scene, 3000, 7, 6);
         const Vec2i size = scene->sensor().film().size();
-        const double r2 = std::sqrt(0.05 * size.x * size.y / M_PI), pixel = 45 * M_PI / 180 / size.x;
+        const double r2 = std::sqrt(0.05 * size.x * size.y / M_PI),
+                     pixel = 45 * M_PI / 180 / size.x;
         const LogRadius angle{0.1 * pixel, r2 * pixel};
         for (const char *name : {"bidirectional", "lens", "caustic", "multichain"}) {
             auto mut = make_mutator(name, *scene, {});
@@ -280,8 +287,7 @@ TEST(DetailedBalance, DeltaPaths) {
                     const double theta = angle_between(edge_direction(a.x[k], a.x[k + 1]),
                                                        edge_direction(b.x[k], b.x[k + 1]));
                     const Vec3 d = b.x[k + 1].p - b.x[k].p;
-                    const double conv =
-                        std::abs(dot(b.x[k + 1].n, normalize(d))) / squared_norm(d);
+                    const double conv = std::abs(dot(b.x[k + 1].n, normalize(d))) / squared_norm(d);
                     return angle.pdf(theta) / (2 * M_PI * std::sin(theta)) * conv /
                            contribution_in(*scene, b, b.n - 1);
                 };
@@ -295,8 +301,8 @@ TEST(DetailedBalance, DeltaPaths) {
                     for (int d : chain) {
                         // The old direction carried into the new vertex's shading frame.
                         const Vec3 w_old = normalize(a.x[d - 1].p - a.x[d].p);
-                        const Vec3 base = normalize(b.x[d].si.sh_frame.to_world(
-                            a.x[d].si.sh_frame.to_local(w_old)));
+                        const Vec3 base = normalize(
+                            b.x[d].si.sh_frame.to_world(a.x[d].si.sh_frame.to_local(w_old)));
                         const Vec3 dv = b.x[d - 1].p - b.x[d].p;
                         const double theta = angle_between(base, normalize(dv));
                         t *= angle.pdf(theta) / (2 * M_PI * std::sin(theta)) *
@@ -305,10 +311,11 @@ TEST(DetailedBalance, DeltaPaths) {
                     return t / contribution_in(*scene, b, e);
                 };
             const BalanceStats st = run(*scene, pool, *mut, 300, 13, nullptr, q);
-            std::printf("%s: %d proposals, %d reversible, %d Q ratios checked (worst %.2g)\n",
-                        name, st.proposals, st.reversible, st.checked, st.worst);
-            if (std::string(name) != "multichain" || fn == glass_box_scene)
+            std::printf("%s: %d proposals, %d reversible, %d Q ratios checked (worst %.2g)\n", name,
+                        st.proposals, st.reversible, st.checked, st.worst);
+            if (std::string(name) != "multichain" || fn == glass_box_scene) {
                 EXPECT_GT(st.proposals, 20) << name;
+            }
         }
     }
 }

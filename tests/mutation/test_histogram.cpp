@@ -24,10 +24,12 @@ using namespace speculum::test;
 
 namespace {
 
-bool on_floor(const PathVertex &v) { return std::abs(v.p.y + 1) < 1e-4; }
+bool on_floor(const PathVertex &v) {
+    return std::abs(v.p.y + 1) < 1e-4;
+}
 bool on_side_or_back(const PathVertex &v) {
-    return v.kind == VertexKind::Surface && (std::abs(std::abs(v.p.x) - 1) < 1e-4 ||
-                                             std::abs(v.p.z - 1) < 1e-4) && v.p.y < 0.9;
+    return v.kind == VertexKind::Surface &&
+           (std::abs(std::abs(v.p.x) - 1) < 1e-4 || std::abs(v.p.z - 1) < 1e-4) && v.p.y < 0.9;
 }
 
 } // namespace
@@ -102,7 +104,8 @@ TEST(ProposalHistogram, LensFilmOffset) {
     Chi2Options opts;
     opts.samples = 200000;
     opts.res_x = opts.res_y = 16;
-    const Chi2Result r = chi2_square(sample, [](const Vec2 &) { return 1.0; }, opts);
+    const Chi2Result r = chi2_square(
+        sample, [](const Vec2 &) { return 1.0; }, opts);
     EXPECT_TRUE(r.passed) << r.message;
     std::printf("lens film offset: %s\n", r.message.c_str());
 }
@@ -165,7 +168,8 @@ TEST(ProposalHistogram, CausticDirectionChange) {
     Chi2Options opts;
     opts.samples = 100000;
     opts.res_x = opts.res_y = 12;
-    const Chi2Result r = chi2_square(sample, [](const Vec2 &) { return 1.0; }, opts);
+    const Chi2Result r = chi2_square(
+        sample, [](const Vec2 &) { return 1.0; }, opts);
     EXPECT_TRUE(r.passed) << r.message;
     std::printf("caustic direction change: %s\n", r.message.c_str());
 }

@@ -193,9 +193,9 @@ RegionStats stats(const std::vector<Histogram> &hs) {
 /// `chains` chains from it in proportion to contribution (approximately the stationary
 /// distribution: no start-up bias, and rare path classes get their share of starts), runs
 /// `steps` mutations per chain, and is compared with an independent BDPT batch.
-void check_convergence(const std::string &xml, const std::vector<std::string> &names,
-                       int max_depth, int K, int chains, long steps, int pool_samples,
-                       int bdpt_samples, uint64_t seed, const char *what) {
+void check_convergence(const std::string &xml, const std::vector<std::string> &names, int max_depth,
+                       int K, int chains, long steps, int pool_samples, int bdpt_samples,
+                       uint64_t seed, const char *what) {
     auto scene = load(xml);
     MutatorSettings ms;
     ms.max_depth = max_depth;
@@ -250,9 +250,21 @@ TEST(Metropolis, AllMutationsGlassBox) {
                       6, 16, 32, 1250, 3000, 15000, 303, "all / glass in box");
 }
 
+TEST(Metropolis, BidirectionalLensGlossy) {
+    check_convergence(glossy_scene(R"(<integrator type="bdpt"/>)", 16, 16),
+                      {"bidirectional", "lens"}, 4, 16, 32, 600, 2000, 8000, 404,
+                      "bidirectional + lens / glossy");
+}
+
+TEST(Metropolis, AllMutationsEnvironment) {
+    check_convergence(constant_scene(R"(<integrator type="bdpt"/>)", 16, 16),
+                      {"bidirectional", "lens", "caustic", "multichain"}, 4, 16, 32, 600, 2000,
+                      8000, 505, "all / constant environment");
+}
+
 TEST(Metropolis, LongBidirectionalDiffuseBox) {
-    check_convergence(diffuse_box_scene(16, 16), {"bidirectional"}, 5, 32, 64, 5000, 10000,
-                      60000, 111, "long bidirectional / diffuse box");
+    check_convergence(diffuse_box_scene(16, 16), {"bidirectional"}, 5, 32, 64, 5000, 10000, 60000,
+                      111, "long bidirectional / diffuse box");
 }
 
 TEST(Metropolis, LongAllMutationsGlassPoint) {
@@ -263,4 +275,16 @@ TEST(Metropolis, LongAllMutationsGlassPoint) {
 TEST(Metropolis, LongAllMutationsGlassBox) {
     check_convergence(glass_box_scene(16, 16), {"bidirectional", "lens", "caustic", "multichain"},
                       7, 32, 64, 5000, 10000, 60000, 313, "long all / glass in box");
+}
+
+TEST(Metropolis, LongBidirectionalLensGlossy) {
+    check_convergence(glossy_scene(R"(<integrator type="bdpt"/>)", 16, 16),
+                      {"bidirectional", "lens"}, 5, 32, 64, 3000, 8000, 40000, 414,
+                      "long bidirectional + lens / glossy");
+}
+
+TEST(Metropolis, LongAllMutationsEnvironment) {
+    check_convergence(constant_scene(R"(<integrator type="bdpt"/>)", 16, 16),
+                      {"bidirectional", "lens", "caustic", "multichain"}, 5, 32, 64, 3000, 8000,
+                      40000, 515, "long all / constant environment");
 }

@@ -96,19 +96,17 @@ Float BidirectionalMutation::pdf_addition(int n, int kd, int ka) const {
     return std::ldexp(1.0, -std::abs(ka - kd)) / total;
 }
 
-void BidirectionalMutation::split_range(int n, int l, int m, int added, int &lo,
-                                        int &hi) const {
+void BidirectionalMutation::split_range(int n, int l, int m, int added, int &lo, int &hi) const {
     lo = 0;
     hi = added;
-    if (l == 0) hi = 0;            // a kept emitter point is not extended
-    if (m == n - 1) lo = added;    // nor a kept sensor point
+    if (l == 0) hi = 0;                       // a kept emitter point is not extended
+    if (m == n - 1) lo = added;               // nor a kept sensor point
     if (m == n) hi = std::min(hi, added - 1); // a new sensor point starts the camera side
     // Both endpoints kept: the reverse move could not re-add what this one deletes.
     if (l == 0 && m == n - 1) lo = hi + 1;
 }
 
-double BidirectionalMutation::transition_density(const Path &x, const Path &y, int l,
-                                                 int m) const {
+double BidirectionalMutation::transition_density(const Path &x, const Path &y, int l, int m) const {
     const int n = x.n, ny = y.n, kd = m - l, ka = ny - n + kd;
     if (ka < 1) return 0;
     const double p_choice = pdf_deletion(n, l, kd) * pdf_addition(n, kd, ka);
@@ -193,8 +191,7 @@ bool BidirectionalMutation::sample_choice(const Scene &scene, Sampler &rng, cons
             m_light.v[0] = x.x[l - 1];
             m_light.v[1] = x.x[l];
             m_light.n = 2;
-            if (!extend(scene, rng, TransportMode::Importance, m_light, s_new, false))
-                return false;
+            if (!extend(scene, rng, TransportMode::Importance, m_light, s_new, false)) return false;
             light_first = 2;
         }
     }
@@ -216,8 +213,7 @@ bool BidirectionalMutation::sample_choice(const Scene &scene, Sampler &rng, cons
             m_camera.v[0] = x.x[m + 1];
             m_camera.v[1] = x.x[m];
             m_camera.n = 2;
-            if (!extend(scene, rng, TransportMode::Radiance, m_camera, t_new, env_ok))
-                return false;
+            if (!extend(scene, rng, TransportMode::Radiance, m_camera, t_new, env_ok)) return false;
             camera_first = 2;
         }
         for (int i = camera_first; i + 1 < m_camera.n; ++i)

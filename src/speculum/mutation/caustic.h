@@ -17,7 +17,8 @@ public:
     bool sample(const Scene &scene, Sampler &rng, const Path &x, Path &y,
                 MutationRecord &rec) override;
     /// T = pdf_sphere(theta) |cos at y_{b+1}| / d^2 (the direction density at x_b in area
-    /// measure at y_{b+1}), over luminance(f_{n-1}(y)) (the light-side measure of the retraced chain).
+    /// measure at y_{b+1}), over luminance(f_{n-1}(y)) (the light-side measure of the retraced
+    /// chain).
     Float Q(const Scene &scene, const Path &source, const Path &proposal,
             const MutationRecord &rec) const override;
     MutationRecord reverse(const Path &, const Path &, const MutationRecord &rec) const override {

@@ -35,7 +35,8 @@ public:
     bool sample(const Scene &scene, Sampler &rng, const Path &x, Path &y,
                 MutationRecord &rec) override;
     /// T = g(|film_y - film_x|) film_area pdf_camera(y_{n-2}) (the film density converted to
-    /// area measure at y_{n-2}; specular steps are deterministic), over luminance(f_c(y)) (the camera-side measure of the retraced chain).
+    /// area measure at y_{n-2}; specular steps are deterministic), over luminance(f_c(y)) (the
+    /// camera-side measure of the retraced chain).
     Float Q(const Scene &scene, const Path &source, const Path &proposal,
             const MutationRecord &rec) const override;
     MutationRecord reverse(const Path &, const Path &, const MutationRecord &rec) const override {

@@ -84,8 +84,7 @@ Float MultiChainPerturbation::Q(const Scene &scene, const Path &source, const Pa
                                 const MutationRecord &) const {
     const int n = proposal.n;
     int e;
-    if (source.n != n || !structure(proposal, m_chain2, e) || !proposal.strategy_valid(e))
-        return 0;
+    if (source.n != n || !structure(proposal, m_chain2, e) || !proposal.strategy_valid(e)) return 0;
     const double lum = proposal.contribution_in(scene, e).luminance();
     if (!(lum > 0)) return 0;
     const Vec2 fd = proposal.film_pos() - source.film_pos();

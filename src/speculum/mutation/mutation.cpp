@@ -15,7 +15,9 @@
 
 namespace speculum {
 
-Float LogRadius::sample(Float u) const { return r1 * std::pow(r2 / r1, u); }
+Float LogRadius::sample(Float u) const {
+    return r1 * std::pow(r2 / r1, u);
+}
 
 Float LogRadius::pdf(Float r) const {
     if (!(r >= r1 && r <= r2)) return 0;
@@ -66,8 +68,7 @@ std::unique_ptr<Mutator> make_mutator(const std::string &name, const Scene &scen
                                       const MutatorSettings &s) {
     if (name == "bidirectional") return std::make_unique<BidirectionalMutation>(s);
     if (name == "lens") return std::make_unique<LensPerturbation>(perturbation_sizes(scene));
-    if (name == "caustic")
-        return std::make_unique<CausticPerturbation>(perturbation_sizes(scene));
+    if (name == "caustic") return std::make_unique<CausticPerturbation>(perturbation_sizes(scene));
     if (name == "multichain")
         return std::make_unique<MultiChainPerturbation>(perturbation_sizes(scene));
     throw std::invalid_argument("unknown mutation \"" + name +

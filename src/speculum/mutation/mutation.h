@@ -30,7 +30,8 @@ struct MutationRecord {
     /// Bidirectional mutation: new light-side / camera-side vertices of the sampled split
     /// (informative; Q sums over every split).
     int added_light = 0, added_camera = 0;
-    /// Spectral factor of the unchanged part (unused: Q reads the proposal's contribution directly).
+    /// Spectral factor of the unchanged part (unused: Q reads the proposal's contribution
+    /// directly).
     Spectrum weight{1};
 };
 

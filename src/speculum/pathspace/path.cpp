@@ -189,8 +189,8 @@ Spectrum Path::strategy_contribution(const Scene &scene, int k) const {
     }
     for (int i = 0; i + 1 < k; ++i) {
         if (!(m[i + 1].pdf_light > 0)) return {};
-        bl *= step_factor(scene, v, i, i - 1, i + 1, TransportMode::Importance) /
-              m[i + 1].pdf_light;
+        bl *=
+            step_factor(scene, v, i, i - 1, i + 1, TransportMode::Importance) / m[i + 1].pdf_light;
     }
 
     // --- Camera subpath x_{n-1} .. x_k --------------------------------------------------------
@@ -211,8 +211,8 @@ Spectrum Path::strategy_contribution(const Scene &scene, int k) const {
         return bc * e.emitter->eval_ray(e.position_sample(), d);
     }
     const PathVertex &a = v[k - 1], &b = v[k];
-    const Spectrum fa = path_vertex_factor(scene, a, k >= 2 ? &v[k - 2] : nullptr, b,
-                                           TransportMode::Importance);
+    const Spectrum fa =
+        path_vertex_factor(scene, a, k >= 2 ? &v[k - 2] : nullptr, b, TransportMode::Importance);
     const Spectrum fb =
         path_vertex_factor(scene, b, k + 1 < n ? &v[k + 1] : nullptr, a, TransportMode::Radiance);
     return bl * fa * fb * bc / edge_dist2(a, b);
