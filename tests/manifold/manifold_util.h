@@ -30,7 +30,9 @@ inline std::string glass(Float int_ior = 1.5, Float ext_ior = 1.0) {
     return "<bsdf type=\"dielectric\"><float name=\"intIOR\" value=\"" + std::to_string(int_ior) +
            "\"/><float name=\"extIOR\" value=\"" + std::to_string(ext_ior) + "\"/></bsdf>";
 }
-inline std::string mirror() { return R"(<bsdf type="conductor"><string name="material" value="none"/></bsdf>)"; }
+inline std::string mirror() {
+    return R"(<bsdf type="conductor"><string name="material" value="none"/></bsdf>)";
+}
 
 /// Writes a UV sphere of radius r at the origin with per-vertex normals = position / r
 /// (smooth shading over flat triangles) and UVs, as OBJ; returns the path.
@@ -51,8 +53,9 @@ inline std::string write_smooth_sphere_obj(int n_theta = 10, int n_phi = 20) {
     for (int i = 0; i < n_theta; ++i)
         for (int j = 0; j < n_phi; ++j) {
             const int a = id(i, j), b = id(i + 1, j), c = id(i + 1, j + 1), d = id(i, j + 1);
-            if (i > 0) f << "f " << a << "/" << a << "/" << a << " " << b << "/" << b << "/" << b
-                         << " " << d << "/" << d << "/" << d << "\n";
+            if (i > 0)
+                f << "f " << a << "/" << a << "/" << a << " " << b << "/" << b << "/" << b << " "
+                  << d << "/" << d << "/" << d << "\n";
             if (i + 1 < n_theta)
                 f << "f " << b << "/" << b << "/" << b << " " << c << "/" << c << "/" << c << " "
                   << d << "/" << d << "/" << d << "\n";
@@ -97,8 +100,8 @@ inline Vec3 random_dir(PCG32 &rng) {
 /// about the shading normal (eta from the BSDF); the last ray is intersected with the plane
 /// (plane_p, plane_n). Returns the hits and the endpoint; false on a miss, total internal
 /// reflection or a ray parallel to / away from the plane.
-inline bool trace_specular(const Scene &scene, const Vec3 &o, const Vec3 &d, const std::string &types,
-                           const Vec3 &plane_p, const Vec3 &plane_n,
+inline bool trace_specular(const Scene &scene, const Vec3 &o, const Vec3 &d,
+                           const std::string &types, const Vec3 &plane_p, const Vec3 &plane_n,
                            std::vector<SurfaceInteraction> &hits, Vec3 &end) {
     hits.clear();
     Ray ray(o, normalize(d));

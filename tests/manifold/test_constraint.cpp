@@ -25,10 +25,14 @@ enum class Config { Reflection, RefractionOutside, RefractionInside, IndexMatche
 
 const char *name(Config c) {
     switch (c) {
-    case Config::Reflection: return "reflection";
-    case Config::RefractionOutside: return "refraction from outside";
-    case Config::RefractionInside: return "refraction from inside";
-    case Config::IndexMatched: return "index-matched";
+    case Config::Reflection:
+        return "reflection";
+    case Config::RefractionOutside:
+        return "refraction from outside";
+    case Config::RefractionInside:
+        return "refraction from inside";
+    case Config::IndexMatched:
+        return "index-matched";
     }
     return "?";
 }
@@ -55,12 +59,15 @@ Mat2 fd_block(const ManifoldChain &chain, size_t i, size_t j, Float eps, Displac
     return m;
 }
 
-Float max_diff(const Mat2 &a, const Mat2 &b) { return (a - b).max_abs(); }
+Float max_diff(const Mat2 &a, const Mat2 &b) {
+    return (a - b).max_abs();
+}
 
 /// Random neighbour of surface vertex v on side `sign` of its geometric normal.
 Vec3 neighbour(const ManifoldVertex &v, Float sign, PCG32 &rng) {
     Vec3 d = random_dir(rng);
-    if (dot(d, v.n_g) * sign < 0.1) d = normalize(d + v.n_g * (sign * (0.1 + std::abs(dot(d, v.n_g)) * 2)));
+    if (dot(d, v.n_g) * sign < 0.1)
+        d = normalize(d + v.n_g * (sign * (0.1 + std::abs(dot(d, v.n_g)) * 2)));
     return v.p + d * (0.5 + 2.5 * rng.next_double());
 }
 
@@ -74,11 +81,26 @@ struct ShapeCase {
 
 std::vector<ShapeCase> shape_cases() {
     return {
-        {"sphere", R"(<shape type="sphere"><point name="center" x="0.2" y="-0.1" z="0.3"/><float name="radius" value="0.8"/>)" + glass() + "</shape>", Vec3(0.2, -0.1, 0.3), 0.8},
-        {"cylinder", R"(<shape type="cylinder"><point name="p0" x="0" y="0" z="-1"/><point name="p1" x="0" y="0" z="1"/><float name="radius" value="0.6"/>)" + glass() + "</shape>", Vec3(0, 0, 0), 0.6},
-        {"cylinder-flipped", R"(<shape type="cylinder"><point name="p0" x="0" y="0" z="-1"/><point name="p1" x="0" y="0" z="1"/><float name="radius" value="0.6"/><boolean name="flipNormals" value="true"/>)" + glass() + "</shape>", Vec3(0, 0, 0), 0.6},
-        {"smooth-mesh", R"(<shape type="obj"><string name="filename" value=")" + write_smooth_sphere_obj() + "\"/>" + glass() + "</shape>", Vec3(0, 0, 0), 1.0},
-        {"rectangle", R"(<shape type="rectangle"><transform name="toWorld"><rotate x="1" angle="30"/></transform>)" + glass() + "</shape>", Vec3(0, 0, 0), 0.9},
+        {"sphere",
+         R"(<shape type="sphere"><point name="center" x="0.2" y="-0.1" z="0.3"/><float name="radius" value="0.8"/>)" +
+             glass() + "</shape>",
+         Vec3(0.2, -0.1, 0.3), 0.8},
+        {"cylinder",
+         R"(<shape type="cylinder"><point name="p0" x="0" y="0" z="-1"/><point name="p1" x="0" y="0" z="1"/><float name="radius" value="0.6"/>)" +
+             glass() + "</shape>",
+         Vec3(0, 0, 0), 0.6},
+        {"cylinder-flipped",
+         R"(<shape type="cylinder"><point name="p0" x="0" y="0" z="-1"/><point name="p1" x="0" y="0" z="1"/><float name="radius" value="0.6"/><boolean name="flipNormals" value="true"/>)" +
+             glass() + "</shape>",
+         Vec3(0, 0, 0), 0.6},
+        {"smooth-mesh",
+         R"(<shape type="obj"><string name="filename" value=")" + write_smooth_sphere_obj() +
+             "\"/>" + glass() + "</shape>",
+         Vec3(0, 0, 0), 1.0},
+        {"rectangle",
+         R"(<shape type="rectangle"><transform name="toWorld"><rotate x="1" angle="30"/></transform>)" +
+             glass() + "</shape>",
+         Vec3(0, 0, 0), 0.9},
     };
 }
 
@@ -102,9 +124,12 @@ bool build_chain(const ManifoldVertex &cur, Config cfg, bool on_manifold, PCG32 
     if (on_manifold) {
         const Vec3 wi = normalize(prev - c.p);
         Vec3 wo;
-        if (cfg == Config::Reflection) wo = reflect(wi, c.n);
-        else if (cfg == Config::IndexMatched) wo = -wi;
-        else if (!refract(wi, c.n, dot(wi, c.n_g) >= 0 ? c.eta : 1 / c.eta, wo)) return false;
+        if (cfg == Config::Reflection)
+            wo = reflect(wi, c.n);
+        else if (cfg == Config::IndexMatched)
+            wo = -wi;
+        else if (!refract(wi, c.n, dot(wi, c.n_g) >= 0 ? c.eta : 1 / c.eta, wo))
+            return false;
         // Shading normals may push the specular direction to the wrong geometric side
         if (dot(wi, c.n_g) * in_sign <= 0 || dot(wo, c.n_g) * out_sign <= 0) return false;
         next = c.p + normalize(wo) * (0.5 + 2 * rng.next_double());
@@ -142,8 +167,11 @@ TEST(ManifoldConstraint, BlocksMatchFiniteDifferencesLinearModel) {
                 const Mat2 fa = fd_block(chain, 1, 0, eps, displaced_linear);
                 const Mat2 fb = fd_block(chain, 1, 1, eps, displaced_linear);
                 const Mat2 fc = fd_block(chain, 1, 2, eps, displaced_linear);
-                const Float scale = 1 + std::max({row.A.max_abs(), row.B.max_abs(), row.C.max_abs()});
-                const Float e = std::max({max_diff(fa, row.A), max_diff(fb, row.B), max_diff(fc, row.C)}) / scale;
+                const Float scale =
+                    1 + std::max({row.A.max_abs(), row.B.max_abs(), row.C.max_abs()});
+                const Float e =
+                    std::max({max_diff(fa, row.A), max_diff(fb, row.B), max_diff(fc, row.C)}) /
+                    scale;
                 worst = std::max(worst, e);
                 EXPECT_LT(e, 1e-6) << sc.label << ", " << name(cfg) << ": A " << max_diff(fa, row.A)
                                    << " B " << max_diff(fb, row.B) << " C " << max_diff(fc, row.C);
@@ -151,7 +179,8 @@ TEST(ManifoldConstraint, BlocksMatchFiniteDifferencesLinearModel) {
             }
             EXPECT_GE(tested, 20) << sc.label << ", " << name(cfg);
             RecordProperty(std::string(sc.label) + "/" + name(cfg), std::to_string(worst));
-            std::printf("[linear FD] %-16s %-24s n=%d worst rel err %.2e\n", sc.label, name(cfg), tested, worst);
+            std::printf("[linear FD] %-16s %-24s n=%d worst rel err %.2e\n", sc.label, name(cfg),
+                        tested, worst);
         }
     }
 }
@@ -208,17 +237,20 @@ TEST(ManifoldConstraint, CurvatureBlockMatchesRealSurfaceOnManifold) {
                 if (!build_chain(vertex_of(si), cfg, true, rng, chain)) continue;
                 prim_of[1] = si.prim_index;
                 const Vec2 c = constraint_raw(chain, 1);
-                EXPECT_LT(std::max(std::abs(c.x), std::abs(c.y)), 1e-12) << sc.label << ", " << name(cfg);
+                EXPECT_LT(std::max(std::abs(c.x), std::abs(c.y)), 1e-12)
+                    << sc.label << ", " << name(cfg);
                 BlockRow row;
                 ASSERT_TRUE(constraint_blocks(chain, 1, row));
                 const Mat2 fb = fd_block(chain, 1, 1, eps, displace_surface);
                 const Float e = max_diff(fb, row.B) / (1 + row.B.max_abs());
                 worst = std::max(worst, e);
-                EXPECT_LT(e, 1e-5) << sc.label << ", " << name(cfg) << ": B " << max_diff(fb, row.B);
+                EXPECT_LT(e, 1e-5)
+                    << sc.label << ", " << name(cfg) << ": B " << max_diff(fb, row.B);
                 ++tested;
             }
             EXPECT_GE(tested, 10) << sc.label << ", " << name(cfg);
-            std::printf("[surface FD] %-16s %-24s n=%d worst rel err %.2e\n", sc.label, name(cfg), tested, worst);
+            std::printf("[surface FD] %-16s %-24s n=%d worst rel err %.2e\n", sc.label, name(cfg),
+                        tested, worst);
         }
     }
 }
@@ -230,8 +262,9 @@ TEST(ManifoldConstraint, PinnedDirectionBlocksMatchFiniteDifferences) {
     const Float eps = 1e-5;
     for (int trial = 0; trial < 50; ++trial) {
         const Vec3 d = random_dir(rng);
-        ManifoldChain chain = {pinned_direction(Vec3(0.3, -0.2, 0.5), d),
-                               free_point(Vec3(0.3, -0.2, 0.5) + d * (1 + 3 * rng.next_double()), rng)};
+        ManifoldChain chain = {
+            pinned_direction(Vec3(0.3, -0.2, 0.5), d),
+            free_point(Vec3(0.3, -0.2, 0.5) + d * (1 + 3 * rng.next_double()), rng)};
         const Vec2 c0 = constraint_raw(chain, 0);
         EXPECT_LT(std::max(std::abs(c0.x), std::abs(c0.y)), 1e-14);
         // Off the fixed direction as well
@@ -249,7 +282,8 @@ TEST(ManifoldConstraint, PinnedDirectionBlocksMatchFiniteDifferences) {
 // Proves: classification uses the geometric normal; refraction picks eta or 1/eta by the side
 // of wi; a pinned position has the row [0 I 0]; a medium vertex is reported as unsupported.
 TEST(ManifoldConstraint, ClassificationEtaAndEndpointRows) {
-    auto scene = make_scene(R"(<shape type="sphere"><float name="radius" value="1"/>)" + glass() + "</shape>");
+    auto scene = make_scene(R"(<shape type="sphere"><float name="radius" value="1"/>)" + glass() +
+                            "</shape>");
     // Off the pole (the sphere's dp/du vanishes there)
     const SurfaceInteraction si = hit(*scene, Vec3(0.3, 0.2, 3), Vec3(0, 0, -1));
     ManifoldVertex v = vertex_of(si);

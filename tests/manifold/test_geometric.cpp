@@ -24,12 +24,14 @@ struct GCase {
 };
 
 std::string sphere_xml(const std::string &bsdf, Float r = 1) {
-    return R"(<shape type="sphere"><float name="radius" value=")" + std::to_string(r) + "\"/>" + bsdf + "</shape>";
+    return R"(<shape type="sphere"><float name="radius" value=")" + std::to_string(r) + "\"/>" +
+           bsdf + "</shape>";
 }
 
 std::string slab_xml() {
     // Two glass interfaces: z = 0 facing +z and z = -0.5 facing -z
-    return R"(<shape type="rectangle"><transform name="toWorld"><scale x="5" y="5"/></transform>)" + glass() +
+    return R"(<shape type="rectangle"><transform name="toWorld"><scale x="5" y="5"/></transform>)" +
+           glass() +
            R"(</shape><shape type="rectangle"><transform name="toWorld"><scale x="5" y="5"/><rotate x="1" angle="180"/><translate z="-0.5"/></transform>)" +
            glass() + "</shape>";
 }
@@ -37,20 +39,21 @@ std::string slab_xml() {
 std::vector<GCase> cases() {
     const Vec3 up(0, 0, 1);
     return {
-        {"glass sphere (TT)", sphere_xml(glass()), Vec3(0.2, 0.1, 3), Vec3(0, 0, -1), Vec3(0.1, 0.25, 0), "TT",
-         Vec3(0, 0, -1.3), up},
-        {"glass sphere, tilted receiver", sphere_xml(glass()), Vec3(0.2, 0.1, 3), normalize(Vec3(0.2, 0, -1)),
-         Vec3(-0.3, 0.1, 0), "TT", Vec3(0, 0, -1.6), normalize(Vec3(0.3, -0.2, 1))},
-        {"curved mirror (R)", sphere_xml(mirror()), Vec3(0.3, 0.2, 3), Vec3(0, 0, -1), Vec3(0.1, 0.05, 1), "R",
-         Vec3(0, 0, 2), up},
-        {"convex mirror, grazing", sphere_xml(mirror(), 0.7), Vec3(-1.5, 0.1, 1.0), Vec3(1, 0, 0), Vec3(0.4, 0, 0.4), "R",
-         Vec3(0, 0, 2), up},
-        {"two-interface slab (TT)", slab_xml(), Vec3(0, 0, 1), Vec3(0, 0, -1), Vec3(0.3, 0.1, 0), "TT",
-         Vec3(0, 0, -1.5), up},
-        {"glass sphere, pinned direction", sphere_xml(glass()), Vec3(0.1, 0.2, 3), Vec3(0, 0, -1), Vec3(), "TT",
-         Vec3(0, 0, -1.3), up, true},
-        {"slab, pinned direction", slab_xml(), Vec3(0, 0, 1), normalize(Vec3(0.3, 0.1, -1)), Vec3(), "TT",
-         Vec3(0, 0, -1.5), up, true},
+        {"glass sphere (TT)", sphere_xml(glass()), Vec3(0.2, 0.1, 3), Vec3(0, 0, -1),
+         Vec3(0.1, 0.25, 0), "TT", Vec3(0, 0, -1.3), up},
+        {"glass sphere, tilted receiver", sphere_xml(glass()), Vec3(0.2, 0.1, 3),
+         normalize(Vec3(0.2, 0, -1)), Vec3(-0.3, 0.1, 0), "TT", Vec3(0, 0, -1.6),
+         normalize(Vec3(0.3, -0.2, 1))},
+        {"curved mirror (R)", sphere_xml(mirror()), Vec3(0.3, 0.2, 3), Vec3(0, 0, -1),
+         Vec3(0.1, 0.05, 1), "R", Vec3(0, 0, 2), up},
+        {"convex mirror, grazing", sphere_xml(mirror(), 0.7), Vec3(-1.5, 0.1, 1.0), Vec3(1, 0, 0),
+         Vec3(0.4, 0, 0.4), "R", Vec3(0, 0, 2), up},
+        {"two-interface slab (TT)", slab_xml(), Vec3(0, 0, 1), Vec3(0, 0, -1), Vec3(0.3, 0.1, 0),
+         "TT", Vec3(0, 0, -1.5), up},
+        {"glass sphere, pinned direction", sphere_xml(glass()), Vec3(0.1, 0.2, 3), Vec3(0, 0, -1),
+         Vec3(), "TT", Vec3(0, 0, -1.3), up, true},
+        {"slab, pinned direction", slab_xml(), Vec3(0, 0, 1), normalize(Vec3(0.3, 0.1, -1)), Vec3(),
+         "TT", Vec3(0, 0, -1.5), up, true},
     };
 }
 
@@ -71,7 +74,8 @@ TEST(ManifoldGeometric, GeneralizedGMatchesTracedBundleArea) {
             Vec3 end;
             const Vec3 o = gc.pinned_dir ? gc.x1 + s * a + t * b : gc.x1;
             const Vec3 d = gc.pinned_dir ? w0 : normalize(w0 + s * a + t * b);
-            EXPECT_TRUE(trace_specular(*scene, o, d, gc.types, gc.plane_p, gc.plane_n, hits, end)) << gc.label;
+            EXPECT_TRUE(trace_specular(*scene, o, d, gc.types, gc.plane_p, gc.plane_n, hits, end))
+                << gc.label;
             return end;
         };
         std::vector<SurfaceInteraction> hits, tmp;
@@ -82,10 +86,12 @@ TEST(ManifoldGeometric, GeneralizedGMatchesTracedBundleArea) {
         const Float g_fd = (gc.pinned_dir ? 1 : abs_dot(w0, gc.n1)) / area;
 
         ManifoldChain chain;
-        ASSERT_TRUE(make_chain(gc.pinned_dir ? pinned_direction(gc.x1, w0) : pinned_position(gc.x1, gc.n1), hits,
-                               end, gc.plane_n, chain));
+        ASSERT_TRUE(
+            make_chain(gc.pinned_dir ? pinned_direction(gc.x1, w0) : pinned_position(gc.x1, gc.n1),
+                       hits, end, gc.plane_n, chain));
         const Float g = generalized_G(chain, gc.plane_n);
-        std::printf("[G] %-32s G = %.9e, traced bundle %.9e, rel diff %.2e\n", gc.label, g, g_fd, g / g_fd - 1);
+        std::printf("[G] %-32s G = %.9e, traced bundle %.9e, rel diff %.2e\n", gc.label, g, g_fd,
+                    g / g_fd - 1);
         EXPECT_NEAR(g / g_fd, 1, 1e-6) << gc.label;
     }
 }
@@ -105,7 +111,8 @@ TEST(ManifoldGeometric, OrdinaryGAndDegenerateChains) {
     auto scene = make_scene(sphere_xml(glass()));
     std::vector<SurfaceInteraction> hits;
     Vec3 end;
-    ASSERT_TRUE(trace_specular(*scene, Vec3(0.2, 0.1, 3), Vec3(-0.1, 0.15, -3), "TT", Vec3(0, 0, -1.3), Vec3(0, 0, 1), hits, end));
+    ASSERT_TRUE(trace_specular(*scene, Vec3(0.2, 0.1, 3), Vec3(-0.1, 0.15, -3), "TT",
+                               Vec3(0, 0, -1.3), Vec3(0, 0, 1), hits, end));
     ASSERT_TRUE(make_chain(pinned_position(Vec3(0.2, 0.1, 3)), hits, end, Vec3(0, 0, 1), chain));
     chain[2].p = chain[1].p;
     const Float g = generalized_G(chain, Vec3(0, 0, 1));

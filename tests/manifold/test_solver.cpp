@@ -34,7 +34,9 @@ ManifoldChain random_chain(int k, PCG32 &rng, bool pinned_dir) {
         v.dndu = a * (2 * rng.next_double() - 1) + b * (2 * rng.next_double() - 1);
         v.dndv = a * (2 * rng.next_double() - 1) + b * (2 * rng.next_double() - 1);
         const Float r = rng.next_double();
-        v.type = r < 0.4 ? VertexType::Reflection : r < 0.8 ? VertexType::Refraction : VertexType::IndexMatched;
+        v.type = r < 0.4   ? VertexType::Reflection
+                 : r < 0.8 ? VertexType::Refraction
+                           : VertexType::IndexMatched;
         v.eta = v.type == VertexType::IndexMatched ? 1 : 1.5;
         chain.push_back(v);
     }
@@ -73,7 +75,8 @@ TEST(ManifoldSolver, BlockThomasMatchesDenseOnRandomChains) {
         for (size_t i = 0; i < rows.size(); ++i) {
             Mat2 r = rows[i].B * tb[i] + rows[i].C * tb[i + 1];
             if (i > 0) r = r + rows[i].A * tb[i - 1];
-            const Float scale = mag * (1 + rows[i].A.max_abs() + rows[i].B.max_abs() + rows[i].C.max_abs());
+            const Float scale =
+                mag * (1 + rows[i].A.max_abs() + rows[i].B.max_abs() + rows[i].C.max_abs());
             worst_residual = std::max(worst_residual, r.max_abs() / scale);
             EXPECT_LT(r.max_abs() / scale, 1e-10);
         }
@@ -81,8 +84,9 @@ TEST(ManifoldSolver, BlockThomasMatchesDenseOnRandomChains) {
         ++tested;
     }
     EXPECT_GT(tested, 450);
-    std::printf("[solver] %d chains, worst |Tp_block - Tp_dense| / |Tp| = %.2e, worst residual %.2e\n",
-                tested, worst, worst_residual);
+    std::printf(
+        "[solver] %d chains, worst |Tp_block - Tp_dense| / |Tp| = %.2e, worst residual %.2e\n",
+        tested, worst, worst_residual);
 }
 
 // Proves: a singular block (B_0, or a pivot B_{i+1} - A_{i+1} U_i that vanishes) is reported
@@ -138,7 +142,10 @@ TEST(ManifoldSolver, DenseDeterminantAndInverse) {
     for (int trial = 0; trial < 50; ++trial) {
         const Mat2 m = random_mat(rng);
         DenseMatrix d(2, 2);
-        d(0, 0) = m(0, 0); d(0, 1) = m(0, 1); d(1, 0) = m(1, 0); d(1, 1) = m(1, 1);
+        d(0, 0) = m(0, 0);
+        d(0, 1) = m(0, 1);
+        d(1, 0) = m(1, 0);
+        d(1, 1) = m(1, 1);
         EXPECT_NEAR(dense_determinant(d), m.det(), 1e-14);
         const int n = 2 + trial % 9;
         DenseMatrix a(n, n);

@@ -39,7 +39,8 @@ TEST(ManifoldWalk, PlanarMirrorAnalytic) {
     const Vec3 x1(0, 0, h1), up(0, 0, 1);
     std::vector<SurfaceInteraction> hits;
     Vec3 end;
-    ASSERT_TRUE(trace_specular(*scene, x1, Vec3(0.3, 0.1, -h1), "R", Vec3(0, 0, h3), up, hits, end));
+    ASSERT_TRUE(
+        trace_specular(*scene, x1, Vec3(0.3, 0.1, -h1), "R", Vec3(0, 0, h3), up, hits, end));
     ManifoldChain chain;
     ASSERT_TRUE(make_chain(pinned_position(x1, -up), hits, end, up, chain));
     ASSERT_EQ(chain[1].type, VertexType::Reflection);
@@ -83,8 +84,8 @@ TEST(ManifoldWalk, PlanarRefractionMatchesSnellSolve) {
         const Vec3 x1(0, 0, side * h1), n_end(0, 0, side);
         std::vector<SurfaceInteraction> hits;
         Vec3 end;
-        ASSERT_TRUE(trace_specular(*scene, x1, Vec3(0.2, 0, -side * h1), "T", Vec3(0, 0, -side * h3),
-                                   n_end, hits, end));
+        ASSERT_TRUE(trace_specular(*scene, x1, Vec3(0.2, 0, -side * h1), "T",
+                                   Vec3(0, 0, -side * h3), n_end, hits, end));
         ManifoldChain chain;
         ASSERT_TRUE(make_chain(pinned_position(x1), hits, end, n_end, chain));
         ASSERT_EQ(chain[1].type, VertexType::Refraction);
@@ -104,8 +105,8 @@ TEST(ManifoldWalk, PlanarRefractionMatchesSnellSolve) {
             EXPECT_NEAR(chain[1].p.x, a, 1e-6) << "side " << side << " D=" << D;
             EXPECT_NEAR(chain[1].p.y, 0, 1e-9);
             EXPECT_LT(max_constraint(chain), 1e-10);
-            std::printf("[planar refraction] side %+g D=%.1f: x2=%.9f snell=%.9f, %d iterations\n", side,
-                        D, chain[1].p.x, a, walk.last_iterations());
+            std::printf("[planar refraction] side %+g D=%.1f: x2=%.9f snell=%.9f, %d iterations\n",
+                        side, D, chain[1].p.x, a, walk.last_iterations());
         }
     }
 }
@@ -147,11 +148,13 @@ struct SphereSetup {
 /// before the focus at z ~ -3, so the map from x_2 to the endpoint does not fold).
 SphereSetup glass_sphere_setup() {
     SphereSetup s;
-    s.scene = make_scene(R"(<shape type="sphere"><float name="radius" value="1"/>)" + glass() + "</shape>");
+    s.scene = make_scene(R"(<shape type="sphere"><float name="radius" value="1"/>)" + glass() +
+                         "</shape>");
     const Vec3 x1(0.2, 0.1, 3);
     std::vector<SurfaceInteraction> hits;
     Vec3 end;
-    EXPECT_TRUE(trace_specular(*s.scene, x1, Vec3(0.1, 0.25, 0) - x1, "TT", Vec3(0, 0, -1.3), s.n_end, hits, end));
+    EXPECT_TRUE(trace_specular(*s.scene, x1, Vec3(0.1, 0.25, 0) - x1, "TT", Vec3(0, 0, -1.3),
+                               s.n_end, hits, end));
     EXPECT_TRUE(make_chain(pinned_position(x1), hits, end, s.n_end, s.chain));
     return s;
 }
@@ -183,20 +186,23 @@ TEST(ManifoldWalk, GlassSphereConvergesAndIsReversible) {
         // the central branch is known: the traced chain itself. "Near": aimed within 0.3.
         const Float r = 0.5 * std::sqrt(rng.next_double()), phi = 2 * Pi * rng.next_double();
         const bool near = r < 0.3;
-        ASSERT_TRUE(trace_specular(*s.scene, s.chain[0].p, Vec3(r * std::cos(phi), r * std::sin(phi), 0) - s.chain[0].p,
+        ASSERT_TRUE(trace_specular(*s.scene, s.chain[0].p,
+                                   Vec3(r * std::cos(phi), r * std::sin(phi), 0) - s.chain[0].p,
                                    "TT", s.chain.back().p, s.n_end, hits, target));
         ManifoldChain c = s.chain;
         if (walk.move(c, target, s.n_end) != WalkStatus::Success) continue;
         ++forward_ok;
         near_ok += near;
         EXPECT_LT(norm(c.back().p - target), tol);
-        for (size_t i = 0; i < hits.size(); ++i) worst_sol = std::max(worst_sol, norm(c[i + 1].p - hits[i].p));
+        for (size_t i = 0; i < hits.size(); ++i)
+            worst_sol = std::max(worst_sol, norm(c[i + 1].p - hits[i].p));
         worst_c = std::max(worst_c, max_constraint(c));
         EXPECT_EQ(reclassified(c), types);
         // Back to the original endpoint
         bool reversed = walk.move(c, s.chain.back().p, s.n_end) == WalkStatus::Success;
         Float dev = 0;
-        for (size_t i = 0; reversed && i < c.size(); ++i) dev = std::max(dev, norm(c[i].p - s.chain[i].p));
+        for (size_t i = 0; reversed && i < c.size(); ++i)
+            dev = std::max(dev, norm(c[i].p - s.chain[i].p));
         reversed = reversed && dev < 100 * tol;
         if (reversed) {
             ++back_ok;
@@ -217,14 +223,16 @@ TEST(ManifoldWalk, GlassSphereConvergesAndIsReversible) {
     std::printf("[glass sphere] non-reversible: near targets %d/%d = %.4f, all %d/%d = %.4f\n",
                 near_non_reversible, near_ok, near_frac, non_reversible, forward_ok, frac);
     const WalkStats &st = walk.stats();
-    std::printf("[glass sphere] tol %.1e, forward %d/%d, back %d, non-reversible fraction %.4f, worst |c| %.2e, "
-                "worst |x - traced solution| %.2e, worst back deviation (reversed) %.2e, mean iterations %.2f, steps accepted %llu, too far %llu, "
+    std::printf("[glass sphere] tol %.1e, forward %d/%d, back %d, non-reversible fraction %.4f, "
+                "worst |c| %.2e, "
+                "worst |x - traced solution| %.2e, worst back deviation (reversed) %.2e, mean "
+                "iterations %.2f, steps accepted %llu, too far %llu, "
                 "proj fail: miss %llu wrong shape %llu TIR %llu type %llu plane %llu\n",
-                tol, forward_ok, N, back_ok, frac, worst_c, worst_sol, worst_back, st.mean_iterations(),
-                (unsigned long long)st.steps_accepted, (unsigned long long)st.steps_too_far,
-                (unsigned long long)st.proj_miss, (unsigned long long)st.proj_wrong_shape,
-                (unsigned long long)st.proj_tir, (unsigned long long)st.proj_type_changed,
-                (unsigned long long)st.proj_plane);
+                tol, forward_ok, N, back_ok, frac, worst_c, worst_sol, worst_back,
+                st.mean_iterations(), (unsigned long long)st.steps_accepted,
+                (unsigned long long)st.steps_too_far, (unsigned long long)st.proj_miss,
+                (unsigned long long)st.proj_wrong_shape, (unsigned long long)st.proj_tir,
+                (unsigned long long)st.proj_type_changed, (unsigned long long)st.proj_plane);
 
     // Far targets: many walks fail, but none accepts a changed vertex type
     ManifoldWalk far(*s.scene);
@@ -240,12 +248,13 @@ TEST(ManifoldWalk, GlassSphereConvergesAndIsReversible) {
     }
     const WalkStats &fs = far.stats();
     EXPECT_LT(far_ok, 300);
-    std::printf("[glass sphere, far targets] success %d/300; failures: max-iter %llu non-manifold %llu; "
-                "proj fail: miss %llu wrong shape %llu TIR %llu type %llu plane %llu\n",
-                far_ok, (unsigned long long)fs.max_iterations, (unsigned long long)fs.non_manifold,
-                (unsigned long long)fs.proj_miss, (unsigned long long)fs.proj_wrong_shape,
-                (unsigned long long)fs.proj_tir, (unsigned long long)fs.proj_type_changed,
-                (unsigned long long)fs.proj_plane);
+    std::printf(
+        "[glass sphere, far targets] success %d/300; failures: max-iter %llu non-manifold %llu; "
+        "proj fail: miss %llu wrong shape %llu TIR %llu type %llu plane %llu\n",
+        far_ok, (unsigned long long)fs.max_iterations, (unsigned long long)fs.non_manifold,
+        (unsigned long long)fs.proj_miss, (unsigned long long)fs.proj_wrong_shape,
+        (unsigned long long)fs.proj_tir, (unsigned long long)fs.proj_type_changed,
+        (unsigned long long)fs.proj_plane);
 }
 
 // Proves (item 7): the projection refuses a refraction vertex whose re-traced direction is a
@@ -288,7 +297,8 @@ TEST(ManifoldWalk, StatusAndStatistics) {
     WalkOptions o;
     o.max_iterations = 5;
     ManifoldWalk capped(*s.scene, o);
-    EXPECT_EQ(capped.move(c, s.chain.back().p + Vec3(0, 0, 0.5), s.n_end), WalkStatus::MaxIterations);
+    EXPECT_EQ(capped.move(c, s.chain.back().p + Vec3(0, 0, 0.5), s.n_end),
+              WalkStatus::MaxIterations);
     EXPECT_EQ(capped.last_iterations(), 5);
     EXPECT_EQ(walk.stats().walks, 2u);
     EXPECT_EQ(walk.stats().unsupported, 1u);
@@ -308,7 +318,8 @@ TEST(ManifoldWalk, TangentMapIsFirstOrderOfProjection) {
     chain.back() = movable(chain.back().p, s.n_end);
     std::vector<Mat2> Tp;
     ASSERT_TRUE(compute_tangents(chain, Tp));
-    for (const Vec3 &dir : {chain.back().dpdu, chain.back().dpdv, normalize(chain.back().dpdu + chain.back().dpdv)}) {
+    for (const Vec3 &dir :
+         {chain.back().dpdu, chain.back().dpdv, normalize(chain.back().dpdu + chain.back().dpdv)}) {
         Float err[2];
         for (int k = 0; k < 2; ++k) {
             const Vec3 d = dir * (k == 0 ? 1e-3 : 5e-4);
@@ -316,7 +327,8 @@ TEST(ManifoldWalk, TangentMapIsFirstOrderOfProjection) {
             ASSERT_TRUE(walk.project(chain, Tp, d, out));
             err[k] = norm(out.back().p - (chain.back().p + d));
         }
-        std::printf("[first order] err(1e-3) = %.3e, err(5e-4) = %.3e, ratio %.2f\n", err[0], err[1], err[0] / err[1]);
+        std::printf("[first order] err(1e-3) = %.3e, err(5e-4) = %.3e, ratio %.2f\n", err[0],
+                    err[1], err[0] / err[1]);
         EXPECT_LT(err[0], 1e-3 * 1e-1);
         EXPECT_NEAR(err[0] / err[1], 4, 0.5);
     }
@@ -337,10 +349,13 @@ TEST(ManifoldWalk, RefractionChainsNeverAcceptReflectionSolutions) {
         Float plane_z;
     };
     const Case cases[] = {
-        {"inside analytic sphere", R"(<shape type="sphere"><float name="radius" value="1"/>)" + glass() + "</shape>",
+        {"inside analytic sphere",
+         R"(<shape type="sphere"><float name="radius" value="1"/>)" + glass() + "</shape>",
          Vec3(0.6, 0.05, 0.2), Vec3(0, 0.1, -1), "T", -1.5},
-        {"outside smooth mesh sphere", R"(<shape type="obj"><string name="filename" value=")" + write_smooth_sphere_obj(6, 12) +
-             "\"/>" + glass() + "</shape>", Vec3(0.2, 0.1, 3), Vec3(0.1, 0.25, 0), "TT", -1.3},
+        {"outside smooth mesh sphere",
+         R"(<shape type="obj"><string name="filename" value=")" + write_smooth_sphere_obj(6, 12) +
+             "\"/>" + glass() + "</shape>",
+         Vec3(0.2, 0.1, 3), Vec3(0.1, 0.25, 0), "TT", -1.3},
     };
     uint64_t rejected_tir = 0, rejected_type = 0;
     for (const Case &cs : cases) {
@@ -348,7 +363,9 @@ TEST(ManifoldWalk, RefractionChainsNeverAcceptReflectionSolutions) {
         std::vector<SurfaceInteraction> hits;
         Vec3 end;
         const Vec3 n_end(0, 0, 1);
-        ASSERT_TRUE(trace_specular(*scene, cs.x1, cs.aim - cs.x1, cs.types, Vec3(0, 0, cs.plane_z), n_end, hits, end)) << cs.label;
+        ASSERT_TRUE(trace_specular(*scene, cs.x1, cs.aim - cs.x1, cs.types, Vec3(0, 0, cs.plane_z),
+                                   n_end, hits, end))
+            << cs.label;
         ManifoldChain chain;
         ASSERT_TRUE(make_chain(pinned_position(cs.x1), hits, end, n_end, chain));
         const std::vector<VertexType> types = reclassified(chain);
@@ -358,7 +375,8 @@ TEST(ManifoldWalk, RefractionChainsNeverAcceptReflectionSolutions) {
         for (int k = 0; k < 300; ++k) {
             const Float r = 5 * rng.next_double(), phi = 2 * Pi * rng.next_double();
             ManifoldChain c = chain;
-            const WalkStatus st = walk.move(c, end + Vec3(r * std::cos(phi), r * std::sin(phi), 0), n_end);
+            const WalkStatus st =
+                walk.move(c, end + Vec3(r * std::cos(phi), r * std::sin(phi), 0), n_end);
             ok += st == WalkStatus::Success;
             EXPECT_EQ(reclassified(c), types) << cs.label;
             if (st == WalkStatus::Success) {
@@ -366,11 +384,12 @@ TEST(ManifoldWalk, RefractionChainsNeverAcceptReflectionSolutions) {
             }
         }
         const WalkStats &s = walk.stats();
-        std::printf("[item 7] %s: %d/300 succeed; rejected steps: TIR %llu, type changed %llu, miss %llu, "
-                    "wrong shape %llu, too far %llu\n",
-                    cs.label, ok, (unsigned long long)s.proj_tir, (unsigned long long)s.proj_type_changed,
-                    (unsigned long long)s.proj_miss, (unsigned long long)s.proj_wrong_shape,
-                    (unsigned long long)s.steps_too_far);
+        std::printf(
+            "[item 7] %s: %d/300 succeed; rejected steps: TIR %llu, type changed %llu, miss %llu, "
+            "wrong shape %llu, too far %llu\n",
+            cs.label, ok, (unsigned long long)s.proj_tir, (unsigned long long)s.proj_type_changed,
+            (unsigned long long)s.proj_miss, (unsigned long long)s.proj_wrong_shape,
+            (unsigned long long)s.steps_too_far);
         rejected_tir += s.proj_tir;
         rejected_type += s.proj_type_changed;
     }
@@ -393,16 +412,22 @@ TEST(ManifoldWalk, LongerChainsReachTracedSolutions) {
         Float spread;
         bool pinned_dir;
     };
-    const std::string sphere = R"(<shape type="sphere"><float name="radius" value="1"/>)" + glass() + "</shape>";
+    const std::string sphere =
+        R"(<shape type="sphere"><float name="radius" value="1"/>)" + glass() + "</shape>";
     const Case cases[] = {
         {"two glass spheres (TTTT)",
-         sphere + R"(<shape type="sphere"><point name="center" x="0" y="0" z="-4"/><float name="radius" value="1"/>)" + glass() + "</shape>",
-         Vec3(0.1, 0.05, 4), Vec3(0.05, 0.1, 0), "TTTT", Vec3(0, 0, -6), Vec3(0, 0, 1), 0.08, false},
+         sphere +
+             R"(<shape type="sphere"><point name="center" x="0" y="0" z="-4"/><float name="radius" value="1"/>)" +
+             glass() + "</shape>",
+         Vec3(0.1, 0.05, 4), Vec3(0.05, 0.1, 0), "TTTT", Vec3(0, 0, -6), Vec3(0, 0, 1), 0.08,
+         false},
         {"glass sphere + tilted mirror (TTR)",
-         sphere + R"(<shape type="rectangle"><transform name="toWorld"><scale x="3" y="3"/><rotate y="1" angle="30"/><translate z="-2.5"/></transform>)" + mirror() + "</shape>",
+         sphere +
+             R"(<shape type="rectangle"><transform name="toWorld"><scale x="3" y="3"/><rotate y="1" angle="30"/><translate z="-2.5"/></transform>)" +
+             mirror() + "</shape>",
          Vec3(0.2, 0.1, 3), Vec3(0.1, 0.15, 0), "TTR", Vec3(3, 0, 0), Vec3(-1, 0, 0), 0.3, false},
-        {"pinned direction through glass sphere (TT)", sphere, Vec3(0.1, 0.2, 3), Vec3(0, 0, -1), "TT",
-         Vec3(0, 0, -1.2), Vec3(0, 0, 1), 0.3, true},
+        {"pinned direction through glass sphere (TT)", sphere, Vec3(0.1, 0.2, 3), Vec3(0, 0, -1),
+         "TT", Vec3(0, 0, -1.2), Vec3(0, 0, 1), 0.3, true},
     };
     PCG32 rng(77, 1);
     for (const Case &cs : cases) {
@@ -410,35 +435,42 @@ TEST(ManifoldWalk, LongerChainsReachTracedSolutions) {
         std::vector<SurfaceInteraction> hits;
         Vec3 end;
         const Vec3 d0 = cs.pinned_dir ? cs.aim : cs.aim - cs.x1;
-        ASSERT_TRUE(trace_specular(*scene, cs.x1, d0, cs.types, cs.plane_p, cs.plane_n, hits, end)) << cs.label;
+        ASSERT_TRUE(trace_specular(*scene, cs.x1, d0, cs.types, cs.plane_p, cs.plane_n, hits, end))
+            << cs.label;
         ManifoldChain chain;
-        ASSERT_TRUE(make_chain(cs.pinned_dir ? pinned_direction(cs.x1, normalize(d0)) : pinned_position(cs.x1), hits,
-                               end, cs.plane_n, chain));
+        ASSERT_TRUE(make_chain(cs.pinned_dir ? pinned_direction(cs.x1, normalize(d0))
+                                             : pinned_position(cs.x1),
+                               hits, end, cs.plane_n, chain));
         ManifoldWalk walk(*scene);
         const int N = 200;
         int ok = 0, traced = 0;
         Float worst_sol = 0, worst_c = 0;
         for (int k = 0; k < N; ++k) {
             // A nearby traced path gives a target with a known solution
-            const Float r = cs.spread * std::sqrt(rng.next_double()), phi = 2 * Pi * rng.next_double();
+            const Float r = cs.spread * std::sqrt(rng.next_double()),
+                        phi = 2 * Pi * rng.next_double();
             Vec3 s, t;
             coordinate_system(normalize(d0), s, t);
             const Vec3 off = (s * std::cos(phi) + t * std::sin(phi)) * r;
             std::vector<SurfaceInteraction> th;
             Vec3 target;
             const bool hit_ok = cs.pinned_dir
-                ? trace_specular(*scene, cs.x1 + off, d0, cs.types, cs.plane_p, cs.plane_n, th, target)
-                : trace_specular(*scene, cs.x1, normalize(cs.aim + off - cs.x1), cs.types, cs.plane_p, cs.plane_n, th, target);
+                                    ? trace_specular(*scene, cs.x1 + off, d0, cs.types, cs.plane_p,
+                                                     cs.plane_n, th, target)
+                                    : trace_specular(*scene, cs.x1, normalize(cs.aim + off - cs.x1),
+                                                     cs.types, cs.plane_p, cs.plane_n, th, target);
             if (!hit_ok) continue;
             ++traced;
             ManifoldChain c = chain;
             if (walk.move(c, target, cs.plane_n) != WalkStatus::Success) continue;
             ++ok;
             EXPECT_LT(norm(c.back().p - target), walk.tolerance(target));
-            for (size_t i = 0; i < th.size(); ++i) worst_sol = std::max(worst_sol, norm(c[i + 1].p - th[i].p));
+            for (size_t i = 0; i < th.size(); ++i)
+                worst_sol = std::max(worst_sol, norm(c[i + 1].p - th[i].p));
             worst_c = std::max(worst_c, max_constraint(c));
         }
-        std::printf("[longer chains] %-44s %d/%d traced targets reached, worst |x - traced| %.2e, worst |c| %.2e, "
+        std::printf("[longer chains] %-44s %d/%d traced targets reached, worst |x - traced| %.2e, "
+                    "worst |c| %.2e, "
                     "mean iterations %.2f\n",
                     cs.label, ok, traced, worst_sol, worst_c, walk.stats().mean_iterations());
         EXPECT_GT(traced, N * 9 / 10) << cs.label;
@@ -453,7 +485,8 @@ TEST(ManifoldWalk, LongerChainsReachTracedSolutions) {
 // vector equal to its stored offset (the path slides along the offset manifold), so c_i - o_i
 // stays ~ 0, and the offsets are never resampled.
 TEST(ManifoldWalk, OffsetManifoldKeepsHalfVectors) {
-    auto scene = make_scene(R"(<shape type="sphere"><float name="radius" value="1"/>)" + glass() + "</shape>");
+    auto scene = make_scene(R"(<shape type="sphere"><float name="radius" value="1"/>)" + glass() +
+                            "</shape>");
     const Vec3 x1(0.2, 0.1, 3), n_end(0, 0, 1);
     const Vec3 m_local[2] = {normalize(Vec3(0.06, -0.03, 1)), normalize(Vec3(-0.02, 0.05, 1))};
     // Trace about the tilted normals
@@ -484,7 +517,8 @@ TEST(ManifoldWalk, OffsetManifoldKeepsHalfVectors) {
     for (int k = 0; k < 100; ++k) {
         const Float r = 0.05 * std::sqrt(rng.next_double()), phi = 2 * Pi * rng.next_double();
         ManifoldChain c = chain;
-        if (walk.move(c, chain.back().p + Vec3(r * std::cos(phi), r * std::sin(phi), 0), n_end) != WalkStatus::Success)
+        if (walk.move(c, chain.back().p + Vec3(r * std::cos(phi), r * std::sin(phi), 0), n_end) !=
+            WalkStatus::Success)
             continue;
         ++ok;
         worst_c = std::max(worst_c, max_constraint(c));
@@ -496,7 +530,8 @@ TEST(ManifoldWalk, OffsetManifoldKeepsHalfVectors) {
             EXPECT_EQ(c[j].m, chain[j].m);
         }
     }
-    std::printf("[offset manifold] %d/100 walks, worst |c - o| %.2e, worst |h_local - m| %.2e\n", ok, worst_c, worst_m);
+    std::printf("[offset manifold] %d/100 walks, worst |c - o| %.2e, worst |h_local - m| %.2e\n",
+                ok, worst_c, worst_m);
     EXPECT_GE(ok, 95);
     EXPECT_LT(worst_c, 1e-9);
     EXPECT_LT(worst_m, 1e-9);

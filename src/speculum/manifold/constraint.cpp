@@ -8,13 +8,20 @@ namespace speculum::manifold {
 
 const char *to_string(VertexType t) {
     switch (t) {
-    case VertexType::PinnedPosition: return "pinned-position";
-    case VertexType::PinnedDirection: return "pinned-direction";
-    case VertexType::Movable: return "movable";
-    case VertexType::Reflection: return "reflection";
-    case VertexType::Refraction: return "refraction";
-    case VertexType::IndexMatched: return "index-matched";
-    case VertexType::Medium: return "medium";
+    case VertexType::PinnedPosition:
+        return "pinned-position";
+    case VertexType::PinnedDirection:
+        return "pinned-direction";
+    case VertexType::Movable:
+        return "movable";
+    case VertexType::Reflection:
+        return "reflection";
+    case VertexType::Refraction:
+        return "refraction";
+    case VertexType::IndexMatched:
+        return "index-matched";
+    case VertexType::Medium:
+        return "medium";
     }
     return "?";
 }

@@ -28,6 +28,12 @@
 //   normal and its derivatives, as the reference does; on bump-mapped specular surfaces the
 //   manifold is then that of the un-bumped surface (inconsistent with the BSDF, a known gap).
 // - The offset frame is built from dp/du (as Mitsuba); a UV-free continuous frame is a gap.
+// - The probability of treating a glossy vertex as specular (and with it the Beckmann-quantile
+//   question of MANIFOLD.md Sec. 1.7) belongs to the manifold perturbation, not to this library:
+//   here a vertex is Dirac or "glossy treated as specular" through `degenerate` only.
+// - Tangent frames of the endpoint planes (movable, pinned direction) come from
+//   `coordinate_system(n)`; every result that leaves the library (G, det, positions) is
+//   independent of that choice.
 // - Medium vertices: the type exists so chains keep their place for them, but constraints,
 //   blocks and projection are not implemented yet (media arrive in a later issue); functions
 //   return failure for them.
@@ -154,7 +160,9 @@ bool assemble_rows(const ManifoldChain &chain, std::vector<BlockRow> &rows);
 bool compute_tangents(const ManifoldChain &chain, std::vector<Mat2> &Tp);
 
 /// Mirror reflection of unit wi about unit m.
-inline Vec3 reflect(const Vec3 &wi, const Vec3 &m) { return m * (2 * dot(wi, m)) - wi; }
+inline Vec3 reflect(const Vec3 &wi, const Vec3 &m) {
+    return m * (2 * dot(wi, m)) - wi;
+}
 /// Refraction of unit wi (pointing away from the surface) about unit m with relative index
 /// eta_rel (wo side over wi side). Returns false on total internal reflection. m may have either
 /// orientation; wo lies on the other side of m than wi.

@@ -5,22 +5,21 @@
 namespace speculum::manifold {
 
 Mat2 Mat2::operator+(const Mat2 &o) const {
-    return Mat2(m[0][0] + o.m[0][0], m[0][1] + o.m[0][1], m[1][0] + o.m[1][0],
-                m[1][1] + o.m[1][1]);
+    return Mat2(m[0][0] + o.m[0][0], m[0][1] + o.m[0][1], m[1][0] + o.m[1][0], m[1][1] + o.m[1][1]);
 }
 
 Mat2 Mat2::operator-(const Mat2 &o) const {
-    return Mat2(m[0][0] - o.m[0][0], m[0][1] - o.m[0][1], m[1][0] - o.m[1][0],
-                m[1][1] - o.m[1][1]);
+    return Mat2(m[0][0] - o.m[0][0], m[0][1] - o.m[0][1], m[1][0] - o.m[1][0], m[1][1] - o.m[1][1]);
 }
 
-Mat2 Mat2::operator-() const { return Mat2(-m[0][0], -m[0][1], -m[1][0], -m[1][1]); }
+Mat2 Mat2::operator-() const {
+    return Mat2(-m[0][0], -m[0][1], -m[1][0], -m[1][1]);
+}
 
 Mat2 Mat2::operator*(const Mat2 &o) const {
-    return Mat2(m[0][0] * o.m[0][0] + m[0][1] * o.m[1][0],
-                m[0][0] * o.m[0][1] + m[0][1] * o.m[1][1],
-                m[1][0] * o.m[0][0] + m[1][1] * o.m[1][0],
-                m[1][0] * o.m[0][1] + m[1][1] * o.m[1][1]);
+    return Mat2(
+        m[0][0] * o.m[0][0] + m[0][1] * o.m[1][0], m[0][0] * o.m[0][1] + m[0][1] * o.m[1][1],
+        m[1][0] * o.m[0][0] + m[1][1] * o.m[1][0], m[1][0] * o.m[0][1] + m[1][1] * o.m[1][1]);
 }
 
 Mat2 Mat2::operator*(Float s) const {
@@ -54,7 +53,8 @@ bool solve_tangents(const std::vector<BlockRow> &rows, std::vector<Mat2> &Tp) {
     const size_t n = rows.size();
     if (n == 0) return false;
 
-    // Forward elimination: U_i = L_i C_i with L_0 = B_0^{-1}, L_{i+1} = (B_{i+1} - A_{i+1} U_i)^{-1}
+    // Forward elimination: U_i = L_i C_i with L_0 = B_0^{-1}, L_{i+1} = (B_{i+1} - A_{i+1}
+    // U_i)^{-1}
     std::vector<Mat2> U(n);
     Mat2 L;
     if (!rows[0].B.invert(L)) return false;

@@ -9,11 +9,16 @@ namespace speculum::manifold {
 
 const char *to_string(WalkStatus s) {
     switch (s) {
-    case WalkStatus::Success: return "success";
-    case WalkStatus::NonManifold: return "non-manifold";
-    case WalkStatus::MaxIterations: return "max-iterations";
-    case WalkStatus::CoincidentEndpoints: return "coincident-endpoints";
-    case WalkStatus::Unsupported: return "unsupported";
+    case WalkStatus::Success:
+        return "success";
+    case WalkStatus::NonManifold:
+        return "non-manifold";
+    case WalkStatus::MaxIterations:
+        return "max-iterations";
+    case WalkStatus::CoincidentEndpoints:
+        return "coincident-endpoints";
+    case WalkStatus::Unsupported:
+        return "unsupported";
     }
     return "?";
 }
@@ -78,8 +83,8 @@ ManifoldWalk::ManifoldWalk(const Scene &scene, WalkOptions options)
     if (b.valid()) m_scale = std::max({m_scale, max_abs_coord(b.min), max_abs_coord(b.max)});
 }
 
-bool ManifoldWalk::project(const ManifoldChain &chain, const std::vector<Mat2> &Tp,
-                           const Vec3 &d, ManifoldChain &out) {
+bool ManifoldWalk::project(const ManifoldChain &chain, const std::vector<Mat2> &Tp, const Vec3 &d,
+                           ManifoldChain &out) {
     const size_t n = chain.size() - 1;
     const ManifoldVertex &last = chain[n];
     const Vec2 duv(dot(d, last.dpdu), dot(d, last.dpdv));
