@@ -306,6 +306,8 @@ TEST(ManifoldWalk, StatusAndStatistics) {
     WalkStats sum = walk.stats();
     sum.merge(capped.stats());
     EXPECT_EQ(sum.walks, 3u);
+    EXPECT_EQ(sum.successes, 1u);
+    EXPECT_NE(sum.summary().find("walks 3, success 33.33%"), std::string::npos) << sum.summary();
 }
 
 // Proves: the tangent map is the first-order map of the projection: projecting the chain for an

@@ -4,6 +4,7 @@
 #include "speculum/scene/scene.h"
 
 #include <cmath>
+#include <cstdio>
 
 namespace speculum::manifold {
 
@@ -39,6 +40,24 @@ void WalkStats::merge(const WalkStats &o) {
     proj_tir += o.proj_tir;
     proj_type_changed += o.proj_type_changed;
     proj_plane += o.proj_plane;
+}
+
+std::string WalkStats::summary() const {
+    char buf[512];
+    std::snprintf(buf, sizeof(buf),
+                  "walks %llu, success %.2f%%, non-manifold %llu, max-iterations %llu, coincident "
+                  "%llu, unsupported %llu; mean iterations %.2f (successful %.2f); steps accepted "
+                  "%llu, too far %llu; projection failures: miss %llu, other shape %llu, TIR %llu, "
+                  "type changed %llu, plane %llu",
+                  (unsigned long long)walks, 100 * success_rate(), (unsigned long long)non_manifold,
+                  (unsigned long long)max_iterations, (unsigned long long)coincident,
+                  (unsigned long long)unsupported, mean_iterations(),
+                  successes ? Float(iterations_success) / Float(successes) : 0,
+                  (unsigned long long)steps_accepted, (unsigned long long)steps_too_far,
+                  (unsigned long long)proj_miss, (unsigned long long)proj_wrong_shape,
+                  (unsigned long long)proj_tir, (unsigned long long)proj_type_changed,
+                  (unsigned long long)proj_plane);
+    return buf;
 }
 
 namespace {

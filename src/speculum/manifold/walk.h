@@ -28,6 +28,7 @@
 #include "speculum/manifold/constraint.h"
 
 #include <cstdint>
+#include <string>
 
 namespace speculum {
 class Scene;
@@ -68,6 +69,8 @@ struct WalkStats {
     Float success_rate() const { return walks ? Float(successes) / Float(walks) : 0; }
     Float mean_iterations() const { return walks ? Float(iterations) / Float(walks) : 0; }
     void merge(const WalkStats &o);
+    /// One-line human-readable summary (success %, causes, iterations) for logs.
+    std::string summary() const;
 };
 
 struct WalkOptions {
@@ -77,6 +80,8 @@ struct WalkOptions {
     Float epsilon = 1e-5;
 };
 
+/// The walker: a scene, options and statistics. Not thread-safe (its statistics are plain
+/// counters): use one per thread and `WalkStats::merge` the counters.
 class ManifoldWalk {
 public:
     explicit ManifoldWalk(const Scene &scene, WalkOptions options = {});
