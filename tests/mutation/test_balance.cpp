@@ -177,8 +177,10 @@ run(const Scene &scene, const std::vector<PooledPath> &pool, Mutator &mut, int w
         for (int i = 0; i < ny; ++i) delta |= y.is_specular(i);
         EXPECT_GT(q_xy, 0) << mut.name();
         // A bidirectional move may have no reverse when x's regenerated part needs a connection
-        // at a delta vertex (L D S S E with the sensor kept): then Q(y -> x) = 0 rejects it.
-        if (!delta || std::string(mut.name()) != "bidirectional") {
+        // at a delta vertex (L D S S E with the sensor kept), and a caustic one when y's angle
+        // range (scaled by y's edge lengths) excludes the angle: then Q(y -> x) = 0 rejects it.
+        const std::string nm = mut.name();
+        if ((!delta || nm != "bidirectional") && nm != "caustic") {
             EXPECT_GT(q_yx, 0) << mut.name() << ": n " << n << " -> " << ny << ", l " << rec.l
                                << " m " << rec.m << " s' " << rec.added_light << " t' "
                                << rec.added_camera << " rev m " << rev.m;
@@ -269,6 +271,7 @@ TEST(DetailedBalance, DeltaPaths) {
         const double r2 = std::sqrt(0.05 * size.x * size.y / M_PI),
                      pixel = 45 * M_PI / 180 / size.x;
         const LogRadius angle{0.1 * pixel, r2 * pixel};
+        const LogRadius chain_angle{0.0001 * M_PI / 180, 0.1 * M_PI / 180};
         for (const char *name : {"bidirectional", "lens", "caustic", "multichain"}) {
             auto mut = make_mutator(name, *scene, {});
             std::function<double(const Path &, const Path &, const MutationRecord &)> q;
@@ -288,7 +291,13 @@ TEST(DetailedBalance, DeltaPaths) {
                                                        edge_direction(b.x[k], b.x[k + 1]));
                     const Vec3 d = b.x[k + 1].p - b.x[k].p;
                     const double conv = std::abs(dot(b.x[k + 1].n, normalize(d))) / squared_norm(d);
-                    return angle.pdf(theta) / (2 * M_PI * std::sin(theta)) * conv /
+                    // Veach's scale: camera edge length over the light chain's length (of a).
+                    double chain = 0;
+                    for (int i = k; i + 2 < a.n; ++i) chain += norm(a.x[i + 1].p - a.x[i].p);
+                    const double f = norm(a.x[a.n - 1].p - a.x[a.n - 2].p) / chain;
+                    const double t1 = angle.r1 * f, t2 = angle.r2 * f;
+                    if (theta < t1 || theta > t2) return 0.0;
+                    return 1 / (theta * std::log(t2 / t1)) / (2 * M_PI * std::sin(theta)) * conv /
                            contribution_in(*scene, b, b.n - 1);
                 };
             else if (nm == "multichain")
@@ -305,7 +314,7 @@ TEST(DetailedBalance, DeltaPaths) {
                             b.x[d].si.sh_frame.to_world(a.x[d].si.sh_frame.to_local(w_old)));
                         const Vec3 dv = b.x[d - 1].p - b.x[d].p;
                         const double theta = angle_between(base, normalize(dv));
-                        t *= angle.pdf(theta) / (2 * M_PI * std::sin(theta)) *
+                        t *= chain_angle.pdf(theta) / (2 * M_PI * std::sin(theta)) *
                              std::abs(dot(b.x[d - 1].n, normalize(dv))) / squared_norm(dv);
                     }
                     return t / contribution_in(*scene, b, e);

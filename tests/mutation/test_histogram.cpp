@@ -5,7 +5,8 @@
 //   (p_light(y_2) + p_camera(y_2)) / 2 (the two splits), each recomputed with vertex_pdf;
 // - lens perturbation: the film offset, in (log r, angle) coordinates where Veach's 1/r
 //   density on [r1, r2] is uniform;
-// - caustic perturbation: the direction change at x_b, likewise in (log theta, azimuth).
+// - caustic perturbation: the direction change at x_b, likewise in (log theta, azimuth), with
+//   Veach's distance scaling of the angle range.
 
 #include "mutation_support.h"
 
@@ -151,14 +152,21 @@ TEST(ProposalHistogram, CausticDirectionChange) {
     const Vec2i size = scene->sensor().film().size();
     const double r2 = std::sqrt(0.05 * size.x * size.y / M_PI);
     const double pixel = 45 * M_PI / 180 / size.x;
-    const double t1 = 0.1 * pixel, t2 = r2 * pixel;
+    // Veach's scale: the camera edge's length over the light chain's.
+    const double f =
+        norm(x->x[3].p - x->x[2].p) / (norm(x->x[1].p - x->x[0].p) + norm(x->x[2].p - x->x[1].p));
+    const double t1 = 0.1 * pixel * f, t2 = r2 * pixel * f;
     const Vec3 w0 = edge_direction(x->x[0], x->x[1]);
     const Frame frame(w0);
     auto sample = [&](PCG32 &pcg) -> std::optional<Vec2> {
         IndependentSampler rng(1);
         rng.start(pcg.next_u32(), Vec2i(0, 0), 0);
         MutationRecord rec;
-        if (!mut->sample(*scene, rng, *x, y, rec)) return std::nullopt;
+        // Rounding rejects a proposal at the edge of the angle range now and then (about 1 in
+        // 1e5): condition on success.
+        bool ok = false;
+        for (int k = 0; k < 100 && !ok; ++k) ok = mut->sample(*scene, rng, *x, y, rec);
+        if (!ok) return std::nullopt;
         const Vec3 w = frame.to_local(edge_direction(y.x[0], y.x[1]));
         const double theta = angle_between(w0, edge_direction(y.x[0], y.x[1]));
         const double phi = std::atan2(w.y, w.x);

@@ -67,8 +67,10 @@ void check_pool(const std::string &xml, int samples, bool expect_delta) {
     EXPECT_LT(worst_bdpt, 1e-4) << "C_s differs from BDPT's unweighted contribution";
     EXPECT_LT(worst_area, 1e-6) << "f~ differs from path_contribution";
     EXPECT_GT(multi, int(pool.size()) / 4);
-    if (expect_delta) EXPECT_GT(with_delta, 20);
-    if (expect_delta) EXPECT_GT(refracted, 0);
+    if (expect_delta) {
+        EXPECT_GT(with_delta, 20);
+        EXPECT_GT(refracted, 0);
+    }
 }
 
 } // namespace

@@ -10,6 +10,16 @@
 
 namespace speculum {
 
+LogRadius CausticPerturbation::angle_range(const Path &x, int b) const {
+    // Veach's heuristic [Veach97, p. 354]: an angle at x_b moves the point seen by the camera by
+    // about the same number of pixels when scaled by the ratio of the camera edge's length to
+    // the length of the light chain.
+    Float chain = 0;
+    for (int i = b; i + 2 < x.n; ++i) chain += norm(x.x[i + 1].p - x.x[i].p);
+    const Float f = norm(x.x[x.n - 1].p - x.x[x.n - 2].p) / chain;
+    return LogRadius{m_sizes.angle.r1 * f, m_sizes.angle.r2 * f};
+}
+
 int CausticPerturbation::chain_start(const Path &x) const {
     const int n = x.n;
     if (!m_sizes.pinhole || n < 4) return -1;
@@ -28,7 +38,7 @@ bool CausticPerturbation::sample(const Scene &scene, Sampler &rng, const Path &x
 
     // --- Perturb the direction leaving x_b ---------------------------------------------------
     const Vec3 w = edge_direction(x.x[b], x.x[b + 1]);
-    const Float theta = m_sizes.angle.sample(rng.next_1d());
+    const Float theta = angle_range(x, b).sample(rng.next_1d());
     const Float phi = 2 * Pi * rng.next_1d();
     const Vec3 w_new = perturb_direction(w, theta, phi);
 
@@ -55,7 +65,7 @@ Float CausticPerturbation::Q(const Scene &scene, const Path &source, const Path 
     if (!(lum > 0)) return 0;
     const Vec3 w0 = edge_direction(source.x[b], source.x[b + 1]);
     const Vec3 w1 = edge_direction(proposal.x[b], proposal.x[b + 1]);
-    const double t = m_sizes.angle.pdf_sphere(angle_between(w0, w1)) *
+    const double t = angle_range(source, b).pdf_sphere(angle_between(w0, w1)) *
                      convert_to_area(1, proposal.x[b], proposal.x[b + 1]);
     return std::isfinite(t) ? Float(t / lum) : 0;
 }

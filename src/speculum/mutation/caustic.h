@@ -2,8 +2,9 @@
 // Veach's caustic perturbation [Veach97, Sec. 11.4.2.3]: for paths (L|D) S+ D E, perturb the
 // direction leaving the last non-specular light-side vertex x_b by an angle with density
 // proportional to 1/theta on [theta1, theta2] (the lens range converted with the angle of a
-// pixel) and a uniform azimuth, retrace through the same specular components to x_{n-2}, and
-// connect it to the (pinhole) camera.
+// pixel, scaled by |x_{n-1} - x_{n-2}| / (length of x_b .. x_{n-2}) as Veach and Mitsuba 0.6)
+// and a uniform azimuth, retrace through the same specular components to x_{n-2}, and connect
+// it to the (pinhole) camera.
 
 #include "speculum/mutation/mutation.h"
 
@@ -26,6 +27,8 @@ public:
     }
     /// Index b of the vertex whose direction is perturbed, or -1 if x is not (L|D) S+ D E.
     int chain_start(const Path &x) const;
+    /// The angle range (radians) for perturbing x at x_b.
+    LogRadius angle_range(const Path &x, int b) const;
 
 private:
     PerturbationSizes m_sizes;

@@ -65,7 +65,7 @@ bool MultiChainPerturbation::sample(const Scene &scene, Sampler &rng, const Path
         const int stop = k + 1 < m_chain.size() ? m_chain[k + 1] : e;
         const Vec3 w_old = edge_direction(x.x[d], x.x[d - 1]);
         const Vec3 base = normalize(v[d].si.to_world(x.x[d].si.to_local(w_old)));
-        const Float theta = m_sizes.angle.sample(rng.next_1d());
+        const Float theta = m_sizes.chain_angle.sample(rng.next_1d());
         const Vec3 w = perturb_direction(base, theta, 2 * Pi * rng.next_1d());
         if (!trace_specular_chain(scene, x, v, d, -1, stop, w, TransportMode::Radiance))
             return false;
@@ -93,7 +93,7 @@ Float MultiChainPerturbation::Q(const Scene &scene, const Path &source, const Pa
     for (int d : m_chain2) {
         const Vec3 base = carried_direction(source, proposal, d);
         const Vec3 w = edge_direction(proposal.x[d], proposal.x[d - 1]);
-        t *= m_sizes.angle.pdf_sphere(angle_between(base, w)) *
+        t *= m_sizes.chain_angle.pdf_sphere(angle_between(base, w)) *
              convert_to_area(1, proposal.x[d], proposal.x[d - 1]);
     }
     return std::isfinite(t) ? Float(t / lum) : 0;

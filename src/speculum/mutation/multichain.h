@@ -4,7 +4,8 @@
 // D, then at each D of the following D S+ D chains a perturbation of the outgoing direction
 // (the old direction carried over in the vertex's shading frame, then perturbed by an angle with
 // the caustic perturbation's density and a uniform azimuth), retracing each specular chain with
-// the same components, and a connection from the last D to the kept x_{e-1}.
+// the same components, and a connection from the last D to the kept x_{e-1}. Angles: Veach's
+// 0.0001 to 0.1 degrees (Mitsuba 0.6's values).
 //
 // Deviation: Veach applies the camera ray's angular change to the later chains; we sample an
 // independent angular perturbation per chain (a symmetric proposal, so T stays a product of

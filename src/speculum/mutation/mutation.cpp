@@ -6,6 +6,7 @@
 #include "speculum/mutation/bidirectional.h"
 #include "speculum/mutation/caustic.h"
 #include "speculum/mutation/lens.h"
+#include "speculum/mutation/manifold.h"
 #include "speculum/mutation/multichain.h"
 #include "speculum/scene/scene.h"
 #include "speculum/sensor/sensor.h"
@@ -53,10 +54,14 @@ PerturbationSizes perturbation_sizes(const Scene &scene) {
     PerturbationSizes s;
     const Vec2i size = scene.sensor().film().size();
     s.film = LogRadius{0.1, std::sqrt(0.05 * Float(size.x) * Float(size.y) / Pi)};
-    Float fov = 45;
-    if (auto *p = dynamic_cast<const PerspectiveCamera *>(&scene.sensor())) fov = p->fov_x();
-    const Float pixel_angle = fov * Pi / 180 / Float(size.x);
+    // The angle of a pixel: the smaller of the horizontal and vertical ones [Mitsuba 0.6].
+    Float fov_x = 45;
+    if (auto *p = dynamic_cast<const PerspectiveCamera *>(&scene.sensor())) fov_x = p->fov_x();
+    const Float aspect = Float(size.x) / Float(size.y);
+    const Float fov_y = 2 * std::atan(std::tan(fov_x * Pi / 360) / aspect) * 180 / Pi;
+    const Float pixel_angle = std::min(fov_x / Float(size.x), fov_y / Float(size.y)) * Pi / 180;
     s.angle = LogRadius{s.film.r1 * pixel_angle, s.film.r2 * pixel_angle};
+    s.chain_angle = LogRadius{0.0001 * Pi / 180, 0.1 * Pi / 180};
     s.film_area = Float(size.x) * Float(size.y);
     s.pinhole = scene.sensor().is_pinhole();
     return s;
@@ -71,8 +76,9 @@ std::unique_ptr<Mutator> make_mutator(const std::string &name, const Scene &scen
     if (name == "caustic") return std::make_unique<CausticPerturbation>(perturbation_sizes(scene));
     if (name == "multichain")
         return std::make_unique<MultiChainPerturbation>(perturbation_sizes(scene));
+    if (name == "manifold") return std::make_unique<ManifoldPerturbation>(scene, s.lambda);
     throw std::invalid_argument("unknown mutation \"" + name +
-                                "\" (valid: bidirectional, lens, caustic, multichain)");
+                                "\" (valid: bidirectional, lens, caustic, multichain, manifold)");
 }
 
 } // namespace speculum

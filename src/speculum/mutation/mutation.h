@@ -40,6 +40,9 @@ struct MutatorSettings {
     int max_depth = -1;
     /// Never propose paths of <= 2 edges (directSamples renders them).
     bool exclude_direct = false;
+    /// Manifold perturbation jump size (Mitsuba's `lambda` / `probFactor`; larger = smaller
+    /// steps).
+    Float lambda = 50;
 };
 
 class Mutator {
@@ -87,12 +90,14 @@ struct LogRadius {
     Float pdf_sphere(Float theta) const;
 };
 
-/// The perturbations' jump sizes [Veach97, Sec. 11.4.2.2]: film offsets in pixels, angles in
-/// radians (the film range times the angle of one pixel), the film area in pixels^2 (the film
-/// density of a uniform film position is 1 / film_area), and whether the sensor is a pinhole
-/// (the perturbations keep the lens point, so they need one).
+/// The perturbations' jump sizes [Veach97, Sec. 11.4.2.2]: film offsets in pixels; the caustic
+/// perturbation's angles in radians (the film range times the angle of one pixel, before the
+/// per-path distance factor); the multi-chain perturbation's angles (Veach's 0.0001 to 0.1
+/// degrees, as Mitsuba 0.6); the film area in pixels^2 (the film density of a uniform film
+/// position is 1 / film_area); whether the sensor is a pinhole (the perturbations keep the lens
+/// point, so they need one, as Mitsuba 0.6's perspective camera).
 struct PerturbationSizes {
-    LogRadius film, angle;
+    LogRadius film, angle, chain_angle;
     Float film_area = 1;
     bool pinhole = true;
 };
