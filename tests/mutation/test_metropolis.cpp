@@ -17,6 +17,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <map>
 
@@ -92,6 +93,8 @@ Histogram bdpt_histogram(const Scene &scene, int samples, int max_depth, uint64_
 struct ChainCounters {
     long proposed = 0, invalid = 0;
     double accepted = 0;
+    /// Per mutator: proposals, invalid ones, expected acceptances.
+    std::map<std::string, std::array<double, 3>> per;
 };
 
 /// One chain of `steps` mutations from `start`, splatted into `hist` (total mass `steps`).
@@ -115,8 +118,11 @@ void run_chain(const Scene &scene, std::vector<std::unique_ptr<Mutator>> &muts, 
         MutationRecord rec;
         rec.kind = int(i);
         ++cnt.proposed;
+        auto &per = cnt.per[muts[i]->name()];
+        per[0] += 1;
         if (!muts[i]->sample(scene, rng, x, y, rec)) {
             ++cnt.invalid;
+            per[1] += 1;
             hist.splat(x, 1);
             continue;
         }
@@ -130,6 +136,7 @@ void run_chain(const Scene &scene, std::vector<std::unique_ptr<Mutator>> &muts, 
         hist.splat(x, 1 - a);
         hist.splat(y, a);
         cnt.accepted += a;
+        per[2] += a;
         if (rng.next_1d() < a) {
             std::swap(x, y);
             tx = ty;
@@ -225,6 +232,9 @@ void check_convergence(const std::string &xml, const std::vector<std::string> &n
     }
     std::printf("%s: %ld proposals, %.1f%% invalid, acceptance %.3f\n", what, cnt.proposed,
                 100.0 * cnt.invalid / cnt.proposed, cnt.accepted / (cnt.proposed - cnt.invalid));
+    for (const auto &[name, v] : cnt.per)
+        std::printf("  %s: %.0f proposals, %.1f%% invalid, acceptance of valid ones %.3f\n",
+                    name.c_str(), v[0], 100 * v[1] / v[0], v[2] / std::max(1.0, v[0] - v[1]));
     expect_agree(stats(mlt), stats(ref), K, what);
     std::printf("MLT:\n");
     const RegionStats cm = class_stats(mlt, ref);
