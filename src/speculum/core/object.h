@@ -10,7 +10,7 @@ namespace speculum {
 /// The plugin kinds of the Mitsuba scene format, named by their XML tag.
 enum class ObjectKind {
     Scene, Shape, BSDF, Texture, Emitter, Sensor, Film, RFilter, Sampler, Integrator, Medium,
-    Phase, Subsurface
+    Phase, Subsurface, Volume
 };
 
 const char *object_kind_name(ObjectKind kind);

@@ -19,6 +19,7 @@ const char *object_kind_name(ObjectKind kind) {
     case ObjectKind::Medium: return "medium";
     case ObjectKind::Phase: return "phase";
     case ObjectKind::Subsurface: return "subsurface";
+    case ObjectKind::Volume: return "volume";
     }
     return "object";
 }
