@@ -14,6 +14,7 @@
 #include "speculum/mutation/bidirectional.h"
 #include "speculum/mutation/multichain.h"
 #include "speculum/sensor/sensor.h"
+#include "support/agreement.h"
 
 #include <gtest/gtest.h>
 
@@ -252,15 +253,20 @@ TEST(DetailedBalance, BidirectionalRespectsMaxDepth) {
 }
 
 TEST(DetailedBalance, LensDiffuse) {
-    auto scene = load(diffuse_box_scene(32, 32));
-    const auto pool = path_pool(*scene, 300, 6, 4);
-    auto mut = make_mutator("lens", *scene, {});
-    auto T = [&](const Path &a, const Path &b, const MutationRecord &) {
-        return lens_T(*scene, a, b);
-    };
-    const BalanceStats st = run(*scene, pool, *mut, 1500, 12, T);
-    EXPECT_GT(st.checked, 1000);
-    std::printf("lens: %d proposals checked, worst relative error %.2g\n", st.checked, st.worst);
+    // A pinhole, and a thin lens (the lens point is kept; the ray aims at the in-focus point).
+    for (const std::string &xml :
+         {diffuse_box_scene(32, 32), thinlens_scene(R"(<integrator type="bdpt"/>)", 32, 32)}) {
+        auto scene = load(xml);
+        const auto pool = path_pool(*scene, 300, 6, 4);
+        auto mut = make_mutator("lens", *scene, {});
+        auto T = [&](const Path &a, const Path &b, const MutationRecord &) {
+            return lens_T(*scene, a, b);
+        };
+        const BalanceStats st = run(*scene, pool, *mut, 1500, 12, T);
+        EXPECT_GT(st.checked, 1000);
+        std::printf("lens (%s): %d proposals checked, worst relative error %.2g\n",
+                    scene->sensor().is_pinhole() ? "pinhole" : "thin lens", st.checked, st.worst);
+    }
 }
 
 TEST(DetailedBalance, DeltaPaths) {

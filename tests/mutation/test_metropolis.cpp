@@ -272,6 +272,12 @@ TEST(Metropolis, AllMutationsEnvironment) {
                       8000, 505, "all / constant environment");
 }
 
+TEST(Metropolis, BidirectionalLensThinLens) {
+    check_convergence(thinlens_scene(R"(<integrator type="bdpt"/>)", 16, 16),
+                      {"bidirectional", "lens"}, 4, 16, 32, 600, 2000, 8000, 606,
+                      "bidirectional + lens / thin lens");
+}
+
 TEST(Metropolis, LongBidirectionalDiffuseBox) {
     check_convergence(diffuse_box_scene(16, 16), {"bidirectional"}, 5, 32, 64, 5000, 10000, 60000,
                       111, "long bidirectional / diffuse box");
@@ -297,4 +303,10 @@ TEST(Metropolis, LongAllMutationsEnvironment) {
     check_convergence(constant_scene(R"(<integrator type="bdpt"/>)", 16, 16),
                       {"bidirectional", "lens", "caustic", "multichain"}, 5, 32, 64, 3000, 8000,
                       40000, 515, "long all / constant environment");
+}
+
+TEST(Metropolis, LongBidirectionalLensThinLens) {
+    check_convergence(thinlens_scene(R"(<integrator type="bdpt"/>)", 16, 16),
+                      {"bidirectional", "lens"}, 5, 32, 64, 3000, 8000, 40000, 616,
+                      "long bidirectional + lens / thin lens");
 }

@@ -4,7 +4,7 @@
 // proportional to 1/theta on [theta1, theta2] (the lens range converted with the angle of a
 // pixel, scaled by |x_{n-1} - x_{n-2}| / (length of x_b .. x_{n-2}) as Veach and Mitsuba 0.6)
 // and a uniform azimuth, retrace through the same specular components to x_{n-2}, and connect
-// it to the (pinhole) camera.
+// it to the kept lens point of the camera (pinhole or thin lens).
 
 #include "speculum/mutation/mutation.h"
 

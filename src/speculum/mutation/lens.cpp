@@ -19,10 +19,16 @@ int first_diffuse_from_camera(const Path &x) {
 
 bool trace_specular_chain(const Scene &scene, const Path &x, PathVertex *out, int start, int step,
                           int stop, Vec3 d, TransportMode mode) {
-    for (int i = start;;) {
+    if (!trace_vertex(scene, out[start], d, out[start + step])) return false;
+    return trace_specular_chain_from(scene, x, out, start + step, step, stop, d, mode);
+}
+
+bool trace_specular_chain_from(const Scene &scene, const Path &x, PathVertex *out, int first,
+                               int step, int stop, Vec3 d, TransportMode mode) {
+    for (int i = first - step;;) {
         const int next = i + step;
         PathVertex &v = out[next];
-        if (!trace_vertex(scene, out[i], d, v)) return false;
+        if (next != first && !trace_vertex(scene, out[i], d, v)) return false;
         const BSDF *bsdf = v.si.bsdf();
         if (!bsdf) return false;
         v.component = x.x[next].component;
@@ -52,17 +58,33 @@ bool trace_specular_chain(const Scene &scene, const Path &x, PathVertex *out, in
 bool trace_camera_chain(const Scene &scene, const Path &x, const Vec2 &film, int c,
                         PathVertex *out) {
     const int n = x.n;
-    const Vec2i size = scene.sensor().film().size();
+    const Sensor &sensor = scene.sensor();
+    const Vec2i size = sensor.film().size();
     if (!(film.x >= 0 && film.y >= 0 && film.x < size.x && film.y < size.y)) return false;
-    auto cs = scene.sensor().sample_ray(film, Vec2(0.5, 0.5));
+    auto cs = sensor.sample_ray(film, Vec2(0.5, 0.5));
     if (!cs) return false;
     out[n - 1] = x.x[n - 1];
     out[n - 1].film_pos = film;
-    return trace_specular_chain(scene, x, out, n - 1, -1, c, cs->ray.d, TransportMode::Radiance);
+    Ray ray = cs->ray;
+    if (!sensor.is_pinhole()) {
+        // Thin lens: keep x's lens point and aim at the in-focus point of the film position,
+        // where the rays through every lens point meet (found from the rays through the lens
+        // centre and through its rim) [as Mitsuba 0.6's perturbations].
+        auto rim = sensor.sample_ray(film, Vec2(1, 0.5));
+        if (!rim) return false;
+        const Vec3 w = cs->ray.o - rim->ray.o, d1 = cs->ray.d, d2 = rim->ray.d;
+        const Float b = dot(d1, d2), den = 1 - b * b;
+        if (!(den > 0)) return false;
+        const Float t1 = (b * dot(d2, w) - dot(d1, w)) / den;
+        const Vec3 focus = cs->ray.o + d1 * t1;
+        ray = Ray(x.x[n - 1].p, normalize(focus - x.x[n - 1].p), cs->ray.tmin, cs->ray.tmax);
+    }
+    if (!trace_vertex(scene, ray, out[n - 2])) return false;
+    return trace_specular_chain_from(scene, x, out, n - 2, -1, c, ray.d, TransportMode::Radiance);
 }
 
 Float LensPerturbation::suitability(const Path &x) const {
-    if (!m_sizes.pinhole || x.n < 3) return 0;
+    if (x.n < 3) return 0;
     const int c = first_diffuse_from_camera(x);
     return c >= 1 && x.is_connectible(c) && x.is_connectible(c - 1) ? 1 : 0;
 }

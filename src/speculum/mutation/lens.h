@@ -13,7 +13,8 @@ namespace speculum {
 int first_diffuse_from_camera(const Path &x);
 
 /// Traces the camera side of `x` through film position `film`: a ray from x_{n-1}'s lens point
-/// (a pinhole), through delta vertices with the components of x_{n-2} .. x_{c+1}, to a vertex
+/// (a pinhole, or a thin lens' point aimed at the film position's in-focus point), through
+/// delta vertices with the components of x_{n-2} .. x_{c+1}, to a vertex
 /// with a smooth part at index c. Writes out[c .. n-1] (out[n-1]: the sensor with the new film
 /// position). False if the ray leaves the film, misses, or the vertex types change.
 bool trace_camera_chain(const Scene &scene, const Path &x, const Vec2 &film, int c,
@@ -26,6 +27,9 @@ bool trace_camera_chain(const Scene &scene, const Path &x, const Vec2 &film, int
 /// False on a miss or a change of vertex type.
 bool trace_specular_chain(const Scene &scene, const Path &x, PathVertex *out, int start, int step,
                           int stop, Vec3 d, TransportMode mode);
+/// The same from an already traced vertex out[first] (reached along `d`).
+bool trace_specular_chain_from(const Scene &scene, const Path &x, PathVertex *out, int first,
+                               int step, int stop, Vec3 d, TransportMode mode);
 
 class LensPerturbation final : public Mutator {
 public:

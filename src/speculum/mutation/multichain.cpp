@@ -24,7 +24,7 @@ Vec3 carried_direction(const Path &from, const Path &to, int d) {
 
 bool MultiChainPerturbation::structure(const Path &x, std::vector<int> &chain, int &e) const {
     chain.clear();
-    if (!m_sizes.pinhole || x.n < 4) return false;
+    if (x.n < 4) return false;
     int d = first_diffuse_from_camera(x);
     if (d < 1 || !x.is_connectible(d) || !x.x[d - 1].delta) return false;
     // Walk towards the light: each D followed by S+ ends on the next D.

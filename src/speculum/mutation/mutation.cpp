@@ -63,7 +63,6 @@ PerturbationSizes perturbation_sizes(const Scene &scene) {
     s.angle = LogRadius{s.film.r1 * pixel_angle, s.film.r2 * pixel_angle};
     s.chain_angle = LogRadius{0.0001 * Pi / 180, 0.1 * Pi / 180};
     s.film_area = Float(size.x) * Float(size.y);
-    s.pinhole = scene.sensor().is_pinhole();
     return s;
 }
 

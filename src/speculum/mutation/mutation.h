@@ -94,12 +94,10 @@ struct LogRadius {
 /// perturbation's angles in radians (the film range times the angle of one pixel, before the
 /// per-path distance factor); the multi-chain perturbation's angles (Veach's 0.0001 to 0.1
 /// degrees, as Mitsuba 0.6); the film area in pixels^2 (the film density of a uniform film
-/// position is 1 / film_area); whether the sensor is a pinhole (the perturbations keep the lens
-/// point, so they need one, as Mitsuba 0.6's perspective camera).
+/// position is 1 / film_area). The perturbations keep the lens point (a thin lens' too).
 struct PerturbationSizes {
     LogRadius film, angle, chain_angle;
     Float film_area = 1;
-    bool pinhole = true;
 };
 
 /// Unit vector at angle `theta` from unit `axis`, azimuth `phi` about it.

@@ -114,6 +114,17 @@ bool trace_vertex(const Scene &scene, const PathVertex &from, const Vec3 &d, Pat
     return true;
 }
 
+bool trace_vertex(const Scene &scene, const Ray &ray, PathVertex &out) {
+    SurfaceInteraction si;
+    if (!scene.intersect(ray, si)) return false;
+    out = PathVertex{};
+    out.kind = VertexKind::Surface;
+    out.si = si;
+    out.p = si.p;
+    out.n = si.n_g;
+    return true;
+}
+
 // --- Path -------------------------------------------------------------------------------------
 
 const StrategyOptions &Path::strategy_options() {

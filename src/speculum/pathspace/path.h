@@ -101,5 +101,7 @@ bool path_visible(const Scene &scene, const PathVertex &a, const PathVertex &b);
 /// scene's environment at infinity (if any). Returns false on a miss otherwise.
 bool trace_vertex(const Scene &scene, const PathVertex &from, const Vec3 &d, PathVertex &out,
                   bool allow_environment = false);
+/// The same along a given ray (no environment).
+bool trace_vertex(const Scene &scene, const Ray &ray, PathVertex &out);
 
 } // namespace speculum
