@@ -354,6 +354,9 @@ const std::vector<PluginEntry> &plugin_table(ObjectKind kind) {
         entry("bdpt", [](const Properties &p, const PluginContext &) -> ObjectPtr {
             return std::make_shared<BDPTIntegrator>(BDPTSettings::from_properties(p)); }),
     }, pssmlt_plugins(), path_mcmc_plugins()});
+    static const std::vector<PluginEntry> media = medium_plugins();
+    static const std::vector<PluginEntry> phases = phase_plugins();
+    static const std::vector<PluginEntry> volumes = volume_plugins();
     static const std::vector<PluginEntry> none;
     switch (kind) {
     case ObjectKind::Shape: return shapes;
@@ -365,6 +368,9 @@ const std::vector<PluginEntry> &plugin_table(ObjectKind kind) {
     case ObjectKind::RFilter: return rfilters;
     case ObjectKind::Sampler: return samplers;
     case ObjectKind::Integrator: return integrators;
+    case ObjectKind::Medium: return media;
+    case ObjectKind::Phase: return phases;
+    case ObjectKind::Volume: return volumes;
     default: return none;
     }
 }

@@ -45,6 +45,9 @@ std::vector<PluginEntry> emitter_plugins();         // emitter/plugins_emitter.c
 std::vector<PluginEntry> sunsky_plugins();          // emitter/plugins_sunsky.cpp
 std::vector<PluginEntry> pssmlt_plugins();          // integrator/pssmlt/plugins_pssmlt.cpp
 std::vector<PluginEntry> path_mcmc_plugins();       // integrator/plugins_path_mcmc.cpp (mlt, erpt)
+std::vector<PluginEntry> medium_plugins();          // medium/plugins_medium.cpp
+std::vector<PluginEntry> phase_plugins();           // medium/plugins_medium.cpp
+std::vector<PluginEntry> volume_plugins();          // medium/plugins_medium.cpp
 
 /// The table of implemented plugins of a kind.
 const std::vector<PluginEntry> &plugin_table(ObjectKind kind);

@@ -52,6 +52,7 @@ std::optional<ObjectKind> object_kind_from_tag(std::string_view tag) {
         {"rfilter", ObjectKind::RFilter},       {"sampler", ObjectKind::Sampler},
         {"integrator", ObjectKind::Integrator}, {"medium", ObjectKind::Medium},
         {"phase", ObjectKind::Phase},           {"subsurface", ObjectKind::Subsurface},
+        {"volume", ObjectKind::Volume},
     };
     for (const auto &[name, kind] : kinds)
         if (name == tag) return kind;
@@ -197,7 +198,7 @@ constexpr std::string_view transform_ops[] = {"translate", "rotate", "scale",
 
 const char *valid_tags_text() {
     return "scene (root only), shape, bsdf, texture, emitter, sensor, film, rfilter, sampler, "
-           "integrator, medium, phase, subsurface, ref, alias, default, include, integer, float, "
+           "integrator, medium, phase, subsurface, volume, ref, alias, default, include, integer, float, "
            "boolean, string, point, vector, rgb, srgb, spectrum, blackbody, transform (containing "
            "translate, rotate, scale, matrix, lookat)";
 }
