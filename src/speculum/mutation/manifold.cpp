@@ -1,0 +1,373 @@
+// The manifold perturbation [Jakob12, Sec. 5; MANIFOLD.md Sec. 1.6].
+
+#include "speculum/mutation/manifold.h"
+
+#include "speculum/core/frame.h"
+#include "speculum/emitter/emitter.h"
+#include "speculum/manifold/geometric.h"
+#include "speculum/mutation/lens.h"
+#include "speculum/sampler/sampler.h"
+#include "speculum/scene/scene.h"
+#include "speculum/sensor/sensor.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace speculum {
+
+namespace {
+
+constexpr Float InvFourPi = 1 / (4 * Pi);
+/// Tries of the record choice before giving up (Mitsuba).
+constexpr int MaxRecordTries = 1000;
+/// Sensor-side perturbation probability (Mitsuba's SENSOR_PROB).
+constexpr Float SensorProb = 0.25;
+/// Reversibility: the walk back must return the vertex next to x_c within this distance
+/// relative to the scene scale (Mitsuba: Epsilon relative to the coordinates). Ten times the
+/// walk's convergence tolerance.
+constexpr Float ReversibleTolerance = 1e-4;
+
+/// Area ratio dA(x_{from+step}) / dA(x_to) of the specular chain from (pinned) .. to (moving in
+/// its tangent plane, geometric normal), first order [Jakob12, Sec. 4.2]. 0 on failure.
+Float chain_area_ratio(const Path &y, int from, int to) {
+    using namespace manifold;
+    const int step = to > from ? 1 : -1;
+    ManifoldChain chain;
+    chain.reserve(size_t(std::abs(to - from)) + 1);
+    chain.push_back(pinned_position(y.x[from].p));
+    for (int i = from + step; i != to; i += step) {
+        ManifoldVertex v;
+        if (y.x[i].kind != VertexKind::Surface || !surface_vertex(y.x[i].si, v)) return 0;
+        chain.push_back(v);
+    }
+    chain.push_back(movable(y.x[to].p, y.x[to].n));
+    if (!classify(chain)) return 0;
+    std::vector<Mat2> Tp;
+    if (!compute_tangents(chain, Tp)) return 0;
+    const Float r = std::abs(Tp[1].det());
+    return std::isfinite(r) ? r : 0;
+}
+
+} // namespace
+
+void ManifoldPerturbationStats::merge(const ManifoldPerturbationStats &o) {
+    proposals += o.proposals;
+    no_record += o.no_record;
+    propagate_failed += o.propagate_failed;
+    walks += o.walks;
+    walk_failed += o.walk_failed;
+    non_reversible += o.non_reversible;
+    reconnect_failed += o.reconnect_failed;
+    generated += o.generated;
+    generated_importance += o.generated_importance;
+    generated_radiance += o.generated_radiance;
+}
+
+// --- von Mises-Fisher ---------------------------------------------------------------------------
+
+VonMisesFisher VonMisesFisher::for_peak(Float peak) {
+    VonMisesFisher d;
+    if (!(peak > InvFourPi) || !std::isfinite(peak)) return d;
+    // peak(kappa) = kappa / (2 pi (1 - e^{-2 kappa})) increases from 1/(4 pi); kappa <= 2 pi peak
+    Float lo = 0, hi = 2 * Pi * peak;
+    for (int it = 0; it < 100; ++it) {
+        const Float mid = 0.5 * (lo + hi);
+        const Float p = mid / (2 * Pi * -std::expm1(-2 * mid));
+        (p < peak ? lo : hi) = mid;
+    }
+    d.kappa = 0.5 * (lo + hi);
+    return d;
+}
+
+Float VonMisesFisher::eval(Float cos_theta) const {
+    if (kappa == 0) return InvFourPi;
+    return kappa / (2 * Pi * -std::expm1(-2 * kappa)) * std::exp(kappa * (cos_theta - 1));
+}
+
+Vec3 VonMisesFisher::sample(const Vec2 &u) const {
+    const Float phi = 2 * Pi * u.y;
+    Float ct;
+    if (kappa == 0) {
+        ct = 1 - 2 * u.x;
+    } else {
+        // Inverse CDF of cos theta: 1 + log(xi + (1 - xi) e^{-2 kappa}) / kappa, xi in (0, 1]
+        const Float xi = 1 - u.x;
+        ct = 1 + std::log(xi + (1 - xi) * std::exp(-2 * kappa)) / kappa;
+    }
+    ct = std::clamp(ct, Float(-1), Float(1));
+    const Float st = std::sqrt(std::max(Float(0), 1 - ct * ct));
+    return Vec3(st * std::cos(phi), st * std::sin(phi), ct);
+}
+
+// --- The mutator ---------------------------------------------------------------------------------
+
+ManifoldPerturbation::ManifoldPerturbation(const Scene &scene, Float lambda)
+    : m_lambda(lambda), m_walk(scene) {}
+
+bool ManifoldPerturbation::chain_ends(const Path &x, int a, int step, int &b, int &c) {
+    const int n = x.n;
+    if (a < 0 || a >= n || x.is_specular(a) || x.x[a].infinite) return false;
+    b = a + step;
+    while (b >= 0 && b < n && x.is_specular(b)) b += step;
+    // x_b moves on a surface: an interior vertex with a smooth part
+    if (b < 1 || b > n - 2 || x.x[b].kind != VertexKind::Surface || !x.is_connectible(b))
+        return false;
+    c = b + step;
+    while (c >= 0 && c < n && x.is_specular(c)) c += step;
+    if (c < 0 || c >= n || x.x[c].infinite) return false;
+    return true;
+}
+
+Float ManifoldPerturbation::direction_pdf(const Scene &scene, const Path &x, int a, int step) {
+    const PathVertex &v = x.x[a], &next = x.x[a + step];
+    const Vec3 wo = edge_direction(v, next);
+    switch (v.kind) {
+    case VertexKind::Surface: {
+        const BSDF *bsdf = v.si.bsdf();
+        if (!bsdf || a - step < 0 || a - step >= x.n) return 0;
+        const Vec3 wi = edge_direction(v, x.x[a - step]);
+        const TransportMode mode = step > 0 ? TransportMode::Importance : TransportMode::Radiance;
+        return bsdf->pdf(BSDFContext{mode}, v.si, v.si.to_local(wi), v.si.to_local(wo),
+                         Measure::SolidAngle);
+    }
+    case VertexKind::Emitter:
+        return v.emitter ? v.emitter->pdf_ray_direction(v.position_sample(), wo) : 0;
+    case VertexKind::Sensor: return scene.sensor().pdf_direction(v.p, wo);
+    default: return 0;
+    }
+}
+
+Float ManifoldPerturbation::direction_to_area(const Path &y, int a, int b) {
+    const int step = b > a ? 1 : -1;
+    if (b == a + step) return convert_to_area(1, y.x[a], y.x[b]);
+    const Float ratio = chain_area_ratio(y, a, b);
+    const PathVertex &v1 = y.x[a + step];
+    const Vec3 d = v1.p - y.x[a].p;
+    const Float d2 = squared_norm(d);
+    if (!(ratio > 0) || !(d2 > 0)) return 0;
+    const Float g = ratio * std::abs(dot(d / std::sqrt(d2), v1.n)) / d2;
+    return std::isfinite(g) ? g : 0;
+}
+
+Spectrum ManifoldPerturbation::manifold_contribution(const Scene &scene, const Path &y, int k,
+                                                     int lo, int hi) {
+    if (k < 0) k = y.reference_strategy();
+    if (hi < 0) hi = y.n - 1;
+    if (k < 0 || !y.strategy_valid(k)) return {};
+    Spectrum f = y.contribution_in(scene, k);
+    // Each specular run u S+ w between consecutive non-specular vertices: f_k is a density in
+    // the area of the run's first vertex in strategy k's sampling order; convert it to x_w
+    // (light side, w < k) or x_u (camera side, u >= k)
+    int u = 0;
+    for (int w = 1; w < y.n; ++w) {
+        if (y.is_specular(w)) continue;
+        if (w - u >= 2 && u >= lo && w <= hi) {
+            if (y.x[u].infinite) return {};
+            Float r = 0;
+            if (w < k) r = chain_area_ratio(y, u, w);
+            else if (u >= k) r = chain_area_ratio(y, w, u);
+            if (!(r > 0)) return {};
+            f *= r;
+        }
+        u = w;
+    }
+    return f;
+}
+
+bool ManifoldPerturbation::sample(const Scene &scene, Sampler &rng, const Path &x, Path &y,
+                                  MutationRecord &rec) {
+    const int n = x.n;
+    if (n < 3) return false;
+    // --- Choose a and the direction (Mitsuba sampleMutationRecord) -----------------------------
+    int a = -1, step = 0, b, c;
+    for (int tries = 0;; ++tries) {
+        if (tries >= MaxRecordTries) {
+            ++m_stats.proposals;
+            ++m_stats.no_record;
+            return false;
+        }
+        Float u = rng.next_1d();
+        a = -1;
+        if (x.is_connectible(n - 1)) {
+            if (u < SensorProb) {
+                a = n - 1;
+                step = -1;
+            } else {
+                u = (u - SensorProb) / (1 - SensorProb);
+            }
+        }
+        if (a < 0) {
+            step = u < 0.5 ? 1 : -1;
+            a = std::min(int(Float(n) * rng.next_1d()), n - 1);
+            if (!x.is_connectible(a)) continue; // never start at a specular vertex
+        }
+        if (chain_ends(x, a, step, b, c)) break;
+    }
+    return sample_from(scene, rng, x, a, step, y, rec);
+}
+
+bool ManifoldPerturbation::walk_chain(const Scene &scene, const Path &x, int b, int c, int step,
+                                      const Vec3 &pb_new, const Vec3 &nb_new, PathVertex *out) {
+    using namespace manifold;
+    ++m_stats.walks;
+    // --- The walk plane: normal n1 + n2 projected perpendicular to x_b' - x_b (reversible) ------
+    const Vec3 pb_old = x.x[b].p;
+    Vec3 rel = pb_new - pb_old;
+    const Float len = norm(rel);
+    if (!(len > 0)) {
+        ++m_stats.walk_failed;
+        return false;
+    }
+    rel = rel / len;
+    Vec3 n1 = x.x[b].n;
+    const Vec3 n2 = nb_new;
+    if (dot(n1, n2) < 0) n1 = -n1;
+    Vec3 np = n1 + n2;
+    np = np - rel * dot(rel, np);
+    const Float nl = norm(np);
+    if (!(nl > 0)) {
+        ++m_stats.walk_failed;
+        return false;
+    }
+    np = np / nl;
+
+    // --- The source chain x_c (pinned) .. x_b (movable) ------------------------------------------
+    const PathVertex &vc = x.x[c];
+    ManifoldChain chain;
+    chain.push_back(pinned_position(vc.p, vc.kind == VertexKind::Surface ? vc.n : Vec3(),
+                                    vc.eps()));
+    for (int i = c - step; i != b; i -= step) {
+        ManifoldVertex v;
+        if (!surface_vertex(x.x[i].si, v)) {
+            ++m_stats.walk_failed;
+            return false;
+        }
+        chain.push_back(v);
+    }
+    chain.push_back(movable(pb_old, np));
+    if (!classify(chain)) {
+        ++m_stats.walk_failed;
+        return false;
+    }
+    store_offsets(chain);
+    const Vec3 p0 = chain[1].p;
+
+    // --- Walk to x_b', then back (reversibility) ---------------------------------------------------
+    if (m_walk.move(chain, pb_new, np) != WalkStatus::Success) {
+        ++m_stats.walk_failed;
+        return false;
+    }
+    ManifoldChain back = chain;
+    const Float tol = ReversibleTolerance * m_walk.scale();
+    if (m_walk.move(back, pb_old, np) != WalkStatus::Success || norm(back[1].p - p0) > tol) {
+        ++m_stats.non_reversible;
+        return false;
+    }
+
+    // --- Re-trace the walked chain in the scene (Mitsuba `update`) -------------------------------
+    int prev = c;
+    for (size_t j = 1; j + 1 < chain.size(); ++j) {
+        const int i = c - step * int(j);
+        const Vec3 d = normalize(chain[j].p - out[prev].p);
+        PathVertex v;
+        if (!trace_vertex(scene, out[prev], d, v) || v.si.shape != chain[j].shape ||
+            norm(v.p - chain[j].p) > tol) {
+            ++m_stats.reconnect_failed;
+            return false;
+        }
+        v.delta = true;
+        v.component = x.x[i].component;
+        v.sampled_flags = x.x[i].sampled_flags;
+        out[i] = v;
+        prev = i;
+    }
+    return true;
+}
+
+bool ManifoldPerturbation::sample_from(const Scene &scene, Sampler &rng, const Path &x, int a,
+                                       int step, Path &y, MutationRecord &rec) {
+    const int n = x.n;
+    ++m_stats.proposals;
+    int b, c;
+    if (!chain_ends(x, a, step, b, c)) return false;
+
+    // --- Perturb the direction at x_a (vMF around the old direction) -----------------------------
+    const Float pw = std::max(InvFourPi, direction_pdf(scene, x, a, step));
+    const VonMisesFisher vmf = VonMisesFisher::for_peak(pw * m_lambda * m_lambda);
+    const Vec3 w_old = edge_direction(x.x[a], x.x[a + step]);
+    const Vec3 w_new = normalize(Frame(w_old).to_world(vmf.sample(rng.next_2d())));
+
+    // --- Propagate through the specular vertices a+step .. b-step to x_b ------------------------
+    if (int(m_scratch.size()) < n) m_scratch.resize(n);
+    for (int i = 0; i < n; ++i) m_scratch[i] = x.x[i];
+    const TransportMode mode = step > 0 ? TransportMode::Importance : TransportMode::Radiance;
+    bool ok = trace_specular_chain(scene, x, m_scratch.data(), a, step, b, w_new, mode);
+    for (int i = a + step; ok && i != b + step; i += step)
+        ok = m_scratch[i].si.shape == x.x[i].si.shape && m_scratch[i].si.bsdf() == x.x[i].si.bsdf();
+    if (!ok) {
+        ++m_stats.propagate_failed;
+        return false;
+    }
+
+    // --- Re-solve x_b .. x_c, or connect directly ------------------------------------------------
+    if (std::abs(c - b) > 1) {
+        if (!walk_chain(scene, x, b, c, step, m_scratch[b].p, m_scratch[b].n, m_scratch.data()))
+            return false;
+    }
+    if (!path_visible(scene, m_scratch[b], m_scratch[b + step])) {
+        ++m_stats.reconnect_failed;
+        return false;
+    }
+
+    // --- The proposal keeps the configuration ------------------------------------------------------
+    if (!y.assign(scene, m_scratch.data(), n)) {
+        ++m_stats.reconnect_failed;
+        return false;
+    }
+    for (int i = 0; i < n; ++i)
+        if (y.is_specular(i) != x.is_specular(i)) {
+            ++m_stats.reconnect_failed;
+            return false;
+        }
+    y.x[n - 1].film_pos = y.film_pos();
+    rec.l = std::min(a, c);
+    rec.m = std::max(a, c);
+    rec.added_light = b;
+    rec.added_camera = step;
+    if (!(Q(scene, x, y, rec) > 0)) {
+        ++m_stats.reconnect_failed;
+        return false;
+    }
+    ++m_stats.generated;
+    ++(step > 0 ? m_stats.generated_importance : m_stats.generated_radiance);
+    return true;
+}
+
+Float ManifoldPerturbation::transition_density(const Scene &scene, const Path &source,
+                                               const Path &proposal,
+                                               const MutationRecord &rec) const {
+    const int step = rec.added_camera, b = rec.added_light;
+    const int a = step > 0 ? rec.l : rec.m;
+    const int n = source.n;
+    if (proposal.n != n || (step != 1 && step != -1) || a < 0 || a >= n || b < 1 || b > n - 2)
+        return 0;
+    const Float pw = std::max(InvFourPi, direction_pdf(scene, source, a, step));
+    const VonMisesFisher vmf = VonMisesFisher::for_peak(pw * m_lambda * m_lambda);
+    const Vec3 w_old = edge_direction(source.x[a], source.x[a + step]);
+    const Vec3 w_new = edge_direction(proposal.x[a], proposal.x[a + step]);
+    const Float t = vmf.eval(dot(w_old, w_new)) * direction_to_area(proposal, a, b);
+    return std::isfinite(t) ? t : 0;
+}
+
+Float ManifoldPerturbation::Q(const Scene &scene, const Path &source, const Path &proposal,
+                              const MutationRecord &rec) const {
+    const Float t = transition_density(scene, source, proposal, rec);
+    if (!(t > 0)) return 0;
+    // Runs outside [l, m] are the same in source and proposal: their factors cancel
+    const double lum = manifold_contribution(scene, proposal, -1, rec.l, rec.m).luminance();
+    if (!(lum > 0) || !std::isfinite(lum)) return 0;
+    const double q = t / lum;
+    return std::isfinite(q) ? Float(q) : 0;
+}
+
+} // namespace speculum

@@ -1,0 +1,135 @@
+#pragma once
+// The manifold perturbation [Jakob12, Sec. 5; the role of Mitsuba 0.6's
+// bidir/mut_manifold.h, MANIFOLD.md Sec. 1.6]: a Metropolis-Hastings proposal that perturbs the
+// direction leaving a non-specular vertex x_a, propagates it deterministically through the
+// specular vertices that follow (in direction `step`) to the next non-specular vertex x_b, and
+// re-solves the specular chain between x_b and the next non-specular vertex x_c (kept fixed)
+// with a manifold walk, so that the path keeps its configuration (length, which vertices are
+// specular). Vertices x_{a+step} .. x_{c-step} change; x_a and x_c stay.
+//
+// Choice of (a, step) (Mitsuba): with probability 1/4 (if the sensor vertex is connectible) a
+// is the sensor vertex and step = -1 (this subsumes the lens perturbation); otherwise step = +-1
+// with probability 1/2 and a is uniform over the vertices, redrawn (up to 1000 tries) until it
+// is non-specular and b, c exist. The choice depends only on the configuration, which the move
+// preserves, so it is the same in both directions and cancels.
+//
+// Direction perturbation: a von Mises-Fisher lobe centred on the old direction with peak
+// density lambda^2 max(1/(4 pi), p_w), p_w the solid-angle sampling density of the old
+// direction at x_a (BSDF, emitter direction or sensor direction density) [Jakob12, Sec. 5.2].
+//
+// Measure. The proposal density and the contribution are both taken in the measure mu_M of
+// Mitsuba's manifold code: area measure on the non-specular vertices, the specular vertices
+// integrated out (their effect is the generalized geometric term [Jakob12, Eq. 9]):
+//     T(x -> y) = p_vMF(w'_a | w_a) dw(x_a) / dA(x'_b),
+//     f_M(y)    = f_k(y) prod_chains dA(first specular vertex in sampling order of k)/dA(end),
+// f_k = Path::contribution_in(k) for the reference strategy k (path.h): f_k dmu_k = f_M dmu_M,
+// so the acceptance ratio f(y) T(y->x) / (f(x) T(x->y)) is the same in either measure.
+// Q = T / luminance(f_M) with the luminance of the whole path (Mitsuba uses the changed part
+// only; the whole path is the exact target luminance).
+//
+// Scope (this version): surface vertices only; every vertex is either Dirac (always specular)
+// or has a smooth part (always non-specular): P_ns in {0, 1}, no offset manifolds for glossy
+// vertices (MANIFOLD.md Sec. 1.7) yet. Endpoint supernodes (position perturbation on an area
+// light or a lens) are not chosen; a direction perturbation at the emitter or sensor vertex is.
+// A BSDF/shape change along the propagated chain fails the move (Mitsuba: "perhaps a bit
+// drastic").
+//
+// Record. MutationRecord has no extra slots: l = min(a, c), m = max(a, c), added_light = b,
+// added_camera = step (+1: towards the camera, importance transport; -1: towards the light).
+// The reverse record is the same.
+
+#include "speculum/manifold/walk.h"
+#include "speculum/mutation/mutation.h"
+
+#include <cstdint>
+#include <vector>
+
+namespace speculum {
+
+/// Counters of the manifold perturbation (Mitsuba's statistics, MANIFOLD.md Sec. 5 item 15).
+struct ManifoldPerturbationStats {
+    uint64_t proposals = 0;
+    /// No (a, b, c) found in 1000 tries.
+    uint64_t no_record = 0;
+    /// Propagation a -> b failed (miss, changed shape or component, total internal reflection).
+    uint64_t propagate_failed = 0;
+    /// Proposals that needed a walk (|b - c| > 1) and the walks that failed.
+    uint64_t walks = 0, walk_failed = 0;
+    /// Walk back from the proposal did not return to the source chain.
+    uint64_t non_reversible = 0;
+    /// Re-tracing the walked chain, visibility, or an invalid proposal path.
+    uint64_t reconnect_failed = 0;
+    /// Proposals returned as valid.
+    uint64_t generated = 0;
+    /// Proposals per transport direction (step +1 = importance, -1 = radiance).
+    uint64_t generated_importance = 0, generated_radiance = 0;
+    void merge(const ManifoldPerturbationStats &o);
+};
+
+/// von Mises-Fisher distribution on the sphere around +z [Jakob12, Sec. 5.2; Mitsuba vmf.h].
+struct VonMisesFisher {
+    Float kappa = 0;
+    /// kappa whose peak density kappa / (2 pi (1 - exp(-2 kappa))) equals `peak` (1/sr); 0 for
+    /// peak <= 1 / (4 pi) (the uniform sphere).
+    static VonMisesFisher for_peak(Float peak);
+    /// Density (solid angle) of a direction with cos(theta) = `cos_theta` from the axis.
+    Float eval(Float cos_theta) const;
+    /// Direction around +z.
+    Vec3 sample(const Vec2 &u) const;
+};
+
+class ManifoldPerturbation final : public Mutator {
+public:
+    /// `lambda`: Mitsuba's `lambda` / `probFactor` (default 50); larger is a smaller step.
+    ManifoldPerturbation(const Scene &scene, Float lambda = 50);
+    const char *name() const override { return "manifold"; }
+    /// 1 for paths of >= 3 vertices (Mitsuba: length >= 4 edges counting its supernodes).
+    Float suitability(const Path &x) const override { return x.n >= 3 ? 1 : 0; }
+    bool sample(const Scene &scene, Sampler &rng, const Path &x, Path &y,
+                MutationRecord &rec) override;
+    /// T / luminance(f_M(proposal)) in the measure mu_M (see the header comment).
+    Float Q(const Scene &scene, const Path &source, const Path &proposal,
+            const MutationRecord &rec) const override;
+    MutationRecord reverse(const Path &, const Path &, const MutationRecord &rec) const override {
+        return rec;
+    }
+
+    /// Proposal with a given (a, step): the part of `sample` after the record choice. False if
+    /// b or c does not exist or the move fails. Used by tests.
+    bool sample_from(const Scene &scene, Sampler &rng, const Path &x, int a, int step, Path &y,
+                     MutationRecord &rec);
+    /// b and c for (a, step): next non-specular vertices; false if they do not exist or b is not
+    /// an interior surface vertex.
+    static bool chain_ends(const Path &x, int a, int step, int &b, int &c);
+
+    /// Solid-angle density p_w of the old direction x_a -> x_{a+step} (BSDF, emitter, sensor).
+    static Float direction_pdf(const Scene &scene, const Path &x, int a, int step);
+    /// Transition density T(source -> proposal) in area measure at proposal.x[b] (1/area).
+    Float transition_density(const Scene &scene, const Path &source, const Path &proposal,
+                             const MutationRecord &rec) const;
+    /// The contribution in mu_M (area measure on non-specular vertices) computed from
+    /// strategy k's contribution (k = -1: the reference strategy). Spectral. Only the specular
+    /// runs between non-specular vertices inside [lo, hi] (hi = -1: the whole path) are
+    /// converted; the others stay in strategy k's measure (Q uses the changed range [l, m]).
+    /// Zero if a run to convert starts at an emitter at infinity (not supported).
+    static Spectrum manifold_contribution(const Scene &scene, const Path &y, int k = -1,
+                                          int lo = 0, int hi = -1);
+    /// dw(x_a) / dA(x_b) through the specular vertices between a and b of `y` (the generalized
+    /// geometric term without the cosine at x_a); n_b the geometric normal at x_b.
+    static Float direction_to_area(const Path &y, int a, int b);
+
+    Float lambda() const { return m_lambda; }
+    const ManifoldPerturbationStats &stats() const { return m_stats; }
+    const manifold::WalkStats &walk_stats() const { return m_walk.stats(); }
+
+private:
+    bool walk_chain(const Scene &scene, const Path &x, int b, int c, int step, const Vec3 &pb_new,
+                    const Vec3 &nb_new, PathVertex *out);
+
+    Float m_lambda;
+    manifold::ManifoldWalk m_walk;
+    ManifoldPerturbationStats m_stats;
+    std::vector<PathVertex> m_scratch;
+};
+
+} // namespace speculum
