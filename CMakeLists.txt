@@ -22,6 +22,11 @@ option(SPECULUM_SANITIZE "Sanitizers to enable (address,undefined | thread)" "")
 if(SPECULUM_SANITIZE)
   add_compile_options(-fsanitize=${SPECULUM_SANITIZE} -fno-omit-frame-pointer)
   add_link_options(-fsanitize=${SPECULUM_SANITIZE})
+  # ThreadSanitizer: parallel loops run on std::thread instead of the uninstrumented oneTBB
+  # (src/speculum/core/parallel.h).
+  if(SPECULUM_SANITIZE MATCHES "thread")
+    add_compile_definitions(SPECULUM_TSAN=1)
+  endif()
 endif()
 
 find_package(embree 3 REQUIRED)

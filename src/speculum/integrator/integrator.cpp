@@ -1,14 +1,11 @@
 #include "speculum/integrator/integrator.h"
 #include "speculum/core/error.h"
 #include "speculum/core/log.h"
+#include "speculum/core/parallel.h"
 #include "speculum/core/progress.h"
-#include "speculum/core/tsan.h"
 #include "speculum/scene/scene.h"
 
 #include <fmt/format.h>
-#include <tbb/global_control.h>
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <chrono>
@@ -105,48 +102,41 @@ RenderResult SamplingIntegrator::render(const Scene &scene, const RenderOptions 
         return c;
     };
     std::vector<ImageBlock::Pixel> boundary; // film sums before an incomplete last pass
-    const int threads = opts.threads > 0 ? opts.threads : tbb::this_task_arena::max_concurrency();
-    tbb::task_arena arena(threads);
+    ThreadArena arena(opts.threads);
     std::vector<char> done(blocks.size());
     for (uint64_t pass = first_pass;
          pass < passes && (pass == first_pass ? !cancelled() : !should_stop()); ++pass) {
         const uint64_t first = pass * per_pass, count = std::min(per_pass, spp - first);
         std::fill(done.begin(), done.end(), 0);
-        ForkJoin fork_join; // TSan: the loop's spawn and wait edges (core/tsan.h)
-        fork_join.fork();
-        arena.execute([&] {
-            tbb::parallel_for(size_t(0), blocks.size(), [&](size_t b) {
-                const ForkJoin::Iteration tsan_iteration;
-                if (pass > first_pass ? should_stop() : cancelled()) return;
-                ImageBlock &block = blocks[b];
-                block.clear();
-                auto sampler = sensor.sampler().clone();
-                uint64_t bad = 0;
-                for (int y = 0; y < block.size().y; ++y)
-                    for (int x = 0; x < block.size().x; ++x) {
-                        const Vec2i pixel(block.offset().x + x, block.offset().y + y);
-                        for (uint64_t s = first; s < first + count; ++s) {
-                            sampler->start(seed, pixel, uint32_t(s));
-                            const Vec2 pos = Vec2(pixel.x, pixel.y) + sampler->next_2d();
-                            const Vec2 u_lens = sampler->next_2d();
-                            auto cs = sensor.sample_ray(pos, u_lens);
-                            Spectrum L;
-                            if (cs) L = cs->weight * Li(scene, *sampler, cs->ray);
-                            if (!L.is_finite() || L.has_negative()) {
-                                ++bad;
-                                L = Spectrum();
-                            }
-                            block.put(pos, L);
+        arena.parallel_for(0, blocks.size(), [&](uint64_t b) {
+            if (pass > first_pass ? should_stop() : cancelled()) return;
+            ImageBlock &block = blocks[b];
+            block.clear();
+            auto sampler = sensor.sampler().clone();
+            uint64_t bad = 0;
+            for (int y = 0; y < block.size().y; ++y)
+                for (int x = 0; x < block.size().x; ++x) {
+                    const Vec2i pixel(block.offset().x + x, block.offset().y + y);
+                    for (uint64_t s = first; s < first + count; ++s) {
+                        sampler->start(seed, pixel, uint32_t(s));
+                        const Vec2 pos = Vec2(pixel.x, pixel.y) + sampler->next_2d();
+                        const Vec2 u_lens = sampler->next_2d();
+                        auto cs = sensor.sample_ray(pos, u_lens);
+                        Spectrum L;
+                        if (cs) L = cs->weight * Li(scene, *sampler, cs->ray);
+                        if (!L.is_finite() || L.has_negative()) {
+                            ++bad;
+                            L = Spectrum();
                         }
+                        block.put(pos, L);
                     }
-                done[b] = 1;
-                invalid += bad;
-                const uint64_t n = count * uint64_t(block.size().x) * block.size().y;
-                samples += n;
-                progress.add(n);
-            });
+                }
+            done[b] = 1;
+            invalid += bad;
+            const uint64_t n = count * uint64_t(block.size().x) * block.size().y;
+            samples += n;
+            progress.add(n);
         });
-        fork_join.join();
         // Merge in block order: the sum is independent of thread scheduling.
         const bool complete = std::all_of(done.begin(), done.end(), [](char d) { return d; });
         if (!complete && opts.on_checkpoint) boundary = film.pixel_sums();

@@ -1,15 +1,13 @@
 #include "speculum/integrator/markov_driver.h"
 #include "speculum/core/log.h"
+#include "speculum/core/parallel.h"
 #include "speculum/core/progress.h"
-#include "speculum/core/tsan.h"
 #include "speculum/integrator/path/path.h"
 #include "speculum/scene/scene.h"
 #include "speculum/sensor/film.h"
 #include "speculum/sensor/sensor.h"
 
 #include <fmt/format.h>
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <atomic>
@@ -116,28 +114,21 @@ MarkovResult run_markov_chains(const Scene &scene, const RenderOptions &opts,
     };
     auto cancelled = [&] { return opts.cancel && opts.cancel->load(); };
 
-    const int threads = opts.threads > 0 ? opts.threads : tbb::this_task_arena::max_concurrency();
-    tbb::task_arena arena(threads);
+    ThreadArena arena(opts.threads);
     std::atomic<uint64_t> steps{0};
     uint64_t done = 0; // steps per chain so far
     bool stop = false;
     while (done < limit && !stop) {
         const uint64_t n = std::min(round, limit - done);
-        ForkJoin fork_join; // TSan: the loop's spawn and wait edges (core/tsan.h)
-        fork_join.fork();
-        arena.execute([&] {
-            tbb::parallel_for(uint64_t(0), units, [&](uint64_t u) {
-                const ForkJoin::Iteration tsan_iteration;
-                const uint64_t c0 = u * per_unit, c1 = std::min(work.chains, c0 + per_unit);
-                for (uint64_t c = c0; c < c1; ++c) {
-                    if (cancelled()) return;
-                    chains.advance(c, n, splatters[u]);
-                    steps += n;
-                    progress.add(n);
-                }
-            });
+        arena.parallel_for(0, units, [&](uint64_t u) {
+            const uint64_t c0 = u * per_unit, c1 = std::min(work.chains, c0 + per_unit);
+            for (uint64_t c = c0; c < c1; ++c) {
+                if (cancelled()) return;
+                chains.advance(c, n, splatters[u]);
+                steps += n;
+                progress.add(n);
+            }
         });
-        fork_join.join();
         done += n;
         if (adaptive) {
             const double now = elapsed(), per_step = now / double(done);
@@ -156,16 +147,10 @@ MarkovResult run_markov_chains(const Scene &scene, const RenderOptions &opts,
 
     // Finish every chain (its pending splat), then sum the units in order.
     {
-        ForkJoin fork_join;
-        fork_join.fork();
-        arena.execute([&] {
-            tbb::parallel_for(uint64_t(0), units, [&](uint64_t u) {
-                const ForkJoin::Iteration tsan_iteration;
-                const uint64_t c0 = u * per_unit, c1 = std::min(work.chains, c0 + per_unit);
-                for (uint64_t c = c0; c < c1; ++c) chains.finish(c, splatters[u]);
-            });
+        arena.parallel_for(0, units, [&](uint64_t u) {
+            const uint64_t c0 = u * per_unit, c1 = std::min(work.chains, c0 + per_unit);
+            for (uint64_t c = c0; c < c1; ++c) chains.finish(c, splatters[u]);
         });
-        fork_join.join();
     }
     for (const ChainSplatter &s : splatters) {
         for (size_t i = 0; i < res.sums.size(); ++i) res.sums[i] += s.data()[i];

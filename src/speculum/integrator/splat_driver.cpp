@@ -1,13 +1,11 @@
 #include "speculum/integrator/splat_driver.h"
 #include "speculum/core/error.h"
 #include "speculum/core/log.h"
+#include "speculum/core/parallel.h"
 #include "speculum/core/progress.h"
-#include "speculum/core/tsan.h"
 #include "speculum/scene/scene.h"
 
 #include <fmt/format.h>
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <chrono>
@@ -217,44 +215,37 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
     std::vector<double> boundary_splats;
     bool have_boundary = false;
 
-    const int threads = opts.threads > 0 ? opts.threads : tbb::this_task_arena::max_concurrency();
-    tbb::task_arena arena(threads);
+    ThreadArena arena(opts.threads);
     for (uint64_t pass = first_pass;
          pass < passes && (pass == first_pass ? !cancelled() : !should_stop()); ++pass) {
         const uint64_t first = pass * per_pass, count = std::min(per_pass, spp - first);
-        ForkJoin fork_join; // TSan: the loop's spawn and wait edges (core/tsan.h)
-        fork_join.fork();
-        arena.execute([&] {
-            tbb::parallel_for(size_t(0), work.size(), [&](size_t b) {
-                const ForkJoin::Iteration tsan_iteration;
-                Work &w = work[b];
-                w.done = false;
-                w.splats.clear();
-                w.layer_splats.clear();
-                if (pass > first_pass ? should_stop() : cancelled()) return;
-                w.block.clear();
-                for (ImageBlock &lb : w.layer_blocks) lb.clear();
-                auto sampler = sensor.sampler().clone();
-                auto state = make_state(scene);
-                SampleSink sink(w.block, w.splats, layers ? &w.layer_blocks : nullptr,
-                                layers ? &w.layer_splats : nullptr);
-                for (int y = 0; y < w.block.size().y; ++y)
-                    for (int x = 0; x < w.block.size().x; ++x) {
-                        const Vec2i pixel(w.block.offset().x + x, w.block.offset().y + y);
-                        for (uint64_t s = first; s < first + count; ++s) {
-                            sampler->start(seed, pixel, uint32_t(s));
-                            const Vec2 pos = Vec2(pixel.x, pixel.y) + sampler->next_2d();
-                            sample(scene, *sampler, pos, *state, sink);
-                        }
+        arena.parallel_for(0, work.size(), [&](uint64_t b) {
+            Work &w = work[b];
+            w.done = false;
+            w.splats.clear();
+            w.layer_splats.clear();
+            if (pass > first_pass ? should_stop() : cancelled()) return;
+            w.block.clear();
+            for (ImageBlock &lb : w.layer_blocks) lb.clear();
+            auto sampler = sensor.sampler().clone();
+            auto state = make_state(scene);
+            SampleSink sink(w.block, w.splats, layers ? &w.layer_blocks : nullptr,
+                            layers ? &w.layer_splats : nullptr);
+            for (int y = 0; y < w.block.size().y; ++y)
+                for (int x = 0; x < w.block.size().x; ++x) {
+                    const Vec2i pixel(w.block.offset().x + x, w.block.offset().y + y);
+                    for (uint64_t s = first; s < first + count; ++s) {
+                        sampler->start(seed, pixel, uint32_t(s));
+                        const Vec2 pos = Vec2(pixel.x, pixel.y) + sampler->next_2d();
+                        sample(scene, *sampler, pos, *state, sink);
                     }
-                w.done = true;
-                invalid += sink.invalid();
-                const uint64_t n = count * uint64_t(w.block.size().x) * w.block.size().y;
-                samples += n;
-                progress.add(n);
-            });
+                }
+            w.done = true;
+            invalid += sink.invalid();
+            const uint64_t n = count * uint64_t(w.block.size().x) * w.block.size().y;
+            samples += n;
+            progress.add(n);
         });
-        fork_join.join();
         // Merge in block order: the sums do not depend on thread scheduling.
         const bool complete =
             std::all_of(work.begin(), work.end(), [](const Work &w) { return w.done; });

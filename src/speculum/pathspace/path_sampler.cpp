@@ -1,13 +1,11 @@
 #include "speculum/pathspace/path_sampler.h"
+#include "speculum/core/parallel.h"
 #include "speculum/core/rng.h"
 #include "speculum/pathspace/bidir.h"
 #include "speculum/sampler/sampler.h"
 #include "speculum/scene/scene.h"
 #include "speculum/sensor/film.h"
 #include "speculum/sensor/sensor.h"
-
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <cmath>
@@ -172,29 +170,25 @@ Bootstrap bootstrap(const BidirPathSampler &ps, uint64_t count, uint64_t seed, b
     };
     const uint64_t chunks = (count + BootstrapChunk - 1) / BootstrapChunk;
     std::vector<Chunk> results(chunks);
-    const int nt = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
-    tbb::task_arena arena(nt);
-    arena.execute([&] {
-        tbb::parallel_for(uint64_t(0), chunks, [&](uint64_t c) {
-            IndependentSampler sampler(1);
-            auto ws = ps.make_workspace();
-            std::vector<PathSampleRecord> records;
-            Chunk &r = results[c];
-            const uint64_t end = std::min(count, (c + 1) * BootstrapChunk);
-            for (uint64_t i = c * BootstrapChunk; i < end; ++i) {
-                seed_sampler_start(sampler, seed, i);
-                const Float lum = ps.sample(sampler, ws, records);
-                r.sum += lum;
-                if (per_strategy) {
-                    for (const PathSampleRecord &rec : records)
-                        if (const Float l = rec.value.luminance(); l > 0)
-                            r.candidates.push_back({i, l, rec.s, rec.t});
-                } else if (lum > 0) {
-                    r.candidates.push_back({i, lum, -1, -1});
-                }
+    parallel_for(threads, 0, chunks, [&](uint64_t c) {
+        IndependentSampler sampler(1);
+        auto ws = ps.make_workspace();
+        std::vector<PathSampleRecord> records;
+        Chunk &r = results[c];
+        const uint64_t end = std::min(count, (c + 1) * BootstrapChunk);
+        for (uint64_t i = c * BootstrapChunk; i < end; ++i) {
+            seed_sampler_start(sampler, seed, i);
+            const Float lum = ps.sample(sampler, ws, records);
+            r.sum += lum;
+            if (per_strategy) {
+                for (const PathSampleRecord &rec : records)
+                    if (const Float l = rec.value.luminance(); l > 0)
+                        r.candidates.push_back({i, l, rec.s, rec.t});
+            } else if (lum > 0) {
+                r.candidates.push_back({i, lum, -1, -1});
             }
-            r.invalid = ws.invalid;
-        });
+        }
+        r.invalid = ws.invalid;
     });
     Bootstrap b;
     b.samples = count;

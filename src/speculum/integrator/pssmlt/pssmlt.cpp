@@ -1,5 +1,6 @@
 #include "speculum/integrator/pssmlt/pssmlt.h"
 #include "speculum/core/log.h"
+#include "speculum/core/parallel.h"
 #include "speculum/core/properties.h"
 #include "speculum/integrator/markov_driver.h"
 #include "speculum/pathspace/bidir.h"
@@ -11,8 +12,6 @@
 
 #include <fmt/format.h>
 #include <tbb/enumerable_thread_specific.h>
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <atomic>
@@ -322,23 +321,19 @@ Bootstrap bootstrap_multiplexed(const SampleEvaluator &ev, uint64_t count, int m
         std::vector<PathSeed> candidates;
     };
     std::vector<Chunk> res(chunks);
-    tbb::task_arena arena(threads > 0 ? threads : tbb::this_task_arena::max_concurrency());
-    arena.execute([&] {
-        tbb::parallel_for(uint64_t(0), chunks, [&](uint64_t c) {
-            IndependentSampler sampler(1);
-            auto ws = ev.path_sampler().make_workspace();
-            std::vector<PathSampleRecord> rec;
-            Chunk &r = res[c];
-            for (uint64_t k = c * BootstrapChunk; k < std::min(total, (c + 1) * BootstrapChunk);
-                 ++k) {
-                const int depth = min_depth + int(k % depths);
-                seed_sampler_start(sampler, seed, k);
-                const Float lum = ev.eval_multiplexed(sampler, sampler, sampler, depth, ws, rec);
-                r.sum += lum;
-                if (lum > 0) r.candidates.push_back({k, lum, -1, depth});
-            }
-            r.invalid = ws.invalid;
-        });
+    parallel_for(threads, 0, chunks, [&](uint64_t c) {
+        IndependentSampler sampler(1);
+        auto ws = ev.path_sampler().make_workspace();
+        std::vector<PathSampleRecord> rec;
+        Chunk &r = res[c];
+        for (uint64_t k = c * BootstrapChunk; k < std::min(total, (c + 1) * BootstrapChunk); ++k) {
+            const int depth = min_depth + int(k % depths);
+            seed_sampler_start(sampler, seed, k);
+            const Float lum = ev.eval_multiplexed(sampler, sampler, sampler, depth, ws, rec);
+            r.sum += lum;
+            if (lum > 0) r.candidates.push_back({k, lum, -1, depth});
+        }
+        r.invalid = ws.invalid;
     });
     Bootstrap b;
     b.samples = count;
