@@ -17,6 +17,7 @@
 #include "speculum/core/frame.h"
 #include "speculum/manifold/geometric.h"
 #include "speculum/manifold/walk.h"
+#include "speculum/mutation/chain.h"
 #include "speculum/mutation/manifold.h"
 #include "speculum/sensor/sensor.h"
 #include "support/agreement.h"
@@ -305,3 +306,176 @@ TEST(ManifoldPerturbation, HistogramMirrorSensorSide) {
                           "curved mirror, sensor side (walk via the mirror)", 50);
 }
 
+
+// --- Stationarity ------------------------------------------------------------------------------
+
+namespace {
+
+/// Luminance over 4x4-pixel film regions and over path classes, normalised to sum 1.
+struct ClassHistogram {
+    int rw, rh;
+    std::vector<double> v;
+    std::map<std::string, double> classes;
+    ClassHistogram(int w, int h) : rw(w / 4), rh(h / 4), v(size_t(rw * rh), 0) {}
+    void splat(const Vec2 &p, const std::string &cls, double weight) {
+        const int x = std::clamp(int(p.x / 4), 0, rw - 1), y = std::clamp(int(p.y / 4), 0, rh - 1);
+        v[size_t(y * rw + x)] += weight;
+        classes[cls] += weight;
+    }
+    void normalise() {
+        double s = 0;
+        for (double x : v) s += x;
+        for (double &x : v) x /= s;
+        for (auto &[k, x] : classes) x /= s;
+    }
+};
+
+ClassHistogram bdpt_reference(const Scene &scene, int samples, int max_depth, uint64_t seed) {
+    const Vec2i size = scene.sensor().film().size();
+    ClassHistogram hist(size.x, size.y);
+    IndependentSampler rng(1);
+    rng.start(seed, Vec2i(0, 0), 0);
+    WalkSettings cfg;
+    cfg.max_vertices = max_depth + 1;
+    cfg.rr_depth = 1 << 30;
+    Subpath light, camera;
+    std::vector<PathVertex> full(size_t(max_depth) + 2);
+    Path p;
+    for (int k = 0; k < samples; ++k) {
+        const Vec2 u = rng.next_2d();
+        const Vec2 film(u.x * size.x, u.y * size.y);
+        const int nc = camera_subpath(scene, rng, film, cfg, camera);
+        const int nl = light_subpath(scene, rng, cfg, light);
+        for (int t = 1; t <= nc; ++t)
+            for (int s = 0; s <= nl; ++s) {
+                if (s + t < 2 || s + t > max_depth + 1) continue;
+                const Connection c = connect(scene, rng, light, s, camera, t, false,
+                                             Path::strategy_options(), nullptr, full.data());
+                if (!c.valid) continue;
+                const double lum = (c.value * c.weight).luminance();
+                if (!(lum > 0) || !p.assign(scene, full.data(), s + t)) continue;
+                hist.splat(t == 1 ? c.film_pos : film, path_class(p), lum);
+            }
+    }
+    hist.normalise();
+    return hist;
+}
+
+RegionStats region_stats(const std::vector<std::vector<double>> &vals, int rw, int rh) {
+    const int K = int(vals.size()), m = int(vals[0].size());
+    RegionStats r;
+    r.rw = rw;
+    r.rh = rh;
+    r.mean.assign(size_t(m), 0);
+    r.var.assign(size_t(m), 0);
+    for (int k = 0; k < K; ++k)
+        for (int i = 0; i < m; ++i) r.mean[i] += vals[k][i] / K;
+    for (int k = 0; k < K; ++k)
+        for (int i = 0; i < m; ++i)
+            r.var[i] += (vals[k][i] - r.mean[i]) * (vals[k][i] - r.mean[i]) / (K - 1) / K;
+    r.image_mean = 1;
+    r.image_var = 1;
+    return r;
+}
+
+/// K batches of `chains` chains (MutationChain, the step mlt/erpt use) with the manifold and
+/// bidirectional mutations, started in proportion to contribution from a BDPT pool, against K
+/// BDPT batches: per film region and per path class (classes >= 0.5% of the reference).
+void check_stationarity(const std::string &xml, int max_depth, int K, int chains, int steps,
+                        int pool_samples, int bdpt_samples, uint64_t seed, const char *what) {
+    auto scene = load(xml);
+    const Vec2i size = scene->sensor().film().size();
+    MutatorSettings ms;
+    ms.max_depth = max_depth;
+    MutatorSet set;
+    set.mutators.push_back(make_mutator("manifold", *scene, ms));
+    set.mutators.push_back(make_mutator("bidirectional", *scene, ms));
+    std::vector<ClassHistogram> mlt, ref;
+    IndependentSampler pick(1);
+    pick.start(seed + 1, Vec2i(2, 0), 0);
+    uint64_t proposed[2] = {0, 0}, accepted[2] = {0, 0}, invalid[2] = {0, 0};
+    for (int k = 0; k < K; ++k) {
+        const auto pool = path_pool(*scene, pool_samples, max_depth, seed + 7919 * k);
+        ASSERT_FALSE(pool.empty());
+        double total = 0;
+        for (const PooledPath &p : pool) total += p.weight;
+        ClassHistogram batch(size.x, size.y);
+        auto splat = [&](const Path &p, Float w) { batch.splat(p.film_pos(), path_class(p), w); };
+        for (int c = 0; c < chains; ++c) {
+            double u = pick.next_1d() * total;
+            size_t s = 0;
+            while (s + 1 < pool.size() && u >= pool[s].weight) u -= pool[s++].weight;
+            MutationChain chain;
+            ASSERT_TRUE(chain.start(*scene, pool[s].path.x.data(), pool[s].path.n));
+            IndependentSampler rng(1);
+            rng.start(seed + 17 * uint64_t(k * chains + c), Vec2i(1, 0), 0);
+            for (int st = 0; st < steps; ++st) chain.step(*scene, rng, set, splat);
+            chain.flush(splat);
+            for (size_t i = 0; i < 2 && i < chain.counters().size(); ++i) {
+                proposed[i] += chain.counters()[i].proposed;
+                accepted[i] += chain.counters()[i].accepted;
+                invalid[i] += chain.counters()[i].invalid;
+            }
+        }
+        batch.normalise();
+        mlt.push_back(std::move(batch));
+        ref.push_back(bdpt_reference(*scene, bdpt_samples, max_depth, seed + 1000 + 31 * uint64_t(k)));
+    }
+    for (int i = 0; i < 2; ++i)
+        std::printf("%s: %s %llu proposals, %.1f%% invalid, acceptance %.3f (of valid)\n", what,
+                    set.mutators[i]->name(), (unsigned long long)proposed[i],
+                    100.0 * invalid[i] / std::max<uint64_t>(1, proposed[i]),
+                    double(accepted[i]) / std::max<uint64_t>(1, proposed[i] - invalid[i]));
+    print_stats(*static_cast<ManifoldPerturbation *>(set.mutators[0].get()));
+    // --- Film regions ----------------------------------------------------------------------------
+    std::vector<std::vector<double>> vm, vr;
+    for (int k = 0; k < K; ++k) {
+        vm.push_back(mlt[k].v);
+        vr.push_back(ref[k].v);
+    }
+    expect_agree(region_stats(vm, mlt[0].rw, mlt[0].rh), region_stats(vr, ref[0].rw, ref[0].rh),
+                 K, what);
+    // --- Path classes ----------------------------------------------------------------------------
+    std::map<std::string, double> mean_ref;
+    for (const ClassHistogram &h : ref)
+        for (const auto &[c, x] : h.classes) mean_ref[c] += x / K;
+    std::vector<std::string> keys;
+    for (const auto &[c, x] : mean_ref)
+        if (x >= 0.005) keys.push_back(c);
+    auto class_vals = [&](const std::vector<ClassHistogram> &hs) {
+        std::vector<std::vector<double>> out;
+        for (const ClassHistogram &h : hs) {
+            std::vector<double> row(keys.size() + 1, 0);
+            for (const auto &[c, x] : h.classes) {
+                const auto it = std::find(keys.begin(), keys.end(), c);
+                row[it == keys.end() ? keys.size() : size_t(it - keys.begin())] += x;
+            }
+            out.push_back(row);
+        }
+        return out;
+    };
+    const RegionStats cm = region_stats(class_vals(mlt), int(keys.size()) + 1, 1);
+    const RegionStats cr = region_stats(class_vals(ref), int(keys.size()) + 1, 1);
+    for (size_t i = 0; i <= keys.size(); ++i)
+        std::printf("  %s: chains %.5f +- %.5f, BDPT %.5f +- %.5f\n",
+                    i < keys.size() ? keys[i].c_str() : "other", cm.mean[i], std::sqrt(cm.var[i]),
+                    cr.mean[i], std::sqrt(cr.var[i]));
+    expect_agree(cm, cr, K, (std::string(what) + " (path classes)").c_str());
+}
+
+} // namespace
+
+TEST(ManifoldPerturbation, StationarityGlassCaustic) {
+    check_stationarity(glass_point_scene(16, 16), 4, 8, 48, 500, 4000, 20000, 11,
+                       "manifold + bidirectional, glass caustic");
+}
+
+TEST(ManifoldPerturbation, StationarityDiffuseBox) {
+    check_stationarity(diffuse_box_scene(16, 16), 4, 8, 8, 2000, 3000, 8000, 12,
+                       "manifold + bidirectional, Cornell box");
+}
+
+TEST(ManifoldPerturbation, LongStationarityGlassCaustic) {
+    check_stationarity(glass_point_scene(16, 16), 5, 16, 64, 5000, 20000, 100000, 13,
+                       "long: manifold + bidirectional, glass caustic");
+}
