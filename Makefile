@@ -49,7 +49,7 @@ test-tsan: deps
 # -leak-*, -timeout-*). Reproduce with build-fuzz/fuzz/fuzz_<target> <file>.
 FUZZ_SECONDS ?= 60
 FUZZ_TIMEOUT ?= 10
-FUZZ_TARGETS = xml obj ply serialized image
+FUZZ_TARGETS = xml obj ply serialized image vol
 fuzz: deps
 	bash scripts/install-fuzz-deps.sh
 	@if [ ! -f build-fuzz/build.ninja ]; then \

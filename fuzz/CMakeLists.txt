@@ -9,7 +9,7 @@ if(NOT SPECULUM_SANITIZE MATCHES "fuzzer-no-link")
   message(WARNING "SPECULUM_BUILD_FUZZ without SPECULUM_SANITIZE=fuzzer-no-link,...: the core "
                   "library is not coverage-instrumented and fuzzing is blind")
 endif()
-foreach(target xml obj ply serialized image)
+foreach(target xml obj ply serialized image vol)
   add_executable(fuzz_${target} fuzz_${target}.cpp)
   target_link_libraries(fuzz_${target} PRIVATE speculum_core)
   target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
