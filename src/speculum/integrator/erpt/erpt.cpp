@@ -10,73 +10,40 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 
 namespace speculum {
 
-std::vector<std::string> ERPTSettings::mutator_names() const {
-    std::vector<std::string> r;
-    if (bidirectional_mutation) r.emplace_back("bidirectional");
-    if (lens_perturbation) r.emplace_back("lens");
-    if (caustic_perturbation) r.emplace_back("caustic");
-    if (multi_chain_perturbation) r.emplace_back("multichain");
-    return r;
-}
-
 ERPTSettings ERPTSettings::from_properties(const Properties &props) {
     ERPTSettings s;
-    s.max_depth = int(props.get_int("maxDepth", -1));
-    s.rr_depth = int(props.get_int("rrDepth", 5));
-    s.direct_samples = int(props.get_int("directSamples", 16));
-    s.luminance_samples = props.get_int("luminanceSamples", 15000);
+    PathMCMCSettings d;
+    d.luminance_samples = 15000;
+    d.bidirectional_mutation = false;
+    s.common = PathMCMCSettings::from_properties(props, d);
     s.num_chains = props.get_float("numChains", 1);
     // Mitsuba's documentation calls maxChains a Float; its code reads an integer.
     s.max_chains = props.get_int("maxChains", 0);
     // Mitsuba's documentation says the default is 1; its code uses 100.
     s.chain_length = props.get_int("chainLength", 100);
-    s.bidirectional_mutation = props.get_bool("bidirectionalMutation", false);
-    s.lens_perturbation = props.get_bool("lensPerturbation", true);
-    s.caustic_perturbation = props.get_bool("causticPerturbation", true);
-    s.multi_chain_perturbation = props.get_bool("multiChainPerturbation", true);
-    s.manifold_perturbation = props.get_bool("manifoldPerturbation", false);
-    s.lambda = props.has("probFactor") ? props.get_float("probFactor")
-                                       : props.get_float("lambda", 50);
+    // The learned mean angle change of the manifold perturbation (issue 6).
     props.get_float("avgAngleChangeSurface", 0);
     props.get_float("avgAngleChangeMedium", 0);
-
-    if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
-    if (s.rr_depth <= 0) props.raise("rrDepth", "must be positive");
-    if (s.direct_samples < -1) props.raise("directSamples", "must be -1 or >= 0");
-    if (s.luminance_samples <= 0) props.raise("luminanceSamples", "must be positive");
     if (!(s.num_chains > 0) || !std::isfinite(s.num_chains))
         props.raise("numChains", "must be positive");
     if (s.max_chains < 0) props.raise("maxChains", "must be >= 0");
     if (s.chain_length <= 0) props.raise("chainLength", "must be positive");
-    if (!(s.lambda > 0)) props.raise(props.has("probFactor") ? "probFactor" : "lambda",
-                                     "must be positive");
-    if (s.manifold_perturbation)
-        props.raise("manifoldPerturbation",
-                    "the manifold perturbation is not implemented yet (issue 6)");
-    if (s.mutator_names().empty())
-        props.raise("lensPerturbation", "at least one mutation must be enabled");
     return s;
 }
 
 std::string ERPTIntegrator::to_string() const {
-    std::string m;
-    for (const std::string &n : m_settings.mutator_names()) m += (m.empty() ? "" : ", ") + n;
+    const PathMCMCSettings &c = m_settings.common;
     return fmt::format("erpt (maxDepth {}, numChains {}, chainLength {}, directSamples {}, "
                        "mutations: {})",
-                       m_settings.max_depth, m_settings.num_chains, m_settings.chain_length,
-                       m_settings.direct_samples, m);
+                       c.max_depth, m_settings.num_chains, m_settings.chain_length,
+                       c.direct_samples, c.mutator_list());
 }
 
 namespace {
-
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 
 /// Stream c of the driver processes seed samples c, c + streams, c + 2 streams, ...; one driver
 /// step = one seed sample with all the chains it starts.
@@ -109,13 +76,7 @@ public:
         *stuck = 0;
         for (const State &st : m_states) {
             s.chains += st.chains;
-            *stuck += st.chain.stuck_steps();
-            const auto &cs = st.chain.counters();
-            for (size_t i = 0; i < cs.size() && i < names.size(); ++i) {
-                s[i].proposed += cs[i].proposed;
-                s[i].accepted += cs[i].accepted;
-                s[i].invalid += cs[i].invalid;
-            }
+            *stuck += add_chain_counters(st.chain, s, false);
         }
         return s;
     }
@@ -188,17 +149,12 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     const auto t0 = std::chrono::steady_clock::now();
     const Sensor &sensor = scene.sensor();
     const Vec2i size = sensor.film().crop_size();
-    const ERPTSettings &cfg = m_settings;
+    const PathMCMCSettings &cfg = m_settings.common;
 
-    const bool separate_direct = cfg.direct_samples >= 0;
     Image direct;
     if (cfg.direct_samples > 0) direct = render_direct(scene, cfg.direct_samples, opts);
 
-    PathSamplerSettings pss;
-    pss.max_depth = cfg.max_depth;
-    pss.rr_depth = cfg.rr_depth;
-    pss.exclude_direct = separate_direct;
-    const BidirPathSampler ps(scene, pss);
+    const BidirPathSampler ps(scene, cfg.sampler_settings());
     const Bootstrap boot = bootstrap(ps, uint64_t(cfg.luminance_samples),
                                      mix_bits(opts.seed ^ 0x6c756dULL), false, opts.threads);
     const double L = boot.mean_luminance;
@@ -215,17 +171,14 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     // Short rounds: one seed sample can start many chains.
     work.round_steps = opts.time_limit > 0 ? 16 : 0;
 
-    MutatorSettings ms;
-    ms.max_depth = cfg.max_depth;
-    ms.exclude_direct = separate_direct;
     const std::vector<std::string> names = cfg.mutator_names();
-    ChainScratchPool pool(scene, ps, names, ms);
+    ChainScratchPool pool(scene, ps, names, cfg.mutator_settings());
 
     MarkovResult mr;
     MarkovStats stats(names);
     uint64_t stuck = 0, failed = 0;
     if (L > 0) {
-        ERPTStreams impl(scene, ps, pool, cfg, streams, L, double(nominal_spp), opts.seed);
+        ERPTStreams impl(scene, ps, pool, m_settings, streams, L, double(nominal_spp), opts.seed);
         RenderOptions o = opts;
         if (o.time_limit > 0) o.time_limit = std::max(1e-3, o.time_limit - seconds_since(t0));
         mr = run_markov_chains(scene, o, work, impl);

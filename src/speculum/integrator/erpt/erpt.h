@@ -17,31 +17,23 @@
 // budget ends. For a fixed seed the image is the same for any thread count.
 
 #include "speculum/integrator/integrator.h"
+#include "speculum/integrator/path_mcmc.h"
 
 #include <string>
-#include <vector>
 
 namespace speculum {
 
 class Properties;
 
 struct ERPTSettings {
-    int max_depth = -1;
-    int rr_depth = 5;
-    int direct_samples = 16;
-    int64_t luminance_samples = 15000;
+    /// Path length, direct illumination, luminanceSamples, mutation switches (defaults:
+    /// luminanceSamples 15000, bidirectional mutation off, as Mitsuba).
+    PathMCMCSettings common;
     /// Average number of chains started per pixel, a cap per seed (0 = none), steps per chain.
     Float num_chains = 1;
     int64_t max_chains = 0;
     int64_t chain_length = 100;
-    bool bidirectional_mutation = false;
-    bool lens_perturbation = true;
-    bool caustic_perturbation = true;
-    bool multi_chain_perturbation = true;
-    bool manifold_perturbation = false;
-    Float lambda = 50;
 
-    std::vector<std::string> mutator_names() const;
     static ERPTSettings from_properties(const Properties &props);
 };
 

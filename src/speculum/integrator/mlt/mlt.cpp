@@ -12,33 +12,14 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <chrono>
 
 namespace speculum {
 
-std::vector<std::string> MLTSettings::mutator_names() const {
-    std::vector<std::string> r;
-    if (bidirectional_mutation) r.emplace_back("bidirectional");
-    if (lens_perturbation) r.emplace_back("lens");
-    if (caustic_perturbation) r.emplace_back("caustic");
-    if (multi_chain_perturbation) r.emplace_back("multichain");
-    return r;
-}
-
 MLTSettings MLTSettings::from_properties(const Properties &props) {
     MLTSettings s;
-    s.max_depth = int(props.get_int("maxDepth", -1));
-    s.rr_depth = int(props.get_int("rrDepth", 5));
-    s.direct_samples = int(props.get_int("directSamples", 16));
-    s.luminance_samples = props.get_int("luminanceSamples", 100000);
-    s.bidirectional_mutation = props.get_bool("bidirectionalMutation", true);
-    s.lens_perturbation = props.get_bool("lensPerturbation", true);
-    s.caustic_perturbation = props.get_bool("causticPerturbation", true);
-    s.multi_chain_perturbation = props.get_bool("multiChainPerturbation", true);
-    s.manifold_perturbation = props.get_bool("manifoldPerturbation", false);
-    s.lambda = props.has("probFactor") ? props.get_float("probFactor")
-                                       : props.get_float("lambda", 50);
+    s.common = PathMCMCSettings::from_properties(props, PathMCMCSettings{});
     s.work_units = props.get_int("workUnits", 0);
+    if (s.work_units < 0) props.raise("workUnits", "must be >= 0");
     // Accepted for compatibility; Mitsuba's equal-time runs use it, ours use --time.
     if (const Float t = props.get_float("timeout", 0); t != 0)
         log_warn("{}: mlt ignores timeout={} (use --time)", props.location_of("timeout").str(),
@@ -46,35 +27,16 @@ MLTSettings MLTSettings::from_properties(const Properties &props) {
     if (props.get_bool("twoStage", false))
         props.raise("twoStage", "two-stage MLT is not implemented (use twoStage=false)");
     props.get_int("firstStageSizeReduction", 16);
-
-    if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
-    if (s.rr_depth <= 0) props.raise("rrDepth", "must be positive");
-    if (s.direct_samples < -1) props.raise("directSamples", "must be -1 or >= 0");
-    if (s.luminance_samples <= 0) props.raise("luminanceSamples", "must be positive");
-    if (s.work_units < 0) props.raise("workUnits", "must be >= 0");
-    if (!(s.lambda > 0)) props.raise(props.has("probFactor") ? "probFactor" : "lambda",
-                                     "must be positive");
-    if (s.manifold_perturbation)
-        props.raise("manifoldPerturbation",
-                    "the manifold perturbation is not implemented yet (issue 6)");
-    if (s.mutator_names().empty())
-        props.raise("bidirectionalMutation", "at least one mutation must be enabled");
     return s;
 }
 
 std::string MLTIntegrator::to_string() const {
-    std::string m;
-    for (const std::string &n : m_settings.mutator_names()) m += (m.empty() ? "" : ", ") + n;
+    const PathMCMCSettings &c = m_settings.common;
     return fmt::format("mlt (maxDepth {}, directSamples {}, luminanceSamples {}, mutations: {})",
-                       m_settings.max_depth, m_settings.direct_samples,
-                       m_settings.luminance_samples, m);
+                       c.max_depth, c.direct_samples, c.luminance_samples, c.mutator_list());
 }
 
 namespace {
-
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 
 class MLTChains final : public MarkovChains {
 public:
@@ -117,15 +79,8 @@ public:
         *failed = *stuck = 0;
         for (const State &st : m_states) {
             if (!st.initialised) continue;
-            ++s.chains;
             *failed += st.failed;
-            *stuck += st.chain.stuck_steps();
-            const auto &cs = st.chain.counters();
-            for (size_t i = 0; i < cs.size() && i < names.size(); ++i) {
-                s[i].proposed += cs[i].proposed;
-                s[i].accepted += cs[i].accepted;
-                s[i].invalid += cs[i].invalid;
-            }
+            *stuck += add_chain_counters(st.chain, s, true);
         }
         return s;
     }
@@ -152,19 +107,14 @@ RenderResult MLTIntegrator::render(const Scene &scene, const RenderOptions &opts
     const Sensor &sensor = scene.sensor();
     const Film &film = sensor.film();
     const Vec2i size = film.crop_size();
-    const MLTSettings &cfg = m_settings;
+    const PathMCMCSettings &cfg = m_settings.common;
 
     // --- Direct illumination, rendered separately ----------------------------------------
-    const bool separate_direct = cfg.direct_samples >= 0;
     Image direct;
     if (cfg.direct_samples > 0) direct = render_direct(scene, cfg.direct_samples, opts);
 
     // --- Bootstrap: normalisation and start paths ------------------------------------------
-    PathSamplerSettings pss;
-    pss.max_depth = cfg.max_depth;
-    pss.rr_depth = cfg.rr_depth;
-    pss.exclude_direct = separate_direct;
-    const BidirPathSampler ps(scene, pss);
+    const BidirPathSampler ps(scene, cfg.sampler_settings());
     const uint64_t boot_seed = mix_bits(opts.seed ^ 0x6d6c74ULL);
     const Bootstrap boot = bootstrap(ps, uint64_t(cfg.luminance_samples), boot_seed, true,
                                      opts.threads);
@@ -176,7 +126,7 @@ RenderResult MLTIntegrator::render(const Scene &scene, const RenderOptions &opts
     const double area = ps.crop_area();
     const uint64_t spp = opts.spp ? opts.spp : opts.time_limit > 0 ? 0 : sensor.sampler().sample_count();
     const uint64_t total = uint64_t(double(spp) * area);
-    uint64_t chains = cfg.work_units > 0 ? uint64_t(cfg.work_units)
+    uint64_t chains = m_settings.work_units > 0 ? uint64_t(m_settings.work_units)
                       : total > 0        ? std::clamp<uint64_t>(total / 1024, 16, 1024)
                                          : 128;
     if (total > 0) chains = std::min(chains, total);
@@ -184,11 +134,8 @@ RenderResult MLTIntegrator::render(const Scene &scene, const RenderOptions &opts
     work.chains = chains;
     work.steps_per_chain = total > 0 ? (total + chains - 1) / chains : 0;
 
-    MutatorSettings ms;
-    ms.max_depth = cfg.max_depth;
-    ms.exclude_direct = separate_direct;
     const std::vector<std::string> names = cfg.mutator_names();
-    ChainScratchPool pool(scene, ps, names, ms);
+    ChainScratchPool pool(scene, ps, names, cfg.mutator_settings());
 
     MarkovResult mr;
     uint64_t failed = 0, stuck = 0;

@@ -16,32 +16,21 @@
 // thread count (markov_driver.h).
 
 #include "speculum/integrator/integrator.h"
+#include "speculum/integrator/path_mcmc.h"
 
 #include <string>
-#include <vector>
 
 namespace speculum {
 
 class Properties;
 
 struct MLTSettings {
-    int max_depth = -1;
-    int rr_depth = 5;
-    /// Direct illumination samples per pixel (-1: the chains render direct illumination too).
-    int direct_samples = 16;
-    int64_t luminance_samples = 100000;
-    bool bidirectional_mutation = true;
-    bool lens_perturbation = true;
-    bool caustic_perturbation = true;
-    bool multi_chain_perturbation = true;
-    /// The manifold perturbation (issue 6) and its jump size.
-    bool manifold_perturbation = false;
-    Float lambda = 50;
+    /// Path length, direct illumination, luminanceSamples, mutation switches (defaults:
+    /// luminanceSamples 100000, bidirectional mutation on).
+    PathMCMCSettings common;
     /// Chains (Mitsuba's workUnits); 0 = automatic (from the film size, never the threads).
     int64_t work_units = 0;
 
-    /// The mutator names in the order the chain picks from.
-    std::vector<std::string> mutator_names() const;
     static MLTSettings from_properties(const Properties &props);
 };
 

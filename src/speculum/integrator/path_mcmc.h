@@ -1,0 +1,62 @@
+#pragma once
+// What the path-space Markov chain integrators (mlt, erpt) share: their common Mitsuba 0.6
+// parameters (path length, direct illumination, normalisation samples, the mutation switches),
+// and the merging of their chains' counters.
+
+#include "speculum/core/vector.h"
+#include "speculum/integrator/markov_driver.h"
+#include "speculum/mutation/mutation.h"
+#include "speculum/pathspace/path_sampler.h"
+
+#include <chrono>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace speculum {
+
+class MutationChain;
+class Properties;
+
+struct PathMCMCSettings {
+    /// Longest path in edges (-1 = unbounded); roulette depth of the seed sampler.
+    int max_depth = -1;
+    int rr_depth = 5;
+    /// Direct illumination samples per pixel, rendered by the path tracer (-1: the chains
+    /// render direct illumination too).
+    int direct_samples = 16;
+    int64_t luminance_samples = 100000;
+    bool bidirectional_mutation = true;
+    bool lens_perturbation = true;
+    bool caustic_perturbation = true;
+    bool multi_chain_perturbation = true;
+    /// The manifold perturbation (issue 6) and its jump size (Mitsuba's lambda / probFactor).
+    bool manifold_perturbation = false;
+    Float lambda = 50;
+
+    /// The mutator names in the order the chains pick from.
+    std::vector<std::string> mutator_names() const;
+    /// Whether paths of <= 2 edges are left to the direct pass (directSamples >= 0).
+    bool separate_direct() const { return direct_samples >= 0; }
+    /// The seed path sampler's and the mutators' settings (path length, direct paths).
+    PathSamplerSettings sampler_settings() const;
+    MutatorSettings mutator_settings() const;
+    /// "a, b, c" of mutator_names().
+    std::string mutator_list() const;
+    /// Reads the shared parameters; `defaults` carries the integrator's own defaults (mlt and
+    /// erpt differ in luminanceSamples and bidirectionalMutation). Raises SceneError on bad
+    /// values, naming the parameter.
+    static PathMCMCSettings from_properties(const Properties &props,
+                                            const PathMCMCSettings &defaults);
+};
+
+/// Adds one chain's counters (per mutator index, in `stats`' order) to `stats`; counts the
+/// chain if `count_chain`. Returns its steps on paths no mutation applies to.
+uint64_t add_chain_counters(const MutationChain &chain, MarkovStats &stats, bool count_chain);
+
+/// Seconds of wall time since `t0`.
+inline double seconds_since(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+} // namespace speculum
