@@ -394,3 +394,42 @@ TEST(Heterogeneous, ConstantDensityMatchesHomogeneous) {
     const double T = std::exp(-1.4 * 1.3);
     EXPECT_NEAR(sum / n, T, 4 * std::sqrt(T * (1 - T) / n));
 }
+
+// pdf_success_rev of a segment is the forward density of the reversed segment, so the
+// bidirectional code can evaluate an edge from either end.
+TEST(Heterogeneous, ReverseDensityIsForwardDensityOfReversedSegment) {
+    auto m = ramp_medium();
+    const Ray fwd(Vec3(1.2, 0.5, 0.5), normalize(Vec3(1, 0.1, -0.05)), 0.1);
+    const Float tmax = 1.5;
+    const Vec3 end = fwd(tmax);
+    const Ray rev(end, -fwd.d, 0);
+    const Float len = tmax - fwd.tmin;
+    const MediumDensity a = m->eval_density(fwd, tmax), b = m->eval_density(rev, len);
+    EXPECT_NEAR(a.pdf_success_rev, b.pdf_success, 1e-10);
+    EXPECT_NEAR(a.pdf_success, b.pdf_success_rev, 1e-10);
+    EXPECT_NEAR(a.pdf_failure, b.pdf_failure, 1e-10);
+    EXPECT_NEAR(a.sigma_s_end.r, b.sigma_s_start.r, 1e-10);
+    EXPECT_GT(a.pdf_success, a.pdf_success_rev); // the density rises along +x
+}
+
+TEST(Homogeneous, UnboundedSegment) {
+    HomogeneousMedium::Params p;
+    p.sigma_a = Spectrum(0.5);
+    p.sigma_s = Spectrum(0.5); // sampling weight 0.5
+    HomogeneousMedium m(p, std::make_shared<IsotropicPhase>());
+    IndependentSampler sampler(1);
+    sampler.start(4, {0, 0}, 0);
+    int scattered = 0;
+    const int n = 20000;
+    for (int i = 0; i < n; ++i) {
+        const MediumSample s = m.sample_distance(x_ray(), Infinity, sampler);
+        if (s.scattered) {
+            ++scattered;
+            EXPECT_TRUE(std::isfinite(s.t));
+            EXPECT_NEAR(s.weight.g, 0.5 / 0.5, 1e-12); // sigma_s T / (0.5 sigma_t T)
+        } else {
+            EXPECT_EQ(s.weight, Spectrum(0)); // nothing passes an infinite medium
+        }
+    }
+    EXPECT_NEAR(double(scattered) / n, 0.5, 4 * std::sqrt(0.25 / n));
+}
