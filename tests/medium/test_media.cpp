@@ -433,3 +433,20 @@ TEST(Homogeneous, UnboundedSegment) {
     }
     EXPECT_NEAR(double(scattered) / n, 0.5, 4 * std::sqrt(0.25 / n));
 }
+
+// The long version of the tracking tests: 20 times the samples (ctest label "long").
+TEST(LongHeterogeneous, TrackingManySamples) {
+    auto m = ramp_medium();
+    check_distances(*m, kRampRay, 4, 4000000, "long delta tracking");
+    IndependentSampler sampler(1);
+    sampler.start(31, {0, 0}, 0);
+    const int n = 2000000;
+    double sum = 0, sum2 = 0;
+    for (int i = 0; i < n; ++i) {
+        const Float t = m->eval_transmittance(kRampRay, 4, sampler).g;
+        sum += t;
+        sum2 += t * t;
+    }
+    const double mean = sum / n, se = std::sqrt((sum2 / n - mean * mean) / n);
+    EXPECT_NEAR(mean, std::exp(-1.875), 4 * se);
+}

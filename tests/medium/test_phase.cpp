@@ -162,3 +162,22 @@ TEST(Phase, Reciprocal) {
                 << m.label;
         }
 }
+
+// The long version: ten times the samples on a finer grid (ctest label "long").
+TEST(LongPhase, ChiSquareFine) {
+    const auto ms = models();
+    for (const Model &m : ms) {
+        auto sample = [&](PCG32 &rng) -> std::optional<DirectionSample> {
+            return DirectionSample{m.phase->sample(kWi, {rng.next_double(), rng.next_double()})->wo};
+        };
+        Chi2Options o;
+        o.samples = 4000000;
+        o.res_x = 40;
+        o.res_y = 80;
+        o.seed = 2;
+        o.test_count = int(ms.size());
+        const Chi2Result r = chi2_directions(
+            sample, [&](const Vec3 &wo) -> double { return m.phase->pdf(kWi, wo); }, {}, o);
+        EXPECT_TRUE(r.passed) << m.label << ": " << r.message;
+    }
+}
