@@ -98,8 +98,9 @@ void check_success_density(const Medium &m, const Ray &ray, std::initializer_lis
                            const char *label) {
     for (const Float t : ts) {
         const Float h = 1e-5;
-        const Float deriv = (m.eval_density(ray, t - h).pdf_failure -
-                             m.eval_density(ray, t + h).pdf_failure) / (2 * h);
+        const Float deriv =
+            (m.eval_density(ray, t - h).pdf_failure - m.eval_density(ray, t + h).pdf_failure) /
+            (2 * h);
         EXPECT_NEAR(m.eval_density(ray, t).pdf_success, deriv, 1e-6) << label << " t = " << t;
     }
 }
@@ -126,7 +127,9 @@ void check_distances(const Medium &m, const Ray &ray, Float tmax, int n, const c
     }
 }
 
-Ray x_ray() { return Ray(Vec3(0, 0, 0), Vec3(1, 0, 0)); }
+Ray x_ray() {
+    return Ray(Vec3(0, 0, 0), Vec3(1, 0, 0));
+}
 
 } // namespace
 
@@ -206,13 +209,13 @@ TEST(Homogeneous, SampledDistancesSingleAndManual) {
     p.sigma_s = Spectrum(0.4, 0.8, 2.5);
     p.strategy = DistanceStrategy::Single;
     p.sampling_density = 0.5;
-    check_distances(HomogeneousMedium(p, std::make_shared<IsotropicPhase>()), x_ray(), 2.0,
-                    100000, "single channel 0");
+    check_distances(HomogeneousMedium(p, std::make_shared<IsotropicPhase>()), x_ray(), 2.0, 100000,
+                    "single channel 0");
     p.strategy = DistanceStrategy::Manual;
     p.sampling_density = 1.3;
     p.medium_sampling_weight = 1;
-    check_distances(HomogeneousMedium(p, std::make_shared<IsotropicPhase>()), x_ray(), 2.0,
-                    100000, "manual 1.3, weight 1");
+    check_distances(HomogeneousMedium(p, std::make_shared<IsotropicPhase>()), x_ray(), 2.0, 100000,
+                    "manual 1.3, weight 1");
 }
 
 // The scattering weights are unbiased: E[weight / sigma_s * 1{scattered}] = integral of T.
@@ -267,8 +270,8 @@ std::shared_ptr<HeterogeneousMedium> ramp_medium() {
     // for world x = 1 + 2u. Along the x axis from 0 to 4 the optical depth is
     // 1.5 * 2 * (0.25 + 0.75 / 2) = 1.875 (float32 grid values are exact here).
     return std::make_shared<HeterogeneousMedium>(
-        ramp_grid(0.25, 0.75), std::make_shared<ConstVolume>(Spectrum(0.8, 0.6, 0.4), false),
-        1.5, std::make_shared<IsotropicPhase>());
+        ramp_grid(0.25, 0.75), std::make_shared<ConstVolume>(Spectrum(0.8, 0.6, 0.4), false), 1.5,
+        std::make_shared<IsotropicPhase>());
 }
 
 const Ray kRampRay(Vec3(0, 0.5, 0.5), Vec3(1, 0, 0));

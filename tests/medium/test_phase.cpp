@@ -58,6 +58,7 @@ Float integrate(const PhaseFunction &p, const Vec3 &wi, const std::function<Floa
 
 TEST(Phase, ChiSquareSampleMatchesPdf) {
     const auto ms = models();
+    uint64_t seed = 10;
     for (const Model &m : ms) {
         auto sample = [&](PCG32 &rng) -> std::optional<DirectionSample> {
             auto s = m.phase->sample(kWi, {rng.next_double(), rng.next_double()});
@@ -69,6 +70,7 @@ TEST(Phase, ChiSquareSampleMatchesPdf) {
         o.samples = 400000;
         o.res_x = 20;
         o.res_y = 40;
+        o.seed = ++seed; // independent streams per model
         o.test_count = int(ms.size());
         const Chi2Result r = chi2_directions(sample, pdf, {}, o);
         EXPECT_TRUE(r.passed) << m.label << ": " << r.message;
@@ -154,10 +156,10 @@ TEST(Phase, Reciprocal) {
     PCG32 rng(11, 2);
     for (const Model &m : models())
         for (int i = 0; i < 500; ++i) {
-            const Vec3 a = normalize(Vec3(rng.next_double() - 0.5, rng.next_double() - 0.5,
-                                          rng.next_double() - 0.5));
-            const Vec3 b = normalize(Vec3(rng.next_double() - 0.5, rng.next_double() - 0.5,
-                                          rng.next_double() - 0.5));
+            const Vec3 a = normalize(
+                Vec3(rng.next_double() - 0.5, rng.next_double() - 0.5, rng.next_double() - 0.5));
+            const Vec3 b = normalize(
+                Vec3(rng.next_double() - 0.5, rng.next_double() - 0.5, rng.next_double() - 0.5));
             EXPECT_NEAR(m.phase->eval(a, b), m.phase->eval(b, a), 1e-12 * m.phase->eval(a, b))
                 << m.label;
         }
@@ -168,7 +170,8 @@ TEST(LongPhase, ChiSquareFine) {
     const auto ms = models();
     for (const Model &m : ms) {
         auto sample = [&](PCG32 &rng) -> std::optional<DirectionSample> {
-            return DirectionSample{m.phase->sample(kWi, {rng.next_double(), rng.next_double()})->wo};
+            return DirectionSample{
+                m.phase->sample(kWi, {rng.next_double(), rng.next_double()})->wo};
         };
         Chi2Options o;
         o.samples = 4000000;
@@ -179,5 +182,6 @@ TEST(LongPhase, ChiSquareFine) {
         const Chi2Result r = chi2_directions(
             sample, [&](const Vec3 &wo) -> double { return m.phase->pdf(kWi, wo); }, {}, o);
         EXPECT_TRUE(r.passed) << m.label << ": " << r.message;
+        std::printf("%s: %s\n", m.label.c_str(), r.message.c_str());
     }
 }

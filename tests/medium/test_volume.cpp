@@ -40,8 +40,8 @@ void put_float(std::string &s, float f) {
 }
 
 /// A .vol file as bytes: header, box, then `values` (float32) or bytes (uint8).
-std::string vol_bytes(Vec3i res, int channels, const std::vector<float> &values,
-                      int encoding = 1, Vec3 lo = {0, 0, 0}, Vec3 hi = {1, 1, 1}) {
+std::string vol_bytes(Vec3i res, int channels, const std::vector<float> &values, int encoding = 1,
+                      Vec3 lo = {0, 0, 0}, Vec3 hi = {1, 1, 1}) {
     std::string s = "VOL";
     s.push_back(char(3));
     put_int(s, encoding);
@@ -51,8 +51,10 @@ std::string vol_bytes(Vec3i res, int channels, const std::vector<float> &values,
     put_int(s, channels);
     for (Float v : {lo.x, lo.y, lo.z, hi.x, hi.y, hi.z}) put_float(s, float(v));
     for (float v : values) {
-        if (encoding == 1) put_float(s, v);
-        else s.push_back(char(uint8_t(v)));
+        if (encoding == 1)
+            put_float(s, v);
+        else
+            s.push_back(char(uint8_t(v)));
     }
     return s;
 }
@@ -85,8 +87,8 @@ std::string error_of(const std::function<void()> &f) {
 } // namespace
 
 TEST(VolFile, ReadsOneChannelFloat32) {
-    const auto p = write("one.vol", vol_bytes({3, 2, 2}, 1, affine_values(1), 1, {-1, 0, 2},
-                                              {1, 4, 3}));
+    const auto p =
+        write("one.vol", vol_bytes({3, 2, 2}, 1, affine_values(1), 1, {-1, 0, 2}, {1, 4, 3}));
     const VolGrid g = read_vol(p);
     EXPECT_EQ(g.res, Vec3i(3, 2, 2));
     EXPECT_EQ(g.channels, 1);
@@ -99,7 +101,7 @@ TEST(VolFile, ReadsOneChannelFloat32) {
     Matrix4 m = Matrix4::identity();
     m.m[1][3] = 5;
     GridVolume vol(g, Transform(m));
-    EXPECT_NEAR(vol.lookup_float(Vec3(0, 5 + 4, 2)), 1 + 10, 1e-5);       // node (1, 1, 0)
+    EXPECT_NEAR(vol.lookup_float(Vec3(0, 5 + 4, 2)), 1 + 10, 1e-5); // node (1, 1, 0)
     EXPECT_NEAR(vol.lookup_float(Vec3(-0.5, 5 + 1, 2.25)), 0.5 + 2.5 + 25, 1e-5);
     EXPECT_NEAR(vol.lookup_float(Vec3(1, 5 + 4, 3)), 2 + 10 + 100, 1e-5); // the max corner
     EXPECT_EQ(vol.lookup_float(Vec3(0, 4.9, 2.5)), 0);                    // outside
@@ -143,7 +145,8 @@ TEST(VolFile, ErrorsNameTheFile) {
     const float nan = std::nanf("");
     std::memcpy(&nan_data[48], &nan, 4);
     const Case cases[] = {
-        {"truncated_data.vol", good.substr(0, good.size() - 5), "truncated: 3x2x2 x 1 channels need 48 bytes of data, the file has 43"},
+        {"truncated_data.vol", good.substr(0, good.size() - 5),
+         "truncated: 3x2x2 x 1 channels need 48 bytes of data, the file has 43"},
         {"truncated_header.vol", good.substr(0, 30), "truncated while reading the bounding box"},
         {"wrong_magic.vol", "VOX" + good.substr(3), "does not start with 'VOL'"},
         {"empty.vol", "", "does not start with 'VOL'"},
@@ -174,7 +177,8 @@ namespace {
 /// and checks that every parameter was read.
 ObjectPtr instantiate(const SceneNode &node) {
     Properties props = node.props;
-    for (const SceneChild &c : node.children) props.add_object(c.name, instantiate(*c.node), c.location);
+    for (const SceneChild &c : node.children)
+        props.add_object(c.name, instantiate(*c.node), c.location);
     PluginContext ctx;
     ctx.directory = node.directory;
     for (const PluginEntry &e : plugin_table(node.kind))
@@ -192,16 +196,20 @@ ObjectPtr load(const std::string &xml) {
     return instantiate(*root->children.at(0).node);
 }
 
-template <typename T> std::shared_ptr<const T> load_as(const std::string &xml) {
+template <typename T>
+std::shared_ptr<const T> load_as(const std::string &xml) {
     auto obj = std::dynamic_pointer_cast<const T>(load(xml));
     EXPECT_TRUE(obj);
     return obj;
 }
 
-std::string load_error(const std::string &xml) { return error_of([&] { load(xml); }); }
+std::string load_error(const std::string &xml) {
+    return error_of([&] { load(xml); });
+}
 
 void expect_spectrum(const Spectrum &a, const Spectrum &b, const char *what) {
-    for (int i = 0; i < 3; ++i) EXPECT_NEAR(a[i], b[i], 1e-12 * std::max(1.0, std::abs(b[i]))) << what;
+    for (int i = 0; i < 3; ++i)
+        EXPECT_NEAR(a[i], b[i], 1e-12 * std::max(1.0, std::abs(b[i]))) << what;
 }
 
 } // namespace
@@ -245,36 +253,49 @@ TEST(MediumPlugins, HomogeneousPresetsAndDefaults) {
 }
 
 TEST(MediumPlugins, HomogeneousErrors) {
-    EXPECT_NE(load_error(R"(<medium type="homogeneous"><string name="material" value="fog"/></medium>)")
-                  .find("media.xml:1:51: homogeneous: parameter 'material' names an unknown medium preset 'fog'"),
-              std::string::npos)
-        << load_error(R"(<medium type="homogeneous"><string name="material" value="fog"/></medium>)");
-    EXPECT_NE(load_error(R"(<medium type="homogeneous"><float name="sigmaA" value="1"/><float name="sigmaT" value="1"/></medium>)")
-                  .find("parameter 'sigmaT' cannot be combined with sigmaA/sigmaS"),
-              std::string::npos);
-    EXPECT_NE(load_error(R"(<medium type="homogeneous"><float name="sigmaA" value="1"/><string name="material" value="apple"/></medium>)")
-                  .find("parameter 'material' cannot be combined"),
-              std::string::npos);
+    EXPECT_NE(
+        load_error(R"(<medium type="homogeneous"><string name="material" value="fog"/></medium>)")
+            .find("media.xml:1:51: homogeneous: parameter 'material' names an unknown medium "
+                  "preset 'fog'"),
+        std::string::npos)
+        << load_error(
+               R"(<medium type="homogeneous"><string name="material" value="fog"/></medium>)");
+    EXPECT_NE(
+        load_error(
+            R"(<medium type="homogeneous"><float name="sigmaA" value="1"/><float name="sigmaT" value="1"/></medium>)")
+            .find("parameter 'sigmaT' cannot be combined with sigmaA/sigmaS"),
+        std::string::npos);
+    EXPECT_NE(
+        load_error(
+            R"(<medium type="homogeneous"><float name="sigmaA" value="1"/><string name="material" value="apple"/></medium>)")
+            .find("parameter 'material' cannot be combined"),
+        std::string::npos);
     EXPECT_NE(load_error(R"(<medium type="homogeneous"><float name="sigmaA" value="-1"/></medium>)")
                   .find("parameter 'sigmaA' must be finite and non-negative"),
               std::string::npos);
-    EXPECT_NE(load_error(R"(<medium type="homogeneous"><string name="strategy" value="maximum"/></medium>)")
-                  .find("'maximum'"),
-              std::string::npos);
-    EXPECT_NE(load_error(R"(<medium type="homogeneous"><float name="densityMultiplier" value="2"/></medium>)")
-                  .find("called 'scale'"),
-              std::string::npos);
+    EXPECT_NE(
+        load_error(
+            R"(<medium type="homogeneous"><string name="strategy" value="maximum"/></medium>)")
+            .find("'maximum'"),
+        std::string::npos);
+    EXPECT_NE(
+        load_error(
+            R"(<medium type="homogeneous"><float name="densityMultiplier" value="2"/></medium>)")
+            .find("called 'scale'"),
+        std::string::npos);
     EXPECT_NE(load_error(R"(<phase type="hg"><float name="g" value="1"/></phase>)")
                   .find("hg: parameter 'g' must lie in (-1, 1), got 1"),
               std::string::npos);
 }
 
 TEST(MediumPlugins, HeterogeneousWithGridVolume) {
-    const auto p = write("density.vol", vol_bytes({3, 2, 2}, 1, {0, 0.5f, 1, 0, 0.5f, 1, 0, 0.5f, 1, 0, 0.5f, 1}));
+    const auto p = write("density.vol",
+                         vol_bytes({3, 2, 2}, 1, {0, 0.5f, 1, 0, 0.5f, 1, 0, 0.5f, 1, 0, 0.5f, 1}));
     auto m = load_as<HeterogeneousMedium>(R"(<medium type="heterogeneous" id="smoke">
         <string name="method" value="woodcock"/>
         <volume name="density" type="gridvolume">
-            <string name="filename" value=")" + p.string() + R"("/>
+            <string name="filename" value=")" +
+                                          p.string() + R"("/>
             <transform name="toWorld"><scale x="2"/></transform>
         </volume>
         <volume name="albedo" type="constvolume"><spectrum name="value" value="0.9"/></volume>
@@ -298,19 +319,25 @@ TEST(MediumPlugins, HeterogeneousErrors) {
               std::string::npos);
     const auto rgb = write("rgb_density.vol", vol_bytes({3, 2, 2}, 3, affine_values(3)));
     EXPECT_NE(load_error(R"(<medium type="heterogeneous">
-        <volume name="density" type="gridvolume"><string name="filename" value=")" + rgb.string() + R"("/></volume>
+        <volume name="density" type="gridvolume"><string name="filename" value=")" +
+                         rgb.string() + R"("/></volume>
         <volume name="albedo" type="constvolume"><float name="value" value="0.5"/></volume></medium>)")
                   .find("parameter 'density' must be a scalar volume"),
               std::string::npos);
-    EXPECT_NE(load_error(R"(<medium type="heterogeneous"><spectrum name="sigmaS" value="1"/></medium>)")
-                  .find("only supported by homogeneous media"),
-              std::string::npos);
-    EXPECT_NE(load_error(R"(<medium type="heterogeneous"><string name="method" value="euler"/></medium>)")
-                  .find("parameter 'method' has unknown value 'euler'"),
-              std::string::npos);
+    EXPECT_NE(
+        load_error(R"(<medium type="heterogeneous"><spectrum name="sigmaS" value="1"/></medium>)")
+            .find("only supported by homogeneous media"),
+        std::string::npos);
+    EXPECT_NE(
+        load_error(R"(<medium type="heterogeneous"><string name="method" value="euler"/></medium>)")
+            .find("parameter 'method' has unknown value 'euler'"),
+        std::string::npos);
     // A broken .vol file: the XML location and the file are both named.
     const auto bad = write("bad.vol", "VOL\x03garbage");
-    const std::string msg = load_error(R"(<volume type="gridvolume"><string name="filename" value=")" + bad.string() + R"("/></volume>)");
+    const std::string msg =
+        load_error(R"(<volume type="gridvolume"><string name="filename" value=")" + bad.string() +
+                   R"("/></volume>)");
     EXPECT_NE(msg.find("media.xml:1:"), std::string::npos) << msg;
-    EXPECT_NE(msg.find(bad.string() + ": invalid volume data file: truncated"), std::string::npos) << msg;
+    EXPECT_NE(msg.find(bad.string() + ": invalid volume data file: truncated"), std::string::npos)
+        << msg;
 }

@@ -13,7 +13,9 @@ namespace speculum {
 namespace {
 
 /// exp(-sigma d) with exp(-0 * inf) = 1.
-Float attenuation(Float sigma, Float d) { return sigma == 0 ? 1 : std::exp(-sigma * d); }
+Float attenuation(Float sigma, Float d) {
+    return sigma == 0 ? 1 : std::exp(-sigma * d);
+}
 
 } // namespace
 
@@ -111,8 +113,8 @@ std::string HomogeneousMedium::to_string() const {
 
 // --- Heterogeneous ---------------------------------------------------------------------------
 
-HeterogeneousMedium::HeterogeneousMedium(VolumeDataPtr density, VolumeDataPtr albedo,
-                                         Float scale, PhaseFunctionPtr phase)
+HeterogeneousMedium::HeterogeneousMedium(VolumeDataPtr density, VolumeDataPtr albedo, Float scale,
+                                         PhaseFunctionPtr phase)
     : Medium(std::move(phase)), m_density(std::move(density)), m_albedo(std::move(albedo)),
       m_scale(scale) {
     if (!m_density || !m_albedo) throw std::invalid_argument("density and albedo are required");
@@ -241,9 +243,8 @@ void HeterogeneousMedium::coefficients(const Vec3 &p, Spectrum &sigma_s, Spectru
 }
 
 std::string HeterogeneousMedium::to_string() const {
-    return fmt::format("heterogeneous[density={}, albedo={}, scale={}, {}]",
-                       m_density->to_string(), m_albedo->to_string(), m_scale,
-                       phase().to_string());
+    return fmt::format("heterogeneous[density={}, albedo={}, scale={}, {}]", m_density->to_string(),
+                       m_albedo->to_string(), m_scale, phase().to_string());
 }
 
 } // namespace speculum

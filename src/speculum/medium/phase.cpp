@@ -17,8 +17,8 @@ Vec3 deflect(const Vec3 &wi, Float cos_theta, Float u) {
     const Float sin_theta = safe_sqrt(1 - cos_theta * cos_theta);
     const Float phi = 2 * Pi * u;
     const Frame frame(-wi);
-    return normalize(frame.to_world(
-        Vec3(sin_theta * std::cos(phi), sin_theta * std::sin(phi), cos_theta)));
+    return normalize(
+        frame.to_world(Vec3(sin_theta * std::cos(phi), sin_theta * std::sin(phi), cos_theta)));
 }
 
 } // namespace
@@ -54,7 +54,9 @@ std::optional<PhaseSample> HGPhase::sample(const Vec3 &wi, const Vec2 &u) const 
     return PhaseSample{wo, 1, p};
 }
 
-std::string HGPhase::to_string() const { return fmt::format("hg[g={}]", m_g); }
+std::string HGPhase::to_string() const {
+    return fmt::format("hg[g={}]", m_g);
+}
 
 Float RayleighPhase::eval(const Vec3 &wi, const Vec3 &wo) const {
     const Float mu = dot(wi, wo);

@@ -45,7 +45,8 @@ PhaseFunctionPtr nested_phase(const Properties &p) {
     if (nested.empty()) return std::make_shared<IsotropicPhase>();
     if (auto phase = std::dynamic_pointer_cast<const PhaseFunction>(nested[0])) return phase;
     log_warn("{}: {}: the nested phase function is not supported by this build; using "
-             "isotropic", p.location().str(), p.plugin_type());
+             "isotropic",
+             p.location().str(), p.plugin_type());
     return std::make_shared<IsotropicPhase>();
 }
 
@@ -75,8 +76,7 @@ const MediumPreset presets[] = {
 };
 
 void check_coefficient(const Properties &p, const std::string &name, const Spectrum &s) {
-    if (!s.is_finite() || s.has_negative())
-        p.raise(name, "must be finite and non-negative");
+    if (!s.is_finite() || s.has_negative()) p.raise(name, "must be finite and non-negative");
 }
 
 ObjectPtr make_homogeneous(const Properties &p, const PluginContext &) {
@@ -103,7 +103,8 @@ ObjectPtr make_homogeneous(const Properties &p, const PluginContext &) {
         for (const auto &m : presets) names += (names.empty() ? "" : ", ") + std::string(m.name);
         p.raise("material", fmt::format("names an unknown medium preset '{}' (this build has: {}; "
                                         "the presets of Narasimhan et al. 2006 are not "
-                                        "implemented)", material, names));
+                                        "implemented)",
+                                        material, names));
     }
     Spectrum sigma_s = preset->sigma_s * 100, sigma_a = preset->sigma_a * 100;
     if (has_as) {
@@ -125,7 +126,7 @@ ObjectPtr make_homogeneous(const Properties &p, const PluginContext &) {
     Spectrum g(0);
     if (p.has("g"))
         g = p.type_of("g") == Properties::Type::Spectrum ? p.get_spectrum("g")
-                                                          : Spectrum(p.get_float("g"));
+                                                         : Spectrum(p.get_float("g"));
     for (int i = 0; i < 3; ++i)
         if (!(g[i] > -1 && g[i] < 1)) p.raise("g", "must lie in (-1, 1)");
     const Float scale = p.get_float("scale", 1);
@@ -162,7 +163,8 @@ ObjectPtr make_homogeneous(const Properties &p, const PluginContext &) {
                             "supported by this build; use balance, single or manual");
     } else {
         p.raise("strategy", fmt::format("has unknown value '{}' (expected balance, single, "
-                                        "manual or maximum)", strategy));
+                                        "manual or maximum)",
+                                        strategy));
     }
     params.medium_sampling_weight = p.get_float("mediumSamplingWeight", -1);
     if (params.medium_sampling_weight != -1 &&
@@ -178,13 +180,14 @@ ObjectPtr make_homogeneous(const Properties &p, const PluginContext &) {
 VolumeDataPtr nested_volume(const Properties &p, const std::string &name, bool scalar) {
     ObjectPtr obj = p.get_object(name);
     if (!obj)
-        throw_scene_error(p.location(), "heterogeneous: no '{}' volume given (a nested <volume "
-                                        "name=\"{}\">)", name, name);
+        throw_scene_error(p.location(),
+                          "heterogeneous: no '{}' volume given (a nested <volume "
+                          "name=\"{}\">)",
+                          name, name);
     auto v = std::dynamic_pointer_cast<const VolumeData>(obj);
     if (!v) p.raise(name, "must be a volume data source");
     if (scalar && !v->supports_float())
-        p.raise(name, fmt::format("must be a scalar volume (one channel), got {}",
-                                  v->to_string()));
+        p.raise(name, fmt::format("must be a scalar volume (one channel), got {}", v->to_string()));
     return v;
 }
 
@@ -197,10 +200,11 @@ ObjectPtr make_heterogeneous(const Properties &p, const PluginContext &) {
     const std::string method = lower(p.get_string("method", "woodcock"));
     if (method == "simpson")
         log_warn("{}: heterogeneous: method 'simpson' is not implemented; delta tracking is "
-                 "used (unbiased, same expected image)", p.location_of("method").str());
+                 "used (unbiased, same expected image)",
+                 p.location_of("method").str());
     else if (method != "woodcock")
-        p.raise("method", fmt::format("has unknown value '{}' (expected woodcock or simpson)",
-                                      method));
+        p.raise("method",
+                fmt::format("has unknown value '{}' (expected woodcock or simpson)", method));
     const Float step = p.get_float("stepSize", 0);
     if (!(step >= 0)) p.raise("stepSize", "must be non-negative");
     const Float scale = p.get_float("scale", 1);

@@ -80,8 +80,8 @@ VolGrid parse_vol(const std::string &bytes, const std::string &name) {
     if (encoding == 2) in.fail("float16 volumes are not supported");
     if (encoding == 4) in.fail("quantised direction volumes are not supported");
     if (encoding != 1 && encoding != 3)
-        in.fail(fmt::format("unknown encoding {} (1 = float32 and 3 = uint8 are supported)",
-                            encoding));
+        in.fail(
+            fmt::format("unknown encoding {} (1 = float32 and 3 = uint8 are supported)", encoding));
     if (g.channels != 1 && g.channels != 3)
         in.fail(fmt::format("unsupported channel count {} (1 or 3)", g.channels));
     if (g.res.x <= 0 || g.res.y <= 0 || g.res.z <= 0)
@@ -97,11 +97,12 @@ VolGrid parse_vol(const std::string &bytes, const std::string &name) {
 
     const size_t bytes_per = encoding == 1 ? 4 : 1;
     // Overflow-safe size check before allocating.
-    const unsigned __int128 count = (unsigned __int128)size_t(g.res.x) * size_t(g.res.y) *
-                                    size_t(g.res.z) * size_t(g.channels);
+    const unsigned __int128 count =
+        (unsigned __int128)size_t(g.res.x) * size_t(g.res.y) * size_t(g.res.z) * size_t(g.channels);
     if (count * bytes_per > in.remaining())
         in.fail(fmt::format("truncated: {}x{}x{} x {} channels need {} bytes of data, the file "
-                            "has {}", g.res.x, g.res.y, g.res.z, g.channels,
+                            "has {}",
+                            g.res.x, g.res.y, g.res.z, g.channels,
                             uint64_t(std::min<unsigned __int128>(count * bytes_per, UINT64_MAX)),
                             in.remaining()));
     g.data.resize(size_t(count));
@@ -156,7 +157,9 @@ Float GridVolume::interpolate(const Vec3 &g, int c) const {
     return r;
 }
 
-Float GridVolume::lookup_float(const Vec3 &p) const { return interpolate(to_grid(p), 0); }
+Float GridVolume::lookup_float(const Vec3 &p) const {
+    return interpolate(to_grid(p), 0);
+}
 
 Spectrum GridVolume::lookup_spectrum(const Vec3 &p) const {
     const Vec3 g = to_grid(p);

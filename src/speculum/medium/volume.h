@@ -37,8 +37,7 @@ using VolumeDataPtr = std::shared_ptr<const VolumeData>;
 /// A constant value everywhere (Mitsuba's `constvolume`).
 class ConstVolume final : public VolumeData {
 public:
-    explicit ConstVolume(const Spectrum &value, bool scalar)
-        : m_value(value), m_scalar(scalar) {}
+    explicit ConstVolume(const Spectrum &value, bool scalar) : m_value(value), m_scalar(scalar) {}
     Float lookup_float(const Vec3 &) const override { return m_value.average(); }
     Spectrum lookup_spectrum(const Vec3 &) const override { return m_value; }
     bool supports_float() const override { return m_scalar; }
@@ -67,7 +66,8 @@ struct VolGrid {
 
     float at(int x, int y, int z, int c) const {
         return data[((size_t(z) * size_t(res.y) + size_t(y)) * size_t(res.x) + size_t(x)) *
-                        size_t(channels) + size_t(c)];
+                        size_t(channels) +
+                    size_t(c)];
     }
 };
 
