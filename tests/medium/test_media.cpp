@@ -453,3 +453,57 @@ TEST(LongHeterogeneous, TrackingManySamples) {
     const double mean = sum / n, se = std::sqrt((sum2 / n - mean * mean) / n);
     EXPECT_NEAR(mean, std::exp(-1.875), 4 * se);
 }
+
+// --- The deterministic ("simpson") method ------------------------------------------------------
+
+namespace {
+
+std::shared_ptr<HeterogeneousMedium> ramp_medium_simpson() {
+    return std::make_shared<HeterogeneousMedium>(
+        ramp_grid(0.25, 0.75), std::make_shared<ConstVolume>(Spectrum(0.8, 0.6, 0.4), false), 1.5,
+        std::make_shared<IsotropicPhase>(), TrackingMethod::Simpson);
+}
+
+} // namespace
+
+TEST(HeterogeneousSimpson, ExactTransmittanceAndInversion) {
+    auto m = ramp_medium_simpson();
+    IndependentSampler sampler(1);
+    sampler.start(1, {0, 0}, 0);
+    EXPECT_NEAR(m->eval_transmittance(kRampRay, 4, sampler).r, std::exp(-1.875), 1e-12);
+    // Inverting the optical depth: depth(0, t) = 3 (0.25 u + 0.375 u^2), u = (t - 1) / 2.
+    for (const Float tau : {0.01, 0.3, 1.0, 1.87}) {
+        auto t = m->invert_optical_depth(kRampRay, 0, 4, tau);
+        ASSERT_TRUE(t) << tau;
+        EXPECT_NEAR(m->optical_depth(kRampRay, 0, *t), tau, 1e-11) << tau;
+        const Float u = (-0.75 + std::sqrt(0.5625 + 4.5 * tau)) / 2.25; // 1.125 u^2 + 0.75 u = tau
+        EXPECT_NEAR(*t, 1 + 2 * u, 1e-10) << tau;
+    }
+    EXPECT_FALSE(m->invert_optical_depth(kRampRay, 0, 4, 1.9));
+}
+
+TEST(HeterogeneousSimpson, SampledDistancesMatchDensity) {
+    auto m = ramp_medium_simpson();
+    check_distances(*m, kRampRay, 4, 200000, "simpson on the ramp");
+}
+
+TEST(HeterogeneousSimpson, InversionOnATrilinearGrid) {
+    VolGrid g;
+    g.res = Vec3i(6, 4, 5);
+    g.box.min = Vec3(0, 0, 0);
+    g.box.max = Vec3(2, 1, 1.5);
+    PCG32 rng(4, 4);
+    for (int i = 0; i < 6 * 4 * 5; ++i) g.data.push_back(float(rng.next_double()));
+    HeterogeneousMedium m(std::make_shared<GridVolume>(std::move(g), Transform()),
+                          std::make_shared<ConstVolume>(Spectrum(1), false), 3.0,
+                          std::make_shared<IsotropicPhase>(), TrackingMethod::Simpson);
+    const Ray ray(Vec3(-0.5, 0.1, 0.2), normalize(Vec3(1, 0.3, 0.45)));
+    const Float total = m.optical_depth(ray, 0, 10);
+    ASSERT_GT(total, 1);
+    for (int i = 1; i < 50; ++i) {
+        const Float tau = total * i / 50;
+        auto t = m.invert_optical_depth(ray, 0, 10, tau);
+        ASSERT_TRUE(t);
+        EXPECT_NEAR(m.optical_depth(ray, 0, *t), tau, 1e-10 * total);
+    }
+}

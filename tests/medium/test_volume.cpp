@@ -341,3 +341,18 @@ TEST(MediumPlugins, HeterogeneousErrors) {
     EXPECT_NE(msg.find(bad.string() + ": invalid volume data file: truncated"), std::string::npos)
         << msg;
 }
+
+TEST(MediumPlugins, HeterogeneousSimpsonMethod) {
+    auto m = load_as<HeterogeneousMedium>(R"(<medium type="heterogeneous">
+        <string name="method" value="Simpson"/><float name="stepSize" value="0.1"/>
+        <volume name="density" type="constvolume"><float name="value" value="2"/></volume>
+        <volume name="albedo" type="constvolume"><rgb name="value" value="0.1, 0.2, 0.3"/></volume>
+        </medium>)");
+    EXPECT_EQ(m->method(), TrackingMethod::Simpson);
+    EXPECT_NEAR(m->optical_depth(Ray(Vec3(0, 0, 0), Vec3(0, 0, 1)), 0, 1.5), 3, 1e-12);
+    auto w = load_as<HeterogeneousMedium>(R"(<medium type="heterogeneous">
+        <volume name="density" type="constvolume"><float name="value" value="2"/></volume>
+        <volume name="albedo" type="constvolume"><float name="value" value="1"/></volume>
+        </medium>)");
+    EXPECT_EQ(w->method(), TrackingMethod::Woodcock); // Mitsuba's default
+}

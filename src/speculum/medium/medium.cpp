@@ -114,9 +114,9 @@ std::string HomogeneousMedium::to_string() const {
 // --- Heterogeneous ---------------------------------------------------------------------------
 
 HeterogeneousMedium::HeterogeneousMedium(VolumeDataPtr density, VolumeDataPtr albedo, Float scale,
-                                         PhaseFunctionPtr phase)
+                                         PhaseFunctionPtr phase, TrackingMethod method)
     : Medium(std::move(phase)), m_density(std::move(density)), m_albedo(std::move(albedo)),
-      m_scale(scale) {
+      m_scale(scale), m_method(method) {
     if (!m_density || !m_albedo) throw std::invalid_argument("density and albedo are required");
     m_majorant = m_scale * m_density->max_float();
 }
@@ -137,16 +137,11 @@ bool HeterogeneousMedium::clip(const Ray &ray, Float &t0, Float &t1) const {
     return t0 < t1;
 }
 
-Float HeterogeneousMedium::optical_depth(const Ray &ray, Float t0, Float t1) const {
-    if (!clip(ray, t0, t1)) return 0;
+std::vector<Float> HeterogeneousMedium::pieces(const Ray &ray, Float t0, Float t1) const {
     const auto *grid = dynamic_cast<const GridVolume *>(m_density.get());
-    if (!grid || !std::isfinite(t1 - t0)) {
-        // A constant (or unbounded) density: exact for constants.
-        const Float s = sigma_t(ray(t0));
-        return s == 0 ? 0 : s * (t1 - t0);
-    }
+    if (!grid) return {t0, t1};
     // Split the segment where it crosses grid planes; inside a cell the trilinear density is
-    // a cubic in t, integrated exactly by Simpson's rule.
+    // a cubic in t.
     const Vec3 g0 = grid->to_grid(ray(t0)), g1 = grid->to_grid(ray(t1));
     std::vector<Float> s{0, 1};
     for (int a = 0; a < 3; ++a) {
@@ -157,16 +152,69 @@ Float HeterogeneousMedium::optical_depth(const Ray &ray, Float t0, Float t1) con
         for (Float k = first; k <= last; k += 1) s.push_back((k - g0[a]) / (g1[a] - g0[a]));
     }
     std::sort(s.begin(), s.end());
-    const Float len = t1 - t0;
-    Float tau = 0;
-    for (size_t i = 0; i + 1 < s.size(); ++i) {
-        const Float a = s[i], b = s[i + 1];
-        if (!(b > a)) continue;
-        const Float fa = sigma_t(ray(t0 + a * len)), fb = sigma_t(ray(t0 + b * len));
-        const Float fm = sigma_t(ray(t0 + 0.5 * (a + b) * len));
-        tau += (b - a) * len / 6 * (fa + 4 * fm + fb);
+    std::vector<Float> t;
+    t.reserve(s.size());
+    for (const Float x : s) {
+        const Float v = std::clamp(t0 + x * (t1 - t0), t0, t1);
+        if (t.empty() || v > t.back()) t.push_back(v);
     }
+    if (t.size() < 2) t = {t0, t1};
+    t.back() = t1;
+    return t;
+}
+
+Float HeterogeneousMedium::piece_depth(const Ray &ray, Float a, Float b) const {
+    // Simpson's rule, exact for the cubic restriction of a trilinear density to a line.
+    return (b - a) / 6 * (sigma_t(ray(a)) + 4 * sigma_t(ray(0.5 * (a + b))) + sigma_t(ray(b)));
+}
+
+Float HeterogeneousMedium::optical_depth(const Ray &ray, Float t0, Float t1) const {
+    if (!clip(ray, t0, t1)) return 0;
+    if (!std::isfinite(t1 - t0)) {
+        // An unbounded (constant) density.
+        const Float s = sigma_t(ray(t0));
+        return s == 0 ? 0 : s * (t1 - t0);
+    }
+    const std::vector<Float> b = pieces(ray, t0, t1);
+    Float tau = 0;
+    for (size_t i = 0; i + 1 < b.size(); ++i) tau += piece_depth(ray, b[i], b[i + 1]);
     return tau;
+}
+
+std::optional<Float> HeterogeneousMedium::invert_optical_depth(const Ray &ray, Float t0, Float t1,
+                                                               Float tau) const {
+    if (!clip(ray, t0, t1)) return std::nullopt;
+    if (!std::isfinite(t1 - t0)) {
+        const Float s = sigma_t(ray(t0));
+        if (!(s > 0)) return std::nullopt;
+        return t0 + tau / s;
+    }
+    const std::vector<Float> b = pieces(ray, t0, t1);
+    Float acc = 0;
+    for (size_t i = 0; i + 1 < b.size(); ++i) {
+        const Float d = piece_depth(ray, b[i], b[i + 1]);
+        if (acc + d < tau) {
+            acc += d;
+            continue;
+        }
+        // Solve acc + depth(b_i, t) = tau in this piece: Newton's method (the derivative is
+        // sigma_t) safeguarded by bisection, as the depth is monotone.
+        const Float target = tau - acc;
+        Float lo = b[i], hi = b[i + 1];
+        Float t = lo + (hi - lo) * (d > 0 ? target / d : 0.5);
+        for (int it = 0; it < 100; ++it) {
+            const Float f = piece_depth(ray, b[i], t) - target;
+            if (std::abs(f) <= 1e-13 * (1 + tau)) break;
+            (f > 0 ? hi : lo) = t;
+            const Float s = sigma_t(ray(t));
+            Float next = s > 0 ? t - f / s : 0.5 * (lo + hi);
+            if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);
+            if (next == t) break;
+            t = next;
+        }
+        return t;
+    }
+    return std::nullopt;
 }
 
 MediumSample HeterogeneousMedium::sample_distance(const Ray &ray, Float tmax,
@@ -175,6 +223,21 @@ MediumSample HeterogeneousMedium::sample_distance(const Ray &ray, Float tmax,
     s.t = tmax;
     s.weight = Spectrum(1);
     Float t0 = ray.tmin, t1 = tmax;
+    if (m_method == TrackingMethod::Simpson) {
+        // One exponential optical depth, inverted exactly: t has density sigma_t(t) T(t).
+        const Float tau = -std::log1p(-sampler.next_1d());
+        if (auto t = invert_optical_depth(ray, t0, t1, tau); t && *t < tmax) {
+            const Vec3 p = ray(*t);
+            const Float sigma = sigma_t(p);
+            const Spectrum albedo = m_albedo->lookup_spectrum(p);
+            s.scattered = true;
+            s.t = *t;
+            s.sigma_s = albedo * sigma;
+            s.sigma_a = Spectrum(sigma) - s.sigma_s;
+            s.weight = albedo;
+        }
+        return s;
+    }
     if (!(m_majorant > 0) || !clip(ray, t0, t1)) return s;
     // Delta tracking [Woodcock et al. 1965]: tentative collisions at rate mu, accepted with
     // probability sigma_t / mu. The accepted t has density sigma_t(t) T(t), passing has
@@ -201,6 +264,8 @@ MediumSample HeterogeneousMedium::sample_distance(const Ray &ray, Float tmax,
 
 Spectrum HeterogeneousMedium::eval_transmittance(const Ray &ray, Float tmax,
                                                  Sampler &sampler) const {
+    if (m_method == TrackingMethod::Simpson)
+        return Spectrum(std::exp(-optical_depth(ray, ray.tmin, tmax)));
     Float t0 = ray.tmin, t1 = tmax;
     if (!(m_majorant > 0) || !clip(ray, t0, t1)) return Spectrum(1);
     if (!std::isfinite(t1)) {
@@ -243,8 +308,10 @@ void HeterogeneousMedium::coefficients(const Vec3 &p, Spectrum &sigma_s, Spectru
 }
 
 std::string HeterogeneousMedium::to_string() const {
-    return fmt::format("heterogeneous[density={}, albedo={}, scale={}, {}]", m_density->to_string(),
-                       m_albedo->to_string(), m_scale, phase().to_string());
+    return fmt::format("heterogeneous[density={}, albedo={}, scale={}, method={}, {}]",
+                       m_density->to_string(), m_albedo->to_string(), m_scale,
+                       m_method == TrackingMethod::Simpson ? "simpson" : "woodcock",
+                       phase().to_string());
 }
 
 } // namespace speculum

@@ -21,7 +21,9 @@
 #include "speculum/medium/volume.h"
 
 #include <memory>
+#include <optional>
 #include <string>
+#include <vector>
 
 namespace speculum {
 
@@ -134,17 +136,30 @@ private:
     Float m_weight;
 };
 
+/// Mitsuba's `method` of `heterogeneous`.
+enum class TrackingMethod {
+    /// Delta (Woodcock) tracking for distances, ratio tracking for transmittance: stochastic,
+    /// a variable count of random numbers per call (Mitsuba's default "woodcock").
+    Woodcock,
+    /// Deterministic: transmittance exp(-optical depth), distances by inverting the optical
+    /// depth for one exponential random number (Mitsuba's "simpson", here exact rather than
+    /// a quadrature with `stepSize`).
+    Simpson
+};
+
 /// A heterogeneous medium (Mitsuba's `heterogeneous`): sigma_t(p) = scale * density(p)
-/// (spectrally uniform), sigma_s = sigma_t * albedo(p). Distances are sampled by delta
-/// (Woodcock) tracking and transmittance estimated by ratio tracking [Novak et al. 2014,
-/// "Residual Ratio Tracking"], both against the majorant scale * max(density grid). The
-/// densities (`eval_density`) integrate the optical depth exactly: along a ray the trilinear
-/// density is a cubic inside each grid cell, so Simpson's rule per cell segment is exact.
+/// (spectrally uniform), sigma_s = sigma_t * albedo(p). With TrackingMethod::Woodcock distances
+/// are sampled by delta tracking and transmittance estimated by ratio tracking [Novak et al.
+/// 2014, "Residual Ratio Tracking"], both against the majorant scale * max(density grid).
+/// The optical depth is integrated exactly (`optical_depth`, used by `eval_density` and the
+/// Simpson method): along a ray the trilinear density is a cubic inside each grid cell, so
+/// Simpson's rule per cell segment is exact. Both methods sample the same distance density
+/// sigma_t(t) T(t) (passing with probability T), which `eval_density` reports.
 class HeterogeneousMedium final : public Medium {
 public:
     /// `density` must support float lookups; `albedo` spectrum lookups.
     HeterogeneousMedium(VolumeDataPtr density, VolumeDataPtr albedo, Float scale,
-                        PhaseFunctionPtr phase);
+                        PhaseFunctionPtr phase, TrackingMethod method = TrackingMethod::Woodcock);
 
     MediumSample sample_distance(const Ray &ray, Float tmax, Sampler &sampler) const override;
     Spectrum eval_transmittance(const Ray &ray, Float tmax, Sampler &sampler) const override;
@@ -158,14 +173,24 @@ public:
     Float majorant() const { return m_majorant; }
     /// integral_{t0}^{t1} sigma_t(ray(t)) dt, exact for grid and constant densities.
     Float optical_depth(const Ray &ray, Float t0, Float t1) const;
+    /// The smallest t in [t0, t1] with optical_depth(t0, t) = tau, or nullopt if the segment's
+    /// whole optical depth is smaller.
+    std::optional<Float> invert_optical_depth(const Ray &ray, Float t0, Float t1, Float tau) const;
+    TrackingMethod method() const { return m_method; }
 
 private:
     /// Clips [t0, t1] to the density's bounds; false if empty.
     bool clip(const Ray &ray, Float &t0, Float &t1) const;
+    /// Breakpoints t0 = b_0 < ... < b_n = t1 of a clipped, finite segment between which
+    /// sigma_t is a cubic in t (grid cell crossings).
+    std::vector<Float> pieces(const Ray &ray, Float t0, Float t1) const;
+    /// Exact integral of sigma_t over [a, b] inside one piece.
+    Float piece_depth(const Ray &ray, Float a, Float b) const;
 
     VolumeDataPtr m_density, m_albedo;
     Float m_scale;
     Float m_majorant;
+    TrackingMethod m_method;
 };
 
 } // namespace speculum

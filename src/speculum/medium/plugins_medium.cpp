@@ -198,11 +198,7 @@ ObjectPtr make_heterogeneous(const Properties &p, const PluginContext &) {
     if (p.has("densityMultiplier"))
         p.raise("densityMultiplier", "is deprecated: it is called 'scale' now");
     const std::string method = lower(p.get_string("method", "woodcock"));
-    if (method == "simpson")
-        log_warn("{}: heterogeneous: method 'simpson' is not implemented; delta tracking is "
-                 "used (unbiased, same expected image)",
-                 p.location_of("method").str());
-    else if (method != "woodcock")
+    if (method != "woodcock" && method != "simpson")
         p.raise("method",
                 fmt::format("has unknown value '{}' (expected woodcock or simpson)", method));
     const Float step = p.get_float("stepSize", 0);
@@ -215,7 +211,9 @@ ObjectPtr make_heterogeneous(const Properties &p, const PluginContext &) {
                                "functions with particle orientations)");
     auto density = nested_volume(p, "density", true);
     auto albedo = nested_volume(p, "albedo", false);
-    return std::make_shared<HeterogeneousMedium>(density, albedo, scale, nested_phase(p));
+    return std::make_shared<HeterogeneousMedium>(density, albedo, scale, nested_phase(p),
+                                                 method == "simpson" ? TrackingMethod::Simpson
+                                                                     : TrackingMethod::Woodcock);
 }
 
 // --- Volumes ---------------------------------------------------------------------------------
