@@ -40,6 +40,17 @@ Float convert_to_area(Float pdf_w, const PathVertex &from, const PathVertex &to)
 Float vertex_pdf(const Scene &scene, const PathVertex &v, const PathVertex *prev,
                  const PathVertex &next, TransportMode mode);
 
+/// The scattering / emission / importance factor of `v` between `prev` (null at endpoints) and
+/// `next`, including |cos| at v towards next (BSDFs include it; endpoints multiply it here);
+/// BSDFs are evaluated in `measure` (Discrete: a delta lobe's discrete weight). Emitters at
+/// infinity give their radiance along the direction (the |cos| belongs to the receiver).
+Spectrum vertex_factor(const Scene &scene, const PathVertex &v, const PathVertex *prev,
+                       const PathVertex &next, TransportMode mode,
+                       Measure measure = Measure::SolidAngle);
+/// Mutual visibility of two vertices: a shadow ray offset at both ends; towards a vertex at
+/// infinity an unbounded ray along its direction.
+bool vertices_visible(const Scene &scene, const PathVertex &a, const PathVertex &b);
+
 /// Positional density of the light-tracing walk choosing emitter point `v` (emitter selection
 /// included).
 Float light_origin_pdf(const Scene &scene, const PathVertex &v);

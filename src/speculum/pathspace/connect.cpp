@@ -18,19 +18,20 @@ bool has_normal(const PathVertex &v) {
     return v.kind == VertexKind::Surface || squared_norm(v.n) > 0;
 }
 
-/// The scattering / emission / importance factor of `v` between `prev` (null at endpoints) and
-/// `next`, including |cos| at v towards next (BSDFs include it; endpoints multiply it here).
-Spectrum vertex_f(const Scene &scene, const PathVertex &v, const PathVertex *prev,
-                  const PathVertex &next, TransportMode mode) {
+} // namespace
+
+Spectrum vertex_factor(const Scene &scene, const PathVertex &v, const PathVertex *prev,
+                       const PathVertex &next, TransportMode mode, Measure measure) {
     const Vec3 d = edge_direction(v, next);
     switch (v.kind) {
     case VertexKind::Surface: {
         const BSDF *bsdf = v.si.bsdf();
         if (!bsdf || !prev) return {};
         const Vec3 wi = edge_direction(v, *prev);
-        return bsdf->eval(BSDFContext{mode}, v.si, v.si.to_local(wi), v.si.to_local(d));
+        return bsdf->eval(BSDFContext{mode}, v.si, v.si.to_local(wi), v.si.to_local(d), measure);
     }
     case VertexKind::Emitter: {
+        if (!v.emitter) return {};
         // At infinity: radiance (irradiance for directional lights) along the direction; the
         // |cos| belongs to the receiving vertex.
         if (v.infinite) return v.emitter->eval_ray(v.position_sample(), v.n);
@@ -44,8 +45,7 @@ Spectrum vertex_f(const Scene &scene, const PathVertex &v, const PathVertex *pre
     }
 }
 
-/// Mutual visibility of two vertices (shadow ray offset at both ends).
-bool visible(const Scene &scene, const PathVertex &a, const PathVertex &b) {
+bool vertices_visible(const Scene &scene, const PathVertex &a, const PathVertex &b) {
     if (a.infinite || b.infinite) {
         // An unbounded shadow ray from the finite vertex towards the one at infinity.
         const PathVertex &f = a.infinite ? b : a, &inf = a.infinite ? a : b;
@@ -65,8 +65,6 @@ bool visible(const Scene &scene, const PathVertex &a, const PathVertex &b) {
     const Float dist = norm(d);
     return !scene.occluded(Ray(o, d / dist, 0, dist * (1 - 1e-6)));
 }
-
-} // namespace
 
 // --- MIS ------------------------------------------------------------------------------------
 
@@ -166,7 +164,7 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
             const Vec3 d = -a->n;
             const Float we = sensor.eval_importance(b->p, d, &c.film_pos);
             if (!(we > 0)) return c;
-            c.value = a->beta * vertex_f(scene, *a, nullptr, *b, TransportMode::Importance) *
+            c.value = a->beta * vertex_factor(scene, *a, nullptr, *b, TransportMode::Importance) *
                       (we * std::abs(dot(b->n, d))) * b->beta;
         } else if (sample_direct) {
             auto ds = sensor.sample_direct(a->p, sampler.next_2d());
@@ -181,11 +179,11 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
             b = &fresh;
             c.film_pos = ds->film_pos;
             c.value =
-                a->beta * vertex_f(scene, *a, aprev, *b, TransportMode::Importance) * ds->value;
+                a->beta * vertex_factor(scene, *a, aprev, *b, TransportMode::Importance) * ds->value;
         } else {
             if (sensor.eval_importance(b->p, normalize(a->p - b->p), &c.film_pos) <= 0) return c;
-            c.value = a->beta * vertex_f(scene, *a, aprev, *b, TransportMode::Importance) *
-                      vertex_f(scene, *b, nullptr, *a, TransportMode::Radiance) * b->beta /
+            c.value = a->beta * vertex_factor(scene, *a, aprev, *b, TransportMode::Importance) *
+                      vertex_factor(scene, *b, nullptr, *a, TransportMode::Radiance) * b->beta /
                       edge_dist2(*a, *b);
         }
     } else if (s == 1 && sample_direct) {
@@ -214,17 +212,17 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
         fresh.pdf_fwd = light_origin_pdf(scene, fresh);
         a = &fresh;
         c.value =
-            b->beta * vertex_f(scene, *b, bprev, *a, TransportMode::Radiance) * ds->value / pmf;
+            b->beta * vertex_factor(scene, *b, bprev, *a, TransportMode::Radiance) * ds->value / pmf;
     } else {
         // Two stored vertices joined by a deterministic edge: G without cosines (they are
         // inside the vertex factors).
         if (!a->connectible() || !b->connectible()) return c;
-        c.value = a->beta * vertex_f(scene, *a, aprev, *b, TransportMode::Importance) *
-                  vertex_f(scene, *b, bprev, *a, TransportMode::Radiance) * b->beta /
+        c.value = a->beta * vertex_factor(scene, *a, aprev, *b, TransportMode::Importance) *
+                  vertex_factor(scene, *b, bprev, *a, TransportMode::Radiance) * b->beta /
                   edge_dist2(*a, *b);
     }
     if (c.value.is_black()) return c;
-    if (a && !visible(scene, *a, *b)) return c;
+    if (a && !vertices_visible(scene, *a, *b)) return c;
 
     // --- The full path's densities, with the connection's neighbours recomputed ---------
     std::array<MisVertex, MaxPathVertices> local;
@@ -329,7 +327,7 @@ Spectrum path_contribution(const Scene &scene, const PathVertex *x, int n) {
     Spectrum f = e0.emitter->eval_ray(e0.position_sample(), d01) *
                  (has_normal(e0) && !e0.infinite ? std::abs(dot(e0.n, d01)) : 1);
     for (int i = 1; i + 1 < n; ++i) {
-        f *= vertex_f(scene, x[i], &x[i + 1], x[i - 1], TransportMode::Radiance);
+        f *= vertex_factor(scene, x[i], &x[i + 1], x[i - 1], TransportMode::Radiance);
         f *= std::abs(dot(x[i].n, edge_direction(x[i], x[i + 1])));
     }
     for (int i = 1; i < n; ++i) f = f / edge_dist2(x[i], x[i - 1]);

@@ -13,10 +13,6 @@ namespace speculum {
 
 namespace {
 
-bool has_normal(const PathVertex &v) {
-    return v.kind == VertexKind::Surface || squared_norm(v.n) > 0;
-}
-
 /// Rewrites an emitting surface at the light end as an Emitter endpoint.
 void make_light_endpoint(PathVertex &v) {
     if (v.kind != VertexKind::Surface) return;
@@ -47,46 +43,12 @@ Spectrum step_factor(const Scene &scene, const PathVertex *x, int i, int prev, i
 
 Spectrum path_vertex_factor(const Scene &scene, const PathVertex &v, const PathVertex *prev,
                             const PathVertex &next, TransportMode mode) {
-    const Vec3 d = edge_direction(v, next);
-    switch (v.kind) {
-    case VertexKind::Surface: {
-        const BSDF *bsdf = v.si.bsdf();
-        if (!bsdf || !prev) return {};
-        const Vec3 wi = v.si.to_local(edge_direction(v, *prev));
-        const Measure m = v.delta ? Measure::Discrete : Measure::SolidAngle;
-        return bsdf->eval(BSDFContext{mode}, v.si, wi, v.si.to_local(d), m);
-    }
-    case VertexKind::Emitter: {
-        if (!v.emitter) return {};
-        if (v.infinite) return v.emitter->eval_ray(v.position_sample(), v.n);
-        const Float c = has_normal(v) ? std::abs(dot(v.n, d)) : 1;
-        return v.emitter->eval_ray(v.position_sample(), d) * c;
-    }
-    case VertexKind::Sensor:
-        return Spectrum(scene.sensor().eval_importance(v.p, d) * std::abs(dot(v.n, d)));
-    default:
-        return {};
-    }
+    return vertex_factor(scene, v, prev, next, mode,
+                         v.delta ? Measure::Discrete : Measure::SolidAngle);
 }
 
 bool path_visible(const Scene &scene, const PathVertex &a, const PathVertex &b) {
-    if (a.infinite || b.infinite) {
-        // Towards a direction: an unbounded ray from the finite vertex.
-        const PathVertex &f = a.infinite ? b : a, &inf = a.infinite ? a : b;
-        const Vec3 d = -inf.n;
-        if (f.kind == VertexKind::Surface) return !scene.occluded(f.si.spawn_ray(d));
-        return !scene.occluded(Ray(offset_point(f.p, f.n, f.eps(), d), d));
-    }
-    const PathVertex *src = &a, *dst = &b;
-    if (src->kind != VertexKind::Surface) std::swap(src, dst);
-    if (src->kind == VertexKind::Surface)
-        return !scene.occluded(src->si.spawn_ray_to(dst->p, dst->n, dst->eps()));
-    const Vec3 dir = dst->p - src->p;
-    const Vec3 o = offset_point(src->p, src->n, src->eps(), dir);
-    const Vec3 t = offset_point(dst->p, dst->n, dst->eps(), -dir);
-    const Vec3 d = t - o;
-    const Float dist = norm(d);
-    return !scene.occluded(Ray(o, d / dist, 0, dist * (1 - 1e-6)));
+    return vertices_visible(scene, a, b);
 }
 
 bool trace_vertex(const Scene &scene, const PathVertex &from, const Vec3 &d, PathVertex &out,
