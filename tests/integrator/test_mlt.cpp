@@ -142,8 +142,8 @@ TEST(MLT, HealthCountersReported) {
 
 TEST(MLT, BadParametersAreErrors) {
     for (const std::string &block :
-         {mlt_block(5, R"(<boolean name="manifoldPerturbation" value="true"/>)"),
-          mlt_block(5, R"(<integer name="luminanceSamples" value="0"/>)"),
+         {mlt_block(5, R"(<integer name="luminanceSamples" value="0"/>)"),
+          mlt_block(5, R"(<float name="lambda" value="0"/>)"),
           mlt_block(5, R"(<boolean name="bidirectionalMutation" value="false"/>
               <boolean name="lensPerturbation" value="false"/>
               <boolean name="causticPerturbation" value="false"/>
@@ -153,6 +153,45 @@ TEST(MLT, BadParametersAreErrors) {
           mlt_block(5, R"(<float name="numChains" value="0"/>)", "erpt")}) {
         EXPECT_THROW(load_scene_string(cornell_scene(block, 8, 8), "bad.xml"), SceneError) << block;
     }
+}
+
+// --- Manifold exploration: MEMLT and MEPT [Jakob12] -------------------------------------------
+
+namespace {
+const char *NoVeachPerturbations = R"(<boolean name="lensPerturbation" value="false"/>
+    <boolean name="causticPerturbation" value="false"/>
+    <boolean name="multiChainPerturbation" value="false"/>)";
+std::string memlt_block(int max_depth) {
+    return mlt_block(max_depth,
+                     std::string(R"(<boolean name="manifoldPerturbation" value="true"/>)") +
+                         NoVeachPerturbations);
+}
+std::string mept_block(int max_depth, const std::string &extra = "") {
+    return mlt_block(max_depth, R"(<integer name="chainLength" value="20"/>)" + extra, "mept");
+}
+} // namespace
+
+TEST(MEMLT, GlassCausticAgreesWithBDPT) {
+    check({glass_scene, 6, 16, 16, 64, 64, 8}, memlt_block(6), "memlt glass caustic");
+}
+TEST(MEMLT, CornellBoxAgreesWithBDPT) {
+    check({cornell_scene, 5, 16, 16, 64, 64, 8}, memlt_block(5), "memlt cornell");
+}
+TEST(MEPT, GlassCausticAgreesWithBDPT) {
+    check({glass_scene, 6, 16, 16, 8, 64, 8}, mept_block(6), "mept glass caustic");
+}
+TEST(MEPT, PointLightAgreesWithBDPT) {
+    check({point_light_scene, 5, 16, 16, 8, 64, 8}, mept_block(5), "mept point light");
+}
+TEST(MEPT, ShorthandIsERPTWithTheManifoldPerturbationOnly) {
+    const RenderResult r = render_once(glass_scene(mept_block(6), 16, 16), 4, 1, 0);
+    double manifold = -1, lens = -1;
+    for (const auto &[n, v] : r.stats) {
+        if (n == "erpt.manifold.proposed") manifold = v;
+        if (n == "erpt.lens.proposed") lens = v;
+    }
+    EXPECT_GT(manifold, 0);
+    EXPECT_EQ(lens, -1) << "mept runs no lens perturbation";
 }
 
 // --- Long versions ------------------------------------------------------------------------------
@@ -168,6 +207,12 @@ TEST(LongMLT, GlossyAgreesWithBDPT) {
 }
 TEST(LongERPT, GlassCausticAgreesWithBDPT) {
     check({glass_scene, 6, 32, 32, 32, 256, 16}, erpt_block(6), "long erpt glass");
+}
+TEST(LongMEMLT, GlassCausticAgreesWithBDPT) {
+    check({glass_scene, 6, 32, 32, 256, 256, 16}, memlt_block(6), "long memlt glass");
+}
+TEST(LongMEPT, GlassCausticAgreesWithBDPT) {
+    check({glass_scene, 6, 32, 32, 32, 256, 16}, mept_block(6), "long mept glass");
 }
 TEST(LongERPT, GlossyAgreesWithBDPT) {
     check({glossy_scene, 5, 32, 32, 32, 256, 16}, erpt_block(5), "long erpt glossy");

@@ -10,6 +10,7 @@ std::vector<std::string> PathMCMCSettings::mutator_names() const {
     if (lens_perturbation) r.emplace_back("lens");
     if (caustic_perturbation) r.emplace_back("caustic");
     if (multi_chain_perturbation) r.emplace_back("multichain");
+    if (manifold_perturbation) r.emplace_back("manifold");
     return r;
 }
 
@@ -25,6 +26,7 @@ MutatorSettings PathMCMCSettings::mutator_settings() const {
     MutatorSettings m;
     m.max_depth = max_depth;
     m.exclude_direct = separate_direct();
+    m.lambda = lambda;
     return m;
 }
 
@@ -55,9 +57,6 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     if (s.direct_samples < -1) props.raise("directSamples", "must be -1 or >= 0");
     if (s.luminance_samples <= 0) props.raise("luminanceSamples", "must be positive");
     if (!(s.lambda > 0)) props.raise(lambda_name, "must be positive");
-    if (s.manifold_perturbation)
-        props.raise("manifoldPerturbation",
-                    "the manifold perturbation is not implemented yet (issue 6)");
     if (s.mutator_names().empty())
         props.raise(props.has("lensPerturbation") ? "lensPerturbation" : "bidirectionalMutation",
                     "at least one mutation must be enabled");

@@ -30,7 +30,7 @@ struct PathMCMCSettings {
     bool lens_perturbation = true;
     bool caustic_perturbation = true;
     bool multi_chain_perturbation = true;
-    /// The manifold perturbation (issue 6) and its jump size (Mitsuba's lambda / probFactor).
+    /// The manifold perturbation [Jakob12] and its jump size (Mitsuba's lambda / probFactor).
     bool manifold_perturbation = false;
     Float lambda = 50;
 

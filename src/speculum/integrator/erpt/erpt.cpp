@@ -14,11 +14,15 @@
 
 namespace speculum {
 
-ERPTSettings ERPTSettings::from_properties(const Properties &props) {
+ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
     ERPTSettings s;
     PathMCMCSettings d;
     d.luminance_samples = 15000;
     d.bidirectional_mutation = false;
+    if (mept) {
+        d.manifold_perturbation = true;
+        d.lens_perturbation = d.caustic_perturbation = d.multi_chain_perturbation = false;
+    }
     s.common = PathMCMCSettings::from_properties(props, d);
     s.num_chains = props.get_float("numChains", 1);
     // Mitsuba's documentation calls maxChains a Float; its code reads an integer.

@@ -34,7 +34,9 @@ struct ERPTSettings {
     int64_t max_chains = 0;
     int64_t chain_length = 100;
 
-    static ERPTSettings from_properties(const Properties &props);
+    /// `mept`: the paper's MEPT configuration as defaults (manifold perturbation on; lens,
+    /// caustic and multi-chain perturbations off) [Jakob12, Sec. 5; MANIFOLD.md Sec. 1.9].
+    static ERPTSettings from_properties(const Properties &props, bool mept = false);
 };
 
 class ERPTIntegrator final : public Integrator {
