@@ -31,7 +31,9 @@ test-long: build
 check-long: test-long
 
 # Sanitizer builds (CMakePresets.json): the fast tests under ASan+UBSan in build-asan, under
-# TSan in build-tsan. Any report fails the test that triggered it.
+# TSan in build-tsan. Any report fails the test that triggered it. In build-tsan parallel loops
+# run on std::thread instead of the uninstrumented oneTBB (src/speculum/core/parallel.h), so no
+# suppressions are needed (scripts/tsan.supp).
 test-asan: deps
 	cmake --preset asan-ubsan
 	cmake --build build-asan -j $(JOBS)

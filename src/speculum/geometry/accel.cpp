@@ -80,7 +80,14 @@ struct Accel::Impl {
 
 Accel::Accel(const std::vector<ShapePtr> &shapes) : m_impl(std::make_unique<Impl>()) {
     m_impl->shapes = &shapes;
+#ifdef SPECULUM_TSAN
+    // ThreadSanitizer builds (core/parallel.h): Debian's Embree and oneTBB are not instrumented,
+    // so TSan would see the BVH build's TBB workers run our bounds callbacks and Embree's
+    // allocations without the synchronisation between them. One thread builds on the caller.
+    m_impl->device = rtcNewDevice("threads=1");
+#else
     m_impl->device = rtcNewDevice("threads=0");
+#endif
     if (!m_impl->device) throw std::runtime_error("could not create the Embree device");
     rtcSetDeviceErrorFunction(m_impl->device, error_callback, nullptr);
     m_impl->scene = rtcNewScene(m_impl->device);
