@@ -1,6 +1,7 @@
 // Scene loading: every shared third-party scene loads; plugin errors name file, line and value;
 // command-line overrides (--size, --integrator, --set) behave as documented.
 
+#include "speculum/bsdf/bsdf.h"
 #include "speculum/core/error.h"
 #include "speculum/core/log.h"
 #include "speculum/integrator/path/path.h"
@@ -161,4 +162,21 @@ TEST(Loader, SearchDirsResolveMeshes) {
     o.search_dirs = {dir / "meshes"};
     auto scene = load_scene_string(xml, "s.xml", o);
     EXPECT_EQ(scene->stats().triangles, 1u);
+}
+
+TEST(Loader, ShapeWithoutBSDFBetweenMediaIsANullBoundary) {
+    // Mitsuba 0.6: a shape without a BSDF that declares media is an index-matched boundary.
+    const std::string xml = R"(<scene version="0.6.0">
+      <medium type="homogeneous" id="fog"><rgb name="sigmaS" value="1, 1, 1"/>
+        <rgb name="sigmaA" value="0, 0, 0"/></medium>
+      <shape type="rectangle"><ref name="interior" id="fog"/></shape>
+      <shape type="sphere"/>
+      <sensor type="perspective"><film type="hdrfilm"><integer name="width" value="4"/>
+        <integer name="height" value="4"/></film></sensor>
+    </scene>)";
+    auto scene = load_scene_string(xml, "boundary.xml");
+    ASSERT_EQ(scene->shapes().size(), 2u);
+    EXPECT_EQ(scene->shapes()[0]->bsdf()->to_string(), "null");
+    EXPECT_EQ(scene->shapes()[0]->bsdf()->flags(), BSDFFlags::Null);
+    EXPECT_NE(scene->shapes()[1]->bsdf()->to_string(), "null");
 }

@@ -1,4 +1,5 @@
 #include "speculum/scene/loader.h"
+#include "speculum/bsdf/null.h"
 #include "speculum/bsdf/bsdf.h"
 #include "speculum/core/log.h"
 #include "speculum/emitter/emitter.h"
@@ -194,7 +195,13 @@ ObjectPtr Instantiator::create(const SceneNode &node, Properties &props) {
 void Instantiator::attach_shape_children(Shape &shape, Properties &props, const SceneNode &node) {
     auto bsdfs = props.take_objects(ObjectKind::BSDF);
     if (bsdfs.size() > 1) throw_scene_error(node.location, "shape: more than one BSDF");
-    auto bsdf = std::dynamic_pointer_cast<BSDF>(bsdfs.empty() ? make_default_bsdf() : bsdfs[0]);
+    // A shape without a BSDF is diffuse, unless it separates media: then it is an index-matched
+    // boundary (Mitsuba 0.6 Shape::configure gives such shapes a `null` BSDF).
+    bool medium_boundary = false;
+    for (const Properties::NamedObject &o : props.objects())
+        medium_boundary |= o.object && o.object->kind() == ObjectKind::Medium;
+    ObjectPtr fallback = medium_boundary ? ObjectPtr(std::make_shared<NullBSDF>()) : make_default_bsdf();
+    auto bsdf = std::dynamic_pointer_cast<BSDF>(bsdfs.empty() ? fallback : bsdfs[0]);
     shape.set_bsdf(bsdf ? bsdf : std::dynamic_pointer_cast<BSDF>(make_default_bsdf()));
     auto emitters = props.take_objects(ObjectKind::Emitter);
     if (emitters.size() > 1) throw_scene_error(node.location, "shape: more than one emitter");
