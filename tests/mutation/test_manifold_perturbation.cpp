@@ -475,7 +475,7 @@ TEST(ManifoldPerturbation, StationarityDiffuseBox) {
                        "manifold + bidirectional, Cornell box");
 }
 
-TEST(ManifoldPerturbation, LongStationarityGlassCaustic) {
+TEST(LongManifoldPerturbation, StationarityGlassCaustic) {
     check_stationarity(glass_point_scene(16, 16), 5, 16, 64, 5000, 20000, 100000, 13,
                        "long: manifold + bidirectional, glass caustic");
 }

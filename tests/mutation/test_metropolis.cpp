@@ -278,34 +278,34 @@ TEST(Metropolis, BidirectionalLensThinLens) {
                       "bidirectional + lens / thin lens");
 }
 
-TEST(Metropolis, LongBidirectionalDiffuseBox) {
+TEST(LongMetropolis, BidirectionalDiffuseBox) {
     check_convergence(diffuse_box_scene(16, 16), {"bidirectional"}, 5, 32, 64, 5000, 10000, 60000,
                       111, "long bidirectional / diffuse box");
 }
 
-TEST(Metropolis, LongAllMutationsGlassPoint) {
+TEST(LongMetropolis, AllMutationsGlassPoint) {
     check_convergence(glass_point_scene(16, 16), {"bidirectional", "lens", "caustic", "multichain"},
                       7, 32, 64, 5000, 10000, 60000, 212, "long all / glass + point light");
 }
 
-TEST(Metropolis, LongAllMutationsGlassBox) {
+TEST(LongMetropolis, AllMutationsGlassBox) {
     check_convergence(glass_box_scene(16, 16), {"bidirectional", "lens", "caustic", "multichain"},
                       7, 32, 64, 5000, 10000, 60000, 313, "long all / glass in box");
 }
 
-TEST(Metropolis, LongBidirectionalLensGlossy) {
+TEST(LongMetropolis, BidirectionalLensGlossy) {
     check_convergence(glossy_scene(R"(<integrator type="bdpt"/>)", 16, 16),
                       {"bidirectional", "lens"}, 5, 32, 64, 3000, 8000, 40000, 414,
                       "long bidirectional + lens / glossy");
 }
 
-TEST(Metropolis, LongAllMutationsEnvironment) {
+TEST(LongMetropolis, AllMutationsEnvironment) {
     check_convergence(constant_scene(R"(<integrator type="bdpt"/>)", 16, 16),
                       {"bidirectional", "lens", "caustic", "multichain"}, 5, 32, 64, 3000, 8000,
                       40000, 515, "long all / constant environment");
 }
 
-TEST(Metropolis, LongBidirectionalLensThinLens) {
+TEST(LongMetropolis, BidirectionalLensThinLens) {
     check_convergence(thinlens_scene(R"(<integrator type="bdpt"/>)", 16, 16),
                       {"bidirectional", "lens"}, 5, 32, 64, 3000, 8000, 40000, 616,
                       "long bidirectional + lens / thin lens");
