@@ -39,6 +39,7 @@ struct Reader {
     size_t pos = 0;
 
     void take(void *dst, size_t n) {
+        if (n == 0) return; // dst may be the null data() of an empty buffer (no splats)
         if (n > bytes.size() - pos)
             throw_scene_error({}, "{}: truncated checkpoint file", path.string());
         std::memcpy(dst, bytes.data() + pos, n);
