@@ -7,6 +7,7 @@
 #include "speculum/sensor/sensor.h"
 #include "support/agreement.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace speculum::test {
@@ -118,6 +119,63 @@ double area_contribution(const Scene &scene, const Path &y) {
 double rel_diff(double a, double b) {
     const double m = std::max(std::abs(a), std::abs(b));
     return m > 0 ? std::abs(a - b) / m : 0;
+}
+
+std::string path_class(const Path &p) {
+    std::string s(p.n, 'D');
+    s[0] = 'L';
+    s[p.n - 1] = 'E';
+    for (int i = 1; i + 1 < p.n; ++i)
+        if (p.is_specular(i)) s[i] = 'S';
+    return s;
+}
+
+void ClassHistogram::splat(const Vec2 &p, double weight) {
+    const int x = std::clamp(int(p.x / 4), 0, rw - 1), y = std::clamp(int(p.y / 4), 0, rh - 1);
+    v[size_t(y * rw + x)] += weight;
+}
+
+void ClassHistogram::normalise() {
+    double s = 0;
+    for (double x : v) s += x;
+    for (double &x : v) x /= s;
+    for (auto &[k, x] : classes) x /= s;
+}
+
+ClassHistogram bdpt_class_histogram(const Scene &scene, int samples, int max_depth, uint64_t seed,
+                                    bool skip_unassignable) {
+    const Vec2i size = scene.sensor().film().size();
+    ClassHistogram hist(size.x, size.y);
+    IndependentSampler rng(1);
+    rng.start(seed, Vec2i(0, 0), 0);
+    WalkSettings cfg;
+    cfg.max_vertices = max_depth + 1;
+    cfg.rr_depth = 1 << 30;
+    Subpath light, camera;
+    std::vector<PathVertex> full(size_t(max_depth) + 2);
+    Path p;
+    for (int k = 0; k < samples; ++k) {
+        const Vec2 u = rng.next_2d();
+        const Vec2 film(u.x * size.x, u.y * size.y);
+        const int nc = camera_subpath(scene, rng, film, cfg, camera);
+        const int nl = light_subpath(scene, rng, cfg, light);
+        for (int t = 1; t <= nc; ++t)
+            for (int s = 0; s <= nl; ++s) {
+                if (s + t < 2 || s + t > max_depth + 1) continue;
+                const Connection c = connect(scene, rng, light, s, camera, t, false,
+                                             Path::strategy_options(), nullptr, full.data());
+                if (!c.valid) continue;
+                const double lum = (c.value * c.weight).luminance();
+                if (!(lum > 0)) continue;
+                const bool assigned = p.assign(scene, full.data(), s + t);
+                if (!assigned && skip_unassignable) continue;
+                const Vec2 pos = t == 1 ? c.film_pos : film;
+                if (assigned) hist.splat(pos, path_class(p), lum);
+                else hist.splat(pos, lum);
+            }
+    }
+    hist.normalise();
+    return hist;
 }
 
 } // namespace speculum::test

@@ -7,6 +7,7 @@
 #include "speculum/sampler/sampler.h"
 #include "speculum/scene/scene.h"
 
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -48,6 +49,32 @@ double camera_density(const Scene &scene, const Path &y, int i);
 
 /// Luminance of path_contribution (area measure; paths without delta vertices).
 double area_contribution(const Scene &scene, const Path &y);
+
+/// The class of a path: its L/D/S/E pattern (S for delta vertices).
+std::string path_class(const Path &p);
+
+/// Luminance over 4x4-pixel film regions and over path classes, normalised to sum 1 (the
+/// stationarity tests compare chains with BDPT through it).
+struct ClassHistogram {
+    int rw, rh;
+    std::vector<double> v;
+    std::map<std::string, double> classes;
+    ClassHistogram(int w, int h) : rw(w / 4), rh(h / 4), v(size_t(rw * rh), 0) {}
+    void splat(const Vec2 &p, double weight);
+    void splat(const Vec2 &p, const std::string &cls, double weight) {
+        splat(p, weight);
+        classes[cls] += weight;
+    }
+    void splat(const Path &p, double weight) { splat(p.film_pos(), path_class(p), weight); }
+    void normalise();
+};
+
+/// BDPT's luminance histogram with the path-space strategies (Path::strategy_options(), no
+/// next-event estimation), `samples` samples of at most max_depth edges. Records whose full
+/// path Path::assign() rejects count in the film regions but in no class, unless
+/// `skip_unassignable`, which drops them entirely (as chains over Path states cannot reach them).
+ClassHistogram bdpt_class_histogram(const Scene &scene, int samples, int max_depth, uint64_t seed,
+                                    bool skip_unassignable);
 
 /// Relative difference |a - b| / max(|a|, |b|).
 double rel_diff(double a, double b);

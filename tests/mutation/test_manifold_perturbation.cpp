@@ -47,15 +47,6 @@ std::string mirror_point_scene(int w = 16, int h = 16) {
 </scene>)";
 }
 
-std::string path_class(const Path &p) {
-    std::string s(p.n, 'D');
-    s[0] = 'L';
-    s[p.n - 1] = 'E';
-    for (int i = 1; i + 1 < p.n; ++i)
-        if (p.is_specular(i)) s[i] = 'S';
-    return s;
-}
-
 /// Among the first 150 paths of class `cls` ending on the floor, the one on which pilot
 /// perturbations (jump size `lambda`) from both ends succeed most often (a path far from silhouettes, occluders and
 /// the caustic's focal singularity, so a histogram window around x_b is well covered).
@@ -311,54 +302,8 @@ TEST(ManifoldPerturbation, HistogramMirrorSensorSide) {
 
 namespace {
 
-/// Luminance over 4x4-pixel film regions and over path classes, normalised to sum 1.
-struct ClassHistogram {
-    int rw, rh;
-    std::vector<double> v;
-    std::map<std::string, double> classes;
-    ClassHistogram(int w, int h) : rw(w / 4), rh(h / 4), v(size_t(rw * rh), 0) {}
-    void splat(const Vec2 &p, const std::string &cls, double weight) {
-        const int x = std::clamp(int(p.x / 4), 0, rw - 1), y = std::clamp(int(p.y / 4), 0, rh - 1);
-        v[size_t(y * rw + x)] += weight;
-        classes[cls] += weight;
-    }
-    void normalise() {
-        double s = 0;
-        for (double x : v) s += x;
-        for (double &x : v) x /= s;
-        for (auto &[k, x] : classes) x /= s;
-    }
-};
-
 ClassHistogram bdpt_reference(const Scene &scene, int samples, int max_depth, uint64_t seed) {
-    const Vec2i size = scene.sensor().film().size();
-    ClassHistogram hist(size.x, size.y);
-    IndependentSampler rng(1);
-    rng.start(seed, Vec2i(0, 0), 0);
-    WalkSettings cfg;
-    cfg.max_vertices = max_depth + 1;
-    cfg.rr_depth = 1 << 30;
-    Subpath light, camera;
-    std::vector<PathVertex> full(size_t(max_depth) + 2);
-    Path p;
-    for (int k = 0; k < samples; ++k) {
-        const Vec2 u = rng.next_2d();
-        const Vec2 film(u.x * size.x, u.y * size.y);
-        const int nc = camera_subpath(scene, rng, film, cfg, camera);
-        const int nl = light_subpath(scene, rng, cfg, light);
-        for (int t = 1; t <= nc; ++t)
-            for (int s = 0; s <= nl; ++s) {
-                if (s + t < 2 || s + t > max_depth + 1) continue;
-                const Connection c = connect(scene, rng, light, s, camera, t, false,
-                                             Path::strategy_options(), nullptr, full.data());
-                if (!c.valid) continue;
-                const double lum = (c.value * c.weight).luminance();
-                if (!(lum > 0) || !p.assign(scene, full.data(), s + t)) continue;
-                hist.splat(t == 1 ? c.film_pos : film, path_class(p), lum);
-            }
-    }
-    hist.normalise();
-    return hist;
+    return bdpt_class_histogram(scene, samples, max_depth, seed, true);
 }
 
 RegionStats region_stats(const std::vector<std::vector<double>> &vals, int rw, int rh) {

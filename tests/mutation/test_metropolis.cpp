@@ -26,68 +26,11 @@ using namespace speculum::test;
 
 namespace {
 
-/// The class of a path: its L/D/S/E pattern.
-std::string path_class(const Path &p) {
-    std::string s(p.n, 'D');
-    s[0] = 'L';
-    s[p.n - 1] = 'E';
-    for (int i = 1; i + 1 < p.n; ++i)
-        if (p.is_specular(i)) s[i] = 'S';
-    return s;
-}
-
-struct Histogram {
-    int w, h, rw, rh;
-    std::vector<double> v;
-    std::map<std::string, double> classes;
-    Histogram(int w_, int h_) : w(w_), h(h_), rw(w_ / 4), rh(h_ / 4), v(rw * rh, 0) {}
-    void splat(const Vec2 &p, double weight) {
-        const int x = std::clamp(int(p.x / 4), 0, rw - 1), y = std::clamp(int(p.y / 4), 0, rh - 1);
-        v[y * rw + x] += weight;
-    }
-    void splat(const Path &p, double weight) {
-        splat(p.film_pos(), weight);
-        classes[path_class(p)] += weight;
-    }
-    void normalise() {
-        double s = 0;
-        for (double x : v) s += x;
-        for (double &x : v) x /= s;
-        for (auto &[k, x] : classes) x /= s;
-    }
-};
+using Histogram = ClassHistogram;
 
 /// BDPT's luminance histogram with the path-space strategies (no next-event estimation).
 Histogram bdpt_histogram(const Scene &scene, int samples, int max_depth, uint64_t seed) {
-    const Vec2i size = scene.sensor().film().size();
-    Histogram hist(size.x, size.y);
-    IndependentSampler rng(1);
-    rng.start(seed, Vec2i(0, 0), 0);
-    WalkSettings cfg;
-    cfg.max_vertices = max_depth + 1;
-    cfg.rr_depth = 1 << 30;
-    Subpath light, camera;
-    std::vector<PathVertex> full(max_depth + 2);
-    Path p;
-    for (int k = 0; k < samples; ++k) {
-        const Vec2 u = rng.next_2d();
-        const Vec2 film(u.x * size.x, u.y * size.y);
-        const int nc = camera_subpath(scene, rng, film, cfg, camera);
-        const int nl = light_subpath(scene, rng, cfg, light);
-        for (int t = 1; t <= nc; ++t)
-            for (int s = 0; s <= nl; ++s) {
-                if (s + t < 2 || s + t > max_depth + 1) continue;
-                const Connection c = connect(scene, rng, light, s, camera, t, false,
-                                             Path::strategy_options(), nullptr, full.data());
-                if (!c.valid) continue;
-                const double lum = (c.value * c.weight).luminance();
-                if (!(lum > 0)) continue;
-                hist.splat(t == 1 ? c.film_pos : film, lum);
-                if (p.assign(scene, full.data(), s + t)) hist.classes[path_class(p)] += lum;
-            }
-    }
-    hist.normalise();
-    return hist;
+    return bdpt_class_histogram(scene, samples, max_depth, seed, false);
 }
 
 struct ChainCounters {
