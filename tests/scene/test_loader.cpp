@@ -5,7 +5,9 @@
 #include "speculum/core/error.h"
 #include "speculum/core/log.h"
 #include "speculum/integrator/path/path.h"
+#include "speculum/emitter/emitter.h"
 #include "speculum/scene/loader.h"
+#include "speculum/scene/scene.h"
 #include "speculum/sensor/sensor.h"
 #include "support/paths.h"
 
@@ -179,4 +181,63 @@ TEST(Loader, ShapeWithoutBSDFBetweenMediaIsANullBoundary) {
     EXPECT_EQ(scene->shapes()[0]->bsdf()->to_string(), "null");
     EXPECT_EQ(scene->shapes()[0]->bsdf()->flags(), BSDFFlags::Null);
     EXPECT_NE(scene->shapes()[1]->bsdf()->to_string(), "null");
+}
+
+TEST(Loader, MediaAreAssignedAsMitsubaDoes) {
+    // Shapes take `interior`/`exterior`, the sensor and point lights an unnamed medium, area
+    // lights their shape's exterior [Mitsuba 0.6 Shape/Sensor/AbstractEmitter::addChild].
+    const std::string xml = R"(<scene version="0.6.0">
+      <medium type="homogeneous" id="fog"><rgb name="sigmaS" value="1, 1, 1"/>
+        <rgb name="sigmaA" value="0, 0, 0"/></medium>
+      <medium type="homogeneous" id="ink"><rgb name="sigmaS" value="2, 2, 2"/>
+        <rgb name="sigmaA" value="1, 1, 1"/></medium>
+      <shape type="sphere"><bsdf type="dielectric"/><ref name="interior" id="ink"/>
+        <ref name="exterior" id="fog"/></shape>
+      <shape type="rectangle"><ref name="exterior" id="fog"/>
+        <emitter type="area"><rgb name="radiance" value="1, 1, 1"/></emitter></shape>
+      <emitter type="point"><ref id="fog"/><point name="position" x="0" y="2" z="0"/></emitter>
+      <shape type="disk"/>
+      <sensor type="perspective"><ref id="fog"/><film type="hdrfilm">
+        <integer name="width" value="4"/><integer name="height" value="4"/></film></sensor>
+    </scene>)";
+    auto scene = load_scene_string(xml, "media.xml");
+    ASSERT_EQ(scene->shapes().size(), 3u);
+    const Shape &sphere = *scene->shapes()[0];
+    ASSERT_NE(sphere.interior(), nullptr);
+    ASSERT_NE(sphere.exterior(), nullptr);
+    EXPECT_NE(sphere.interior(), sphere.exterior());
+    EXPECT_EQ(sphere.bsdf()->to_string().find("null"), std::string::npos);
+    EXPECT_EQ(scene->shapes()[1]->interior(), nullptr);
+    EXPECT_EQ(scene->shapes()[1]->exterior(), sphere.exterior());
+    EXPECT_EQ(scene->shapes()[2]->interior(), nullptr);
+    EXPECT_EQ(scene->sensor().medium(), sphere.exterior());
+    ASSERT_EQ(scene->emitters().size(), 2u);
+    for (const auto &e : scene->emitters()) EXPECT_EQ(e->medium(), sphere.exterior());
+    EXPECT_TRUE(scene->has_media());
+
+    // The side a direction leaves the surface to picks the medium (geometric normal).
+    Ray ray(Vec3(0, 0, -5), Vec3(0, 0, 1));
+    SurfaceInteraction si;
+    ASSERT_TRUE(scene->intersect(ray, si));
+    ASSERT_EQ(si.shape, &sphere);
+    EXPECT_EQ(si.target_medium(ray.d), sphere.interior());
+    EXPECT_EQ(si.target_medium(-ray.d), sphere.exterior());
+
+    auto plain = load_scene_string(minimal_scene, "min.xml");
+    EXPECT_FALSE(plain->has_media());
+}
+
+TEST(Loader, MisnamedMediaAreErrors) {
+    const std::string fog = R"(<medium type="homogeneous" id="fog"><rgb name="sigmaS" value="1, 1, 1"/>
+        <rgb name="sigmaA" value="0, 0, 0"/></medium>)";
+    expect_error(with_shape(fog + R"(<shape type="sphere"><ref name="inside" id="fog"/></shape>)"),
+                 {"bad.xml:", "interior", "'inside'"});
+    expect_error(with_shape(fog + R"(<shape type="sphere"><ref id="fog"/></shape>)"),
+                 {"bad.xml:", "interior", "''"});
+    expect_error(with_shape(fog + R"(<shape type="sphere"><ref name="interior" id="fog"/>
+        <ref name="interior" id="fog"/></shape>)"),
+                 {"bad.xml:5", "interior", "specified twice"});
+    expect_error(R"(<scene version="0.6.0">)" + fog + R"(
+      <sensor type="perspective"><ref name="exterior" id="fog"/></sensor></scene>)",
+                 {"bad.xml:", "takes no name", "'exterior'"});
 }

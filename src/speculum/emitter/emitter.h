@@ -12,6 +12,7 @@
 
 namespace speculum {
 
+class Medium;
 class Shape;
 
 namespace EmitterFlags {
@@ -89,11 +90,17 @@ public:
     /// Shape this emitter is attached to (area lights), set by the loader.
     virtual void set_shape(const Shape *shape) {}
     const Shape *shape() const { return m_shape; }
+    /// The medium light leaves the emitter into: a nested `<medium>` of a point, spot or
+    /// directional light, or the exterior medium of an area light's shape; null for vacuum
+    /// [Mitsuba 0.6 AbstractEmitter::getMedium]. Environment emitters have none.
+    const Medium *medium() const { return m_medium.get(); }
+    void set_medium(std::shared_ptr<Medium> m) { m_medium = std::move(m); }
 
 protected:
     uint32_t m_flags = 0;
     Float m_sampling_weight = 1;
     const Shape *m_shape = nullptr;
+    std::shared_ptr<Medium> m_medium;
 };
 
 using EmitterPtr = std::shared_ptr<Emitter>;

@@ -13,6 +13,7 @@ namespace speculum {
 class Shape;
 class BSDF;
 class Emitter;
+class Medium;
 
 /// The cheap part of a ray hit, as the acceleration structure returns it. `uv` holds the shape's
 /// own hit parameters (barycentrics b1, b2 for triangles).
@@ -52,6 +53,10 @@ struct SurfaceInteraction {
     Vec3 to_world(const Vec3 &v) const { return sh_frame.to_world(v); }
     const BSDF *bsdf() const;
     const Emitter *emitter() const;
+    /// The medium a ray leaving this point in direction d travels through: the shape's exterior
+    /// medium on the side n_g points to, its interior on the other (null: vacuum)
+    /// [Mitsuba 0.6 Intersection::getTargetMedium].
+    const Medium *target_medium(const Vec3 &d) const;
 
     /// Origin offset from the surface towards the side that `d` points to.
     Vec3 offset_origin(const Vec3 &d) const {

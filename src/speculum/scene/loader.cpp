@@ -6,6 +6,7 @@
 #include "speculum/geometry/mesh.h"
 #include "speculum/integrator/integrator.h"
 #include "speculum/integrator/path/path.h"
+#include "speculum/medium/medium.h"
 #include "speculum/texture/texture.h"
 #include "speculum/scene/plugins.h"
 #include "speculum/scene/xml_parser.h"
@@ -25,6 +26,42 @@ std::vector<std::string> plugin_names(ObjectKind kind) {
 }
 
 namespace {
+
+/// The media nested in an object's properties. Shapes name theirs `interior` and `exterior`;
+/// sensors and emitters take one unnamed medium [Mitsuba 0.6 Shape::addChild,
+/// Sensor/AbstractEmitter::addChild]. Anything else is an error naming the reference.
+struct NestedMedia {
+    std::shared_ptr<Medium> interior, exterior, unnamed;
+};
+
+NestedMedia take_media(const Properties &props, const SceneNode &node, bool shape) {
+    NestedMedia out;
+    for (const Properties::NamedObject &o : props.objects()) {
+        if (!o.object || o.object->kind() != ObjectKind::Medium) continue;
+        // A medium plugin this build lacks (non-strict loading) has already been warned about;
+        // it acts as vacuum.
+        auto m = std::dynamic_pointer_cast<Medium>(o.object);
+        std::shared_ptr<Medium> *slot = nullptr;
+        if (shape && o.name == "interior") slot = &out.interior;
+        else if (shape && o.name == "exterior") slot = &out.exterior;
+        else if (!shape && o.name.empty()) slot = &out.unnamed;
+        else if (shape)
+            throw_scene_error(o.location.known() ? o.location : node.location,
+                              "{}: a medium nested in a shape must be named 'interior' or "
+                              "'exterior' (got '{}')", node.describe(), o.name);
+        else
+            throw_scene_error(o.location.known() ? o.location : node.location,
+                              "{}: a nested medium takes no name (got '{}')", node.describe(),
+                              o.name);
+        if (*slot)
+            throw_scene_error(o.location.known() ? o.location : node.location,
+                              "{}: more than one {} medium", node.describe(),
+                              o.name.empty() ? std::string("nested") : o.name);
+        *slot = std::move(m);
+    }
+    props.mark_objects_used(ObjectKind::Medium);
+    return out;
+}
 
 /// Warns about shapes that render correctly but probably not as meant: degenerate (zero-area)
 /// mesh triangles, which are never hit nor sampled, and area emitters that emit nothing. Returns
@@ -174,6 +211,8 @@ ObjectPtr Instantiator::create(const SceneNode &node, Properties &props) {
         attach_shape_children(*shape, props, node);
         shape->set_id(node.id);
     }
+    if (auto *emitter = dynamic_cast<Emitter *>(obj.get()))
+        emitter->set_medium(take_media(props, node, false).unnamed);
     if (auto *sensor = dynamic_cast<Sensor *>(obj.get())) {
         auto films = props.take_objects(ObjectKind::Film);
         auto samplers = props.take_objects(ObjectKind::Sampler);
@@ -184,7 +223,7 @@ ObjectPtr Instantiator::create(const SceneNode &node, Properties &props) {
             samplers.empty() ? make_default_sampler() : samplers[0]));
         if (!sensor->film_ptr() || !sensor->sampler_ptr())
             throw_scene_error(node.location, "sensor: unsupported film or sampler");
-        props.mark_objects_used(ObjectKind::Medium);
+        sensor->set_medium(take_media(props, node, false).unnamed);
         if (m_opts.film_size) sensor->film().set_size(*m_opts.film_size);
         sensor->update();
     }
@@ -197,6 +236,8 @@ void Instantiator::attach_shape_children(Shape &shape, Properties &props, const 
     if (bsdfs.size() > 1) throw_scene_error(node.location, "shape: more than one BSDF");
     // A shape without a BSDF is diffuse, unless it separates media: then it is an index-matched
     // boundary (Mitsuba 0.6 Shape::configure gives such shapes a `null` BSDF).
+    NestedMedia media = take_media(props, node, true);
+    shape.set_media(media.interior, media.exterior);
     bool medium_boundary = false;
     for (const Properties::NamedObject &o : props.objects())
         medium_boundary |= o.object && o.object->kind() == ObjectKind::Medium;
@@ -211,10 +252,11 @@ void Instantiator::attach_shape_children(Shape &shape, Properties &props, const 
                 throw_scene_error(node.location, "shape: a {} cannot be attached to a shape",
                                   e->to_string());
             e->set_shape(&shape);
+            // An area light emits into its shape's exterior medium [Mitsuba 0.6 Shape::configure].
+            if (!e->medium()) e->set_medium(media.exterior);
             shape.set_emitter(e);
         }
-    // Media and subsurface models are accepted (their issue adds them) but not used yet.
-    props.mark_objects_used(ObjectKind::Medium);
+    // Subsurface models are accepted (their issue adds them) but not used yet.
     props.mark_objects_used(ObjectKind::Subsurface);
 }
 

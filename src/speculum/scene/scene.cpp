@@ -7,6 +7,10 @@ namespace speculum {
 
 const BSDF *SurfaceInteraction::bsdf() const { return shape ? shape->bsdf() : nullptr; }
 const Emitter *SurfaceInteraction::emitter() const { return shape ? shape->emitter() : nullptr; }
+const Medium *SurfaceInteraction::target_medium(const Vec3 &d) const {
+    if (!shape) return nullptr;
+    return dot(n_g, d) > 0 ? shape->exterior() : shape->interior();
+}
 
 Scene::Scene(std::vector<ShapePtr> shapes, std::vector<EmitterPtr> emitters, SensorPtr sensor,
              std::shared_ptr<Integrator> integrator, SceneStats stats)
@@ -15,12 +19,15 @@ Scene::Scene(std::vector<ShapePtr> shapes, std::vector<EmitterPtr> emitters, Sen
     for (size_t i = 0; i < m_shapes.size(); ++i) {
         m_shapes[i]->set_index(uint32_t(i));
         m_bounds.expand(m_shapes[i]->bounds());
+        m_has_media |= m_shapes[i]->interior() || m_shapes[i]->exterior();
     }
+    m_has_media |= m_sensor && m_sensor->medium();
     m_accel = std::make_unique<Accel>(m_shapes);
     std::vector<Float> weights;
     for (size_t i = 0; i < m_emitters.size(); ++i) {
         weights.push_back(m_emitters[i]->sampling_weight());
         m_emitter_index[m_emitters[i].get()] = i;
+        m_has_media |= m_emitters[i]->medium() != nullptr;
         // Infinite emitters size themselves from the scene's bounds.
         m_emitters[i]->set_scene_bounds(m_bounds);
         if ((m_emitters[i]->flags() & EmitterFlags::Infinite) && !m_emitters[i]->is_delta()) {

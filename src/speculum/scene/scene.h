@@ -65,6 +65,9 @@ public:
     /// The environment emitter (Infinite and not delta: constant, envmap) that escaped rays
     /// see, or null. A scene has at most one (as Mitsuba).
     const Emitter *environment() const { return m_environment; }
+    /// Whether any shape, the sensor or an emitter refers to a participating medium.
+    /// Integrators without medium support refuse such scenes.
+    bool has_media() const { return m_has_media; }
 
 private:
     std::vector<ShapePtr> m_shapes;
@@ -77,6 +80,7 @@ private:
     const Emitter *m_environment = nullptr;
     Bounds3 m_bounds;
     SceneStats m_stats;
+    bool m_has_media = false;
 };
 
 } // namespace speculum

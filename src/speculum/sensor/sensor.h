@@ -14,6 +14,8 @@
 
 namespace speculum {
 
+class Medium;
+
 enum class FovAxis { X, Y, Diagonal, Smaller, Larger };
 
 struct CameraSample {
@@ -83,11 +85,16 @@ public:
     void set_film(FilmPtr f) { m_film = std::move(f); }
     void set_sampler(SamplerPtr s) { m_sampler = std::move(s); }
     const Transform &to_world() const { return m_to_world; }
+    /// The medium the sensor sits in (a nested `<medium>` in the scene file), null for vacuum.
+    /// Camera rays start in it [Mitsuba 0.6 Sensor::getMedium].
+    const Medium *medium() const { return m_medium.get(); }
+    void set_medium(std::shared_ptr<Medium> m) { m_medium = std::move(m); }
 
 protected:
     Transform m_to_world;
     FilmPtr m_film;
     SamplerPtr m_sampler;
+    std::shared_ptr<Medium> m_medium;
 };
 
 using SensorPtr = std::shared_ptr<Sensor>;
