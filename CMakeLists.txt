@@ -18,6 +18,10 @@ option(SPECULUM_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SPECULUM_BUILD_BENCH "Build the benchmarks" ON)
 option(SPECULUM_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (clang only; see make fuzz)" OFF)
 option(SPECULUM_SANITIZE "Sanitizers to enable (address,undefined | thread)" "")
+# Distributed rendering over MPI (issue 11; core/distributed.h): `mpirun -n N speculum render`.
+# ON by default when an MPI implementation is found (Debian: libopenmpi-dev), else the build is
+# the single-process one; -DSPECULUM_MPI=OFF builds without MPI even where it is installed.
+option(SPECULUM_MPI "Distributed rendering with MPI (needs libopenmpi-dev)" ON)
 
 if(SPECULUM_SANITIZE)
   add_compile_options(-fsanitize=${SPECULUM_SANITIZE} -fno-omit-frame-pointer)
@@ -41,6 +45,13 @@ find_package(PNG REQUIRED)
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
+if(SPECULUM_MPI)
+  find_package(MPI COMPONENTS CXX)
+  if(NOT MPI_CXX_FOUND)
+    message(STATUS "SPECULUM_MPI: no MPI found (install libopenmpi-dev); building without MPI")
+    set(SPECULUM_MPI OFF CACHE BOOL "Distributed rendering with MPI (needs libopenmpi-dev)" FORCE)
+  endif()
+endif()
 
 add_subdirectory(src)
 if(SPECULUM_BUILD_TESTS)

@@ -1,6 +1,7 @@
 // The `speculum` command line: render, info, diff, convert and compare. Errors in the input are
 // reported once, here, with the file, line and value they concern, and a non-zero exit status.
 
+#include "speculum/core/distributed.h"
 #include "speculum/core/error.h"
 #include "speculum/core/log.h"
 #include "speculum/eval/compare.h"
@@ -96,9 +97,65 @@ std::string render_fingerprint(const CommonArgs &a, const Scene &scene) {
                        scene.sensor().sampler().to_string());
 }
 
+/// Distributed renders (core/distributed.h): the partial images of all ranks, exchanged every
+/// `interval` seconds; rank 0 keeps the output file an image of everyone's work so far.
+struct PartialExchange {
+    std::string out;
+    WriteOptions wo;
+    bool quiet = false;
+    std::vector<dist::Partial> latest;
+    Image own;
+    double own_weight = 0, own_seconds = 0;
+    int written = 0;
+
+    /// Called on every rank with its image so far (between passes or rounds).
+    void exchange(const Image &img, double weight, double seconds) {
+        if (!dist::is_root()) {
+            dist::post_partial(img, weight, seconds);
+            return;
+        }
+        own = img;
+        own_weight = weight;
+        own_seconds = seconds;
+        dist::poll_partials(latest);
+        write();
+    }
+    /// Rank 0: writes the combined image (atomically: temporary file, then rename).
+    void write() {
+        if (own.width() == 0) return;
+        try {
+            write_image(dist::combine_partials(own, own_weight, latest), out, wo);
+            ++written;
+        } catch (const std::exception &e) {
+            log_warn("partial image: {}", e.what());
+        }
+    }
+    std::string summary() const {
+        std::string s = fmt::format("rank 0: {:.0f} at {:.1f} s", own_weight, own_seconds);
+        for (size_t r = 1; r < latest.size(); ++r)
+            s += latest[r].weight > 0
+                     ? fmt::format(", rank {}: {:.0f} at {:.1f} s", r, latest[r].weight,
+                                   latest[r].seconds)
+                     : fmt::format(", rank {}: none", r);
+        return s;
+    }
+};
+
 int cmd_render(const CommonArgs &a, std::string out, bool png, uint64_t spp, double time_limit,
-               int threads, uint64_t seed, bool quiet, double checkpoint_minutes, bool resume) {
+               int threads, uint64_t seed, bool quiet, double checkpoint_minutes, bool resume,
+               double reduce_interval) {
     const auto t0 = std::chrono::steady_clock::now();
+    const bool root = dist::is_root();
+    if (dist::distributed()) {
+        // Rank 0 reports; the others print errors only.
+        if (!root) {
+            quiet = true;
+            set_log_level(LogLevel::Error);
+        }
+        if (resume || checkpoint_minutes > 0)
+            throw SceneError("--checkpoint and --resume are single-process options (an MPI "
+                             "render keeps its output file current every --reduce-interval s)");
+    }
     auto scene = load_scene(a.scene, load_options(a));
     const double load_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -117,6 +174,7 @@ int cmd_render(const CommonArgs &a, std::string out, bool png, uint64_t spp, dou
 
     std::signal(SIGINT, on_signal);
     std::signal(SIGTERM, on_signal);
+    dist::set_cancel_flag(&g_cancel);
     RenderOptions ro;
     ro.seed = seed;
     ro.spp = spp;
@@ -168,7 +226,47 @@ int cmd_render(const CommonArgs &a, std::string out, bool png, uint64_t spp, dou
             }
         };
     }
-    RenderResult r = scene->integrator()->render(*scene, ro);
+    // --- Distributed renders: partial images, and a common start for the time budget -------
+    PartialExchange exch;
+    if (dist::distributed()) {
+        exch.out = out;
+        exch.wo = wo;
+        exch.quiet = quiet;
+        const auto start = std::chrono::steady_clock::now();
+        auto since = [start] {
+            return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        };
+        ro.checkpoint_interval = ro.partial_interval = reduce_interval;
+        ro.on_checkpoint = [&exch, since](const RenderCheckpoint &c) {
+            exch.exchange(c.image, double(c.samples), since());
+        };
+        ro.on_partial = [&exch, since](const Image &img, double w) { exch.exchange(img, w, since()); };
+        if (root && !quiet)
+            log_info("MPI: {} ranks; rank 0 writes {} every {} s and at the end", dist::size(),
+                     out, reduce_interval);
+    }
+    RenderResult r;
+    try {
+        dist::barrier();
+        r = scene->integrator()->render(*scene, ro);
+        std::vector<dist::Partial> ignored;
+        dist::end_partials(root ? exch.latest : ignored);
+        dist::barrier();
+    } catch (const dist::RankFailure &e) {
+        // A rank died (mpirun sends SIGTERM to the others and SIGKILL a second later): rank 0
+        // writes what it has and everyone leaves at once, without MPI_Finalize.
+        if (root) {
+            dist::poll_partials(exch.latest);
+            exch.write();
+            log_message(LogLevel::Error,
+                        fmt::format("MPI render failed: {}. {} holds the image of the work "
+                                    "exchanged so far ({})",
+                                    e.what(), out,
+                                    exch.written > 0 ? exch.summary() : "nothing: no exchange yet"));
+        }
+        dist::abort_job(1);
+    }
+    if (!root) return r.cancelled ? 130 : 0;
 
     // --- Write what was rendered ---------------------------------------------------------
     write_image(r.image, out, wo);
@@ -328,7 +426,18 @@ int cmd_compare(const CommonArgs &a, const CompareArgs &c, CompareOptions o) {
 
 } // namespace
 
+namespace {
+
+/// Leaves the MPI job (if any) however main() returns.
+struct DistributedSession {
+    DistributedSession(int &argc, char **&argv) { dist::init(argc, argv); }
+    ~DistributedSession() { dist::finalize(); }
+};
+
+} // namespace
+
 int main(int argc, char **argv) {
+    DistributedSession mpi(argc, argv);
     CLI::App app{"Speculum: a physically based renderer built around manifold exploration"};
     app.require_subcommand(1);
 
@@ -340,6 +449,7 @@ int main(int argc, char **argv) {
     int threads = 0;
     double checkpoint_minutes = 0;
     bool resume = false;
+    double reduce_interval = 5;
     auto *render = app.add_subcommand("render", "Render a scene to EXR/PNG");
     add_common(render, render_args);
     render->add_option("-o,--output", out, "Output image (.exr, .png or .pfm)");
@@ -354,6 +464,10 @@ int main(int argc, char **argv) {
                        "Every MINUTES, write the image so far and <output>.state (resumable)")
         ->check(CLI::PositiveNumber);
     render->add_flag("--resume", resume, "Continue the render saved in <output>.state");
+    render->add_option("--reduce-interval", reduce_interval,
+                       "MPI renders (mpirun -n N speculum render): seconds between the partial "
+                       "images rank 0 combines into the output file")
+        ->check(CLI::PositiveNumber);
 
     auto *info = app.add_subcommand("info", "Print what a scene file loads");
     add_common(info, info_args);
@@ -427,7 +541,7 @@ int main(int argc, char **argv) {
     try {
         if (render->parsed())
             return cmd_render(render_args, out, png, spp, time_limit, threads, seed, quiet,
-                              checkpoint_minutes, resume);
+                              checkpoint_minutes, resume, reduce_interval);
         if (diff->parsed()) return cmd_diff(diff_a, diff_b, diff_out);
         if (convert->parsed()) return cmd_convert(conv_in, conv_out, conv_exposure, conv_gamma);
         if (compare->parsed()) return cmd_compare(compare_args, cmp_args, cmp);

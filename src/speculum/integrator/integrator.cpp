@@ -1,9 +1,11 @@
 #include "speculum/integrator/integrator.h"
+#include "speculum/core/distributed.h"
 #include "speculum/core/error.h"
 #include "speculum/core/log.h"
 #include "speculum/core/parallel.h"
 #include "speculum/core/progress.h"
 #include "speculum/scene/scene.h"
+#include "speculum/sensor/film.h"
 
 #include <fmt/format.h>
 
@@ -11,6 +13,29 @@
 #include <chrono>
 
 namespace speculum {
+
+void reduce_over_ranks(Film &film, std::vector<double> &extra) {
+    if (!dist::distributed()) return;
+    std::vector<ImageBlock::Pixel> px = film.pixel_sums();
+    std::vector<double> buf(px.size() * 4 + extra.size());
+    for (size_t i = 0; i < px.size(); ++i) {
+        for (int k = 0; k < 3; ++k) buf[4 * i + k] = px[i].sum[k];
+        buf[4 * i + 3] = px[i].weight;
+    }
+    std::copy(extra.begin(), extra.end(), buf.begin() + ptrdiff_t(4 * px.size()));
+    dist::allreduce_sum(buf);
+    for (size_t i = 0; i < px.size(); ++i) {
+        px[i].sum = Spectrum(buf[4 * i], buf[4 * i + 1], buf[4 * i + 2]);
+        px[i].weight = buf[4 * i + 3];
+    }
+    std::copy(buf.begin() + ptrdiff_t(4 * px.size()), buf.end(), extra.begin());
+    film.set_pixel_sums(std::move(px));
+}
+
+uint64_t first_pass_of_rank(uint64_t first_pass) {
+    const uint64_t n = uint64_t(dist::size()), r = uint64_t(dist::rank());
+    return first_pass + (r + n - first_pass % n) % n;
+}
 
 RenderResult SamplingIntegrator::render(const Scene &scene, const RenderOptions &opts) {
     const Sensor &sensor = scene.sensor();
@@ -31,7 +56,11 @@ RenderResult SamplingIntegrator::render(const Scene &scene, const RenderOptions 
             blocks.emplace_back(Vec2i(off.x + x, off.y + y),
                                 Vec2i(std::min(BlockSize, size.x - x), std::min(BlockSize, size.y - y)),
                                 &film.filter());
-    const uint64_t per_pass = std::max<uint64_t>(1, std::min<uint64_t>(spp, 4));
+    // Distributed renders: pass p runs on rank p mod N (a sample depends on its index only, so
+    // the ranks together draw the samples of one process); smaller passes give every rank work.
+    const uint64_t ranks = uint64_t(dist::size());
+    const uint64_t per_pass =
+        std::max<uint64_t>(1, std::min<uint64_t>(ranks > 1 ? spp / ranks : spp, 4));
     const uint64_t passes = (spp + per_pass - 1) / per_pass;
 
     // --- Resume: preload the film with the saved sums, skip the passes done -----------------
@@ -59,8 +88,9 @@ RenderResult SamplingIntegrator::render(const Scene &scene, const RenderOptions 
         invalid_before = r->invalid_samples;
         seconds_before = r->seconds;
     }
+    const uint64_t my_first = first_pass_of_rank(first_pass);
     const uint64_t total =
-        (spp - std::min(spp, first_pass * per_pass)) * uint64_t(size.x) * size.y;
+        ((spp - std::min(spp, first_pass * per_pass)) * uint64_t(size.x) * size.y) / ranks;
 
     ProgressReporter progress("Rendering", total, "samples", opts.time_limit, opts.progress);
     const auto start = std::chrono::steady_clock::now();
@@ -104,12 +134,12 @@ RenderResult SamplingIntegrator::render(const Scene &scene, const RenderOptions 
     std::vector<ImageBlock::Pixel> boundary; // film sums before an incomplete last pass
     ThreadArena arena(opts.threads);
     std::vector<char> done(blocks.size());
-    for (uint64_t pass = first_pass;
-         pass < passes && (pass == first_pass ? !cancelled() : !should_stop()); ++pass) {
+    for (uint64_t pass = my_first;
+         pass < passes && (pass == my_first ? !cancelled() : !should_stop()); pass += ranks) {
         const uint64_t first = pass * per_pass, count = std::min(per_pass, spp - first);
         std::fill(done.begin(), done.end(), 0);
         arena.parallel_for(0, blocks.size(), [&](uint64_t b) {
-            if (pass > first_pass ? should_stop() : cancelled()) return;
+            if (pass > my_first ? should_stop() : cancelled()) return;
             ImageBlock &block = blocks[b];
             block.clear();
             auto sampler = sensor.sampler().clone();
@@ -146,7 +176,7 @@ RenderResult SamplingIntegrator::render(const Scene &scene, const RenderOptions 
         ++passes_done;
         boundary_samples = samples;
         boundary_invalid = invalid;
-        if (opts.on_checkpoint && opts.checkpoint_interval > 0 && pass + 1 < passes &&
+        if (opts.on_checkpoint && opts.checkpoint_interval > 0 && pass + ranks < passes &&
             elapsed() - last_checkpoint >= opts.checkpoint_interval) {
             RenderCheckpoint c = make_checkpoint(film.pixel_sums());
             c.image = film.develop();
@@ -156,12 +186,16 @@ RenderResult SamplingIntegrator::render(const Scene &scene, const RenderOptions 
     }
     progress.finish();
 
+    // Distributed renders: the sums and counts of all ranks.
+    std::vector<double> counts{double(samples.load()), double(invalid.load())};
+    reduce_over_ranks(film, counts);
     result.image = film.develop();
-    result.samples = samples_before + samples;
-    result.invalid_samples = invalid_before + invalid;
+    result.samples = samples_before + uint64_t(counts[0]);
+    result.invalid_samples = invalid_before + uint64_t(counts[1]);
     result.seconds = seconds_before + elapsed();
     // A render that stopped early leaves its state at the last complete pass.
-    if (opts.on_checkpoint && passes_done < passes) {
+    // (Not in distributed renders: the state is this rank's, the film now all ranks'.)
+    if (opts.on_checkpoint && passes_done < passes && ranks == 1) {
         RenderCheckpoint c = make_checkpoint(boundary.empty() ? film.pixel_sums() : boundary);
         c.image = result.image;
         opts.on_checkpoint(c);

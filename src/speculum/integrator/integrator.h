@@ -20,6 +20,7 @@
 
 namespace speculum {
 
+class Film;
 class Scene;
 class Sampler;
 
@@ -45,6 +46,12 @@ struct RenderOptions {
     /// If set, the render continues from this state (same film crop and samples per pass; its
     /// seed replaces `seed`) instead of starting from an empty film.
     const RenderCheckpoint *resume = nullptr;
+    /// Distributed renders (core/distributed.h, fault handling): the Markov chain integrators
+    /// call `on_partial` between rounds, at most every `partial_interval` seconds, with the image
+    /// of this process's work so far and its weight (the mutations it averages over); the
+    /// block-parallel ones report through `on_checkpoint` instead. 0 / empty = never.
+    double partial_interval = 0;
+    std::function<void(const Image &, double weight)> on_partial;
 };
 
 struct RenderResult {
@@ -74,6 +81,12 @@ public:
 };
 
 using IntegratorPtr = std::shared_ptr<Integrator>;
+
+/// Distributed renders (core/distributed.h): replaces `film`'s pixel sums and the values of
+/// `extra` (e.g. counts, splat sums) by their sums over the ranks; a no-op with one rank.
+void reduce_over_ranks(Film &film, std::vector<double> &extra);
+/// The first pass at or after `first_pass` of this rank, whose passes are p = rank mod N.
+uint64_t first_pass_of_rank(uint64_t first_pass);
 
 /// Per-sample statistics gathered by a pixel estimator.
 struct SampleStats {

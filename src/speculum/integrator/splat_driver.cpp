@@ -1,4 +1,5 @@
 #include "speculum/integrator/splat_driver.h"
+#include "speculum/core/distributed.h"
 #include "speculum/core/error.h"
 #include "speculum/core/log.h"
 #include "speculum/core/parallel.h"
@@ -124,7 +125,10 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
         }
     };
 
-    const uint64_t per_pass = std::max<uint64_t>(1, std::min<uint64_t>(spp, 4));
+    // Distributed renders: pass p runs on rank p mod N, as in SamplingIntegrator.
+    const uint64_t ranks = uint64_t(dist::size());
+    const uint64_t per_pass =
+        std::max<uint64_t>(1, std::min<uint64_t>(ranks > 1 ? spp / ranks : spp, 4));
     const uint64_t passes = (spp + per_pass - 1) / per_pass;
 
     // --- Resume: preload the film and the splat sums, skip the passes done ------------------
@@ -160,8 +164,9 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
         invalid_before = r->invalid_samples;
         seconds_before = r->seconds;
     }
+    const uint64_t my_first = first_pass_of_rank(first_pass);
     const uint64_t total =
-        (spp - std::min(spp, first_pass * per_pass)) * uint64_t(size.x) * size.y;
+        ((spp - std::min(spp, first_pass * per_pass)) * uint64_t(size.x) * size.y) / ranks;
 
     ProgressReporter progress("Rendering", total, "samples", opts.time_limit, opts.progress);
     const auto start = std::chrono::steady_clock::now();
@@ -216,15 +221,15 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
     bool have_boundary = false;
 
     ThreadArena arena(opts.threads);
-    for (uint64_t pass = first_pass;
-         pass < passes && (pass == first_pass ? !cancelled() : !should_stop()); ++pass) {
+    for (uint64_t pass = my_first;
+         pass < passes && (pass == my_first ? !cancelled() : !should_stop()); pass += ranks) {
         const uint64_t first = pass * per_pass, count = std::min(per_pass, spp - first);
         arena.parallel_for(0, work.size(), [&](uint64_t b) {
             Work &w = work[b];
             w.done = false;
             w.splats.clear();
             w.layer_splats.clear();
-            if (pass > first_pass ? should_stop() : cancelled()) return;
+            if (pass > my_first ? should_stop() : cancelled()) return;
             w.block.clear();
             for (ImageBlock &lb : w.layer_blocks) lb.clear();
             auto sampler = sensor.sampler().clone();
@@ -267,7 +272,7 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
         ++passes_done;
         boundary_samples = samples;
         boundary_invalid = invalid;
-        if (checkpoints && opts.checkpoint_interval > 0 && pass + 1 < passes &&
+        if (checkpoints && opts.checkpoint_interval > 0 && pass + ranks < passes &&
             elapsed() - last_checkpoint >= opts.checkpoint_interval) {
             RenderCheckpoint c = make_checkpoint(film.pixel_sums(), splat_image.data());
             c.image = develop(film, splat_image, c.samples);
@@ -277,8 +282,41 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
     }
     progress.finish();
 
+    // Distributed renders: the film, splat and layer sums and the counts of all ranks.
+    uint64_t my_samples = samples.load(), my_invalid = invalid.load();
+    if (ranks > 1) {
+        std::vector<double> extra(splat_image.data());
+        for (const LayerFilm &lf : layer_films) {
+            for (const ImageBlock::Pixel &p : lf.pixels) {
+                for (int k = 0; k < 3; ++k) extra.push_back(p.sum[k]);
+                extra.push_back(p.weight);
+            }
+            extra.insert(extra.end(), lf.splats.data().begin(), lf.splats.data().end());
+        }
+        extra.push_back(double(my_samples));
+        extra.push_back(double(my_invalid));
+        reduce_over_ranks(film, extra);
+        size_t k = 0;
+        auto take = [&](size_t n) {
+            std::vector<double> v(extra.begin() + ptrdiff_t(k), extra.begin() + ptrdiff_t(k + n));
+            k += n;
+            return v;
+        };
+        splat_image.set_data(take(splat_image.data().size()));
+        for (LayerFilm &lf : layer_films) {
+            const std::vector<double> px = take(4 * lf.pixels.size());
+            for (size_t i = 0; i < lf.pixels.size(); ++i) {
+                lf.pixels[i].sum = Spectrum(px[4 * i], px[4 * i + 1], px[4 * i + 2]);
+                lf.pixels[i].weight = px[4 * i + 3];
+            }
+            lf.splats.set_data(take(lf.splats.data().size()));
+        }
+        my_samples = uint64_t(extra[k]);
+        my_invalid = uint64_t(extra[k + 1]);
+    }
+
     RenderResult result;
-    const uint64_t all_samples = samples_before + samples.load();
+    const uint64_t all_samples = samples_before + my_samples;
     result.image = develop(film, splat_image, all_samples);
     const double pixels = double(size.x) * size.y;
     for (int i = 0; i < layers; ++i) {
@@ -288,14 +326,15 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
                 const auto &p = layer_films[i].pixels[size_t(y) * size.x + x];
                 img.set_rgb(x, y, p.weight != 0 ? p.sum / p.weight : Spectrum());
             }
-        if (samples > 0) layer_films[i].splats.add_to(img, pixels / double(samples.load()));
+        if (my_samples > 0) layer_films[i].splats.add_to(img, pixels / double(my_samples));
         result.aux_images.emplace_back(layer_name(i), std::move(img));
     }
     result.samples = all_samples;
-    result.invalid_samples = invalid_before + invalid;
+    result.invalid_samples = invalid_before + my_invalid;
     result.seconds = seconds_before + elapsed();
     // A render that stopped early leaves its state at the last complete pass.
-    if (checkpoints && passes_done < passes) {
+    // (Not in distributed renders: the state is this rank's, the sums now all ranks'.)
+    if (checkpoints && passes_done < passes && ranks == 1) {
         RenderCheckpoint c = have_boundary
                                  ? make_checkpoint(boundary, boundary_splats)
                                  : make_checkpoint(film.pixel_sums(), splat_image.data());

@@ -1,0 +1,24 @@
+// core/distributed.h without MPI (SPECULUM_MPI off): one rank, the collectives are no-ops.
+#include "speculum/core/distributed.h"
+
+#include <cstdlib>
+
+namespace speculum::dist {
+
+bool compiled_with_mpi() { return false; }
+void init(int &, char **&) {}
+void finalize() {}
+void abort_job(int code) { std::_Exit(code); }
+int rank() { return 0; }
+int size() { return 1; }
+void set_cancel_flag(const std::atomic<bool> *) {}
+void set_failure_timeout(double) {}
+void barrier() {}
+void allreduce_sum(double *, size_t) {}
+void broadcast(double *, size_t, int) {}
+std::vector<std::vector<uint8_t>> allgather(const std::vector<uint8_t> &mine) { return {mine}; }
+void post_partial(const Image &, double, double) {}
+bool poll_partials(std::vector<Partial> &) { return false; }
+void end_partials(std::vector<Partial> &) {}
+
+} // namespace speculum::dist
