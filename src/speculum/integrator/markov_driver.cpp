@@ -1,4 +1,5 @@
 #include "speculum/integrator/markov_driver.h"
+#include "speculum/core/distributed.h"
 #include "speculum/core/log.h"
 #include "speculum/core/parallel.h"
 #include "speculum/core/progress.h"
@@ -13,6 +14,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 
 namespace speculum {
 
@@ -95,6 +97,10 @@ MarkovResult run_markov_chains(const Scene &scene, const RenderOptions &opts,
     const uint64_t budget_units = std::max<uint64_t>(1, (uint64_t(256) << 20) / (pixels * 24 + 1));
     const uint64_t units = std::min<uint64_t>({work.chains, 64, budget_units});
     const uint64_t per_unit = (work.chains + units - 1) / units;
+    // Distributed renders: unit u runs on rank u mod N (all units with one rank).
+    std::vector<uint64_t> my_units;
+    for (uint64_t u = uint64_t(dist::rank()); u < units; u += uint64_t(dist::size()))
+        my_units.push_back(u);
     std::vector<ChainSplatter> splatters(units, ChainSplatter(film));
 
     const bool timed = opts.time_limit > 0;
@@ -105,8 +111,16 @@ MarkovResult run_markov_chains(const Scene &scene, const RenderOptions &opts,
     // about a twentieth of the budget (at least 0.1 s, at most what remains).
     const bool adaptive = timed && work.round_steps == 0;
     uint64_t round = work.round_steps > 0 ? work.round_steps : timed ? 64 : limit;
+    // Partial images (distributed renders): rounds of at most the exchange interval with a time
+    // limit; without one, 64 rounds of equal steps (a split by step counts only, so a fixed
+    // seed still gives the same chains).
+    const bool partials = opts.on_partial && opts.partial_interval > 0 && work.develop;
+    if (partials && !timed && work.round_steps == 0) round = std::max<uint64_t>(16, limit / 64);
+    double last_partial = 0;
 
-    const uint64_t total = work.steps_per_chain > 0 ? work.chains * work.steps_per_chain : 0;
+    const uint64_t total =
+        (work.steps_per_chain > 0 ? work.chains * work.steps_per_chain : 0) /
+        uint64_t(dist::size());
     ProgressReporter progress("Rendering", total, "mutations", opts.time_limit, opts.progress);
     const auto start = std::chrono::steady_clock::now();
     auto elapsed = [&] {
@@ -120,7 +134,8 @@ MarkovResult run_markov_chains(const Scene &scene, const RenderOptions &opts,
     bool stop = false;
     while (done < limit && !stop) {
         const uint64_t n = std::min(round, limit - done);
-        arena.parallel_for(0, units, [&](uint64_t u) {
+        arena.parallel_for(0, my_units.size(), [&](uint64_t i) {
+            const uint64_t u = my_units[i];
             const uint64_t c0 = u * per_unit, c1 = std::min(work.chains, c0 + per_unit);
             for (uint64_t c = c0; c < c1; ++c) {
                 if (cancelled()) return;
@@ -133,8 +148,21 @@ MarkovResult run_markov_chains(const Scene &scene, const RenderOptions &opts,
         if (adaptive) {
             const double now = elapsed(), per_step = now / double(done);
             const double left = opts.time_limit - now;
-            const double target = std::min(left, std::max(0.1, opts.time_limit / 20));
+            double target = std::min(left, std::max(0.1, opts.time_limit / 20));
+            if (partials) target = std::min(target, opts.partial_interval);
             round = std::max<uint64_t>(16, uint64_t(target / std::max(per_step, 1e-12)));
+        }
+        if (partials && !cancelled() && elapsed() - last_partial >= opts.partial_interval) {
+            MarkovResult part;
+            part.size = res.size;
+            part.sums.assign(pixels * 3, 0.0);
+            for (uint64_t u : my_units)
+                for (size_t i = 0; i < part.sums.size(); ++i)
+                    part.sums[i] += splatters[u].data()[i];
+            part.steps = steps.load();
+            part.steps_per_chain = done;
+            if (part.steps > 0) opts.on_partial(work.develop(part), double(part.steps));
+            last_partial = elapsed();
         }
         if (cancelled()) {
             res.cancelled = true;
@@ -147,20 +175,75 @@ MarkovResult run_markov_chains(const Scene &scene, const RenderOptions &opts,
 
     // Finish every chain (its pending splat), then sum the units in order.
     {
-        arena.parallel_for(0, units, [&](uint64_t u) {
+        arena.parallel_for(0, my_units.size(), [&](uint64_t i) {
+            const uint64_t u = my_units[i];
             const uint64_t c0 = u * per_unit, c1 = std::min(work.chains, c0 + per_unit);
             for (uint64_t c = c0; c < c1; ++c) chains.finish(c, splatters[u]);
         });
     }
-    for (const ChainSplatter &s : splatters) {
+    for (uint64_t u : my_units) {
+        const ChainSplatter &s = splatters[u];
         for (size_t i = 0; i < res.sums.size(); ++i) res.sums[i] += s.data()[i];
         res.invalid += s.invalid();
     }
     progress.finish();
     res.steps = steps.load();
+    // Distributed renders: every rank's sums and counts (summed at rank 0 in rank order).
+    if (dist::distributed()) {
+        res.sums.push_back(double(res.steps));
+        res.sums.push_back(double(res.invalid));
+        dist::allreduce_sum(res.sums);
+        res.invalid = uint64_t(res.sums.back());
+        res.sums.pop_back();
+        res.steps = uint64_t(res.sums.back());
+        res.sums.pop_back();
+    }
     res.steps_per_chain = done;
     res.seconds = elapsed();
     return res;
+}
+
+// --- The bootstrap over the ranks ------------------------------------------------------------
+
+namespace {
+/// Bits of a candidate's index below its rank (bootstrap_over_ranks).
+constexpr int RankShift = 48;
+constexpr uint64_t IndexMask = (uint64_t(1) << RankShift) - 1;
+} // namespace
+
+Bootstrap bootstrap_over_ranks(uint64_t count, uint64_t seed,
+                               const std::function<Bootstrap(uint64_t, uint64_t)> &local) {
+    if (!dist::distributed()) return local(count, seed);
+    const int r = dist::rank();
+    const auto [lo, hi] = dist::share(count, r);
+    Bootstrap mine = local(hi - lo, dist::rank_seed(seed, r));
+    double sums[2] = {mine.mean_luminance * double(mine.samples), double(mine.invalid)};
+    dist::allreduce_sum(sums, 2);
+    std::vector<uint8_t> bytes(mine.candidates.size() * sizeof(PathSeed));
+    for (PathSeed &c : mine.candidates) c.index |= uint64_t(r) << RankShift;
+    if (!bytes.empty()) std::memcpy(bytes.data(), mine.candidates.data(), bytes.size());
+    Bootstrap b;
+    b.samples = count;
+    b.mean_luminance = count > 0 ? sums[0] / double(count) : 0;
+    b.invalid = uint64_t(sums[1]);
+    for (const std::vector<uint8_t> &part : dist::allgather(bytes)) {
+        const size_t n = part.size() / sizeof(PathSeed);
+        const size_t at = b.candidates.size();
+        b.candidates.resize(at + n);
+        if (n) std::memcpy(b.candidates.data() + at, part.data(), n * sizeof(PathSeed));
+    }
+    return b;
+}
+
+Bootstrap bootstrap_over_ranks(const BidirPathSampler &ps, uint64_t count, uint64_t seed,
+                               bool per_strategy, int threads) {
+    return bootstrap_over_ranks(count, seed, [&](uint64_t n, uint64_t s) {
+        return bootstrap(ps, n, s, per_strategy, threads);
+    });
+}
+
+void replay_seed_start(Sampler &sampler, uint64_t seed, uint64_t index) {
+    seed_sampler_start(sampler, dist::rank_seed(seed, int(index >> RankShift)), index & IndexMask);
 }
 
 // --- Direct illumination ---------------------------------------------------------------------
@@ -206,7 +289,22 @@ void MarkovStats::merge(const MarkovStats &o) {
     }
 }
 
-void MarkovStats::log(const std::string &integrator) const {
+void MarkovStats::log(const std::string &integrator) {
+    if (dist::distributed()) {
+        std::vector<double> v{double(chains)};
+        for (const auto &[n, c] : kinds) {
+            v.push_back(double(c.proposed));
+            v.push_back(double(c.accepted));
+            v.push_back(double(c.invalid));
+        }
+        dist::allreduce_sum(v);
+        chains = uint64_t(v[0]);
+        for (size_t i = 0; i < kinds.size(); ++i) {
+            kinds[i].second.proposed = uint64_t(v[1 + 3 * i]);
+            kinds[i].second.accepted = uint64_t(v[2 + 3 * i]);
+            kinds[i].second.invalid = uint64_t(v[3 + 3 * i]);
+        }
+    }
     uint64_t proposed = 0, accepted = 0;
     for (const auto &[n, c] : kinds) {
         proposed += c.proposed;

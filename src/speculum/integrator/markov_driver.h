@@ -15,13 +15,23 @@
 //
 // Also: render_direct (Mitsuba's directSamples: paths of <= 2 edges rendered by the path
 // tracer) and MarkovStats (health counters printed after the render).
+//
+// Distributed renders (core/distributed.h): work unit u runs on rank u mod N and the unit sums,
+// step and invalid counts are summed over the ranks at the end, so every rank returns the
+// result of all chains (with a fixed number of steps: the chains of one process, whatever N).
+// bootstrap_over_ranks spreads the bootstrap over the ranks: each draws its share of the
+// samples from its own stream; the luminance sums give b from all the samples, the candidates
+// are gathered in rank order (every rank then selects the same seeds) and replay_seed_start
+// replays a candidate from its rank's stream. One rank: exactly the single-process bootstrap.
 
 #include "speculum/core/spectrum.h"
 #include "speculum/core/vector.h"
 #include "speculum/image/image.h"
 #include "speculum/integrator/integrator.h"
+#include "speculum/pathspace/path_sampler.h"
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -30,6 +40,7 @@ namespace speculum {
 
 class Film;
 class ReconstructionFilter;
+class Sampler;
 class Scene;
 
 /// Splats of the chains of one work unit, through the film's reconstruction filter
@@ -55,6 +66,8 @@ private:
     uint64_t m_invalid = 0;
 };
 
+struct MarkovResult;
+
 /// How much work: `chains` chains of `steps_per_chain` steps (0 with a time limit: until the
 /// budget ends).
 struct MarkovWork {
@@ -63,6 +76,9 @@ struct MarkovWork {
     /// Steps per chain and round; 0 = all at once without a time limit, else a default that
     /// keeps rounds short (a few thousand steps).
     uint64_t round_steps = 0;
+    /// The image of a partial result (sums and steps so far, this process's chains only), for
+    /// RenderOptions::on_partial; empty: no partial images.
+    std::function<Image(const MarkovResult &)> develop;
 };
 
 /// The chains a driver runs. advance() is called for a chain from one thread at a time, rounds
@@ -102,6 +118,16 @@ struct MarkovResult {
 MarkovResult run_markov_chains(const Scene &scene, const RenderOptions &opts,
                                const MarkovWork &work, MarkovChains &chains);
 
+/// The bootstrap pass over the ranks (see the file comment): bootstrap(ps, count, seed,
+/// per_strategy, threads) with one rank.
+Bootstrap bootstrap_over_ranks(const BidirPathSampler &ps, uint64_t count, uint64_t seed,
+                               bool per_strategy, int threads);
+/// The same for any bootstrap: `local(n, seed)` draws n samples from the stream of `seed`.
+Bootstrap bootstrap_over_ranks(uint64_t count, uint64_t seed,
+                               const std::function<Bootstrap(uint64_t, uint64_t)> &local);
+/// seed_sampler_start for a candidate of bootstrap_over_ranks (its index carries its rank).
+void replay_seed_start(Sampler &sampler, uint64_t seed, uint64_t index);
+
 /// Mitsuba's directSamples: the paths of <= 2 edges (emitters seen directly and direct
 /// illumination) rendered by the path tracer (maxDepth 2) at `spp` samples per pixel, with
 /// `opts`' seed (salted), threads and cancellation (no time limit, no progress bar).
@@ -133,8 +159,9 @@ struct MarkovStats {
     MutationCounters &kind(const std::string &name);
     MutationCounters &operator[](size_t i) { return kinds[i].second; }
     void merge(const MarkovStats &o);
-    /// Prints the counters (log_info), one line per kind, prefixed by `integrator`.
-    void log(const std::string &integrator) const;
+    /// Prints the counters (log_info), one line per kind, prefixed by `integrator`. In
+    /// distributed renders it first sums the counters over the ranks (every rank calls it).
+    void log(const std::string &integrator);
     /// Appends "<prefix>.chains", "<prefix>.<kind>.proposed/.accepted/.acceptance/.invalid" to
     /// the result's stats.
     void append_to(RenderResult &r, const std::string &prefix) const;

@@ -159,8 +159,9 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     if (cfg.direct_samples > 0) direct = render_direct(scene, cfg.direct_samples, opts);
 
     const BidirPathSampler ps(scene, cfg.sampler_settings());
-    const Bootstrap boot = bootstrap(ps, uint64_t(cfg.luminance_samples),
-                                     mix_bits(opts.seed ^ 0x6c756dULL), false, opts.threads);
+    const Bootstrap boot = bootstrap_over_ranks(ps, uint64_t(cfg.luminance_samples),
+                                                mix_bits(opts.seed ^ 0x6c756dULL), false,
+                                                opts.threads);
     const double L = boot.mean_luminance;
 
     const double area = ps.crop_area();
@@ -174,6 +175,12 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     work.steps_per_chain = total > 0 ? (total + streams - 1) / streams : 0;
     // Short rounds: one seed sample can start many chains.
     work.round_steps = opts.time_limit > 0 ? 16 : 0;
+    if (opts.on_partial)
+        work.develop = [&](const MarkovResult &m) {
+            Image img = m.image(area / double(m.steps));
+            if (cfg.direct_samples > 0) add_image(img, direct);
+            return img;
+        };
 
     const std::vector<std::string> names = cfg.mutator_names();
     ChainScratchPool pool(scene, ps, names, cfg.mutator_settings());

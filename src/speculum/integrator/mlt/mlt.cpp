@@ -52,7 +52,7 @@ public:
             st.initialised = true;
             st.rng.start(m_chain_seed, Vec2i(int(c & 0x7fffffff), int(c >> 31)), 0);
             const PathSeed &seed = m_seeds[c];
-            seed_sampler_start(scratch->replay, m_boot_seed, seed.index);
+            replay_seed_start(scratch->replay, m_boot_seed, seed.index);
             const int n = m_ps.rebuild(scratch->replay, scratch->ws, seed.s, seed.t);
             if (n == 0 || !st.chain.start(m_scene, scratch->ws.full.data(), n)) st.failed = true;
         }
@@ -116,8 +116,8 @@ RenderResult MLTIntegrator::render(const Scene &scene, const RenderOptions &opts
     // --- Bootstrap: normalisation and start paths ------------------------------------------
     const BidirPathSampler ps(scene, cfg.sampler_settings());
     const uint64_t boot_seed = mix_bits(opts.seed ^ 0x6d6c74ULL);
-    const Bootstrap boot = bootstrap(ps, uint64_t(cfg.luminance_samples), boot_seed, true,
-                                     opts.threads);
+    const Bootstrap boot =
+        bootstrap_over_ranks(ps, uint64_t(cfg.luminance_samples), boot_seed, true, opts.threads);
     const double b = boot.mean_luminance;
     log_info("mlt: normalisation b = {:.6g} from {} samples ({} candidate paths)", b,
              boot.samples, boot.candidates.size());
@@ -133,6 +133,12 @@ RenderResult MLTIntegrator::render(const Scene &scene, const RenderOptions &opts
     MarkovWork work;
     work.chains = chains;
     work.steps_per_chain = total > 0 ? (total + chains - 1) / chains : 0;
+    if (opts.on_partial)
+        work.develop = [&](const MarkovResult &m) {
+            Image img = m.image(b * area / double(m.steps));
+            if (cfg.direct_samples > 0) add_image(img, direct);
+            return img;
+        };
 
     const std::vector<std::string> names = cfg.mutator_names();
     ChainScratchPool pool(scene, ps, names, cfg.mutator_settings());

@@ -271,7 +271,7 @@ private:
         const PathSeed &seed = m_seeds[c];
         ch->depth = seed.t;
         IndependentSampler replay(1);
-        seed_sampler_start(replay, m_render_seed, seed.index);
+        replay_seed_start(replay, m_render_seed, seed.index);
         for (PSSSampler *s : {&ch->cam, &ch->light, &ch->conn}) s->set_replay(&replay);
         const Float lum =
             m_ev.eval(ch->cam, ch->light, ch->conn, ch->depth, m_ws.local(), ch->current);
@@ -376,9 +376,12 @@ StageResult run_stage(const Scene &scene, const PSSMLTSettings &s, const RenderO
         const int dmin = exclude_direct ? 3 : 1;
         const int dmax = s.max_depth > 0 ? s.max_depth : PSSMLTSettings::MultiplexedMaxDepth;
         if (dmax >= dmin)
-            boot = bootstrap_multiplexed(ev, s.luminance_samples, dmin, dmax, seed, opts.threads);
+            boot = bootstrap_over_ranks(s.luminance_samples, seed, [&](uint64_t n, uint64_t sd) {
+                return bootstrap_multiplexed(ev, n, dmin, dmax, sd, opts.threads);
+            });
     } else {
-        boot = bootstrap(ev.path_sampler(), s.luminance_samples, seed, false, opts.threads);
+        boot = bootstrap_over_ranks(ev.path_sampler(), s.luminance_samples, seed, false,
+                                    opts.threads);
     }
     out.b = boot.mean_luminance;
     out.bootstrap_invalid = boot.invalid;
@@ -409,23 +412,27 @@ StageResult run_stage(const Scene &scene, const PSSMLTSettings &s, const RenderO
             1e-3,
             opts.time_limit -
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    // Normalisation (Mitsuba's develop()): the image's mean luminance is b. With an importance
+    // map the splats v / I(x) already estimate the image (the stationary density is I / b_I
+    // whatever I is); Mitsuba splats v * imp / I instead and multiplies by 1 / imp here.
+    // (Distributed renders: of the sums of all ranks; partial images: of this rank's.)
+    auto develop = [&](const MarkovResult &mr) {
+        Image img = mr.image(1.0);
+        double mean = 0;
+        for (int y = 0; y < size.y; ++y)
+            for (int x = 0; x < size.x; ++x) mean += img.rgb(x, y).luminance();
+        mean /= double(size.x) * size.y;
+        const double scale = mean > 0 ? out.b / mean : 0;
+        for (int y = 0; y < size.y; ++y)
+            for (int x = 0; x < size.x; ++x) img.set_rgb(x, y, img.rgb(x, y) * scale);
+        return img;
+    };
+    if (opts.on_partial) work.develop = develop;
     out.mr = run_markov_chains(scene, chain_opts, work, mc);
     out.stats = mc.stats();
     out.chains = chains;
     out.mismatches = mc.replay_mismatches();
-
-    // Normalisation (Mitsuba's develop()): the image's mean luminance is b. With an importance
-    // map the splats v / I(x) already estimate the image (the stationary density is I / b_I
-    // whatever I is); Mitsuba splats v * imp / I instead and multiplies by 1 / imp here.
-    Image img = out.mr.image(1.0);
-    double mean = 0;
-    for (int y = 0; y < size.y; ++y)
-        for (int x = 0; x < size.x; ++x) mean += img.rgb(x, y).luminance();
-    mean /= double(size.x) * size.y;
-    const double scale = mean > 0 ? out.b / mean : 0;
-    for (int y = 0; y < size.y; ++y)
-        for (int x = 0; x < size.x; ++x) img.set_rgb(x, y, img.rgb(x, y) * scale);
-    out.image = std::move(img);
+    out.image = develop(out.mr);
     return out;
 }
 
@@ -443,6 +450,7 @@ ImportanceMap first_stage(const Scene &scene, const PSSMLTSettings &s, const Ren
     RenderOptions o = opts;
     o.seed = mix_bits(opts.seed ^ 0xf125ULL);
     o.progress = false;
+    o.on_partial = nullptr;
     o.time_limit = opts.time_limit > 0 ? opts.time_limit * 0.1 : 0;
     // Mitsuba: sampleCount * reduction mutations per first-stage pixel, i.e. total / reduction.
     const uint64_t first = std::max<uint64_t>(1000, total / uint64_t(r));
@@ -501,6 +509,13 @@ RenderResult PSSMLTIntegrator::render(const Scene &scene, const RenderOptions &o
 
     ImportanceMap imp;
     if (s.two_stage) imp = first_stage(scene, s, opts, total, separate_direct);
+    // Partial images (distributed renders) include the direct component.
+    if (opts_in.on_partial)
+        opts.on_partial = [&](const Image &img, double w) {
+            Image i = img;
+            if (direct.width() == i.width() && direct.height() == i.height()) add_image(i, direct);
+            opts_in.on_partial(i, w);
+        };
     if (opts.time_limit > 0) {
         const double used =
             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
