@@ -37,7 +37,14 @@ struct NestedMedia {
 NestedMedia take_media(const Properties &props, const SceneNode &node, bool shape) {
     NestedMedia out;
     for (const Properties::NamedObject &o : props.objects()) {
-        if (!o.object || o.object->kind() != ObjectKind::Medium) continue;
+        if (!o.object) continue;
+        if (o.object->kind() != ObjectKind::Medium) {
+            if (shape && (o.name == "interior" || o.name == "exterior"))
+                throw_scene_error(o.location.known() ? o.location : node.location,
+                                  "{}: '{}' must refer to a medium, but a {} was given",
+                                  node.describe(), o.name, object_kind_name(o.object->kind()));
+            continue;
+        }
         // A medium plugin this build lacks (non-strict loading) has already been warned about;
         // it acts as vacuum.
         auto m = std::dynamic_pointer_cast<Medium>(o.object);
