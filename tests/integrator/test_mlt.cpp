@@ -217,3 +217,41 @@ TEST(LongMEPT, GlassCausticAgreesWithBDPT) {
 TEST(LongERPT, GlossyAgreesWithBDPT) {
     check({glossy_scene, 5, 32, 32, 32, 256, 16}, erpt_block(5), "long erpt glossy");
 }
+
+// --- Manifold perturbation statistics in RenderResult::stats (issue 6) -------------------------
+
+TEST(MEPT, ManifoldWalkStatisticsReported) {
+    // The glass caustic has L S S D E paths: the light-side perturbations (a = emitter, b = the
+    // floor) need no walk, the camera-side ones (a = sensor, b = floor, c = light through the
+    // sphere) walk. The counters are internally consistent with the chain's counters.
+    for (const std::string &block : {mept_block(6), memlt_block(6)}) {
+        const bool erpt = block.find("\"mept\"") != std::string::npos;
+        const std::string pre = erpt ? "erpt." : "mlt.";
+        const RenderResult r = render_once(glass_scene(block, 16, 16), erpt ? 4 : 16, 1, 0);
+        auto stat = [&](const std::string &name) -> double {
+            for (const auto &[n, v] : r.stats)
+                if (n == pre + name) return v;
+            ADD_FAILURE() << "missing stat " << pre << name;
+            return -1;
+        };
+        const double proposed = stat("manifold.proposed"), invalid = stat("manifold.invalid");
+        const double generated = stat("manifold.generated"), walks = stat("manifold.walks");
+        EXPECT_GT(walks, 0) << block;
+        EXPECT_GT(generated, 0) << block;
+        // Every valid chain proposal was generated; the chain may also reject a generated
+        // proposal (zero reverse density is not invalid, a zero luminance is).
+        EXPECT_LE(proposed - invalid, generated) << block;
+        EXPECT_LE(generated, proposed) << block;
+        for (const char *rate :
+             {"manifold.walk_success", "manifold.non_reversible", "manifold.generation_rate"}) {
+            EXPECT_GE(stat(rate), 0) << rate;
+            EXPECT_LE(stat(rate), 1) << rate;
+        }
+        EXPECT_GT(stat("manifold.walk_success"), 0.5) << block;
+        EXPECT_GE(stat("manifold.walk_iterations"), 1) << block;
+        EXPECT_LE(stat("manifold.walk_iterations"), 20) << block;
+    }
+    // No manifold perturbation: no manifold statistics.
+    const RenderResult e = render_once(glass_scene(erpt_block(6), 16, 16), 4, 1, 0);
+    for (const auto &[n, v] : e.stats) EXPECT_EQ(n.find(".manifold."), std::string::npos) << n;
+}

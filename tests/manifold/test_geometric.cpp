@@ -28,6 +28,11 @@ std::string sphere_xml(const std::string &bsdf, Float r = 1) {
            bsdf + "</shape>";
 }
 
+std::string mesh_xml(const std::string &bsdf) {
+    return R"(<shape type="obj"><string name="filename" value=")" + write_smooth_sphere_obj(6, 10) +
+           "\"/>" + bsdf + "</shape>";
+}
+
 std::string slab_xml() {
     // Two glass interfaces: z = 0 facing +z and z = -0.5 facing -z
     return R"(<shape type="rectangle"><transform name="toWorld"><scale x="5" y="5"/></transform>)" +
@@ -54,6 +59,13 @@ std::vector<GCase> cases() {
          Vec3(), "TT", Vec3(0, 0, -1.3), up, true},
         {"slab, pinned direction", slab_xml(), Vec3(0, 0, 1), normalize(Vec3(0.3, 0.1, -1)), Vec3(),
          "TT", Vec3(0, 0, -1.5), up, true},
+        // Coarse smooth-shaded meshes: shading normals several degrees off the facets, so the
+        // cosine at x_1 must be the geometric one (dA(x_1) is true facet area); with the
+        // shading normal these cases are off by cos_shading / cos_geometric (percent level).
+        {"smooth mesh mirror (R)", mesh_xml(mirror()), Vec3(0.35, 0.15, 3), Vec3(0, 0, -1),
+         Vec3(0.33, 0.12, 0.8), "R", Vec3(0, 0, 2.5), up},
+        {"smooth mesh glass (TT)", mesh_xml(glass()), Vec3(0.25, 0.1, 3), Vec3(0, 0, -1),
+         Vec3(0.2, 0.17, 0), "TT", Vec3(0, 0, -1.5), up},
     };
 }
 

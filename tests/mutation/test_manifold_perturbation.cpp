@@ -119,6 +119,23 @@ TEST(ManifoldPerturbation, VonMisesFisherDensity) {
     }
 }
 
+// Proves: for_peak inverts the peak density kappa / (2 pi (1 - e^{-2 kappa})) to 1e-12 from
+// just above the uniform density 1/(4 pi) to the peaks lambda^2 p_w of real proposals (1e8),
+// and peaks at or below 1/(4 pi) give the uniform sphere.
+TEST(ManifoldPerturbation, VonMisesFisherForPeakInverts) {
+    const Float u = 1 / (4 * Pi);
+    EXPECT_EQ(VonMisesFisher::for_peak(u).kappa, 0);
+    EXPECT_EQ(VonMisesFisher::for_peak(0.5 * u).kappa, 0);
+    for (Float peak : {Float(1.001) * u, Float(1.1) * u, Float(0.1), Float(0.3), Float(1),
+                       Float(7.3), Float(50), Float(1e3), Float(2.5e5), Float(1e8)}) {
+        const VonMisesFisher v = VonMisesFisher::for_peak(peak);
+        ASSERT_GT(v.kappa, 0) << peak;
+        const Float back = v.kappa / (2 * Pi * -std::expm1(-2 * v.kappa));
+        EXPECT_NEAR(back / peak, 1, 1e-12) << "peak " << peak << " kappa " << v.kappa;
+        EXPECT_NEAR(v.eval(1) / peak, 1, 1e-12) << peak;
+    }
+}
+
 TEST(ManifoldPerturbation, ContributionIndependentOfStrategy) {
     auto scene = load(glass_box_scene(16, 16));
     const auto pool = path_pool(*scene, 3000, 6, 5);

@@ -1,6 +1,9 @@
 #include "speculum/integrator/path_mcmc.h"
 #include "speculum/core/properties.h"
+#include "speculum/core/log.h"
 #include "speculum/mutation/chain.h"
+#include "speculum/mutation/manifold.h"
+#include "speculum/mutation/scratch_pool.h"
 
 namespace speculum {
 
@@ -72,6 +75,44 @@ uint64_t add_chain_counters(const MutationChain &chain, MarkovStats &stats, bool
         stats[i].invalid += cs[i].invalid;
     }
     return chain.stuck_steps();
+}
+
+void add_manifold_stats(ChainScratchPool &pool, RenderResult &result, const std::string &prefix) {
+    ManifoldPerturbationStats ms;
+    manifold::WalkStats ws;
+    bool found = false;
+    pool.for_each([&](ChainScratch &s) {
+        for (const auto &m : s.set.mutators)
+            if (const auto *mp = dynamic_cast<const ManifoldPerturbation *>(m.get())) {
+                found = true;
+                ms.merge(mp->stats());
+                ws.merge(mp->walk_stats());
+            }
+    });
+    if (!found) return;
+    auto ratio = [](uint64_t a, uint64_t b) { return b ? double(a) / double(b) : 0.0; };
+    const uint64_t walked = ms.walks - ms.walk_failed;
+    const double success = ratio(walked, ms.walks), non_rev = ratio(ms.non_reversible, walked);
+    const double gen = ratio(ms.generated, ms.proposals);
+    log_info("{}: manifold perturbation: {} proposals, {:.1f}% generated; {} walks, {:.1f}% "
+             "converged, {:.2f} iterations per walk, {:.2f}% non-reversible; failures: "
+             "propagation {}, walk {} (cap {}, non-manifold {}), reconnection {}, no record {}",
+             prefix, ms.proposals, 100 * gen, ms.walks, 100 * success, ws.mean_iterations(),
+             100 * non_rev, ms.propagate_failed, ms.walk_failed, ws.max_iterations,
+             ws.non_manifold, ms.reconnect_failed, ms.no_record);
+    const std::string p = prefix + ".manifold.";
+    auto &st = result.stats;
+    st.emplace_back(p + "walks", double(ms.walks));
+    st.emplace_back(p + "walk_success", success);
+    st.emplace_back(p + "walk_iterations", double(ws.mean_iterations()));
+    st.emplace_back(p + "walk_max_iterations", double(ws.max_iterations));
+    st.emplace_back(p + "walk_non_manifold", double(ws.non_manifold));
+    st.emplace_back(p + "non_reversible", non_rev);
+    st.emplace_back(p + "propagate_failed", double(ms.propagate_failed));
+    st.emplace_back(p + "reconnect_failed", double(ms.reconnect_failed));
+    st.emplace_back(p + "no_record", double(ms.no_record));
+    st.emplace_back(p + "generated", double(ms.generated));
+    st.emplace_back(p + "generation_rate", gen);
 }
 
 } // namespace speculum

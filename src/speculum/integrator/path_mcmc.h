@@ -54,6 +54,23 @@ struct PathMCMCSettings {
 /// chain if `count_chain`. Returns its steps on paths no mutation applies to.
 uint64_t add_chain_counters(const MutationChain &chain, MarkovStats &stats, bool count_chain);
 
+class ChainScratchPool;
+
+/// Merges the manifold perturbation's counters over the pool's mutator sets (nothing if no set
+/// holds one), logs them and appends to the result's stats [Jakob12; Mitsuba's "Manifold
+/// perturbation" and "Specular manifold" statistics]:
+///   <prefix>.manifold.walks               proposals that needed a walk b -> c,
+///   <prefix>.manifold.walk_success        fraction of those whose forward walk converged,
+///   <prefix>.manifold.walk_iterations     mean iterations per walk (forward and back walks),
+///   <prefix>.manifold.walk_max_iterations walks (both directions) that hit the iteration cap,
+///   <prefix>.manifold.walk_non_manifold   walks that met a singular block,
+///   <prefix>.manifold.non_reversible      fraction of converged forward walks whose walk back
+///                                         did not return to the source chain,
+///   <prefix>.manifold.propagate_failed, .reconnect_failed, .no_record, .generated (counts),
+///   <prefix>.manifold.generation_rate     generated / proposals.
+/// (The acceptance is <prefix>.manifold.acceptance from MarkovStats::append_to.)
+void add_manifold_stats(ChainScratchPool &pool, RenderResult &result, const std::string &prefix);
+
 /// Seconds of wall time since `t0`.
 inline double seconds_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -27,7 +27,11 @@ Float generalized_G(const ManifoldChain &chain_in, const Vec3 &n_end) {
     const Vec3 w = d / std::sqrt(dist2);
     Float g = std::abs(Tp[1].det()) / dist2;
     if (squared_norm(v0.n) > 0) g *= abs_dot(w, v0.n);
-    g *= abs_dot(w, chain.size() == 2 ? n_end : v1.n);
+    // dA(x_1) in Tp[1] is true surface area (the orthonormalised dp/du, dp/dv frame lies in
+    // the surface's tangent plane), so its cosine is the geometric normal's: on smooth-shaded
+    // meshes the shading normal would measure a different area (Mitsuba 0.6 uses the shading
+    // normal here; the two agree on analytic shapes).
+    g *= abs_dot(w, chain.size() == 2 ? n_end : v1.n_g);
     return std::isfinite(g) ? g : 0;
 }
 

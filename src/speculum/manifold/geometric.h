@@ -13,8 +13,9 @@ namespace speculum::manifold {
 ///   pinned direction: |det Tp_0| (area ratio dA_perp(x_0) / dA(x_n)),
 /// where Tp is the tangent map with the endpoint moving in the plane of `n_end` (the endpoint's
 /// shading normal), so |det Tp_1| = dA(x_1)/dA(x_n) in orthonormal frames. cos theta_0 uses
-/// chain[0].n (omitted when it is zero: point lights, pinhole sensors), cos theta_1 the shading
-/// normal of x_1 (or n_end when the chain has no specular vertex: the ordinary G). Returns 0 for
+/// chain[0].n (omitted when it is zero: point lights, pinhole sensors), cos theta_1 the geometric
+/// normal of x_1, whose true area Tp_1 measures (or n_end when the chain has no specular vertex:
+/// the ordinary G; Mitsuba uses the shading normal of x_1, equal on analytic shapes). Returns 0 for
 /// a non-manifold configuration (singular block).
 Float generalized_G(const ManifoldChain &chain, const Vec3 &n_end);
 

@@ -68,14 +68,25 @@ void ManifoldPerturbationStats::merge(const ManifoldPerturbationStats &o) {
 VonMisesFisher VonMisesFisher::for_peak(Float peak) {
     VonMisesFisher d;
     if (!(peak > InvFourPi) || !std::isfinite(peak)) return d;
-    // peak(kappa) = kappa / (2 pi (1 - e^{-2 kappa})) increases from 1/(4 pi); kappa <= 2 pi peak
-    Float lo = 0, hi = 2 * Pi * peak;
+    // peak(kappa) = kappa / (2 pi (1 - e^{-2 kappa})): solve h(kappa) = kappa - 2 pi peak
+    // (1 - e^{-2 kappa}) = 0 for kappa > 0. h is convex with h(0) = 0, h'(0) = 1 - 4 pi peak < 0,
+    // so Newton from kappa_0 = 2 pi peak (where h = 2 pi peak e^{-2 kappa_0} >= 0) decreases
+    // monotonically to the positive root. For the usual peaks (lambda^2 p_w, kappa ~ 1e3..1e6)
+    // e^{-2 kappa_0} underflows and kappa_0 is the root to double precision. (This is called
+    // for every proposal and every Q: a bisection cost a quarter of MEPT's time.)
+    const Float two_pi_peak = 2 * Pi * peak;
+    Float k = two_pi_peak;
     for (int it = 0; it < 100; ++it) {
-        const Float mid = 0.5 * (lo + hi);
-        const Float p = mid / (2 * Pi * -std::expm1(-2 * mid));
-        (p < peak ? lo : hi) = mid;
+        const Float e = std::exp(-2 * k);
+        const Float h = k + two_pi_peak * std::expm1(-2 * k);
+        const Float dh = 1 - 2 * two_pi_peak * e;
+        if (!(h > 0) || !(dh > 0)) break;
+        const Float next = k - h / dh;
+        if (!(next < k)) break;
+        k = next;
+        if (h < 1e-15 * k) break;
     }
-    d.kappa = 0.5 * (lo + hi);
+    d.kappa = k;
     return d;
 }
 
@@ -334,10 +345,8 @@ bool ManifoldPerturbation::sample_from(const Scene &scene, Sampler &rng, const P
     rec.m = std::max(a, c);
     rec.added_light = b;
     rec.added_camera = step;
-    if (!(Q(scene, x, y, rec) > 0)) {
-        ++m_stats.reconnect_failed;
-        return false;
-    }
+    // Q is not evaluated here: the chain evaluates Q(x -> y) next and treats a zero or
+    // non-finite value as an invalid proposal (a third evaluation cost ~5% of MEPT's time).
     ++m_stats.generated;
     ++(step > 0 ? m_stats.generated_importance : m_stats.generated_radiance);
     return true;

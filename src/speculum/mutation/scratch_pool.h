@@ -47,6 +47,13 @@ public:
         m_free.push_back(std::move(s));
     }
 
+    /// Calls f(ChainScratch &) for every scratch returned to the pool (all of them once the
+    /// chains have finished), e.g. to merge the mutators' own counters.
+    template <typename F> void for_each(F &&f) {
+        std::lock_guard lock(m_mutex);
+        for (auto &s : m_free) f(*s);
+    }
+
     /// Borrows a scratch for a scope.
     class Lease {
     public:

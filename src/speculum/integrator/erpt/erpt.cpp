@@ -210,6 +210,7 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     if (failed) log_warn("erpt: {} chains could not start from their seed path", failed);
     if (stuck) log_warn("erpt: {} steps on paths no mutation applies to", stuck);
     stats.append_to(result, "erpt");
+    add_manifold_stats(pool, result, "erpt");
     result.stats.emplace_back("erpt.mean_luminance", L);
     result.stats.emplace_back("erpt.stuck_steps", double(stuck));
     result.stats.emplace_back("erpt.failed_starts", double(failed));

@@ -169,6 +169,7 @@ RenderResult MLTIntegrator::render(const Scene &scene, const RenderOptions &opts
     if (failed) log_warn("mlt: {} chains could not rebuild their start path", failed);
     if (stuck) log_warn("mlt: {} steps on paths no mutation applies to", stuck);
     stats.append_to(result, "mlt");
+    add_manifold_stats(pool, result, "mlt");
     result.stats.emplace_back("mlt.normalisation", b);
     result.stats.emplace_back("mlt.stuck_steps", double(stuck));
     result.stats.emplace_back("mlt.failed_chains", double(failed));
