@@ -538,3 +538,29 @@ TEST(ManifoldWalk, OffsetManifoldKeepsHalfVectors) {
     EXPECT_LT(worst_c, 1e-9);
     EXPECT_LT(worst_m, 1e-9);
 }
+
+// Proves: WalkOptions::min_beta stops a stalled walk (a target beyond the sphere's silhouette:
+// steps keep missing the sphere and beta keeps halving) early, with the MaxIterations status,
+// and leaves a walk that needs no small steps unchanged (same iterations, same endpoint).
+TEST(ManifoldWalk, MinBetaStopsStalledWalks) {
+    SphereSetup s = glass_sphere_setup();
+    WalkOptions early;
+    early.min_beta = 0.05;
+    ManifoldWalk plain(*s.scene), stopping(*s.scene, early);
+    const Vec3 far = s.chain.back().p + Vec3(6, 0, 0);
+    ManifoldChain a = s.chain, b = s.chain;
+    EXPECT_EQ(plain.move(a, far, s.n_end), WalkStatus::MaxIterations);
+    EXPECT_EQ(plain.last_iterations(), 20);
+    EXPECT_EQ(stopping.move(b, far, s.n_end), WalkStatus::MaxIterations);
+    EXPECT_LT(stopping.last_iterations(), 20);
+    EXPECT_GE(stopping.last_iterations(), 5); // at least the halvings 1 -> 1/32
+    // A short, well-conditioned walk never halves beta below 1/32
+    const Vec3 near = s.chain.back().p + Vec3(0.01, -0.005, 0);
+    a = s.chain;
+    b = s.chain;
+    ASSERT_EQ(plain.move(a, near, s.n_end), WalkStatus::Success);
+    const int it = plain.last_iterations();
+    ASSERT_EQ(stopping.move(b, near, s.n_end), WalkStatus::Success);
+    EXPECT_EQ(stopping.last_iterations(), it);
+    EXPECT_EQ(norm(a.back().p - b.back().p), 0);
+}

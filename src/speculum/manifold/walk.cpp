@@ -236,7 +236,7 @@ WalkStatus ManifoldWalk::move(ManifoldChain &chain, const Vec3 &target, const Ve
             m_stats.iterations_success += m_iterations;
             return WalkStatus::Success;
         }
-        if (m_iterations >= m_options.max_iterations) break;
+        if (m_iterations >= m_options.max_iterations || beta < m_options.min_beta) break;
         ++m_iterations;
 
         // First-order step with the tangent map, then projection onto the scene

@@ -15,7 +15,8 @@
 //   the scene's bounding box and of the target (Mitsuba uses the target's coordinates only,
 //   which degenerates near the origin). Default epsilon 1e-5 (Mitsuba's float build: 1e-4;
 //   positions here are double but Embree meshes are traversed in single precision).
-// - Iteration cap 20 (MTS_MANIFOLD_MAX_ITERATIONS).
+// - Iteration cap 20 (MTS_MANIFOLD_MAX_ITERATIONS); optionally an earlier stop once beta falls
+//   below WalkOptions::min_beta (not in Mitsuba; off by default).
 // - A converged chain whose last two vertices coincide is a failure (Mitsuba's corner case).
 // - Projection requires the same shape at every vertex (Mitsuba compares the BSDF pointer),
 //   rejects total internal reflection, and rejects any vertex whose reflection/refraction type
@@ -78,6 +79,12 @@ struct WalkOptions {
     int max_iterations = 20;
     /// Convergence threshold relative to the scene scale (dimensionless).
     Float epsilon = 1e-5;
+    /// Give up (MaxIterations) once the step size beta falls below this (0: never, Mitsuba).
+    /// Walks that need beta << 1 are stalled near a fold of the manifold (a caustic): the
+    /// endpoint map is so curved that only tiny steps reduce the distance, and they spend the
+    /// whole iteration cap without converging. Any deterministic rule is valid for the
+    /// manifold perturbation (its reversibility check uses the same walk).
+    Float min_beta = 0;
 };
 
 /// The walker: a scene, options and statistics. Not thread-safe (its statistics are plain
