@@ -335,3 +335,64 @@ void expect_agree(const RegionStats &a, const RegionStats &b, int K, const char 
 }
 
 } // namespace speculum::test
+
+// --- Scenes with participating media (issue 7) ------------------------------------------------
+
+namespace speculum::test {
+
+std::string fog_box_scene(const std::string &integ, int w, int h) {
+    // A null-bounded cube of coloured fog inside the box (the light above it, in vacuum); a
+    // diffuse sphere half inside the fog (it declares no media: it keeps the current medium).
+    return header(integ, w, h, "") + box_walls() + area_light() + R"(
+  <medium type="homogeneous" id="fog"><rgb name="sigmaS" value="0.9, 0.7, 0.5"/>
+    <rgb name="sigmaA" value="0.1, 0.2, 0.3"/><phase type="isotropic"/></medium>
+  <shape type="cube"><transform name="toWorld"><scale x="0.85" y="0.7" z="0.85"/><translate y="-0.25"/></transform>
+    <ref name="interior" id="fog"/></shape>
+  <shape type="sphere"><point name="center" x="0.3" y="-0.6" z="0.2"/><float name="radius" value="0.35"/>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.5, 0.5, 0.7"/></bsdf></shape>
+</scene>)";
+}
+
+std::string hg_fog_scene(const std::string &integ, int w, int h) {
+    // Everything in forward-scattering fog (HG g = 0.9): the sensor's medium, the walls'
+    // exterior, both sides of the light (a shape without a BSDF that declares media is a null
+    // boundary: with fog on one side only, the gap between it and the ceiling would be vacuum
+    // seen from the light but fog seen from the ceiling); rays leaving the open box travel on
+    // through the unbounded fog.
+    std::string walls = box_walls();
+    for (size_t pos = 0; (pos = walls.find("</bsdf></shape>", pos)) != std::string::npos;) {
+        walls.replace(pos, 15, R"(</bsdf><ref name="exterior" id="fog"/></shape>)");
+        pos += 20;
+    }
+    std::string head = header(integ, w, h, R"(<ref id="fog"/>)");
+    const std::string medium = R"(
+  <medium type="homogeneous" id="fog"><rgb name="sigmaS" value="0.5, 0.5, 0.5"/>
+    <rgb name="sigmaA" value="0.05, 0.05, 0.05"/><phase type="hg"><float name="g" value="0.9"/></phase></medium>
+)";
+    head.insert(head.find("<scene version=\"0.6.0\">") + 23, medium);
+    return head + walls + R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.35" y="0.35"/><rotate x="1" angle="90"/><translate y="0.99"/></transform>
+    <emitter type="area"><rgb name="radiance" value="12, 12, 12"/></emitter>
+    <ref name="exterior" id="fog"/><ref name="interior" id="fog"/></shape>
+</scene>)";
+}
+
+std::string volumetric_caustic_scene(const std::string &integ, int w, int h) {
+    // A glass sphere (eta 1.5, fog outside) under a small area light focuses it into a
+    // null-bounded fog cube over a diffuse floor: a volumetric caustic.
+    return header(integ, w, h, "", "perspective", "0, 0.4, -3.4", "0, -0.3, 0") + R"(
+  <medium type="homogeneous" id="fog"><rgb name="sigmaS" value="0.4, 0.4, 0.4"/>
+    <rgb name="sigmaA" value="0.05, 0.05, 0.05"/><phase type="isotropic"/></medium>
+  <shape type="rectangle"><transform name="toWorld"><scale x="3" y="3"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.6, 0.6, 0.6"/></bsdf></shape>
+  <shape type="cube"><transform name="toWorld"><scale x="1.2" y="0.99" z="1.2"/></transform>
+    <ref name="interior" id="fog"/></shape>
+  <shape type="sphere"><point name="center" x="0" y="0.2" z="0"/><float name="radius" value="0.4"/>
+    <bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf>
+    <ref name="exterior" id="fog"/></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.12" y="0.12"/><rotate x="1" angle="90"/><translate y="1.5"/></transform>
+    <emitter type="area"><rgb name="radiance" value="150, 150, 150"/></emitter></shape>
+</scene>)";
+}
+
+} // namespace speculum::test

@@ -87,4 +87,15 @@ double t_tail_two_sided(double z, double nu);
 void expect_agree(const RegionStats &a, const RegionStats &b, int K, const char *what,
                   double alpha = 0.01);
 
+// --- Scenes with participating media (issue 7) ------------------------------------------------
+
+/// The box with a null-bounded cube of coloured isotropic fog below the light and a diffuse
+/// sphere half inside it (camera and light in vacuum).
+std::string fog_box_scene(const std::string &integ, int w = 32, int h = 32);
+/// The box in unbounded forward-scattering fog (HG g = 0.9): sensor medium, the light's and the
+/// walls' exterior.
+std::string hg_fog_scene(const std::string &integ, int w = 32, int h = 32);
+/// A glass sphere focusing a small area light into a null-bounded fog cube over a floor.
+std::string volumetric_caustic_scene(const std::string &integ, int w = 32, int h = 32);
+
 } // namespace speculum::test

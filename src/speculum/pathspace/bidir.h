@@ -55,6 +55,42 @@ bool vertices_visible(const Scene &scene, const PathVertex &a, const PathVertex 
 /// included).
 Float light_origin_pdf(const Scene &scene, const PathVertex &v);
 
+// --- Media ----------------------------------------------------------------------------------
+// In a scene with media (Scene::has_media()) a segment between two vertices runs through the
+// media and crosses index-matched (Null-lobe) boundaries: those never become path vertices; a
+// walk passes them (choosing their Null lobe) and a connection crosses them with the Null
+// lobe's weight, so one physical path has one vertex list for every strategy [Mitsuba 0.6
+// keeps walk-sampled null interactions and collapses connections through them
+// (pathConnectAndCollapse); skipping them in the walks too keeps the MIS densities of all
+// strategies over the same vertices]. Without media nothing here is evaluated: segments are
+// vacuum, visibility is a shadow ray, and null surfaces stay delta vertices as before.
+
+/// Whether the surface separates media (declares an interior or exterior): only crossing such a
+/// surface changes the current medium [Mitsuba 0.6 Intersection::isMediumTransition].
+bool is_medium_transition(const SurfaceInteraction &si);
+/// The medium a segment leaving `v` in unit direction `d` starts in: a Medium vertex's own, the
+/// surface side d points to (or, for a surface that declares no media, the medium the walk
+/// arrived in, PathVertex::medium), the sensor's or the emitter's medium (null: vacuum).
+const Medium *vertex_medium(const Scene &scene, const PathVertex &v, const Vec3 &d);
+
+/// Transport along the straight segment between two vertices (see "Media" above).
+struct EdgeTransport {
+    /// No blocking surface between the vertices.
+    bool open = false;
+    /// Transmittance of the media times the Null-lobe weights of crossed boundaries.
+    Spectrum transmittance{0};
+    /// Edge densities (PathEdge::pdf_fwd / pdf_rev) of a walk from `a` stopping at `b`, and of
+    /// a walk from `b` stopping at `a`.
+    Float pdf_fwd = 0, pdf_rev = 0;
+};
+
+/// Evaluates the segment a-b: in a scene with media by tracing through index-matched
+/// boundaries (at most 64) and the media's exact densities (Medium::eval_density, so
+/// deterministic also for heterogeneous media); without media a shadow ray (densities 1).
+/// `mode` is the transport mode of a walk from `a` to `b` (it weighs the Null lobes' choice).
+EdgeTransport edge_transport(const Scene &scene, const PathVertex &a, const PathVertex &b,
+                             TransportMode mode = TransportMode::Importance);
+
 // --- Random walks ---------------------------------------------------------------------------
 
 struct WalkSettings {
@@ -138,12 +174,17 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
 /// in area measure [Veach97, Eq. 8.7], radiance form with shading normals: Le |cos_g x_0|,
 /// each interior vertex's BSDF (radiance mode, with its shading cosine towards the light side)
 /// times its geometric cosine towards the camera side, 1 / d^2 per edge, and the sensor's
-/// W |cos|. Paths with delta vertices have no strategy-independent area form: zero.
+/// W |cos|. Medium vertices contribute sigma_s times the phase function and no cosine, each
+/// edge its transmittance (in volume measure at medium vertices) [Veach97, Sec. 3.6.1;
+/// Pauly et al. 2000]. Paths with delta vertices have no strategy-independent area form: zero.
 Spectrum path_contribution(const Scene &scene, const PathVertex *x, int n);
 /// Recomputes the densities of every vertex of a full path from its geometry (from the light
 /// side and from the camera side), as connect() assembles them from cached and updated values.
+/// In a scene with media every density includes its edge's density (PathEdge::pdf_fwd/pdf_rev,
+/// recomputed by edge_transport); `edge_transmittance` (optional, n - 1 entries) receives each
+/// edge's transmittance x_i - x_{i+1} (0 when blocked; 1 without media, visibility untested).
 void path_densities(const Scene &scene, const PathVertex *x, int n, const StrategyOptions &opts,
-                    MisVertex *out);
+                    MisVertex *out, Spectrum *edge_transmittance = nullptr);
 /// Density of strategy s (s light vertices) sampling path x: the product of the light-side
 /// densities of x_0..x_{s-1} and the camera-side densities of x_s..x_{n-1}.
 double strategy_density(const MisVertex *x, int n, int s, const StrategyOptions &opts);

@@ -2,6 +2,7 @@
 // [Veach97, Sec. 10.2-10.3; pbrt-v4 ConnectBDPT / MISWeight; Mitsuba 0.6 libbidir].
 
 #include "speculum/emitter/emitter.h"
+#include "speculum/medium/medium.h"
 #include "speculum/pathspace/bidir.h"
 #include "speculum/sampler/sampler.h"
 #include "speculum/scene/scene.h"
@@ -40,9 +41,15 @@ Spectrum vertex_factor(const Scene &scene, const PathVertex &v, const PathVertex
     }
     case VertexKind::Sensor:
         return Spectrum(scene.sensor().eval_importance(v.p, d) * std::abs(dot(v.n, d)));
-    default:
-        return {};
+    case VertexKind::Medium: {
+        // sigma_s(p) times the phase function (no cosine) [Veach97, Eq. 3.22].
+        if (!v.medium || !prev) return {};
+        Spectrum sigma_s, sigma_a;
+        v.medium->coefficients(v.p, sigma_s, sigma_a);
+        return sigma_s * v.medium->phase().eval(edge_direction(v, *prev), d);
     }
+    }
+    return {};
 }
 
 bool vertices_visible(const Scene &scene, const PathVertex &a, const PathVertex &b) {
@@ -178,8 +185,8 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
             fresh.pdf_fwd = sensor.pdf_position(ds->p);
             b = &fresh;
             c.film_pos = ds->film_pos;
-            c.value =
-                a->beta * vertex_factor(scene, *a, aprev, *b, TransportMode::Importance) * ds->value;
+            c.value = a->beta * vertex_factor(scene, *a, aprev, *b, TransportMode::Importance) *
+                      ds->value;
         } else {
             if (sensor.eval_importance(b->p, normalize(a->p - b->p), &c.film_pos) <= 0) return c;
             c.value = a->beta * vertex_factor(scene, *a, aprev, *b, TransportMode::Importance) *
@@ -211,8 +218,8 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
         }
         fresh.pdf_fwd = light_origin_pdf(scene, fresh);
         a = &fresh;
-        c.value =
-            b->beta * vertex_factor(scene, *b, bprev, *a, TransportMode::Radiance) * ds->value / pmf;
+        c.value = b->beta * vertex_factor(scene, *b, bprev, *a, TransportMode::Radiance) *
+                  ds->value / pmf;
     } else {
         // Two stored vertices joined by a deterministic edge: G without cosines (they are
         // inside the vertex factors).
@@ -222,7 +229,20 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
                   edge_dist2(*a, *b);
     }
     if (c.value.is_black()) return c;
-    if (a && !vertices_visible(scene, *a, *b)) return c;
+    // The connection edge: visibility, and in media its transmittance and edge densities.
+    const bool media = scene.has_media();
+    Float conn_fwd = 1, conn_rev = 1;
+    if (a) {
+        if (media) {
+            const EdgeTransport et = edge_transport(scene, *a, *b, TransportMode::Importance);
+            if (!et.open || et.transmittance.is_black()) return c;
+            c.value *= et.transmittance;
+            conn_fwd = et.pdf_fwd;
+            conn_rev = et.pdf_rev;
+        } else if (!vertices_visible(scene, *a, *b)) {
+            return c;
+        }
+    }
 
     // --- The full path's densities, with the connection's neighbours recomputed ---------
     std::array<MisVertex, MaxPathVertices> local;
@@ -250,13 +270,21 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
             as_emitter.uv = b->si.uv;
         }
         x[1].pdf_light = vertex_pdf(scene, as_emitter, nullptr, *bprev, TransportMode::Importance);
+        if (media) x[1].pdf_light *= camera.e[t - 2].pdf_rev;
     } else {
+        // Edge densities: the connection edge's from edge_transport, the neighbouring edges'
+        // reverse densities as the walks cached them.
         x[s - 1].delta = x[s].delta = false;
-        x[s - 1].pdf_camera = vertex_pdf(scene, *b, bprev, *a, TransportMode::Radiance);
-        if (s >= 2) x[s - 2].pdf_camera = vertex_pdf(scene, *a, b, *aprev, TransportMode::Radiance);
-        x[s].pdf_light = vertex_pdf(scene, *a, aprev, *b, TransportMode::Importance);
-        if (t >= 2)
+        x[s - 1].pdf_camera = vertex_pdf(scene, *b, bprev, *a, TransportMode::Radiance) * conn_rev;
+        if (s >= 2) {
+            x[s - 2].pdf_camera = vertex_pdf(scene, *a, b, *aprev, TransportMode::Radiance);
+            if (media) x[s - 2].pdf_camera *= light.e[s - 2].pdf_rev;
+        }
+        x[s].pdf_light = vertex_pdf(scene, *a, aprev, *b, TransportMode::Importance) * conn_fwd;
+        if (t >= 2) {
             x[s + 1].pdf_light = vertex_pdf(scene, *b, a, *bprev, TransportMode::Importance);
+            if (media) x[s + 1].pdf_light *= camera.e[t - 2].pdf_rev;
+        }
     }
     // --- Next-event estimation's density of x_0 (area emitters; delta lights agree anyway) --
     if (opts.sample_direct && n >= 3) {
@@ -328,9 +356,14 @@ Spectrum path_contribution(const Scene &scene, const PathVertex *x, int n) {
                  (has_normal(e0) && !e0.infinite ? std::abs(dot(e0.n, d01)) : 1);
     for (int i = 1; i + 1 < n; ++i) {
         f *= vertex_factor(scene, x[i], &x[i + 1], x[i - 1], TransportMode::Radiance);
-        f *= std::abs(dot(x[i].n, edge_direction(x[i], x[i + 1])));
+        if (has_normal(x[i])) f *= std::abs(dot(x[i].n, edge_direction(x[i], x[i + 1])));
     }
     for (int i = 1; i < n; ++i) f = f / edge_dist2(x[i], x[i - 1]);
+    if (scene.has_media())
+        for (int i = 0; i + 1 < n; ++i) {
+            if (f.is_black()) return f;
+            f *= edge_transport(scene, x[i], x[i + 1]).transmittance;
+        }
     const PathVertex &cam = x[n - 1];
     const Sensor &sensor = scene.sensor();
     const Vec3 dc = edge_direction(cam, x[n - 2]);
@@ -339,7 +372,7 @@ Spectrum path_contribution(const Scene &scene, const PathVertex *x, int n) {
 }
 
 void path_densities(const Scene &scene, const PathVertex *x, int n, const StrategyOptions &opts,
-                    MisVertex *out) {
+                    MisVertex *out, Spectrum *edge_transmittance) {
     const PathVertex e0 = light_endpoint(x[0]);
     for (int i = 0; i < n; ++i) {
         MisVertex &m = out[i];
@@ -361,6 +394,17 @@ void path_densities(const Scene &scene, const PathVertex *x, int n, const Strate
             m.pdf_camera = neighbour_pdf(scene, x[n - 1], nullptr, x[i], TransportMode::Radiance);
         else
             m.pdf_camera = neighbour_pdf(scene, x[i + 1], &x[i + 2], x[i], TransportMode::Radiance);
+    }
+    // --- Edge densities (media) -------------------------------------------------------------
+    if (scene.has_media()) {
+        for (int i = 0; i + 1 < n; ++i) {
+            const EdgeTransport et = edge_transport(scene, x[i], x[i + 1]);
+            out[i + 1].pdf_light *= et.pdf_fwd;
+            out[i].pdf_camera *= et.pdf_rev;
+            if (edge_transmittance) edge_transmittance[i] = et.transmittance;
+        }
+    } else if (edge_transmittance) {
+        for (int i = 0; i + 1 < n; ++i) edge_transmittance[i] = Spectrum(1);
     }
     out[0].degenerate = (e0.emitter->flags() & EmitterFlags::DeltaPosition) != 0 ||
                         (e0.infinite && e0.emitter->is_delta());
@@ -402,6 +446,11 @@ std::string verify(const Scene &scene, const Subpath &path, TransportMode mode, 
     };
     if (path.n == 0) return {};
     const PathVertex &v0 = path[0];
+    // Re-traced edges start from offset points, the walks' from offset ray origins: distances
+    // differ by the offsets (relative 1e-4 of the scene's scale), which moves the media's
+    // densities by sigma_t times that.
+    const bool media = scene.has_media();
+    const double edge_tol = std::max(tol, 1e-3);
 
     // --- Endpoint ---------------------------------------------------------------------------
     if (v0.kind == VertexKind::Sensor) {
@@ -428,6 +477,13 @@ std::string verify(const Scene &scene, const Subpath &path, TransportMode mode, 
             pdf_w = bsdf->pdf(BSDFContext{mode}, u.si, wi, wo, m);
             f = bsdf->eval(BSDFContext{mode}, u.si, wi, wo, m);
             pdf_fwd = m == Measure::Discrete ? pdf_w : convert_to_area(pdf_w, u, v);
+        } else if (u.kind == VertexKind::Medium) {
+            const Vec3 wi = -path.e[i - 2].d;
+            Spectrum sigma_s, sigma_a;
+            u.medium->coefficients(u.p, sigma_s, sigma_a);
+            pdf_w = u.medium->phase().pdf(wi, d);
+            f = sigma_s * u.medium->phase().eval(wi, d);
+            pdf_fwd = v.measure == PathMeasure::Discrete ? pdf_w : convert_to_area(pdf_w, u, v);
         } else if (u.kind == VertexKind::Sensor) {
             pdf_w = sensor.pdf_direction(u.p, d);
             // W_pos / pdf_position = 1 is already in beta_0.
@@ -444,20 +500,41 @@ std::string verify(const Scene &scene, const Subpath &path, TransportMode mode, 
                 (has_normal(u) ? std::abs(dot(u.n, d)) : 1);
             pdf_fwd = convert_to_area(pdf_w, u, v);
         }
+        // --- The edge u-v in media: its densities and transmittance against a re-trace -----
+        const PathEdge &e = path.e[i - 1];
+        if (media) {
+            const EdgeTransport et = edge_transport(scene, u, v, mode);
+            if (!close(e.pdf_fwd, et.pdf_fwd, edge_tol))
+                return fail("edge pdf_fwd", i - 1, e.pdf_fwd, et.pdf_fwd);
+            if (!close(e.pdf_rev, et.pdf_rev, edge_tol))
+                return fail("edge pdf_rev", i - 1, e.pdf_rev, et.pdf_rev);
+            for (int ch = 0; ch < 3; ++ch)
+                if (!close(e.transmittance[ch], et.transmittance[ch], edge_tol))
+                    return fail("edge transmittance", i - 1, e.transmittance[ch],
+                                et.transmittance[ch]);
+            pdf_fwd *= e.pdf_fwd;
+        }
         if (!close(v.pdf_fwd, pdf_fwd, tol)) return fail("pdf_fwd", i, v.pdf_fwd, pdf_fwd);
 
-        // --- Throughput: beta_v = beta_u f / (pdf_w q_u) ------------------------------------
-        const Spectrum beta = u.beta * f / (pdf_w * u.rr);
+        // --- Throughput: beta_v = beta_u f T / (pdf_w q_u pdf_edge) --------------------------
+        Spectrum beta = u.beta * f / (pdf_w * u.rr);
+        if (media) beta = beta * e.transmittance / e.pdf_fwd;
         for (int ch = 0; ch < 3; ++ch)
             if (!close(v.beta[ch], beta[ch], tol)) return fail("beta", i, v.beta[ch], beta[ch]);
 
         // --- Reverse density of u, from v (when v scattered towards a successor) -------------
         if (i + 1 < path.n) {
             Float pdf_rev = 0;
-            const Vec3 wi = v.si.to_local(path.e[i].d), wo = v.si.to_local(-path.e[i - 1].d);
-            const Measure m = v.delta ? Measure::Discrete : Measure::SolidAngle;
-            pdf_rev = v.si.bsdf()->pdf(BSDFContext{adjoint}, v.si, wi, wo, m);
-            if (!v.delta) pdf_rev = convert_to_area(pdf_rev, v, u);
+            if (v.kind == VertexKind::Medium) {
+                pdf_rev =
+                    convert_to_area(v.medium->phase().pdf(path.e[i].d, -path.e[i - 1].d), v, u);
+            } else {
+                const Vec3 wi = v.si.to_local(path.e[i].d), wo = v.si.to_local(-path.e[i - 1].d);
+                const Measure m = v.delta ? Measure::Discrete : Measure::SolidAngle;
+                pdf_rev = v.si.bsdf()->pdf(BSDFContext{adjoint}, v.si, wi, wo, m);
+                if (!v.delta) pdf_rev = convert_to_area(pdf_rev, v, u);
+            }
+            if (media) pdf_rev *= e.pdf_rev;
             if (!close(u.pdf_rev, pdf_rev, tol)) return fail("pdf_rev", i - 1, u.pdf_rev, pdf_rev);
         }
     }

@@ -23,7 +23,9 @@ enum class VertexKind : uint8_t {
     Sensor,  ///< Camera endpoint z_0: p on the lens, n the camera axis.
     Emitter, ///< Light endpoint y_0: p on the emitter, n its normal (zero for point lights).
     Surface, ///< A scattering event on a surface (possibly an emitting one).
-    Medium,  ///< A scattering event in a medium (media arrive in a later issue).
+    /// A scattering event in a participating medium: p inside `PathVertex::medium`, n zero (no
+    /// cosine in any area conversion), the factor sigma_s(p) times the phase function.
+    Medium,
 };
 
 /// The measure a vertex was sampled in, as seen from its predecessor in sampling order.
@@ -59,6 +61,10 @@ struct PathVertex {
     Float offset_eps = 0;
     /// Full surface interaction (Surface vertices).
     SurfaceInteraction si;
+    /// The medium a Medium vertex lies in; for a Surface vertex the medium the walk arrived in
+    /// (a shape that declares no media does not change the current medium, as in Mitsuba 0.6).
+    /// Endpoints take Sensor::medium() / Emitter::medium(); see vertex_medium().
+    const Medium *medium = nullptr;
     /// Emitter of an Emitter endpoint or of an emitting surface.
     const Emitter *emitter = nullptr;
     /// Surface parameters of an Emitter endpoint (textured area lights).
@@ -70,10 +76,13 @@ struct PathVertex {
     /// the subpath's sampling density (pbrt's beta; Mitsuba's weight in sampling order).
     /// Endpoints: 1 / (positional density) for emitters, 1 for sensors.
     Spectrum beta;
-    /// Density of this vertex given its predecessor in sampling order (area, or discrete).
+    /// Density of this vertex given its predecessor in sampling order (area, or discrete; a
+    /// Medium vertex's in volume measure: solid angle / distance^2, no cosine), times the
+    /// incoming edge's PathEdge::pdf_fwd (the distance sampling in media).
     Float pdf_fwd = 0;
     /// Density of this vertex if it were sampled from its successor, i.e. by a walk in the
-    /// opposite direction (area or discrete, like pdf_fwd).
+    /// opposite direction (area or discrete, like pdf_fwd), times the outgoing edge's
+    /// PathEdge::pdf_rev.
     Float pdf_rev = 0;
     PathMeasure measure_rev = PathMeasure::Area;
     /// Russian-roulette continuation probability applied after this vertex (1 = none).
@@ -90,16 +99,25 @@ struct PathVertex {
     Float eps() const { return kind == VertexKind::Surface ? si.offset_eps : offset_eps; }
 };
 
-/// The segment between vertex i and i+1 of a subpath.
+/// The segment between vertex i and i+1 of a subpath [after Mitsuba 0.6's PathEdge]. In scenes
+/// with media a segment may cross index-matched (Null-lobe) boundaries: they are no vertices,
+/// the segment continues in the medium on the far side (see random walks in bidir.h).
 struct PathEdge {
     /// Unit direction from vertex i to vertex i+1, as the walk traced it.
     Vec3 d;
+    /// Length travelled (scene units; the sum of the pieces between boundaries).
     Float length = 0;
-    /// Medium the segment runs through (null: vacuum; media arrive in a later issue).
+    /// Medium of the segment's first piece, next to vertex i (null: vacuum).
     const Medium *medium = nullptr;
-    /// Transmittance along the edge and the densities of the walk stopping (or passing) at its
-    /// end in each direction; 1 in vacuum.
+    /// Transmittance along the whole edge (the Null lobes' weights of crossed boundaries
+    /// included); 1 in vacuum.
     Spectrum transmittance{1};
+    /// Edge sampling densities, dimensionless or 1/length: pdf_fwd is the density of the walk
+    /// from vertex i stopping at vertex i+1 (pdf_success of the last piece if i+1 is a Medium
+    /// vertex, otherwise pdf_failure; pdf_failure for every earlier piece; the discrete
+    /// probability of choosing the Null lobe at each crossed boundary); pdf_rev the same for a
+    /// walk from i+1 stopping at i. Both 1 in vacuum. They are included in the vertices'
+    /// pdf_fwd / pdf_rev (area densities times edge densities).
     Float pdf_fwd = 1, pdf_rev = 1;
 };
 

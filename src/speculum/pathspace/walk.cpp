@@ -1,6 +1,7 @@
 // Vertex densities and the random walks of the bidirectional core.
 
 #include "speculum/emitter/emitter.h"
+#include "speculum/medium/medium.h"
 #include "speculum/pathspace/bidir.h"
 #include "speculum/sampler/sampler.h"
 #include "speculum/scene/scene.h"
@@ -20,6 +21,9 @@ bool PathVertex::connectible() const {
         // vertex that continued through its specular coating still connects through its
         // diffuse base, and the MIS weights count that strategy [pbrt-v4 IsConnectible].
         return si.bsdf() && si.bsdf()->has_smooth();
+    case VertexKind::Medium:
+        // Every phase function here is smooth.
+        return medium != nullptr;
     default:
         return false;
     }
@@ -100,6 +104,11 @@ Float vertex_pdf(const Scene &scene, const PathVertex &v, const PathVertex *prev
         pdf_w = bsdf->pdf(ctx, v.si, v.si.to_local(wi), v.si.to_local(d));
         break;
     }
+    case VertexKind::Medium:
+        // Phase functions are reciprocal and sampled the same way in both transport modes.
+        if (!v.medium || !prev) return 0;
+        pdf_w = v.medium->phase().pdf(edge_direction(v, *prev), d);
+        break;
     default:
         return 0;
     }
@@ -111,80 +120,196 @@ Float vertex_pdf(const Scene &scene, const PathVertex &v, const PathVertex *prev
 namespace {
 
 /// Extends `path` (which holds its endpoint) along `ray` [pbrt-v4 RandomWalk; Mitsuba 0.6
-/// Path::randomWalk]: each hit becomes a vertex with its forward density; sampling the BSDF there
-/// sets the predecessor's reverse density.
+/// Path::randomWalk]: each hit becomes a vertex with its forward density; sampling the BSDF (or
+/// the phase function) there sets the predecessor's reverse density. `medium` is the medium the
+/// ray starts in. In scenes with media each segment samples a distance in its medium
+/// (Medium::sample_distance): an interaction becomes a Medium vertex, otherwise the segment
+/// reaches the surface; index-matched boundaries on the way are passed through their Null lobe
+/// (no vertex, see "Media" in bidir.h). The edge densities (PathEdge::pdf_fwd/pdf_rev) are the
+/// media's exact densities (Medium::eval_density) of the pieces, so the throughput uses
+/// T / pdf_success (or T / pdf_failure) of the same densities the MIS weights read.
 int random_walk(const Scene &scene, Sampler &sampler, Ray ray, Spectrum beta, Float pdf_w,
-                PathMeasure measure, TransportMode mode, const WalkSettings &cfg, Subpath &path) {
+                PathMeasure measure, TransportMode mode, const WalkSettings &cfg, Subpath &path,
+                const Medium *medium) {
     const TransportMode adjoint =
         mode == TransportMode::Radiance ? TransportMode::Importance : TransportMode::Radiance;
+    const bool media = scene.has_media();
+    constexpr int MaxCrossings = 64;
     Spectrum rr_throughput(1);
     Float eta = 1;
     while (path.n < cfg.max_vertices) {
         SurfaceInteraction si;
-        if (!scene.intersect(ray, si)) {
-            // A camera path escaping the scene ends on the environment: a vertex at infinity
-            // whose density stays in solid angle (discrete after a delta lobe).
-            const Emitter *env = scene.environment();
-            if (mode == TransportMode::Radiance && env) {
-                PathVertex &v = path.v[path.n];
-                v = PathVertex{};
-                v.kind = VertexKind::Emitter;
-                v.infinite = true;
-                v.emitter = env;
-                v.n = -ray.d;
-                v.p = ray.o + ray.d;
-                v.beta = beta;
-                v.measure = measure;
-                v.pdf_fwd = pdf_w;
-                path.e[path.n - 1] = PathEdge{};
-                path.e[path.n - 1].length = Infinity;
-                path.e[path.n - 1].d = ray.d;
-                ++path.n;
+        bool hit = false;
+        // --- The next edge: through media and index-matched boundaries (media scenes) -------
+        PathEdge edge;
+        edge.d = ray.d;
+        edge.medium = medium;
+        const bool prev_in_medium = path.v[path.n - 1].kind == VertexKind::Medium;
+        bool medium_vertex = false, first_piece = true, alive = true;
+        Float t_medium = 0;
+        Spectrum sigma_s;
+        std::optional<BSDFSample> presampled; // a Null-flagged BSDF that chose another lobe
+        int crossings = 0;
+        for (;;) {
+            hit = scene.intersect(ray, si);
+            if (!media) {
+                if (hit) edge.length = si.t;
+                break;
             }
-            break;
+            if (medium) {
+                // From the ray's origin: a camera ray's near clip (tmin) clips surfaces only.
+                const Ray mray(ray.o, ray.d);
+                const Float tmax = hit ? si.t : Infinity;
+                const MediumSample ms = medium->sample_distance(mray, tmax, sampler);
+                const MediumDensity md = medium->eval_density(mray, ms.scattered ? ms.t : tmax);
+                const Float start_pdf =
+                    first_piece && prev_in_medium ? md.pdf_success_rev : md.pdf_failure;
+                const Float stop_pdf = ms.scattered ? md.pdf_success : md.pdf_failure;
+                edge.pdf_fwd *= stop_pdf;
+                edge.pdf_rev *= start_pdf;
+                edge.transmittance *= md.transmittance;
+                const Spectrum w = stop_pdf > 0 ? md.transmittance / stop_pdf : Spectrum(0);
+                beta *= w;
+                rr_throughput *= w;
+                if (ms.scattered) {
+                    medium_vertex = true;
+                    t_medium = ms.t;
+                    sigma_s = ms.sigma_s;
+                    edge.length += ms.t;
+                    break;
+                }
+            }
+            first_piece = false;
+            if (!hit) break;
+            edge.length += si.t;
+            const BSDF *bsdf = si.bsdf();
+            if (!bsdf || !(bsdf->flags() & BSDFFlags::Null)) break;
+            if (++crossings > MaxCrossings) {
+                alive = false;
+                break;
+            }
+            // An index-matched boundary: a sampled Null lobe passes it (no vertex); any other
+            // lobe makes it an ordinary surface vertex that scatters with this sample.
+            const Vec3 wi = si.to_local(si.wi);
+            const Float u_lobe = sampler.next_1d();
+            const Vec2 u = sampler.next_2d();
+            auto bs = bsdf->sample(BSDFContext{mode}, si, wi, u_lobe, u);
+            if (!bs) {
+                alive = false;
+                break;
+            }
+            if (!(bs->sampled_flags & BSDFFlags::Null)) {
+                presampled = bs;
+                break;
+            }
+            beta *= bs->weight;
+            rr_throughput *= bs->weight;
+            edge.pdf_fwd *= bs->pdf;
+            edge.pdf_rev *= bsdf->pdf(BSDFContext{adjoint}, si, bs->wo, wi, Measure::Discrete);
+            edge.transmittance *= bsdf->eval(BSDFContext{mode}, si, wi, bs->wo, Measure::Discrete);
+            if (is_medium_transition(si)) medium = si.target_medium(ray.d);
+            ray = si.spawn_ray(ray.d);
         }
+        if (!alive || (media && beta.is_black())) break;
 
-        // --- A surface vertex with its forward density ------------------------------------
         PathVertex &prev = path.v[path.n - 1];
         PathVertex &v = path.v[path.n];
-        v = PathVertex{};
-        v.kind = VertexKind::Surface;
-        v.si = si;
-        v.p = si.p;
-        v.n = si.n_g;
-        v.beta = beta;
-        v.measure = measure;
-        v.pdf_fwd = measure == PathMeasure::Discrete ? pdf_w : convert_to_area(pdf_w, prev, v);
-        path.e[path.n - 1] = PathEdge{};
-        path.e[path.n - 1].length = si.t;
-        path.e[path.n - 1].d = ray.d;
-        ++path.n;
-        if (path.n >= cfg.max_vertices) break;
+        if (medium_vertex) {
+            // --- A medium vertex: volume density = solid angle / d^2 times pdf_success ------
+            v = PathVertex{};
+            v.kind = VertexKind::Medium;
+            v.medium = medium;
+            v.p = ray(t_medium);
+            v.beta = beta;
+            v.measure = measure;
+            v.pdf_fwd =
+                (measure == PathMeasure::Discrete ? pdf_w : convert_to_area(pdf_w, prev, v)) *
+                edge.pdf_fwd;
+            path.e[path.n - 1] = edge;
+            ++path.n;
+            if (path.n >= cfg.max_vertices) break;
 
-        // --- Scatter --------------------------------------------------------------------------
-        const BSDF *bsdf = si.bsdf();
-        if (!bsdf) break;
-        const Vec3 wi = si.to_local(si.wi);
-        const Float u_lobe = sampler.next_1d();
-        const Vec2 u = sampler.next_2d();
-        auto bs = bsdf->sample(BSDFContext{mode}, si, wi, u_lobe, u);
-        if (!bs) break;
-        const bool delta = bs->measure == Measure::Discrete;
-        v.delta = delta;
-        v.component = bs->sampled_component;
-        v.sampled_flags = bs->sampled_flags;
-        beta *= bs->weight;
-        rr_throughput *= bs->weight;
-        eta *= bs->eta;
-        pdf_w = bs->pdf;
-        measure = delta ? PathMeasure::Discrete : PathMeasure::SolidAngle;
+            // --- Scatter by the phase function (wi points back along the ray) -------------------
+            const Vec3 wi = -ray.d;
+            auto ps = medium->phase().sample(wi, sampler.next_2d());
+            if (!ps) break;
+            const Spectrum w = sigma_s * ps->weight;
+            beta *= w;
+            rr_throughput *= w;
+            pdf_w = ps->pdf;
+            measure = PathMeasure::SolidAngle;
+            prev.pdf_rev = convert_to_area(medium->phase().pdf(ps->wo, wi), v, prev) * edge.pdf_rev;
+            prev.measure_rev = PathMeasure::Area;
+            ray = Ray(v.p, ps->wo);
+        } else {
+            if (!hit) {
+                // A camera path escaping the scene ends on the environment: a vertex at
+                // infinity whose density stays in solid angle (discrete after a delta lobe).
+                const Emitter *env = scene.environment();
+                if (mode == TransportMode::Radiance && env) {
+                    v = PathVertex{};
+                    v.kind = VertexKind::Emitter;
+                    v.infinite = true;
+                    v.emitter = env;
+                    v.n = -ray.d;
+                    v.p = ray.o + ray.d;
+                    v.beta = beta;
+                    v.measure = measure;
+                    v.pdf_fwd = pdf_w * edge.pdf_fwd;
+                    path.e[path.n - 1] = edge;
+                    path.e[path.n - 1].length = Infinity;
+                    ++path.n;
+                }
+                break;
+            }
 
-        // --- Reverse density of the predecessor: the adjoint walk sampling wi from wo --------
-        const Float pdf_rev_w = bsdf->pdf(BSDFContext{adjoint}, si, bs->wo, wi,
-                                          delta ? Measure::Discrete : Measure::SolidAngle);
-        prev.pdf_rev = delta ? pdf_rev_w : convert_to_area(pdf_rev_w, v, prev);
-        prev.measure_rev = delta ? PathMeasure::Discrete : PathMeasure::Area;
-        ray = si.spawn_ray(si.to_world(bs->wo));
+            // --- A surface vertex with its forward density ------------------------------------
+            v = PathVertex{};
+            v.kind = VertexKind::Surface;
+            v.si = si;
+            v.p = si.p;
+            v.n = si.n_g;
+            v.medium = medium;
+            v.beta = beta;
+            v.measure = measure;
+            v.pdf_fwd = measure == PathMeasure::Discrete ? pdf_w : convert_to_area(pdf_w, prev, v);
+            if (media) v.pdf_fwd *= edge.pdf_fwd;
+            path.e[path.n - 1] = edge;
+            ++path.n;
+            if (path.n >= cfg.max_vertices) break;
+
+            // --- Scatter
+            // --------------------------------------------------------------------------
+            const BSDF *bsdf = si.bsdf();
+            if (!bsdf) break;
+            const Vec3 wi = si.to_local(si.wi);
+            std::optional<BSDFSample> bs = presampled;
+            if (!bs) {
+                const Float u_lobe = sampler.next_1d();
+                const Vec2 u = sampler.next_2d();
+                bs = bsdf->sample(BSDFContext{mode}, si, wi, u_lobe, u);
+            }
+            if (!bs) break;
+            const bool delta = bs->measure == Measure::Discrete;
+            v.delta = delta;
+            v.component = bs->sampled_component;
+            v.sampled_flags = bs->sampled_flags;
+            beta *= bs->weight;
+            rr_throughput *= bs->weight;
+            eta *= bs->eta;
+            pdf_w = bs->pdf;
+            measure = delta ? PathMeasure::Discrete : PathMeasure::SolidAngle;
+
+            // --- Reverse density of the predecessor: the adjoint walk sampling wi from wo ----
+            const Float pdf_rev_w = bsdf->pdf(BSDFContext{adjoint}, si, bs->wo, wi,
+                                              delta ? Measure::Discrete : Measure::SolidAngle);
+            prev.pdf_rev = delta ? pdf_rev_w : convert_to_area(pdf_rev_w, v, prev);
+            if (media) prev.pdf_rev *= edge.pdf_rev;
+            prev.measure_rev = delta ? PathMeasure::Discrete : PathMeasure::Area;
+            const Vec3 wo = si.to_world(bs->wo);
+            ray = si.spawn_ray(wo);
+            if (media && is_medium_transition(si)) medium = si.target_medium(wo);
+        }
 
         // --- Russian roulette on the relative throughput [Mitsuba 0.6: q <= 0.95] -------------
         if (path.n - 1 >= cfg.rr_depth) {
@@ -221,7 +346,7 @@ int camera_subpath(const Scene &scene, Sampler &sampler, const Vec2 &film_pos,
     path.n = 1;
     const Float pdf_dir = sensor.pdf_direction(z0.p, cs->ray.d);
     return random_walk(scene, sampler, cs->ray, cs->weight, pdf_dir, PathMeasure::SolidAngle,
-                       TransportMode::Radiance, cfg, path);
+                       TransportMode::Radiance, cfg, path, sensor.medium());
 }
 
 int light_subpath(const Scene &scene, Sampler &sampler, const WalkSettings &cfg, Subpath &path) {
@@ -253,7 +378,7 @@ int light_subpath(const Scene &scene, Sampler &sampler, const WalkSettings &cfg,
         const Float pdf_pos = e->pdf_ray_position(y0.position_sample());
         if (!(pdf_pos > 0)) return 0;
         return random_walk(scene, sampler, Ray(rs->p, rs->d), rs->weight / pmf, pdf_pos,
-                           PathMeasure::Area, TransportMode::Importance, cfg, path);
+                           PathMeasure::Area, TransportMode::Importance, cfg, path, e->medium());
     }
     y0 = PathVertex{};
     y0.kind = VertexKind::Emitter;
@@ -268,7 +393,7 @@ int light_subpath(const Scene &scene, Sampler &sampler, const WalkSettings &cfg,
     path.n = 1;
     const Ray ray(offset_point(rs->p, rs->n, rs->offset_eps, rs->d), rs->d);
     return random_walk(scene, sampler, ray, rs->weight / pmf, rs->pdf_dir, PathMeasure::SolidAngle,
-                       TransportMode::Importance, cfg, path);
+                       TransportMode::Importance, cfg, path, e->medium());
 }
 
 } // namespace speculum
