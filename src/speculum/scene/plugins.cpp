@@ -9,6 +9,7 @@
 #include "speculum/geometry/mesh_io.h"
 #include "speculum/integrator/bdpt/bdpt.h"
 #include "speculum/integrator/path/path.h"
+#include "speculum/integrator/volpath/volpath.h"
 #include "speculum/integrator/ptracer/ptracer.h"
 #include "speculum/sampler/sampler.h"
 #include "speculum/sensor/film.h"
@@ -349,6 +350,10 @@ const std::vector<PluginEntry> &plugin_table(ObjectKind kind) {
     static const std::vector<PluginEntry> integrators = joined({{
         entry("path", [](const Properties &p, const PluginContext &) -> ObjectPtr {
             return std::make_shared<PathTracer>(PathTracerSettings::from_properties(p)); }),
+        entry("volpath", [](const Properties &p, const PluginContext &) -> ObjectPtr {
+            return std::make_shared<VolumetricPathTracer>(PathTracerSettings::from_properties(p), true); }),
+        entry("volpath_simple", [](const Properties &p, const PluginContext &) -> ObjectPtr {
+            return std::make_shared<VolumetricPathTracer>(PathTracerSettings::from_properties(p), false); }),
         entry("ptracer", [](const Properties &p, const PluginContext &) -> ObjectPtr {
             return std::make_shared<ParticleTracer>(ParticleTracerSettings::from_properties(p)); }),
         entry("bdpt", [](const Properties &p, const PluginContext &) -> ObjectPtr {

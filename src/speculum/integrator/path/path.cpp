@@ -1,4 +1,5 @@
 #include "speculum/integrator/path/path.h"
+#include "speculum/integrator/volpath/volpath.h"
 #include "speculum/bsdf/bsdf.h"
 #include "speculum/core/properties.h"
 #include "speculum/sampler/sampler.h"
@@ -33,6 +34,7 @@ Float mis_weight(Float a, Float b) {
 } // namespace
 
 Spectrum PathTracer::Li(const Scene &scene, Sampler &sampler, const Ray &camera_ray) const {
+    warn_media_ignored(scene, "path"); // Mitsuba's path ignores media, as this one does
     const PathTracerSettings &cfg = m_settings;
     const BSDFContext ctx{TransportMode::Radiance};
     Spectrum L, throughput(1);
