@@ -344,11 +344,13 @@ RegionStats region_stats(const std::vector<std::vector<double>> &vals, int rw, i
 /// bidirectional mutations, started in proportion to contribution from a BDPT pool, against K
 /// BDPT batches: per film region and per path class (classes >= 0.5% of the reference).
 void check_stationarity(const std::string &xml, int max_depth, int K, int chains, int steps,
-                        int pool_samples, int bdpt_samples, uint64_t seed, const char *what) {
+                        int pool_samples, int bdpt_samples, uint64_t seed, const char *what,
+                        Float lambda = 50) {
     auto scene = load(xml);
     const Vec2i size = scene->sensor().film().size();
     MutatorSettings ms;
     ms.max_depth = max_depth;
+    ms.lambda = lambda;
     MutatorSet set;
     set.mutators.push_back(make_mutator("manifold", *scene, ms));
     set.mutators.push_back(make_mutator("bidirectional", *scene, ms));
@@ -435,6 +437,155 @@ TEST(ManifoldPerturbation, StationarityGlassCaustic) {
 TEST(ManifoldPerturbation, StationarityDiffuseBox) {
     check_stationarity(diffuse_box_scene(16, 16), 4, 8, 8, 2000, 3000, 8000, 12,
                        "manifold + bidirectional, Cornell box");
+}
+
+namespace {
+
+/// glass_point_scene with a rough glass sphere (Beckmann alpha): its vertices are glossy, so
+/// the manifold perturbation treats each as specular with probability 1 - P_ns (alpha 0.1:
+/// P_ns = 0.32 for theta_diff = 1 degree) and moves them on offset manifolds.
+std::string rough_glass_point_scene(int w, int h, double alpha) {
+    std::string xml = glass_point_scene(w, h);
+    const std::string smooth =
+        R"(<bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf>)";
+    const size_t at = xml.find(smooth);
+    EXPECT_NE(at, std::string::npos);
+    xml.replace(at, smooth.size(),
+                R"(<bsdf type="roughdielectric"><string name="distribution" value="beckmann"/><float name="alpha" value=")" +
+                    std::to_string(alpha) +
+                    R"("/><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf>)");
+    return xml;
+}
+
+/// mirror_point_scene with a rough silver sphere.
+std::string rough_mirror_point_scene(int w, int h, double alpha) {
+    std::string xml = mirror_point_scene(w, h);
+    const std::string smooth = R"(<bsdf type="conductor"><string name="material" value="Ag"/></bsdf>)";
+    const size_t at = xml.find(smooth);
+    EXPECT_NE(at, std::string::npos);
+    xml.replace(at, smooth.size(),
+                R"(<bsdf type="roughconductor"><string name="distribution" value="beckmann"/><float name="alpha" value=")" +
+                    std::to_string(alpha) + R"("/><string name="material" value="Ag"/></bsdf>)");
+    return xml;
+}
+
+} // namespace
+
+// Proves: P_ns follows Mitsuba's formula (0 for Dirac, 1 for diffuse, between for glossy, and
+// decreasing with the mean angle change), and choose_chain treats a rough glass vertex as
+// specular with probability 1 - P_ns (binomial count over 20000 draws, 5 sigma).
+TEST(ManifoldPerturbation, NonspecularProbability) {
+    const Float deg = Pi / 180;
+    EXPECT_EQ(ManifoldPerturbation::nonspecular_prob_surface(0, deg), 0);
+    EXPECT_EQ(ManifoldPerturbation::nonspecular_prob_surface(INFINITY, deg), 1);
+    const Float p1 = ManifoldPerturbation::nonspecular_prob_surface(0.1, deg);
+    // theta_dom = atan(ln(10) 0.01) = 1.319 deg: P = (1 - cos 1.319) / (1 - cos 2.319)
+    const Float td = std::atan(std::log(10.0) * 0.01);
+    EXPECT_NEAR(p1, (1 - std::cos(td)) / (1 - std::cos(td + deg)), 1e-12);
+    EXPECT_NEAR(p1, 0.3235, 1e-3);
+    EXPECT_LT(ManifoldPerturbation::nonspecular_prob_surface(0.1, 2 * deg), p1);
+    EXPECT_GT(ManifoldPerturbation::nonspecular_prob_surface(0.3, deg), p1);
+
+    auto scene = load(rough_glass_point_scene(16, 16, 0.1));
+    const auto pool = path_pool(*scene, 20000, 4, 3);
+    const Path *x = nullptr;
+    for (const PooledPath &p : pool) {
+        const Path &q = p.path;
+        if (path_class(q) == "LDDDE" && q.x[1].p.y > -0.99 && q.x[2].p.y > -0.99 &&
+            q.x[3].p.y < -0.99)
+            x = &q;
+    }
+    ASSERT_NE(x, nullptr) << "no light -> sphere -> sphere -> floor -> camera path";
+    ManifoldPerturbation mut(*scene);
+    EXPECT_NEAR(mut.nonspecular_prob(*x, 1), p1, 1e-12);
+    EXPECT_NEAR(mut.nonspecular_prob(*x, 2), p1, 1e-12);
+    EXPECT_EQ(mut.nonspecular_prob(*x, 3), 1); // the diffuse floor
+    // From a = 0 (the light): (b, c) = (1, 2), (1, 3), (2, 3), (3, 4) with probabilities
+    // p^2, p (1 - p), (1 - p) p, (1 - p)^2
+    const double q = p1;
+    const std::map<std::pair<int, int>, double> expected = {
+        {{1, 2}, q * q}, {{1, 3}, q * (1 - q)}, {{2, 3}, (1 - q) * q}, {{3, 4}, (1 - q) * (1 - q)}};
+    std::map<std::pair<int, int>, int> count;
+    IndependentSampler rng(1);
+    rng.start(5, Vec2i(0, 0), 0);
+    const int N = 20000;
+    for (int k = 0; k < N; ++k) {
+        int b, c;
+        ASSERT_TRUE(mut.choose_chain(*x, 0, 1, rng, b, c));
+        ++count[{b, c}];
+        ASSERT_TRUE(expected.count({b, c})) << b << " " << c;
+        EXPECT_NEAR(mut.treatment_prob(*x, 0, b, c), expected.at({b, c}), 1e-12);
+    }
+    for (const auto &[bc, p] : expected) {
+        const double e = N * p, sd = std::sqrt(N * p * (1 - p));
+        EXPECT_NEAR(count[bc], e, 5 * sd) << "b " << bc.first << " c " << bc.second;
+        std::printf("P_ns: (b, c) = (%d, %d): %d of %d, expected %.1f\n", bc.first, bc.second,
+                    count[bc], N, e);
+    }
+}
+
+// Proves: offset_jacobian on a path with one glossy vertex x_1 treated as specular between
+// a = x_0 and b = x_2 is |d x_1 / d o_1| = 1 / |det d o_1 / d(u, v)_1| with the neighbours
+// fixed, measured by central differences of the raw constraint (s . h, t . h) while x_1 slides
+// in its orthonormal frame (position and shading normal to first order); and it is 1 when x_b
+// is the only glossy vertex.
+TEST(ManifoldPerturbation, OffsetJacobianMatchesFiniteDifferences) {
+    using namespace manifold;
+    auto scene = load(rough_glass_point_scene(16, 16, 0.1));
+    const auto pool = path_pool(*scene, 20000, 4, 3);
+    int tested = 0;
+    for (const PooledPath &p : pool) {
+        const Path &x = p.path;
+        if (path_class(x) != "LDDDE" || !(x.x[1].p.y > -0.99) || !(x.x[2].p.y > -0.99)) continue;
+        const Float jac = ManifoldPerturbation::offset_jacobian(x, 0, 2, 3);
+        EXPECT_EQ(ManifoldPerturbation::offset_jacobian(x, 0, 1, 2), 1);
+        ManifoldChain chain(3);
+        chain[0] = pinned_position(x.x[0].p);
+        ASSERT_TRUE(surface_vertex(x.x[1].si, chain[1]));
+        chain[2] = movable(x.x[2].p, x.x[2].n);
+        ASSERT_TRUE(classify(chain));
+        const Float h = 1e-6;
+        auto o_at = [&](Float du, Float dv) {
+            ManifoldChain c = chain;
+            // Slide along the surface to first order: position and shading normal (the frame
+            // rotation of B_1)
+            c[1].p = chain[1].p + chain[1].dpdu * du + chain[1].dpdv * dv;
+            c[1].n = normalize(chain[1].n + chain[1].dndu * du + chain[1].dndv * dv);
+            return constraint_raw(c, 1);
+        };
+        const Vec2 ou = (o_at(h, 0) - o_at(-h, 0)) / (2 * h);
+        const Vec2 ov = (o_at(0, h) - o_at(0, -h)) / (2 * h);
+        const Float fd = 1 / std::abs(ou.x * ov.y - ou.y * ov.x);
+        EXPECT_NEAR(jac / fd, 1, 1e-5) << "jacobian " << jac << " finite differences " << fd;
+        if (++tested == 10) break;
+    }
+    EXPECT_EQ(tested, 10);
+}
+
+// Proves detailed balance with offset manifolds: chains of manifold + bidirectional mutations
+// on scenes whose specular surfaces are rough (glossy vertices treated as specular with
+// probability 1 - P_ns, offsets kept, offset Jacobian in Q) converge to BDPT per film region
+// and per path class.
+TEST(ManifoldPerturbation, StationarityRoughGlassCaustic) {
+    check_stationarity(rough_glass_point_scene(16, 16, 0.1), 4, 8, 48, 500, 4000, 20000, 21,
+                       "manifold + bidirectional, rough glass (alpha 0.1) caustic");
+}
+
+// The same with large jumps (lambda 4): the offset Jacobian det(y) / det(x) then differs
+// from 1 by far more than the statistical error (without it this test fails).
+TEST(ManifoldPerturbation, StationarityRoughGlassLargeSteps) {
+    check_stationarity(rough_glass_point_scene(16, 16, 0.1), 4, 8, 48, 500, 4000, 20000, 24,
+                       "manifold + bidirectional, rough glass, lambda 4", 4);
+}
+
+TEST(ManifoldPerturbation, StationarityRoughMirror) {
+    check_stationarity(rough_mirror_point_scene(16, 16, 0.05), 4, 8, 48, 500, 4000, 20000, 22,
+                       "manifold + bidirectional, rough mirror (alpha 0.05)");
+}
+
+TEST(LongManifoldPerturbation, StationarityRoughGlassCaustic) {
+    check_stationarity(rough_glass_point_scene(16, 16, 0.1), 5, 16, 64, 5000, 20000, 100000, 23,
+                       "long: manifold + bidirectional, rough glass caustic");
 }
 
 TEST(LongManifoldPerturbation, StationarityGlassCaustic) {

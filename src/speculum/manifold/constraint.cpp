@@ -174,6 +174,26 @@ void store_offsets(ManifoldChain &chain) {
     }
 }
 
+ScatterResult offset_scatter(const ManifoldVertex &v, const Vec3 &wi, Vec3 &wo) {
+    if (v.type == VertexType::IndexMatched) {
+        wo = -wi;
+        return ScatterResult::Ok;
+    }
+    const Frame f = Frame::from_normal_and_tangent(v.n, v.dpdu);
+    Vec3 m = f.to_world(v.m);
+    if (dot(m, v.n_g) < 0) m = -m;
+    if (v.type == VertexType::Reflection) {
+        wo = reflect(wi, m);
+    } else if (!refract(wi, m, relative_eta(v, wi), wo)) {
+        return ScatterResult::TotalInternalReflection;
+    }
+    // The reflection/refraction type must be preserved [SMS post-check]
+    const bool refraction = dot(v.n_g, wi) * dot(v.n_g, wo) < 0;
+    if (refraction != (v.type == VertexType::Refraction)) return ScatterResult::TypeChanged;
+    wo = normalize(wo);
+    return ScatterResult::Ok;
+}
+
 bool constraint_blocks(const ManifoldChain &chain, size_t i, BlockRow &row) {
     const ManifoldVertex &v = chain[i];
     row = BlockRow();

@@ -159,6 +159,18 @@ bool assemble_rows(const ManifoldChain &chain, std::vector<BlockRow> &rows);
 /// displacement (du, dv) in the endpoint's frame to vertex i's local displacement.
 bool compute_tangents(const ManifoldChain &chain, std::vector<Mat2> &Tp);
 
+/// Outcome of `offset_scatter`.
+enum class ScatterResult { Ok, TotalInternalReflection, TypeChanged };
+
+/// Scatters the unit incident direction wi (pointing away from v) at the interior surface
+/// vertex v about its stored offset microfacet normal v.m, read in v's current orthonormal
+/// shading frame (n, dp/du): reflection, refraction with relative_eta(v, wi), or straight on
+/// for index-matched transmission. The type must be preserved (geometric-normal test). This
+/// is the scattering step of `ManifoldWalk::project` and of the manifold perturbation's
+/// propagation through glossy vertices treated as specular [Jakob12, Sec. 5; Mitsuba
+/// `SpecularManifold::project`, `ManifoldPerturbation::sampleMutation`].
+ScatterResult offset_scatter(const ManifoldVertex &v, const Vec3 &wi, Vec3 &wo);
+
 /// Mirror reflection of unit wi about unit m.
 inline Vec3 reflect(const Vec3 &wi, const Vec3 &m) {
     return m * (2 * dot(wi, m)) - wi;

@@ -151,24 +151,14 @@ bool ManifoldWalk::project(const ManifoldChain &chain, const std::vector<Mat2> &
         // Scatter about the stored microfacet normal in the new local frame
         const Vec3 wi = -ray.d;
         Vec3 wo;
-        if (v.type == VertexType::IndexMatched) {
-            wo = ray.d;
-        } else {
-            const Frame f = Frame::from_normal_and_tangent(v.n, v.dpdu);
-            Vec3 m = f.to_world(v.m);
-            if (dot(m, v.n_g) < 0) m = -m;
-            if (v.type == VertexType::Reflection) {
-                wo = reflect(wi, m);
-            } else if (!refract(wi, m, relative_eta(v, wi), wo)) {
-                ++m_stats.proj_tir;
-                return false;
-            }
-            // The reflection/refraction type must be preserved [SMS post-check]
-            const bool refraction = dot(v.n_g, wi) * dot(v.n_g, wo) < 0;
-            if (refraction != (v.type == VertexType::Refraction)) {
-                ++m_stats.proj_type_changed;
-                return false;
-            }
+        const ScatterResult sr = offset_scatter(v, wi, wo);
+        if (sr == ScatterResult::TotalInternalReflection) {
+            ++m_stats.proj_tir;
+            return false;
+        }
+        if (sr == ScatterResult::TypeChanged) {
+            ++m_stats.proj_type_changed;
+            return false;
         }
         wo = normalize(wo);
         v.offset_eps = si.offset_eps;

@@ -4,6 +4,7 @@
 
 #include "speculum/core/frame.h"
 #include "speculum/emitter/emitter.h"
+#include "speculum/bsdf/bsdf.h"
 #include "speculum/manifold/geometric.h"
 #include "speculum/mutation/lens.h"
 #include "speculum/sampler/sampler.h"
@@ -20,6 +21,8 @@ namespace {
 constexpr Float InvFourPi = 1 / (4 * Pi);
 /// Tries of the record choice before giving up (Mitsuba).
 constexpr int MaxRecordTries = 1000;
+/// Quantile of the lobe width in P_ns (MTS_MANIFOLD_QUANTILE_SURFACE).
+constexpr Float NonspecularQuantile = 0.9;
 /// Sensor-side perturbation probability (Mitsuba's SENSOR_PROB).
 constexpr Float SensorProb = 0.25;
 /// Reversibility: the walk back must return the vertex next to x_c within this distance
@@ -122,8 +125,10 @@ Vec3 VonMisesFisher::sample(const Vec2 &u) const {
 
 // --- The mutator ---------------------------------------------------------------------------------
 
-ManifoldPerturbation::ManifoldPerturbation(const Scene &scene, Float lambda)
-    : m_lambda(lambda), m_walk(scene, walk_options()) {}
+ManifoldPerturbation::ManifoldPerturbation(const Scene &scene, Float lambda,
+                                           Float avg_angle_change_deg)
+    : m_lambda(lambda), m_theta_diff(avg_angle_change_deg * Pi / 180),
+      m_walk(scene, walk_options()) {}
 
 bool ManifoldPerturbation::chain_ends(const Path &x, int a, int step, int &b, int &c) {
     const int n = x.n;
@@ -220,11 +225,72 @@ bool ManifoldPerturbation::sample(const Scene &scene, Sampler &rng, const Path &
         if (a < 0) {
             step = u < 0.5 ? 1 : -1;
             a = std::min(int(Float(n) * rng.next_1d()), n - 1);
-            if (!x.is_connectible(a)) continue; // never start at a specular vertex
+            // Never start at a vertex treated as specular (Mitsuba: a coin with P_ns(x_a))
+            const Float p_ns = nonspecular_prob(x, a);
+            if (!(p_ns > 0) || (p_ns < 1 && rng.next_1d() > p_ns)) continue;
         }
-        if (chain_ends(x, a, step, b, c)) break;
+        if (choose_chain(x, a, step, rng, b, c)) break;
     }
-    return sample_from(scene, rng, x, a, step, y, rec);
+    ++m_stats.proposals;
+    return sample_chain(scene, rng, x, a, b, c, step, y, rec);
+}
+
+Float ManifoldPerturbation::nonspecular_prob_surface(Float alpha, Float theta_diff) {
+    if (!(alpha > 0)) return 0;
+    if (std::isinf(alpha)) return 1;
+    // Lobe width at the 0.9 quantile, as Mitsuba computes it (without the Beckmann square
+    // root, MANIFOLD.md Sec. 1.7), against the cone widened by the mean half-vector change
+    const Float theta_dom = std::atan(-std::log(1 - NonspecularQuantile) * alpha * alpha);
+    const Float p = (1 - std::cos(theta_dom)) / (1 - std::cos(theta_dom + theta_diff));
+    return std::clamp(p, Float(0), Float(1));
+}
+
+Float ManifoldPerturbation::nonspecular_prob(const Path &x, int i) const {
+    if (!x.is_connectible(i)) return 0;
+    const PathVertex &v = x.x[i];
+    if (v.kind != VertexKind::Surface) return 1;
+    const BSDF *bsdf = v.si.bsdf();
+    if (!bsdf) return 1;
+    // Mean over the smooth lobes: diffuse lobes count as alpha = infinity
+    Float sum = 0;
+    int count = 0;
+    for (const BSDFLobe &l : bsdf->lobes()) {
+        if (!(l.flags & BSDFFlags::Smooth)) continue;
+        sum += (l.flags & BSDFFlags::Diffuse) ? Float(1)
+                                              : nonspecular_prob_surface(l.roughness, m_theta_diff);
+        ++count;
+    }
+    return count ? sum / Float(count) : 0;
+}
+
+bool ManifoldPerturbation::choose_chain(const Path &x, int a, int step, Sampler &rng, int &b,
+                                        int &c) const {
+    const int n = x.n;
+    if (a < 0 || a >= n || !x.is_connectible(a) || x.x[a].infinite) return false;
+    // The next vertex treated as non-specular, each with probability P_ns (Mitsuba
+    // getSpecularChainEnd); random numbers only for glossy vertices (0 < P_ns < 1)
+    auto chain_end = [&](int pos) {
+        for (; pos >= 0 && pos < n; pos += step) {
+            const Float p = nonspecular_prob(x, pos);
+            if (p >= 1 || (p > 0 && rng.next_1d() <= p)) return pos;
+        }
+        return -1;
+    };
+    b = chain_end(a + step);
+    // x_b moves on a surface: an interior vertex with a smooth part
+    if (b < 1 || b > n - 2 || x.x[b].kind != VertexKind::Surface) return false;
+    c = chain_end(b + step);
+    return c >= 0 && !x.x[c].infinite;
+}
+
+Float ManifoldPerturbation::treatment_prob(const Path &x, int a, int b, int c) const {
+    const int step = c > a ? 1 : -1;
+    Float p = 1;
+    for (int i = a + step; i != c + step; i += step) {
+        const Float ns = nonspecular_prob(x, i);
+        p *= (i == b || i == c) ? ns : 1 - ns;
+    }
+    return p;
 }
 
 bool ManifoldPerturbation::walk_chain(const Scene &scene, const Path &x, int b, int c, int step,
@@ -263,6 +329,7 @@ bool ManifoldPerturbation::walk_chain(const Scene &scene, const Path &x, int b, 
             ++m_stats.walk_failed;
             return false;
         }
+        v.degenerate = x.is_specular(i); // false: glossy, treated as specular (offset manifold)
         chain.push_back(v);
     }
     chain.push_back(movable(pb_old, np));
@@ -296,7 +363,7 @@ bool ManifoldPerturbation::walk_chain(const Scene &scene, const Path &x, int b, 
             ++m_stats.reconnect_failed;
             return false;
         }
-        v.delta = true;
+        v.delta = x.x[i].delta;
         v.component = x.x[i].component;
         v.sampled_flags = x.x[i].sampled_flags;
         out[i] = v;
@@ -307,10 +374,15 @@ bool ManifoldPerturbation::walk_chain(const Scene &scene, const Path &x, int b, 
 
 bool ManifoldPerturbation::sample_from(const Scene &scene, Sampler &rng, const Path &x, int a,
                                        int step, Path &y, MutationRecord &rec) {
-    const int n = x.n;
     ++m_stats.proposals;
     int b, c;
-    if (!chain_ends(x, a, step, b, c)) return false;
+    if (!choose_chain(x, a, step, rng, b, c)) return false;
+    return sample_chain(scene, rng, x, a, b, c, step, y, rec);
+}
+
+bool ManifoldPerturbation::sample_chain(const Scene &scene, Sampler &rng, const Path &x, int a,
+                                        int b, int c, int step, Path &y, MutationRecord &rec) {
+    const int n = x.n;
 
     // --- Perturb the direction at x_a (vMF around the old direction) -----------------------------
     const Float pw = std::max(InvFourPi, direction_pdf(scene, x, a, step));
@@ -322,10 +394,7 @@ bool ManifoldPerturbation::sample_from(const Scene &scene, Sampler &rng, const P
     if (int(m_scratch.size()) < n) m_scratch.resize(n);
     for (int i = 0; i < n; ++i) m_scratch[i] = x.x[i];
     const TransportMode mode = step > 0 ? TransportMode::Importance : TransportMode::Radiance;
-    bool ok = trace_specular_chain(scene, x, m_scratch.data(), a, step, b, w_new, mode);
-    for (int i = a + step; ok && i != b + step; i += step)
-        ok = m_scratch[i].si.shape == x.x[i].si.shape && m_scratch[i].si.bsdf() == x.x[i].si.bsdf();
-    if (!ok) {
+    if (!propagate(scene, x, a, b, step, w_new, mode)) {
         ++m_stats.propagate_failed;
         return false;
     }
@@ -362,6 +431,80 @@ bool ManifoldPerturbation::sample_from(const Scene &scene, Sampler &rng, const P
     return true;
 }
 
+bool ManifoldPerturbation::propagate(const Scene &scene, const Path &x, int a, int b, int step,
+                                     Vec3 d, TransportMode mode) {
+    using namespace manifold;
+    PathVertex *out = m_scratch.data();
+    for (int i = a + step;; i += step) {
+        PathVertex &v = out[i];
+        if (!trace_vertex(scene, out[i - step], d, v)) return false;
+        const BSDF *bsdf = v.si.bsdf();
+        // The same shape and BSDF (Mitsuba: "todo: this is perhaps a bit drastic")
+        if (!bsdf || v.si.shape != x.x[i].si.shape || bsdf != x.x[i].si.bsdf()) return false;
+        v.component = x.x[i].component;
+        v.sampled_flags = x.x[i].sampled_flags;
+        if (i == b) {
+            if (!bsdf->has_smooth()) return false;
+            v.delta = false;
+            return true;
+        }
+        const Vec3 wi = -d;
+        if (x.is_specular(i)) {
+            // A Dirac vertex: the same delta component as in x
+            BSDFContext ctx{mode};
+            ctx.type_mask = BSDFFlags::Delta;
+            ctx.component = v.component;
+            v.si.wi = wi;
+            auto bs = bsdf->sample(ctx, v.si, v.si.to_local(wi), 0.5, Vec2(0.5, 0.5));
+            if (!bs || bs->measure != Measure::Discrete || !(bs->pdf > 0)) return false;
+            if (v.component >= 0 && bs->sampled_component != v.component) return false;
+            v.delta = true;
+            v.sampled_flags = bs->sampled_flags;
+            d = normalize(v.si.to_world(bs->wo));
+            continue;
+        }
+        // A glossy vertex treated as specular: keep its microfacet normal (offset) in the local
+        // frame [Jakob12, Sec. 5; Mitsuba propagates with the stored half vector]
+        ManifoldChain local(3);
+        local[0] = pinned_position(x.x[i - step].p);
+        if (!surface_vertex(x.x[i].si, local[1])) return false;
+        local[2] = movable(x.x[i + step].p, Vec3(0, 0, 1));
+        if (!classify(local)) return false;
+        store_offsets(local);
+        ManifoldVertex nv;
+        if (!surface_vertex(v.si, nv)) return false;
+        nv.type = local[1].type;
+        nv.eta = local[1].eta;
+        nv.m = local[1].m;
+        Vec3 wo;
+        if (offset_scatter(nv, wi, wo) != ScatterResult::Ok) return false;
+        v.delta = false;
+        d = wo;
+    }
+}
+
+Float ManifoldPerturbation::offset_jacobian(const Path &y, int a, int b, int c) {
+    using namespace manifold;
+    const int step = c > a ? 1 : -1;
+    int glossy = 0;
+    for (int i = a + step; i != c; i += step) glossy += !y.is_specular(i);
+    if (glossy <= 1) return 1; // only x_b: no offsets
+    ManifoldChain chain;
+    chain.push_back(pinned_position(y.x[a].p));
+    for (int i = a + step; i != c; i += step) {
+        ManifoldVertex v;
+        if (y.x[i].kind != VertexKind::Surface || !surface_vertex(y.x[i].si, v)) return 0;
+        v.degenerate = y.is_specular(i);
+        chain.push_back(v);
+    }
+    Vec3 nc = y.x[c].n;
+    if (!(squared_norm(nc) > 0)) nc = normalize(y.x[c - step].p - y.x[c].p);
+    chain.push_back(movable(y.x[c].p, nc));
+    if (!classify(chain)) return 0;
+    const Float det = offset_determinant(chain, size_t(std::abs(b - a)));
+    return std::isfinite(det) ? det : 0;
+}
+
 Float ManifoldPerturbation::transition_density(const Scene &scene, const Path &source,
                                                const Path &proposal,
                                                const MutationRecord &rec) const {
@@ -374,7 +517,11 @@ Float ManifoldPerturbation::transition_density(const Scene &scene, const Path &s
     const VonMisesFisher vmf = VonMisesFisher::for_peak(pw * m_lambda * m_lambda);
     const Vec3 w_old = edge_direction(source.x[a], source.x[a + step]);
     const Vec3 w_new = edge_direction(proposal.x[a], proposal.x[a + step]);
-    const Float t = vmf.eval(dot(w_old, w_new)) * direction_to_area(proposal, a, b);
+    const int c = step > 0 ? rec.m : rec.l;
+    // The choice of which vertices of (a, c] are treated as specular (Sec. 1.7); 1 without
+    // glossy vertices
+    const Float t = vmf.eval(dot(w_old, w_new)) * direction_to_area(proposal, a, b) *
+                    treatment_prob(source, a, b, c);
     return std::isfinite(t) ? t : 0;
 }
 
@@ -383,7 +530,13 @@ Float ManifoldPerturbation::Q(const Scene &scene, const Path &source, const Path
     const Float t = transition_density(scene, source, proposal, rec);
     if (!(t > 0)) return 0;
     // Runs outside [l, m] are the same in source and proposal: their factors cancel
-    const double lum = manifold_contribution(scene, proposal, -1, rec.l, rec.m).luminance();
+    const int step = rec.added_camera;
+    const int a = step > 0 ? rec.l : rec.m, c = step > 0 ? rec.m : rec.l;
+    // f in the coordinates of the proposal, (x_b, offsets of the glossy vertices treated as
+    // specular): f_M |d x_glossy / d(o, x_b)| (Mitsuba `SpecularManifold::det`)
+    const double det = offset_jacobian(proposal, a, rec.added_light, c);
+    const double lum =
+        manifold_contribution(scene, proposal, -1, rec.l, rec.m).luminance() * det;
     if (!(lum > 0) || !std::isfinite(lum)) return 0;
     const double q = t / lum;
     return std::isfinite(q) ? Float(q) : 0;

@@ -27,11 +27,22 @@
 // Q = T / luminance(f_M) with the luminance of the whole path (Mitsuba uses the changed part
 // only; the whole path is the exact target luminance).
 //
-// Scope (this version): surface vertices only; every vertex is either Dirac (always specular)
-// or has a smooth part (always non-specular): P_ns in {0, 1}, no offset manifolds for glossy
-// vertices (MANIFOLD.md Sec. 1.7) yet. Endpoint supernodes (position perturbation on an area
-// light or a lens) are not chosen; a direction perturbation at the emitter or sensor vertex is.
-// A BSDF/shape change along the propagated chain fails the move (Mitsuba: "perhaps a bit
+// Glossy vertices (MANIFOLD.md Sec. 1.7): a vertex with glossy lobes is treated as specular
+// with probability 1 - P_ns, P_ns = (1 - cos theta_dom) / (1 - cos(theta_dom + theta_diff)),
+// theta_dom = atan(-ln(1 - 0.9) alpha^2) (Mitsuba's formula), averaged over the smooth lobes
+// (diffuse lobes: 1), Dirac vertices 0. The vertices strictly between a and b and between b and
+// c are the ones treated as specular in this proposal (the record fixes them). Propagation
+// a -> b and the walk b -> c keep the microfacet normals (offsets) of the glossy ones in their
+// local frames (offset manifolds); the proposal is then a density over (x_b, offsets), so f is
+// taken with the offset Jacobian |d x_glossy / d(o, x_b)| (manifold::offset_determinant,
+// Mitsuba `det`), and T includes the probability of the specular/non-specular choices.
+// theta_diff is a constant (Mitsuba's initial guess 1 degree, or avgAngleChangeSurface): Mitsuba
+// learns it during the first 50000 proposals, which makes the proposal adaptive (and thread
+// dependent); a fixed value keeps detailed balance exact.
+//
+// Scope: surface vertices only. Endpoint supernodes (position perturbation on an area light or a
+// lens) are not chosen; a direction perturbation at the emitter or sensor vertex is. A
+// BSDF/shape change along the propagated chain fails the move (Mitsuba: "perhaps a bit
 // drastic").
 //
 // Record. MutationRecord has no extra slots: l = min(a, c), m = max(a, c), added_light = b,
@@ -81,7 +92,8 @@ struct VonMisesFisher {
 class ManifoldPerturbation final : public Mutator {
 public:
     /// `lambda`: Mitsuba's `lambda` / `probFactor` (default 50); larger is a smaller step.
-    ManifoldPerturbation(const Scene &scene, Float lambda = 50);
+    /// `avg_angle_change_deg`: theta_diff of P_ns in degrees (Mitsuba's initial guess 1).
+    ManifoldPerturbation(const Scene &scene, Float lambda = 50, Float avg_angle_change_deg = 1);
     const char *name() const override { return "manifold"; }
     /// 1 for paths of >= 3 vertices (Mitsuba: length >= 4 edges counting its supernodes).
     Float suitability(const Path &x) const override { return x.n >= 3 ? 1 : 0; }
@@ -94,13 +106,29 @@ public:
         return rec;
     }
 
-    /// Proposal with a given (a, step): the part of `sample` after the record choice. False if
-    /// b or c does not exist or the move fails. Used by tests.
+    /// Proposal with a given (a, step): the part of `sample` after the choice of a (b and c are
+    /// drawn with P_ns). False if b or c does not exist or the move fails. Used by tests.
     bool sample_from(const Scene &scene, Sampler &rng, const Path &x, int a, int step, Path &y,
                      MutationRecord &rec);
-    /// b and c for (a, step): next non-specular vertices; false if they do not exist or b is not
-    /// an interior surface vertex.
+    /// b and c for (a, step) when Dirac vertices are specular and every other vertex is not:
+    /// next non-specular vertices; false if they do not exist or b is not an interior surface
+    /// vertex.
     static bool chain_ends(const Path &x, int a, int step, int &b, int &c);
+    /// b and c for (a, step) with glossy vertices treated as specular with probability
+    /// 1 - P_ns (random numbers from `rng` only for 0 < P_ns < 1).
+    bool choose_chain(const Path &x, int a, int step, Sampler &rng, int &b, int &c) const;
+    /// P_ns of a surface with microfacet roughness alpha (0: Dirac, infinity: diffuse) for the
+    /// mean half-vector change theta_diff (radians).
+    static Float nonspecular_prob_surface(Float alpha, Float theta_diff);
+    /// P_ns of vertex i of x: 0 for Dirac / non-connectible vertices, 1 for endpoints and
+    /// purely diffuse BSDFs, the mean over the smooth lobes otherwise.
+    Float nonspecular_prob(const Path &x, int i) const;
+    /// Probability that choose_chain treats the vertices of x strictly between a and b and
+    /// between b and c as specular and b, c as non-specular (a, b, c in path order from a).
+    Float treatment_prob(const Path &x, int a, int b, int c) const;
+    /// The offset Jacobian |d x_glossy / d(o, x_b)| of the chain a .. c of y (1 if x_b is the
+    /// only non-Dirac vertex strictly between a and c); 0 on a singular configuration.
+    static Float offset_jacobian(const Path &y, int a, int b, int c);
 
     /// Solid-angle density p_w of the old direction x_a -> x_{a+step} (BSDF, emitter, sensor).
     static Float direction_pdf(const Scene &scene, const Path &x, int a, int step);
@@ -123,10 +151,18 @@ public:
     const manifold::WalkStats &walk_stats() const { return m_walk.stats(); }
 
 private:
+    bool sample_chain(const Scene &scene, Sampler &rng, const Path &x, int a, int b, int c,
+                      int step, Path &y, MutationRecord &rec);
+    /// Traces m_scratch[a + step .. b] from m_scratch[a] in direction d through x's specular
+    /// and glossy-treated-as-specular vertices; false on a miss or a changed shape/BSDF.
+    bool propagate(const Scene &scene, const Path &x, int a, int b, int step, Vec3 d,
+                   TransportMode mode);
     bool walk_chain(const Scene &scene, const Path &x, int b, int c, int step, const Vec3 &pb_new,
                     const Vec3 &nb_new, PathVertex *out);
 
     Float m_lambda;
+    /// theta_diff of P_ns (radians).
+    Float m_theta_diff;
     manifold::ManifoldWalk m_walk;
     ManifoldPerturbationStats m_stats;
     std::vector<PathVertex> m_scratch;
