@@ -171,3 +171,164 @@ TEST(MediaPaths, VerifyAndMisSumVolumetricCaustic) {
     const PathCounts pc = check_paths(volumetric_caustic_scene, 7, 2000, 13);
     expect_counts(pc, 2000);
 }
+
+// --- Agreement ----------------------------------------------------------------------------------
+
+namespace {
+
+/// An analog estimator independent of the bidirectional core: camera rays scattered by BSDF and
+/// phase-function sampling, distances by Medium::sample_distance, index-matched boundaries
+/// passed (no vertex, not counted in the depth), emission added where a ray meets an emitter;
+/// paths of at most `max_depth` edges.
+Spectrum analog_radiance(const Scene &scene, Sampler &sampler, const Vec2 &pos, int max_depth) {
+    auto cs = scene.sensor().sample_ray(pos, sampler.next_2d());
+    if (!cs) return {};
+    Ray ray = cs->ray;
+    Spectrum beta = cs->weight, L;
+    const Medium *medium = scene.sensor().medium();
+    int edges = 1;
+    for (int guard = 0; guard < 10000; ++guard) {
+        SurfaceInteraction si;
+        const bool hit = scene.intersect(ray, si);
+        if (medium) {
+            const MediumSample ms =
+                medium->sample_distance(Ray(ray.o, ray.d), hit ? si.t : Infinity, sampler);
+            beta *= ms.weight;
+            if (beta.is_black()) break;
+            if (ms.scattered) {
+                if (edges >= max_depth) break;
+                auto ps = medium->phase().sample(-ray.d, sampler.next_2d());
+                if (!ps) break;
+                beta *= ps->weight;
+                ray = Ray(ray.o + ray.d * ms.t, ps->wo);
+                ++edges;
+                continue;
+            }
+        }
+        if (!hit) break;
+        if (const Emitter *e = si.emitter()) L += beta * e->eval(si, si.wi);
+        const BSDF *bsdf = si.bsdf();
+        if (!bsdf) break;
+        const bool transition = si.shape->interior() || si.shape->exterior();
+        if (bsdf->flags() == BSDFFlags::Null) {
+            if (transition) medium = si.target_medium(ray.d);
+            ray = si.spawn_ray(ray.d);
+            continue;
+        }
+        if (edges >= max_depth) break;
+        const Float u_lobe = sampler.next_1d();
+        auto bs = bsdf->sample(BSDFContext{}, si, si.to_local(si.wi), u_lobe, sampler.next_2d());
+        if (!bs) break;
+        beta *= bs->weight;
+        const Vec3 wo = si.to_world(bs->wo);
+        if (transition) medium = si.target_medium(wo);
+        ray = si.spawn_ray(wo);
+        ++edges;
+    }
+    return L;
+}
+
+/// Region statistics of the analog estimator (as render_stats_xml gathers them).
+RegionStats analog_stats(SceneFn fn, int max_depth, int spp, int K, int w, int h, uint64_t seed0) {
+    auto scene = load_scene_string(fn(integrator_block("bdpt", max_depth), w, h), "analog.xml");
+    constexpr int R = 4;
+    RegionStats st;
+    st.rw = w / R;
+    st.rh = h / R;
+    const size_t nr = size_t(st.rw) * st.rh;
+    std::vector<double> sum(nr), sum2(nr);
+    double isum = 0, isum2 = 0;
+    IndependentSampler sampler(1);
+    for (int k = 0; k < K; ++k) {
+        std::vector<double> region(nr);
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x)
+                for (int i = 0; i < spp; ++i) {
+                    sampler.start(seed0 + 7919 * k, Vec2i(x, y), uint32_t(i));
+                    const Float ux = sampler.next_1d(), uy = sampler.next_1d();
+                    const Spectrum L =
+                        analog_radiance(*scene, sampler, Vec2(x + ux, y + uy), max_depth);
+                    region[(y / R) * st.rw + x / R] += L.average() / (spp * R * R);
+                }
+        double im = 0;
+        for (size_t r = 0; r < nr; ++r) {
+            sum[r] += region[r];
+            sum2[r] += region[r] * region[r];
+            im += region[r];
+        }
+        im /= nr;
+        isum += im;
+        isum2 += im * im;
+    }
+    st.mean.resize(nr);
+    st.var.resize(nr);
+    for (size_t i = 0; i < nr; ++i) {
+        st.mean[i] = sum[i] / K;
+        st.var[i] = std::max(0.0, (sum2[i] - K * st.mean[i] * st.mean[i]) / (K - 1)) / K;
+    }
+    st.image_mean = isum / K;
+    st.image_var = std::max(0.0, (isum2 - K * st.image_mean * st.image_mean) / (K - 1)) / K;
+    return st;
+}
+
+struct MediaBudget {
+    int bdpt_spp, ptracer_spp, analog_spp, K;
+};
+
+/// bdpt against ptracer and / or the analog estimator. A sensor inside a medium gives light
+/// tracing infinite variance (medium vertices next to the lens splat with 1 / d^2, whose square
+/// is not integrable over the volume): ptracer is left out there, its K-seed variance would
+/// mean nothing.
+void check_media_scene(SceneFn fn, uint64_t seed, int max_depth, const MediaBudget &bud,
+                       bool with_ptracer, bool with_analog) {
+    constexpr int W = 32, H = 32;
+    uint64_t invalid = 0;
+    const RegionStats b =
+        render_stats(fn, "bdpt", max_depth, bud.bdpt_spp, bud.K, W, H, seed, &invalid);
+    fmt::print("image mean: bdpt {:.5f} +- {:.5f}\n", b.image_mean, std::sqrt(b.image_var));
+    EXPECT_GT(b.image_mean, 0);
+    RegionStats p;
+    if (with_ptracer) {
+        p = render_stats(fn, "ptracer", max_depth, bud.ptracer_spp, bud.K, W, H, seed + 1,
+                         &invalid);
+        fmt::print("image mean: ptracer {:.5f} +- {:.5f}\n", p.image_mean, std::sqrt(p.image_var));
+        expect_agree(b, p, bud.K, "bdpt vs ptracer");
+    }
+    EXPECT_EQ(invalid, 0u);
+    if (with_analog) {
+        const RegionStats a = analog_stats(fn, max_depth, bud.analog_spp, bud.K, W, H, seed + 2);
+        fmt::print("image mean: analog {:.5f} +- {:.5f}\n", a.image_mean, std::sqrt(a.image_var));
+        expect_agree(b, a, bud.K, "bdpt vs analog");
+        if (with_ptracer) expect_agree(p, a, bud.K, "ptracer vs analog");
+    }
+}
+
+constexpr MediaBudget ShortMedia{16, 16, 96, 8};
+constexpr MediaBudget LongMedia{128, 128, 1024, 16};
+
+} // namespace
+
+TEST(MediaAgreement, FogBox) {
+    check_media_scene(fog_box_scene, 100, 5, ShortMedia, true, true);
+}
+TEST(MediaAgreement, HGBox) {
+    check_media_scene(hg_box_scene, 150, 5, ShortMedia, true, true);
+}
+TEST(MediaAgreement, HGFogAroundTheSensor) {
+    check_media_scene(hg_fog_scene, 200, 5, ShortMedia, false, true);
+}
+TEST(MediaAgreement, VolumetricCaustic) {
+    check_media_scene(volumetric_caustic_scene, 300, 6, ShortMedia, true, false);
+}
+TEST(LongMediaAgreement, FogBox) {
+    check_media_scene(fog_box_scene, 1100, 8, LongMedia, true, true);
+}
+TEST(LongMediaAgreement, HGBox) {
+    check_media_scene(hg_box_scene, 1150, 8, LongMedia, true, true);
+}
+TEST(LongMediaAgreement, HGFogAroundTheSensor) {
+    check_media_scene(hg_fog_scene, 1200, 8, LongMedia, false, true);
+}
+TEST(LongMediaAgreement, VolumetricCaustic) {
+    check_media_scene(volumetric_caustic_scene, 1300, 8, LongMedia, true, false);
+}

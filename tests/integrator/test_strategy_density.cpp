@@ -213,3 +213,88 @@ TEST(StrategyDensity, CameraVertexSampledByAGlossyBSDF) {
             return cp > 0 ? pdf_w * cp / d2 : 0.0;
         });
 }
+
+// --- A medium vertex (issue 7) -------------------------------------------------------------------
+// A pinhole camera inside unbounded fog (sigma_t = 1, albedo 0.8: Mitsuba's sampling weight 0.8,
+// HG g = 0.5). Camera subpaths through the film centre: z_1 is a medium vertex on the fixed
+// central ray, z_2 a medium vertex sampled from it by the phase function and a free-flight
+// distance. Its position relative to z_1 is histogrammed over (u, v) = ((cos theta + 1) / 2,
+// 1 - exp(-t)), theta the deflection angle and t the distance; with sigma_t = 1 the density is
+// 0.8 * 4 pi * HG(cos theta), independent of v (the rest, 0.2, is the walk passing to infinity:
+// the failure cell). Every z_1 and z_2 is checked against its volume density written down here
+// (sensor or phase density / t^2 times 0.8 exp(-t)), and z_1's reverse density (sampled from
+// z_2 through the phase function at z_2 towards z_3) likewise.
+
+namespace {
+
+double hg(double g, double cos_theta) {
+    return (1 - g * g) / (4 * Pi * std::pow(1 + g * g - 2 * g * cos_theta, 1.5));
+}
+
+} // namespace
+
+TEST(StrategyDensity, MediumVertexByDistanceAndPhaseSampling) {
+    constexpr double G = 0.5, W = 0.8;
+    auto scene = load_scene_string(R"(<scene version="0.6.0">
+  <medium type="homogeneous" id="fog"><rgb name="sigmaS" value="0.8, 0.8, 0.8"/>
+    <rgb name="sigmaA" value="0.2, 0.2, 0.2"/><phase type="hg"><float name="g" value="0.5"/></phase></medium>
+  <sensor type="perspective"><float name="fov" value="40"/><ref id="fog"/>
+    <transform name="toWorld"><lookat origin="0, 0, 0" target="0, 0, 1" up="0, 1, 0"/></transform>
+    <sampler type="independent"><integer name="sampleCount" value="1"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="16"/><integer name="height" value="16"/></film>
+  </sensor>
+  <shape type="sphere"><point name="center" x="0" y="0" z="-1000"/><float name="radius" value="0.01"/>
+    <bsdf type="diffuse"/></shape>
+</scene>)",
+                                   "medium_density.xml");
+    ASSERT_TRUE(scene->has_media());
+    auto sampler = scene->sensor().sampler().clone();
+    Subpath path;
+    WalkSettings cfg;
+    cfg.max_vertices = 4;
+    cfg.rr_depth = 100;
+    uint32_t index = 0;
+    int checked = 0, mismatches = 0;
+    std::string first_mismatch;
+    auto check = [&](const char *what, double cached, double expected) {
+        if (close(cached, expected, 1e-6)) return;
+        if (!mismatches++)
+            first_mismatch = fmt::format("{}: cached {}, expected {}", what, cached, expected);
+    };
+    auto sample = [&](PCG32 &) -> std::optional<Vec2> {
+        // Condition on z_1 being a medium vertex (z_2's distribution given z_1 does not depend
+        // on it).
+        int n = 0;
+        for (int tries = 0; tries < 100; ++tries) {
+            sampler->start(9, Vec2i(8, 8), index++);
+            n = camera_subpath(*scene, *sampler, Vec2(8, 8), cfg, path);
+            if (n >= 2 && path[1].kind == VertexKind::Medium) break;
+        }
+        if (n < 2 || path[1].kind != VertexKind::Medium) return std::nullopt;
+        const PathVertex &z0 = path[0], &z1 = path[1];
+        const double t1 = norm(z1.p - z0.p);
+        const Vec3 d1 = (z1.p - z0.p) / t1;
+        check("z1 pdf_fwd", z1.pdf_fwd,
+              scene->sensor().pdf_direction(z0.p, d1) / (t1 * t1) * W * std::exp(-t1));
+        if (n < 3 || path[2].kind != VertexKind::Medium) return std::nullopt;
+        const PathVertex &z2 = path[2];
+        const double t2 = norm(z2.p - z1.p);
+        const Vec3 d2 = (z2.p - z1.p) / t2;
+        const double cos_theta = std::clamp(dot(d1, d2), -1.0, 1.0);
+        check("z2 pdf_fwd", z2.pdf_fwd, hg(G, cos_theta) / (t2 * t2) * W * std::exp(-t2));
+        if (n >= 4) {
+            const Vec3 d3 = normalize(path[3].p - z2.p);
+            // The reverse walk arrives at z_2 along -d3 and turns towards z_1 (direction -d2).
+            check("z1 pdf_rev", z1.pdf_rev,
+                  hg(G, dot(-d3, -d2)) / (t2 * t2) * W * std::exp(-t2));
+        }
+        ++checked;
+        return Vec2((cos_theta + 1) / 2, 1 - std::exp(-t2));
+    };
+    auto pdf_uv = [&](const Vec2 &uv) { return W * 4 * Pi * hg(G, 2 * uv.x - 1); };
+    const test::Chi2Result r = test::chi2_square(sample, pdf_uv, chi2_options(200000));
+    std::printf("%s\n", r.message.c_str());
+    EXPECT_TRUE(r.passed) << r.message;
+    EXPECT_GT(checked, 100000);
+    EXPECT_EQ(mismatches, 0) << first_mismatch << " of " << checked;
+}

@@ -340,17 +340,31 @@ void expect_agree(const RegionStats &a, const RegionStats &b, int K, const char 
 
 namespace speculum::test {
 
-std::string fog_box_scene(const std::string &integ, int w, int h) {
+namespace {
+
+/// The fog box with the given phase function block.
+std::string fog_box_with_phase(const std::string &integ, int w, int h, const std::string &phase) {
     // A null-bounded cube of coloured fog inside the box (the light above it, in vacuum); a
     // diffuse sphere half inside the fog (it declares no media: it keeps the current medium).
-    return header(integ, w, h, "") + box_walls() + area_light() + R"(
+    return header(integ, w, h, "") + box_walls() + area_light(0.6, 5) + R"(
   <medium type="homogeneous" id="fog"><rgb name="sigmaS" value="0.9, 0.7, 0.5"/>
-    <rgb name="sigmaA" value="0.1, 0.2, 0.3"/><phase type="isotropic"/></medium>
+    <rgb name="sigmaA" value="0.1, 0.2, 0.3"/>)" + phase + R"(</medium>
   <shape type="cube"><transform name="toWorld"><scale x="0.85" y="0.7" z="0.85"/><translate y="-0.25"/></transform>
     <ref name="interior" id="fog"/></shape>
   <shape type="sphere"><point name="center" x="0.3" y="-0.6" z="0.2"/><float name="radius" value="0.35"/>
     <bsdf type="diffuse"><rgb name="reflectance" value="0.5, 0.5, 0.7"/></bsdf></shape>
 </scene>)";
+}
+
+} // namespace
+
+std::string fog_box_scene(const std::string &integ, int w, int h) {
+    return fog_box_with_phase(integ, w, h, R"(<phase type="isotropic"/>)");
+}
+
+std::string hg_box_scene(const std::string &integ, int w, int h) {
+    return fog_box_with_phase(integ, w, h,
+                              R"(<phase type="hg"><float name="g" value="0.9"/></phase>)");
 }
 
 std::string hg_fog_scene(const std::string &integ, int w, int h) {
@@ -371,8 +385,8 @@ std::string hg_fog_scene(const std::string &integ, int w, int h) {
 )";
     head.insert(head.find("<scene version=\"0.6.0\">") + 23, medium);
     return head + walls + R"(
-  <shape type="rectangle"><transform name="toWorld"><scale x="0.35" y="0.35"/><rotate x="1" angle="90"/><translate y="0.99"/></transform>
-    <emitter type="area"><rgb name="radiance" value="12, 12, 12"/></emitter>
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.6" y="0.6"/><rotate x="1" angle="90"/><translate y="0.99"/></transform>
+    <emitter type="area"><rgb name="radiance" value="5, 5, 5"/></emitter>
     <ref name="exterior" id="fog"/><ref name="interior" id="fog"/></shape>
 </scene>)";
 }
@@ -380,7 +394,10 @@ std::string hg_fog_scene(const std::string &integ, int w, int h) {
 std::string volumetric_caustic_scene(const std::string &integ, int w, int h) {
     // A glass sphere (eta 1.5, fog outside) under a small area light focuses it into a
     // null-bounded fog cube over a diffuse floor: a volumetric caustic.
-    return header(integ, w, h, "", "perspective", "0, 0.4, -3.4", "0, -0.3, 0") + R"(
+    // The view looks down at the fog under the sphere, which stays just outside the frame: a
+    // pinhole cannot be reached by light tracing through glass it sees directly, and ptracer
+    // must be able to sample every path of the image.
+    return header(integ, w, h, "", "perspective", "0, -0.3, -2.2", "0, -1.25, 0") + R"(
   <medium type="homogeneous" id="fog"><rgb name="sigmaS" value="0.4, 0.4, 0.4"/>
     <rgb name="sigmaA" value="0.05, 0.05, 0.05"/><phase type="isotropic"/></medium>
   <shape type="rectangle"><transform name="toWorld"><scale x="3" y="3"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>

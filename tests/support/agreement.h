@@ -92,6 +92,8 @@ void expect_agree(const RegionStats &a, const RegionStats &b, int K, const char 
 /// The box with a null-bounded cube of coloured isotropic fog below the light and a diffuse
 /// sphere half inside it (camera and light in vacuum).
 std::string fog_box_scene(const std::string &integ, int w = 32, int h = 32);
+/// fog_box_scene with a forward-scattering Henyey-Greenstein phase function (g = 0.9).
+std::string hg_box_scene(const std::string &integ, int w = 32, int h = 32);
 /// The box in unbounded forward-scattering fog (HG g = 0.9): sensor medium, the light's and the
 /// walls' exterior.
 std::string hg_fog_scene(const std::string &integ, int w = 32, int h = 32);

@@ -122,7 +122,15 @@ struct MisVertex {
     Float pdf_direct = 0;
     /// x_0 is at infinity (its densities are in solid angle).
     bool infinite = false;
+    /// x_0 lies on an index-matched boundary in a scene with media (an area light whose shape
+    /// has no BSDF but declares media): camera walks pass such surfaces without a vertex, so
+    /// s = 0 is no strategy for it (see emitter_on_null_boundary).
+    bool unhittable = false;
 };
+
+/// Whether emitter `e` lies on an index-matched (Null-lobe) boundary of a scene with media,
+/// which camera walks cross without a vertex (MisVertex::unhittable).
+bool emitter_on_null_boundary(const Scene &scene, const Emitter *e);
 
 struct StrategyOptions {
     /// t = 1 strategies (splatting) are used (Mitsuba's lightImage).

@@ -88,7 +88,7 @@ bool strategy_valid(const MisVertex *x, int n, int k, const StrategyOptions &opt
         return false;
     if (opts.light_tracing_only) return t == 1 && !x[k - 1].delta;
     if (t == 1 && !opts.light_image) return false;
-    if (k == 0) return opts.hit_emitter && !x[0].degenerate;
+    if (k == 0) return opts.hit_emitter && !x[0].degenerate && !x[0].unhittable;
     return !x[k - 1].delta && !x[k].delta;
 }
 
@@ -286,6 +286,8 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
             if (media) x[s + 1].pdf_light *= camera.e[t - 2].pdf_rev;
         }
     }
+    if (media && s >= 1)
+        x[0].unhittable = emitter_on_null_boundary(scene, (s == 1 ? a : &light[0])->light());
     // --- Next-event estimation's density of x_0 (area emitters; delta lights agree anyway) --
     if (opts.sample_direct && n >= 3) {
         const PathVertex &v0 = s == 0 ? *b : (s == 1 ? *a : light[0]);
@@ -409,6 +411,7 @@ void path_densities(const Scene &scene, const PathVertex *x, int n, const Strate
     out[0].degenerate = (e0.emitter->flags() & EmitterFlags::DeltaPosition) != 0 ||
                         (e0.infinite && e0.emitter->is_delta());
     out[0].infinite = e0.infinite;
+    out[0].unhittable = emitter_on_null_boundary(scene, e0.emitter);
     if (opts.sample_direct && n >= 3 && (e0.emitter->flags() & EmitterFlags::Surface)) {
         SurfaceInteraction si0;
         si0.p = e0.p;

@@ -30,6 +30,12 @@ const Medium *vertex_medium(const Scene &scene, const PathVertex &v, const Vec3 
     return nullptr;
 }
 
+bool emitter_on_null_boundary(const Scene &scene, const Emitter *e) {
+    if (!e || !scene.has_media() || !e->shape()) return false;
+    const BSDF *bsdf = e->shape()->bsdf();
+    return bsdf && bsdf->flags() == BSDFFlags::Null;
+}
+
 namespace {
 
 constexpr int MaxCrossings = 64;
