@@ -8,6 +8,8 @@ packages=(
   libembree-dev libtbb-dev libopenexr-dev libpng-dev libstb-dev
   libpugixml-dev libtinyobjloader-dev libcli11-dev libfmt-dev zlib1g-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  # Distributed rendering (mpirun -n N speculum render; CMake option SPECULUM_MPI, tests/mpi).
+  libopenmpi-dev openmpi-bin
   # Headless browser for the `speculum compare` report test (tests/eval; large, ~100 MB).
   chromium
 )

@@ -1,11 +1,12 @@
 # The core library holds everything but the command line; the app links it.
 file(GLOB_RECURSE SPECULUM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/speculum/*.cpp)
 list(FILTER SPECULUM_SOURCES EXCLUDE REGEX ".*/speculum/app/.*")
-# core/distributed.h: the MPI implementation with SPECULUM_MPI, the one-rank one without.
+# core/distributed.h: with SPECULUM_MPI the MPI implementation, in a library of its own so that
+# no other file is compiled with MPI's flags (the rest of the build is the same either way);
+# without it the one-rank implementation.
+list(FILTER SPECULUM_SOURCES EXCLUDE REGEX ".*/speculum/core/distributed_mpi\\.cpp$")
 if(SPECULUM_MPI)
   list(FILTER SPECULUM_SOURCES EXCLUDE REGEX ".*/speculum/core/distributed_serial\\.cpp$")
-else()
-  list(FILTER SPECULUM_SOURCES EXCLUDE REGEX ".*/speculum/core/distributed_mpi\\.cpp$")
 endif()
 
 add_library(speculum_core STATIC ${SPECULUM_SOURCES})
@@ -16,7 +17,12 @@ target_link_libraries(speculum_core
   PRIVATE embree OpenEXR::OpenEXR pugixml::pugixml tinyobjloader::tinyobjloader
           ZLIB::ZLIB PNG::PNG PkgConfig::STB)
 if(SPECULUM_MPI)
-  target_link_libraries(speculum_core PRIVATE MPI::MPI_CXX)
+  add_library(speculum_mpi STATIC ${CMAKE_CURRENT_SOURCE_DIR}/speculum/core/distributed_mpi.cpp)
+  target_include_directories(speculum_mpi PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_options(speculum_mpi PRIVATE -Wall -Wextra -Wno-unused-parameter)
+  # PRIVATE: MPI's compile flags stay on this library (static: its link flags still propagate).
+  target_link_libraries(speculum_mpi PRIVATE fmt::fmt MPI::MPI_CXX Threads::Threads)
+  target_link_libraries(speculum_core PRIVATE speculum_mpi)
 endif()
 
 file(GLOB SPECULUM_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/speculum/app/*.cpp)

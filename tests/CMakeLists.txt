@@ -34,3 +34,7 @@ endforeach()
 if(TARGET test_app)
   add_dependencies(test_app speculum)
 endif()
+# The MPI tests run the app binary under mpirun (tests/mpi; skipped without SPECULUM_MPI).
+if(TARGET test_mpi)
+  add_dependencies(test_mpi speculum)
+endif()

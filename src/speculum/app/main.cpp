@@ -247,6 +247,8 @@ int cmd_render(const CommonArgs &a, std::string out, bool png, uint64_t spp, dou
     }
     RenderResult r;
     try {
+        dist::expect_partials(scene->sensor().film().crop_size().x,
+                              scene->sensor().film().crop_size().y);
         dist::barrier();
         r = scene->integrator()->render(*scene, ro);
         std::vector<dist::Partial> ignored;
@@ -255,15 +257,22 @@ int cmd_render(const CommonArgs &a, std::string out, bool png, uint64_t spp, dou
     } catch (const dist::RankFailure &e) {
         // A rank died (mpirun sends SIGTERM to the others and SIGKILL a second later): rank 0
         // writes what it has and everyone leaves at once, without MPI_Finalize.
+        // The message first: SIGKILL may follow within the second.
         if (root) {
-            dist::poll_partials(exch.latest);
-            exch.write();
             log_message(LogLevel::Error,
                         fmt::format("MPI render failed: {}. {} holds the image of the work "
                                     "exchanged so far ({})",
                                     e.what(), out,
                                     exch.written > 0 ? exch.summary() : "nothing: no exchange yet"));
+            try {
+                dist::poll_partials(exch.latest);
+            } catch (const dist::RankFailure &) {
+            }
+            exch.write();
         }
+        // The other ranks wait for mpirun's SIGKILL: a rank that exits now makes mpirun kill
+        // the job at once, before rank 0 has written its message.
+        if (!root) std::this_thread::sleep_for(std::chrono::seconds(5));
         dist::abort_job(1);
     }
     if (!root) return r.cancelled ? 130 : 0;

@@ -21,14 +21,17 @@
 //
 // Collectives are deterministic (sums at rank 0 in rank order, then broadcast): a fixed seed
 // gives the same image bit for bit for a fixed rank and thread count. All calls come from the
-// thread that called init() (MPI_THREAD_FUNNELED).
+// thread that called init(), except the partial-image progress thread of distributed_mpi.cpp
+// (MPI_THREAD_MULTIPLE).
 //
 // Fault handling (Open MPI 4.1 has no ULFM: when a rank dies, mpirun sends SIGTERM to the other
 // ranks and SIGKILL one second later; a communicator cannot survive it). Two layers:
 //   1. Periodic partial images: between passes (rounds for the Markov chains) every
 //      `reduce interval` seconds each rank posts its image so far and its weight (samples) to
-//      rank 0 with a non-blocking send (post_partial); rank 0 keeps the latest of every rank
-//      (poll_partials), combines them with its own and writes the output file atomically
+//      rank 0 with a non-blocking send (post_partial); rank 0 has a receive posted for every
+//      rank at all times, so it never waits for one, and keeps the latest of every rank
+//      (poll_partials; a partial is one or two intervals old, as a send progresses when its
+//      sender next calls MPI), combines them with its own and writes the output file atomically
 //      (temporary + rename). So the file on disk is always a valid image of all ranks' work up
 //      to the last exchange, even if rank 0 is SIGKILLed.
 //   2. The collectives poll (MPI_Test) instead of blocking. Once the render is cancelled (the
@@ -120,6 +123,9 @@ struct Partial {
 /// Non-root ranks: sends `img` (its rgb channels) and `weight` to rank 0 without blocking; if
 /// the previous one is still in flight this one is dropped (rank 0 keeps the older one).
 void post_partial(const Image &img, double weight, double seconds);
+/// Rank 0: prepares to receive partial images of `width` x `height` pixels (call before the
+/// render, on every rank; a no-op on the others).
+void expect_partials(int width, int height);
 /// Rank 0: receives the partials that have arrived, keeping the latest of every rank (index =
 /// rank; weight 0 = none yet). Returns whether something new arrived.
 bool poll_partials(std::vector<Partial> &latest);

@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <mutex>
 #include <thread>
 
 namespace speculum::dist {
@@ -97,40 +98,92 @@ struct PartialHeader {
 };
 std::vector<char> g_partial_buf, g_marker_buf;
 MPI_Request g_partial_req = MPI_REQUEST_NULL;
-std::vector<char> g_markers; // rank 0: which ranks ended their exchange
 
-bool receive_one(std::vector<Partial> &latest) {
-    int flag = 0;
-    MPI_Status st;
-    check(MPI_Iprobe(MPI_ANY_SOURCE, TagPartial, MPI_COMM_WORLD, &flag, &st), "partial probe");
-    if (!flag) return false;
-    int count = 0;
-    MPI_Get_count(&st, MPI_BYTE, &count);
-    std::vector<char> buf(size_t(std::max(count, 0)));
-    check(MPI_Recv(buf.data(), count, MPI_BYTE, st.MPI_SOURCE, TagPartial, MPI_COMM_WORLD,
-                   MPI_STATUS_IGNORE),
+/// Rank 0: one receive posted per rank, always (so rank 0 never blocks on a partial image: a
+/// message completes whenever its sender next makes MPI progress), re-posted after each.
+struct Inbox {
+    std::vector<char> buf;
+    MPI_Request req = MPI_REQUEST_NULL;
+    bool ended = false;
+};
+std::vector<Inbox> g_inbox;
+std::vector<Partial> g_latest; // rank 0: the latest partial of every rank
+
+// The progress thread (with MPI_THREAD_MULTIPLE): a partial image is several shared-memory or
+// TCP fragments, which move only while the sender and rank 0 are inside MPI calls; this thread
+// tests the partial-image requests every few milliseconds so they complete while both render.
+// It and the main thread share the partial-image state under g_mutex; the collectives (main
+// thread only) use other requests.
+std::mutex g_mutex;
+std::thread g_progress;
+std::atomic<bool> g_stop{false};
+bool g_multiple = false;
+
+void post_inbox(int r) {
+    Inbox &in = g_inbox[size_t(r)];
+    check(MPI_Irecv(in.buf.data(), int(in.buf.size()), MPI_BYTE, r, TagPartial, MPI_COMM_WORLD,
+                    &in.req),
           "partial receive");
-    if (buf.size() < sizeof(PartialHeader)) return true;
-    PartialHeader h;
-    std::memcpy(&h, buf.data(), sizeof h);
-    const int src = st.MPI_SOURCE;
+}
+
+/// Tests every posted receive once; stores what completed. Returns whether anything did.
+bool test_inbox(std::vector<Partial> &latest) {
+    bool any = false;
     if (latest.size() < size_t(g_size)) latest.resize(size_t(g_size));
-    if (g_markers.size() < size_t(g_size)) g_markers.assign(size_t(g_size), 0);
-    if (h.width < 0) {
-        g_markers[size_t(src)] = 1;
-        return true;
+    for (int r = 1; r < int(g_inbox.size()); ++r) {
+        Inbox &in = g_inbox[size_t(r)];
+        if (in.ended || in.req == MPI_REQUEST_NULL) continue;
+        int flag = 0;
+        MPI_Status st;
+        check(MPI_Test(&in.req, &flag, &st), "partial receive");
+        if (!flag) continue;
+        any = true;
+        int count = 0;
+        MPI_Get_count(&st, MPI_BYTE, &count);
+        PartialHeader h{};
+        if (size_t(count) >= sizeof h) std::memcpy(&h, in.buf.data(), sizeof h);
+        if (h.width < 0) {
+            in.ended = true;
+            continue;
+        }
+        const size_t floats = size_t(h.width) * size_t(h.height) * 3;
+        if (size_t(count) >= sizeof h + floats * sizeof(float)) {
+            Partial &p = latest[size_t(r)];
+            p.rank = r;
+            p.weight = h.weight;
+            p.seconds = h.seconds;
+            p.width = h.width;
+            p.height = h.height;
+            p.rgb.resize(floats);
+            std::memcpy(p.rgb.data(), in.buf.data() + sizeof h, floats * sizeof(float));
+        }
+        post_inbox(r);
     }
-    const size_t floats = size_t(h.width) * size_t(h.height) * 3;
-    if (buf.size() < sizeof h + floats * sizeof(float)) return true;
-    Partial &p = latest[size_t(src)];
-    p.rank = src;
-    p.weight = h.weight;
-    p.seconds = h.seconds;
-    p.width = h.width;
-    p.height = h.height;
-    p.rgb.resize(floats);
-    std::memcpy(p.rgb.data(), buf.data() + sizeof h, floats * sizeof(float));
-    return true;
+    return any;
+}
+
+void progress_loop() {
+    while (!g_stop.load()) {
+        {
+            std::lock_guard<std::mutex> lock(g_mutex);
+            try {
+                if (g_rank == 0) {
+                    if (!g_inbox.empty()) test_inbox(g_latest);
+                } else if (g_partial_req != MPI_REQUEST_NULL) {
+                    int flag = 0;
+                    MPI_Test(&g_partial_req, &flag, MPI_STATUS_IGNORE);
+                }
+            } catch (const std::exception &) {
+            }
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+}
+
+void stop_progress() {
+    if (!g_progress.joinable()) return;
+    g_stop = true;
+    g_progress.join();
 }
 
 } // namespace
@@ -143,8 +196,13 @@ void init(int &argc, char **&argv) {
     if (!std::getenv("OMPI_COMM_WORLD_SIZE") && !std::getenv("PMI_SIZE") &&
         !std::getenv("PMIX_RANK"))
         return;
+    // Open MPI's shared-memory transport reads large messages straight from the sender's
+    // memory (CMA); a sender that died mid-message then fails the receiver inside the library.
+    // Copy-in/copy-out instead: a message from a dead rank stays incomplete, which the polled
+    // waits turn into a RankFailure naming it. (A setting given to mpirun takes precedence.)
+    setenv("OMPI_MCA_btl_vader_single_copy_mechanism", "none", 0);
     int provided = 0;
-    if (MPI_Init_thread(&argc, &argv, MPI_THREAD_FUNNELED, &provided) != MPI_SUCCESS) {
+    if (MPI_Init_thread(&argc, &argv, MPI_THREAD_MULTIPLE, &provided) != MPI_SUCCESS) {
         std::fprintf(stderr, "error: MPI_Init failed\n");
         std::exit(1);
     }
@@ -152,11 +210,14 @@ void init(int &argc, char **&argv) {
     MPI_Comm_set_errhandler(MPI_COMM_WORLD, MPI_ERRORS_RETURN);
     MPI_Comm_rank(MPI_COMM_WORLD, &g_rank);
     MPI_Comm_size(MPI_COMM_WORLD, &g_size);
+    g_multiple = provided >= MPI_THREAD_MULTIPLE;
+    if (g_multiple && g_size > 1) g_progress = std::thread(progress_loop);
 }
 
 void finalize() {
     if (!g_active) return;
     g_active = false;
+    stop_progress();
     MPI_Finalize();
 }
 
@@ -236,6 +297,7 @@ std::vector<std::vector<uint8_t>> allgather(const std::vector<uint8_t> &mine) {
 
 void post_partial(const Image &img, double weight, double seconds) {
     if (g_size <= 1 || g_rank == 0) return;
+    std::lock_guard<std::mutex> lock(g_mutex);
     if (g_partial_req != MPI_REQUEST_NULL) {
         int flag = 0;
         check(MPI_Test(&g_partial_req, &flag, MPI_STATUS_IGNORE), "partial send");
@@ -255,15 +317,36 @@ void post_partial(const Image &img, double weight, double seconds) {
           "partial send");
 }
 
+void expect_partials(int width, int height) {
+    if (g_size <= 1 || g_rank != 0) return;
+    std::lock_guard<std::mutex> lock(g_mutex);
+    g_inbox.assign(size_t(g_size), Inbox{});
+    for (int r = 1; r < g_size; ++r) {
+        g_inbox[size_t(r)].buf.resize(sizeof(PartialHeader) +
+                                      size_t(width) * size_t(height) * 3 * sizeof(float));
+        post_inbox(r);
+    }
+}
+
 bool poll_partials(std::vector<Partial> &latest) {
     if (g_size <= 1 || g_rank != 0) return false;
-    bool any = false;
-    while (receive_one(latest)) any = true;
-    return any;
+    std::lock_guard<std::mutex> lock(g_mutex);
+    test_inbox(g_latest);
+    bool changed = false;
+    if (latest.size() < g_latest.size()) latest.resize(g_latest.size());
+    for (size_t r = 1; r < g_latest.size(); ++r)
+        if (g_latest[r].weight > 0 && (g_latest[r].weight != latest[r].weight ||
+                                       g_latest[r].seconds != latest[r].seconds)) {
+            latest[r] = g_latest[r];
+            changed = true;
+        }
+    return changed;
 }
 
 void end_partials(std::vector<Partial> &latest) {
     if (g_size <= 1) return;
+    // From here on single-threaded: both threads must not test the same request.
+    stop_progress();
     if (g_rank != 0) {
         const PartialHeader h{-1, 0, -1, -1};
         g_marker_buf.assign(reinterpret_cast<const char *>(&h),
@@ -272,20 +355,18 @@ void end_partials(std::vector<Partial> &latest) {
         check(MPI_Isend(g_marker_buf.data(), int(g_marker_buf.size()), MPI_BYTE, 0, TagPartial,
                         MPI_COMM_WORLD, &req),
               "partial end");
-        if (g_partial_req != MPI_REQUEST_NULL) wait(g_partial_req, 0, "partial exchange");
-        wait(req, 0, "partial exchange");
+        if (g_partial_req != MPI_REQUEST_NULL) wait(g_partial_req, 0, "partial-image exchange");
+        wait(req, 0, "partial-image exchange");
         return;
     }
     using clock = std::chrono::steady_clock;
     clock::time_point deadline{};
     bool have_deadline = false;
-    if (g_markers.size() < size_t(g_size)) g_markers.assign(size_t(g_size), 0);
     for (;;) {
-        while (receive_one(latest)) {
-        }
+        test_inbox(g_latest);
         std::vector<int> missing;
-        for (int r = 1; r < g_size; ++r)
-            if (!g_markers[size_t(r)]) missing.push_back(r);
+        for (int r = 1; r < int(g_inbox.size()); ++r)
+            if (!g_inbox[size_t(r)].ended) missing.push_back(r);
         if (missing.empty()) break;
         if (g_cancel && g_cancel->load()) {
             if (!have_deadline) {
@@ -301,9 +382,12 @@ void end_partials(std::vector<Partial> &latest) {
                                   missing);
             }
         }
-        std::this_thread::sleep_for(std::chrono::microseconds(500));
+        std::this_thread::sleep_for(std::chrono::microseconds(200));
     }
-    std::fill(g_markers.begin(), g_markers.end(), 0);
+    g_inbox.clear();
+    if (latest.size() < g_latest.size()) latest.resize(g_latest.size());
+    for (size_t r = 1; r < g_latest.size(); ++r)
+        if (g_latest[r].weight > 0) latest[r] = g_latest[r];
 }
 
 } // namespace speculum::dist

@@ -18,6 +18,7 @@ void allreduce_sum(double *, size_t) {}
 void broadcast(double *, size_t, int) {}
 std::vector<std::vector<uint8_t>> allgather(const std::vector<uint8_t> &mine) { return {mine}; }
 void post_partial(const Image &, double, double) {}
+void expect_partials(int, int) {}
 bool poll_partials(std::vector<Partial> &) { return false; }
 void end_partials(std::vector<Partial> &) {}
 
