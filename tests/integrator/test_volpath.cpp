@@ -89,6 +89,25 @@ std::string mask_null_scene(const std::string &integ, int w, int h) {
 </scene>)";
 }
 
+/// The agreement box with a null-bounded fog sphere (HG g = 0.5, some absorption) in front of a
+/// diffuse sphere, and a glass sphere whose interior is fog too: surfaces, media and
+/// index-matched and refracting boundaries together.
+std::string glass_fog_box_scene(const std::string &integ, int w, int h) {
+    return header(integ, w, h, "") + R"(
+  <medium type="homogeneous" id="fog"><rgb name="sigmaS" value="1.2, 1.5, 1.8"/>
+    <rgb name="sigmaA" value="0.2, 0.1, 0.05"/><phase type="hg"><float name="g" value="0.5"/></phase></medium>
+  <medium type="homogeneous" id="ink"><rgb name="sigmaS" value="0.5, 0.5, 0.5"/>
+    <rgb name="sigmaA" value="0.5, 0.2, 0.1"/></medium>)" +
+           box_walls() + area_light() + R"(
+  <shape type="sphere"><point name="center" x="-0.35" y="-0.6" z="0.2"/><float name="radius" value="0.4"/>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.8, 0.5"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0.1" y="0" z="-0.2"/><float name="radius" value="0.55"/>
+    <ref name="interior" id="fog"/></shape>
+  <shape type="sphere"><point name="center" x="0.5" y="-0.55" z="0.4"/><float name="radius" value="0.3"/>
+    <bsdf type="dielectric"/><ref name="interior" id="ink"/></shape>
+</scene>)";
+}
+
 void check_agreement_with_path(SceneFn fn, int max_depth, int spp, int K, uint64_t seed) {
     uint64_t invalid = 0;
     const RegionStats p = render_stats(fn, "path", max_depth, spp, K, 32, 32, seed, &invalid);
@@ -145,10 +164,25 @@ std::string furnace_scene(const std::string &integ, const std::string &medium_xm
                        integ, medium_xml, spp);
 }
 
-void check_furnace(const std::string &medium_xml, int spp, const char *what) {
+/// The furnace with a `constant` environment of radiance (1, 2, 0.5) instead of the sphere.
+std::string environment_furnace_scene(const std::string &integ, const std::string &medium_xml,
+                                      int spp) {
+    std::string xml = furnace_scene(integ, medium_xml, spp);
+    const size_t a = xml.find("  <shape type=\"sphere\"><float name=\"radius\" value=\"2\"/>");
+    const size_t b = xml.find("</scene>");
+    return xml.substr(0, a) +
+           R"(  <emitter type="constant"><rgb name="radiance" value="1, 2, 0.5"/></emitter>
+</scene>)" + xml.substr(b + 8);
+}
+
+void check_furnace(const std::string &medium_xml, int spp, const char *what,
+                   bool environment = false, uint64_t seed = 17) {
     const Spectrum L(1, 2, 0.5);
     for (const char *integ : {"volpath", "volpath_simple"}) {
-        const RenderResult r = render_xml(furnace_scene(integ, medium_xml, spp), 17);
+        const RenderResult r =
+            render_xml(environment ? environment_furnace_scene(integ, medium_xml, spp)
+                                   : furnace_scene(integ, medium_xml, spp),
+                       seed);
         EXPECT_EQ(r.invalid_samples, 0u);
         const ChannelStats s = channel_stats(r.image);
         std::printf("furnace %s %s: mean (%.5f %.5f %.5f) se (%.5f %.5f %.5f), %.2f s\n", what,
@@ -271,6 +305,50 @@ TEST(LongVolpath, AgreesWithPathWithoutMedia) {
     check_agreement_with_path(mask_null_scene, -1, 64, 32, 9301);
 }
 
+/// volpath against volpath_simple: two estimators of the same transport (with and without MIS,
+/// emission found by different strategies) on surfaces and media together. Not on scenes with
+/// an area light inside a medium (agreement.h's hg_fog_scene): there volpath_simple's emitter
+/// sampling without MIS has infinite variance (medium points arbitrarily close to the light,
+/// area density / r^2), which a t-test cannot handle; volpath's MIS with phase sampling bounds it.
+void check_volpath_vs_simple(int spp, int K, uint64_t seed, bool unbounded_too) {
+    uint64_t invalid = 0;
+    std::vector<int> depths = {6};
+    if (unbounded_too) depths.push_back(-1);
+    for (int max_depth : depths) {
+        const RegionStats v = render_stats(glass_fog_box_scene, "volpath", max_depth, spp, K, 32,
+                                           32, seed, &invalid);
+        const RegionStats s = render_stats(glass_fog_box_scene, "volpath_simple", max_depth, spp,
+                                           K, 32, 32, seed + 100, &invalid);
+        expect_agree(v, s, K, max_depth < 0 ? "volpath vs volpath_simple, fog box, unbounded"
+                                            : "volpath vs volpath_simple, fog box, maxDepth 6");
+    }
+    EXPECT_EQ(invalid, 0u);
+}
+
+TEST(Volpath, AgreesWithVolpathSimpleInFog) { check_volpath_vs_simple(16, 16, 9401, false); }
+
+TEST(LongVolpath, AgreesWithVolpathSimpleInFog) { check_volpath_vs_simple(64, 32, 9601, true); }
+
+TEST(Volpath, DepthCountsIndexMatchedCrossingsAsMitsuba) {
+    // Camera -> slab front face (null, depth 1) -> back face (null, depth 2) -> emitting wall
+    // (depth 3): Mitsuba 0.6's volpath counts null crossings, so the wall appears at maxDepth 3,
+    // not at maxDepth 2.
+    for (const char *integ : {"volpath", "volpath_simple"}) {
+        for (int max_depth : {2, 3}) {
+            std::string xml = absorbing_slab_scene(integ, "0.5, 1, 2");
+            const std::string block = fmt::format(R"(<integrator type="{}"/>)", integ);
+            xml.replace(xml.find(block), block.size(),
+                        integrator_block(integ, max_depth));
+            const RenderResult r = render_xml(xml);
+            const double v = r.image.rgb(4, 4)[0];
+            if (max_depth == 2)
+                EXPECT_EQ(v, 0) << integ;
+            else
+                EXPECT_NEAR(v, 2 * std::exp(-0.5), 1e-3) << integ;
+        }
+    }
+}
+
 TEST(Volpath, AbsorbingSlabIsBeerLambert) {
     const Spectrum Le(2, 3, 4), sigma_a(0.5, 1, 2);
     for (const char *integ : {"volpath", "volpath_simple"}) {
@@ -293,6 +371,60 @@ TEST(Volpath, FurnaceHGForward) {
 TEST(Volpath, FurnaceHGBackward) {
     check_furnace(homogeneous_fog(R"(<phase type="hg"><float name="g" value="-0.5"/></phase>)"),
                   256, "hg -0.5");
+}
+
+TEST(Volpath, FurnaceEnvironment) {
+    // A constant environment instead of the emitting sphere: escaped rays, NEE to an infinite
+    // emitter through the null boundary, and its MIS against phase sampling.
+    check_furnace(homogeneous_fog(R"(<phase type="hg"><float name="g" value="0.7"/></phase>)"),
+                  256, "environment hg 0.7", true);
+}
+
+TEST(Volpath, FurnaceSurfacesInFog) {
+    // The camera in fog (sensor medium) inside a two-sided diffuse sphere (albedo 0.5, emitting
+    // 1) with fog on both sides: no null boundary, surfaces inside a medium, L = 1 / (1 - 0.5).
+    // volpath only: the emitter surrounds the medium, so volpath_simple's emitter sampling from
+    // medium points near the wall has infinite variance (no MIS), see check_volpath_vs_simple.
+    for (const char *integ : {"volpath"}) {
+        const std::string xml = fmt::format(R"(<scene version="0.6.0">
+  <integrator type="{0}"/>
+  <medium type="homogeneous" id="fog"><rgb name="sigmaS" value="0.6, 1, 1.5"/><rgb name="sigmaA" value="0, 0, 0"/>
+    <phase type="hg"><float name="g" value="0.4"/></phase></medium>
+  <sensor type="perspective"><float name="fov" value="70"/><ref id="fog"/>
+    <transform name="toWorld"><lookat origin="0.1, -0.2, -0.3" target="0.3, 0, 1" up="0, 1, 0"/></transform>
+    <sampler type="independent"><integer name="sampleCount" value="256"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="16"/><integer name="height" value="16"/><rfilter type="box"/></film>
+  </sensor>
+  <shape type="sphere"><float name="radius" value="1"/><boolean name="flipNormals" value="true"/>
+    <bsdf type="twosided"><bsdf type="diffuse"><spectrum name="reflectance" value="0.5"/></bsdf></bsdf>
+    <ref name="interior" id="fog"/><ref name="exterior" id="fog"/>
+    <emitter type="area"><spectrum name="radiance" value="1"/></emitter></shape>
+</scene>)",
+                                            integ);
+        const RenderResult r = render_xml(xml, 23);
+        EXPECT_EQ(r.invalid_samples, 0u);
+        const ChannelStats st = channel_stats(r.image);
+        std::printf("furnace surfaces in fog %s: mean (%.5f %.5f %.5f) se (%.5f %.5f %.5f)\n",
+                    integ, st.mean[0], st.mean[1], st.mean[2], st.se[0], st.se[1], st.se[2]);
+        for (int c = 0; c < 3; ++c) {
+            EXPECT_NEAR(st.mean[c], 2, 4.5 * st.se[c]) << integ << " channel " << c;
+            EXPECT_LT(st.se[c], 0.02) << integ;
+        }
+    }
+}
+
+TEST(LongVolpath, Furnaces) {
+    check_furnace(homogeneous_fog("<phase type=\"isotropic\"/>"), 4096, "isotropic (long)", false, 31);
+    check_furnace(homogeneous_fog(R"(<phase type="hg"><float name="g" value="0.9"/></phase>)"),
+                  4096, "hg 0.9 (long)", false, 32);
+    check_furnace(homogeneous_fog(R"(<phase type="hg"><float name="g" value="-0.5"/></phase>)"),
+                  4096, "hg -0.5 (long)", false, 33);
+    check_furnace(homogeneous_fog(R"(<phase type="hg"><float name="g" value="0.7"/></phase>)"),
+                  4096, "environment (long)", true, 34);
+    check_furnace(heterogeneous_fog("woodcock", "<phase type=\"isotropic\"/>"), 4096,
+                  "heterogeneous woodcock (long)", false, 35);
+    check_furnace(heterogeneous_fog("simpson", R"(<phase type="hg"><float name="g" value="0.6"/></phase>)"),
+                  4096, "heterogeneous simpson (long)", false, 36);
 }
 
 TEST(Volpath, FurnaceHeterogeneousWoodcock) {
