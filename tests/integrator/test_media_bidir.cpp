@@ -320,6 +320,33 @@ TEST(MediaAgreement, HGFogAroundTheSensor) {
 TEST(MediaAgreement, VolumetricCaustic) {
     check_media_scene(volumetric_caustic_scene, 300, 6, ShortMedia, true, false);
 }
+// volpath (Mitsuba's volumetric path tracer, an independent implementation) counts
+// index-matched crossings as depth steps, the bidirectional core does not: unbounded depth.
+TEST(MediaAgreement, BDPTAgreesWithVolpathFogBox) {
+    const RegionStats b = render_stats(fog_box_scene, "bdpt", -1, 8, 8, 32, 32, 400);
+    const RegionStats v = render_stats(fog_box_scene, "volpath", -1, 16, 8, 32, 32, 401);
+    fmt::print("image means: bdpt {:.5f} +- {:.5f}, volpath {:.5f} +- {:.5f}\n", b.image_mean,
+               std::sqrt(b.image_var), v.image_mean, std::sqrt(v.image_var));
+    expect_agree(b, v, 8, "bdpt vs volpath");
+}
+
+// pssmlt samples its paths with the bidirectional core (BidirPathSampler): its media come with
+// it. Stationarity against bdpt as in test_pssmlt, with the direct component in the chains
+// (directSamples = -1): the separate direct pass (markov_driver's render_direct) is the surface
+// path tracer, which ignores media.
+TEST(MediaAgreement, PSSMLTAgreesWithBDPTFogBox) {
+    const std::string block = R"(<integrator type="pssmlt"><integer name="maxDepth" value="5"/>)"
+                              R"(<integer name="luminanceSamples" value="5000"/>)"
+                              R"(<integer name="directSamples" value="-1"/></integrator>)";
+    uint64_t invalid = 0;
+    const RegionStats b = render_stats(fog_box_scene, "bdpt", 5, 16, 8, 16, 16, 500);
+    const RegionStats m = render_stats_xml(fog_box_scene, block, 64, 8, 16, 16, 501, &invalid);
+    fmt::print("image means: bdpt {:.5f} +- {:.5f}, pssmlt {:.5f} +- {:.5f}\n", b.image_mean,
+               std::sqrt(b.image_var), m.image_mean, std::sqrt(m.image_var));
+    expect_agree(b, m, 8, "bdpt vs pssmlt");
+    EXPECT_EQ(invalid, 0u);
+}
+
 TEST(LongMediaAgreement, FogBox) {
     check_media_scene(fog_box_scene, 1100, 8, LongMedia, true, true);
 }
