@@ -255,3 +255,76 @@ TEST(MEPT, ManifoldWalkStatisticsReported) {
     const RenderResult e = render_once(glass_scene(erpt_block(6), 16, 16), 4, 1, 0);
     for (const auto &[n, v] : e.stats) EXPECT_EQ(n.find(".manifold."), std::string::npos) << n;
 }
+
+// --- Glossy vertices treated as specular, SDS, no specular surfaces (issue 6) -----------------
+
+namespace {
+
+/// glass_scene with a rough glass sphere (Beckmann alpha 0.1): the manifold perturbation moves
+/// its vertices on offset manifolds with probability 1 - P_ns = 0.68 each.
+std::string rough_glass_scene(const std::string &integ, int w, int h) {
+    std::string xml = glass_scene(integ, w, h);
+    const std::string smooth =
+        R"(<bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf>)";
+    const size_t at = xml.find(smooth);
+    if (at == std::string::npos) ADD_FAILURE() << "glass_scene changed";
+    else
+        xml.replace(at, smooth.size(),
+                    R"(<bsdf type="roughdielectric"><string name="distribution" value="beckmann"/>
+      <float name="alpha" value="0.1"/><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf>)");
+    return xml;
+}
+
+/// SDS: a diffuse sphere embedded in a glass sphere, seen through the glass and lit through it
+/// by an area light, over a diffuse floor (E S D S L paths; BDPT samples them only by hitting
+/// the light).
+std::string sds_scene(const std::string &integ, int w, int h) {
+    return header(integ, w, h, "", "perspective", "0, 0.6, -3.2", "0, -0.3, 0") + R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="3" y="3"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.6, 0.6, 0.6"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0" y="-0.35" z="0"/><float name="radius" value="0.6"/>
+    <bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0" y="-0.35" z="0"/><float name="radius" value="0.3"/>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.5, 0.3"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.6" y="0.6"/><rotate x="1" angle="90"/><translate x="0.3" y="1.6" z="0.1"/></transform>
+    <emitter type="area"><rgb name="radiance" value="8, 8, 8"/></emitter></shape>
+</scene>)";
+}
+
+} // namespace
+
+TEST(MEMLT, RoughGlassAgreesWithBDPT) {
+    check({rough_glass_scene, 6, 16, 16, 64, 64, 8}, memlt_block(6), "memlt rough glass");
+}
+TEST(MEPT, RoughGlassAgreesWithBDPT) {
+    check({rough_glass_scene, 6, 16, 16, 8, 64, 8}, mept_block(6), "mept rough glass");
+}
+TEST(MEMLT, SDSAgreesWithBDPT) {
+    check({sds_scene, 6, 16, 16, 64, 128, 8}, memlt_block(6), "memlt sds");
+}
+TEST(MEPT, SDSAgreesWithBDPT) {
+    check({sds_scene, 6, 16, 16, 8, 128, 8}, mept_block(6), "mept sds");
+}
+// No specular surfaces: the manifold perturbation still moves diffuse chains (a -> b with c
+// adjacent), and MLT with it agrees with MLT without it and with BDPT.
+TEST(MEMLT, NoSpecularSurfacesChangesNothing) {
+    const Case c{cornell_scene, 5, 12, 12, 48, 48, 8};
+    const RegionStats plain =
+        render_stats_xml(c.scene, mlt_block(5), c.spp, c.K, c.w, c.h, 303);
+    uint64_t invalid = 0;
+    const RegionStats with_mp =
+        render_stats_xml(c.scene,
+                         mlt_block(5, R"(<boolean name="manifoldPerturbation" value="true"/>)"),
+                         c.spp, c.K, c.w, c.h, 404, &invalid);
+    EXPECT_EQ(invalid, 0u);
+    expect_agree(plain, with_mp, c.K, "mlt vs mlt + manifold, cornell");
+}
+TEST(LongMEMLT, RoughGlassAgreesWithBDPT) {
+    check({rough_glass_scene, 6, 32, 32, 256, 256, 16}, memlt_block(6), "long memlt rough glass");
+}
+TEST(LongMEPT, RoughGlassAgreesWithBDPT) {
+    check({rough_glass_scene, 6, 32, 32, 32, 256, 16}, mept_block(6), "long mept rough glass");
+}
+TEST(LongMEPT, SDSAgreesWithBDPT) {
+    check({sds_scene, 6, 32, 32, 32, 512, 16}, mept_block(6), "long mept sds");
+}
