@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build render test test-long check-long test-asan test-tsan fuzz bench bench-equal-time clean
+.PHONY: all deps configure build render test test-long check-long test-asan test-tsan fuzz bench bench-equal-time bench-mpi clean
 
 all: build
 
@@ -80,6 +80,13 @@ bench: configure
 bench-equal-time: configure
 	cmake --build $(BUILD) -j $(JOBS) --target speculum
 	SPECULUM=$(BUILD)/src/speculum OUT=$(BUILD)/bench-equal-time bash bench/equal_time/run.sh
+
+# MPI scaling efficiency from 1 to 2 ranks, one thread each (bench/mpi/scaling.sh; needs a
+# build with SPECULUM_MPI, the default when Open MPI is installed). Prints a table; never fails
+# on a timing.
+bench-mpi: configure
+	cmake --build $(BUILD) -j $(JOBS) --target speculum
+	SPECULUM=$(BUILD)/src/speculum bash bench/mpi/scaling.sh
 
 clean:
 	rm -rf $(BUILD)

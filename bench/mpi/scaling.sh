@@ -3,8 +3,9 @@
 # (same scene, seed and sample count) with `speculum render` in one process and with
 # `mpirun -n 2`, and reports efficiency = T1 / (2 T2), where T is the render time rank 0 prints
 # (scene loading and MPI start-up excluded; the wall-clock ratio with them is printed too).
-# 1.0 = perfect scaling. Measured on this machine, so other load distorts it: the script runs each
-# configuration REPEAT times and keeps the fastest. Never fails on a timing.
+# 1.0 = perfect scaling. Measured on this machine, so other load distorts it (the script runs each
+# configuration REPEAT times and keeps the fastest, and also prints the CPU-time ratio, which
+# load does not change). Never fails on a timing.
 #
 #   SPECULUM=build/src/speculum bash bench/mpi/scaling.sh
 # Environment: SPECULUM (binary), SCENE (default scenes/default/scene.xml), SIZE (160x120),
@@ -25,29 +26,35 @@ command -v mpirun >/dev/null || { echo "bench-mpi: no mpirun (install openmpi-bi
 
 calc() { awk "BEGIN { print $1 }"; }
 
-# Runs "$@" REPEAT times; prints "<render seconds> <wall seconds>" of the fastest run.
+# Runs "$@" REPEAT times; prints "<render seconds> <wall seconds> <cpu seconds>" of the run with
+# the shortest render time (cpu: user + system of all processes, MPI start-up included).
 best() {
-    local best_r="" best_w=""
+    local best_r="" best_w="" best_c=""
     for _ in $(seq "$REPEAT"); do
-        local t0 t1 log r w
-        t0=$(date +%s.%N)
-        log=$("$@" 2>&1) || { echo "bench-mpi: failed: $*" >&2; echo "$log" >&2; exit 1; }
-        t1=$(date +%s.%N)
+        local log t r w c
+        log=$({ TIMEFORMAT='TIMES %R %U %S'; time "$@"; } 2>&1) ||
+            { echo "bench-mpi: failed: $*" >&2; echo "$log" >&2; exit 1; }
         r=$(echo "$log" | sed -n 's/.* in \([0-9.]*\) s.*wrote.*/\1/p' | tail -1)
-        w=$(calc "$t1 - $t0")
-        if [ -z "$best_r" ] || [ "$(calc "$r < $best_r")" = 1 ]; then best_r=$r; best_w=$w; fi
+        t=$(echo "$log" | grep '^TIMES' | tail -1)
+        w=$(echo "$t" | awk '{ print $2 }')
+        c=$(echo "$t" | awk '{ print $3 + $4 }')
+        if [ -z "$best_r" ] || [ "$(calc "$r < $best_r")" = 1 ]; then
+            best_r=$r; best_w=$w; best_c=$c
+        fi
     done
-    echo "$best_r $best_w"
+    echo "$best_r $best_w $best_c"
 }
 
-printf "%-8s %10s %10s %10s %12s %14s\n" integrator "T1 (s)" "T2 (s)" "speed-up" "efficiency" "wall eff."
+printf "%-8s %9s %9s %9s %11s %10s %9s\n" integrator "T1 (s)" "T2 (s)" speed-up efficiency "wall eff." "CPU 1/2"
 for integ in $INTEGRATORS; do
     args=(render "$SCENE" --integrator "$integ" --size "$SIZE" --spp "$SPP" --threads 1 --seed 1)
-    read -r r1 w1 < <(best "$SPECULUM" "${args[@]}" -o "$OUT/${integ}_1.exr")
-    read -r r2 w2 < <(best mpirun --oversubscribe --bind-to none -n 2 "$SPECULUM" "${args[@]}" \
-                              -o "$OUT/${integ}_2.exr")
-    printf "%-8s %10.3f %10.3f %10.3f %12.3f %14.3f\n" "$integ" "$r1" "$r2" \
-        "$(calc "$r1 / $r2")" "$(calc "$r1 / (2 * $r2)")" "$(calc "$w1 / (2 * $w2)")"
+    read -r r1 w1 c1 < <(best "$SPECULUM" "${args[@]}" -o "$OUT/${integ}_1.exr")
+    read -r r2 w2 c2 < <(best mpirun --oversubscribe --bind-to none -n 2 "$SPECULUM" "${args[@]}" \
+                                  -o "$OUT/${integ}_2.exr")
+    printf "%-8s %9.3f %9.3f %9.3f %11.3f %10.3f %9.3f\n" "$integ" "$r1" "$r2" "$(calc "$r1 / $r2")" \
+        "$(calc "$r1 / (2 * $r2)")" "$(calc "$w1 / (2 * $w2)")" "$(calc "$c1 / $c2")"
 done
-echo "(efficiency = T1 / (2 T2) of the render times rank 0 reports; wall eff. includes loading"
-echo " and MPI start-up; $(nproc) cores on this machine, load average $(cut -d' ' -f1 /proc/loadavg))"
+echo "(efficiency = T1 / (2 T2), T = render time rank 0 reports; wall eff. the same with loading"
+echo " and MPI start-up; CPU 1/2 = CPU seconds of the 1-rank run / of the 2-rank job: 1 = the"
+echo " ranks together do no more work than one process, independent of other load."
+echo " $(nproc) cores on this machine, load average $(cut -d' ' -f1 /proc/loadavg))"
