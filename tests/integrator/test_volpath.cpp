@@ -21,6 +21,8 @@
 #include "speculum/image/image.h"
 #include "speculum/integrator/integrator.h"
 #include "speculum/integrator/volpath/volpath.h"
+#include "speculum/medium/medium.h"
+#include "speculum/sampler/sampler.h"
 #include "speculum/scene/loader.h"
 #include "speculum/scene/scene.h"
 #include "support/agreement.h"
@@ -576,6 +578,35 @@ TEST(Volpath, VolumetricCausticSharedScene) {
     const double noise_rel = 4.5 * se / ref_mean + 0.01;
     EXPECT_GT(mean / ref_mean, 1 - caustic - beam_share - light_share - noise_rel);
     EXPECT_LT(mean / ref_mean, 1 + noise_rel);
+}
+
+TEST(Volpath, ShadowRaysKeepTheMediumAcrossSurfacesWithoutMedia) {
+    // A null-BSDF sheet that declares no media inside a fog sphere: crossing it must not change
+    // the medium (Mitsuba's isMediumTransition); a wrong switch to vacuum would halve the
+    // optical depth here. Also: a boundary whose near side disagrees with the current medium
+    // blocks (Mitsuba's medium inconsistency).
+    auto scene = load_scene_string(R"(<scene version="0.6.0">
+  <medium type="homogeneous" id="fog"><rgb name="sigmaS" value="0.3, 0.6, 0.9"/><rgb name="sigmaA" value="0.2, 0.1, 0"/></medium>
+  <shape type="sphere"><float name="radius" value="1"/><ref name="interior" id="fog"/></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.5" y="0.5"/><translate z="0.5"/></transform>
+    <bsdf type="null"/></shape>
+  <sensor type="perspective"><transform name="toWorld"><translate z="-5"/></transform>
+    <film type="hdrfilm"><integer name="width" value="4"/><integer name="height" value="4"/></film></sensor>
+  <emitter type="point"><point name="position" x="0" y="0" z="3"/></emitter>
+</scene>)",
+                                   "sheet.xml");
+    const Medium *fog = scene->shapes()[0]->interior();
+    ASSERT_NE(fog, nullptr);
+    IndependentSampler sampler(1);
+    const Spectrum sigma_t(0.5, 0.7, 0.9);
+    // From the centre to z = 2: sheet at z = 0.5, sphere boundary at z = 1.
+    const Ray ray(Vec3(0, 0, 0), Vec3(0, 0, 1), 0, 2);
+    const Spectrum tr = attenuated_transmittance(*scene, ray, fog, -1, sampler);
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(tr[c], std::exp(-sigma_t[c]), 1e-6) << c;
+    // Only one crossing allowed: the sphere boundary blocks.
+    EXPECT_EQ(attenuated_transmittance(*scene, ray, fog, 1, sampler).max_component(), 0);
+    // Starting "in vacuum" inside the sphere contradicts the boundary: blocked.
+    EXPECT_EQ(attenuated_transmittance(*scene, ray, nullptr, -1, sampler).max_component(), 0);
 }
 
 TEST(Volpath, BadParametersAreErrors) {
