@@ -174,7 +174,8 @@ std::string environment_furnace_scene(const std::string &integ, const std::strin
     const size_t b = xml.find("</scene>");
     return xml.substr(0, a) +
            R"(  <emitter type="constant"><rgb name="radiance" value="1, 2, 0.5"/></emitter>
-</scene>)" + xml.substr(b + 8);
+</scene>)" +
+           xml.substr(b + 8);
 }
 
 void check_furnace(const std::string &medium_xml, int spp, const char *what,
@@ -274,8 +275,8 @@ double single_scatter_reference() {
         const double r = std::sqrt(dy * dy + dz * dz);
         // Deflection: light travels from the light to x, then towards the camera (-z).
         const double cos_theta = dz / r;
-        const double phase = (1 - SsG * SsG) /
-                             (4 * M_PI * std::pow(1 + SsG * SsG - 2 * SsG * cos_theta, 1.5));
+        const double phase =
+            (1 - SsG * SsG) / (4 * M_PI * std::pow(1 + SsG * SsG - 2 * SsG * cos_theta, 1.5));
         const double inside = r * (1 - z) / dz; // length of x -> light inside the slab
         return SsSigmaS * std::exp(-st * z) * phase * SsI / (r * r) * std::exp(-st * inside);
     };
@@ -317,19 +318,24 @@ void check_volpath_vs_simple(int spp, int K, uint64_t seed, bool unbounded_too) 
     std::vector<int> depths = {6};
     if (unbounded_too) depths.push_back(-1);
     for (int max_depth : depths) {
-        const RegionStats v = render_stats(glass_fog_box_scene, "volpath", max_depth, spp, K, 32,
-                                           32, seed, &invalid);
-        const RegionStats s = render_stats(glass_fog_box_scene, "volpath_simple", max_depth, spp,
-                                           K, 32, 32, seed + 100, &invalid);
-        expect_agree(v, s, K, max_depth < 0 ? "volpath vs volpath_simple, fog box, unbounded"
-                                            : "volpath vs volpath_simple, fog box, maxDepth 6");
+        const RegionStats v =
+            render_stats(glass_fog_box_scene, "volpath", max_depth, spp, K, 32, 32, seed, &invalid);
+        const RegionStats s = render_stats(glass_fog_box_scene, "volpath_simple", max_depth, spp, K,
+                                           32, 32, seed + 100, &invalid);
+        expect_agree(v, s, K,
+                     max_depth < 0 ? "volpath vs volpath_simple, fog box, unbounded"
+                                   : "volpath vs volpath_simple, fog box, maxDepth 6");
     }
     EXPECT_EQ(invalid, 0u);
 }
 
-TEST(Volpath, AgreesWithVolpathSimpleInFog) { check_volpath_vs_simple(16, 16, 9401, false); }
+TEST(Volpath, AgreesWithVolpathSimpleInFog) {
+    check_volpath_vs_simple(16, 16, 9401, false);
+}
 
-TEST(LongVolpath, AgreesWithVolpathSimpleInFog) { check_volpath_vs_simple(64, 32, 9601, true); }
+TEST(LongVolpath, AgreesWithVolpathSimpleInFog) {
+    check_volpath_vs_simple(64, 32, 9601, true);
+}
 
 TEST(Volpath, DepthCountsIndexMatchedCrossingsAsMitsuba) {
     // Camera -> slab front face (null, depth 1) -> back face (null, depth 2) -> emitting wall
@@ -339,8 +345,7 @@ TEST(Volpath, DepthCountsIndexMatchedCrossingsAsMitsuba) {
         for (int max_depth : {2, 3}) {
             std::string xml = absorbing_slab_scene(integ, "0.5, 1, 2");
             const std::string block = fmt::format(R"(<integrator type="{}"/>)", integ);
-            xml.replace(xml.find(block), block.size(),
-                        integrator_block(integ, max_depth));
+            xml.replace(xml.find(block), block.size(), integrator_block(integ, max_depth));
             const RenderResult r = render_xml(xml);
             const double v = r.image.rgb(4, 4)[0];
             if (max_depth == 2)
@@ -363,7 +368,9 @@ TEST(Volpath, AbsorbingSlabIsBeerLambert) {
     }
 }
 
-TEST(Volpath, FurnaceIsotropic) { check_furnace(homogeneous_fog("<phase type=\"isotropic\"/>"), 256, "isotropic"); }
+TEST(Volpath, FurnaceIsotropic) {
+    check_furnace(homogeneous_fog("<phase type=\"isotropic\"/>"), 256, "isotropic");
+}
 
 TEST(Volpath, FurnaceHGForward) {
     check_furnace(homogeneous_fog(R"(<phase type="hg"><float name="g" value="0.9"/></phase>)"), 256,
@@ -378,8 +385,8 @@ TEST(Volpath, FurnaceHGBackward) {
 TEST(Volpath, FurnaceEnvironment) {
     // A constant environment instead of the emitting sphere: escaped rays, NEE to an infinite
     // emitter through the null boundary, and its MIS against phase sampling.
-    check_furnace(homogeneous_fog(R"(<phase type="hg"><float name="g" value="0.7"/></phase>)"),
-                  256, "environment hg 0.7", true);
+    check_furnace(homogeneous_fog(R"(<phase type="hg"><float name="g" value="0.7"/></phase>)"), 256,
+                  "environment hg 0.7", true);
 }
 
 TEST(Volpath, FurnaceSurfacesInFog) {
@@ -416,7 +423,8 @@ TEST(Volpath, FurnaceSurfacesInFog) {
 }
 
 TEST(LongVolpath, Furnaces) {
-    check_furnace(homogeneous_fog("<phase type=\"isotropic\"/>"), 4096, "isotropic (long)", false, 31);
+    check_furnace(homogeneous_fog("<phase type=\"isotropic\"/>"), 4096, "isotropic (long)", false,
+                  31);
     check_furnace(homogeneous_fog(R"(<phase type="hg"><float name="g" value="0.9"/></phase>)"),
                   4096, "hg 0.9 (long)", false, 32);
     check_furnace(homogeneous_fog(R"(<phase type="hg"><float name="g" value="-0.5"/></phase>)"),
@@ -425,13 +433,15 @@ TEST(LongVolpath, Furnaces) {
                   4096, "environment (long)", true, 34);
     check_furnace(heterogeneous_fog("woodcock", "<phase type=\"isotropic\"/>"), 4096,
                   "heterogeneous woodcock (long)", false, 35);
-    check_furnace(heterogeneous_fog("simpson", R"(<phase type="hg"><float name="g" value="0.6"/></phase>)"),
-                  4096, "heterogeneous simpson (long)", false, 36);
+    check_furnace(
+        heterogeneous_fog("simpson", R"(<phase type="hg"><float name="g" value="0.6"/></phase>)"),
+        4096, "heterogeneous simpson (long)", false, 36);
 }
 
 TEST(Volpath, FurnaceHeterogeneousWoodcock) {
-    check_furnace(heterogeneous_fog("woodcock", R"(<phase type="hg"><float name="g" value="0.6"/></phase>)"),
-                  256, "heterogeneous woodcock");
+    check_furnace(
+        heterogeneous_fog("woodcock", R"(<phase type="hg"><float name="g" value="0.6"/></phase>)"),
+        256, "heterogeneous woodcock");
 }
 
 TEST(Volpath, FurnaceHeterogeneousSimpson) {
@@ -470,7 +480,8 @@ TEST(Volpath, SingleScatteringMatchesQuadrature) {
 TEST(Volpath, VolumetricCausticSharedScene) {
     const auto scenes = shared_scenes_dir();
     const auto refs = shared_refs_dir();
-    if (!scenes || !refs || !std::filesystem::exists(*scenes / "volumetric-caustic" / "scene.xml") ||
+    if (!scenes || !refs ||
+        !std::filesystem::exists(*scenes / "volumetric-caustic" / "scene.xml") ||
         !std::filesystem::exists(*refs / "volumetric-caustic.exr"))
         GTEST_SKIP() << "../shared/scenes/volumetric-caustic not present";
     std::string xml = read_text(*scenes / "volumetric-caustic" / "scene.xml");
@@ -482,7 +493,8 @@ TEST(Volpath, VolumetricCausticSharedScene) {
     lo.film_size = Vec2i(128, 128);
     // As the reference (refs/README.md): strictNormals left at its default.
     lo.integrator_params = {{"strictNormals", "false"}};
-    auto scene = load_scene_string(xml, (*scenes / "volumetric-caustic" / "scene.xml").string(), lo);
+    auto scene =
+        load_scene_string(xml, (*scenes / "volumetric-caustic" / "scene.xml").string(), lo);
     ASSERT_NE(dynamic_cast<const VolumetricPathTracer *>(scene->integrator().get()), nullptr);
     RenderOptions opts;
     opts.spp = 32;
@@ -556,8 +568,8 @@ TEST(Volpath, VolumetricCausticSharedScene) {
                 const double t = -bq - std::sqrt(disc);
                 if (t <= 0) continue;
                 // cos(theta) dOmega / pi
-                caustic += std::exp(-t) * std::cos(theta) * std::sin(theta) *
-                           (M_PI / 2 / nt) * (2 * M_PI / np) / M_PI;
+                caustic += std::exp(-t) * std::cos(theta) * std::sin(theta) * (M_PI / 2 / nt) *
+                           (2 * M_PI / np) / M_PI;
             }
     }
 
@@ -628,8 +640,10 @@ TEST(Volpath, BadParametersAreErrors) {
               std::string::npos);
     EXPECT_NE(load_error(R"(<integer name="maxDepth" value="-2"/>)").find("maxDepth"),
               std::string::npos);
-    EXPECT_EQ(load_error(R"(<integer name="maxDepth" value="-1"/><boolean name="hideEmitters" value="true"/>)"),
-              "");
+    EXPECT_EQ(
+        load_error(
+            R"(<integer name="maxDepth" value="-1"/><boolean name="hideEmitters" value="true"/>)"),
+        "");
 }
 
 TEST(Volpath, HideEmittersHidesEmittersSeenThroughNullBoundaries) {
@@ -637,8 +651,9 @@ TEST(Volpath, HideEmittersHidesEmittersSeenThroughNullBoundaries) {
     // only index-matched crossings lie between it and the camera.
     std::string xml = absorbing_slab_scene("volpath", "0.5, 1, 2");
     const std::string integ = R"(<integrator type="volpath"/>)";
-    xml.replace(xml.find(integ), integ.size(),
-                R"(<integrator type="volpath"><boolean name="hideEmitters" value="true"/></integrator>)");
+    xml.replace(
+        xml.find(integ), integ.size(),
+        R"(<integrator type="volpath"><boolean name="hideEmitters" value="true"/></integrator>)");
     const RenderResult r = render_xml(xml);
     EXPECT_EQ(channel_stats(r.image).mean.max_component(), 0);
 }

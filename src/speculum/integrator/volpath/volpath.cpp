@@ -114,7 +114,8 @@ void warn_media_ignored(const Scene &scene, const char *integrator) {
 
 Ray shadow_ray_from_point(const Vec3 &p, const DirectSample &ds) {
     if (std::isinf(ds.dist)) return Ray(p, ds.d);
-    const Vec3 target = ds.offset_eps > 0 ? offset_point(ds.p, ds.n, ds.offset_eps, p - ds.p) : ds.p;
+    const Vec3 target =
+        ds.offset_eps > 0 ? offset_point(ds.p, ds.n, ds.offset_eps, p - ds.p) : ds.p;
     Vec3 d = target - p;
     const Float dist = norm(d);
     return Ray(p, d / dist, 0, dist * (1 - 1e-6));
@@ -191,8 +192,9 @@ Spectrum VolumetricPathTracer::Li_mis(const Scene &scene, Sampler &sampler,
             if (auto ds = scene.sample_emitter_direct(p, u_sel, u_light)) {
                 const Float ph = phase.eval(wi, ds->d);
                 if (ph != 0) {
-                    const Spectrum tr = attenuated_transmittance(
-                        scene, shadow_ray_from_point(p, *ds), medium, crossings_left(depth), sampler);
+                    const Spectrum tr =
+                        attenuated_transmittance(scene, shadow_ray_from_point(p, *ds), medium,
+                                                 crossings_left(depth), sampler);
                     if (!tr.is_black()) {
                         const Float phase_pdf = ds->delta ? 0 : phase.pdf(wi, ds->d);
                         L += throughput * ds->value * tr * ph * mis_weight(ds->pdf_w, phase_pdf);
@@ -239,12 +241,13 @@ Spectrum VolumetricPathTracer::Li_mis(const Scene &scene, Sampler &sampler,
                     const Vec3 wo = si.to_local(ds->d);
                     const Spectrum f = bsdf->eval(ctx, si, wi, wo);
                     if (!f.is_black() && (!cfg.strict_normals || dot(si.n_g, ds->d) * wo.z > 0)) {
-                        const Medium *m = is_medium_transition(si) ? si.target_medium(ds->d) : medium;
+                        const Medium *m =
+                            is_medium_transition(si) ? si.target_medium(ds->d) : medium;
                         const Ray shadow = std::isinf(ds->dist)
                                                ? si.spawn_ray(ds->d)
                                                : si.spawn_ray_to(ds->p, ds->n, ds->offset_eps);
-                        const Spectrum tr = attenuated_transmittance(scene, shadow, m,
-                                                                     crossings_left(depth), sampler);
+                        const Spectrum tr = attenuated_transmittance(
+                            scene, shadow, m, crossings_left(depth), sampler);
                         if (!tr.is_black()) {
                             const Float bsdf_pdf = ds->delta ? 0 : bsdf->pdf(ctx, si, wi, wo);
                             L += throughput * ds->value * tr * f * mis_weight(ds->pdf_w, bsdf_pdf);
