@@ -434,6 +434,13 @@ TEST(ManifoldPerturbation, StationarityGlassCaustic) {
                        "manifold + bidirectional, glass caustic");
 }
 
+// An area light over a glass sphere: light-side moves include the Gaussian position
+// perturbation of x_0 with a walk from the floor through the sphere back to the light's plane.
+TEST(ManifoldPerturbation, StationarityGlassBoxAreaLight) {
+    check_stationarity(glass_box_scene(16, 16), 5, 8, 16, 800, 4000, 12000, 31,
+                       "manifold + bidirectional, glass sphere in the box (area light)");
+}
+
 TEST(ManifoldPerturbation, StationarityDiffuseBox) {
     check_stationarity(diffuse_box_scene(16, 16), 4, 8, 8, 2000, 3000, 8000, 12,
                        "manifold + bidirectional, Cornell box");
@@ -560,6 +567,63 @@ TEST(ManifoldPerturbation, OffsetJacobianMatchesFiniteDifferences) {
         if (++tested == 10) break;
     }
     EXPECT_EQ(tested, 10);
+}
+
+// Proves: the emitter-supernode move (a = -1) proposes x_0' on the area light with the density
+// position_density (a Gaussian of sigma 1 / sqrt(2 pi lambda^2 p_A) in the light's plane),
+// chi-square over a 12x12 window of +-3 sigma; transition_density returns the same value.
+TEST(ManifoldPerturbation, HistogramEmitterPosition) {
+    auto scene = load(diffuse_box_scene(16, 16));
+    const auto pool = path_pool(*scene, 20000, 4, 3);
+    const Float lambda = 10;
+    const Path *x = nullptr;
+    for (const PooledPath &p : pool) {
+        const Path &q = p.path;
+        // light -> floor -> camera with x_0 well inside the light (half-size 0.35)
+        if (path_class(q) == "LDE" && ManifoldPerturbation::position_perturbable(q) &&
+            std::abs(q.x[0].p.x) < 0.15 && std::abs(q.x[0].p.z) < 0.15) {
+            x = &q;
+            break;
+        }
+    }
+    ASSERT_NE(x, nullptr);
+    ManifoldPerturbation mut(*scene, lambda);
+    const Vec3 p0 = x->x[0].p;
+    // The light: a rectangle in the plane y = 0.99 facing down; p_A = 1 / area
+    const Float sigma = 1 / std::sqrt(2 * Pi * lambda * lambda / (0.7 * 0.7));
+    const double R = 3 * sigma;
+    Path y;
+    auto sample = [&](PCG32 &pcg) -> std::optional<Vec2> {
+        IndependentSampler r(1);
+        r.start(pcg.next_u32(), Vec2i(0, 0), 0);
+        MutationRecord rec;
+        if (!mut.sample_from(*scene, r, *x, -1, 1, y, rec)) return std::nullopt;
+        EXPECT_EQ(rec.l, -1);
+        EXPECT_EQ(rec.added_light, 0);
+        const Vec3 p = y.x[0].p;
+        EXPECT_NEAR(p.y, p0.y, 1e-6);
+        const double t = mut.transition_density(*scene, *x, y, rec);
+        EXPECT_NEAR(t, mut.position_density(*scene, *x, y), 1e-9 * t);
+        return Vec2((p.x - p0.x) / (2 * R) + 0.5, (p.z - p0.z) / (2 * R) + 0.5);
+    };
+    auto pdf = [&](const Vec2 &u) {
+        const double dx = (2 * u.x - 1) * R, dz = (2 * u.y - 1) * R;
+        return std::exp(-(dx * dx + dz * dz) / (2 * sigma * sigma)) / (2 * Pi * sigma * sigma) *
+               4 * R * R;
+    };
+    // The analytic Gaussian and the mutator's density agree at the old position
+    {
+        Path same = *x;
+        EXPECT_NEAR(mut.position_density(*scene, *x, same), 1 / (2 * Pi * sigma * sigma),
+                    1e-6 / (sigma * sigma));
+    }
+    Chi2Options opts;
+    opts.samples = 100000;
+    opts.res_x = opts.res_y = 12;
+    const Chi2Result r = chi2_square(sample, pdf, opts);
+    EXPECT_TRUE(r.passed) << r.message;
+    std::printf("emitter position perturbation (sigma %.4f): %s\n", sigma, r.message.c_str());
+    print_stats(mut);
 }
 
 // Proves detailed balance with offset manifolds: chains of manifold + bidirectional mutations

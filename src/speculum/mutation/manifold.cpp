@@ -224,10 +224,16 @@ bool ManifoldPerturbation::sample(const Scene &scene, Sampler &rng, const Path &
         }
         if (a < 0) {
             step = u < 0.5 ? 1 : -1;
-            a = std::min(int(Float(n) * rng.next_1d()), n - 1);
-            // Never start at a vertex treated as specular (Mitsuba: a coin with P_ns(x_a))
-            const Float p_ns = nonspecular_prob(x, a);
-            if (!(p_ns > 0) || (p_ns < 1 && rng.next_1d() > p_ns)) continue;
+            // a = -1 is the emitter "supernode": a position perturbation of x_0 (Mitsuba draws
+            // a over its k + 1 vertices, both supernodes included)
+            a = std::min(int(Float(n + 1) * rng.next_1d()), n) - 1;
+            if (a < 0) {
+                if (step < 0 || !position_perturbable(x)) continue;
+            } else {
+                // Never start at a vertex treated as specular (Mitsuba: a coin with P_ns(x_a))
+                const Float p_ns = nonspecular_prob(x, a);
+                if (!(p_ns > 0) || (p_ns < 1 && rng.next_1d() > p_ns)) continue;
+            }
         }
         if (choose_chain(x, a, step, rng, b, c)) break;
     }
@@ -266,7 +272,11 @@ Float ManifoldPerturbation::nonspecular_prob(const Path &x, int i) const {
 bool ManifoldPerturbation::choose_chain(const Path &x, int a, int step, Sampler &rng, int &b,
                                         int &c) const {
     const int n = x.n;
-    if (a < 0 || a >= n || !x.is_connectible(a) || x.x[a].infinite) return false;
+    if (a == -1) {
+        if (step != 1 || !position_perturbable(x)) return false;
+    } else if (a < 0 || a >= n || !x.is_connectible(a) || x.x[a].infinite) {
+        return false;
+    }
     // The next vertex treated as non-specular, each with probability P_ns (Mitsuba
     // getSpecularChainEnd); random numbers only for glossy vertices (0 < P_ns < 1)
     auto chain_end = [&](int pos) {
@@ -277,8 +287,13 @@ bool ManifoldPerturbation::choose_chain(const Path &x, int a, int step, Sampler 
         return -1;
     };
     b = chain_end(a + step);
-    // x_b moves on a surface: an interior vertex with a smooth part
-    if (b < 1 || b > n - 2 || x.x[b].kind != VertexKind::Surface) return false;
+    if (a == -1) {
+        // x_b = x_0 moves on the emitter
+        if (b != 0) return false;
+    } else if (b < 1 || b > n - 2 || x.x[b].kind != VertexKind::Surface) {
+        // x_b moves on a surface: an interior vertex with a smooth part
+        return false;
+    }
     c = chain_end(b + step);
     return c >= 0 && !x.x[c].infinite;
 }
@@ -384,6 +399,15 @@ bool ManifoldPerturbation::sample_chain(const Scene &scene, Sampler &rng, const 
                                         int b, int c, int step, Path &y, MutationRecord &rec) {
     const int n = x.n;
 
+    if (int(m_scratch.size()) < n) m_scratch.resize(n);
+    for (int i = 0; i < n; ++i) m_scratch[i] = x.x[i];
+    if (a < 0) {
+        // --- The emitter supernode: a Gaussian position perturbation of x_b = x_0 ----------------
+        if (!perturb_position(scene, rng, x, m_scratch[0])) {
+            ++m_stats.propagate_failed;
+            return false;
+        }
+    } else {
     // --- Perturb the direction at x_a (vMF around the old direction) -----------------------------
     const Float pw = std::max(InvFourPi, direction_pdf(scene, x, a, step));
     const VonMisesFisher vmf = VonMisesFisher::for_peak(pw * m_lambda * m_lambda);
@@ -391,12 +415,11 @@ bool ManifoldPerturbation::sample_chain(const Scene &scene, Sampler &rng, const 
     const Vec3 w_new = normalize(Frame(w_old).to_world(vmf.sample(rng.next_2d())));
 
     // --- Propagate through the specular vertices a+step .. b-step to x_b ------------------------
-    if (int(m_scratch.size()) < n) m_scratch.resize(n);
-    for (int i = 0; i < n; ++i) m_scratch[i] = x.x[i];
     const TransportMode mode = step > 0 ? TransportMode::Importance : TransportMode::Radiance;
     if (!propagate(scene, x, a, b, step, w_new, mode)) {
         ++m_stats.propagate_failed;
         return false;
+    }
     }
 
     // --- Re-solve x_b .. x_c, or connect directly ------------------------------------------------
@@ -483,12 +506,71 @@ bool ManifoldPerturbation::propagate(const Scene &scene, const Path &x, int a, i
     }
 }
 
+bool ManifoldPerturbation::position_perturbable(const Path &x) {
+    const PathVertex &e = x.x[0];
+    return x.n >= 2 && e.kind == VertexKind::Emitter && e.emitter && !e.degenerate &&
+           !e.infinite && !(e.emitter->flags() & EmitterFlags::DeltaPosition) &&
+           squared_norm(e.n) > 0;
+}
+
+Float ManifoldPerturbation::position_sigma(const Path &x) const {
+    const PathVertex &e = x.x[0];
+    const Float pdf_a = e.emitter->pdf_ray_position(e.position_sample());
+    if (!(pdf_a > 0) || !std::isfinite(pdf_a)) return 0;
+    return 1 / std::sqrt(2 * Pi * pdf_a * m_lambda * m_lambda);
+}
+
+bool ManifoldPerturbation::perturb_position(const Scene &scene, Sampler &rng, const Path &x,
+                                            PathVertex &out) const {
+    const PathVertex &e = x.x[0];
+    const Float sigma = position_sigma(x);
+    if (!(sigma > 0)) return false;
+    // 2D standard normal (Box-Muller) in the tangent plane of x_0, then back onto the emitter
+    // along -n (Mitsuba PathVertex::perturbPosition)
+    const Vec2 u = rng.next_2d();
+    const Float r = std::sqrt(-2 * std::log(std::max(Float(1e-300), 1 - u.x)));
+    const Float phi = 2 * Pi * u.y;
+    const Frame f(e.n);
+    const Vec3 q = e.p + f.s * (sigma * r * std::cos(phi)) + f.t * (sigma * r * std::sin(phi));
+    const Float lift = std::max(Float(1e-6), 100 * e.eps());
+    Ray ray(q + e.n * lift, -e.n);
+    SurfaceInteraction si;
+    if (!scene.intersect(ray, si) || si.emitter() != e.emitter) return false;
+    out = PathVertex{};
+    out.kind = VertexKind::Emitter;
+    out.emitter = e.emitter;
+    out.si = si;
+    out.p = si.p;
+    out.n = dot(si.n_g, e.n) < 0 ? -si.n_g : si.n_g;
+    out.uv = si.uv;
+    out.offset_eps = si.offset_eps;
+    return true;
+}
+
+Float ManifoldPerturbation::position_density(const Scene &, const Path &source,
+                                             const Path &proposal) const {
+    if (!position_perturbable(source) || !position_perturbable(proposal)) return 0;
+    const PathVertex &e = source.x[0], &e2 = proposal.x[0];
+    const Float sigma = position_sigma(source);
+    if (!(sigma > 0)) return 0;
+    const Frame f(e.n);
+    const Vec3 d = e2.p - e.p;
+    const Float dx = dot(d, f.s), dy = dot(d, f.t);
+    // Gaussian density in the tangent plane; the projection along -n maps plane area to
+    // emitter area with |n . n'|
+    const Float g = std::exp(-(dx * dx + dy * dy) / (2 * sigma * sigma)) / (2 * Pi * sigma * sigma);
+    return g * std::abs(dot(e.n, e2.n));
+}
+
 Float ManifoldPerturbation::offset_jacobian(const Path &y, int a, int b, int c) {
     using namespace manifold;
     const int step = c > a ? 1 : -1;
     int glossy = 0;
     for (int i = a + step; i != c; i += step) glossy += !y.is_specular(i);
     if (glossy <= 1) return 1; // only x_b: no offsets
+    // Emitter supernode with glossy vertices treated as specular between x_b = x_0 and x_c:
+    // not supported (0 in both directions: such proposals are never accepted)
+    if (a < 0) return 0;
     ManifoldChain chain;
     chain.push_back(pinned_position(y.x[a].p));
     for (int i = a + step; i != c; i += step) {
@@ -511,6 +593,11 @@ Float ManifoldPerturbation::transition_density(const Scene &scene, const Path &s
     const int step = rec.added_camera, b = rec.added_light;
     const int a = step > 0 ? rec.l : rec.m;
     const int n = source.n;
+    if (a == -1 && step == 1 && b == 0 && proposal.n == n) {
+        const Float t = position_density(scene, source, proposal) *
+                        treatment_prob(source, a, b, rec.m);
+        return std::isfinite(t) ? t : 0;
+    }
     if (proposal.n != n || (step != 1 && step != -1) || a < 0 || a >= n || b < 1 || b > n - 2)
         return 0;
     const Float pw = std::max(InvFourPi, direction_pdf(scene, source, a, step));

@@ -40,8 +40,16 @@
 // learns it during the first 50000 proposals, which makes the proposal adaptive (and thread
 // dependent); a fixed value keeps detailed balance exact.
 //
-// Scope: surface vertices only. Endpoint supernodes (position perturbation on an area light or a
-// lens) are not chosen; a direction perturbation at the emitter or sensor vertex is. A
+// Endpoints: a = -1 stands for the emitter "supernode" (Mitsuba's vertex 0): x_b = x_0 on an
+// area emitter moves by a 2D Gaussian in its tangent plane with sigma = 1 / sqrt(2 pi lambda^2
+// p_A) (p_A its position density), projected back onto the emitter along -n (Mitsuba
+// perturbPosition), then the chain x_0 .. x_c is re-solved or reconnected; the record has
+// l = -1. Not implemented: the sensor supernode (a lens position perturbation on
+// finite-aperture sensors) and emitter-supernode moves with glossy vertices treated as
+// specular between x_0 and x_c (given density 0). A direction perturbation at the emitter or
+// sensor vertex is chosen as before.
+//
+// Scope: surface vertices only. A
 // BSDF/shape change along the propagated chain fails the move (Mitsuba: "perhaps a bit
 // drastic").
 //
@@ -126,6 +134,13 @@ public:
     /// Probability that choose_chain treats the vertices of x strictly between a and b and
     /// between b and c as specular and b, c as non-specular (a, b, c in path order from a).
     Float treatment_prob(const Path &x, int a, int b, int c) const;
+    /// Whether x_0 of x can be moved by the position perturbation (an area emitter; Mitsuba:
+    /// the emitter supernode is usable only where the endpoint is not degenerate).
+    static bool position_perturbable(const Path &x);
+    /// Area density (on the emitter) of the position perturbation proposing proposal.x[0]
+    /// from source.x[0]: a 2D Gaussian in source's tangent plane with sigma =
+    /// 1 / sqrt(2 pi lambda^2 p_A), p_A the emitter's position density, projected along -n.
+    Float position_density(const Scene &scene, const Path &source, const Path &proposal) const;
     /// The offset Jacobian |d x_glossy / d(o, x_b)| of the chain a .. c of y (1 if x_b is the
     /// only non-Dirac vertex strictly between a and c); 0 on a singular configuration.
     static Float offset_jacobian(const Path &y, int a, int b, int c);
@@ -157,6 +172,8 @@ private:
     /// and glossy-treated-as-specular vertices; false on a miss or a changed shape/BSDF.
     bool propagate(const Scene &scene, const Path &x, int a, int b, int step, Vec3 d,
                    TransportMode mode);
+    Float position_sigma(const Path &x) const;
+    bool perturb_position(const Scene &scene, Sampler &rng, const Path &x, PathVertex &out) const;
     bool walk_chain(const Scene &scene, const Path &x, int b, int c, int step, const Vec3 &pb_new,
                     const Vec3 &nb_new, PathVertex *out);
 
