@@ -347,6 +347,35 @@ TEST(MediaAgreement, PSSMLTAgreesWithBDPTFogBox) {
     EXPECT_EQ(invalid, 0u);
 }
 
+// Path-space MLT and ERPT: paths with medium vertices or edges through media are changed by the
+// bidirectional mutation only (the perturbations refuse them, Path::touches_media); the direct
+// component stays in the chains (directSamples = -1, see above).
+void check_mcmc_fog_box(const std::string &type, const std::string &extra, int spp, uint64_t seed) {
+    const std::string block =
+        fmt::format(R"(<integrator type="{}"><integer name="maxDepth" value="5"/>)"
+                    R"(<integer name="luminanceSamples" value="20000"/>)"
+                    R"(<integer name="directSamples" value="-1"/>{}</integrator>)",
+                    type, extra);
+    uint64_t invalid = 0;
+    const RegionStats b = render_stats(fog_box_scene, "bdpt", 5, 16, 8, 16, 16, seed);
+    const RegionStats m =
+        render_stats_xml(fog_box_scene, block, spp, 8, 16, 16, seed + 1, &invalid);
+    fmt::print("image means: bdpt {:.5f} +- {:.5f}, {} {:.5f} +- {:.5f}\n", b.image_mean,
+               std::sqrt(b.image_var), type, m.image_mean, std::sqrt(m.image_var));
+    expect_agree(b, m, 8, ("bdpt vs " + type).c_str());
+    EXPECT_EQ(invalid, 0u);
+}
+
+TEST(MediaAgreement, MLTAgreesWithBDPTFogBox) {
+    check_mcmc_fog_box("mlt", "", 64, 600);
+}
+TEST(MediaAgreement, ERPTAgreesWithBDPTFogBox) {
+    check_mcmc_fog_box("erpt",
+                       R"(<integer name="chainLength" value="20"/>)"
+                       R"(<boolean name="bidirectionalMutation" value="true"/>)",
+                       8, 700);
+}
+
 TEST(LongMediaAgreement, FogBox) {
     check_media_scene(fog_box_scene, 1100, 8, LongMedia, true, true);
 }

@@ -30,33 +30,19 @@ Float deletion_weight(int kd) {
     return std::ldexp(1.0, -kd);
 }
 
-/// Extends `sp` (sp.n >= 2, in sampling order) by `count` vertices sampled from the BSDFs in
-/// transport `mode`. The last new vertex may be the environment if `env_last`.
+/// Extends `sp` (sp.n >= 2, in sampling order) by `count` vertices: the walk of the
+/// bidirectional core from the last vertex (BSDF or phase-function sampling, distances in media,
+/// index-matched boundaries passed), without Russian roulette. The last new vertex may be the
+/// environment if `env_last`.
 bool extend(const Scene &scene, Sampler &rng, TransportMode mode, Subpath &sp, int count,
             bool env_last) {
-    if (int(sp.v.size()) < sp.n + count) {
-        sp.v.resize(sp.n + count);
-        sp.e.resize(sp.n + count);
-    }
-    for (int c = 0; c < count; ++c) {
-        PathVertex &v = sp.v[sp.n - 1];
-        const PathVertex &prev = sp.v[sp.n - 2];
-        const BSDF *bsdf = v.kind == VertexKind::Surface ? v.si.bsdf() : nullptr;
-        if (!bsdf) return false;
-        const Vec3 wi_world = edge_direction(v, prev);
-        v.si.wi = wi_world;
-        const Float u_lobe = rng.next_1d();
-        const Vec2 u = rng.next_2d();
-        auto bs = bsdf->sample(BSDFContext{mode}, v.si, v.si.to_local(wi_world), u_lobe, u);
-        if (!bs || !(bs->pdf > 0)) return false;
-        v.delta = bs->measure == Measure::Discrete;
-        v.component = bs->sampled_component;
-        v.sampled_flags = bs->sampled_flags;
-        if (!trace_vertex(scene, v, normalize(v.si.to_world(bs->wo)), sp.v[sp.n],
-                          env_last && c + 1 == count))
-            return false;
-        ++sp.n;
-    }
+    WalkSettings cfg;
+    cfg.max_vertices = sp.n + count;
+    cfg.rr_depth = 1 << 30;
+    const int want = sp.n + count;
+    if (continue_subpath(scene, rng, mode, cfg, sp) != want) return false;
+    for (int i = want - count; i < want; ++i)
+        if (sp.v[i].infinite && !(env_last && i + 1 == want)) return false;
     return true;
 }
 

@@ -23,6 +23,8 @@ LogRadius CausticPerturbation::angle_range(const Path &x, int b) const {
 int CausticPerturbation::chain_start(const Path &x) const {
     const int n = x.n;
     if (n < 4) return -1;
+    // Media: left to the bidirectional mutation, as in LensPerturbation::suitability.
+    if (x.touches_media()) return -1;
     if (!x.is_connectible(n - 2) || !x.x[n - 3].delta) return -1;
     int b = n - 3;
     while (b >= 0 && x.x[b].delta) --b;

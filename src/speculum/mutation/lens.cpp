@@ -84,6 +84,10 @@ bool trace_camera_chain(const Scene &scene, const Path &x, const Vec2 &film, int
 }
 
 Float LensPerturbation::suitability(const Path &x) const {
+    // Media: the perturbation retraces edges without distance sampling, while the path's
+    // densities hold the media's edge densities; such paths are left to the bidirectional
+    // mutation (a conservative choice that keeps detailed balance).
+    if (x.touches_media()) return 0;
     if (x.n < 3) return 0;
     const int c = first_diffuse_from_camera(x);
     return c >= 1 && x.is_connectible(c) && x.is_connectible(c - 1) ? 1 : 0;

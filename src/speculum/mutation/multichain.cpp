@@ -40,6 +40,10 @@ bool MultiChainPerturbation::structure(const Path &x, std::vector<int> &chain, i
 }
 
 Float MultiChainPerturbation::suitability(const Path &x) const {
+    // Media: the perturbation retraces edges without distance sampling, while the path's
+    // densities hold the media's edge densities; such paths are left to the bidirectional
+    // mutation (a conservative choice that keeps detailed balance).
+    if (x.touches_media()) return 0;
     int e;
     return structure(x, m_chain, e) ? 1 : 0;
 }

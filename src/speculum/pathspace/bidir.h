@@ -82,6 +82,10 @@ struct EdgeTransport {
     /// Edge densities (PathEdge::pdf_fwd / pdf_rev) of a walk from `a` stopping at `b`, and of
     /// a walk from `b` stopping at `a`.
     Float pdf_fwd = 0, pdf_rev = 0;
+    /// The medium the segment ends in at `b` (after its boundary crossings).
+    const Medium *end_medium = nullptr;
+    /// Some piece of the segment runs through a medium.
+    bool through_medium = false;
 };
 
 /// Evaluates the segment a-b: in a scene with media by tracing through index-matched
@@ -107,6 +111,14 @@ int camera_subpath(const Scene &scene, Sampler &sampler, const Vec2 &film_pos,
 /// A light subpath: an emitter chosen by the scene's table, a ray from it, importance transport.
 /// Infinite emitters (environment, directional) start with a vertex at infinity.
 int light_subpath(const Scene &scene, Sampler &sampler, const WalkSettings &cfg, Subpath &path);
+
+/// Continues a subpath (path.n >= 2, its last vertex a Surface or Medium vertex reached from
+/// path[n - 2]) by sampling the last vertex's BSDF or phase function and walking on (media,
+/// index-matched boundaries, Russian roulette from cfg.rr_depth) up to cfg.max_vertices; the
+/// last vertex's delta / component / sampled_flags are set by the new sample. Returns the
+/// vertex count. The bidirectional mutation's extension of kept path ends.
+int continue_subpath(const Scene &scene, Sampler &sampler, TransportMode mode,
+                     const WalkSettings &cfg, Subpath &path);
 
 // --- Connections and MIS --------------------------------------------------------------------
 
@@ -189,10 +201,10 @@ Spectrum path_contribution(const Scene &scene, const PathVertex *x, int n);
 /// Recomputes the densities of every vertex of a full path from its geometry (from the light
 /// side and from the camera side), as connect() assembles them from cached and updated values.
 /// In a scene with media every density includes its edge's density (PathEdge::pdf_fwd/pdf_rev,
-/// recomputed by edge_transport); `edge_transmittance` (optional, n - 1 entries) receives each
-/// edge's transmittance x_i - x_{i+1} (0 when blocked; 1 without media, visibility untested).
+/// recomputed by edge_transport); `edges` (optional, n - 1 entries) receives each edge
+/// x_i - x_{i+1} (without media: open, transmittance and densities 1, visibility untested).
 void path_densities(const Scene &scene, const PathVertex *x, int n, const StrategyOptions &opts,
-                    MisVertex *out, Spectrum *edge_transmittance = nullptr);
+                    MisVertex *out, EdgeTransport *edges = nullptr);
 /// Density of strategy s (s light vertices) sampling path x: the product of the light-side
 /// densities of x_0..x_{s-1} and the camera-side densities of x_s..x_{n-1}.
 double strategy_density(const MisVertex *x, int n, int s, const StrategyOptions &opts);

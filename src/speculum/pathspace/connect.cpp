@@ -374,7 +374,7 @@ Spectrum path_contribution(const Scene &scene, const PathVertex *x, int n) {
 }
 
 void path_densities(const Scene &scene, const PathVertex *x, int n, const StrategyOptions &opts,
-                    MisVertex *out, Spectrum *edge_transmittance) {
+                    MisVertex *out, EdgeTransport *edges) {
     const PathVertex e0 = light_endpoint(x[0]);
     for (int i = 0; i < n; ++i) {
         MisVertex &m = out[i];
@@ -403,10 +403,14 @@ void path_densities(const Scene &scene, const PathVertex *x, int n, const Strate
             const EdgeTransport et = edge_transport(scene, x[i], x[i + 1]);
             out[i + 1].pdf_light *= et.pdf_fwd;
             out[i].pdf_camera *= et.pdf_rev;
-            if (edge_transmittance) edge_transmittance[i] = et.transmittance;
+            if (edges) edges[i] = et;
         }
-    } else if (edge_transmittance) {
-        for (int i = 0; i + 1 < n; ++i) edge_transmittance[i] = Spectrum(1);
+    } else if (edges) {
+        EdgeTransport vacuum;
+        vacuum.open = true;
+        vacuum.transmittance = Spectrum(1);
+        vacuum.pdf_fwd = vacuum.pdf_rev = 1;
+        for (int i = 0; i + 1 < n; ++i) edges[i] = vacuum;
     }
     out[0].degenerate = (e0.emitter->flags() & EmitterFlags::DeltaPosition) != 0 ||
                         (e0.infinite && e0.emitter->is_delta());

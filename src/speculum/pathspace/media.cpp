@@ -75,6 +75,7 @@ EdgeTransport walk_segment(const Scene &scene, const PathVertex &a, const PathVe
             hit = false;
         const Float tmax = hit ? si.t : ray.tmax;
         if (medium) {
+            et.through_medium = true;
             const MediumDensity md = medium->eval_density(Ray(ray.o, ray.d), tmax);
             tr *= md.transmittance;
             fwd *= !hit && b_medium ? md.pdf_success : md.pdf_failure;
@@ -97,6 +98,7 @@ EdgeTransport walk_segment(const Scene &scene, const PathVertex &a, const PathVe
         ray = Ray(o, ray.d, 0, remaining);
     }
     et.open = true;
+    et.end_medium = medium;
     et.transmittance = tr;
     et.pdf_fwd = fwd;
     et.pdf_rev = rev;

@@ -48,6 +48,10 @@ Spectrum path_vertex_factor(const Scene &scene, const PathVertex &v, const PathV
 }
 
 bool path_visible(const Scene &scene, const PathVertex &a, const PathVertex &b) {
+    if (scene.has_media()) {
+        const EdgeTransport et = edge_transport(scene, a, b);
+        return et.open && !et.transmittance.is_black();
+    }
     return vertices_visible(scene, a, b);
 }
 
@@ -125,9 +129,29 @@ bool Path::update(const Scene &scene) {
     if (x0.kind != VertexKind::Emitter || !x0.emitter) return false;
     if (x[n - 1].kind != VertexKind::Sensor) return false;
     for (int i = 1; i + 1 < n; ++i)
-        if (x[i].kind != VertexKind::Surface) return false;
+        if (x[i].kind != VertexKind::Surface && x[i].kind != VertexKind::Medium) return false;
+    if (scene.has_media()) {
+        // --- Media from the sensor towards the light --------------------------------------
+        for (int i = n - 1; i >= 2; --i) {
+            const EdgeTransport et = edge_transport(scene, x[i], x[i - 1], TransportMode::Radiance);
+            if (!et.open) return false;
+            PathVertex &u = x[i - 1];
+            if (u.kind == VertexKind::Surface)
+                u.medium = et.end_medium;
+            else if (u.medium != et.end_medium)
+                return false;
+        }
+    } else {
+        for (int i = 1; i + 1 < n; ++i)
+            if (x[i].kind != VertexKind::Surface) return false;
+    }
     if (int(m_mis.size()) < n) m_mis.resize(n);
-    path_densities(scene, x.data(), n, strategy_options(), m_mis.data());
+    if (int(m_edges.size()) < n) m_edges.resize(n);
+    path_densities(scene, x.data(), n, strategy_options(), m_mis.data(), m_edges.data());
+    m_touches_media = false;
+    for (int i = 0; i < n; ++i)
+        m_touches_media |=
+            x[i].kind == VertexKind::Medium || (i + 1 < n && m_edges[i].through_medium);
 
     // --- Film position of the sensor edge --------------------------------------------------
     const PathVertex &cam = x[n - 1];
@@ -177,18 +201,23 @@ Spectrum Path::strategy_contribution(const Scene &scene, int k) const {
               m[i - 1].pdf_camera;
     }
 
+    // --- Every edge's transmittance (media; the densities hold the edge densities) -----------
+    Spectrum transmittance(1);
+    if (scene.has_media())
+        for (int i = 0; i + 1 < n; ++i) transmittance *= m_edges[i].transmittance;
+
     // --- Connection (or the emission a camera path found) -------------------------------------
     if (k == 0) {
         const PathVertex &e = v[0];
         const Vec3 d = e.infinite ? e.n : edge_direction(e, v[1]);
-        return bc * e.emitter->eval_ray(e.position_sample(), d);
+        return bc * e.emitter->eval_ray(e.position_sample(), d) * transmittance;
     }
     const PathVertex &a = v[k - 1], &b = v[k];
     const Spectrum fa =
         path_vertex_factor(scene, a, k >= 2 ? &v[k - 2] : nullptr, b, TransportMode::Importance);
     const Spectrum fb =
         path_vertex_factor(scene, b, k + 1 < n ? &v[k + 1] : nullptr, a, TransportMode::Radiance);
-    return bl * fa * fb * bc / edge_dist2(a, b);
+    return bl * fa * fb * bc * transmittance / edge_dist2(a, b);
 }
 
 } // namespace speculum

@@ -37,6 +37,10 @@ public:
 
     /// Copies the vertices (as connect(..., full_path) or BidirPathSampler::rebuild produce
     /// them) and recomputes all caches. An emitting surface at x_0 becomes an Emitter endpoint.
+    /// Interior vertices are Surface or Medium vertices. In a scene with media the media are
+    /// propagated from the sensor (PathVertex::medium of surface vertices: the medium they are
+    /// reached in from the camera side); a Medium vertex must lie in the medium the path reaches
+    /// it in, and every edge's transmittance enters the contribution.
     /// Returns false if the path is not a valid path (no valid strategy, zero or non-finite
     /// contribution, or off the film). Does not test visibility.
     bool assign(const Scene &scene, const PathVertex *v, int count);
@@ -53,6 +57,12 @@ public:
     bool is_specular(int i) const { return x[i].delta; }
     /// Whether vertex i can end a deterministic connection (a smooth BSDF part, or an endpoint).
     bool is_connectible(int i) const { return !x[i].delta && x[i].connectible(); }
+    /// Whether the path has a medium vertex or an edge through a participating medium. Only the
+    /// bidirectional mutation samples media (distances, index-matched crossings); the
+    /// perturbations refuse such paths (suitability 0), which keeps detailed balance.
+    bool touches_media() const { return m_touches_media; }
+    /// Transmittance of edge x_i - x_{i+1} (media and index-matched boundaries; 1 in vacuum).
+    const Spectrum &edge_transmittance(int i) const { return m_edges[i].transmittance; }
 
     /// Contribution f_k0 in the measure of the reference strategy k0 (see the header comment);
     /// spectral. Its colour (relative_weight) does not depend on the measure.
@@ -81,6 +91,8 @@ public:
 
 private:
     std::vector<MisVertex> m_mis;
+    std::vector<EdgeTransport> m_edges;
+    bool m_touches_media = false;
     Spectrum m_f;
     Vec2 m_film_pos;
     int m_k0 = -1;
@@ -94,7 +106,8 @@ private:
 Spectrum path_vertex_factor(const Scene &scene, const PathVertex &v, const PathVertex *prev,
                             const PathVertex &next, TransportMode mode);
 /// Mutual visibility of two path vertices (offset shadow ray; vertices at infinity are
-/// directions).
+/// directions). In a scene with media: the segment through media and index-matched boundaries
+/// is open and its transmittance nonzero.
 bool path_visible(const Scene &scene, const PathVertex &a, const PathVertex &b);
 /// Traces a ray from vertex `from` in unit world direction `d` and fills `out` with the surface
 /// vertex it hits (kind, si, p, n; no densities). On a miss, `allow_environment` makes `out` the

@@ -327,6 +327,48 @@ int random_walk(const Scene &scene, Sampler &sampler, Ray ray, Spectrum beta, Fl
 
 } // namespace
 
+int continue_subpath(const Scene &scene, Sampler &sampler, TransportMode mode,
+                     const WalkSettings &cfg, Subpath &path) {
+    if (path.n < 2 || path.n >= cfg.max_vertices) return path.n;
+    if (int(path.v.size()) < cfg.max_vertices) {
+        path.v.resize(cfg.max_vertices);
+        path.e.resize(cfg.max_vertices);
+    }
+    PathVertex &v = path.v[path.n - 1];
+    const Vec3 wi = edge_direction(v, path.v[path.n - 2]);
+    Ray ray;
+    Float pdf_w = 0;
+    PathMeasure measure = PathMeasure::SolidAngle;
+    const Medium *medium = nullptr;
+    if (v.kind == VertexKind::Surface) {
+        const BSDF *bsdf = v.si.bsdf();
+        if (!bsdf) return path.n;
+        v.si.wi = wi;
+        const Float u_lobe = sampler.next_1d();
+        const Vec2 u = sampler.next_2d();
+        auto bs = bsdf->sample(BSDFContext{mode}, v.si, v.si.to_local(wi), u_lobe, u);
+        if (!bs || !(bs->pdf > 0)) return path.n;
+        v.delta = bs->measure == Measure::Discrete;
+        v.component = bs->sampled_component;
+        v.sampled_flags = bs->sampled_flags;
+        const Vec3 wo = normalize(v.si.to_world(bs->wo));
+        ray = v.si.spawn_ray(wo);
+        medium = scene.has_media() ? vertex_medium(scene, v, wo) : nullptr;
+        pdf_w = bs->pdf;
+        measure = v.delta ? PathMeasure::Discrete : PathMeasure::SolidAngle;
+    } else if (v.kind == VertexKind::Medium && v.medium) {
+        auto ps = v.medium->phase().sample(wi, sampler.next_2d());
+        if (!ps) return path.n;
+        v.delta = false;
+        ray = Ray(v.p, ps->wo);
+        medium = v.medium;
+        pdf_w = ps->pdf;
+    } else {
+        return path.n;
+    }
+    return random_walk(scene, sampler, ray, v.beta, pdf_w, measure, mode, cfg, path, medium);
+}
+
 int camera_subpath(const Scene &scene, Sampler &sampler, const Vec2 &film_pos,
                    const WalkSettings &cfg, Subpath &path) {
     path.reserve(cfg.max_vertices);
