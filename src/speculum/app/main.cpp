@@ -547,6 +547,12 @@ int main(int argc, char **argv) {
     compare->add_flag("-q,--quiet", cmp.quiet, "No per-run log lines");
 
     CLI11_PARSE(app, argc, argv);
+    if (dist::distributed() && !render->parsed()) {
+        if (dist::is_root())
+            log_message(LogLevel::Error, "under mpirun only `speculum render` is distributed; run "
+                                         "the other commands as a single process");
+        return 1;
+    }
     try {
         if (render->parsed())
             return cmd_render(render_args, out, png, spp, time_limit, threads, seed, quiet,
