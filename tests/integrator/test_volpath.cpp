@@ -22,6 +22,7 @@
 #include "speculum/integrator/integrator.h"
 #include "speculum/integrator/volpath/volpath.h"
 #include "speculum/medium/medium.h"
+#include "speculum/medium/transport.h"
 #include "speculum/sampler/sampler.h"
 #include "speculum/scene/loader.h"
 #include "speculum/scene/scene.h"
@@ -613,12 +614,12 @@ TEST(Volpath, ShadowRaysKeepTheMediumAcrossSurfacesWithoutMedia) {
     const Spectrum sigma_t(0.5, 0.7, 0.9);
     // From the centre to z = 2: sheet at z = 0.5, sphere boundary at z = 1.
     const Ray ray(Vec3(0, 0, 0), Vec3(0, 0, 1), 0, 2);
-    const Spectrum tr = attenuated_transmittance(*scene, ray, fog, -1, sampler);
+    const Spectrum tr = eval_transmittance(*scene, ray, fog, sampler, -1);
     for (int c = 0; c < 3; ++c) EXPECT_NEAR(tr[c], std::exp(-sigma_t[c]), 1e-6) << c;
     // Only one crossing allowed: the sphere boundary blocks.
-    EXPECT_EQ(attenuated_transmittance(*scene, ray, fog, 1, sampler).max_component(), 0);
+    EXPECT_EQ(eval_transmittance(*scene, ray, fog, sampler, 1).max_component(), 0);
     // Starting "in vacuum" inside the sphere contradicts the boundary: blocked.
-    EXPECT_EQ(attenuated_transmittance(*scene, ray, nullptr, -1, sampler).max_component(), 0);
+    EXPECT_EQ(eval_transmittance(*scene, ray, nullptr, sampler, -1).max_component(), 0);
 }
 
 TEST(Volpath, BadParametersAreErrors) {

@@ -17,12 +17,15 @@ using namespace speculum;
 namespace {
 
 /// A unit sphere of fog (sigma_t = 0.7 + 0.3 = 1, per channel 1, 2, 0.5 scaled) bounded by a
-/// null surface, a diffuse wall at z = 3, vacuum elsewhere.
+/// null surface, a diffuse wall at z = 3, vacuum elsewhere; inside the fog a small null sheet
+/// without media at z = 0 (x in [-0.45, 0.45], y in [-1, -0.1]), which must leave the medium alone.
 const char *fog_sphere = R"(<scene version="0.6.0">
   <medium type="homogeneous" id="fog"><rgb name="sigmaS" value="0.7, 1.4, 0.35"/>
     <rgb name="sigmaA" value="0.3, 0.6, 0.15"/></medium>
   <shape type="sphere"><float name="radius" value="1"/><ref name="interior" id="fog"/></shape>
   <shape type="rectangle"><transform name="toWorld"><translate z="3"/></transform></shape>
+  <shape type="rectangle"><bsdf type="null"/><transform name="toWorld"><scale value="0.45"/>
+    <translate y="-0.55"/></transform></shape>
   <sensor type="perspective"><transform name="toWorld"><translate z="-5"/></transform>
     <film type="hdrfilm"><integer name="width" value="4"/><integer name="height" value="4"/></film>
   </sensor>
@@ -70,4 +73,23 @@ TEST(Transport, OpaqueSurfacesBlockAndCrossingsAreCapped) {
     // Missing the sphere entirely: vacuum, transmittance one.
     Ray miss(Vec3(0, 2, -2), Vec3(0, 0, 1), 0, 4.5);
     EXPECT_EQ(eval_transmittance(*scene, miss, nullptr, sampler)[2], 1);
+}
+
+TEST(Transport, SurfacesWithoutMediaKeepTheMediumAndMismatchesBlock) {
+    auto scene = load_scene_string(fog_sphere, "fog.xml");
+    IndependentSampler sampler(3);
+    const Medium *fog = scene->shapes()[0]->interior();
+    // Through the sheet at y = -0.5 (chord 2 sqrt(0.75)): the fog continues behind it.
+    Ray ray(Vec3(0, -0.5, -2), Vec3(0, 0, 1), 0, 4.5);
+    int crossings = -1;
+    Spectrum tr = eval_transmittance(*scene, ray, nullptr, sampler, -1, &crossings);
+    EXPECT_EQ(crossings, 3);
+    EXPECT_NEAR(tr[0], std::exp(-2 * std::sqrt(0.75)), 1e-4);
+    // Stopping just behind the sheet: still in the fog.
+    EXPECT_EQ(medium_after(*scene, Ray(Vec3(0, -0.5, -2), Vec3(0, 0, 1), 0, 2.2), nullptr), fog);
+    // A segment that claims to start in the fog outside the sphere meets a boundary whose near
+    // side is vacuum: inconsistent, blocked.
+    EXPECT_EQ(eval_transmittance(*scene, Ray(Vec3(0, 0.3, -2), Vec3(0, 0, 1), 0, 4.5), fog, sampler)
+                  .max_component(),
+              0);
 }

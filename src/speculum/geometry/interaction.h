@@ -57,6 +57,15 @@ struct SurfaceInteraction {
     /// medium on the side n_g points to, its interior on the other (null: vacuum)
     /// [Mitsuba 0.6 Intersection::getTargetMedium].
     const Medium *target_medium(const Vec3 &d) const;
+    /// Whether the shape separates media (declares an interior or exterior medium): only then
+    /// does crossing it change the current medium [Mitsuba 0.6 Intersection::isMediumTransition].
+    bool is_medium_transition() const;
+    /// The medium after leaving this point in direction d, coming from `current`: the target
+    /// medium at a medium transition, else `current` (a surface that declares no media lies
+    /// inside whatever medium surrounds it).
+    const Medium *next_medium(const Vec3 &d, const Medium *current) const {
+        return is_medium_transition() ? target_medium(d) : current;
+    }
 
     /// Origin offset from the surface towards the side that `d` points to.
     Vec3 offset_origin(const Vec3 &d) const {

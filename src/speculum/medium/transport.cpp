@@ -7,6 +7,9 @@ namespace speculum {
 
 namespace {
 
+/// Crossings beyond which a segment counts as blocked even when the caller sets no limit.
+constexpr int CrossingCap = 1024;
+
 /// Walks the segment boundary by boundary. `on_segment(medium, ray, tmax)` is called for every
 /// piece, `on_boundary(si)` for every index-matched surface (it returns the surface's weight);
 /// returns false if a blocking surface was hit or too many crossings were needed.
@@ -24,9 +27,15 @@ bool walk_segment(const Scene &scene, const Ray &ray, const Medium *&medium, int
         }
         on_segment(medium, r, si.t);
         const BSDF *bsdf = si.bsdf();
-        if (!bsdf || !(bsdf->flags() & BSDFFlags::Null) || ++n > max_crossings) return false;
+        ++n;
+        if (!bsdf || !(bsdf->flags() & BSDFFlags::Null) ||
+            n > (max_crossings < 0 ? CrossingCap : max_crossings))
+            return false;
         if (!on_boundary(si)) return false;
-        medium = si.target_medium(r.d);
+        if (si.is_medium_transition()) {
+            if (si.target_medium(-r.d) != medium) return false;
+            medium = si.target_medium(r.d);
+        }
         // Continue from just beyond the boundary; the remaining length shrinks by the distance
         // travelled to the offset origin.
         const Vec3 o = si.offset_origin(r.d);

@@ -5,8 +5,11 @@
 //
 // An index-matched boundary is a surface whose BSDF has a Null lobe (the `null` BSDF of a shape
 // that only separates media, a `mask`'s transparent part): a segment passes it, weighted by the
-// lobe's discrete weight, and continues in the medium on the far side (target_medium). Any other
-// surface blocks the segment [Mitsuba 0.6 Scene::evalTransmittance].
+// lobe's discrete weight. If the shape declares media (SurfaceInteraction::is_medium_transition)
+// the segment continues in the medium on the far side, and the medium it arrives in must be the
+// one the shape declares on the near side, else the segment is blocked (an inconsistent scene
+// description); a shape without media leaves the medium unchanged. Any other surface blocks the
+// segment [Mitsuba 0.6 Scene::evalTransmittance].
 
 #include "speculum/core/spectrum.h"
 #include "speculum/geometry/ray.h"
@@ -20,7 +23,8 @@ class Scene;
 /// Transmittance of the segment ray.o + t ray.d, t in [0, ray.tmax] (ray.d unit, distances in
 /// scene units), starting in `medium` (null: vacuum). Crossings of index-matched boundaries are
 /// followed (at most `max_crossings`, beyond which the segment counts as blocked); any other
-/// surface hit returns zero. `crossings`, if given, receives the number of boundaries passed.
+/// surface hit returns zero; max_crossings < 0 allows any number up to an internal cap of 1024
+/// (round-off loops). `crossings`, if given, receives the number of boundaries passed.
 /// Heterogeneous media give an unbiased estimate (ratio tracking), so `sampler` may be used.
 Spectrum eval_transmittance(const Scene &scene, const Ray &ray, const Medium *medium,
                             Sampler &sampler, int max_crossings = 64, int *crossings = nullptr);

@@ -7,6 +7,9 @@ namespace speculum {
 
 const BSDF *SurfaceInteraction::bsdf() const { return shape ? shape->bsdf() : nullptr; }
 const Emitter *SurfaceInteraction::emitter() const { return shape ? shape->emitter() : nullptr; }
+bool SurfaceInteraction::is_medium_transition() const {
+    return shape && (shape->interior() || shape->exterior());
+}
 const Medium *SurfaceInteraction::target_medium(const Vec3 &d) const {
     if (!shape) return nullptr;
     return dot(n_g, d) > 0 ? shape->exterior() : shape->interior();

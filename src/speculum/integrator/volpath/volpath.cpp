@@ -2,6 +2,7 @@
 #include "speculum/bsdf/bsdf.h"
 #include "speculum/core/log.h"
 #include "speculum/medium/medium.h"
+#include "speculum/medium/transport.h"
 #include "speculum/sampler/sampler.h"
 #include "speculum/scene/scene.h"
 
@@ -22,12 +23,6 @@ Float mis_weight(Float a, Float b) {
     a *= a;
     b *= b;
     return a > 0 ? a / (a + b) : 0;
-}
-
-/// Whether the shape of `si` separates media (Mitsuba's Intersection::isMediumTransition):
-/// only then does crossing it change the current medium.
-bool is_medium_transition(const SurfaceInteraction &si) {
-    return si.shape && (si.shape->interior() || si.shape->exterior());
 }
 
 bool is_index_matched(const SurfaceInteraction &si) {
@@ -84,7 +79,7 @@ bool intersect_and_find_emitter(const Scene &scene, Sampler &sampler, const Medi
         }
         if (n == max_crossings || !is_index_matched(*si) || si->emitter()) break;
         if (tr.is_black()) return first_hit;
-        if (is_medium_transition(*si)) medium = si->target_medium(r.d);
+        medium = si->next_medium(r.d, medium);
         tr *= null_weight(*si, r.d);
         r = continue_past(*si, r);
         si = &later;
@@ -119,33 +114,6 @@ Ray shadow_ray_from_point(const Vec3 &p, const DirectSample &ds) {
     Vec3 d = target - p;
     const Float dist = norm(d);
     return Ray(p, d / dist, 0, dist * (1 - 1e-6));
-}
-
-Spectrum attenuated_transmittance(const Scene &scene, const Ray &ray, const Medium *medium,
-                                  int max_crossings, Sampler &sampler) {
-    Spectrum tr(1);
-    Ray r(ray.o, ray.d, 0, ray.tmax);
-    for (int n = 0;; ++n) {
-        SurfaceInteraction si;
-        const bool hit = scene.intersect(r, si);
-        if (hit && (n == max_crossings || !is_index_matched(si))) return Spectrum(0);
-        if (medium) tr *= medium->eval_transmittance(r, hit ? si.t : r.tmax, sampler);
-        if (!hit || tr.is_black()) break;
-        tr *= null_weight(si, r.d);
-        if (is_medium_transition(si)) {
-            // The boundary must agree about the medium the segment arrives in.
-            if (si.target_medium(-r.d) != medium) return Spectrum(0);
-            medium = si.target_medium(r.d);
-        }
-        if (n + 1 > CrossingCap) {
-            log_warn("volpath: more than {} boundary crossings along a shadow ray (round-off?)",
-                     CrossingCap);
-            break;
-        }
-        r = continue_past(si, r);
-        if (!(r.tmax > 0)) break;
-    }
-    return tr;
 }
 
 std::string VolumetricPathTracer::to_string() const {
@@ -192,9 +160,8 @@ Spectrum VolumetricPathTracer::Li_mis(const Scene &scene, Sampler &sampler,
             if (auto ds = scene.sample_emitter_direct(p, u_sel, u_light)) {
                 const Float ph = phase.eval(wi, ds->d);
                 if (ph != 0) {
-                    const Spectrum tr =
-                        attenuated_transmittance(scene, shadow_ray_from_point(p, *ds), medium,
-                                                 crossings_left(depth), sampler);
+                    const Spectrum tr = eval_transmittance(scene, shadow_ray_from_point(p, *ds),
+                                                           medium, sampler, crossings_left(depth));
                     if (!tr.is_black()) {
                         const Float phase_pdf = ds->delta ? 0 : phase.pdf(wi, ds->d);
                         L += throughput * ds->value * tr * ph * mis_weight(ds->pdf_w, phase_pdf);
@@ -241,13 +208,12 @@ Spectrum VolumetricPathTracer::Li_mis(const Scene &scene, Sampler &sampler,
                     const Vec3 wo = si.to_local(ds->d);
                     const Spectrum f = bsdf->eval(ctx, si, wi, wo);
                     if (!f.is_black() && (!cfg.strict_normals || dot(si.n_g, ds->d) * wo.z > 0)) {
-                        const Medium *m =
-                            is_medium_transition(si) ? si.target_medium(ds->d) : medium;
+                        const Medium *m = si.next_medium(ds->d, medium);
                         const Ray shadow = std::isinf(ds->dist)
                                                ? si.spawn_ray(ds->d)
                                                : si.spawn_ray_to(ds->p, ds->n, ds->offset_eps);
-                        const Spectrum tr = attenuated_transmittance(
-                            scene, shadow, m, crossings_left(depth), sampler);
+                        const Spectrum tr =
+                            eval_transmittance(scene, shadow, m, sampler, crossings_left(depth));
                         if (!tr.is_black()) {
                             const Float bsdf_pdf = ds->delta ? 0 : bsdf->pdf(ctx, si, wi, wo);
                             L += throughput * ds->value * tr * f * mis_weight(ds->pdf_w, bsdf_pdf);
@@ -264,7 +230,7 @@ Spectrum VolumetricPathTracer::Li_mis(const Scene &scene, Sampler &sampler,
             if (cfg.strict_normals && dot(si.n_g, wo) * bs->wo.z <= 0) break;
             throughput *= bs->weight;
             eta *= bs->eta;
-            if (is_medium_transition(si)) medium = si.target_medium(wo);
+            medium = si.next_medium(wo, medium);
             ray = si.spawn_ray(wo);
 
             if (bs->sampled_flags == BSDFFlags::Null) {
@@ -333,8 +299,8 @@ Spectrum VolumetricPathTracer::Li_simple(const Scene &scene, Sampler &sampler,
                     const Float ph = phase.eval(wi, ds->d);
                     if (ph != 0)
                         L += throughput * ds->value * ph *
-                             attenuated_transmittance(scene, shadow_ray_from_point(p, *ds), medium,
-                                                      crossings_left(depth), sampler);
+                             eval_transmittance(scene, shadow_ray_from_point(p, *ds), medium,
+                                                sampler, crossings_left(depth));
                 }
             }
             if ((!unbounded && depth + 1 >= cfg.max_depth) || !indirect) break;
@@ -372,14 +338,13 @@ Spectrum VolumetricPathTracer::Li_simple(const Scene &scene, Sampler &sampler,
                     if (!cfg.strict_normals || dot(si.n_g, ds->d) * wo.z > 0) {
                         const Spectrum f = bsdf->eval(ctx, si, wi, wo);
                         if (!f.is_black()) {
-                            const Medium *m =
-                                is_medium_transition(si) ? si.target_medium(ds->d) : medium;
+                            const Medium *m = si.next_medium(ds->d, medium);
                             const Ray shadow = std::isinf(ds->dist)
                                                    ? si.spawn_ray(ds->d)
                                                    : si.spawn_ray_to(ds->p, ds->n, ds->offset_eps);
                             L += throughput * ds->value * f *
-                                 attenuated_transmittance(scene, shadow, m, crossings_left(depth),
-                                                          sampler);
+                                 eval_transmittance(scene, shadow, m, sampler,
+                                                    crossings_left(depth));
                         }
                     }
                 }
@@ -410,7 +375,7 @@ Spectrum VolumetricPathTracer::Li_simple(const Scene &scene, Sampler &sampler,
             if (cfg.strict_normals && dot(si.n_g, wo) * bs->wo.z <= 0) break;
             throughput *= bs->weight;
             eta *= bs->eta;
-            if (is_medium_transition(si)) medium = si.target_medium(wo);
+            medium = si.next_medium(wo, medium);
             ray = si.spawn_ray(wo);
             hit = scene.intersect(ray, si);
             scattered |= bs->sampled_flags != BSDFFlags::Null;

@@ -57,15 +57,6 @@ private:
     bool m_mis;
 };
 
-/// Transmittance of `ray` (unit direction, t in [0, ray.tmax]) starting in `medium`, through
-/// index-matched boundaries [Mitsuba 0.6 Scene::evalTransmittance]: a boundary changes the medium
-/// only if its shape declares media (Mitsuba's isMediumTransition), and the medium a boundary
-/// declares on the near side must be the current one, else the segment is blocked (Mitsuba's
-/// "medium inconsistency"). At most `max_crossings` boundaries (negative: unbounded, up to 100
-/// as Mitsuba); any other surface blocks. Heterogeneous media give an unbiased estimate.
-Spectrum attenuated_transmittance(const Scene &scene, const Ray &ray, const Medium *medium,
-                                  int max_crossings, Sampler &sampler);
-
 /// Logs once per process that `integrator` (one without media support, e.g. `path`) ignores
 /// the participating media of `scene`, suggesting volpath; cheap when the scene has none.
 void warn_media_ignored(const Scene &scene, const char *integrator);
