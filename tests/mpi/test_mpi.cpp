@@ -47,12 +47,20 @@ fs::path mpirun() {
     return {};
 }
 
+/// Open MPI 4.1 creates its session directory (/tmp/ompi.<host>.<uid>) racily: concurrent jobs
+/// (ctest -j) can fail in orte_init with "mkdir ... File exists". Each test process gets its own.
+void use_own_session_dir() {
+    static const std::string dir = test::temp_dir("ompi").string();
+    setenv("OMPI_MCA_orte_tmpdir_base", dir.c_str(), 1);
+}
+
 #define REQUIRE_MPI()                                                                              \
     do {                                                                                           \
         if (!dist::compiled_with_mpi()) GTEST_SKIP() << "built without SPECULUM_MPI";              \
         if (mpirun().empty()) GTEST_SKIP() << "no mpirun on the PATH";                             \
         setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 0);                                                  \
         setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 0);                                          \
+        use_own_session_dir();                                                                     \
     } while (0)
 
 fs::path write_scene(const std::string &name, const std::string &xml) {
@@ -218,7 +226,7 @@ TEST(Mpi, FixedSeedIsReproducible) {
     expect_reproducible({"path", "mlt"});
 }
 
-TEST(Mpi, LongFixedSeedIsReproducible) {
+TEST(LongMpi, FixedSeedIsReproducible) {
     REQUIRE_MPI();
     expect_reproducible({"bdpt", "pssmlt", "erpt", "mept"});
 }
@@ -230,7 +238,7 @@ TEST(Mpi, MltThreeRanksAgreeInExpectation) {
     expect_mcmc_agreement("mlt", 6, 32, 16);
 }
 
-TEST(Mpi, LongMarkovChainIntegratorsAgreeInExpectation) {
+TEST(LongMpi, MarkovChainIntegratorsAgreeInExpectation) {
     REQUIRE_MPI();
     for (const std::string type : {"mlt", "pssmlt", "erpt", "mept"})
         expect_mcmc_agreement(type, 16, 64, 16);
