@@ -282,8 +282,9 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
     }
     progress.finish();
 
-    // Distributed renders: the film, splat and layer sums and the counts of all ranks.
-    uint64_t my_samples = samples.load(), my_invalid = invalid.load();
+    // Distributed renders: the film, splat and layer sums and the counts of all ranks (the
+    // counts of this run: this process's, then all ranks').
+    uint64_t run_samples = samples.load(), run_invalid = invalid.load();
     if (ranks > 1) {
         std::vector<double> extra(splat_image.data());
         for (const LayerFilm &lf : layer_films) {
@@ -293,8 +294,8 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
             }
             extra.insert(extra.end(), lf.splats.data().begin(), lf.splats.data().end());
         }
-        extra.push_back(double(my_samples));
-        extra.push_back(double(my_invalid));
+        extra.push_back(double(run_samples));
+        extra.push_back(double(run_invalid));
         reduce_over_ranks(film, extra);
         size_t k = 0;
         auto take = [&](size_t n) {
@@ -311,12 +312,12 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
             }
             lf.splats.set_data(take(lf.splats.data().size()));
         }
-        my_samples = uint64_t(extra[k]);
-        my_invalid = uint64_t(extra[k + 1]);
+        run_samples = uint64_t(extra[k]);
+        run_invalid = uint64_t(extra[k + 1]);
     }
 
     RenderResult result;
-    const uint64_t all_samples = samples_before + my_samples;
+    const uint64_t all_samples = samples_before + run_samples;
     result.image = develop(film, splat_image, all_samples);
     const double pixels = double(size.x) * size.y;
     for (int i = 0; i < layers; ++i) {
@@ -326,11 +327,11 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
                 const auto &p = layer_films[i].pixels[size_t(y) * size.x + x];
                 img.set_rgb(x, y, p.weight != 0 ? p.sum / p.weight : Spectrum());
             }
-        if (my_samples > 0) layer_films[i].splats.add_to(img, pixels / double(my_samples));
+        if (run_samples > 0) layer_films[i].splats.add_to(img, pixels / double(run_samples));
         result.aux_images.emplace_back(layer_name(i), std::move(img));
     }
     result.samples = all_samples;
-    result.invalid_samples = invalid_before + my_invalid;
+    result.invalid_samples = invalid_before + run_invalid;
     result.seconds = seconds_before + elapsed();
     // A render that stopped early leaves its state at the last complete pass.
     // (Not in distributed renders: the state is this rank's, the sums now all ranks'.)
