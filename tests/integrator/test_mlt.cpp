@@ -328,3 +328,9 @@ TEST(LongMEPT, RoughGlassAgreesWithBDPT) {
 TEST(LongMEPT, SDSAgreesWithBDPT) {
     check({sds_scene, 6, 32, 32, 32, 512, 16}, mept_block(6), "long mept sds");
 }
+
+TEST(MEPT, AvgAngleChangeSurfaceIsValidated) {
+    EXPECT_THROW(load_scene_string(cornell_scene(mept_block(5, R"(<float name="avgAngleChangeSurface" value="-1"/>)"), 8, 8), "bad.xml"),
+                 SceneError);
+    EXPECT_NO_THROW(load_scene_string(cornell_scene(mept_block(5, R"(<float name="avgAngleChangeSurface" value="2.5"/>)"), 8, 8), "ok.xml"));
+}

@@ -505,6 +505,16 @@ TEST(ManifoldPerturbation, NonspecularProbability) {
     ASSERT_NE(x, nullptr) << "no light -> sphere -> sphere -> floor -> camera path";
     ManifoldPerturbation mut(*scene);
     EXPECT_NEAR(mut.nonspecular_prob(*x, 1), p1, 1e-12);
+    // avgAngleChangeSurface reaches the mutator through MutatorSettings (0: 1 degree)
+    MutatorSettings ms;
+    ms.avg_angle_change_surface = 2;
+    const auto two = make_mutator("manifold", *scene, ms);
+    EXPECT_NEAR(static_cast<const ManifoldPerturbation &>(*two).nonspecular_prob(*x, 1),
+                ManifoldPerturbation::nonspecular_prob_surface(0.1, 2 * deg), 1e-12);
+    ms.avg_angle_change_surface = 0;
+    const auto one = make_mutator("manifold", *scene, ms);
+    EXPECT_NEAR(static_cast<const ManifoldPerturbation &>(*one).nonspecular_prob(*x, 1), p1,
+                1e-12);
     EXPECT_NEAR(mut.nonspecular_prob(*x, 2), p1, 1e-12);
     EXPECT_EQ(mut.nonspecular_prob(*x, 3), 1); // the diffuse floor
     // From a = 0 (the light): (b, c) = (1, 2), (1, 3), (2, 3), (3, 4) with probabilities

@@ -30,6 +30,7 @@ MutatorSettings PathMCMCSettings::mutator_settings() const {
     m.max_depth = max_depth;
     m.exclude_direct = separate_direct();
     m.lambda = lambda;
+    m.avg_angle_change_surface = avg_angle_change_surface;
     return m;
 }
 
@@ -54,12 +55,16 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     s.manifold_perturbation = props.get_bool("manifoldPerturbation", d.manifold_perturbation);
     const char *lambda_name = props.has("probFactor") ? "probFactor" : "lambda";
     s.lambda = props.get_float(lambda_name, d.lambda);
+    s.avg_angle_change_surface =
+        props.get_float("avgAngleChangeSurface", d.avg_angle_change_surface);
 
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
     if (s.rr_depth <= 0) props.raise("rrDepth", "must be positive");
     if (s.direct_samples < -1) props.raise("directSamples", "must be -1 or >= 0");
     if (s.luminance_samples <= 0) props.raise("luminanceSamples", "must be positive");
     if (!(s.lambda > 0)) props.raise(lambda_name, "must be positive");
+    if (!(s.avg_angle_change_surface >= 0) || !(s.avg_angle_change_surface < 180))
+        props.raise("avgAngleChangeSurface", "must be in [0, 180) degrees");
     if (s.mutator_names().empty())
         props.raise(props.has("lensPerturbation") ? "lensPerturbation" : "bidirectionalMutation",
                     "at least one mutation must be enabled");

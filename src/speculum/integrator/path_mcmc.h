@@ -33,6 +33,9 @@ struct PathMCMCSettings {
     /// The manifold perturbation [Jakob12] and its jump size (Mitsuba's lambda / probFactor).
     bool manifold_perturbation = false;
     Float lambda = 50;
+    /// theta_diff of the manifold perturbation's P_ns, degrees (`avgAngleChangeSurface`; 0 =
+    /// 1 degree). Mitsuba learns it when 0; here it stays fixed (see mutation/manifold.h).
+    Float avg_angle_change_surface = 0;
 
     /// The mutator names in the order the chains pick from.
     std::vector<std::string> mutator_names() const;

@@ -75,7 +75,9 @@ std::unique_ptr<Mutator> make_mutator(const std::string &name, const Scene &scen
     if (name == "caustic") return std::make_unique<CausticPerturbation>(perturbation_sizes(scene));
     if (name == "multichain")
         return std::make_unique<MultiChainPerturbation>(perturbation_sizes(scene));
-    if (name == "manifold") return std::make_unique<ManifoldPerturbation>(scene, s.lambda);
+    if (name == "manifold")
+        return std::make_unique<ManifoldPerturbation>(
+            scene, s.lambda, s.avg_angle_change_surface > 0 ? s.avg_angle_change_surface : 1);
     throw std::invalid_argument("unknown mutation \"" + name +
                                 "\" (valid: bidirectional, lens, caustic, multichain, manifold)");
 }

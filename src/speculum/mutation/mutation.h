@@ -43,6 +43,9 @@ struct MutatorSettings {
     /// Manifold perturbation jump size (Mitsuba's `lambda` / `probFactor`; larger = smaller
     /// steps).
     Float lambda = 50;
+    /// Manifold perturbation: mean half-vector change theta_diff of P_ns in degrees (Mitsuba's
+    /// `avgAngleChangeSurface`; 0 = Mitsuba's initial guess, 1 degree).
+    Float avg_angle_change_surface = 0;
 };
 
 class Mutator {

@@ -29,8 +29,8 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
     s.max_chains = props.get_int("maxChains", 0);
     // Mitsuba's documentation says the default is 1; its code uses 100.
     s.chain_length = props.get_int("chainLength", 100);
-    // The learned mean angle change of the manifold perturbation (issue 6).
-    props.get_float("avgAngleChangeSurface", 0);
+    // avgAngleChangeSurface is read with the shared parameters (path_mcmc); the medium one is
+    // accepted, media vertices are not supported by the manifold perturbation yet.
     props.get_float("avgAngleChangeMedium", 0);
     if (!(s.num_chains > 0) || !std::isfinite(s.num_chains))
         props.raise("numChains", "must be positive");
