@@ -54,10 +54,34 @@ void use_own_session_dir() {
     setenv("OMPI_MCA_orte_tmpdir_base", dir.c_str(), 1);
 }
 
+// Sanitizer builds: Open MPI's threads are not instrumented (TSan would report them: skipped)
+// and it leaks at exit by design (LeakSanitizer off in the children under ASan).
+#if defined(__SANITIZE_THREAD__)
+constexpr bool ThreadSanitizer = true;
+#else
+constexpr bool ThreadSanitizer = false;
+#endif
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool AddressSanitizer = true;
+#else
+constexpr bool AddressSanitizer = false;
+#endif
+
+void sanitizer_environment() {
+    static bool done = false;
+    if (!AddressSanitizer || done) return;
+    done = true;
+    const char *o = std::getenv("ASAN_OPTIONS");
+    const std::string opts = std::string(o ? o : "") + (o && *o ? ":" : "") + "detect_leaks=0";
+    setenv("ASAN_OPTIONS", opts.c_str(), 1);
+}
+
 #define REQUIRE_MPI()                                                                              \
     do {                                                                                           \
         if (!dist::compiled_with_mpi()) GTEST_SKIP() << "built without SPECULUM_MPI";              \
         if (mpirun().empty()) GTEST_SKIP() << "no mpirun on the PATH";                             \
+        if (ThreadSanitizer) GTEST_SKIP() << "Open MPI is not instrumented for ThreadSanitizer";   \
+        sanitizer_environment();                                                                   \
         setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 0);                                                  \
         setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 0);                                          \
         use_own_session_dir();                                                                     \
