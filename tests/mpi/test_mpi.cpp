@@ -239,7 +239,9 @@ void expect_reproducible(const std::vector<std::string> &types) {
         const Image a = render(3, scene, type + "a", 16, 5), b = render(3, scene, type + "b", 16, 5);
         EXPECT_TRUE(same_pixels(a, b)) << type;
         // The 3-rank MCMC render uses other bootstrap streams than one process: not the same.
-        if (mcmc(type)) EXPECT_FALSE(same_pixels(a, render(0, scene, type, 16, 5))) << type;
+        if (mcmc(type)) {
+            EXPECT_FALSE(same_pixels(a, render(0, scene, type, 16, 5))) << type;
+        }
     }
 }
 

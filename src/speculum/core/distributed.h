@@ -35,9 +35,10 @@
 //      (temporary + rename). So the file on disk is always a valid image of all ranks' work up
 //      to the last exchange, even if rank 0 is SIGKILLed.
 //   2. The collectives poll (MPI_Test) instead of blocking. Once the render is cancelled (the
-//      SIGTERM of mpirun, or Ctrl-C) a collective waits at most `failure_timeout` seconds; a
-//      rank whose message has not arrived by then is reported dead by throwing RankFailure,
-//      which names it; rank 0 then writes its last combined image once more and exits non-zero
+//      SIGTERM of mpirun, or Ctrl-C) every rank's progress thread tells its peers that it is
+//      alive, and a collective waits at most `failure_timeout` seconds for a rank that did not:
+//      such a rank is reported dead by throwing RankFailure, which names it (ranks that are
+//      alive but slow to finish their block are waited for); rank 0 then writes its last combined image once more and exits non-zero
 //      within mpirun's one-second grace period.
 
 #include <atomic>

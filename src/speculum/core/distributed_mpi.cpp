@@ -25,7 +25,7 @@ int g_rank = 0, g_size = 1;
 const std::atomic<bool> *g_cancel = nullptr;
 double g_failure_timeout = 0.4;
 
-enum Tag : int { TagSize = 11, TagData = 12, TagPartial = 21 };
+enum Tag : int { TagSize = 11, TagData = 12, TagPartial = 21, TagAlive = 31 };
 // Largest message (bytes): MPI counts are ints.
 constexpr size_t MaxMessage = size_t(1) << 30;
 
@@ -37,8 +37,27 @@ void check(int rc, const char *what) {
     throw RankFailure(fmt::format("MPI {} failed: {}", what, std::string(msg, size_t(len))), {});
 }
 
+// Liveness after a cancel: once the cancel flag is set, the progress thread of every rank tells
+// the ranks that may wait for it (rank 0: all; the others: rank 0) that it is alive and
+// finishing (TagAlive). A wait gives up on a peer only if no such word came from it: a rank
+// that is merely slow to finish its block (Ctrl-C on a heavy scene) is waited for.
+std::vector<char> g_peer_alive; // main thread only
+
+bool peer_alive(int peer) {
+    if (g_peer_alive.size() < size_t(g_size)) g_peer_alive.assign(size_t(g_size), 0);
+    if (g_peer_alive[size_t(peer)]) return true;
+    int flag = 0;
+    MPI_Status st;
+    MPI_Iprobe(peer, TagAlive, MPI_COMM_WORLD, &flag, &st);
+    if (!flag) return false;
+    char c = 0;
+    MPI_Recv(&c, 1, MPI_BYTE, peer, TagAlive, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+    g_peer_alive[size_t(peer)] = 1;
+    return true;
+}
+
 /// Polls `req` until it completes. Once the cancel flag is set, gives up after the failure
-/// timeout and throws RankFailure naming `peer`.
+/// timeout, unless `peer` said it is alive (see above), and throws RankFailure naming it.
 void wait(MPI_Request &req, int peer, const char *what) {
     using clock = std::chrono::steady_clock;
     clock::time_point deadline{};
@@ -53,9 +72,8 @@ void wait(MPI_Request &req, int peer, const char *what) {
                 deadline = clock::now() + std::chrono::duration_cast<clock::duration>(
                                               std::chrono::duration<double>(g_failure_timeout));
                 have_deadline = true;
-            } else if (clock::now() > deadline) {
-                throw RankFailure(fmt::format("rank {} did not take part in the {} (it died or "
-                                              "hangs)",
+            } else if (clock::now() > deadline && !peer_alive(peer)) {
+                throw RankFailure(fmt::format("rank {} did not take part in the {} (it died)",
                                               peer, what),
                                   {peer});
             }
@@ -163,7 +181,20 @@ bool test_inbox(std::vector<Partial> &latest) {
 }
 
 void progress_loop() {
+    static const char alive = 1;
+    std::vector<MPI_Request> alive_reqs;
     while (!g_stop.load()) {
+        if (alive_reqs.empty() && g_cancel && g_cancel->load()) {
+            for (int r = 0; r < g_size; ++r)
+                if (r != g_rank && (g_rank == 0 || r == 0)) {
+                    alive_reqs.emplace_back();
+                    MPI_Isend(&alive, 1, MPI_BYTE, r, TagAlive, MPI_COMM_WORLD, &alive_reqs.back());
+                }
+        }
+        if (!alive_reqs.empty()) {
+            int flag = 0;
+            MPI_Testall(int(alive_reqs.size()), alive_reqs.data(), &flag, MPI_STATUSES_IGNORE);
+        }
         {
             std::lock_guard<std::mutex> lock(g_mutex);
             try {
@@ -367,6 +398,15 @@ void end_partials(std::vector<Partial> &latest) {
         std::vector<int> missing;
         for (int r = 1; r < int(g_inbox.size()); ++r)
             if (!g_inbox[size_t(r)].ended) missing.push_back(r);
+        // (Once the deadline has passed, ranks that said they are alive are waited for.)
+        if (have_deadline && clock::now() > deadline)
+            std::erase_if(missing, [](int r) { return peer_alive(r); });
+        if (missing.empty() && g_inbox.size() > 1 &&
+            std::any_of(g_inbox.begin() + 1, g_inbox.end(),
+                        [](const Inbox &in) { return !in.ended; })) {
+            std::this_thread::sleep_for(std::chrono::microseconds(200));
+            continue;
+        }
         if (missing.empty()) break;
         if (g_cancel && g_cancel->load()) {
             if (!have_deadline) {
