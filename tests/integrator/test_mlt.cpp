@@ -6,7 +6,9 @@
 // more mutations.
 
 #include "speculum/core/error.h"
+#include "speculum/integrator/erpt/erpt.h"
 #include "speculum/integrator/integrator.h"
+#include "speculum/integrator/mlt/mlt.h"
 #include "speculum/scene/loader.h"
 #include "speculum/scene/scene.h"
 #include "support/agreement.h"
@@ -333,4 +335,17 @@ TEST(MEPT, AvgAngleChangeSurfaceIsValidated) {
     EXPECT_THROW(load_scene_string(cornell_scene(mept_block(5, R"(<float name="avgAngleChangeSurface" value="-1"/>)"), 8, 8), "bad.xml"),
                  SceneError);
     EXPECT_NO_THROW(load_scene_string(cornell_scene(mept_block(5, R"(<float name="avgAngleChangeSurface" value="2.5"/>)"), 8, 8), "ok.xml"));
+}
+
+TEST(ERPT, SeedRouletteDepthIsMitsubas) {
+    // Mitsuba 0.6's erpt: PathSampler(..., maxDepth, rrDepth = 10, ...); mlt keeps 5
+    for (const char *type : {"erpt", "mept"}) {
+        const auto scene = load_scene_string(
+            cornell_scene(fmt::format(R"(<integrator type="{}"/>)", type), 8, 8), "rr.xml");
+        const auto *e = dynamic_cast<const ERPTIntegrator *>(scene->integrator().get());
+        ASSERT_NE(e, nullptr) << type;
+        EXPECT_EQ(e->settings().common.rr_depth, 10) << type;
+    }
+    const auto scene = load_scene_string(cornell_scene(R"(<integrator type="mlt"/>)", 8, 8), "m.xml");
+    EXPECT_EQ(dynamic_cast<const MLTIntegrator *>(scene->integrator().get())->settings().common.rr_depth, 5);
 }
