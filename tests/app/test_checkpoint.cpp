@@ -226,3 +226,43 @@ TEST(ShippedScenes, RenderWithoutInvalidSamples) {
     }
     EXPECT_GE(count, 1);
 }
+
+// The Markov chain integrators cannot resume, but --checkpoint keeps the output image current:
+// a render killed mid-way leaves a valid image of the mutations so far. MLT normalises its image
+// by the bootstrap estimate b (the same for a fixed seed) and every mutation splats a total
+// weight of one, so the partial image has the final image's mean up to the splats still
+// pending at the exchange (one per chain, out of thousands of mutations).
+TEST(Checkpoint, KilledMarkovChainRenderLeavesItsLatestImage) {
+    const fs::path dir = test::temp_dir("ckpt_mlt");
+    const fs::path scene =
+        write_scene(dir, R"(<integrator type="mlt"><integer name="maxDepth" value="4"/></integrator>)");
+    auto full = test::run_process(binary(), render_args(scene, dir / "full.exr", "64", "3"),
+                                  std::chrono::minutes(5));
+    ASSERT_EQ(full.status, 0) << full.output;
+    const fs::path out = dir / "part.exr";
+    const pid_t pid = test::start_process(
+        binary(), render_args(scene, out, "100000", "3", {"--checkpoint", "0.0001"}),
+        out.string() + ".log");
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    int st = 0;
+    bool ended = false;
+    while (!fs::exists(out) && std::chrono::steady_clock::now() < deadline)
+        if (waitpid(pid, &st, WNOHANG) == pid) {
+            ended = true;
+            break;
+        } else {
+            std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        }
+    ASSERT_FALSE(ended) << "the render ended before writing an image";
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    kill(pid, SIGKILL);
+    waitpid(pid, &st, 0);
+    ASSERT_TRUE(WIFSIGNALED(st) && WTERMSIG(st) == SIGKILL) << "the render ended by itself";
+    EXPECT_FALSE(fs::exists(out.string() + ".state")) << "MLT writes no resumable state";
+    const Image part = read_image(out.string()), whole = read_image((dir / "full.exr").string());
+    ASSERT_EQ(part.width(), 32);
+    EXPECT_EQ(part.count_nonfinite(), 0u);
+    const double a = part.mean().average(), b = whole.mean().average();
+    EXPECT_GT(b, 0);
+    EXPECT_NEAR(a / b, 1.0, 2e-3) << "partial mean " << a << ", final mean " << b;
+}

@@ -205,10 +205,23 @@ int cmd_render(const CommonArgs &a, std::string out, bool png, uint64_t spp, dou
             log_info("Resuming from {}: {} passes of {} spp done", state_path,
                      resume_state->passes_done, resume_state->samples_per_pass);
     }
-    if (checkpoint_minutes > 0 && !resumable)
-        log_warn("--checkpoint: integrator {} does not take checkpoints; only the final image is "
-                 "written",
-                 scene->integrator()->to_string());
+    if (checkpoint_minutes > 0 && !resumable) {
+        // The Markov chain integrators cannot resume (their chains' state is not saved), but
+        // they report the image so far between rounds: it replaces the output file atomically,
+        // so a killed render still leaves its latest image.
+        log_warn("--checkpoint: integrator {} cannot resume; the image so far is written to {} "
+                 "every {} min, without a state for --resume",
+                 scene->integrator()->to_string(), out, checkpoint_minutes);
+        ro.partial_interval = checkpoint_minutes * 60;
+        ro.on_partial = [&](const Image &img, double) {
+            try {
+                write_image(img, out, wo);
+                if (!quiet) log_info("Checkpoint: the image so far in {}", out);
+            } catch (const std::exception &e) {
+                log_warn("checkpoint failed: {}", e.what());
+            }
+        };
+    }
     if (checkpoint_minutes > 0 && resumable) {
         ro.checkpoint_interval = checkpoint_minutes * 60;
         ro.on_checkpoint = [&](const RenderCheckpoint &c) {
