@@ -349,3 +349,9 @@ TEST(ERPT, SeedRouletteDepthIsMitsubas) {
     const auto scene = load_scene_string(cornell_scene(R"(<integrator type="mlt"/>)", 8, 8), "m.xml");
     EXPECT_EQ(dynamic_cast<const MLTIntegrator *>(scene->integrator().get())->settings().common.rr_depth, 5);
 }
+TEST(LongERPT, SDSAgreesWithBDPT) {
+    check({sds_scene, 6, 32, 32, 32, 512, 16}, erpt_block(6), "long erpt sds");
+}
+TEST(LongMEMLT, SDSAgreesWithBDPT) {
+    check({sds_scene, 6, 32, 32, 256, 512, 16}, memlt_block(6), "long memlt sds");
+}
