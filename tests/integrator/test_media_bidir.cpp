@@ -1,16 +1,20 @@
 // Participating media in the bidirectional core (issue 7): subpaths with medium vertices and
 // edges through media and index-matched (null) boundaries, connections with transmittance and
 // the media's edge densities in the MIS weights.
-//   - VerifyAndMisSum*: every sampled subpath passes verify() (cached densities, edge densities
-//     and throughputs recomputed), every valid (s, t) connection's densities equal a
-//     recomputation from the full path's geometry, its unweighted value equals
-//     f(x) / p_s(x) (path_contribution with transmittance, sigma_s and phase functions), and the
-//     MIS weights of all strategies of the path sum to 1.
-//   - Agreement*: bdpt, ptracer and an independent analog random-walk estimator written here
-//     (BSDF / phase sampling and free-flight distance sampling only, no connections and no
+//   - MediaPaths.VerifyAndMisSum*: every sampled subpath passes verify() (cached densities, edge
+//     densities and throughputs recomputed), every valid (s, t) connection's densities equal a
+//     recomputation from the full path's geometry, its unweighted value equals f(x) / p_s(x)
+//     (path_contribution with transmittance, sigma_s and phase functions), and the MIS weights
+//     of all strategies of the path sum to 1 (fog box, HG fog around the sensor, volumetric
+//     caustic).
+//   - MediaAgreement.*: bdpt, ptracer and an independent analog random-walk estimator written
+//     here (BSDF / phase sampling and free-flight distance sampling only, no connections and no
 //     pathspace code) agree per 4x4 region (tests/support/agreement.h) on a null-bounded
-//     isotropic fog box, an unbounded HG g = 0.9 fog with the sensor inside, and (bdpt vs
-//     ptracer) a volumetric caustic. Long* versions run more samples.
+//     isotropic fog box and its HG g = 0.9 variant, bdpt and the analog estimator on unbounded
+//     HG fog around the sensor, bdpt and ptracer on a volumetric caustic; bdpt against volpath,
+//     and pssmlt, mlt and erpt against bdpt on the fog box.
+//   - LongMediaReference: the shared volumetric-caustic scene against Mitsuba 0.6's bdpt.
+// Long* versions run more samples.
 
 #include "speculum/bsdf/bsdf.h"
 #include "speculum/emitter/emitter.h"
@@ -24,6 +28,7 @@
 #include "speculum/scene/scene.h"
 #include "speculum/sensor/sensor.h"
 #include "support/agreement.h"
+#include "support/reference_check.h"
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
@@ -178,8 +183,8 @@ namespace {
 
 /// An analog estimator independent of the bidirectional core: camera rays scattered by BSDF and
 /// phase-function sampling, distances by Medium::sample_distance, index-matched boundaries
-/// passed (no vertex, not counted in the depth), emission added where a ray meets an emitter;
-/// paths of at most `max_depth` edges.
+/// passed, emission added where a ray meets an emitter; paths of at most `max_depth` edges,
+/// each crossed boundary counting as one more (Mitsuba's depth).
 Spectrum analog_radiance(const Scene &scene, Sampler &sampler, const Vec2 &pos, int max_depth) {
     auto cs = scene.sensor().sample_ray(pos, sampler.next_2d());
     if (!cs) return {};
@@ -211,6 +216,9 @@ Spectrum analog_radiance(const Scene &scene, Sampler &sampler, const Vec2 &pos, 
         if (!bsdf) break;
         const bool transition = si.shape->interior() || si.shape->exterior();
         if (bsdf->flags() == BSDFFlags::Null) {
+            // Mitsuba counts the crossing as a path vertex (maxDepth).
+            if (edges >= max_depth) break;
+            ++edges;
             if (transition) medium = si.target_medium(ray.d);
             ray = si.spawn_ray(ray.d);
             continue;
@@ -387,4 +395,15 @@ TEST(LongMediaAgreement, HGFogAroundTheSensor) {
 }
 TEST(LongMediaAgreement, VolumetricCaustic) {
     check_media_scene(volumetric_caustic_scene, 1300, 8, LongMedia, true, false);
+}
+
+// The shared volumetric-caustic scene (a glass sphere in a fog-filled Cornell box behind a null
+// front wall) against its Mitsuba 0.6 bdpt reference (refs/README.md; bdpt maxDepth 7). The
+// relMSE bar's Mitsuba figure: chunk-to-chunk relMSE 0.0018-0.0020 at ~120 spp per chunk, i.e.
+// ~0.00095 per chunk against the 966-spp average, ~0.0018 at 64 spp. Measured (48 spp, seed 3):
+// mean ratio 1.0001, relMSE 0.0025. Without counting the null front wall in maxDepth (as
+// Mitsuba does, Connection::depth) the image was 9 % too bright.
+TEST(LongMediaReference, VolumetricCausticBDPT16spp) {
+    const test::ReferenceCase ref{"volumetric-caustic", 7, {256, 256}, 0.0018};
+    test::check_reference("bdpt", ref, 16, /*seed=*/1);
 }

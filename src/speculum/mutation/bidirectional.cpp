@@ -39,6 +39,7 @@ bool extend(const Scene &scene, Sampler &rng, TransportMode mode, Subpath &sp, i
     WalkSettings cfg;
     cfg.max_vertices = sp.n + count;
     cfg.rr_depth = 1 << 30;
+    cfg.count_crossings = false; // exactly `count` vertices; Path::depth() is checked later
     const int want = sp.n + count;
     if (continue_subpath(scene, rng, mode, cfg, sp) != want) return false;
     for (int i = want - count; i < want; ++i)
@@ -164,6 +165,7 @@ bool BidirectionalMutation::sample_choice(const Scene &scene, Sampler &rng, cons
     const int j = l + 1 + s_new; // light vertices of the generating strategy
     WalkSettings cfg;
     cfg.rr_depth = 1 << 30;
+    cfg.count_crossings = false; // exact vertex counts; Path::depth() is checked on y
 
     // --- Light side -------------------------------------------------------------------------
     int light_first = 0; // index in m_light of the first new vertex
@@ -226,6 +228,9 @@ bool BidirectionalMutation::sample_choice(const Scene &scene, Sampler &rng, cons
     // --- Validity: the generating strategy, the connection's visibility ----------------------
     if (!y.assign(scene, v, ny)) return false;
     if (!y.strategy_valid(j)) return false;
+    // maxDepth counts index-matched crossings (as Mitsuba): deeper proposals have no
+    // contribution.
+    if (m_settings.max_depth >= 0 && y.depth() > m_settings.max_depth) return false;
     if (j >= 1 && !path_visible(scene, y.x[j - 1], y.x[j])) return false;
 
     rec.l = l;

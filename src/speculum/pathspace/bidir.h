@@ -86,6 +86,8 @@ struct EdgeTransport {
     const Medium *end_medium = nullptr;
     /// Some piece of the segment runs through a medium.
     bool through_medium = false;
+    /// Index-matched boundaries crossed.
+    int crossings = 0;
 };
 
 /// Evaluates the segment a-b: in a scene with media by tracing through index-matched
@@ -98,10 +100,14 @@ EdgeTransport edge_transport(const Scene &scene, const PathVertex &a, const Path
 // --- Random walks ---------------------------------------------------------------------------
 
 struct WalkSettings {
-    /// Most vertices of the subpath, endpoint included.
+    /// Most vertices of the subpath, endpoint included; index-matched crossings count as
+    /// vertices (PathVertex::depth < max_vertices).
     int max_vertices = 8;
     /// Vertex count at which Russian roulette starts (Mitsuba's rrDepth counts edges).
     int rr_depth = 5;
+    /// Whether index-matched crossings count towards max_vertices (Mitsuba's maxDepth); the
+    /// bidirectional mutation asks for an exact number of vertices instead.
+    bool count_crossings = true;
 };
 
 /// A camera subpath through film position `film_pos` (full-film pixel coordinates), radiance
@@ -176,6 +182,9 @@ struct Connection {
     Float weight = 0;
     /// t = 1: the film position to splat to.
     Vec2 film_pos;
+    /// The path's depth in Mitsuba 0.6's sense: edges, plus one per index-matched boundary
+    /// crossed (s + t - 1 without media). Integrators compare it with maxDepth.
+    int depth = 0;
     bool valid = false;
 };
 

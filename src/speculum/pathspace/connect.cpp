@@ -232,6 +232,7 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
     // The connection edge: visibility, and in media its transmittance and edge densities.
     const bool media = scene.has_media();
     Float conn_fwd = 1, conn_rev = 1;
+    c.depth = a ? a->depth + b->depth + 1 : b->depth;
     if (a) {
         if (media) {
             const EdgeTransport et = edge_transport(scene, *a, *b, TransportMode::Importance);
@@ -239,6 +240,7 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
             c.value *= et.transmittance;
             conn_fwd = et.pdf_fwd;
             conn_rev = et.pdf_rev;
+            c.depth += et.crossings;
         } else if (!vertices_visible(scene, *a, *b)) {
             return c;
         }

@@ -91,6 +91,7 @@ EdgeTransport walk_segment(const Scene &scene, const PathVertex &a, const PathVe
         fwd *= bsdf->pdf(BSDFContext{mode}, si, wi, wo, Measure::Discrete);
         rev *= bsdf->pdf(BSDFContext{adjoint}, si, wo, wi, Measure::Discrete);
         if (tr.is_black()) return et;
+        ++et.crossings;
         if (is_medium_transition(si)) medium = si.target_medium(ray.d);
         const Vec3 o = si.offset_origin(ray.d);
         const Float remaining = ray.tmax - dot(o - ray.o, ray.d);

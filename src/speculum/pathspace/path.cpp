@@ -149,6 +149,8 @@ bool Path::update(const Scene &scene) {
     if (int(m_edges.size()) < n) m_edges.resize(n);
     path_densities(scene, x.data(), n, strategy_options(), m_mis.data(), m_edges.data());
     m_touches_media = false;
+    m_depth = n - 1;
+    for (int i = 0; i + 1 < n; ++i) m_depth += m_edges[i].crossings;
     for (int i = 0; i < n; ++i)
         m_touches_media |=
             x[i].kind == VertexKind::Medium || (i + 1 < n && m_edges[i].through_medium);

@@ -48,6 +48,9 @@ public:
     bool update(const Scene &scene);
 
     int edges() const { return n - 1; }
+    /// Depth in Mitsuba 0.6's sense: edges plus the index-matched boundaries they cross
+    /// (Connection::depth); edges() without media.
+    int depth() const { return m_depth; }
     /// Film position (full-film pixel coordinates) of the sensor endpoint, from its edge.
     Vec2 film_pos() const { return m_film_pos; }
     /// The path's colour: f(x) / luminance(f(x)) (scale-free; f in any measure). MLT splats
@@ -93,6 +96,7 @@ private:
     std::vector<MisVertex> m_mis;
     std::vector<EdgeTransport> m_edges;
     bool m_touches_media = false;
+    int m_depth = 0;
     Spectrum m_f;
     Vec2 m_film_pos;
     int m_k0 = -1;

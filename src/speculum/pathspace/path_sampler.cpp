@@ -99,6 +99,10 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
                 connect(m_scene, conn_sampler, ws.light, s, ws.camera, t, m_settings.sample_direct,
                         opts, uni ? ws.mis.data() : nullptr, stop ? ws.full.data() : nullptr);
             if (uni && c.valid) c.weight = unidirectional_weight(ws.mis.data(), s + t, s, opts);
+            // maxDepth (and the direct component's depth) count index-matched crossings in
+            // media (Connection::depth, as Mitsuba).
+            if (c.valid && ((d > 0 && c.depth > d) || (m_settings.exclude_direct && c.depth <= 2)))
+                c.valid = false;
             if (stop) {
                 const bool ok = c.valid && c.weight > 0 && !c.value.is_black() &&
                                 c.value.is_finite() && !c.value.has_negative();

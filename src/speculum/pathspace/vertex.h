@@ -87,6 +87,10 @@ struct PathVertex {
     PathMeasure measure_rev = PathMeasure::Area;
     /// Russian-roulette continuation probability applied after this vertex (1 = none).
     Float rr = 1;
+    /// Edges from the subpath's endpoint to this vertex, each index-matched boundary crossed on
+    /// the way counted as one more (Mitsuba 0.6 keeps null interactions as path vertices, so its
+    /// maxDepth counts them); the vertex index without media.
+    int depth = 0;
 
     bool is_endpoint() const { return kind == VertexKind::Sensor || kind == VertexKind::Emitter; }
     /// Whether a deterministic connection may end here.
@@ -119,6 +123,8 @@ struct PathEdge {
     /// walk from i+1 stopping at i. Both 1 in vacuum. They are included in the vertices'
     /// pdf_fwd / pdf_rev (area densities times edge densities).
     Float pdf_fwd = 1, pdf_rev = 1;
+    /// Index-matched boundaries the edge crosses.
+    int crossings = 0;
 };
 
 /// A subpath in preallocated storage: a thread keeps one per direction and reuses it for every

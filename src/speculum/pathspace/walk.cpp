@@ -214,10 +214,15 @@ int random_walk(const Scene &scene, Sampler &sampler, Ray ray, Spectrum beta, Fl
 
         PathVertex &prev = path.v[path.n - 1];
         PathVertex &v = path.v[path.n];
+        // Mitsuba's depth: crossed boundaries count as vertices.
+        edge.crossings = crossings;
+        const int depth = prev.depth + 1 + crossings;
+        if (cfg.count_crossings && depth >= cfg.max_vertices) break;
         if (medium_vertex) {
             // --- A medium vertex: volume density = solid angle / d^2 times pdf_success ------
             v = PathVertex{};
             v.kind = VertexKind::Medium;
+            v.depth = depth;
             v.medium = medium;
             v.p = ray(t_medium);
             v.beta = beta;
@@ -249,6 +254,7 @@ int random_walk(const Scene &scene, Sampler &sampler, Ray ray, Spectrum beta, Fl
                 if (mode == TransportMode::Radiance && env) {
                     v = PathVertex{};
                     v.kind = VertexKind::Emitter;
+                    v.depth = depth;
                     v.infinite = true;
                     v.emitter = env;
                     v.n = -ray.d;
@@ -266,6 +272,7 @@ int random_walk(const Scene &scene, Sampler &sampler, Ray ray, Spectrum beta, Fl
             // --- A surface vertex with its forward density ------------------------------------
             v = PathVertex{};
             v.kind = VertexKind::Surface;
+            v.depth = depth;
             v.si = si;
             v.p = si.p;
             v.n = si.n_g;
@@ -312,7 +319,7 @@ int random_walk(const Scene &scene, Sampler &sampler, Ray ray, Spectrum beta, Fl
         }
 
         // --- Russian roulette on the relative throughput [Mitsuba 0.6: q <= 0.95] -------------
-        if (path.n - 1 >= cfg.rr_depth) {
+        if (v.depth >= cfg.rr_depth) {
             Float q = rr_throughput.max_component();
             if (mode == TransportMode::Radiance) q *= eta * eta;
             q = std::min<Float>(q, 0.95);

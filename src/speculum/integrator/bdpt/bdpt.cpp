@@ -113,7 +113,8 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
             if (t == 1 && !m_settings.light_image) continue;
             const Connection c =
                 connect(scene, sampler, st.light, s, st.camera, t, m_settings.sample_direct, opts);
-            if (!c.valid || c.weight == 0) continue;
+            // maxDepth counts index-matched crossings in media (Connection::depth, as Mitsuba).
+            if (!c.valid || c.weight == 0 || (d > 0 && c.depth > d)) continue;
             const int layer = m_settings.strategy_image_index(s, t);
             if (t == 1) {
                 sink.splat(c.film_pos, c.value * c.weight, layer);

@@ -52,7 +52,9 @@ void ParticleTracer::sample(const Scene &scene, Sampler &sampler, const Vec2 &, 
     opts.infinite_light_image = true; // the environment seen directly (as Mitsuba's ptracer)
     for (int s = 1; s <= nl; ++s) {
         const Connection c = connect(scene, sampler, st.light, s, st.camera, 1, true, opts);
-        if (c.valid) sink.splat(c.film_pos, c.value);
+        // maxDepth counts index-matched crossings in media (Connection::depth, as Mitsuba).
+        if (c.valid && (m_settings.max_depth < 0 || c.depth <= m_settings.max_depth))
+            sink.splat(c.film_pos, c.value);
     }
 }
 
