@@ -280,7 +280,7 @@ TEST(ManifoldConstraint, PinnedDirectionBlocksMatchFiniteDifferences) {
 }
 
 // Proves: classification uses the geometric normal; refraction picks eta or 1/eta by the side
-// of wi; a pinned position has the row [0 I 0]; a medium vertex is reported as unsupported.
+// of wi; a pinned position has the row [0 I 0]; an interior movable vertex is reported as unsupported.
 TEST(ManifoldConstraint, ClassificationEtaAndEndpointRows) {
     auto scene = make_scene(R"(<shape type="sphere"><float name="radius" value="1"/>)" + glass() +
                             "</shape>");
@@ -304,6 +304,8 @@ TEST(ManifoldConstraint, ClassificationEtaAndEndpointRows) {
     ASSERT_TRUE(constraint_blocks(chain, 0, row));
     EXPECT_EQ(max_diff(row.B, Mat2::identity()), 0);
     EXPECT_EQ(row.A.max_abs() + row.C.max_abs(), 0);
-    chain[1].type = VertexType::Medium;
+    // An interior vertex that is neither a surface nor a medium vertex has no row (medium
+    // vertices have rows since issue 7: tests/manifold/test_medium_vertex.cpp)
+    chain[1].type = VertexType::Movable;
     EXPECT_FALSE(constraint_blocks(chain, 1, row));
 }

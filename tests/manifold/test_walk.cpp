@@ -282,7 +282,7 @@ TEST(ManifoldWalk, ProjectionRejectsTypeChange) {
     EXPECT_GT(walk.stats().proj_plane + walk.stats().proj_type_changed, 0u);
 }
 
-// Proves: walks report failure causes: an unsupported chain (medium vertex), a target already
+// Proves: walks report failure causes: an unsupported chain (interior movable vertex), a target already
 // reached (zero iterations), and the iteration cap.
 TEST(ManifoldWalk, StatusAndStatistics) {
     SphereSetup s = glass_sphere_setup();
@@ -290,7 +290,7 @@ TEST(ManifoldWalk, StatusAndStatistics) {
     ManifoldChain c = s.chain;
     EXPECT_EQ(walk.move(c, s.chain.back().p, s.n_end), WalkStatus::Success);
     EXPECT_EQ(walk.last_iterations(), 0);
-    c[1].type = VertexType::Medium;
+    c[1].type = VertexType::Movable; // not an interior type (medium vertices are supported)
     EXPECT_EQ(walk.move(c, s.chain.back().p, s.n_end), WalkStatus::Unsupported);
     // A target off the endpoint plane can never be reached
     c = s.chain;

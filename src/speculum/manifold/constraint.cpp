@@ -87,6 +87,53 @@ ManifoldVertex movable(const Vec3 &p, const Vec3 &n) {
     return v;
 }
 
+int medium_frame(const Vec3 &w, Vec3 &s, Vec3 &t) {
+    // Mitsuba 0.6 `coordinateSystem`: the branch construction (not Duff et al.'s)
+    int branch;
+    if (std::abs(w.x) > std::abs(w.y)) {
+        t = Vec3(w.z, 0, -w.x) / std::sqrt(w.x * w.x + w.z * w.z);
+        branch = 0;
+    } else {
+        t = Vec3(0, w.z, -w.y) / std::sqrt(w.y * w.y + w.z * w.z);
+        branch = 1;
+    }
+    s = cross(t, w);
+    return branch;
+}
+
+void medium_frame_derivative(const Vec3 &w, const Vec3 &dw, Vec3 &ds, Vec3 &dt) {
+    // t = q / |q| with q linear in w: dt = (dq - t (t . dq)) / |q|; s = t x w
+    Vec3 q, dq;
+    if (std::abs(w.x) > std::abs(w.y)) {
+        q = Vec3(w.z, 0, -w.x);
+        dq = Vec3(dw.z, 0, -dw.x);
+    } else {
+        q = Vec3(0, w.z, -w.y);
+        dq = Vec3(0, dw.z, -dw.y);
+    }
+    const Float inv_len = 1 / norm(q);
+    const Vec3 t = q * inv_len;
+    dt = (dq - t * dot(t, dq)) * inv_len;
+    ds = cross(dt, w) + cross(t, dw);
+}
+
+bool medium_vertex(const Vec3 &p, const Vec3 &pred, ManifoldVertex &v) {
+    v = ManifoldVertex();
+    v.type = VertexType::Medium;
+    v.p = p;
+    Vec3 wi = pred - p;
+    const Float d = norm(wi);
+    if (!(d > 0) || !std::isfinite(d)) return false;
+    wi = wi / d;
+    v.frame_branch = medium_frame(wi, v.dpdu, v.dpdv);
+    // Mitsuba stores these "normal derivatives" (the incident direction rotates by 1/d per
+    // unit of sideways motion); the medium blocks differentiate the frame exactly instead
+    v.dndu = v.dpdu / d;
+    v.dndv = v.dpdv / d;
+    v.degenerate = false;
+    return true;
+}
+
 bool classify(ManifoldChain &chain) {
     for (size_t i = 1; i + 1 < chain.size(); ++i) {
         ManifoldVertex &v = chain[i];
@@ -146,6 +193,13 @@ Vec2 constraint_raw(const ManifoldChain &chain, size_t i) {
         const Vec3 w = normalize(chain[i + 1].p - v.p);
         return {dot(v.dpdu, w), dot(v.dpdv, w)};
     }
+    if (v.type == VertexType::Medium) {
+        if (i == 0 || i + 1 >= chain.size()) return {};
+        const Vec3 wi = normalize(chain[i - 1].p - v.p), wo = normalize(chain[i + 1].p - v.p);
+        Vec3 s, t;
+        medium_frame(wi, s, t);
+        return {dot(s, wo), dot(t, wo)};
+    }
     if (!v.is_surface()) return {};
     const Vec3 h = half_vector(chain, i);
     Vec3 s, t;
@@ -160,6 +214,15 @@ Vec2 constraint(const ManifoldChain &chain, size_t i) {
 void store_offsets(ManifoldChain &chain) {
     for (size_t i = 1; i + 1 < chain.size(); ++i) {
         ManifoldVertex &v = chain[i];
+        if (v.type == VertexType::Medium) {
+            const Vec3 wi = normalize(chain[i - 1].p - v.p),
+                       wo = normalize(chain[i + 1].p - v.p);
+            Vec3 s, t;
+            medium_frame(wi, s, t);
+            v.o = Vec2(dot(s, wo), dot(t, wo));
+            v.m = Vec3(v.o.x, v.o.y, dot(wi, wo));
+            continue;
+        }
         if (!v.is_surface()) continue;
         v.o = constraint_raw(chain, i);
         if (v.type == VertexType::IndexMatched) {
@@ -175,6 +238,13 @@ void store_offsets(ManifoldChain &chain) {
 }
 
 ScatterResult offset_scatter(const ManifoldVertex &v, const Vec3 &wi, Vec3 &wo) {
+    if (v.type == VertexType::Medium) {
+        // The scattering angle is preserved rigidly in the frame of the new wi (Mitsuba project)
+        Vec3 s, t;
+        medium_frame(wi, s, t);
+        wo = normalize(s * v.m.x + t * v.m.y + wi * v.m.z);
+        return ScatterResult::Ok;
+    }
     if (v.type == VertexType::IndexMatched) {
         wo = -wi;
         return ScatterResult::Ok;
@@ -193,6 +263,44 @@ ScatterResult offset_scatter(const ManifoldVertex &v, const Vec3 &wi, Vec3 &wo) 
     wo = normalize(wo);
     return ScatterResult::Ok;
 }
+
+namespace {
+
+/// Blocks of the direction-space constraint c = (s(wi) . wo, t(wi) . wo) - o of medium vertex i
+/// (MANIFOLD.md Sec. 1.2; Mitsuba `computeTangents`, EMedium). Exact derivatives: x_{i-1} moves
+/// wi (and with it the frame), x_i moves wi and wo, x_{i+1} moves wo.
+bool medium_blocks(const ManifoldChain &chain, size_t i, BlockRow &row) {
+    const ManifoldVertex &pv = chain[i - 1], &v = chain[i], &nv = chain[i + 1];
+    Vec3 wi = pv.p - v.p, wo = nv.p - v.p;
+    const Float di = norm(wi), d_o = norm(wo);
+    if (!(di > 0) || !(d_o > 0)) return false;
+    wi = wi / di;
+    wo = wo / d_o;
+    Vec3 s, t;
+    medium_frame(wi, s, t);
+    // Derivative of a unit direction w = unit(x - y) along a displacement delta of x
+    auto dw = [](const Vec3 &w, Float len, const Vec3 &delta) {
+        return (delta - w * dot(w, delta)) / len;
+    };
+    // Column of d c / d(coordinate) for changes dwi of wi and dwo of wo
+    auto column = [&](const Vec3 &dwi, const Vec3 &dwo) {
+        Vec3 ds, dt;
+        medium_frame_derivative(wi, dwi, ds, dt);
+        return Vec2(dot(ds, wo) + dot(s, dwo), dot(dt, wo) + dot(t, dwo));
+    };
+    const Vec3 zero(0, 0, 0);
+    const Vec2 a_u = column(dw(wi, di, pv.dpdu), zero), a_v = column(dw(wi, di, pv.dpdv), zero);
+    const Vec2 b_u = column(-dw(wi, di, v.dpdu), -dw(wo, d_o, v.dpdu)),
+               b_v = column(-dw(wi, di, v.dpdv), -dw(wo, d_o, v.dpdv));
+    const Vec2 c_u = Vec2(dot(s, dw(wo, d_o, nv.dpdu)), dot(t, dw(wo, d_o, nv.dpdu))),
+               c_v = Vec2(dot(s, dw(wo, d_o, nv.dpdv)), dot(t, dw(wo, d_o, nv.dpdv)));
+    row.A = Mat2(a_u.x, a_v.x, a_u.y, a_v.y);
+    row.B = Mat2(b_u.x, b_v.x, b_u.y, b_v.y);
+    row.C = Mat2(c_u.x, c_v.x, c_u.y, c_v.y);
+    return row.A.is_finite() && row.B.is_finite() && row.C.is_finite();
+}
+
+} // namespace
 
 bool constraint_blocks(const ManifoldChain &chain, size_t i, BlockRow &row) {
     const ManifoldVertex &v = chain[i];
@@ -221,7 +329,8 @@ bool constraint_blocks(const ManifoldChain &chain, size_t i, BlockRow &row) {
                      dot(v.dpdv, dnext_v));
         return true;
     }
-    if (!v.is_surface() || i == 0) return false; // medium vertices: not implemented yet
+    if (v.type == VertexType::Medium && i > 0) return medium_blocks(chain, i, row);
+    if (!v.is_surface() || i == 0) return false;
 
     // Half vector and its projector P_h = I - h h^T (skipped when index-matched)
     Vec3 wi, wo;

@@ -34,9 +34,21 @@
 // - Tangent frames of the endpoint planes (movable, pinned direction) come from
 //   `coordinate_system(n)`; every result that leaves the library (G, det, positions) is
 //   independent of that choice.
-// - Medium vertices: the type exists so chains keep their place for them, but constraints,
-//   blocks and projection are not implemented yet (media arrive in a later issue); functions
-//   return failure for them.
+// - Medium vertices (MANIFOLD.md Sec. 1.2 "Medium vertex", Sec. 1.8; [Jakob12, Sec. 6];
+//   Mitsuba 0.6 `SpecularManifold`, type EMedium): a direction-space offset constraint
+//   c_i = (s(wi) . wo, t(wi) . wo) - o_i with wi = unit(x_{i-1} - x_i), wo = unit(x_{i+1} - x_i)
+//   and (s, t) = `medium_frame(wi)`, Mitsuba's branch construction of `coordinateSystem`
+//   (t = (wi.z, 0, -wi.x)/|.| if |wi.x| > |wi.y| else (0, wi.z, -wi.y)/|.|, s = t x wi). The
+//   local coordinates of a medium vertex are (dp/du, dp/dv) = medium_frame(wi) at the time the
+//   vertex is built (2 of its 3 degrees of freedom; the distance along the ray is perturbed
+//   separately), with dn/du = s/d_i, dn/dv = t/d_i stored as Mitsuba does (the blocks do not use
+//   them). A, B contain the exact derivatives of the frame (s, t) through wi; the medium vertex
+//   is always "glossy treated as specular" (degenerate = false). The offset is stored as
+//   m = (s . wo, t . wo, wi . wo) and `offset_scatter` rebuilds wo = s m_0 + t m_1 + wi m_2 in
+//   the new frame (the scattering angle is preserved rigidly). The frame is discontinuous where
+//   |wi.x| = |wi.y| (the branch switches): Mitsuba ignores this; here a projection whose medium
+//   vertex changes branch is rejected (`ManifoldVertex::frame_branch`), so a walk stays on one
+//   smooth piece of the manifold (a deviation, recorded in WalkStats::proj_frame_branch).
 
 #include "speculum/geometry/interaction.h"
 #include "speculum/manifold/solver.h"
@@ -64,7 +76,7 @@ enum class VertexType {
     Refraction,
     /// Refraction through an index-matched interface (eta = 1): constraint H = wi + wo = 0.
     IndexMatched,
-    /// Medium scattering vertex: placeholder, not implemented (media arrive later).
+    /// Medium scattering vertex: direction-space constraint (s(wi) . wo, t(wi) . wo) - o.
     Medium,
 };
 
@@ -98,6 +110,8 @@ struct ManifoldVertex {
     bool degenerate = true;
     /// Ray-origin offset along n_g (SurfaceInteraction::offset_eps); 0 for points.
     Float offset_eps = 0;
+    /// Medium vertices: the branch of `medium_frame` used by the local frame (0: |wi.x| > |wi.y|).
+    int frame_branch = 0;
 
     /// World displacement of the vertex for local coordinates (du, dv).
     Vec3 map(const Vec2 &d) const { return dpdu * d.x + dpdv * d.y; }
@@ -124,6 +138,19 @@ ManifoldVertex pinned_direction(const Vec3 &p, const Vec3 &d);
 /// Movable endpoint in the plane through p with unit normal n.
 ManifoldVertex movable(const Vec3 &p, const Vec3 &n);
 
+/// Mitsuba 0.6's `coordinateSystem` frame of a unit direction w (branch construction):
+/// t = (w.z, 0, -w.x)/sqrt(w.x^2 + w.z^2) if |w.x| > |w.y| (branch 0), else
+/// (0, w.z, -w.y)/sqrt(w.y^2 + w.z^2) (branch 1); s = t x w. Returns the branch.
+int medium_frame(const Vec3 &w, Vec3 &s, Vec3 &t);
+/// Directional derivative (ds, dt) of `medium_frame` at unit w along a tangent change dw
+/// (dw . w = 0), within w's branch.
+void medium_frame_derivative(const Vec3 &w, const Vec3 &dw, Vec3 &ds, Vec3 &dt);
+
+/// Medium vertex at p whose predecessor in the chain is at `pred`: local frame
+/// (dp/du, dp/dv) = medium_frame(unit(pred - p)), dn/du = dp/du / d, dn/dv = dp/dv / d (Mitsuba),
+/// n = n_g = 0, eta = 1, degenerate = false. False if pred coincides with p.
+bool medium_vertex(const Vec3 &p, const Vec3 &pred, ManifoldVertex &v);
+
 /// Sets Reflection / Refraction / IndexMatched for every interior surface vertex from the
 /// positions of its neighbours and its geometric normal. False if two neighbours coincide.
 bool classify(ManifoldChain &chain);
@@ -136,14 +163,16 @@ Float relative_eta(const ManifoldVertex &v, const Vec3 &wi);
 /// (wi + eta_rel wo)/|.|, or the unnormalised wi + wo for index-matched transmission.
 Vec3 half_vector(const ManifoldChain &chain, size_t i);
 
-/// Raw constraint (s . h, t . h) of interior vertex i (no offset), or, for a pinned-direction
-/// vertex 0, the fixed-direction residual (dpdu . w, dpdv . w) with w = unit(x_1 - x_0).
+/// Raw constraint (s . h, t . h) of interior vertex i (no offset), (s(wi) . wo, t(wi) . wo) for
+/// a medium vertex, or, for a pinned-direction vertex 0, the fixed-direction residual
+/// (dpdu . w, dpdv . w) with w = unit(x_1 - x_0).
 Vec2 constraint_raw(const ManifoldChain &chain, size_t i);
 /// Constraint value c_i = constraint_raw - o_i (zero on the manifold).
 Vec2 constraint(const ManifoldChain &chain, size_t i);
 
 /// Stores the current offsets of every interior surface vertex: o = constraint_raw and the
-/// microfacet normal m (Dirac vertices keep whatever tiny offset the path has).
+/// microfacet normal m (Dirac vertices keep whatever tiny offset the path has); for a medium
+/// vertex o = constraint_raw and m = (s . wo, t . wo, wi . wo).
 void store_offsets(ManifoldChain &chain);
 
 /// The 2x2 blocks of row i: A = dc_i/d(u,v)_{i-1}, B = dc_i/d(u,v)_i (including the rotation
@@ -165,7 +194,8 @@ enum class ScatterResult { Ok, TotalInternalReflection, TypeChanged };
 /// Scatters the unit incident direction wi (pointing away from v) at the interior surface
 /// vertex v about its stored offset microfacet normal v.m, read in v's current orthonormal
 /// shading frame (n, dp/du): reflection, refraction with relative_eta(v, wi), or straight on
-/// for index-matched transmission. The type must be preserved (geometric-normal test). This
+/// for index-matched transmission. At a medium vertex, wo = s m_0 + t m_1 + wi m_2 with
+/// (s, t) = medium_frame(wi) (always Ok). The type must be preserved (geometric-normal test). This
 /// is the scattering step of `ManifoldWalk::project` and of the manifold perturbation's
 /// propagation through glossy vertices treated as specular [Jakob12, Sec. 5; Mitsuba
 /// `SpecularManifold::project`, `ManifoldPerturbation::sampleMutation`].

@@ -40,6 +40,7 @@ void WalkStats::merge(const WalkStats &o) {
     proj_tir += o.proj_tir;
     proj_type_changed += o.proj_type_changed;
     proj_plane += o.proj_plane;
+    proj_frame_branch += o.proj_frame_branch;
 }
 
 std::string WalkStats::summary() const {
@@ -48,7 +49,7 @@ std::string WalkStats::summary() const {
                   "walks %llu, success %.2f%%, non-manifold %llu, max-iterations %llu, coincident "
                   "%llu, unsupported %llu; mean iterations %.2f (successful %.2f); steps accepted "
                   "%llu, too far %llu; projection failures: miss %llu, other shape %llu, TIR %llu, "
-                  "type changed %llu, plane %llu",
+                  "type changed %llu, plane %llu, medium frame branch %llu",
                   (unsigned long long)walks, 100 * success_rate(), (unsigned long long)non_manifold,
                   (unsigned long long)max_iterations, (unsigned long long)coincident,
                   (unsigned long long)unsupported, mean_iterations(),
@@ -56,7 +57,7 @@ std::string WalkStats::summary() const {
                   (unsigned long long)steps_accepted, (unsigned long long)steps_too_far,
                   (unsigned long long)proj_miss, (unsigned long long)proj_wrong_shape,
                   (unsigned long long)proj_tir, (unsigned long long)proj_type_changed,
-                  (unsigned long long)proj_plane);
+                  (unsigned long long)proj_plane, (unsigned long long)proj_frame_branch);
     return buf;
 }
 
@@ -127,6 +128,29 @@ bool ManifoldWalk::project(const ManifoldChain &chain, const std::vector<Mat2> &
 
     for (size_t i = 1; i < n; ++i) {
         const ManifoldVertex &old = chain[i];
+        if (old.type == VertexType::Medium) {
+            // A medium vertex keeps its distance from its predecessor along the new ray and
+            // must be visible from it (Mitsuba `project`, EMedium)
+            const Float length = norm(old.p - chain[i - 1].p);
+            if (m_scene.occluded(Ray(ray.o, ray.d, ray.tmin, length))) {
+                ++m_stats.proj_miss;
+                return false;
+            }
+            ManifoldVertex v = old;
+            v.p = ray(length);
+            const Vec3 wi = -ray.d;
+            if (medium_frame(wi, v.dpdu, v.dpdv) != old.frame_branch) {
+                ++m_stats.proj_frame_branch;
+                return false;
+            }
+            v.dndu = v.dpdu / length;
+            v.dndv = v.dpdv / length;
+            Vec3 wo;
+            offset_scatter(v, wi, wo);
+            out[i] = v;
+            ray = Ray(v.p, wo);
+            continue;
+        }
         // Trace to the next surface; it must be the same shape
         SurfaceInteraction si;
         if (!intersect_precise(m_scene, ray, si)) {
@@ -196,7 +220,8 @@ WalkStatus ManifoldWalk::move(ManifoldChain &chain, const Vec3 &target, const Ve
     bool ok = chain.size() >= 2 && chain[n].type == VertexType::Movable &&
               (chain[0].type == VertexType::PinnedPosition ||
                chain[0].type == VertexType::PinnedDirection);
-    for (size_t i = 1; ok && i < n; ++i) ok = chain[i].is_surface();
+    for (size_t i = 1; ok && i < n; ++i)
+        ok = chain[i].is_surface() || chain[i].type == VertexType::Medium;
     if (!ok) {
         ++m_stats.unsupported;
         return WalkStatus::Unsupported;

@@ -24,6 +24,13 @@
 //   reflection solution (SMS post-check). The plane intersection must lie ahead of the ray.
 // - Visibility of the last segment (last specular vertex -> endpoint) is not tested here: the
 //   caller re-traces the real path and checks it (Mitsuba `update`).
+// - Medium vertices (MANIFOLD.md Sec. 1.2, 1.8; Mitsuba `project`, EMedium): the vertex stays
+//   at its old distance from its predecessor along the new ray (the distance is perturbed
+//   separately, not by the walk), the segment from the predecessor must be unoccluded (a miss
+//   otherwise), its frame is rebuilt from the new incident direction and the ray continues
+//   along s m_0 + t m_1 + wi m_2. A step that moves wi across the frame's branch switch is
+//   rejected (see constraint.h). The medium itself is not re-checked: without a surface
+//   crossing it cannot change.
 // - No MLT state: the walker holds a scene pointer, options and statistics only.
 
 #include "speculum/manifold/constraint.h"
@@ -46,7 +53,7 @@ enum class WalkStatus {
     MaxIterations,
     /// Converged, but the endpoint coincides with the last specular vertex.
     CoincidentEndpoints,
-    /// Chain or arguments unsupported (medium vertices, bad endpoint types).
+    /// Chain or arguments unsupported (bad endpoint or interior vertex types).
     Unsupported,
 };
 
@@ -63,9 +70,12 @@ struct WalkStats {
     /// Projection failures by cause.
     uint64_t proj_miss = 0, proj_wrong_shape = 0, proj_tir = 0, proj_type_changed = 0,
              proj_plane = 0;
+    /// A medium vertex's frame changed branch (`medium_frame`; a deviation from Mitsuba).
+    uint64_t proj_frame_branch = 0;
 
     uint64_t projection_failures() const {
-        return proj_miss + proj_wrong_shape + proj_tir + proj_type_changed + proj_plane;
+        return proj_miss + proj_wrong_shape + proj_tir + proj_type_changed + proj_plane +
+               proj_frame_branch;
     }
     Float success_rate() const { return walks ? Float(successes) / Float(walks) : 0; }
     Float mean_iterations() const { return walks ? Float(iterations) / Float(walks) : 0; }
@@ -93,8 +103,8 @@ class ManifoldWalk {
 public:
     explicit ManifoldWalk(const Scene &scene, WalkOptions options = {});
 
-    /// Walks `chain` (vertex 0 pinned position or direction, interior surface vertices with
-    /// types from `classify` and offsets from `store_offsets`, last vertex Movable) so that its
+    /// Walks `chain` (vertex 0 pinned position or direction, interior surface or medium
+    /// vertices with types from `classify` and offsets from `store_offsets`, last vertex Movable) so that its
     /// endpoint reaches `target`, moving in the plane through the endpoint with unit normal
     /// `target_n`. On success `chain` holds the converged chain (its endpoint within
     /// epsilon * scale of the target); on failure it is left at the last accepted iterate.
