@@ -247,7 +247,10 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
     }
 
     // --- The full path's densities, with the connection's neighbours recomputed ---------
-    std::array<MisVertex, MaxPathVertices> local;
+    // A per-thread buffer (a local array of MaxPathVertices would be value-initialised, 20 KB of
+    // memset, on every connection); every entry used below is assigned first.
+    thread_local std::vector<MisVertex> local;
+    if (!mis_path && int(local.size()) < n) local.resize(std::max(n, 64));
     MisVertex *x = mis_path ? mis_path : local.data();
     for (int i = 0; i < s; ++i) {
         const PathVertex &y = i == s - 1 ? *a : light[i];

@@ -290,8 +290,10 @@ int random_walk(const Scene &scene, Sampler &sampler, Ray ray, Spectrum beta, Fl
             const BSDF *bsdf = si.bsdf();
             if (!bsdf) break;
             const Vec3 wi = si.to_local(si.wi);
-            std::optional<BSDFSample> bs = presampled;
-            if (!bs) {
+            std::optional<BSDFSample> bs;
+            if (presampled) {
+                bs = presampled;
+            } else {
                 const Float u_lobe = sampler.next_1d();
                 const Vec2 u = sampler.next_2d();
                 bs = bsdf->sample(BSDFContext{mode}, si, wi, u_lobe, u);
