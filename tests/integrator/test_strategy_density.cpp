@@ -8,7 +8,9 @@
 // cached pdf_fwd is compared with it (relative 1e-3), so the histogram speaks for pdf_fwd:
 //   - y_1 of light subpaths from an area light (marginal over y_0 on the light),
 //   - z_2 of camera subpaths through a diffuse bounce (pinhole, fixed film position: z_1 fixed),
-//   - z_2 sampled by a rough conductor's (glossy) BSDF at z_1.
+//   - z_2 sampled by a rough conductor's (glossy) BSDF at z_1,
+//   - a medium vertex z_2 sampled from a medium vertex z_1 by a free-flight distance and the
+//     HG phase function (histogram over deflection cosine and distance; issue 7).
 
 #include "speculum/bsdf/bsdf.h"
 #include "speculum/pathspace/bidir.h"
