@@ -6,6 +6,7 @@
 // back returning the original path).
 
 #include "manifold_util.h"
+#include "speculum/manifold/geometric.h"
 
 using namespace speculum;
 using namespace speculum::manifold;
@@ -435,4 +436,132 @@ TEST(ManifoldMediumVertex, ProjectionRejectsBranchSwitchAndOcclusion) {
     const uint64_t misses = walk.stats().proj_miss;
     EXPECT_FALSE(walk.project(occluded, Tp, Vec3(0.01, 0, 0), out));
     EXPECT_EQ(walk.stats().proj_miss, misses + 1);
+}
+
+namespace {
+
+/// Traces a chain's vertex sequence from its pinned x_0 in direction d the way the projection
+/// does: medium vertices at their original distance from the predecessor, scattered by their
+/// stored offsets; surface vertices re-intersected and refracted/reflected about their offsets;
+/// the last ray meets the plane (p_end, n_end). False on a failure.
+bool trace_chain(const Scene &scene, const ManifoldChain &chain, const Vec3 &d, Vec3 &end) {
+    Ray ray(chain[0].p, normalize(d));
+    const size_t n = chain.size() - 1;
+    for (size_t i = 1; i < n; ++i) {
+        const ManifoldVertex &old = chain[i];
+        ManifoldVertex v = old;
+        if (old.type == VertexType::Medium) {
+            v.p = ray(norm(old.p - chain[i - 1].p));
+        } else {
+            SurfaceInteraction si;
+            if (!intersect_precise(scene, ray, si) || !surface_vertex(si, v)) return false;
+            v.type = old.type;
+            v.eta = old.eta;
+            v.m = old.m;
+        }
+        Vec3 wo;
+        if (offset_scatter(v, -ray.d, wo) != ScatterResult::Ok) return false;
+        ray = old.type == VertexType::Medium
+                  ? Ray(v.p, wo)
+                  : Ray(v.p, wo, 1e-7);
+    }
+    const Float t = dot(chain[n].p - ray.o, chain[n].n) / dot(ray.d, chain[n].n);
+    if (!(t > 0)) return false;
+    end = ray(t);
+    return true;
+}
+
+/// domega(x_0) / dA(x_n) by central differences of the traced endpoint over a small square of
+/// directions at x_0.
+Float fd_G(const Scene &scene, const ManifoldChain &chain, Float eps) {
+    const Vec3 d0 = normalize(chain[1].p - chain[0].p);
+    Vec3 a, b;
+    coordinate_system(d0, a, b);
+    Vec3 e[4];
+    const Vec3 dirs[4] = {d0 + a * eps, d0 - a * eps, d0 + b * eps, d0 - b * eps};
+    for (int k = 0; k < 4; ++k)
+        if (!trace_chain(scene, chain, dirs[k], e[k])) return -1;
+    // Directions d0 + alpha a + beta b span solid angle ~ d alpha d beta at first order
+    const Vec3 du = (e[0] - e[1]) / (2 * eps), dv = (e[2] - e[3]) / (2 * eps);
+    return 1 / std::abs(dot(cross(du, dv), chain.back().n));
+}
+
+} // namespace
+
+// Proves: generalized_G through a chain with a medium vertex matches the finite-difference area
+// ratio d omega(x_0)/dA(x_n) of the traced chain when the medium vertex follows the pinned
+// vertex (light -> medium -> glass sphere in and out -> plane) [Jakob12, Eq. 9; MANIFOLD.md
+// Sec. 5 item 5], at 1e-6.
+// Measured, not asserted (a known gap, inherited from Mitsuba 0.6): when a medium vertex follows
+// a *moving* vertex (light -> medium -> medium, surface -> medium -> surface) the tangent model
+// of the blocks (the medium vertex moves perpendicular to its incoming ray) and the projection
+// (it keeps its distance from its predecessor) differ at first order, so G from Tp is not the
+// area ratio of the traced chains (percent-level; printed). The walk itself is unaffected
+// (converged chains satisfy every constraint), but densities built on Tp would be wrong there,
+// which is why the manifold perturbation keeps refusing paths with medium vertices.
+TEST(ManifoldMediumVertex, GeneralizedGAgainstFiniteDifferences) {
+    auto scene = make_scene(R"(<shape type="sphere"><float name="radius" value="1"/>)" + glass() +
+                            "</shape>");
+    PCG32 rng(21, 1);
+    Float worst[2] = {0, 0}, worst_moving = 0;
+    int cases[2] = {0, 0}, moving = 0;
+    for (int k = 0; k < 200; ++k) {
+        const int kind = k % 2;
+        ManifoldChain chain;
+        const Vec3 light(4, 0.3 * (2 * rng.next_double() - 1), 0.3 * (2 * rng.next_double() - 1));
+        if (kind == 0) {
+            // light -> medium (outside the sphere) -> T -> T -> plane x = -3
+            const Vec3 pm = light + Vec3(-1.5, 0.4 * (2 * rng.next_double() - 1),
+                                         0.4 * (2 * rng.next_double() - 1));
+            const Vec3 aim(0, 0.5 * (2 * rng.next_double() - 1), 0.5 * (2 * rng.next_double() - 1));
+            ManifoldVertex vm;
+            ASSERT_TRUE(medium_vertex(pm, light, vm));
+            std::vector<SurfaceInteraction> hits;
+            Vec3 end;
+            if (!trace_specular(*scene, pm, aim - pm, "TT", Vec3(-3, 0, 0), Vec3(1, 0, 0), hits,
+                                end))
+                continue;
+            chain = {pinned_position(light), vm};
+            for (const SurfaceInteraction &si : hits) chain.push_back(vertex_of(si));
+            chain.push_back(movable(end, Vec3(1, 0, 0)));
+        } else {
+            // light -> medium -> medium -> plane x = -1
+            const Vec3 p1 = light + tilt(Vec3(-1, 0, 0), 0.3 * rng.next_double(), rng) * 1.2;
+            const Vec3 p2 = p1 + tilt(normalize(p1 - light), 0.1 + 0.3 * rng.next_double(), rng);
+            const Vec3 w3 = tilt(normalize(p2 - p1), 0.1 + 0.3 * rng.next_double(), rng);
+            if (!(w3.x < -0.3)) continue;
+            ManifoldVertex m1, m2;
+            ASSERT_TRUE(medium_vertex(p1, light, m1));
+            ASSERT_TRUE(medium_vertex(p2, p1, m2));
+            chain = {pinned_position(light), m1, m2,
+                     movable(p2 + w3 * ((-1 - p2.x) / w3.x), Vec3(1, 0, 0))};
+        }
+        ASSERT_TRUE(classify(chain));
+        store_offsets(chain);
+        const Float g = generalized_G(chain, Vec3(1, 0, 0)), fd = fd_G(*scene, chain, 1e-5);
+        if (!(fd > 0)) continue;
+        ++cases[kind];
+        worst[kind] = std::max(worst[kind], std::abs(g / fd - 1));
+    }
+    // Surface -> medium -> surface (the medium vertex follows a moving refraction vertex)
+    for (int k = 0; k < 100; ++k) {
+        const Vec3 light(4, 0.3 * (2 * rng.next_double() - 1), 0.3 * (2 * rng.next_double() - 1));
+        const Vec3 aim(0, 0.5 * (2 * rng.next_double() - 1), 0.5 * (2 * rng.next_double() - 1));
+        ManifoldChain chain;
+        if (!glass_medium_chain(*scene, light, aim - light, 0.3 + 0.8 * rng.next_double(),
+                                0.1 + 0.4 * rng.next_double(), rng, chain))
+            continue;
+        const Float g = generalized_G(chain, Vec3(1, 0, 0)), fd = fd_G(*scene, chain, 1e-5);
+        if (!(fd > 0)) continue;
+        ++moving;
+        worst_moving = std::max(worst_moving, std::abs(g / fd - 1));
+    }
+    std::printf("G vs FD: light-medium-T-T %d chains worst rel. error %.2e; measured gap (tangent "
+                "model vs fixed-distance projection): light-medium-medium %d chains %.2e, "
+                "surface-medium-surface %d chains %.2e\n",
+                cases[0], worst[0], cases[1], worst[1], moving, worst_moving);
+    EXPECT_GT(cases[0], 40);
+    EXPECT_LT(worst[0], 1e-6);
+    EXPECT_GT(cases[1], 40);
+    EXPECT_GT(moving, 40);
 }

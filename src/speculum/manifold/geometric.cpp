@@ -31,7 +31,12 @@ Float generalized_G(const ManifoldChain &chain_in, const Vec3 &n_end) {
     // the surface's tangent plane), so its cosine is the geometric normal's: on smooth-shaded
     // meshes the shading normal would measure a different area (Mitsuba 0.6 uses the shading
     // normal here; the two agree on analytic shapes).
-    g *= abs_dot(w, chain.size() == 2 ? n_end : v1.n_g);
+    // A medium x_1 has no cosine: Tp[1] measures its displacement perpendicular to the ray,
+    // dA_perp (Mitsuba `G`: the cosine only for vertices on a surface)
+    if (chain.size() == 2)
+        g *= abs_dot(w, n_end);
+    else if (v1.type != VertexType::Medium)
+        g *= abs_dot(w, v1.n_g);
     return std::isfinite(g) ? g : 0;
 }
 
@@ -44,7 +49,10 @@ bool interior_rows(const ManifoldChain &chain_in, size_t b, std::vector<BlockRow
     const size_t n = chain_in.size() - 1;
     if (chain_in.size() < 3 || b < 1 || b >= n) return false;
     ManifoldChain chain = chain_in;
-    coordinate_system(chain[b].n, chain[b].dpdu, chain[b].dpdv);
+    // A medium vertex b keeps its frame: it already spans the plane perpendicular to its
+    // incoming edge, which Mitsuba's `det` uses as b's "normal"
+    if (chain[b].type != VertexType::Medium)
+        coordinate_system(chain[b].n, chain[b].dpdu, chain[b].dpdv);
     rows.assign(n - 1, BlockRow());
     dirac.assign(n - 1, false);
     n_glossy = 0;

@@ -15,15 +15,18 @@ namespace speculum::manifold {
 /// shading normal), so |det Tp_1| = dA(x_1)/dA(x_n) in orthonormal frames. cos theta_0 uses
 /// chain[0].n (omitted when it is zero: point lights, pinhole sensors), cos theta_1 the geometric
 /// normal of x_1, whose true area Tp_1 measures (or n_end when the chain has no specular vertex:
-/// the ordinary G; Mitsuba uses the shading normal of x_1, equal on analytic shapes). Returns 0 for
-/// a non-manifold configuration (singular block).
+/// the ordinary G; Mitsuba uses the shading normal of x_1, equal on analytic shapes). A medium x_1
+/// contributes no cosine (its Tp row is the perpendicular area); for a medium endpoint pass its
+/// incoming edge direction as `n_end` (Mitsuba `G`). Returns 0 for a non-manifold configuration
+/// (singular block).
 Float generalized_G(const ManifoldChain &chain, const Vec3 &n_end);
 
 /// Offset-manifold Jacobian for a chain a = chain[0] (pinned) .. c = chain.back() (fixed) whose
 /// interior holds Dirac vertices (degenerate = true) and glossy vertices treated as specular
 /// (degenerate = false), with x_b = chain[b] (1 <= b < n) the free vertex. The constraint matrix
 /// over the interior vertices has b's row replaced by the identity; b moves in the tangent plane
-/// of its shading normal (Mitsuba). Returns
+/// of its shading normal, or, for a medium vertex, in the plane perpendicular to its incoming
+/// edge (its own frame; Mitsuba). Returns
 ///   1 if b is the only glossy vertex,
 ///   1 / |det M| if there is no Dirac vertex (block LU determinant recurrence,
 ///       [Salkuyeh 2006, "Comments on 'A note on a three-term recurrence for a tridiagonal
