@@ -488,17 +488,13 @@ Float fd_G(const Scene &scene, const ManifoldChain &chain, Float eps) {
 
 } // namespace
 
-// Proves: generalized_G through a chain with a medium vertex matches the finite-difference area
-// ratio d omega(x_0)/dA(x_n) of the traced chain when the medium vertex follows the pinned
-// vertex (light -> medium -> glass sphere in and out -> plane) [Jakob12, Eq. 9; MANIFOLD.md
-// Sec. 5 item 5], at 1e-6.
-// Measured, not asserted (a known gap, inherited from Mitsuba 0.6): when a medium vertex follows
-// a *moving* vertex (light -> medium -> medium, surface -> medium -> surface) the tangent model
-// of the blocks (the medium vertex moves perpendicular to its incoming ray) and the projection
-// (it keeps its distance from its predecessor) differ at first order, so G from Tp is not the
-// area ratio of the traced chains (percent-level; printed). The walk itself is unaffected
-// (converged chains satisfy every constraint), but densities built on Tp would be wrong there,
-// which is why the manifold perturbation keeps refusing paths with medium vertices.
+// Proves: generalized_G through chains with medium vertices matches the finite-difference area
+// ratio d omega(x_0)/dA(x_n) of chains traced as the projection traces them (medium vertices at
+// a fixed distance from their predecessors) [Jakob12, Eq. 9; MANIFOLD.md Sec. 5 item 5], at 1e-6:
+// light -> medium -> glass sphere in and out -> plane; light -> medium -> medium -> plane and
+// surface -> medium -> surface, where a medium vertex follows a moving vertex and the tangent
+// map must include the distance coupling (`compute_tangents`; without it, Mitsuba 0.6's
+// tridiagonal model, these two cases are off by up to 3% and 10%).
 TEST(ManifoldMediumVertex, GeneralizedGAgainstFiniteDifferences) {
     auto scene = make_scene(R"(<shape type="sphere"><float name="radius" value="1"/>)" + glass() +
                             "</shape>");
@@ -556,12 +552,13 @@ TEST(ManifoldMediumVertex, GeneralizedGAgainstFiniteDifferences) {
         ++moving;
         worst_moving = std::max(worst_moving, std::abs(g / fd - 1));
     }
-    std::printf("G vs FD: light-medium-T-T %d chains worst rel. error %.2e; measured gap (tangent "
-                "model vs fixed-distance projection): light-medium-medium %d chains %.2e, "
-                "surface-medium-surface %d chains %.2e\n",
+    std::printf("G vs FD, worst relative error: light-medium-T-T %d chains %.2e, "
+                "light-medium-medium %d chains %.2e, surface-medium-surface %d chains %.2e\n",
                 cases[0], worst[0], cases[1], worst[1], moving, worst_moving);
     EXPECT_GT(cases[0], 40);
     EXPECT_LT(worst[0], 1e-6);
     EXPECT_GT(cases[1], 40);
+    EXPECT_LT(worst[1], 1e-6);
     EXPECT_GT(moving, 40);
+    EXPECT_LT(worst_moving, 1e-6);
 }

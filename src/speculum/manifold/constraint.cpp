@@ -384,9 +384,87 @@ bool assemble_rows(const ManifoldChain &chain, std::vector<BlockRow> &rows) {
     return true;
 }
 
+namespace {
+
+/// True if a medium vertex follows a vertex that moves with the endpoint (anything but a pinned
+/// position): only then does its distance coupling change the tangent map.
+bool has_distance_coupling(const ManifoldChain &chain) {
+    for (size_t i = 1; i + 1 < chain.size(); ++i)
+        if (chain[i].type == VertexType::Medium &&
+            (i >= 2 || chain[0].type != VertexType::PinnedPosition))
+            return true;
+    return false;
+}
+
+/// Tangent map with the medium vertices' distance constraint: the projection keeps
+/// |x_m - x_{m-1}| fixed, so to first order a medium vertex moves by S_m q_m (its frame
+/// coordinates) plus w_m (w_m . dx_{m-1}) along its incoming direction w_m. That along-ray part
+/// is a linear function alpha_m of the coordinates of earlier vertices, which couples rows
+/// beyond the tridiagonal band; the system is small and solved densely.
+bool coupled_tangents(const ManifoldChain &chain, const std::vector<BlockRow> &rows,
+                      std::vector<Mat2> &Tp) {
+    const int n = int(chain.size()) - 1;
+    const int cols = 2 * (n + 1);
+    DenseMatrix J(2 * n, cols);
+    auto add_block = [&](int k, int m, const Mat2 &b) {
+        if (m < 0 || m > n) return;
+        for (int r = 0; r < 2; ++r)
+            for (int c = 0; c < 2; ++c) J(2 * k + r, 2 * m + c) += b(r, c);
+    };
+    for (int k = 0; k < n; ++k) {
+        add_block(k, k - 1, rows[size_t(k)].A);
+        add_block(k, k, rows[size_t(k)].B);
+        add_block(k, k + 1, rows[size_t(k)].C);
+    }
+    // alpha_m: along-ray amplitude of medium vertex m as a row over all coordinates
+    std::vector<std::vector<Float>> alpha(size_t(n + 1), std::vector<Float>(size_t(cols), 0));
+    std::vector<Vec3> w(size_t(n + 1));
+    for (int m = 1; m < n; ++m) {
+        const ManifoldVertex &v = chain[size_t(m)], &pv = chain[size_t(m - 1)];
+        if (v.type != VertexType::Medium) continue;
+        w[size_t(m)] = normalize(pv.p - v.p);
+        std::vector<Float> &a = alpha[size_t(m)];
+        a[size_t(2 * (m - 1))] += dot(w[size_t(m)], pv.dpdu);
+        a[size_t(2 * (m - 1) + 1)] += dot(w[size_t(m)], pv.dpdv);
+        if (pv.type == VertexType::Medium) {
+            const Float c = dot(w[size_t(m)], w[size_t(m - 1)]);
+            for (int j = 0; j < cols; ++j) a[size_t(j)] += c * alpha[size_t(m - 1)][size_t(j)];
+        }
+        // Derivatives of the neighbouring rows along w_m: the first column of the blocks with
+        // x_m's first tangent replaced by w_m
+        ManifoldChain along = chain;
+        along[size_t(m)].dpdu = w[size_t(m)];
+        for (int k = m - 1; k <= m + 1; ++k) {
+            if (k < 0 || k >= n) continue;
+            BlockRow row;
+            if (!constraint_blocks(along, size_t(k), row)) return false;
+            const Mat2 &b = k == m - 1 ? row.C : k == m ? row.B : row.A;
+            for (int r = 0; r < 2; ++r)
+                for (int j = 0; j < cols; ++j) J(2 * k + r, j) += b(r, 0) * a[size_t(j)];
+        }
+    }
+    DenseMatrix M(2 * n, 2 * n), rhs(2 * n, 2), X;
+    for (int r = 0; r < 2 * n; ++r) {
+        for (int c = 0; c < 2 * n; ++c) M(r, c) = J(r, c);
+        rhs(r, 0) = -J(r, 2 * n);
+        rhs(r, 1) = -J(r, 2 * n + 1);
+    }
+    if (!dense_solve(M, rhs, X)) return false;
+    Tp.assign(size_t(n + 1), Mat2());
+    for (int i = 0; i < n; ++i) {
+        Tp[size_t(i)] = Mat2(X(2 * i, 0), X(2 * i, 1), X(2 * i + 1, 0), X(2 * i + 1, 1));
+        if (!Tp[size_t(i)].is_finite()) return false;
+    }
+    Tp[size_t(n)] = Mat2::identity();
+    return true;
+}
+
+} // namespace
+
 bool compute_tangents(const ManifoldChain &chain, std::vector<Mat2> &Tp) {
     std::vector<BlockRow> rows;
     if (!assemble_rows(chain, rows)) return false;
+    if (has_distance_coupling(chain)) return coupled_tangents(chain, rows, Tp);
     return solve_tangents(rows, Tp);
 }
 

@@ -49,6 +49,14 @@
 //   |wi.x| = |wi.y| (the branch switches): Mitsuba ignores this; here a projection whose medium
 //   vertex changes branch is rejected (`ManifoldVertex::frame_branch`), so a walk stays on one
 //   smooth piece of the manifold (a deviation, recorded in WalkStats::proj_frame_branch).
+// - Medium distance coupling (a deviation from Mitsuba 0.6, which is inconsistent here): the
+//   projection keeps a medium vertex at its distance from its predecessor, so to first order it
+//   moves by S q (frame coordinates) plus w (w . dx_{i-1}) along its incoming direction w.
+//   Mitsuba's tridiagonal tangent map ignores the along-ray part, which is wrong whenever the
+//   predecessor moves (G off by up to 10% on surface -> medium -> surface chains, and the walk's
+//   predictor only first-order right). `compute_tangents` includes the coupling for such chains
+//   (dense solve) and is unchanged (block Thomas) for all others; the blocks A, B, C remain the
+//   plain partial derivatives of Mitsuba. `offset_determinant` does not include it yet.
 
 #include "speculum/geometry/interaction.h"
 #include "speculum/manifold/solver.h"
@@ -185,7 +193,9 @@ bool constraint_blocks(const ManifoldChain &chain, size_t i, BlockRow &row);
 bool assemble_rows(const ManifoldChain &chain, std::vector<BlockRow> &rows);
 
 /// Tangent map of the chain (block Thomas solve of all rows); Tp[i] maps an endpoint
-/// displacement (du, dv) in the endpoint's frame to vertex i's local displacement.
+/// displacement (du, dv) in the endpoint's frame to vertex i's local displacement (for a medium
+/// vertex: the part in its frame perpendicular to its incoming ray). Chains with a medium vertex
+/// after a moving vertex are solved densely with the distance coupling (see above).
 bool compute_tangents(const ManifoldChain &chain, std::vector<Mat2> &Tp);
 
 /// Outcome of `offset_scatter`.

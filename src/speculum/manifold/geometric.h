@@ -32,7 +32,8 @@ Float generalized_G(const ManifoldChain &chain, const Vec3 &n_end);
 ///       [Salkuyeh 2006, "Comments on 'A note on a three-term recurrence for a tridiagonal
 ///       matrix'"]),
 ///   |det M^{-1}| with the Dirac rows and columns crossed out (replaced by identity) otherwise,
-/// i.e. |det dx_glossy / d(h_glossy, x_b)|. 0 on a singular matrix.
+/// i.e. |det dx_glossy / d(h_glossy, x_b)|. 0 on a singular matrix. Medium vertices enter with
+/// the plain blocks (Mitsuba), without the distance coupling of `compute_tangents` (a gap).
 Float offset_determinant(const ManifoldChain &chain, size_t b);
 
 /// The same quantity by dense elimination in every case (reference for tests).
