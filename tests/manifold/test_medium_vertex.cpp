@@ -562,3 +562,64 @@ TEST(ManifoldMediumVertex, GeneralizedGAgainstFiniteDifferences) {
     EXPECT_GT(moving, 40);
     EXPECT_LT(worst_moving, 1e-6);
 }
+
+// Proves: the tangent map of chains with medium vertices (surface -> medium -> surface, and
+// light -> medium -> medium) is the derivative of the projection: for an endpoint displacement
+// +-eps d, the central difference of every projected vertex equals its first-order displacement
+// S_i Tp_i d (plus, for a medium vertex, w_i (w_i . dx_{i-1}) along its incoming ray).
+TEST(ManifoldMediumVertex, TangentMapIsTheProjectionDerivative) {
+    auto scene = make_scene(R"(<shape type="sphere"><float name="radius" value="1"/>)" + glass() +
+                            "</shape>");
+    ManifoldWalk walk(*scene);
+    PCG32 rng(31, 1);
+    Float worst = 0;
+    int cases = 0;
+    for (int k = 0; k < 200 && cases < 60; ++k) {
+        ManifoldChain chain;
+        const Vec3 light(4, 0.3 * (2 * rng.next_double() - 1), 0.3 * (2 * rng.next_double() - 1));
+        if (k % 2 == 0) {
+            const Vec3 aim(0, 0.5 * (2 * rng.next_double() - 1), 0.5 * (2 * rng.next_double() - 1));
+            if (!glass_medium_chain(*scene, light, aim - light, 0.3 + 0.8 * rng.next_double(),
+                                    0.1 + 0.4 * rng.next_double(), rng, chain))
+                continue;
+        } else {
+            const Vec3 p1 = light + tilt(Vec3(-1, 0, 0), 0.3 * rng.next_double(), rng) * 0.8;
+            const Vec3 p2 = p1 + tilt(normalize(p1 - light), 0.1 + 0.3 * rng.next_double(), rng);
+            const Vec3 w3 = tilt(normalize(p2 - p1), 0.1 + 0.3 * rng.next_double(), rng);
+            if (!(w3.x < -0.3)) continue;
+            ManifoldVertex m1, m2;
+            ASSERT_TRUE(medium_vertex(p1, light, m1));
+            ASSERT_TRUE(medium_vertex(p2, p1, m2));
+            // Endpoint plane outside the sphere (x = 1.5), so nothing occludes the chain
+            chain = {pinned_position(light), m1, m2,
+                     movable(p2 + w3 * ((1.5 - p2.x) / w3.x), Vec3(1, 0, 0))};
+            store_offsets(chain);
+        }
+        std::vector<Mat2> Tp;
+        ASSERT_TRUE(compute_tangents(chain, Tp));
+        const size_t n = chain.size() - 1;
+        const Float eps = 1e-6;
+        const Vec3 d = chain[n].dpdu * (2 * rng.next_double() - 1) +
+                       chain[n].dpdv * (2 * rng.next_double() - 1);
+        ManifoldChain plus, minus;
+        if (!walk.project(chain, Tp, d * eps, plus) || !walk.project(chain, Tp, -d * eps, minus))
+            continue;
+        ++cases;
+        const Vec2 duv(dot(d, chain[n].dpdu), dot(d, chain[n].dpdv));
+        Vec3 prev(0, 0, 0);
+        for (size_t i = 1; i < n; ++i) {
+            Vec3 dx = chain[i].map(Tp[i] * duv);
+            if (chain[i].type == VertexType::Medium) {
+                const Vec3 w = normalize(chain[i - 1].p - chain[i].p);
+                dx += w * dot(w, prev);
+            }
+            const Vec3 fd = (plus[i].p - minus[i].p) / (2 * eps);
+            worst = std::max(worst, norm(fd - dx) / (1 + norm(dx)));
+            prev = dx;
+        }
+    }
+    std::printf("tangent map vs projection FD: %d chains, worst relative error %.2e\n", cases,
+                worst);
+    EXPECT_GT(cases, 40);
+    EXPECT_LT(worst, 1e-5);
+}

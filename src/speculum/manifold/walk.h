@@ -30,7 +30,9 @@
 //   otherwise), its frame is rebuilt from the new incident direction and the ray continues
 //   along s m_0 + t m_1 + wi m_2. A step that moves wi across the frame's branch switch is
 //   rejected (see constraint.h). The medium itself is not re-checked: without a surface
-//   crossing it cannot change.
+//   crossing it cannot change. The predictor's tangent map includes the resulting distance
+//   coupling (`compute_tangents`), so it is the exact derivative of this projection (Mitsuba's
+//   is not when the predecessor moves; its walks then converge only linearly).
 // - No MLT state: the walker holds a scene pointer, options and statistics only.
 
 #include "speculum/manifold/constraint.h"
