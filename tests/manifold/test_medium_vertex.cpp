@@ -111,11 +111,10 @@ TEST(ManifoldMediumVertex, FrameAndFrameDerivative) {
         Vec3 sp, tp, sm, tm;
         medium_frame(normalize(w + dw * eps), sp, tp);
         medium_frame(normalize(w - dw * eps), sm, tm);
-        worst_d = std::max({worst_d, norm_inf(ds - (sp - sm) / (2 * eps)),
-                            norm_inf(dt - (tp - tm) / (2 * eps))});
+        worst_d = std::max(
+            {worst_d, norm_inf(ds - (sp - sm) / (2 * eps)), norm_inf(dt - (tp - tm) / (2 * eps))});
     }
-    std::printf("medium frame: orthonormality %.2e, derivative vs FD %.2e\n", worst_ortho,
-                worst_d);
+    std::printf("medium frame: orthonormality %.2e, derivative vs FD %.2e\n", worst_ortho, worst_d);
     EXPECT_LT(worst_ortho, 1e-14);
     EXPECT_LT(worst_d, 1e-7);
 }
@@ -185,8 +184,8 @@ TEST(ManifoldMediumVertex, BlocksAgainstFiniteDifferences) {
             const SurfaceInteraction s1 = hit(*scene, a * 3, -a), s2 = hit(*scene, b * 3, -b);
             ManifoldVertex v1, v2, vm;
             if (!surface_vertex(s1, v1) || !surface_vertex(s2, v2)) continue;
-            const Vec3 pm = s1.p + (s2.p - s1.p) * (0.2 + 0.6 * rng.next_double()) +
-                            random_dir(rng) * 0.2;
+            const Vec3 pm =
+                s1.p + (s2.p - s1.p) * (0.2 + 0.6 * rng.next_double()) + random_dir(rng) * 0.2;
             if (norm(pm) > 0.95) continue;
             if (std::abs(std::abs(normalize(s1.p - pm).x) - std::abs(normalize(s1.p - pm).y)) <
                 0.02)
@@ -196,7 +195,8 @@ TEST(ManifoldMediumVertex, BlocksAgainstFiniteDifferences) {
                      movable(b * 3 + random_dir(rng) * 0.5, clear_dir(rng))};
         } else if (kind == 1) {
             // Medium -> medium in free space
-            const Vec3 p0 = random_dir(rng) * 2, p1 = p0 + clear_dir(rng) * (0.5 + rng.next_double());
+            const Vec3 p0 = random_dir(rng) * 2,
+                       p1 = p0 + clear_dir(rng) * (0.5 + rng.next_double());
             const Vec3 p2 = p1 + tilt(normalize(p1 - p0), 0.3 + rng.next_double(), rng) *
                                      (0.5 + rng.next_double());
             const Vec3 p3 = p2 + tilt(normalize(p2 - p1), 0.3 + rng.next_double(), rng) *
@@ -214,10 +214,10 @@ TEST(ManifoldMediumVertex, BlocksAgainstFiniteDifferences) {
             const SurfaceInteraction s1 = hit(*scene, a * 3, -a);
             ManifoldVertex vs;
             if (!surface_vertex(s1, vs)) continue;
-            const Vec3 pm1 = s1.p + tilt(s1.n_g, 0.8 * rng.next_double(), rng) *
-                                        (0.5 + rng.next_double());
-            const Vec3 pm2 = s1.p + tilt(s1.n_g, 0.8 * rng.next_double(), rng) *
-                                        (0.5 + rng.next_double());
+            const Vec3 pm1 =
+                s1.p + tilt(s1.n_g, 0.8 * rng.next_double(), rng) * (0.5 + rng.next_double());
+            const Vec3 pm2 =
+                s1.p + tilt(s1.n_g, 0.8 * rng.next_double(), rng) * (0.5 + rng.next_double());
             const Vec3 p0 = pm1 + clear_dir(rng) * (0.5 + rng.next_double());
             ManifoldVertex m1, m2;
             if (!medium_vertex(pm1, p0, m1) || !medium_vertex(pm2, s1.p, m2)) continue;
@@ -353,7 +353,8 @@ TEST(ManifoldMediumVertex, WalkSurfaceMediumSurface) {
 TEST(ManifoldMediumVertex, WalkMediumMedium) {
     // A far-away shape: the scene needs one, and it sets the walk's length scale
     auto scene = make_scene(R"(<shape type="sphere"><point name="center" x="20" y="20" z="20"/>
-        <float name="radius" value="1"/>)" + mirror() + "</shape>");
+        <float name="radius" value="1"/>)" +
+                            mirror() + "</shape>");
     WalkOptions opt;
     opt.epsilon = 1e-9;
     ManifoldWalk walk(*scene, opt);
@@ -393,7 +394,8 @@ TEST(ManifoldMediumVertex, WalkMediumMedium) {
 // to a medium vertex fails the projection.
 TEST(ManifoldMediumVertex, ProjectionRejectsBranchSwitchAndOcclusion) {
     auto scene = make_scene(R"(<shape type="sphere"><point name="center" x="0" y="0" z="0"/>
-        <float name="radius" value="0.2"/>)" + mirror() + "</shape>");
+        <float name="radius" value="0.2"/>)" +
+                            mirror() + "</shape>");
     ManifoldWalk walk(*scene);
     // wi = unit(p0 - p1) with |wi.x| just above |wi.y|; the endpoint moves so wi.y grows
     const Vec3 p1(0, 0, 1), p0 = p1 + normalize(Vec3(0.501, 0.5, 0.3)) * 1.0;
@@ -411,7 +413,8 @@ TEST(ManifoldMediumVertex, ProjectionRejectsBranchSwitchAndOcclusion) {
         const Float phi = 2 * M_PI * k / 16;
         const Vec3 d = Vec3(std::cos(phi), std::sin(phi), 0) * 0.2;
         ManifoldChain out;
-        const Vec3 p1_pred = p1 + m1.map(Tp[1] * Vec2(dot(d, chain[2].dpdu), dot(d, chain[2].dpdv)));
+        const Vec3 p1_pred =
+            p1 + m1.map(Tp[1] * Vec2(dot(d, chain[2].dpdu), dot(d, chain[2].dpdv)));
         const Vec3 wi = normalize(p0 - p1_pred);
         const bool crosses = std::abs(wi.x) <= std::abs(wi.y);
         const bool ok = walk.project(chain, Tp, d, out);
@@ -461,9 +464,7 @@ bool trace_chain(const Scene &scene, const ManifoldChain &chain, const Vec3 &d, 
         }
         Vec3 wo;
         if (offset_scatter(v, -ray.d, wo) != ScatterResult::Ok) return false;
-        ray = old.type == VertexType::Medium
-                  ? Ray(v.p, wo)
-                  : Ray(v.p, wo, 1e-7);
+        ray = old.type == VertexType::Medium ? Ray(v.p, wo) : Ray(v.p, wo, 1e-7);
     }
     const Float t = dot(chain[n].p - ray.o, chain[n].n) / dot(ray.d, chain[n].n);
     if (!(t > 0)) return false;

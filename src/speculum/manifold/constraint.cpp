@@ -215,8 +215,7 @@ void store_offsets(ManifoldChain &chain) {
     for (size_t i = 1; i + 1 < chain.size(); ++i) {
         ManifoldVertex &v = chain[i];
         if (v.type == VertexType::Medium) {
-            const Vec3 wi = normalize(chain[i - 1].p - v.p),
-                       wo = normalize(chain[i + 1].p - v.p);
+            const Vec3 wi = normalize(chain[i - 1].p - v.p), wo = normalize(chain[i + 1].p - v.p);
             Vec3 s, t;
             medium_frame(wi, s, t);
             v.o = Vec2(dot(s, wo), dot(t, wo));

@@ -106,10 +106,10 @@ public:
     explicit ManifoldWalk(const Scene &scene, WalkOptions options = {});
 
     /// Walks `chain` (vertex 0 pinned position or direction, interior surface or medium
-    /// vertices with types from `classify` and offsets from `store_offsets`, last vertex Movable) so that its
-    /// endpoint reaches `target`, moving in the plane through the endpoint with unit normal
-    /// `target_n`. On success `chain` holds the converged chain (its endpoint within
-    /// epsilon * scale of the target); on failure it is left at the last accepted iterate.
+    /// vertices with types from `classify` and offsets from `store_offsets`, last vertex
+    /// Movable) so that its endpoint reaches `target`, moving in the plane through the endpoint
+    /// with unit normal `target_n`. On success `chain` holds the converged chain (its endpoint
+    /// within epsilon * scale of the target); on failure it is left at the last accepted iterate.
     WalkStatus move(ManifoldChain &chain, const Vec3 &target, const Vec3 &target_n);
 
     /// One projection: displaces vertices 0 and 1 by their tangent maps applied to the world
