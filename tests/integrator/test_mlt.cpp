@@ -355,3 +355,41 @@ TEST(LongERPT, SDSAgreesWithBDPT) {
 TEST(LongMEMLT, SDSAgreesWithBDPT) {
     check({sds_scene, 6, 32, 32, 256, 512, 16}, memlt_block(6), "long memlt sds");
 }
+
+// --- Thin-lens camera: the manifold perturbation's lens position move (issue 6) ---------------
+
+namespace {
+
+/// glass_scene seen through a thin lens (aperture radius 0.2, focused at 3 in front of the
+/// floor caustic at ~3.6): the manifold perturbation moves the lens point by a Gaussian (sensor
+/// supernode) and re-solves the chain to the first non-specular vertex (through the sphere on
+/// E S S D ... paths); the caustic and the sphere are out of focus.
+std::string thinlens_glass_scene(const std::string &integ, int w, int h) {
+    std::string xml = glass_scene(integ, w, h);
+    const std::string pinhole = R"(<sensor type="perspective">)";
+    const size_t at = xml.find(pinhole);
+    if (at == std::string::npos) ADD_FAILURE() << "glass_scene changed";
+    else
+        xml.replace(at, pinhole.size(),
+                    R"(<sensor type="thinlens"><float name="apertureRadius" value="0.2"/>
+    <float name="focusDistance" value="3"/>)");
+    return xml;
+}
+
+} // namespace
+
+TEST(MEPT, ThinLensGlassCausticAgreesWithBDPT) {
+    check({thinlens_glass_scene, 6, 16, 16, 8, 64, 8}, mept_block(6), "mept thin-lens caustic");
+}
+TEST(MEMLT, ThinLensGlassCausticAgreesWithBDPT) {
+    check({thinlens_glass_scene, 6, 16, 16, 64, 64, 8}, memlt_block(6),
+          "memlt thin-lens caustic");
+}
+TEST(LongMEPT, ThinLensGlassCausticAgreesWithBDPT) {
+    check({thinlens_glass_scene, 6, 32, 32, 32, 256, 16}, mept_block(6),
+          "long mept thin-lens caustic");
+}
+TEST(LongMEMLT, ThinLensGlassCausticAgreesWithBDPT) {
+    check({thinlens_glass_scene, 6, 32, 32, 256, 256, 16}, memlt_block(6),
+          "long memlt thin-lens caustic");
+}

@@ -666,3 +666,104 @@ TEST(LongManifoldPerturbation, StationarityGlassCaustic) {
     check_stationarity(glass_point_scene(16, 16), 5, 16, 64, 5000, 20000, 100000, 13,
                        "long: manifold + bidirectional, glass caustic");
 }
+
+// --- The sensor supernode: lens position perturbation (thinlens) ------------------------------
+
+namespace {
+
+/// `xml` with its perspective sensor replaced by a thin lens of aperture radius `radius`.
+std::string with_thinlens(std::string xml, double radius, double focus) {
+    const std::string pinhole = R"(<sensor type="perspective">)";
+    const size_t at = xml.find(pinhole);
+    EXPECT_NE(at, std::string::npos);
+    xml.replace(at, pinhole.size(),
+                R"(<sensor type="thinlens"><float name="apertureRadius" value=")" +
+                    std::to_string(radius) + R"("/><float name="focusDistance" value=")" +
+                    std::to_string(focus) + R"("/>)");
+    return xml;
+}
+
+} // namespace
+
+// Proves: the sensor-supernode move (a = n) proposes x_{n-1}' on the thin lens with the density
+// lens_density (a Gaussian of sigma 1 / sqrt(2 pi lambda^2 p_A), p_A = 1 / (pi r^2), in the
+// lens plane), chi-square over a 12x12 window of +-3 sigma; every proposal stays in the lens
+// plane and transition_density returns the same value; a pinhole camera never offers the move.
+TEST(ManifoldPerturbation, HistogramLensPosition) {
+    const double radius = 0.15;
+    auto scene = load(with_thinlens(diffuse_box_scene(16, 16), radius, 3.5));
+    const auto pool = path_pool(*scene, 20000, 4, 5);
+    const Float lambda = 10;
+    const Vec3 centre = scene->sensor().to_world().point(Vec3(0, 0, 0));
+    const Vec3 axis = scene->sensor().forward();
+    const Path *x = nullptr;
+    for (const PooledPath &p : pool) {
+        const Path &q = p.path;
+        // light -> wall -> lens with the lens point well inside the aperture
+        if (path_class(q) == "LDE" && ManifoldPerturbation::lens_perturbable(*scene, q) &&
+            norm(q.x[q.n - 1].p - centre) < 0.1) {
+            x = &q;
+            break;
+        }
+    }
+    ASSERT_NE(x, nullptr);
+    const int n = x->n;
+    ManifoldPerturbation mut(*scene, lambda);
+    const Vec3 p0 = x->x[n - 1].p;
+    const Float sigma = 1 / std::sqrt(2 * Pi * lambda * lambda / (Pi * radius * radius));
+    EXPECT_NEAR(mut.lens_sigma(*scene, *x), sigma, 1e-9);
+    const double R = 3 * sigma;
+    const Frame f(axis);
+    Path y;
+    auto sample = [&](PCG32 &pcg) -> std::optional<Vec2> {
+        IndependentSampler r(1);
+        r.start(pcg.next_u32(), Vec2i(0, 0), 0);
+        MutationRecord rec;
+        if (!mut.sample_from(*scene, r, *x, n, -1, y, rec)) return std::nullopt;
+        EXPECT_EQ(rec.m, n);
+        EXPECT_EQ(rec.l, n - 2);
+        EXPECT_EQ(rec.added_light, n - 1);
+        const Vec3 d = y.x[n - 1].p - p0;
+        EXPECT_NEAR(dot(d, axis), 0, 1e-9);
+        const double t = mut.transition_density(*scene, *x, y, rec);
+        EXPECT_NEAR(t, mut.lens_density(*scene, *x, y), 1e-9 * t);
+        return Vec2(dot(d, f.s) / (2 * R) + 0.5, dot(d, f.t) / (2 * R) + 0.5);
+    };
+    auto pdf = [&](const Vec2 &u) {
+        const double dx = (2 * u.x - 1) * R, dz = (2 * u.y - 1) * R;
+        return std::exp(-(dx * dx + dz * dz) / (2 * sigma * sigma)) / (2 * Pi * sigma * sigma) *
+               4 * R * R;
+    };
+    {
+        Path same = *x;
+        EXPECT_NEAR(mut.lens_density(*scene, *x, same), 1 / (2 * Pi * sigma * sigma),
+                    1e-6 / (sigma * sigma));
+    }
+    Chi2Options opts;
+    opts.samples = 50000;
+    opts.res_x = opts.res_y = 12;
+    const Chi2Result r = chi2_square(sample, pdf, opts);
+    EXPECT_TRUE(r.passed) << r.message;
+    std::printf("lens position perturbation (sigma %.4f): %s\n", sigma, r.message.c_str());
+    print_stats(mut);
+
+    // A pinhole: the sensor supernode is never usable
+    auto pinhole = load(diffuse_box_scene(16, 16));
+    const auto pool2 = path_pool(*pinhole, 2000, 4, 5);
+    ManifoldPerturbation mut2(*pinhole, lambda);
+    for (const PooledPath &p : pool2) {
+        EXPECT_FALSE(ManifoldPerturbation::lens_perturbable(*pinhole, p.path));
+        IndependentSampler r2(1);
+        r2.start(1, Vec2i(0, 0), 0);
+        MutationRecord rec;
+        EXPECT_FALSE(mut2.sample_from(*pinhole, r2, p.path, p.path.n, -1, y, rec));
+    }
+}
+
+// Proves detailed balance of the lens move with walks: a thin lens looking at a glass sphere in
+// the box (paths E S S D ..., the lens move re-solves the chain through the sphere) converges
+// to BDPT per film region and path class.
+TEST(ManifoldPerturbation, StationarityThinLensGlassBox) {
+    check_stationarity(with_thinlens(glass_box_scene(16, 16), 0.2, 3.0), 5, 8, 16, 600, 3000,
+                       10000, 41, "manifold + bidirectional, glass sphere through a thin lens, lambda 4", 4);
+}

@@ -128,7 +128,7 @@ Vec3 VonMisesFisher::sample(const Vec2 &u) const {
 ManifoldPerturbation::ManifoldPerturbation(const Scene &scene, Float lambda,
                                            Float avg_angle_change_deg)
     : m_lambda(lambda), m_theta_diff(avg_angle_change_deg * Pi / 180),
-      m_walk(scene, walk_options()) {}
+      m_walk(scene, walk_options()), m_lens_ok(!scene.sensor().is_pinhole()) {}
 
 bool ManifoldPerturbation::chain_ends(const Path &x, int a, int step, int &b, int &c) {
     const int n = x.n;
@@ -224,11 +224,14 @@ bool ManifoldPerturbation::sample(const Scene &scene, Sampler &rng, const Path &
         }
         if (a < 0) {
             step = u < 0.5 ? 1 : -1;
-            // a = -1 is the emitter "supernode": a position perturbation of x_0 (Mitsuba draws
-            // a over its k + 1 vertices, both supernodes included)
-            a = std::min(int(Float(n + 1) * rng.next_1d()), n) - 1;
+            // a = -1 is the emitter "supernode" (a position perturbation of x_0), a = n the
+            // sensor supernode (a lens position perturbation of x_{n-1}); Mitsuba draws a over
+            // its k + 1 vertices, both supernodes included
+            a = std::min(int(Float(n + 2) * rng.next_1d()), n + 1) - 1;
             if (a < 0) {
                 if (step < 0 || !position_perturbable(x)) continue;
+            } else if (a == n) {
+                if (step > 0 || !lens_perturbable(scene, x)) continue;
             } else {
                 // Never start at a vertex treated as specular (Mitsuba: a coin with P_ns(x_a))
                 const Float p_ns = nonspecular_prob(x, a);
@@ -274,6 +277,10 @@ bool ManifoldPerturbation::choose_chain(const Path &x, int a, int step, Sampler 
     const int n = x.n;
     if (a == -1) {
         if (step != 1 || !position_perturbable(x)) return false;
+    } else if (a == n) {
+        const PathVertex &s = x.x[n - 1];
+        if (step != -1 || !m_lens_ok || s.kind != VertexKind::Sensor || s.degenerate)
+            return false;
     } else if (a < 0 || a >= n || !x.is_connectible(a) || x.x[a].infinite) {
         return false;
     }
@@ -290,6 +297,9 @@ bool ManifoldPerturbation::choose_chain(const Path &x, int a, int step, Sampler 
     if (a == -1) {
         // x_b = x_0 moves on the emitter
         if (b != 0) return false;
+    } else if (a == n) {
+        // x_b = x_{n-1} moves on the lens
+        if (b != n - 1) return false;
     } else if (b < 1 || b > n - 2 || x.x[b].kind != VertexKind::Surface) {
         // x_b moves on a surface: an interior vertex with a smooth part
         return false;
@@ -404,6 +414,12 @@ bool ManifoldPerturbation::sample_chain(const Scene &scene, Sampler &rng, const 
     if (a < 0) {
         // --- The emitter supernode: a Gaussian position perturbation of x_b = x_0 ----------------
         if (!perturb_position(scene, rng, x, m_scratch[0])) {
+            ++m_stats.propagate_failed;
+            return false;
+        }
+    } else if (a == n) {
+        // --- The sensor supernode: a Gaussian lens position perturbation of x_b = x_{n-1} -------
+        if (!perturb_lens(scene, rng, x, m_scratch[n - 1])) {
             ++m_stats.propagate_failed;
             return false;
         }
@@ -562,15 +578,78 @@ Float ManifoldPerturbation::position_density(const Scene &, const Path &source,
     return g * std::abs(dot(e.n, e2.n));
 }
 
+bool ManifoldPerturbation::lens_perturbable(const Scene &scene, const Path &x) {
+    if (x.n < 2) return false;
+    const PathVertex &s = x.x[x.n - 1];
+    const Sensor &sensor = scene.sensor();
+    if (s.kind != VertexKind::Sensor || s.degenerate || sensor.is_pinhole() ||
+        !(squared_norm(s.n) > 0))
+        return false;
+    const Float pdf_a = sensor.pdf_position(s.p);
+    return pdf_a > 0 && std::isfinite(pdf_a);
+}
+
+namespace {
+/// Whether p lies on the thin lens: the aperture disk of area 1 / pdf_position around the
+/// camera origin, in the plane perpendicular to the camera axis.
+bool on_lens(const Sensor &sensor, const Vec3 &p) {
+    const Float pdf_a = sensor.pdf_position(p);
+    const Vec3 d = p - sensor.to_world().point(Vec3(0, 0, 0));
+    const Vec3 n = sensor.forward();
+    const Float r2 = 1 / (Pi * pdf_a);
+    const Float h = dot(d, n);
+    return squared_norm(d) - h * h <= r2 && std::abs(h) <= 1e-6 * (1 + std::sqrt(r2));
+}
+} // namespace
+
+Float ManifoldPerturbation::lens_sigma(const Scene &scene, const Path &x) const {
+    const Float pdf_a = scene.sensor().pdf_position(x.x[x.n - 1].p);
+    if (!(pdf_a > 0) || !std::isfinite(pdf_a)) return 0;
+    return 1 / std::sqrt(2 * Pi * pdf_a * m_lambda * m_lambda);
+}
+
+bool ManifoldPerturbation::perturb_lens(const Scene &scene, Sampler &rng, const Path &x,
+                                        PathVertex &out) const {
+    const PathVertex &s = x.x[x.n - 1];
+    const Float sigma = lens_sigma(scene, x);
+    if (!(sigma > 0)) return false;
+    // 2D standard normal (Box-Muller) in the lens plane (Mitsuba perturbPosition for a sensor
+    // sample: the same Gaussian as for an emitter). The thin lens is a flat disk, so the
+    // projection back onto it is the identity; a point outside the aperture fails the move.
+    const Vec2 u = rng.next_2d();
+    const Float r = std::sqrt(-2 * std::log(std::max(Float(1e-300), 1 - u.x)));
+    const Float phi = 2 * Pi * u.y;
+    const Frame f(s.n);
+    const Vec3 q = s.p + f.s * (sigma * r * std::cos(phi)) + f.t * (sigma * r * std::sin(phi));
+    if (!on_lens(scene.sensor(), q)) return false;
+    out = s;
+    out.p = q;
+    return true;
+}
+
+Float ManifoldPerturbation::lens_density(const Scene &scene, const Path &source,
+                                         const Path &proposal) const {
+    if (!lens_perturbable(scene, source) || !lens_perturbable(scene, proposal)) return 0;
+    const PathVertex &s = source.x[source.n - 1], &s2 = proposal.x[proposal.n - 1];
+    if (!on_lens(scene.sensor(), s2.p)) return 0;
+    const Float sigma = lens_sigma(scene, source);
+    if (!(sigma > 0)) return 0;
+    const Frame f(s.n);
+    const Vec3 d = s2.p - s.p;
+    const Float dx = dot(d, f.s), dy = dot(d, f.t);
+    // Area density on the lens (the lens plane is the tangent plane: no projection factor)
+    return std::exp(-(dx * dx + dy * dy) / (2 * sigma * sigma)) / (2 * Pi * sigma * sigma);
+}
+
 Float ManifoldPerturbation::offset_jacobian(const Path &y, int a, int b, int c) {
     using namespace manifold;
     const int step = c > a ? 1 : -1;
     int glossy = 0;
     for (int i = a + step; i != c; i += step) glossy += !y.is_specular(i);
     if (glossy <= 1) return 1; // only x_b: no offsets
-    // Emitter supernode with glossy vertices treated as specular between x_b = x_0 and x_c:
+    // Emitter / sensor supernode with glossy vertices treated as specular between x_b and x_c:
     // not supported (0 in both directions: such proposals are never accepted)
-    if (a < 0) return 0;
+    if (a < 0 || a >= y.n) return 0;
     ManifoldChain chain;
     chain.push_back(pinned_position(y.x[a].p));
     for (int i = a + step; i != c; i += step) {
@@ -596,6 +675,11 @@ Float ManifoldPerturbation::transition_density(const Scene &scene, const Path &s
     if (a == -1 && step == 1 && b == 0 && proposal.n == n) {
         const Float t = position_density(scene, source, proposal) *
                         treatment_prob(source, a, b, rec.m);
+        return std::isfinite(t) ? t : 0;
+    }
+    if (a == n && step == -1 && b == n - 1 && proposal.n == n) {
+        const Float t = lens_density(scene, source, proposal) *
+                        treatment_prob(source, a, b, rec.l);
         return std::isfinite(t) ? t : 0;
     }
     if (proposal.n != n || (step != 1 && step != -1) || a < 0 || a >= n || b < 1 || b > n - 2)

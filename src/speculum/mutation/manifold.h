@@ -44,10 +44,15 @@
 // area emitter moves by a 2D Gaussian in its tangent plane with sigma = 1 / sqrt(2 pi lambda^2
 // p_A) (p_A its position density), projected back onto the emitter along -n (Mitsuba
 // perturbPosition), then the chain x_0 .. x_c is re-solved or reconnected; the record has
-// l = -1. Not implemented: the sensor supernode (a lens position perturbation on
-// finite-aperture sensors) and emitter-supernode moves with glossy vertices treated as
-// specular between x_0 and x_c (given density 0). A direction perturbation at the emitter or
-// sensor vertex is chosen as before.
+// l = -1. a = n stands for the sensor supernode (Mitsuba's vertex k) on a finite-aperture
+// (thinlens) sensor: x_b = x_{n-1} moves on the lens by the same Gaussian, sigma =
+// 1 / sqrt(2 pi lambda^2 p_A) with p_A = 1 / (pi r^2), in the lens plane (the lens is flat,
+// the projection is the identity; outside the aperture the move fails), step = -1, then the
+// chain x_{n-1} .. x_c is re-solved or reconnected; the record has m = n. (Mitsuba 0.6 would
+// re-project the Gaussian point by intersecting a sensor *shape*; its thinlens has none, so
+// there this move always fails and only shaped sensors use it.) Not implemented: supernode
+// moves with glossy vertices treated as specular between x_b and x_c (given density 0). A
+// direction perturbation at the emitter or sensor vertex is chosen as before.
 //
 // Scope: surface vertices only. A
 // BSDF/shape change along the propagated chain fails the move (Mitsuba: "perhaps a bit
@@ -141,6 +146,16 @@ public:
     /// from source.x[0]: a 2D Gaussian in source's tangent plane with sigma =
     /// 1 / sqrt(2 pi lambda^2 p_A), p_A the emitter's position density, projected along -n.
     Float position_density(const Scene &scene, const Path &source, const Path &proposal) const;
+    /// Whether x_{n-1} of x can be moved by the lens position perturbation (a sensor vertex
+    /// of a finite-aperture sensor; Mitsuba: the sensor supernode is usable only where the
+    /// sensor is not degenerate in position).
+    static bool lens_perturbable(const Scene &scene, const Path &x);
+    /// Area density (on the lens) of the lens position perturbation proposing
+    /// proposal.x[n-1] from source.x[n-1]: a 2D Gaussian in the lens plane with sigma =
+    /// 1 / sqrt(2 pi lambda^2 p_A), p_A = sensor.pdf_position; 0 outside the aperture.
+    Float lens_density(const Scene &scene, const Path &source, const Path &proposal) const;
+    /// sigma of the lens position perturbation (world units); 0 if not applicable.
+    Float lens_sigma(const Scene &scene, const Path &x) const;
     /// The offset Jacobian |d x_glossy / d(o, x_b)| of the chain a .. c of y (1 if x_b is the
     /// only non-Dirac vertex strictly between a and c); 0 on a singular configuration.
     static Float offset_jacobian(const Path &y, int a, int b, int c);
@@ -174,6 +189,7 @@ private:
                    TransportMode mode);
     Float position_sigma(const Path &x) const;
     bool perturb_position(const Scene &scene, Sampler &rng, const Path &x, PathVertex &out) const;
+    bool perturb_lens(const Scene &scene, Sampler &rng, const Path &x, PathVertex &out) const;
     bool walk_chain(const Scene &scene, const Path &x, int b, int c, int step, const Vec3 &pb_new,
                     const Vec3 &nb_new, PathVertex *out);
 
@@ -183,6 +199,8 @@ private:
     manifold::ManifoldWalk m_walk;
     ManifoldPerturbationStats m_stats;
     std::vector<PathVertex> m_scratch;
+    /// The sensor has a finite aperture (the sensor supernode can be chosen).
+    bool m_lens_ok = false;
 };
 
 } // namespace speculum
