@@ -355,15 +355,31 @@ TEST(MediaAgreement, PSSMLTAgreesWithBDPTFogBox) {
     EXPECT_EQ(invalid, 0u);
 }
 
+// The same with Mitsuba's default separate direct pass (directSamples = 16): in a scene with
+// media it is the volumetric path tracer at maxDepth 2, so single scattering and attenuated
+// direct light are neither lost nor counted twice.
+TEST(MediaAgreement, PSSMLTWithSeparateDirectPassAgreesWithBDPTFogBox) {
+    const std::string block = R"(<integrator type="pssmlt"><integer name="maxDepth" value="5"/>)"
+                              R"(<integer name="luminanceSamples" value="5000"/></integrator>)";
+    uint64_t invalid = 0;
+    const RegionStats b = render_stats(fog_box_scene, "bdpt", 5, 16, 8, 16, 16, 510);
+    const RegionStats m = render_stats_xml(fog_box_scene, block, 64, 8, 16, 16, 511, &invalid);
+    fmt::print("image means: bdpt {:.5f} +- {:.5f}, pssmlt+direct {:.5f} +- {:.5f}\n",
+               b.image_mean, std::sqrt(b.image_var), m.image_mean, std::sqrt(m.image_var));
+    expect_agree(b, m, 8, "bdpt vs pssmlt with direct pass");
+    EXPECT_EQ(invalid, 0u);
+}
+
 // Path-space MLT and ERPT: paths with medium vertices or edges through media are changed by the
 // bidirectional mutation only (the perturbations refuse them, Path::touches_media); the direct
 // component stays in the chains (directSamples = -1, see above).
-void check_mcmc_fog_box(const std::string &type, const std::string &extra, int spp, uint64_t seed) {
+void check_mcmc_fog_box(const std::string &type, const std::string &extra, int spp, uint64_t seed,
+                        int direct_samples = -1) {
     const std::string block =
         fmt::format(R"(<integrator type="{}"><integer name="maxDepth" value="5"/>)"
                     R"(<integer name="luminanceSamples" value="20000"/>)"
-                    R"(<integer name="directSamples" value="-1"/>{}</integrator>)",
-                    type, extra);
+                    R"(<integer name="directSamples" value="{}"/>{}</integrator>)",
+                    type, direct_samples, extra);
     uint64_t invalid = 0;
     const RegionStats b = render_stats(fog_box_scene, "bdpt", 5, 16, 8, 16, 16, seed);
     const RegionStats m =
@@ -376,6 +392,11 @@ void check_mcmc_fog_box(const std::string &type, const std::string &extra, int s
 
 TEST(MediaAgreement, MLTAgreesWithBDPTFogBox) {
     check_mcmc_fog_box("mlt", "", 64, 600);
+}
+// With the separate direct pass (volpath at depth 2) the bidirectional mutation must still
+// reach the 2-edge paths that index-matched crossings make deeper than 2.
+TEST(MediaAgreement, MLTWithSeparateDirectPassAgreesWithBDPTFogBox) {
+    check_mcmc_fog_box("mlt", "", 64, 620, 16);
 }
 TEST(MediaAgreement, ERPTAgreesWithBDPTFogBox) {
     check_mcmc_fog_box("erpt",

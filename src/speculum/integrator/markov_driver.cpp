@@ -4,6 +4,7 @@
 #include "speculum/core/parallel.h"
 #include "speculum/core/progress.h"
 #include "speculum/integrator/path/path.h"
+#include "speculum/integrator/volpath/volpath.h"
 #include "speculum/scene/scene.h"
 #include "speculum/sensor/film.h"
 #include "speculum/sensor/sensor.h"
@@ -251,14 +252,17 @@ void replay_seed_start(Sampler &sampler, uint64_t seed, uint64_t index) {
 Image render_direct(const Scene &scene, int spp, const RenderOptions &opts) {
     PathTracerSettings s;
     s.max_depth = 2;
-    PathTracer pt(s);
     RenderOptions o;
     o.seed = mix_bits(opts.seed ^ 0xd1ec7ULL);
     o.spp = uint64_t(std::max(spp, 1));
     o.threads = opts.threads;
     o.cancel = opts.cancel;
     o.progress = false;
-    return pt.render(scene, o).image;
+    // With media the paths of at most two edges include single scattering in the media and
+    // light attenuated on the way: the volumetric path tracer, which counts index-matched
+    // crossings in the depth as the bidirectional core does.
+    if (scene.has_media()) return VolumetricPathTracer(s, true).render(scene, o).image;
+    return PathTracer(s).render(scene, o).image;
 }
 
 void add_image(Image &a, const Image &b) {

@@ -51,6 +51,13 @@ bool extend(const Scene &scene, Sampler &rng, TransportMode mode, Subpath &sp, i
 
 BidirectionalMutation::BidirectionalMutation(const MutatorSettings &s) : m_settings(s) {}
 
+int BidirectionalMutation::min_vertices() const {
+    // Without the direct component a path needs 3 edges (4 vertices); with media 2 edges and an
+    // index-matched crossing are deep enough (the depth is checked on the proposal).
+    if (!m_settings.exclude_direct) return 2;
+    return m_settings.media ? 3 : 4;
+}
+
 int BidirectionalMutation::max_vertices() const {
     return m_settings.max_depth >= 0 ? m_settings.max_depth + 1 : UnboundedVertices;
 }
@@ -75,7 +82,7 @@ Float BidirectionalMutation::pdf_deletion(int n, int l, int kd) const {
 }
 
 Float BidirectionalMutation::pdf_addition(int n, int kd, int ka) const {
-    const int ny_min = m_settings.exclude_direct ? 4 : 2;
+    const int ny_min = min_vertices();
     const int lo = std::max(1, ny_min - n + kd), hi = max_vertices() - n + kd;
     if (ka < lo || ka > hi) return 0;
     Float total = 0;
@@ -137,7 +144,7 @@ bool BidirectionalMutation::sample(const Scene &scene, Sampler &rng, const Path 
     const int l = l_lo + std::min(int(rng.next_1d() * starts), starts - 1);
 
     // --- Addition: length ka, then the split s' + t' = ka - 1 ------------------------------
-    const int ny_min = m_settings.exclude_direct ? 4 : 2;
+    const int ny_min = min_vertices();
     const int ka_lo = std::max(1, ny_min - n + kd), ka_hi = max_vertices() - n + kd;
     if (ka_lo > ka_hi) return false;
     Float atotal = 0;
@@ -231,6 +238,7 @@ bool BidirectionalMutation::sample_choice(const Scene &scene, Sampler &rng, cons
     // maxDepth counts index-matched crossings (as Mitsuba): deeper proposals have no
     // contribution.
     if (m_settings.max_depth >= 0 && y.depth() > m_settings.max_depth) return false;
+    if (m_settings.exclude_direct && y.depth() <= 2) return false;
     if (j >= 1 && !path_visible(scene, y.x[j - 1], y.x[j])) return false;
 
     rec.l = l;

@@ -49,6 +49,8 @@ public:
 
 private:
     int max_vertices() const;
+    /// Fewest vertices a proposal may have (exclude_direct, media).
+    int min_vertices() const;
 
     MutatorSettings m_settings;
     Subpath m_light, m_camera;

@@ -109,7 +109,12 @@ public:
     ManifoldPerturbation(const Scene &scene, Float lambda = 50, Float avg_angle_change_deg = 1);
     const char *name() const override { return "manifold"; }
     /// 1 for paths of >= 3 vertices (Mitsuba: length >= 4 edges counting its supernodes).
-    Float suitability(const Path &x) const override { return x.n >= 3 ? 1 : 0; }
+    /// Paths with medium vertices or edges through media are left to the other mutations:
+    /// medium vertices in chains (manifold/constraint.h) are not yet wired into the proposal
+    /// and its densities.
+    Float suitability(const Path &x) const override {
+        return x.n >= 3 && !x.touches_media() ? 1 : 0;
+    }
     bool sample(const Scene &scene, Sampler &rng, const Path &x, Path &y,
                 MutationRecord &rec) override;
     /// T / luminance(f_M(proposal)) in the measure mu_M (see the header comment).

@@ -70,7 +70,11 @@ PerturbationSizes perturbation_sizes(const Scene &scene) {
 
 std::unique_ptr<Mutator> make_mutator(const std::string &name, const Scene &scene,
                                       const MutatorSettings &s) {
-    if (name == "bidirectional") return std::make_unique<BidirectionalMutation>(s);
+    if (name == "bidirectional") {
+        MutatorSettings b = s;
+        b.media = scene.has_media();
+        return std::make_unique<BidirectionalMutation>(b);
+    }
     if (name == "lens") return std::make_unique<LensPerturbation>(perturbation_sizes(scene));
     if (name == "caustic") return std::make_unique<CausticPerturbation>(perturbation_sizes(scene));
     if (name == "multichain")

@@ -38,8 +38,12 @@ struct MutationRecord {
 struct MutatorSettings {
     /// Most edges of a path (-1: unbounded; Mitsuba's maxDepth).
     int max_depth = -1;
-    /// Never propose paths of <= 2 edges (directSamples renders them).
+    /// Never propose paths of depth <= 2 (directSamples renders them).
     bool exclude_direct = false;
+    /// The scene has participating media: index-matched crossings count in a path's depth
+    /// (Path::depth(), as Mitsuba), so a path of 2 edges may be deeper than 2 and belong to the
+    /// chains. Set by make_mutator from the scene.
+    bool media = false;
     /// Manifold perturbation jump size (Mitsuba's `lambda` / `probFactor`; larger = smaller
     /// steps).
     Float lambda = 50;

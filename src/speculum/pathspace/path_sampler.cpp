@@ -92,7 +92,9 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
             const int edges = s + t - 1;
             if (edges < 1 || (d > 0 && edges > d)) continue;
             if (t == 1 && !m_settings.light_image) continue;
-            if (m_settings.exclude_direct && edges <= 2) continue;
+            // Without media the depth is the edge count; with media crossings may make a
+            // short strategy deep enough (checked on the connection below).
+            if (m_settings.exclude_direct && edges <= 2 && !m_scene.has_media()) continue;
             if (uni && (s > 1 || t < 2)) continue;
             const bool stop = s == stop_s && t == stop_t;
             Connection c =

@@ -1,4 +1,5 @@
 #include "speculum/integrator/pssmlt/pssmlt.h"
+#include "speculum/core/error.h"
 #include "speculum/core/log.h"
 #include "speculum/core/parallel.h"
 #include "speculum/core/properties.h"
@@ -497,6 +498,11 @@ RenderResult PSSMLTIntegrator::render(const Scene &scene, const RenderOptions &o
     const uint64_t spp = opts.spp ? opts.spp : sensor.sampler().sample_count();
     const uint64_t total = spp * pixels;
     const bool separate_direct = s.direct_samples >= 0;
+    // A multiplexed chain fixes its strategy's edge count, while maxDepth and the direct
+    // component count index-matched crossings in media: not reconciled yet.
+    if (s.multiplexed && scene.has_media())
+        throw SceneError("pssmlt: 'multiplexed' does not support participating media yet (use "
+                         "the default bidirectional sampling)");
     if (sensor.sampler().to_string() != "independent")
         log_warn("pssmlt: Mitsuba requires the independent sampler; the scene's {} sampler "
                  "only sets the mutation count ({} per pixel)",
