@@ -71,12 +71,18 @@ TEST(Loader, SharedScenesLoad) {
 }
 
 TEST(Loader, StrictModeRejectsFallbacks) {
-    const auto dir = test::shared_scenes_dir();
-    if (!dir) GTEST_SKIP() << "../shared/scenes not present";
+    // A plugin this build lacks (Mitsuba's photon mapper): a fallback normally, an error in
+    // strict mode.
+    const std::string xml = R"(<scene version="0.6.0">
+  <integrator type="sppm"><integer name="maxDepth" value="9"/></integrator>
+  <sensor type="perspective"><float name="fov" value="45"/></sensor>
+  <shape type="sphere"><emitter type="area"><rgb name="radiance" value="1, 1, 1"/></emitter></shape>
+</scene>)";
+    EXPECT_NO_THROW(load_scene_string(xml, "scene.xml"));
     LoadOptions o;
     o.strict = true;
     try {
-        load_scene(*dir / "volumetric-caustic" / "scene.xml", o);
+        load_scene_string(xml, "scene.xml", o);
         FAIL() << "strict mode accepted an unimplemented plugin";
     } catch (const SceneError &e) {
         EXPECT_NE(std::string(e.what()).find("scene.xml:"), std::string::npos);
