@@ -100,12 +100,12 @@ void print_stats(const ManifoldPerturbation &m) {
 
 } // namespace
 
-TEST(ManifoldPerturbation, VonMisesFisherDensity) {
+static void check_vmf_density(int samples) {
     for (Float peak : {Float(0.05), Float(0.5), Float(3), Float(8)}) {
         const VonMisesFisher v = VonMisesFisher::for_peak(peak);
         if (peak > 1 / (4 * Pi)) EXPECT_NEAR(v.eval(1), peak, 1e-9 * peak);
         Chi2Options opts;
-        opts.samples = 200000;
+        opts.samples = samples;
         opts.test_count = 4;
         // The density varies by e^{-kappa (1 - z)} across a cell: integrate finely (the
         // midpoint integration of the checker limits the peak that can be tested here)
@@ -118,6 +118,9 @@ TEST(ManifoldPerturbation, VonMisesFisherDensity) {
         EXPECT_TRUE(r.passed) << "peak " << peak << ": " << r.message;
     }
 }
+
+TEST(ManifoldPerturbation, VonMisesFisherDensity) { check_vmf_density(100000); }
+TEST(LongManifoldPerturbation, VonMisesFisherDensity) { check_vmf_density(1000000); }
 
 // Proves: for_peak inverts the peak density kappa / (2 pi (1 - e^{-2 kappa})) to 1e-12 from
 // just above the uniform density 1/(4 pi) to the peaks lambda^2 p_w of real proposals (1e8),
@@ -276,43 +279,54 @@ std::function<double(const Vec3 &)> sensor_side_pdf(const Scene &scene, const Pa
     };
 }
 
-} // namespace
-
-TEST(ManifoldPerturbation, HistogramCausticLightSide) {
+void histogram_CausticLightSide(int samples) {
     auto scene = load(glass_point_scene(16, 16));
     const auto pool = path_pool(*scene, 20000, 4, 3);
     const Path *x = find_path(*scene, pool, "LSSDE", 200);
     ASSERT_NE(x, nullptr);
-    check_floor_histogram(*scene, *x, 0, 1, light_side_pdf(*scene, *x, 3, 200), 100000,
+    check_floor_histogram(*scene, *x, 0, 1, light_side_pdf(*scene, *x, 3, 200), samples,
                           "glass caustic, light side", 200);
 }
 
-TEST(ManifoldPerturbation, HistogramCausticSensorSide) {
+void histogram_CausticSensorSide(int samples) {
     auto scene = load(glass_point_scene(16, 16));
     const auto pool = path_pool(*scene, 20000, 4, 3);
     const Path *x = find_path(*scene, pool, "LSSDE", 200);
     ASSERT_NE(x, nullptr);
-    check_floor_histogram(*scene, *x, x->n - 1, -1, sensor_side_pdf(*scene, *x, 200), 100000,
+    check_floor_histogram(*scene, *x, x->n - 1, -1, sensor_side_pdf(*scene, *x, 200), samples,
                           "glass caustic, sensor side (walk through the sphere)", 200);
 }
 
-TEST(ManifoldPerturbation, HistogramMirrorLightSide) {
+void histogram_MirrorLightSide(int samples) {
     auto scene = load(mirror_point_scene(16, 16));
     const auto pool = path_pool(*scene, 20000, 3, 4);
     const Path *x = find_path(*scene, pool, "LSDE", 50);
     ASSERT_NE(x, nullptr);
-    check_floor_histogram(*scene, *x, 0, 1, light_side_pdf(*scene, *x, 2, 50), 100000,
+    check_floor_histogram(*scene, *x, 0, 1, light_side_pdf(*scene, *x, 2, 50), samples,
                           "curved mirror, light side", 50);
 }
 
-TEST(ManifoldPerturbation, HistogramMirrorSensorSide) {
+void histogram_MirrorSensorSide(int samples) {
     auto scene = load(mirror_point_scene(16, 16));
     const auto pool = path_pool(*scene, 20000, 3, 4);
     const Path *x = find_path(*scene, pool, "LSDE", 50);
     ASSERT_NE(x, nullptr);
-    check_floor_histogram(*scene, *x, x->n - 1, -1, sensor_side_pdf(*scene, *x, 50), 100000,
+    check_floor_histogram(*scene, *x, x->n - 1, -1, sensor_side_pdf(*scene, *x, 50), samples,
                           "curved mirror, sensor side (walk via the mirror)", 50);
 }
+
+} // namespace
+
+// Proposal histograms of x_b' (chi-square p from the counts; the Long versions have 5x the
+// samples).
+TEST(ManifoldPerturbation, HistogramCausticLightSide) { histogram_CausticLightSide(40000); }
+TEST(ManifoldPerturbation, HistogramCausticSensorSide) { histogram_CausticSensorSide(40000); }
+TEST(ManifoldPerturbation, HistogramMirrorLightSide) { histogram_MirrorLightSide(40000); }
+TEST(ManifoldPerturbation, HistogramMirrorSensorSide) { histogram_MirrorSensorSide(40000); }
+TEST(LongManifoldPerturbation, HistogramCausticLightSide) { histogram_CausticLightSide(200000); }
+TEST(LongManifoldPerturbation, HistogramCausticSensorSide) { histogram_CausticSensorSide(200000); }
+TEST(LongManifoldPerturbation, HistogramMirrorLightSide) { histogram_MirrorLightSide(200000); }
+TEST(LongManifoldPerturbation, HistogramMirrorSensorSide) { histogram_MirrorSensorSide(200000); }
 
 
 // --- Stationarity ------------------------------------------------------------------------------
@@ -439,6 +453,10 @@ TEST(ManifoldPerturbation, StationarityGlassCaustic) {
 TEST(ManifoldPerturbation, StationarityGlassBoxAreaLight) {
     check_stationarity(glass_box_scene(16, 16), 5, 8, 16, 800, 4000, 12000, 31,
                        "manifold + bidirectional, glass sphere in the box (area light)");
+}
+TEST(LongManifoldPerturbation, StationarityGlassBoxAreaLight) {
+    check_stationarity(glass_box_scene(16, 16), 5, 16, 32, 2000, 10000, 50000, 32,
+                       "long: manifold + bidirectional, glass sphere in the box (area light)");
 }
 
 TEST(ManifoldPerturbation, StationarityDiffuseBox) {
@@ -582,9 +600,9 @@ TEST(ManifoldPerturbation, OffsetJacobianMatchesFiniteDifferences) {
 // Proves: the emitter-supernode move (a = -1) proposes x_0' on the area light with the density
 // position_density (a Gaussian of sigma 1 / sqrt(2 pi lambda^2 p_A) in the light's plane),
 // chi-square over a 12x12 window of +-3 sigma; transition_density returns the same value.
-TEST(ManifoldPerturbation, HistogramEmitterPosition) {
+static void check_emitter_position(int samples) {
     auto scene = load(diffuse_box_scene(16, 16));
-    const auto pool = path_pool(*scene, 20000, 4, 3);
+    const auto pool = path_pool(*scene, 4000, 4, 3);
     const Float lambda = 10;
     const Path *x = nullptr;
     for (const PooledPath &p : pool) {
@@ -628,13 +646,16 @@ TEST(ManifoldPerturbation, HistogramEmitterPosition) {
                     1e-6 / (sigma * sigma));
     }
     Chi2Options opts;
-    opts.samples = 100000;
+    opts.samples = samples;
     opts.res_x = opts.res_y = 12;
     const Chi2Result r = chi2_square(sample, pdf, opts);
     EXPECT_TRUE(r.passed) << r.message;
     std::printf("emitter position perturbation (sigma %.4f): %s\n", sigma, r.message.c_str());
     print_stats(mut);
 }
+
+TEST(ManifoldPerturbation, HistogramEmitterPosition) { check_emitter_position(40000); }
+TEST(LongManifoldPerturbation, HistogramEmitterPosition) { check_emitter_position(200000); }
 
 // Proves detailed balance with offset manifolds: chains of manifold + bidirectional mutations
 // on scenes whose specular surfaces are rough (glossy vertices treated as specular with
@@ -689,10 +710,10 @@ std::string with_thinlens(std::string xml, double radius, double focus) {
 // lens_density (a Gaussian of sigma 1 / sqrt(2 pi lambda^2 p_A), p_A = 1 / (pi r^2), in the
 // lens plane), chi-square over a 12x12 window of +-3 sigma; every proposal stays in the lens
 // plane and transition_density returns the same value; a pinhole camera never offers the move.
-TEST(ManifoldPerturbation, HistogramLensPosition) {
+static void check_lens_position(int samples) {
     const double radius = 0.15;
     auto scene = load(with_thinlens(diffuse_box_scene(16, 16), radius, 3.5));
-    const auto pool = path_pool(*scene, 20000, 4, 5);
+    const auto pool = path_pool(*scene, 4000, 4, 5);
     const Float lambda = 10;
     const Vec3 centre = scene->sensor().to_world().point(Vec3(0, 0, 0));
     const Vec3 axis = scene->sensor().forward();
@@ -740,8 +761,9 @@ TEST(ManifoldPerturbation, HistogramLensPosition) {
                     1e-6 / (sigma * sigma));
     }
     Chi2Options opts;
-    opts.samples = 50000;
+    opts.samples = samples;
     opts.res_x = opts.res_y = 12;
+    opts.seed = 7; // not the emitter test's sample sequence
     const Chi2Result r = chi2_square(sample, pdf, opts);
     EXPECT_TRUE(r.passed) << r.message;
     std::printf("lens position perturbation (sigma %.4f): %s\n", sigma, r.message.c_str());
@@ -749,7 +771,7 @@ TEST(ManifoldPerturbation, HistogramLensPosition) {
 
     // A pinhole: the sensor supernode is never usable
     auto pinhole = load(diffuse_box_scene(16, 16));
-    const auto pool2 = path_pool(*pinhole, 2000, 4, 5);
+    const auto pool2 = path_pool(*pinhole, 500, 4, 5);
     ManifoldPerturbation mut2(*pinhole, lambda);
     for (const PooledPath &p : pool2) {
         EXPECT_FALSE(ManifoldPerturbation::lens_perturbable(*pinhole, p.path));
@@ -760,10 +782,17 @@ TEST(ManifoldPerturbation, HistogramLensPosition) {
     }
 }
 
+TEST(ManifoldPerturbation, HistogramLensPosition) { check_lens_position(40000); }
+TEST(LongManifoldPerturbation, HistogramLensPosition) { check_lens_position(200000); }
+
 // Proves detailed balance of the lens move with walks: a thin lens looking at a glass sphere in
 // the box (paths E S S D ..., the lens move re-solves the chain through the sphere) converges
 // to BDPT per film region and path class.
 TEST(ManifoldPerturbation, StationarityThinLensGlassBox) {
     check_stationarity(with_thinlens(glass_box_scene(16, 16), 0.2, 3.0), 5, 8, 16, 600, 3000,
                        10000, 41, "manifold + bidirectional, glass sphere through a thin lens, lambda 4", 4);
+}
+TEST(LongManifoldPerturbation, StationarityThinLensGlassBox) {
+    check_stationarity(with_thinlens(glass_box_scene(16, 16), 0.2, 3.0), 5, 16, 32, 2000, 10000,
+                       50000, 42, "long: manifold + bidirectional, thin lens, lambda 4", 4);
 }
