@@ -169,9 +169,6 @@ void check_paths(SceneFn fn, int max_depth, int samples) {
     std::vector<PathVertex> full(64);
     StrategyOptions opts;
     int connections = 0, verified = 0, contributions = 0;
-    auto rel = [](double a, double b) {
-        return std::abs(a - b) / std::max({std::abs(a), std::abs(b), 1e-300});
-    };
     for (int i = 0; i < samples; ++i) {
         sampler.start(5, Vec2i(i % 16, (i / 16) % 16), uint32_t(i));
         const Vec2 pos(Float(i % 16) + sampler.next_1d(), Float((i / 16) % 16) + sampler.next_1d());
@@ -197,27 +194,18 @@ void check_paths(SceneFn fn, int max_depth, int samples) {
                     // a recomputation from the full path's geometry (x_{n-1}'s light-side
                     // density belongs to no strategy).
                     // The walks' cached densities use the traced directions, which leave
-                    // surfaces from offset origins (eps): relative tolerance 1e-3 (grazing cosines)
-                    // plus the angular error eps / length of the shortest edge, amplified by 100.
+                    // surfaces from offset origins: density_tolerance.
                     path_densities(*scene, full.data(), n, opts, fresh.data());
-                    double min_len = INFINITY, max_eps = 0;
-                    for (int k = 0; k < n; ++k) {
-                        max_eps = std::max<double>(max_eps, full[k].eps());
-                        if (k > 0)
-                            min_len = std::min<double>(min_len, norm(full[k].p - full[k - 1].p));
-                    }
-                    const double tol = 1e-3 + 100 * max_eps / min_len;
+                    const double tol = density_tolerance(full.data(), n);
                     for (int k = 0; k < n; ++k) {
                         if (k < n - 1) {
-                            ASSERT_LT(rel(x[k].pdf_light, fresh[k].pdf_light), tol)
-                                << "pdf_light x" << k << " s " << s << " t " << t << " min edge "
-                                << min_len;
+                            ASSERT_LT(rel_diff(x[k].pdf_light, fresh[k].pdf_light), tol)
+                                << "pdf_light x" << k << " s " << s << " t " << t << " tol " << tol;
                         }
-                        ASSERT_LT(rel(x[k].pdf_camera, fresh[k].pdf_camera), tol)
-                            << "pdf_camera x" << k << " s " << s << " t " << t << " min edge "
-                            << min_len;
+                        ASSERT_LT(rel_diff(x[k].pdf_camera, fresh[k].pdf_camera), tol)
+                            << "pdf_camera x" << k << " s " << s << " t " << t << " tol " << tol;
                     }
-                    ASSERT_LT(rel(x[0].pdf_direct, fresh[0].pdf_direct), tol);
+                    ASSERT_LT(rel_diff(x[0].pdf_direct, fresh[0].pdf_direct), tol);
 
                     // The unweighted estimate is f(x) / p_s(x) (with the roulette factors).
                     const Spectrum f = path_contribution(*scene, full.data(), n);
@@ -227,7 +215,7 @@ void check_paths(SceneFn fn, int max_depth, int samples) {
                         for (int j = 0; j + 1 < t; ++j) q *= full[n - 1 - j].rr;
                         const double expected =
                             f.average() / (strategy_density(x.data(), n, s, opts) * q);
-                        ASSERT_LT(rel(c.value.average(), expected), tol)
+                        ASSERT_LT(rel_diff(c.value.average(), expected), tol)
                             << "s " << s << " t " << t << " direct " << direct;
                         ++contributions;
                     }

@@ -59,9 +59,6 @@ PathCounts check_paths(SceneFn fn, int max_depth, int samples, uint64_t seed) {
     std::vector<PathVertex> full(64);
     StrategyOptions opts;
     PathCounts pc;
-    auto rel = [](double a, double b) {
-        return std::abs(a - b) / std::max({std::abs(a), std::abs(b), 1e-300});
-    };
     for (int i = 0; i < samples; ++i) {
         sampler.start(seed, Vec2i(i % 16, (i / 16) % 16), uint32_t(i));
         const Vec2 pos(Float(i % 16) + sampler.next_1d(), Float((i / 16) % 16) + sampler.next_1d());
@@ -101,22 +98,16 @@ PathCounts check_paths(SceneFn fn, int max_depth, int samples, uint64_t seed) {
                     // walks' cached values leave surfaces from offset origins: the tolerance of
                     // test_agreement's check (1e-3 + 100 eps / shortest edge).
                     path_densities(*scene, full.data(), n, opts, fresh.data());
-                    double min_len = INFINITY, max_eps = 0;
-                    for (int k = 0; k < n; ++k) {
-                        max_eps = std::max<double>(max_eps, full[k].eps());
-                        if (k > 0)
-                            min_len = std::min<double>(min_len, norm(full[k].p - full[k - 1].p));
-                    }
-                    const double tol = 1e-3 + 100 * max_eps / min_len;
+                    const double tol = density_tolerance(full.data(), n);
                     for (int k = 0; k < n; ++k) {
                         if (k < n - 1) {
-                            EXPECT_LT(rel(x[k].pdf_light, fresh[k].pdf_light), tol)
+                            EXPECT_LT(rel_diff(x[k].pdf_light, fresh[k].pdf_light), tol)
                                 << "pdf_light x" << k << " s " << s << " t " << t;
                         }
-                        EXPECT_LT(rel(x[k].pdf_camera, fresh[k].pdf_camera), tol)
+                        EXPECT_LT(rel_diff(x[k].pdf_camera, fresh[k].pdf_camera), tol)
                             << "pdf_camera x" << k << " s " << s << " t " << t;
                     }
-                    EXPECT_LT(rel(x[0].pdf_direct, fresh[0].pdf_direct), tol);
+                    EXPECT_LT(rel_diff(x[0].pdf_direct, fresh[0].pdf_direct), tol);
 
                     const Spectrum f = path_contribution(*scene, full.data(), n);
                     if (!f.is_black()) {
@@ -125,7 +116,7 @@ PathCounts check_paths(SceneFn fn, int max_depth, int samples, uint64_t seed) {
                         for (int j = 0; j + 1 < t; ++j) q *= full[n - 1 - j].rr;
                         const double expected =
                             f.average() / (strategy_density(x.data(), n, s, opts) * q);
-                        EXPECT_LT(rel(c.value.average(), expected), tol)
+                        EXPECT_LT(rel_diff(c.value.average(), expected), tol)
                             << "s " << s << " t " << t << " direct " << direct;
                         ++pc.contributions;
                     }
@@ -244,8 +235,7 @@ RegionStats analog_stats(SceneFn fn, int max_depth, int spp, int K, int w, int h
     st.rw = w / R;
     st.rh = h / R;
     const size_t nr = size_t(st.rw) * st.rh;
-    std::vector<double> sum(nr), sum2(nr);
-    double isum = 0, isum2 = 0;
+    RegionAccumulator acc(st.rw, st.rh);
     IndependentSampler sampler(1);
     for (int k = 0; k < K; ++k) {
         std::vector<double> region(nr);
@@ -258,25 +248,9 @@ RegionStats analog_stats(SceneFn fn, int max_depth, int spp, int K, int w, int h
                         analog_radiance(*scene, sampler, Vec2(x + ux, y + uy), max_depth);
                     region[(y / R) * st.rw + x / R] += L.average() / (spp * R * R);
                 }
-        double im = 0;
-        for (size_t r = 0; r < nr; ++r) {
-            sum[r] += region[r];
-            sum2[r] += region[r] * region[r];
-            im += region[r];
-        }
-        im /= nr;
-        isum += im;
-        isum2 += im * im;
+        acc.add(region);
     }
-    st.mean.resize(nr);
-    st.var.resize(nr);
-    for (size_t i = 0; i < nr; ++i) {
-        st.mean[i] = sum[i] / K;
-        st.var[i] = std::max(0.0, (sum2[i] - K * st.mean[i] * st.mean[i]) / (K - 1)) / K;
-    }
-    st.image_mean = isum / K;
-    st.image_var = std::max(0.0, (isum2 - K * st.image_mean * st.image_mean) / (K - 1)) / K;
-    return st;
+    return acc.finish();
 }
 
 struct MediaBudget {

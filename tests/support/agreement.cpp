@@ -242,9 +242,7 @@ RegionStats render_stats_xml(SceneFn scene_fn, const std::string &integrator_xml
     RegionStats st;
     st.rw = w / R;
     st.rh = h / R;
-    const size_t nr = size_t(st.rw) * st.rh;
-    std::vector<double> sum(nr), sum2(nr);
-    double isum = 0, isum2 = 0;
+    RegionAccumulator acc(st.rw, st.rh);
     for (int k = 0; k < K; ++k) {
         RenderOptions opts;
         opts.seed = seed0 + 7919 * k;
@@ -253,30 +251,62 @@ RegionStats render_stats_xml(SceneFn scene_fn, const std::string &integrator_xml
         opts.threads = threads;
         const RenderResult r = scene->integrator()->render(*scene, opts);
         if (invalid) *invalid += r.invalid_samples;
-        double im = 0;
+        std::vector<double> region(size_t(st.rw) * st.rh);
         for (int ry = 0; ry < st.rh; ++ry)
             for (int rx = 0; rx < st.rw; ++rx) {
                 double v = 0;
                 for (int y = 0; y < R; ++y)
                     for (int x = 0; x < R; ++x) v += r.image.rgb(rx * R + x, ry * R + y).average();
-                v /= R * R;
-                sum[ry * st.rw + rx] += v;
-                sum2[ry * st.rw + rx] += v * v;
-                im += v;
+                region[ry * st.rw + rx] = v / (R * R);
             }
-        im /= nr;
-        isum += im;
-        isum2 += im * im;
+        acc.add(region);
     }
-    st.mean.resize(nr);
-    st.var.resize(nr);
-    for (size_t i = 0; i < nr; ++i) {
-        st.mean[i] = sum[i] / K;
-        st.var[i] = std::max(0.0, (sum2[i] - K * st.mean[i] * st.mean[i]) / (K - 1)) / K;
+    return acc.finish();
+}
+
+RegionAccumulator::RegionAccumulator(int rw, int rh)
+    : m_rw(rw), m_rh(rh), m_sum(size_t(rw) * rh), m_sum2(size_t(rw) * rh) {}
+
+void RegionAccumulator::add(const std::vector<double> &region) {
+    double im = 0;
+    for (size_t r = 0; r < m_sum.size(); ++r) {
+        m_sum[r] += region[r];
+        m_sum2[r] += region[r] * region[r];
+        im += region[r];
     }
-    st.image_mean = isum / K;
-    st.image_var = std::max(0.0, (isum2 - K * st.image_mean * st.image_mean) / (K - 1)) / K;
+    im /= m_sum.size();
+    m_isum += im;
+    m_isum2 += im * im;
+    ++m_k;
+}
+
+RegionStats RegionAccumulator::finish() const {
+    const int K = m_k;
+    RegionStats st;
+    st.rw = m_rw;
+    st.rh = m_rh;
+    st.mean.resize(m_sum.size());
+    st.var.resize(m_sum.size());
+    for (size_t i = 0; i < m_sum.size(); ++i) {
+        st.mean[i] = m_sum[i] / K;
+        st.var[i] = std::max(0.0, (m_sum2[i] - K * st.mean[i] * st.mean[i]) / (K - 1)) / K;
+    }
+    st.image_mean = m_isum / K;
+    st.image_var = std::max(0.0, (m_isum2 - K * st.image_mean * st.image_mean) / (K - 1)) / K;
     return st;
+}
+
+double rel_diff(double a, double b) {
+    return std::abs(a - b) / std::max({std::abs(a), std::abs(b), 1e-300});
+}
+
+double density_tolerance(const PathVertex *full, int n) {
+    double min_len = INFINITY, max_eps = 0;
+    for (int k = 0; k < n; ++k) {
+        max_eps = std::max<double>(max_eps, full[k].eps());
+        if (k > 0) min_len = std::min<double>(min_len, norm(full[k].p - full[k - 1].p));
+    }
+    return 1e-3 + 100 * max_eps / min_len;
 }
 
 /// Two-sided normal quantile: z with P(|Z| > z) = p.

@@ -8,6 +8,7 @@
 // (as Mitsuba 3's test_renders.py), and the image means must agree within 4.5 standard errors.
 
 #include "speculum/integrator/integrator.h"
+#include "speculum/pathspace/vertex.h"
 
 #include <cstdint>
 #include <string>
@@ -67,6 +68,21 @@ struct RegionStats {
     double image_mean = 0, image_var = 0;
 };
 
+/// Gathers RegionStats from K per-seed region images: add() one seed's region values (rw * rh,
+/// row-major), finish() the mean of the K estimates and the variance of that mean per region and
+/// for the image mean.
+class RegionAccumulator {
+public:
+    RegionAccumulator(int rw, int rh);
+    void add(const std::vector<double> &region);
+    RegionStats finish() const;
+
+private:
+    int m_rw, m_rh, m_k = 0;
+    std::vector<double> m_sum, m_sum2;
+    double m_isum = 0, m_isum2 = 0;
+};
+
 /// Renders `scene_fn(integrator_xml, w, h)` with K seeds (seed0 + 7919 k) at `spp` samples per
 /// pixel (for the MCMC integrators: mutations per pixel) on `threads` threads (0 = all) and
 /// gathers the region statistics; adds the integrators' invalid-sample counts to `*invalid`.
@@ -76,6 +92,13 @@ RegionStats render_stats_xml(SceneFn scene_fn, const std::string &integrator_xml
 /// render_stats_xml with integrator_block(type, max_depth).
 RegionStats render_stats(SceneFn scene_fn, const std::string &type, int max_depth, int spp, int K,
                          int w, int h, uint64_t seed0, uint64_t *invalid = nullptr);
+
+/// Relative difference |a - b| / max(|a|, |b|).
+double rel_diff(double a, double b);
+/// The tolerance for comparing a path's cached (walk / connect()) densities with a recomputation
+/// from its geometry (path_densities): the walks trace directions from offset origins (eps), so
+/// relative 1e-3 (grazing cosines) plus the angular error eps / shortest edge, amplified by 100.
+double density_tolerance(const PathVertex *full, int n);
 
 /// Two-sided normal quantile: z with P(|Z| > z) = p.
 double normal_quantile_two_sided(double p);
