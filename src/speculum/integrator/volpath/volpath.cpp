@@ -10,6 +10,7 @@
 
 #include <atomic>
 #include <cmath>
+#include <optional>
 
 namespace speculum {
 
@@ -116,6 +117,53 @@ Ray shadow_ray_from_point(const Vec3 &p, const DirectSample &ds) {
     return Ray(p, d / dist, 0, dist * (1 - 1e-6));
 }
 
+namespace {
+
+/// Next-event estimation at a medium vertex p (wi towards the previous vertex): an emitter
+/// sample (solid-angle measure), the phase function value towards it and the transmittance of
+/// the shadow ray; nullopt when there is no sample or the phase function vanishes (no
+/// transmittance is evaluated then).
+struct PhaseDirect {
+    DirectSample ds;
+    Float ph;
+    Spectrum tr;
+};
+
+std::optional<PhaseDirect> sample_phase_direct(const Scene &scene, Sampler &sampler,
+                                               const Medium *medium, const Vec3 &p, const Vec3 &wi,
+                                               int crossings) {
+    const Float u_sel = sampler.next_1d();
+    const Vec2 u_light = sampler.next_2d();
+    auto ds = scene.sample_emitter_direct(p, u_sel, u_light);
+    if (!ds) return std::nullopt;
+    const Float ph = medium->phase().eval(wi, ds->d);
+    if (ph == 0) return std::nullopt;
+    const Spectrum tr =
+        eval_transmittance(scene, shadow_ray_from_point(p, *ds), medium, sampler, crossings);
+    return PhaseDirect{*ds, ph, tr};
+}
+
+/// The end of a segment that reached a surface or escaped: adds the environment's radiance
+/// (escape) or the hit emitter's radiance along `ray` times `throughput` when `counts`. Returns
+/// false when the ray escaped (the path ends).
+bool add_segment_end_emission(const Scene &scene, const Ray &ray, bool hit,
+                              const SurfaceInteraction &si, const Spectrum &throughput, bool counts,
+                              Spectrum &L) {
+    if (!hit) {
+        // Mitsuba multiplies once more by the medium's transmittance of the infinite ray; that
+        // is 0 or 1 for homogeneous media (no change) and double-counts the transmittance of
+        // bounded heterogeneous grids, so it is left out here.
+        if (const Emitter *env = scene.environment(); env && counts)
+            L += throughput * env->eval_environment(ray.d);
+        return false;
+    }
+    if (const Emitter *e = si.emitter())
+        if (counts) L += throughput * e->eval(si, si.wi);
+    return true;
+}
+
+} // namespace
+
 std::string VolumetricPathTracer::to_string() const {
     return fmt::format("{} (maxDepth {}, rrDepth {}, strictNormals {}, hideEmitters {})",
                        m_mis ? "volpath" : "volpath_simple", m_settings.max_depth,
@@ -134,7 +182,6 @@ Spectrum VolumetricPathTracer::Li_mis(const Scene &scene, Sampler &sampler,
                                       const Ray &camera_ray) const {
     const PathTracerSettings &cfg = m_settings;
     const BSDFContext ctx{TransportMode::Radiance};
-    const Emitter *env = scene.environment();
     const Medium *medium = scene.sensor().medium();
     Spectrum L(0), throughput(1);
     Float eta = 1;
@@ -155,18 +202,12 @@ Spectrum VolumetricPathTracer::Li_mis(const Scene &scene, Sampler &sampler,
             const Vec3 p = ray(ms.t), wi = -ray.d;
 
             // Next-event estimation, weighted against phase-function sampling.
-            const Float u_sel = sampler.next_1d();
-            const Vec2 u_light = sampler.next_2d();
-            if (auto ds = scene.sample_emitter_direct(p, u_sel, u_light)) {
-                const Float ph = phase.eval(wi, ds->d);
-                if (ph != 0) {
-                    const Spectrum tr = eval_transmittance(scene, shadow_ray_from_point(p, *ds),
-                                                           medium, sampler, crossings_left(depth));
-                    if (!tr.is_black()) {
-                        const Float phase_pdf = ds->delta ? 0 : phase.pdf(wi, ds->d);
-                        L += throughput * ds->value * tr * ph * mis_weight(ds->pdf_w, phase_pdf);
-                    }
-                }
+            if (auto nee =
+                    sample_phase_direct(scene, sampler, medium, p, wi, crossings_left(depth));
+                nee && !nee->tr.is_black()) {
+                const DirectSample &ds = nee->ds;
+                const Float phase_pdf = ds.delta ? 0 : phase.pdf(wi, ds.d);
+                L += throughput * ds.value * nee->tr * nee->ph * mis_weight(ds.pdf_w, phase_pdf);
             }
 
             // Phase-function sampling; its emitter hit weighted against NEE.
@@ -182,17 +223,9 @@ Spectrum VolumetricPathTracer::Li_mis(const Scene &scene, Sampler &sampler,
         } else {
             // --- The segment reached the surface (or escaped): T / Pr[passing] ------------
             if (medium) throughput *= ms.weight;
-            if (!hit) {
-                // Mitsuba multiplies once more by the medium's transmittance of the infinite
-                // ray; that is 0 or 1 for homogeneous media (no change) and double-counts the
-                // transmittance of bounded heterogeneous grids, so it is left out here.
-                if (env && emitted && (!cfg.hide_emitters || scattered))
-                    L += throughput * env->eval_environment(ray.d);
+            if (!add_segment_end_emission(scene, ray, hit, si, throughput,
+                                          emitted && (!cfg.hide_emitters || scattered), L))
                 break;
-            }
-            if (const Emitter *e = si.emitter())
-                if (emitted && (!cfg.hide_emitters || scattered))
-                    L += throughput * e->eval(si, si.wi);
             if (cfg.max_depth > 0 && depth >= cfg.max_depth) break;
 
             const BSDF *bsdf = si.bsdf();
@@ -271,7 +304,6 @@ Spectrum VolumetricPathTracer::Li_simple(const Scene &scene, Sampler &sampler,
                                          const Ray &camera_ray) const {
     const PathTracerSettings &cfg = m_settings;
     const BSDFContext ctx{TransportMode::Radiance};
-    const Emitter *env = scene.environment();
     const Medium *medium = scene.sensor().medium();
     Spectrum L(0), throughput(1);
     Float eta = 1;
@@ -292,17 +324,10 @@ Spectrum VolumetricPathTracer::Li_simple(const Scene &scene, Sampler &sampler,
             throughput *= ms.weight;
             const PhaseFunction &phase = medium->phase();
             const Vec3 p = ray(ms.t), wi = -ray.d;
-            if (direct) {
-                const Float u_sel = sampler.next_1d();
-                const Vec2 u_light = sampler.next_2d();
-                if (auto ds = scene.sample_emitter_direct(p, u_sel, u_light)) {
-                    const Float ph = phase.eval(wi, ds->d);
-                    if (ph != 0)
-                        L += throughput * ds->value * ph *
-                             eval_transmittance(scene, shadow_ray_from_point(p, *ds), medium,
-                                                sampler, crossings_left(depth));
-                }
-            }
+            if (direct)
+                if (auto nee =
+                        sample_phase_direct(scene, sampler, medium, p, wi, crossings_left(depth)))
+                    L += throughput * nee->ds.value * nee->ph * nee->tr;
             if ((!unbounded && depth + 1 >= cfg.max_depth) || !indirect) break;
             auto ps = phase.sample(wi, sampler.next_2d());
             if (!ps || ps->weight == 0) break;
@@ -316,14 +341,9 @@ Spectrum VolumetricPathTracer::Li_simple(const Scene &scene, Sampler &sampler,
             scattered = true;
         } else {
             if (medium) throughput *= ms.weight;
-            if (!hit) {
-                if (env && emitted && (!cfg.hide_emitters || scattered))
-                    L += throughput * env->eval_environment(ray.d);
+            if (!add_segment_end_emission(scene, ray, hit, si, throughput,
+                                          emitted && (!cfg.hide_emitters || scattered), L))
                 break;
-            }
-            if (const Emitter *e = si.emitter())
-                if (emitted && (!cfg.hide_emitters || scattered))
-                    L += throughput * e->eval(si, si.wi);
 
             const BSDF *bsdf = si.bsdf();
             if (!bsdf) break;
