@@ -199,13 +199,13 @@ void check_paths(SceneFn fn, int max_depth, int samples) {
                     const double tol = density_tolerance(full.data(), n);
                     for (int k = 0; k < n; ++k) {
                         if (k < n - 1) {
-                            ASSERT_LT(rel_diff(x[k].pdf_light, fresh[k].pdf_light), tol)
+                            ASSERT_LT(relative_difference(x[k].pdf_light, fresh[k].pdf_light), tol)
                                 << "pdf_light x" << k << " s " << s << " t " << t << " tol " << tol;
                         }
-                        ASSERT_LT(rel_diff(x[k].pdf_camera, fresh[k].pdf_camera), tol)
+                        ASSERT_LT(relative_difference(x[k].pdf_camera, fresh[k].pdf_camera), tol)
                             << "pdf_camera x" << k << " s " << s << " t " << t << " tol " << tol;
                     }
-                    ASSERT_LT(rel_diff(x[0].pdf_direct, fresh[0].pdf_direct), tol);
+                    ASSERT_LT(relative_difference(x[0].pdf_direct, fresh[0].pdf_direct), tol);
 
                     // The unweighted estimate is f(x) / p_s(x) (with the roulette factors).
                     const Spectrum f = path_contribution(*scene, full.data(), n);
@@ -215,7 +215,7 @@ void check_paths(SceneFn fn, int max_depth, int samples) {
                         for (int j = 0; j + 1 < t; ++j) q *= full[n - 1 - j].rr;
                         const double expected =
                             f.average() / (strategy_density(x.data(), n, s, opts) * q);
-                        ASSERT_LT(rel_diff(c.value.average(), expected), tol)
+                        ASSERT_LT(relative_difference(c.value.average(), expected), tol)
                             << "s " << s << " t " << t << " direct " << direct;
                         ++contributions;
                     }

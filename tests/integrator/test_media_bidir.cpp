@@ -101,13 +101,13 @@ PathCounts check_paths(SceneFn fn, int max_depth, int samples, uint64_t seed) {
                     const double tol = density_tolerance(full.data(), n);
                     for (int k = 0; k < n; ++k) {
                         if (k < n - 1) {
-                            EXPECT_LT(rel_diff(x[k].pdf_light, fresh[k].pdf_light), tol)
+                            EXPECT_LT(relative_difference(x[k].pdf_light, fresh[k].pdf_light), tol)
                                 << "pdf_light x" << k << " s " << s << " t " << t;
                         }
-                        EXPECT_LT(rel_diff(x[k].pdf_camera, fresh[k].pdf_camera), tol)
+                        EXPECT_LT(relative_difference(x[k].pdf_camera, fresh[k].pdf_camera), tol)
                             << "pdf_camera x" << k << " s " << s << " t " << t;
                     }
-                    EXPECT_LT(rel_diff(x[0].pdf_direct, fresh[0].pdf_direct), tol);
+                    EXPECT_LT(relative_difference(x[0].pdf_direct, fresh[0].pdf_direct), tol);
 
                     const Spectrum f = path_contribution(*scene, full.data(), n);
                     if (!f.is_black()) {
@@ -116,7 +116,7 @@ PathCounts check_paths(SceneFn fn, int max_depth, int samples, uint64_t seed) {
                         for (int j = 0; j + 1 < t; ++j) q *= full[n - 1 - j].rr;
                         const double expected =
                             f.average() / (strategy_density(x.data(), n, s, opts) * q);
-                        EXPECT_LT(rel_diff(c.value.average(), expected), tol)
+                        EXPECT_LT(relative_difference(c.value.average(), expected), tol)
                             << "s " << s << " t " << t << " direct " << direct;
                         ++pc.contributions;
                     }

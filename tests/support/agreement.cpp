@@ -296,7 +296,7 @@ RegionStats RegionAccumulator::finish() const {
     return st;
 }
 
-double rel_diff(double a, double b) {
+double relative_difference(double a, double b) {
     return std::abs(a - b) / std::max({std::abs(a), std::abs(b), 1e-300});
 }
 

@@ -94,7 +94,7 @@ RegionStats render_stats(SceneFn scene_fn, const std::string &type, int max_dept
                          int w, int h, uint64_t seed0, uint64_t *invalid = nullptr);
 
 /// Relative difference |a - b| / max(|a|, |b|).
-double rel_diff(double a, double b);
+double relative_difference(double a, double b);
 /// The tolerance for comparing a path's cached (walk / connect()) densities with a recomputation
 /// from its geometry (path_densities): the walks trace directions from offset origins (eps), so
 /// relative 1e-3 (grazing cosines) plus the angular error eps / shortest edge, amplified by 100.
