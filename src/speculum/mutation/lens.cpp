@@ -17,6 +17,21 @@ int first_diffuse_from_camera(const Path &x) {
     return -1;
 }
 
+bool follow_delta_component(PathVertex &v, const BSDF &bsdf, TransportMode mode, Vec3 &d) {
+    BSDFContext ctx{mode};
+    ctx.type_mask = BSDFFlags::Delta;
+    ctx.component = v.component;
+    const Vec3 wi = -d;
+    v.si.wi = wi;
+    auto bs = bsdf.sample(ctx, v.si, v.si.to_local(wi), 0.5, Vec2(0.5, 0.5));
+    if (!bs || bs->measure != Measure::Discrete || !(bs->pdf > 0)) return false;
+    if (v.component >= 0 && bs->sampled_component != v.component) return false;
+    v.delta = true;
+    v.sampled_flags = bs->sampled_flags;
+    d = normalize(v.si.to_world(bs->wo));
+    return true;
+}
+
 bool trace_specular_chain(const Scene &scene, const Path &x, PathVertex *out, int start, int step,
                           int stop, Vec3 d, TransportMode mode) {
     if (!trace_vertex(scene, out[start], d, out[start + step])) return false;
@@ -40,17 +55,7 @@ bool trace_specular_chain_from(const Scene &scene, const Path &x, PathVertex *ou
         }
         if (!x.x[next].delta) return false;
         // --- The same delta component as in x: a deterministic direction --------------------
-        BSDFContext ctx{mode};
-        ctx.type_mask = BSDFFlags::Delta;
-        ctx.component = v.component;
-        const Vec3 wi = -d;
-        v.si.wi = wi;
-        auto bs = bsdf->sample(ctx, v.si, v.si.to_local(wi), 0.5, Vec2(0.5, 0.5));
-        if (!bs || bs->measure != Measure::Discrete || !(bs->pdf > 0)) return false;
-        if (v.component >= 0 && bs->sampled_component != v.component) return false;
-        v.delta = true;
-        v.sampled_flags = bs->sampled_flags;
-        d = normalize(v.si.to_world(bs->wo));
+        if (!follow_delta_component(v, *bsdf, mode, d)) return false;
         i = next;
     }
 }

@@ -31,6 +31,12 @@ bool trace_specular_chain(const Scene &scene, const Path &x, PathVertex *out, in
 bool trace_specular_chain_from(const Scene &scene, const Path &x, PathVertex *out, int first,
                                int step, int stop, Vec3 d, TransportMode mode);
 
+/// Continues a retraced chain through a Dirac vertex `v` (hit along unit direction `d`) with
+/// the same delta component as before (v.component; -1 = any): sets v.si.wi, v.delta and
+/// v.sampled_flags and replaces `d` by the deterministic outgoing direction (world space). False
+/// if `bsdf` (v's) has no such discrete lobe there.
+bool follow_delta_component(PathVertex &v, const BSDF &bsdf, TransportMode mode, Vec3 &d);
+
 class LensPerturbation final : public Mutator {
 public:
     explicit LensPerturbation(const PerturbationSizes &s) : m_sizes(s) {}

@@ -490,16 +490,7 @@ bool ManifoldPerturbation::propagate(const Scene &scene, const Path &x, int a, i
         const Vec3 wi = -d;
         if (x.is_specular(i)) {
             // A Dirac vertex: the same delta component as in x
-            BSDFContext ctx{mode};
-            ctx.type_mask = BSDFFlags::Delta;
-            ctx.component = v.component;
-            v.si.wi = wi;
-            auto bs = bsdf->sample(ctx, v.si, v.si.to_local(wi), 0.5, Vec2(0.5, 0.5));
-            if (!bs || bs->measure != Measure::Discrete || !(bs->pdf > 0)) return false;
-            if (v.component >= 0 && bs->sampled_component != v.component) return false;
-            v.delta = true;
-            v.sampled_flags = bs->sampled_flags;
-            d = normalize(v.si.to_world(bs->wo));
+            if (!follow_delta_component(v, *bsdf, mode, d)) return false;
             continue;
         }
         // A glossy vertex treated as specular: keep its microfacet normal (offset) in the local
