@@ -37,28 +37,6 @@ const char *name(Config c) {
     return "?";
 }
 
-/// Displaces vertex j of the chain by (du, dv) in its local frame, linear model.
-ManifoldChain displaced_linear(ManifoldChain chain, size_t j, Float du, Float dv) {
-    ManifoldVertex &v = chain[j];
-    v.p += v.dpdu * du + v.dpdv * dv;
-    if (v.is_surface()) v.n = normalize(v.n + v.dndu * du + v.dndv * dv);
-    return chain;
-}
-
-/// Numerical 2x2 block dc_i / d(u,v)_j by central differences.
-template <typename Displace>
-Mat2 fd_block(const ManifoldChain &chain, size_t i, size_t j, Float eps, Displace displace) {
-    Mat2 m;
-    for (int col = 0; col < 2; ++col) {
-        const Float du = col == 0 ? eps : 0, dv = col == 1 ? eps : 0;
-        const Vec2 cp = constraint_raw(displace(chain, j, du, dv), i);
-        const Vec2 cm = constraint_raw(displace(chain, j, -du, -dv), i);
-        m(0, col) = (cp.x - cm.x) / (2 * eps);
-        m(1, col) = (cp.y - cm.y) / (2 * eps);
-    }
-    return m;
-}
-
 Float max_diff(const Mat2 &a, const Mat2 &b) {
     return (a - b).max_abs();
 }

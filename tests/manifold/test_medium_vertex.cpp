@@ -18,28 +18,6 @@ Float norm_inf(const Vec3 &v) {
     return std::max(std::abs(v.x), std::max(std::abs(v.y), std::abs(v.z)));
 }
 
-/// Displaces vertex j by (du, dv) in its local frame; surface normals move linearly (the model
-/// in which the analytic blocks are exact, as in test_constraint.cpp). Medium frames are
-/// recomputed from the positions by `constraint_raw`, so nothing else changes for them.
-ManifoldChain displaced(ManifoldChain chain, size_t j, Float du, Float dv) {
-    ManifoldVertex &v = chain[j];
-    v.p += v.dpdu * du + v.dpdv * dv;
-    if (v.is_surface()) v.n = normalize(v.n + v.dndu * du + v.dndv * dv);
-    return chain;
-}
-
-Mat2 fd_block(const ManifoldChain &chain, size_t i, size_t j, Float eps) {
-    Mat2 m;
-    for (int col = 0; col < 2; ++col) {
-        const Float du = col == 0 ? eps : 0, dv = col == 1 ? eps : 0;
-        const Vec2 cp = constraint_raw(displaced(chain, j, du, dv), i);
-        const Vec2 cm = constraint_raw(displaced(chain, j, -du, -dv), i);
-        m(0, col) = (cp.x - cm.x) / (2 * eps);
-        m(1, col) = (cp.y - cm.y) / (2 * eps);
-    }
-    return m;
-}
-
 /// Largest |analytic - FD| over every block of every interior row, relative to the largest
 /// entry of that block (plus 1, as entries are O(1/distance)).
 Float worst_block_error(const ManifoldChain &chain, Float eps, std::string &where) {
@@ -49,7 +27,7 @@ Float worst_block_error(const ManifoldChain &chain, Float eps, std::string &wher
         EXPECT_TRUE(constraint_blocks(chain, i, row)) << "row " << i;
         const Mat2 blocks[3] = {row.A, row.B, row.C};
         for (int k = 0; k < 3; ++k) {
-            const Mat2 fd = fd_block(chain, i, i - 1 + k, eps);
+            const Mat2 fd = fd_block(chain, i, i - 1 + k, eps, displaced_linear);
             const Float err = (blocks[k] - fd).max_abs() / (1 + fd.max_abs());
             if (err > worst) {
                 worst = err;
@@ -312,6 +290,23 @@ void walk_there_and_back(ManifoldWalk &walk, const ManifoldChain &start, const V
     r.worst_return = std::max(r.worst_return, max_position_diff(c, start));
 }
 
+/// Prints the walks' statistics and checks them: at least 40 chains tried, 90% of them reach
+/// their target and 90% of those walk back, constraints below 1e-8 at the end, the endpoint
+/// within the walk's tolerance at `end` and the return within 100 times that.
+void expect_walks_succeed(const char *what, const WalkResult &r, ManifoldWalk &walk,
+                          const Vec3 &end) {
+    std::printf("%s: %d chains, %d forward, %d back; worst |c| %.2e, endpoint distance %.2e, "
+                "return error %.2e\n%s\n",
+                what, r.tried, r.forward, r.back, r.worst_constraint, r.worst_distance,
+                r.worst_return, walk.stats().summary().c_str());
+    ASSERT_GE(r.tried, 40);
+    EXPECT_GE(r.forward, r.tried * 9 / 10);
+    EXPECT_GE(r.back, r.forward * 9 / 10);
+    EXPECT_LT(r.worst_constraint, 1e-8);
+    EXPECT_LT(r.worst_distance, walk.tolerance(end));
+    EXPECT_LT(r.worst_return, 100 * walk.tolerance(end));
+}
+
 } // namespace
 
 // Proves: the walk moves chains surface -> medium -> surface (a medium point inside a glass
@@ -336,16 +331,7 @@ TEST(ManifoldMediumVertex, WalkSurfaceMediumSurface) {
         const Float phi = 2 * M_PI * rng.next_double();
         walk_there_and_back(walk, chain, Vec3(0, std::cos(phi), std::sin(phi)) * 0.05, r);
     }
-    std::printf("surface-medium-surface: %d chains, %d forward, %d back; worst |c| %.2e, endpoint "
-                "distance %.2e, return error %.2e\n%s\n",
-                r.tried, r.forward, r.back, r.worst_constraint, r.worst_distance, r.worst_return,
-                walk.stats().summary().c_str());
-    ASSERT_GE(r.tried, 40);
-    EXPECT_GE(r.forward, r.tried * 9 / 10);
-    EXPECT_GE(r.back, r.forward * 9 / 10);
-    EXPECT_LT(r.worst_constraint, 1e-8);
-    EXPECT_LT(r.worst_distance, walk.tolerance(Vec3(-3, 0, 0)));
-    EXPECT_LT(r.worst_return, 100 * walk.tolerance(Vec3(-3, 0, 0)));
+    expect_walks_succeed("surface-medium-surface", r, walk, Vec3(-3, 0, 0));
 }
 
 // Proves: the same for medium -> medium chains in free space (pinned light, two medium vertices,
@@ -377,16 +363,7 @@ TEST(ManifoldMediumVertex, WalkMediumMedium) {
         const Float phi = 2 * M_PI * rng.next_double();
         walk_there_and_back(walk, chain, Vec3(0, std::cos(phi), std::sin(phi)) * 0.05, r);
     }
-    std::printf("medium-medium: %d chains, %d forward, %d back; worst |c| %.2e, endpoint distance "
-                "%.2e, return error %.2e\n%s\n",
-                r.tried, r.forward, r.back, r.worst_constraint, r.worst_distance, r.worst_return,
-                walk.stats().summary().c_str());
-    ASSERT_GE(r.tried, 40);
-    EXPECT_GE(r.forward, r.tried * 9 / 10);
-    EXPECT_GE(r.back, r.forward * 9 / 10);
-    EXPECT_LT(r.worst_constraint, 1e-8);
-    EXPECT_LT(r.worst_distance, walk.tolerance(Vec3(-1, 0, 0)));
-    EXPECT_LT(r.worst_return, 100 * walk.tolerance(Vec3(-1, 0, 0)));
+    expect_walks_succeed("medium-medium", r, walk, Vec3(-1, 0, 0));
 }
 
 // Proves: a projection that would move a medium vertex's incident direction across the branch
