@@ -190,38 +190,11 @@ void check_paths(SceneFn fn, int max_depth, int samples) {
                     ++connections;
                     const int n = s + t;
 
-                    // The densities connect() assembled from cached and updated values equal
-                    // a recomputation from the full path's geometry (x_{n-1}'s light-side
-                    // density belongs to no strategy).
-                    // The walks' cached densities use the traced directions, which leave
-                    // surfaces from offset origins: density_tolerance.
-                    path_densities(*scene, full.data(), n, opts, fresh.data());
-                    const double tol = density_tolerance(full.data(), n);
-                    for (int k = 0; k < n; ++k) {
-                        if (k < n - 1) {
-                            ASSERT_LT(relative_difference(x[k].pdf_light, fresh[k].pdf_light), tol)
-                                << "pdf_light x" << k << " s " << s << " t " << t << " tol " << tol;
-                        }
-                        ASSERT_LT(relative_difference(x[k].pdf_camera, fresh[k].pdf_camera), tol)
-                            << "pdf_camera x" << k << " s " << s << " t " << t << " tol " << tol;
-                    }
-                    ASSERT_LT(relative_difference(x[0].pdf_direct, fresh[0].pdf_direct), tol);
-
-                    // The unweighted estimate is f(x) / p_s(x) (with the roulette factors).
-                    const Spectrum f = path_contribution(*scene, full.data(), n);
-                    if (!f.is_black()) {
-                        double q = 1;
-                        for (int i = 0; i + 1 < s; ++i) q *= full[i].rr;
-                        for (int j = 0; j + 1 < t; ++j) q *= full[n - 1 - j].rr;
-                        const double expected =
-                            f.average() / (strategy_density(x.data(), n, s, opts) * q);
-                        ASSERT_LT(relative_difference(c.value.average(), expected), tol)
-                            << "s " << s << " t " << t << " direct " << direct;
-                        ++contributions;
-                    }
-                    double sum = 0;
-                    for (int k = 0; k <= n; ++k) sum += mis_weight(x.data(), n, k, opts);
-                    ASSERT_NEAR(sum, 1.0, 1e-6) << "s " << s << " t " << t;
+                    bool contributed = false;
+                    ASSERT_TRUE(connection_consistent(*scene, full.data(), x.data(), s, t, opts,
+                                                      c.value, contributed))
+                        << "direct " << direct;
+                    contributions += contributed;
                     ASSERT_NEAR(c.weight, mis_weight(x.data(), n, s, opts), 1e-12);
                     ASSERT_GT(c.weight, 0);
                 }

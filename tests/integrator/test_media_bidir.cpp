@@ -94,37 +94,14 @@ PathCounts check_paths(SceneFn fn, int max_depth, int samples, uint64_t seed) {
                     for (int k = 0; k < n; ++k) any_medium |= full[k].kind == VertexKind::Medium;
                     pc.medium_connections += any_medium;
 
-                    // Densities assembled by connect() = recomputation from the geometry. The
-                    // walks' cached values leave surfaces from offset origins: the tolerance of
-                    // test_agreement's check (1e-3 + 100 eps / shortest edge).
-                    path_densities(*scene, full.data(), n, opts, fresh.data());
-                    const double tol = density_tolerance(full.data(), n);
-                    for (int k = 0; k < n; ++k) {
-                        if (k < n - 1) {
-                            EXPECT_LT(relative_difference(x[k].pdf_light, fresh[k].pdf_light), tol)
-                                << "pdf_light x" << k << " s " << s << " t " << t;
-                        }
-                        EXPECT_LT(relative_difference(x[k].pdf_camera, fresh[k].pdf_camera), tol)
-                            << "pdf_camera x" << k << " s " << s << " t " << t;
-                    }
-                    EXPECT_LT(relative_difference(x[0].pdf_direct, fresh[0].pdf_direct), tol);
-
-                    const Spectrum f = path_contribution(*scene, full.data(), n);
-                    if (!f.is_black()) {
-                        double q = 1;
-                        for (int j = 0; j + 1 < s; ++j) q *= full[j].rr;
-                        for (int j = 0; j + 1 < t; ++j) q *= full[n - 1 - j].rr;
-                        const double expected =
-                            f.average() / (strategy_density(x.data(), n, s, opts) * q);
-                        EXPECT_LT(relative_difference(c.value.average(), expected), tol)
-                            << "s " << s << " t " << t << " direct " << direct;
-                        ++pc.contributions;
-                    }
-                    double sum = 0;
-                    for (int k = 0; k <= n; ++k) sum += mis_weight(x.data(), n, k, opts);
-                    EXPECT_NEAR(sum, 1.0, 1e-6) << "s " << s << " t " << t;
+                    bool contributed = false;
+                    EXPECT_TRUE(connection_consistent(*scene, full.data(), x.data(), s, t, opts,
+                                                      c.value, contributed))
+                        << "direct " << direct;
+                    pc.contributions += contributed;
                     EXPECT_NEAR(c.weight, mis_weight(x.data(), n, s, opts), 1e-12);
                     if (::testing::Test::HasFailure()) {
+                        path_densities(*scene, full.data(), n, opts, fresh.data());
                         for (int k = 0; k < n; ++k)
                             fmt::print(
                                 "x{} kind {} p ({}, {}, {}) medium {} delta {} L {} C {} / {} {}\n",

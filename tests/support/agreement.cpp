@@ -309,6 +309,45 @@ double density_tolerance(const PathVertex *full, int n) {
     return 1e-3 + 100 * max_eps / min_len;
 }
 
+::testing::AssertionResult connection_consistent(const Scene &scene, const PathVertex *full,
+                                                 const MisVertex *x, int s, int t,
+                                                 const StrategyOptions &opts, const Spectrum &value,
+                                                 bool &contributed) {
+    const int n = s + t;
+    contributed = false;
+    std::vector<MisVertex> fresh(n);
+    path_densities(scene, full, n, opts, fresh.data());
+    const double tol = density_tolerance(full, n);
+    const auto where = [&] { return fmt::format(" s {} t {} tol {}", s, t, tol); };
+    for (int k = 0; k < n; ++k) {
+        if (k < n - 1 && !(relative_difference(x[k].pdf_light, fresh[k].pdf_light) < tol))
+            return ::testing::AssertionFailure() << "pdf_light x" << k << ": " << x[k].pdf_light
+                                                 << " vs " << fresh[k].pdf_light << where();
+        if (!(relative_difference(x[k].pdf_camera, fresh[k].pdf_camera) < tol))
+            return ::testing::AssertionFailure() << "pdf_camera x" << k << ": " << x[k].pdf_camera
+                                                 << " vs " << fresh[k].pdf_camera << where();
+    }
+    if (!(relative_difference(x[0].pdf_direct, fresh[0].pdf_direct) < tol))
+        return ::testing::AssertionFailure()
+               << "pdf_direct: " << x[0].pdf_direct << " vs " << fresh[0].pdf_direct << where();
+    const Spectrum f = path_contribution(scene, full, n);
+    if (!f.is_black()) {
+        double q = 1;
+        for (int i = 0; i + 1 < s; ++i) q *= full[i].rr;
+        for (int j = 0; j + 1 < t; ++j) q *= full[n - 1 - j].rr;
+        const double expected = f.average() / (strategy_density(x, n, s, opts) * q);
+        if (!(relative_difference(value.average(), expected) < tol))
+            return ::testing::AssertionFailure()
+                   << "estimate " << value.average() << " vs f / p_s " << expected << where();
+        contributed = true;
+    }
+    double sum = 0;
+    for (int k = 0; k <= n; ++k) sum += mis_weight(x, n, k, opts);
+    if (!(std::abs(sum - 1.0) <= 1e-6))
+        return ::testing::AssertionFailure() << "MIS weights sum to " << sum << where();
+    return ::testing::AssertionSuccess();
+}
+
 /// Two-sided normal quantile: z with P(|Z| > z) = p.
 double normal_quantile_two_sided(double p) {
     double lo = 0, hi = 40;

@@ -8,7 +8,10 @@
 // (as Mitsuba 3's test_renders.py), and the image means must agree within 4.5 standard errors.
 
 #include "speculum/integrator/integrator.h"
+#include "speculum/pathspace/bidir.h"
 #include "speculum/pathspace/vertex.h"
+
+#include <gtest/gtest.h>
 
 #include <cstdint>
 #include <string>
@@ -99,6 +102,17 @@ double relative_difference(double a, double b);
 /// from its geometry (path_densities): the walks trace directions from offset origins (eps), so
 /// relative 1e-3 (grazing cosines) plus the angular error eps / shortest edge, amplified by 100.
 double density_tolerance(const PathVertex *full, int n);
+
+/// The consistency of one connect() result for strategy (s, t) (n = s + t vertices `full`, MIS
+/// records `x` as connect() assembled them): the densities equal a recomputation from the
+/// geometry (path_densities; x_{n-1}'s light-side density belongs to no strategy) within
+/// density_tolerance; when f(x) is not black (then `contributed` is set), the unweighted estimate
+/// `value` is f(x) / p_s(x) with the roulette factors; the MIS weights of all strategies sum to
+/// 1 (1e-6). Reports the first violation.
+::testing::AssertionResult connection_consistent(const Scene &scene, const PathVertex *full,
+                                                 const MisVertex *x, int s, int t,
+                                                 const StrategyOptions &opts, const Spectrum &value,
+                                                 bool &contributed);
 
 /// Two-sided normal quantile: z with P(|Z| > z) = p.
 double normal_quantile_two_sided(double p);
