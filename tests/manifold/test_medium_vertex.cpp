@@ -290,6 +290,13 @@ void walk_there_and_back(ManifoldWalk &walk, const ManifoldChain &start, const V
     r.worst_return = std::max(r.worst_return, max_position_diff(c, start));
 }
 
+/// walk_there_and_back to an endpoint offset by 0.05 in a uniformly random direction of the
+/// endpoint plane x = const.
+void walk_random_offset(ManifoldWalk &walk, const ManifoldChain &chain, PCG32 &rng, WalkResult &r) {
+    const Float phi = 2 * M_PI * rng.next_double();
+    walk_there_and_back(walk, chain, Vec3(0, std::cos(phi), std::sin(phi)) * 0.05, r);
+}
+
 /// Prints the walks' statistics and checks them: at least 40 chains tried, 90% of them reach
 /// their target and 90% of those walk back, constraints below 1e-8 at the end, the endpoint
 /// within the walk's tolerance at `end` and the return within 100 times that.
@@ -328,8 +335,7 @@ TEST(ManifoldMediumVertex, WalkSurfaceMediumSurface) {
         if (!glass_medium_chain(*scene, light, aim - light, 0.3 + 0.8 * rng.next_double(),
                                 0.1 + 0.4 * rng.next_double(), rng, chain))
             continue;
-        const Float phi = 2 * M_PI * rng.next_double();
-        walk_there_and_back(walk, chain, Vec3(0, std::cos(phi), std::sin(phi)) * 0.05, r);
+        walk_random_offset(walk, chain, rng, r);
     }
     expect_walks_succeed("surface-medium-surface", r, walk, Vec3(-3, 0, 0));
 }
@@ -360,8 +366,7 @@ TEST(ManifoldMediumVertex, WalkMediumMedium) {
         ASSERT_TRUE(medium_vertex(p2, p1, m2));
         ManifoldChain chain = {pinned_position(p0), m1, m2, movable(end, Vec3(1, 0, 0))};
         store_offsets(chain);
-        const Float phi = 2 * M_PI * rng.next_double();
-        walk_there_and_back(walk, chain, Vec3(0, std::cos(phi), std::sin(phi)) * 0.05, r);
+        walk_random_offset(walk, chain, rng, r);
     }
     expect_walks_succeed("medium-medium", r, walk, Vec3(-1, 0, 0));
 }
