@@ -307,7 +307,7 @@ TEST(MediaAgreement, PSSMLTAgreesWithBDPTFogBox) {
 }
 
 // The same with Mitsuba's default separate direct pass (directSamples = 16): in a scene with
-// media it is the volumetric path tracer at maxDepth 2, so single scattering and attenuated
+// media it is BDPT at maxDepth 2 (crossings counted), so single scattering and attenuated
 // direct light are neither lost nor counted twice.
 TEST(MediaAgreement, PSSMLTWithSeparateDirectPassAgreesWithBDPTFogBox) {
     const std::string block = R"(<integrator type="pssmlt"><integer name="maxDepth" value="5"/>)"

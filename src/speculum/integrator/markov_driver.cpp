@@ -4,7 +4,7 @@
 #include "speculum/core/parallel.h"
 #include "speculum/core/progress.h"
 #include "speculum/integrator/path/path.h"
-#include "speculum/integrator/volpath/volpath.h"
+#include "speculum/integrator/bdpt/bdpt.h"
 #include "speculum/scene/scene.h"
 #include "speculum/sensor/film.h"
 #include "speculum/sensor/sensor.h"
@@ -258,10 +258,15 @@ Image render_direct(const Scene &scene, int spp, const RenderOptions &opts) {
     o.threads = opts.threads;
     o.cancel = opts.cancel;
     o.progress = false;
-    // With media the paths of at most two edges include single scattering in the media and
-    // light attenuated on the way: the volumetric path tracer, which counts index-matched
-    // crossings in the depth as the bidirectional core does.
-    if (scene.has_media()) return VolumetricPathTracer(s, true).render(scene, o).image;
+    // With media the paths of depth <= 2 include single scattering and light attenuated on the
+    // way, with index-matched crossings counted in the depth: BDPT at maxDepth 2, whose light
+    // tracing also finds small lights seen directly (behind a null boundary a path tracer only
+    // finds them by hitting them).
+    if (scene.has_media()) {
+        BDPTSettings b;
+        b.max_depth = 2;
+        return BDPTIntegrator(b).render(scene, o).image;
+    }
     return PathTracer(s).render(scene, o).image;
 }
 
