@@ -22,6 +22,8 @@ PathSamplerSettings PathMCMCSettings::sampler_settings() const {
     p.max_depth = max_depth;
     p.rr_depth = rr_depth;
     p.exclude_direct = separate_direct();
+    p.sms = sms;
+    p.sms_max_trials = sms_max_trials;
     return p;
 }
 
@@ -57,11 +59,14 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     s.lambda = props.get_float(lambda_name, d.lambda);
     s.avg_angle_change_surface =
         props.get_float("avgAngleChangeSurface", d.avg_angle_change_surface);
+    s.sms = props.get_bool("sms", d.sms);
+    s.sms_max_trials = int(props.get_int("smsMaxTrials", d.sms_max_trials));
 
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
     if (s.rr_depth <= 0) props.raise("rrDepth", "must be positive");
     if (s.direct_samples < -1) props.raise("directSamples", "must be -1 or >= 0");
     if (s.luminance_samples <= 0) props.raise("luminanceSamples", "must be positive");
+    if (s.sms_max_trials < 1) props.raise("smsMaxTrials", "must be positive");
     if (!(s.lambda > 0)) props.raise(lambda_name, "must be positive");
     if (!(s.avg_angle_change_surface >= 0) || !(s.avg_angle_change_surface < 180))
         props.raise("avgAngleChangeSurface", "must be in [0, 180) degrees");

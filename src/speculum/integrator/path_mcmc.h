@@ -36,6 +36,10 @@ struct PathMCMCSettings {
     /// theta_diff of the manifold perturbation's P_ns, degrees (`avgAngleChangeSurface`; 0 =
     /// 1 degree). Mitsuba learns it when 0; here it stays fixed (see mutation/manifold.h).
     Float avg_angle_change_surface = 0;
+    /// Seed paths from the bidirectional sampler with its specular-manifold-sampling strategy
+    /// (`sms`, pathspace/sms.h) and the cap of its Bernoulli trials (`smsMaxTrials`).
+    bool sms = false;
+    int sms_max_trials = 100;
 
     /// The mutator names in the order the chains pick from.
     std::vector<std::string> mutator_names() const;

@@ -167,6 +167,10 @@ struct StrategyOptions {
     /// Le(n) W(z_0, -n) |cos theta_lens| / p(n). Mitsuba 0.6's ptracer reaches the same paths by
     /// emitting from the scene's bounding sphere and connecting that point to the camera.
     bool infinite_light_image = false;
+    /// The specular-manifold-sampling strategy (sms.h) runs beside these: paths it owns
+    /// (`sms_owns`: an area emitter point, one Dirac specular vertex, then a non-specular surface
+    /// vertex) get weight 0 from every (s, t) strategy, all other weights are unchanged.
+    bool sms_partition = false;
 };
 
 /// Whether strategy k (k light vertices) can sample the full path `x` of n vertices.

@@ -4,6 +4,7 @@
 #include "speculum/emitter/emitter.h"
 #include "speculum/medium/medium.h"
 #include "speculum/pathspace/bidir.h"
+#include "speculum/pathspace/sms.h"
 #include "speculum/sampler/sampler.h"
 #include "speculum/scene/scene.h"
 
@@ -229,6 +230,16 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
                   edge_dist2(*a, *b);
     }
     if (c.value.is_black()) return c;
+    // Paths the specular-manifold-sampling strategy owns (weight 0 here; sms.h).
+    if (opts.sms_partition && n >= 4) {
+        auto vertex = [&](int i) -> const PathVertex & {
+            if (i < s) return i == s - 1 ? *a : light[i];
+            const int j = n - 1 - i;
+            return j == t - 1 ? *b : camera[j];
+        };
+        const bool delta2 = s != 2 && s != 3 && vertex(2).delta;
+        if (sms_owns(vertex(0), vertex(1), vertex(2), delta2, n)) return c;
+    }
     // The connection edge: visibility, and in media its transmittance and edge densities.
     const bool media = scene.has_media();
     Float conn_fwd = 1, conn_rev = 1;

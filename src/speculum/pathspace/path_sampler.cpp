@@ -2,6 +2,7 @@
 #include "speculum/core/parallel.h"
 #include "speculum/core/rng.h"
 #include "speculum/pathspace/bidir.h"
+#include "speculum/pathspace/sms.h"
 #include "speculum/sampler/sampler.h"
 #include "speculum/scene/scene.h"
 #include "speculum/sensor/film.h"
@@ -37,7 +38,15 @@ Float unidirectional_weight(const MisVertex *x, int n, int s, const StrategyOpti
 } // namespace
 
 BidirPathSampler::BidirPathSampler(const Scene &scene, const PathSamplerSettings &s)
-    : m_scene(scene), m_settings(s) {}
+    : m_scene(scene), m_settings(s) {
+    if (s.sms && !s.unidirectional) {
+        SmsSettings sms;
+        sms.enabled = true;
+        sms.max_trials = s.sms_max_trials;
+        auto p = std::make_shared<SpecularManifoldSampler>(scene, sms);
+        if (p->active()) m_sms = std::move(p);
+    }
+}
 
 BidirPathSampler::Workspace BidirPathSampler::make_workspace() const {
     Workspace ws;
@@ -80,14 +89,26 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
     if (uni) light_cfg.max_vertices = 1; // s <= 1: an emitter point at most
     const int nc = camera_subpath(m_scene, cam_sampler, film_pos, cam_cfg, ws.camera);
     const int nl = light_subpath(m_scene, light_sampler, light_cfg, ws.light);
-    if (int(ws.full.size()) < nc + nl) ws.full.resize(nc + nl);
+    if (int(ws.full.size()) < std::max(nc + nl, nc + 2)) ws.full.resize(std::max(nc + nl, nc + 2));
     if (ws.mis.size() < ws.full.size()) ws.mis.resize(ws.full.size());
 
     StrategyOptions opts;
     opts.light_image = m_settings.light_image;
     opts.sample_direct = m_settings.sample_direct;
+    opts.sms_partition = m_sms != nullptr;
     Float total = 0;
-    for (int t = 1; t <= nc; ++t)
+    // Appends a nonzero record of strategy (s, t) (finite and non-negative; else counted).
+    auto record = [&](const Connection &c, int s, int t) {
+        const Spectrum v = c.value * c.weight;
+        if (v.is_black()) return;
+        if (!v.is_finite() || v.has_negative()) {
+            ++ws.invalid;
+            return;
+        }
+        total += v.luminance();
+        if (out) out->push_back({t == 1 ? c.film_pos : film_pos, v, s, t});
+    };
+    for (int t = 1; t <= nc; ++t) {
         for (int s = 0; s <= nl; ++s) {
             const int edges = s + t - 1;
             if (edges < 1 || (d > 0 && edges > d)) continue;
@@ -113,15 +134,23 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
                 return ok ? (c.value * c.weight).luminance() : 0;
             }
             if (!c.valid || c.weight == 0) continue;
-            const Spectrum v = c.value * c.weight;
-            if (v.is_black()) continue;
-            if (!v.is_finite() || v.has_negative()) {
-                ++ws.invalid;
-                continue;
-            }
-            total += v.luminance();
-            if (out) out->push_back({t == 1 ? c.film_pos : film_pos, v, s, t});
+            record(c, s, t);
         }
+        // The SMS strategy through z_{t-1}: t + 2 vertices, t + 1 edges (never direct).
+        if (m_sms && t >= 2 && (d <= 0 || t + 1 <= d)) {
+            const bool stop = stop_s == SmsStrategy && stop_t == t;
+            Connection c = m_sms->connect(conn_sampler, ws.camera, t,
+                                          stop ? ws.full.data() : nullptr);
+            if (stop) {
+                const bool ok = c.valid && !c.value.is_black() && c.value.is_finite() &&
+                                !c.value.has_negative();
+                if (ok && n_out) *n_out = t + 2;
+                if (ok && value_out) *value_out = c.value;
+                return ok ? c.value.luminance() : 0;
+            }
+            if (c.valid) record(c, SmsStrategy, t);
+        }
+    }
     return total;
 }
 
@@ -142,7 +171,7 @@ Float BidirPathSampler::sample_at(Sampler &sampler, const Vec2 &film_pos, Worksp
 
 int BidirPathSampler::rebuild_at(Sampler &sampler, const Vec2 &film_pos, Workspace &ws, int s,
                                  int t, Spectrum *value) const {
-    if (s < 0 || t < 1) return 0;
+    if ((s < 0 && s != SmsStrategy) || t < 1) return 0;
     int n = 0;
     run(sampler, sampler, sampler, ws, nullptr, s, t, &n, value, &film_pos);
     return n;
@@ -155,7 +184,7 @@ int BidirPathSampler::rebuild(Sampler &sampler, Workspace &ws, int s, int t,
 
 int BidirPathSampler::rebuild(Sampler &camera, Sampler &light, Sampler &connection, Workspace &ws,
                               int s, int t, Spectrum *value) const {
-    if (s < 0 || t < 1) return 0;
+    if ((s < 0 && s != SmsStrategy) || t < 1) return 0;
     int n = 0;
     run(camera, light, connection, ws, nullptr, s, t, &n, value);
     return n;

@@ -16,6 +16,7 @@
 #include "speculum/pathspace/vertex.h"
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 namespace speculum {
@@ -23,6 +24,11 @@ namespace speculum {
 class Scene;
 class Sampler;
 struct MisVertex;
+class SpecularManifoldSampler;
+
+/// Strategy label (PathSampleRecord::s, rebuild) of the specular-manifold-sampling strategy
+/// (pathspace/sms.h): the path y, S, z_{t-1}, ..., z_0 of t + 2 vertices.
+constexpr int SmsStrategy = -2;
 
 struct PathSamplerSettings {
     /// Longest path in edges (-1 = unbounded).
@@ -40,6 +46,11 @@ struct PathSamplerSettings {
     /// only the strategies s = 0 (the camera path hits an emitter) and s = 1 with t >= 2
     /// (next-event estimation), weighted against each other by the power heuristic.
     bool unidirectional = false;
+    /// Specular manifold sampling for paths area emitter -> one Dirac vertex -> non-specular
+    /// surface (sms.h; records with s = SmsStrategy), which the (s, t) strategies then leave to
+    /// it; and the cap of its Bernoulli trials. Ignored with `unidirectional` and in media.
+    bool sms = false;
+    int sms_max_trials = 100;
 };
 
 struct PathSampleRecord {
@@ -48,6 +59,7 @@ struct PathSampleRecord {
     /// MIS-weighted contribution of one (s, t) strategy: weight * f / p (radiance units, the
     /// estimate of one uniformly placed film sample).
     Spectrum value;
+    /// Strategy: s light vertices (or SmsStrategy), t camera vertices.
     int s = 0, t = 0;
 };
 
@@ -110,6 +122,8 @@ private:
 
     const Scene &m_scene;
     PathSamplerSettings m_settings;
+    /// The SMS strategy (null when settings.sms is off).
+    std::shared_ptr<const SpecularManifoldSampler> m_sms;
 };
 
 /// A candidate start state of a Markov chain: bootstrap sample `index`, its luminance, and for

@@ -2,6 +2,8 @@
 #include "speculum/core/log.h"
 #include "speculum/core/properties.h"
 #include "speculum/pathspace/bidir.h"
+#include "speculum/pathspace/sms.h"
+#include "speculum/scene/scene.h"
 
 #include <fmt/format.h>
 
@@ -16,6 +18,8 @@ constexpr int UnboundedVertices = 256;
 
 struct BDPTState final : TracerState {
     Subpath light, camera;
+    /// The SMS strategy (null when off or inactive in this scene).
+    std::unique_ptr<SpecularManifoldSampler> sms;
 };
 } // namespace
 
@@ -31,6 +35,9 @@ BDPTSettings BDPTSettings::from_properties(const Properties &props) {
         log_warn("{}: bdpt ignores strictNormals=true (as Mitsuba 0.6 does)",
                  props.location_of("strictNormals").str());
     s.visualize_strategies = props.get_bool("visualizeStrategies", false);
+    s.sms = props.get_bool("sms", false);
+    s.sms_max_trials = int(props.get_int("smsMaxTrials", 100));
+    if (s.sms_max_trials < 1) props.raise("smsMaxTrials", "must be positive");
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
     if (s.visualize_strategies && (s.max_depth < 0 || s.max_depth > StrategyImageMaxDepth))
         log_warn("{}: visualizeStrategies makes images of paths up to {} edges only; the "
@@ -67,14 +74,26 @@ std::string BDPTIntegrator::layer_name(int layer) const {
 }
 
 std::string BDPTIntegrator::to_string() const {
-    return fmt::format("bdpt (maxDepth {}, rrDepth {}, lightImage {}, sampleDirect {}{})",
+    return fmt::format("bdpt (maxDepth {}, rrDepth {}, lightImage {}, sampleDirect {}{}{})",
                        m_settings.max_depth, m_settings.rr_depth, m_settings.light_image,
                        m_settings.sample_direct,
-                       m_settings.visualize_strategies ? ", visualizeStrategies" : "");
+                       m_settings.visualize_strategies ? ", visualizeStrategies" : "",
+                       m_settings.sms ? fmt::format(", sms (smsMaxTrials {})",
+                                                    m_settings.sms_max_trials)
+                                      : std::string());
 }
 
-std::unique_ptr<TracerState> BDPTIntegrator::make_state(const Scene &) const {
+std::unique_ptr<TracerState> BDPTIntegrator::make_state(const Scene &scene) const {
     auto st = std::make_unique<BDPTState>();
+    if (m_settings.sms) {
+        if (scene.has_media())
+            log_warn("bdpt: sms is not available in scenes with media; rendering without it");
+        SmsSettings sms;
+        sms.enabled = true;
+        sms.max_trials = m_settings.sms_max_trials;
+        st->sms = std::make_unique<SpecularManifoldSampler>(scene, sms);
+        if (!st->sms->active()) st->sms.reset();
+    }
     const int d = m_settings.max_depth;
     st->camera.reserve(d > 0 ? d + 1 : UnboundedVertices);
     st->light.reserve(d > 0 ? d : UnboundedVertices);
@@ -105,8 +124,9 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
     StrategyOptions opts;
     opts.light_image = m_settings.light_image;
     opts.sample_direct = m_settings.sample_direct;
+    opts.sms_partition = st.sms != nullptr;
     Spectrum L;
-    for (int t = 1; t <= nc; ++t)
+    for (int t = 1; t <= nc; ++t) {
         for (int s = 0; s <= nl; ++s) {
             const int edges = s + t - 1;
             if (edges < 1 || (d > 0 && edges > d)) continue;
@@ -123,6 +143,15 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
                 sink.add_to_layer(layer, c.value * c.weight);
             }
         }
+        // Specular manifold sampling through z_{t-1} (t + 1 edges; weight 1, sms.h).
+        if (st.sms && t >= 2 && (d <= 0 || t + 1 <= d)) {
+            const Connection c = st.sms->connect(sampler, st.camera, t);
+            if (c.valid) {
+                L += c.value;
+                sink.add_to_layer(m_settings.strategy_image_index(2, t), c.value);
+            }
+        }
+    }
     sink.put(film_pos, L);
 }
 

@@ -27,6 +27,11 @@ struct BDPTSettings {
     /// smaller) get images; the command line writes them beside the output as
     /// "<output stem>_s<S>_t<T>.exr" (S light vertices, T camera vertices, path depth S+T-1).
     bool visualize_strategies = false;
+    /// Specular manifold sampling (`sms`, pathspace/sms.h): paths area emitter -> one Dirac
+    /// specular vertex -> non-specular surface come from it alone (its image goes to strategy
+    /// (2, t), which is invalid for them); `smsMaxTrials` caps its Bernoulli trials.
+    bool sms = false;
+    int sms_max_trials = 100;
     static constexpr int StrategyImageMaxDepth = 8;
     /// Depth up to which strategy images are made (0: none).
     int strategy_image_depth() const;

@@ -1,0 +1,64 @@
+#pragma once
+// The geometric core of specular manifold sampling [Zeltner, Georgiev, Jakob 2020, "Specular
+// Manifold Sampling for Rendering High-Frequency Caustics and Glints", Sec. 4]: from a fixed
+// non-specular point x and an initial direction, build the specular chain x -> S -> endpoint
+// by tracing and scattering, then solve the specular constraints for a chain that ends exactly
+// at a given emitter point y. The solve is the manifold walk of walk.h (first-order steps with
+// the tangent map, projection by ray tracing), i.e. Newton's method on the endpoint map as in
+// manifold next-event estimation [Hanika, Droske, Fascione 2015]; the converged chain satisfies
+// the constraints to ray-tracing precision and its endpoint lies within
+// ManifoldWalk::tolerance(y) of y.
+//
+// Decisions:
+// - One Dirac vertex (k = 1). Its type is chosen from the initial point's geometry: refraction
+//   if x and y lie on opposite sides of the tangent plane (geometric normal) of the first hit,
+//   reflection otherwise; the walk keeps the type (walk.h), so every solution found from an
+//   initial point has the type that point implies.
+// - Only "SMS-specular" BSDFs: every lobe Dirac (no smooth part, no Null pass-through), and a
+//   transmitting one must bend light (eta != 1: a thin dielectric is no refractor). Dielectric
+//   and conductor interfaces qualify.
+// - Dirac vertices carry zero offsets (m = n, o = 0): the solution is the exact specular path.
+// - Two solutions are the same if they lie on the same shape with the same type and their
+//   specular vertices are closer than `same_tolerance` (the Bernoulli estimator's test).
+
+#include "speculum/manifold/walk.h"
+
+namespace speculum {
+class BSDF;
+}
+
+namespace speculum::manifold {
+
+/// Whether `bsdf` is a Dirac interface SMS chains may contain: every lobe DeltaReflection or
+/// DeltaTransmission, no Null lobe, and eta != 1 if it transmits. False for null.
+bool sms_specular(const BSDF *bsdf);
+
+/// Fixed start of an SMS solve: the position x, its geometric normal (zero for a point) and the
+/// ray-origin offset along it.
+struct SmsStart {
+    Vec3 p, n;
+    Float offset_eps = 0;
+};
+
+/// Target of an SMS solve: the emitter point y and its unit normal (the endpoint's plane).
+struct SmsTarget {
+    Vec3 p, n;
+};
+
+/// Builds the initial chain [x, S, endpoint] for the unit direction `d` from x: S is the first
+/// surface hit along d (it must be sms_specular), the type from the sides of x and y, the
+/// endpoint the intersection of the scattered ray with y's plane. False (chain undefined) on a
+/// miss, a non-specular hit, total internal reflection or a plane behind the scattered ray.
+bool sms_initial_chain(const Scene &scene, const SmsStart &x, const Vec3 &d, const SmsTarget &y,
+                       ManifoldChain &chain);
+
+/// sms_initial_chain followed by the walk to y. Success: `chain` holds the converged chain
+/// (its endpoint within walk.tolerance(y.p) of y). Unsupported when no initial chain exists.
+WalkStatus sms_solve(ManifoldWalk &walk, const Scene &scene, const SmsStart &x, const Vec3 &d,
+                     const SmsTarget &y, ManifoldChain &chain);
+
+/// Whether two converged chains are the same solution: same length, and every interior vertex on
+/// the same shape, of the same type, closer than `tol` (world units).
+bool same_solution(const ManifoldChain &a, const ManifoldChain &b, Float tol);
+
+} // namespace speculum::manifold

@@ -1,0 +1,186 @@
+// Specular manifold sampling as a bidirectional strategy (see sms.h) [Zeltner20].
+
+#include "speculum/pathspace/sms.h"
+
+#include "speculum/core/frame.h"
+#include "speculum/core/warp.h"
+#include "speculum/emitter/emitter.h"
+#include "speculum/manifold/geometric.h"
+#include "speculum/pathspace/path.h"
+#include "speculum/sampler/sampler.h"
+#include "speculum/scene/scene.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace speculum {
+
+namespace {
+
+using manifold::ManifoldChain;
+using manifold::ManifoldWalk;
+using manifold::SmsStart;
+using manifold::SmsTarget;
+
+/// Distance (relative to the walk's scene scale) below which two specular vertices are the
+/// same solution: 10x the walk's convergence threshold.
+constexpr Float SameSolution = 1e-4;
+
+/// An area emitter SMS can end on: a surface, neither at infinity nor a delta position.
+bool area_emitter(const Emitter *e) {
+    return e && (e->flags() & EmitterFlags::Surface) &&
+           !(e->flags() & (EmitterFlags::Infinite | EmitterFlags::DeltaPosition));
+}
+
+/// The component of `bsdf` with the Dirac lobe of the vertex type (-1: none).
+int dirac_component(const BSDF *bsdf, bool refraction) {
+    const uint32_t want = refraction ? BSDFFlags::DeltaTransmission : BSDFFlags::DeltaReflection;
+    for (size_t i = 0; i < bsdf->lobes().size(); ++i)
+        if (bsdf->lobes()[i].flags & want) return int(i);
+    return -1;
+}
+
+} // namespace
+
+bool sms_owns(const PathVertex &x0, const PathVertex &x1, const PathVertex &x2, bool x2_delta,
+              int n) {
+    if (n < 4 || x0.infinite || !area_emitter(x0.light())) return false;
+    if (x1.kind != VertexKind::Surface || !manifold::sms_specular(x1.si.bsdf())) return false;
+    if (x2.kind != VertexKind::Surface || x2_delta) return false;
+    const BSDF *b2 = x2.si.bsdf();
+    return b2 && b2->has_smooth();
+}
+
+SpecularManifoldSampler::SpecularManifoldSampler(const Scene &scene, const SmsSettings &settings)
+    : m_scene(scene), m_settings(settings) {
+    if (!settings.enabled || scene.has_media()) return;
+    Float total = 0;
+    for (const auto &shape : scene.shapes())
+        if (manifold::sms_specular(shape->bsdf()) && shape->surface_area() > 0) {
+            m_shapes.push_back(shape.get());
+            m_cdf.push_back(total += shape->surface_area());
+        }
+    const bool lights = std::any_of(scene.emitters().begin(), scene.emitters().end(),
+                                    [](const auto &e) { return area_emitter(e.get()); });
+    m_active = !m_shapes.empty() && lights;
+}
+
+bool SpecularManifoldSampler::sample_solution(PCG32 &rng, ManifoldWalk &walk, const SmsStart &x,
+                                              const SmsTarget &y, ManifoldChain &chain) const {
+    const Float u0 = Float(rng.next_double());
+    const Vec2 u(Float(rng.next_double()), Float(rng.next_double()));
+    Vec3 d;
+    if (u0 < m_settings.cone_fraction) {
+        // A direction in the cone around x -> y (the MNEE seed, jittered)
+        const Vec3 axis = y.p - x.p;
+        const Float len = norm(axis);
+        if (!(len > 0)) return false;
+        d = Frame(axis / len).to_world(warp::square_to_uniform_cone(u, std::cos(m_settings.cone_angle)));
+    } else {
+        // A point uniform in area on the SMS-specular shapes
+        const Float a = Float(rng.next_double()) * m_cdf.back();
+        const size_t i = std::min(size_t(std::upper_bound(m_cdf.begin(), m_cdf.end(), a) -
+                                         m_cdf.begin()),
+                                  m_shapes.size() - 1);
+        const Vec3 q = m_shapes[i]->sample_position(u).p;
+        d = q - x.p;
+        const Float len = norm(d);
+        if (!(len > 0)) return false;
+        d = d / len;
+    }
+    return manifold::sms_solve(walk, m_scene, x, d, y, chain) == manifold::WalkStatus::Success;
+}
+
+int SpecularManifoldSampler::reciprocal_probability(PCG32 &rng, ManifoldWalk &walk,
+                                                    const SmsStart &x, const SmsTarget &y,
+                                                    const ManifoldChain &solution) const {
+    // N = trials until the solution comes out again: geometric, E[N] = 1/p [SMS, Eq. 12]
+    const Float tol = SameSolution * walk.scale();
+    const int cap = std::max(1, m_settings.max_trials);
+    ManifoldChain trial;
+    int N = 0;
+    do {
+        ++N;
+        if (sample_solution(rng, walk, x, y, trial) &&
+            manifold::same_solution(trial, solution, tol))
+            break;
+    } while (N < cap);
+    return N;
+}
+
+Connection SpecularManifoldSampler::connect(Sampler &sampler, const Subpath &camera, int t,
+                                            PathVertex *full_path) const {
+    Connection c;
+    if (!m_active || t < 2) return c;
+    // --- Samples: emitter choice and point, the trials' seed (always 4) ----------------------
+    Float u_sel = sampler.next_1d();
+    const Vec2 u_pos = sampler.next_2d();
+    const Float u_seed = sampler.next_1d();
+    const PathVertex &z = camera[t - 1], &zprev = camera[t - 2];
+    if (z.kind != VertexKind::Surface || z.infinite || !z.connectible()) return c;
+
+    // --- The emitter point y (light tracing's position density) ------------------------------
+    Float pmf = 0;
+    const Emitter *e = m_scene.sample_emitter(u_sel, pmf);
+    if (!area_emitter(e) || !(pmf > 0)) return c;
+    const auto rs = e->sample_ray(u_pos, Vec2(0.5, 0.5));
+    if (!rs || !(rs->pdf_a > 0)) return c;
+    PathVertex y;
+    y.kind = VertexKind::Emitter;
+    y.emitter = e;
+    y.p = rs->p;
+    y.n = rs->n;
+    y.uv = rs->uv;
+    y.offset_eps = rs->offset_eps;
+    y.pdf_fwd = rs->pdf_a * pmf;
+    y.beta = Spectrum(1 / y.pdf_fwd);
+
+    // --- A solution x -> S -> y --------------------------------------------------------------
+    PCG32 rng(mix_bits(uint64_t(u_seed * 9007199254740992.0) ^ 0x534d53ULL), 0x736d73ULL);
+    ManifoldWalk walk(m_scene);
+    const SmsStart x{z.p, z.n, z.si.offset_eps};
+    const SmsTarget yt{y.p, y.n};
+    ManifoldChain sol;
+    if (!sample_solution(rng, walk, x, yt, sol)) return c;
+
+    // --- The real path: S re-traced from x, S -> y unoccluded ---------------------------------
+    const Vec3 d1 = normalize(sol[1].p - z.p);
+    const Float cos_x = std::abs(dot(z.n, d1));
+    if (!(cos_x > 0)) return c;
+    PathVertex s;
+    if (!trace_vertex(m_scene, z, d1, s) || s.si.shape != sol[1].shape ||
+        norm(s.p - sol[1].p) > SameSolution * walk.scale())
+        return c;
+    const bool refraction = sol[1].type == manifold::VertexType::Refraction;
+    s.component = dirac_component(s.si.bsdf(), refraction);
+    if (s.component < 0) return c;
+    s.delta = true;
+    s.measure = PathMeasure::Discrete;
+    s.sampled_flags = s.si.bsdf()->lobes()[size_t(s.component)].flags;
+    if (!vertices_visible(m_scene, s, y)) return c;
+
+    // --- Contribution: f_s(x) T(S) Le G / |cos_g x| / p_A(y), then N ~ 1/p --------------------
+    const Spectrum fx = vertex_factor(m_scene, z, &zprev, s, TransportMode::Radiance);
+    const Spectrum fs =
+        vertex_factor(m_scene, s, &z, y, TransportMode::Radiance, Measure::Discrete);
+    const Spectrum le = e->eval_ray(y.position_sample(), normalize(s.p - y.p));
+    const Float G = manifold::generalized_G(sol, y.n) / cos_x;
+    const Spectrum value = z.beta * fx * fs * le * (G / y.pdf_fwd);
+    if (value.is_black() || !(G > 0)) return c;
+    const int N = reciprocal_probability(rng, walk, x, yt, sol);
+    c.value = value * Float(N);
+    c.weight = 1;
+    c.depth = z.depth + 2;
+    c.valid = true;
+
+    if (full_path) {
+        const int n = t + 2;
+        full_path[0] = y;
+        full_path[1] = s;
+        for (int j = 0; j < t; ++j) full_path[n - 1 - j] = camera[j];
+        full_path[2].delta = false;
+    }
+    return c;
+}
+
+} // namespace speculum

@@ -1,0 +1,98 @@
+#pragma once
+// Specular manifold sampling as a strategy of the bidirectional sampler [Zeltner, Georgiev,
+// Jakob 2020, "Specular Manifold Sampling for Rendering High-Frequency Caustics and Glints"
+// (SMS), unbiased variant, Sec. 4.3-4.4]: from a non-specular camera vertex x = z_{t-1} it samples
+// an emitter point y, samples an initial specular vertex, solves the specular constraints for a
+// chain x -> S -> y (manifold/sms.h) and weights the path by the generalized geometric term
+// [Jakob12, Eq. 9] times an unbiased estimate of the reciprocal probability 1/p(S) of finding
+// that solution, from Bernoulli trials (repeat the initial sampling and the solve until the
+// same solution comes out again; the trial count N has E[N] = 1/p) [SMS, Sec. 4.3, Eq. 12].
+//
+// Estimator of the radiance leaving x towards z_{t-2} along the chain:
+//     beta(x) f_s(x) |cos_s| T(S) Le(y -> S) G(x <-> y) / |cos_g(x)| * N / p_A(y),
+// with T(S) the Dirac weight of the specular vertex in radiance transport (Fresnel and the eta^2
+// of refraction), G the generalized geometric term d omega_perp(x) / dA(y) through S, p_A(y) the
+// light-tracing position density of y (emitter selection included).
+//
+// Decisions:
+// - Partition of path space instead of MIS (SMS gives no density, only an estimate of 1/p):
+//   every path x_0 .. x_{n-1} whose x_0 is a point of an area emitter, x_1 an SMS-specular
+//   vertex (manifold::sms_specular) and x_2 a non-delta surface vertex with a smooth BSDF part
+//   other than the sensor (n >= 4) belongs to this strategy alone (`sms_owns`): every (s, t)
+//   strategy gives it weight 0 (StrategyOptions::sms_partition) and SMS weight 1. For all other
+//   paths the MIS weights are unchanged. Each such path has one SMS strategy (x_2 = z_{t-1}
+//   fixes t), so the estimator is unbiased up to the trial cap.
+// - Initial sampling (any density works for the Bernoulli estimator; it only has to reach
+//   every solution with positive probability): with probability `cone_fraction` a direction
+//   uniform in the cone of half angle `cone_angle` around x -> y (the manifold next-event
+//   estimation seed [Hanika15], jittered), otherwise a point uniform in area on the
+//   SMS-specular shapes (chosen by area) [SMS, Sec. 4.2].
+// - Trial cap `max_trials` (M): N = min(trials, M), so E[N] = (1 - (1 - p)^M) / p, a bias of
+//   -(1 - p)^M relative: below 1e-4 for any solution with p > 9 / M (p > 0.09 at M = 100);
+//   solutions that the initial sampling finds more rarely are underestimated.
+// - The Bernoulli trials draw from a PCG32 seeded by one sample of the connection stream, so
+//   the strategy consumes a fixed number (4) of samples and replays exactly (rebuild).
+// - Not in scenes with media (the strategy turns itself off; `active`).
+// - One specular vertex (k = 1). L S S D paths keep their BDPT strategies.
+
+#include "speculum/core/rng.h"
+#include "speculum/manifold/sms.h"
+#include "speculum/pathspace/bidir.h"
+
+#include <vector>
+
+namespace speculum {
+
+class Shape;
+
+struct SmsSettings {
+    /// Use the strategy (bdpt's `sms`).
+    bool enabled = false;
+    /// Cap M of the Bernoulli trials (`smsMaxTrials`).
+    int max_trials = 100;
+    /// Probability of the cone initial sampling, and the cone's half angle (radians).
+    Float cone_fraction = 0.5;
+    Float cone_angle = 0.25;
+};
+
+/// Whether the full path with vertices x_0, x_1, x_2 (x_2 scattering through a delta lobe iff
+/// `x2_delta`) and n vertices in all belongs to the SMS strategy (see the header comment).
+bool sms_owns(const PathVertex &x0, const PathVertex &x1, const PathVertex &x2, bool x2_delta,
+              int n);
+
+/// The strategy for one scene: the SMS-specular shapes and their area distribution.
+class SpecularManifoldSampler {
+public:
+    SpecularManifoldSampler(const Scene &scene, const SmsSettings &settings);
+
+    /// Enabled, and the scene has SMS-specular shapes, an area emitter and no media.
+    bool active() const { return m_active; }
+    const SmsSettings &settings() const { return m_settings; }
+
+    /// The SMS estimate through camera vertex camera[t - 1] (t >= 2): unweighted value (the
+    /// weight is 1 when valid) with film position and depth (t + 1 edges); invalid if x is not
+    /// a non-specular surface vertex, no solution was found, or it is occluded. Consumes 4
+    /// samples of `sampler` whenever active. `full_path` (optional, capacity t + 2) receives
+    /// y, S, z_{t-1}, ..., z_0 (light to camera).
+    Connection connect(Sampler &sampler, const Subpath &camera, int t,
+                       PathVertex *full_path = nullptr) const;
+
+    /// One initial sample and solve; true with the converged chain in `chain`.
+    bool sample_solution(PCG32 &rng, manifold::ManifoldWalk &walk, const manifold::SmsStart &x,
+                         const manifold::SmsTarget &y, manifold::ManifoldChain &chain) const;
+    /// The Bernoulli estimate N of 1/p(solution): trials of sample_solution until one returns
+    /// `solution` again, at most max_trials (>= 1).
+    int reciprocal_probability(PCG32 &rng, manifold::ManifoldWalk &walk,
+                               const manifold::SmsStart &x, const manifold::SmsTarget &y,
+                               const manifold::ManifoldChain &solution) const;
+
+private:
+    const Scene &m_scene;
+    SmsSettings m_settings;
+    bool m_active = false;
+    std::vector<const Shape *> m_shapes;
+    /// Cumulative areas of m_shapes (last entry: total).
+    std::vector<Float> m_cdf;
+};
+
+} // namespace speculum

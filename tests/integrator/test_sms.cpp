@@ -1,0 +1,112 @@
+// Specular manifold sampling as a bidirectional strategy (pathspace/sms.h): on a small caustic
+// scene (an area light, large enough that bdpt and path find it often: with a tiny one their
+// heavy-tailed estimates make the K-seed variance unreliable; a flat water-like interface, eta 1.33, over half of a diffuse
+// floor, so the floor under it is lit through the interface and seen through it, L S D S E; a
+// mirror sphere whose reflection caustic on the floor is seen directly, L S D E) bdpt with `sms`
+// agrees with plain bdpt and with the path tracer per 4x4 region (the agreement suite's Welch t
+// with Sidak correction over regions, K seeds each), and erpt seeded with it agrees with bdpt.
+// The path sampler's SMS records replay (rebuild) to the same value and a path that Path::assign
+// accepts, with the vertex layout emitter, specular, camera subpath.
+
+#include "speculum/integrator/integrator.h"
+#include "speculum/pathspace/path.h"
+#include "speculum/pathspace/path_sampler.h"
+#include "speculum/pathspace/sms.h"
+#include "speculum/sampler/sampler.h"
+#include "speculum/scene/loader.h"
+#include "speculum/scene/scene.h"
+#include "support/agreement.h"
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+using namespace speculum;
+using namespace speculum::test;
+
+namespace {
+
+std::string sms_scene(const std::string &integ, int w, int h) {
+    return header(integ, w, h, "", "perspective", "0, 1.2, -3.2", "0, -0.5, 0") + R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="3" y="3"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.6, 0.6, 0.6"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.8" y="1.5"/><rotate x="1" angle="-90"/><translate x="-0.7" y="-0.6"/></transform>
+    <bsdf type="dielectric"><float name="intIOR" value="1.33"/><float name="extIOR" value="1"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0.6" y="-0.6" z="0.1"/><float name="radius" value="0.3"/>
+    <bsdf type="conductor"><string name="material" value="none"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.4" y="0.4"/><rotate x="1" angle="90"/><translate x="0.1" y="1.4" z="0.1"/></transform>
+    <emitter type="area"><rgb name="radiance" value="8, 8, 8"/></emitter></shape>
+</scene>)";
+}
+
+std::string bdpt_sms(int max_depth) {
+    return fmt::format(R"(<integrator type="bdpt"><integer name="maxDepth" value="{}"/>
+      <boolean name="sms" value="true"/></integrator>)",
+                       max_depth);
+}
+
+} // namespace
+
+// Proves: bdpt + sms converges to the same image as bdpt and path (no double counting, nothing
+// missing). Turning the partition off (opts.sms_partition = false: SMS paths counted twice)
+// fails it.
+TEST(SMS, BDPTAgreesWithBDPTAndPath) {
+    const int K = 16, w = 24, h = 24, depth = 5;
+    uint64_t invalid = 0;
+    const RegionStats b = render_stats(sms_scene, "bdpt", depth, 48, K, w, h, 11, &invalid);
+    const RegionStats p = render_stats(sms_scene, "path", depth, 96, K, w, h, 23, &invalid);
+    const RegionStats s = render_stats_xml(sms_scene, bdpt_sms(depth), 32, K, w, h, 37, &invalid);
+    expect_agree(b, s, K, "bdpt vs bdpt+sms");
+    expect_agree(p, s, K, "path vs bdpt+sms");
+    EXPECT_EQ(invalid, 0u);
+}
+
+// Proves: erpt seeded by the path sampler with sms agrees with bdpt.
+TEST(SMS, ERPTSeededWithSMSAgreesWithBDPT) {
+    const int K = 12, w = 16, h = 16, depth = 5;
+    uint64_t invalid = 0;
+    const RegionStats b = render_stats(sms_scene, "bdpt", depth, 64, K, w, h, 101, &invalid);
+    const std::string erpt = fmt::format(R"(<integrator type="erpt"><integer name="maxDepth" value="{}"/>
+      <integer name="luminanceSamples" value="20000"/><integer name="chainLength" value="20"/>
+      <boolean name="manifoldPerturbation" value="true"/><boolean name="sms" value="true"/></integrator>)",
+                                         depth);
+    const RegionStats e = render_stats_xml(sms_scene, erpt, 16, K, w, h, 202, &invalid);
+    expect_agree(b, e, K, "bdpt vs erpt+sms");
+    EXPECT_EQ(invalid, 0u);
+}
+
+// Proves: SMS records exist (s = SmsStrategy), replay to the same value, and their full path
+// (emitter, Dirac vertex, non-specular camera vertex ... sensor) is a valid Markov chain state
+// that the partition assigns to SMS.
+TEST(SMS, PathSamplerRecordsReplay) {
+    const auto scene = load_scene_string(sms_scene(integrator_block("bdpt", 5), 16, 16), "s.xml");
+    PathSamplerSettings st;
+    st.max_depth = 5;
+    st.sms = true;
+    const BidirPathSampler ps(*scene, st);
+    auto ws = ps.make_workspace();
+    IndependentSampler sampler(1);
+    std::vector<PathSampleRecord> records;
+    int found = 0;
+    for (uint64_t i = 0; i < 4000 && found < 40; ++i) {
+        seed_sampler_start(sampler, 5, i);
+        ps.sample(sampler, ws, records);
+        for (const PathSampleRecord &r : records) {
+            if (r.s != SmsStrategy) continue;
+            ++found;
+            seed_sampler_start(sampler, 5, i);
+            Spectrum v;
+            const int n = ps.rebuild(sampler, ws, r.s, r.t, &v);
+            ASSERT_EQ(n, r.t + 2);
+            EXPECT_NEAR(v.luminance(), r.value.luminance(), 1e-9 * r.value.luminance());
+            const PathVertex *x = ws.full.data();
+            EXPECT_EQ(x[0].kind, VertexKind::Emitter);
+            EXPECT_TRUE(x[1].delta);
+            EXPECT_FALSE(x[2].delta);
+            EXPECT_EQ(x[n - 1].kind, VertexKind::Sensor);
+            EXPECT_TRUE(sms_owns(x[0], x[1], x[2], x[2].delta, n));
+            Path path;
+            EXPECT_TRUE(path.assign(*scene, x, n));
+        }
+    }
+    EXPECT_GE(found, 40);
+}
