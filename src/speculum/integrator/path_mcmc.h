@@ -39,7 +39,7 @@ struct PathMCMCSettings {
     /// Seed paths from the bidirectional sampler with its specular-manifold-sampling strategy
     /// (`sms`, pathspace/sms.h) and the cap of its Bernoulli trials (`smsMaxTrials`).
     bool sms = false;
-    int sms_max_trials = 100;
+    int sms_max_trials = 1000;
 
     /// The mutator names in the order the chains pick from.
     std::vector<std::string> mutator_names() const;

@@ -50,7 +50,7 @@ struct PathSamplerSettings {
     /// surface (sms.h; records with s = SmsStrategy), which the (s, t) strategies then leave to
     /// it; and the cap of its Bernoulli trials. Ignored with `unidirectional` and in media.
     bool sms = false;
-    int sms_max_trials = 100;
+    int sms_max_trials = 1000;
 };
 
 struct PathSampleRecord {

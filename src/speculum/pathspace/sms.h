@@ -28,8 +28,12 @@
 //   estimation seed [Hanika15], jittered), otherwise a point uniform in area on the
 //   SMS-specular shapes (chosen by area) [SMS, Sec. 4.2].
 // - Trial cap `max_trials` (M): N = min(trials, M), so E[N] = (1 - (1 - p)^M) / p, a bias of
-//   -(1 - p)^M relative: below 1e-4 for any solution with p > 9 / M (p > 0.09 at M = 100);
-//   solutions that the initial sampling finds more rarely are underestimated.
+//   -(1 - p)^M relative: below 1e-4 for any solution with p > 9 / M (p > 0.009 at M = 1000);
+//   solutions that the initial sampling finds more rarely are underestimated. On high-frequency
+//   surfaces (water-caustic) many solutions have p ~ 1e-3 and the bias is large: mean luminance
+//   under the water 0.09 at M = 1000, 0.11-0.13 at M = 3000 (reference 0.129). The expected
+//   trial count per estimate is the sum over solutions of 1 - (1 - p)^M (<= the number of
+//   solutions reachable, and <= M).
 // - The Bernoulli trials draw from a PCG32 seeded by one sample of the connection stream, so
 //   the strategy consumes a fixed number (4) of samples and replays exactly (rebuild).
 // - Not in scenes with media (the strategy turns itself off; `active`).
@@ -49,10 +53,12 @@ struct SmsSettings {
     /// Use the strategy (bdpt's `sms`).
     bool enabled = false;
     /// Cap M of the Bernoulli trials (`smsMaxTrials`).
-    int max_trials = 100;
-    /// Probability of the cone initial sampling, and the cone's half angle (radians).
-    Float cone_fraction = 0.5;
-    Float cone_angle = 0.25;
+    int max_trials = 1000;
+    /// Probability of the cone initial sampling, and the cone's half angle (radians). Measured
+    /// on water-caustic (64x64, 4 spp, mean luminance under the water; reference 0.129, cap
+    /// 3000): cone only 0.1 rad 0.062, 0.3 rad 0.129; area only 0.059; 0.9 / 0.3 rad 0.127.
+    Float cone_fraction = 0.9;
+    Float cone_angle = 0.3;
 };
 
 /// Whether the full path with vertices x_0, x_1, x_2 (x_2 scattering through a delta lobe iff

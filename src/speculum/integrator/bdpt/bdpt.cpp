@@ -36,7 +36,7 @@ BDPTSettings BDPTSettings::from_properties(const Properties &props) {
                  props.location_of("strictNormals").str());
     s.visualize_strategies = props.get_bool("visualizeStrategies", false);
     s.sms = props.get_bool("sms", false);
-    s.sms_max_trials = int(props.get_int("smsMaxTrials", 100));
+    s.sms_max_trials = int(props.get_int("smsMaxTrials", 1000));
     if (s.sms_max_trials < 1) props.raise("smsMaxTrials", "must be positive");
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
     if (s.visualize_strategies && (s.max_depth < 0 || s.max_depth > StrategyImageMaxDepth))

@@ -31,7 +31,7 @@ struct BDPTSettings {
     /// specular vertex -> non-specular surface come from it alone (its image goes to strategy
     /// (2, t), which is invalid for them); `smsMaxTrials` caps its Bernoulli trials.
     bool sms = false;
-    int sms_max_trials = 100;
+    int sms_max_trials = 1000;
     static constexpr int StrategyImageMaxDepth = 8;
     /// Depth up to which strategy images are made (0: none).
     int strategy_image_depth() const;
