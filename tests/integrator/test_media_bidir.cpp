@@ -321,9 +321,9 @@ TEST(MediaAgreement, PSSMLTWithSeparateDirectPassAgreesWithBDPTFogBox) {
     EXPECT_EQ(invalid, 0u);
 }
 
-// Path-space MLT and ERPT: paths with medium vertices or edges through media are changed by the
-// bidirectional mutation only (the perturbations refuse them, Path::touches_media); the direct
-// component stays in the chains (directSamples = -1, see above).
+// Path-space MLT and ERPT with their default mutations (the perturbations in media are tested
+// on their own in test_media_mcmc); the direct component stays in the chains (directSamples =
+// -1, see above).
 void check_mcmc_fog_box(const std::string &type, const std::string &extra, int spp, uint64_t seed,
                         int direct_samples = -1) {
     const std::string block =

@@ -136,5 +136,8 @@ std::string hg_box_scene(const std::string &integ, int w = 32, int h = 32);
 std::string hg_fog_scene(const std::string &integ, int w = 32, int h = 32);
 /// A glass sphere focusing a small area light into a null-bounded fog cube over a floor.
 std::string volumetric_caustic_scene(const std::string &integ, int w = 32, int h = 32);
+/// A dielectric sphere filled with HG fog (g = 0.5) in the box with a small area light: medium
+/// vertices behind a refracting (not index-matched) boundary.
+std::string glass_fog_scene(const std::string &integ, int w = 32, int h = 32);
 
 } // namespace speculum::test

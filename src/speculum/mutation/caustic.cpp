@@ -23,8 +23,6 @@ LogRadius CausticPerturbation::angle_range(const Path &x, int b) const {
 int CausticPerturbation::chain_start(const Path &x) const {
     const int n = x.n;
     if (n < 4) return -1;
-    // Media: left to the bidirectional mutation, as in LensPerturbation::suitability.
-    if (x.touches_media()) return -1;
     if (!x.is_connectible(n - 2) || !x.x[n - 3].delta) return -1;
     int b = n - 3;
     while (b >= 0 && x.x[b].delta) --b;
@@ -52,6 +50,7 @@ bool CausticPerturbation::sample(const Scene &scene, Sampler &rng, const Path &x
                               TransportMode::Importance))
         return false;
     if (!y.assign(scene, m_scratch.data(), n) || !y.strategy_valid(n - 1)) return false;
+    if (!depth_allowed(y, m_sizes.max_depth, m_sizes.exclude_direct)) return false;
     if (!path_visible(scene, y.x[n - 2], y.x[n - 1])) return false;
     rec.l = b;
     rec.m = n - 1;
@@ -63,6 +62,7 @@ Float CausticPerturbation::Q(const Scene &scene, const Path &source, const Path 
                              const MutationRecord &rec) const {
     const int b = rec.l, n = proposal.n;
     if (source.n != n || b < 0 || !proposal.strategy_valid(n - 1)) return 0;
+    if (!retraceable_edges(source, b, n - 2) || !retraceable_edges(proposal, b, n - 2)) return 0;
     const double lum = proposal.contribution_in(scene, n - 1).luminance();
     if (!(lum > 0)) return 0;
     const Vec3 w0 = edge_direction(source.x[b], source.x[b + 1]);

@@ -5,6 +5,12 @@
 // pixel, scaled by |x_{n-1} - x_{n-2}| / (length of x_b .. x_{n-2}) as Veach and Mitsuba 0.6)
 // and a uniform azimuth, retrace through the same specular components to x_{n-2}, and connect
 // it to the kept lens point of the camera (pinhole or thin lens).
+//
+// Media (issue 7): x_b and x_{n-2} may be medium vertices (a volumetric caustic: L S+ M E); the
+// retraced edges cross index-matched boundaries and x_{n-2} keeps its distance from x_{n-3}
+// (lens.h: retrace_vertex). The kept distance's Dirac factor is the same both ways; in the
+// light-side measure a medium vertex after a delta vertex is measured along its ray, so T
+// stays the direction density at x_b converted to area at y_{b+1}.
 
 #include "speculum/mutation/mutation.h"
 

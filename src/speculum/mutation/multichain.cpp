@@ -14,10 +14,12 @@ namespace speculum {
 namespace {
 
 /// The old outgoing direction at D vertex `d` of `from` (towards d - 1), carried into the
-/// shading frame of the same vertex of `to`.
-Vec3 carried_direction(const Path &from, const Path &to, int d) {
+/// shading frame of vertex `to` (the same index of the new path). A medium vertex has no frame:
+/// the world direction is kept (the base is then symmetric too).
+Vec3 carried_direction(const Path &from, const PathVertex &to, int d) {
     const Vec3 w = edge_direction(from.x[d], from.x[d - 1]);
-    return normalize(to.x[d].si.to_world(from.x[d].si.to_local(w)));
+    if (to.kind == VertexKind::Medium || from.x[d].kind == VertexKind::Medium) return w;
+    return normalize(to.si.to_world(from.x[d].si.to_local(w)));
 }
 
 } // namespace
@@ -40,10 +42,6 @@ bool MultiChainPerturbation::structure(const Path &x, std::vector<int> &chain, i
 }
 
 Float MultiChainPerturbation::suitability(const Path &x) const {
-    // Media: the perturbation retraces edges without distance sampling, while the path's
-    // densities hold the media's edge densities; such paths are left to the bidirectional
-    // mutation (a conservative choice that keeps detailed balance).
-    if (x.touches_media()) return 0;
     int e;
     return structure(x, m_chain, e) ? 1 : 0;
 }
@@ -67,8 +65,7 @@ bool MultiChainPerturbation::sample(const Scene &scene, Sampler &rng, const Path
     for (size_t k = 0; k < m_chain.size(); ++k) {
         const int d = m_chain[k];
         const int stop = k + 1 < m_chain.size() ? m_chain[k + 1] : e;
-        const Vec3 w_old = edge_direction(x.x[d], x.x[d - 1]);
-        const Vec3 base = normalize(v[d].si.to_world(x.x[d].si.to_local(w_old)));
+        const Vec3 base = carried_direction(x, v[d], d);
         const Float theta = m_sizes.chain_angle.sample(rng.next_1d());
         const Vec3 w = perturb_direction(base, theta, 2 * Pi * rng.next_1d());
         if (!trace_specular_chain(scene, x, v, d, -1, stop, w, TransportMode::Radiance))
@@ -77,6 +74,7 @@ bool MultiChainPerturbation::sample(const Scene &scene, Sampler &rng, const Path
 
     // --- Connect the last D to the kept light part ----------------------------------------------
     if (!y.assign(scene, v, n) || !y.strategy_valid(e)) return false;
+    if (!depth_allowed(y, m_sizes.max_depth, m_sizes.exclude_direct)) return false;
     if (!path_visible(scene, y.x[e - 1], y.x[e])) return false;
     rec.l = e - 1;
     rec.m = n - 1;
@@ -89,13 +87,14 @@ Float MultiChainPerturbation::Q(const Scene &scene, const Path &source, const Pa
     const int n = proposal.n;
     int e;
     if (source.n != n || !structure(proposal, m_chain2, e) || !proposal.strategy_valid(e)) return 0;
+    if (!retraceable_edges(source, e, n - 1) || !retraceable_edges(proposal, e, n - 1)) return 0;
     const double lum = proposal.contribution_in(scene, e).luminance();
     if (!(lum > 0)) return 0;
     const Vec2 fd = proposal.film_pos() - source.film_pos();
     double t = m_sizes.film.pdf_plane(std::sqrt(fd.x * fd.x + fd.y * fd.y)) * m_sizes.film_area *
-               proposal.densities()[n - 2].pdf_camera;
+               camera_area_density(proposal);
     for (int d : m_chain2) {
-        const Vec3 base = carried_direction(source, proposal, d);
+        const Vec3 base = carried_direction(source, proposal.x[d], d);
         const Vec3 w = edge_direction(proposal.x[d], proposal.x[d - 1]);
         t *= m_sizes.chain_angle.pdf_sphere(angle_between(base, w)) *
              convert_to_area(1, proposal.x[d], proposal.x[d - 1]);

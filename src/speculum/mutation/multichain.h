@@ -7,6 +7,10 @@
 // the same components, and a connection from the last D to the kept x_{e-1}. Angles: Veach's
 // 0.0001 to 0.1 degrees (Mitsuba 0.6's values).
 //
+// Media (issue 7): any D may be a medium vertex (its old direction is carried in world space,
+// having no shading frame) and keeps its distance from its predecessor in the trace; retraced
+// edges cross index-matched boundaries as in lens.h (retrace_vertex).
+//
 // Deviation: Veach applies the camera ray's angular change to the later chains; we sample an
 // independent angular perturbation per chain (a symmetric proposal, so T stays a product of
 // known densities).

@@ -5,6 +5,7 @@
 #include "speculum/core/frame.h"
 #include "speculum/mutation/bidirectional.h"
 #include "speculum/mutation/caustic.h"
+#include "speculum/mutation/distance.h"
 #include "speculum/mutation/lens.h"
 #include "speculum/mutation/manifold.h"
 #include "speculum/mutation/multichain.h"
@@ -50,8 +51,10 @@ namespace {
 
 /// Veach's jump sizes: r1 = 0.1 pixel, r2 = sqrt(0.05 A_img / pi) (an offset disk covering 5% of
 /// the image) [Veach97, Sec. 11.4.2.2]; angles via the angle of one pixel.
-PerturbationSizes perturbation_sizes(const Scene &scene) {
+PerturbationSizes perturbation_sizes(const Scene &scene, const MutatorSettings &m) {
     PerturbationSizes s;
+    s.max_depth = m.max_depth;
+    s.exclude_direct = m.exclude_direct;
     const Vec2i size = scene.sensor().film().size();
     s.film = LogRadius{0.1, std::sqrt(0.05 * Float(size.x) * Float(size.y) / Pi)};
     // The angle of a pixel: the smaller of the horizontal and vertical ones [Mitsuba 0.6].
@@ -75,15 +78,18 @@ std::unique_ptr<Mutator> make_mutator(const std::string &name, const Scene &scen
         b.media = scene.has_media();
         return std::make_unique<BidirectionalMutation>(b);
     }
-    if (name == "lens") return std::make_unique<LensPerturbation>(perturbation_sizes(scene));
-    if (name == "caustic") return std::make_unique<CausticPerturbation>(perturbation_sizes(scene));
+    if (name == "lens") return std::make_unique<LensPerturbation>(perturbation_sizes(scene, s));
+    if (name == "caustic")
+        return std::make_unique<CausticPerturbation>(perturbation_sizes(scene, s));
     if (name == "multichain")
-        return std::make_unique<MultiChainPerturbation>(perturbation_sizes(scene));
+        return std::make_unique<MultiChainPerturbation>(perturbation_sizes(scene, s));
+    if (name == "distance")
+        return std::make_unique<DistancePerturbation>(perturbation_sizes(scene, s));
     if (name == "manifold")
         return std::make_unique<ManifoldPerturbation>(
             scene, s.lambda, s.avg_angle_change_surface > 0 ? s.avg_angle_change_surface : 1);
     throw std::invalid_argument("unknown mutation \"" + name +
-                                "\" (valid: bidirectional, lens, caustic, multichain, manifold)");
+                                "\" (valid: bidirectional, lens, caustic, multichain, distance, manifold)");
 }
 
 } // namespace speculum

@@ -30,6 +30,9 @@ struct MutationRecord {
     /// Bidirectional mutation: new light-side / camera-side vertices of the sampled split
     /// (informative; Q sums over every split).
     int added_light = 0, added_camera = 0;
+    /// Distance perturbation: the neighbour (index) whose direction to the moved medium vertex
+    /// is kept.
+    int pivot = -1;
     /// Spectral factor of the unchanged part (unused: Q reads the proposal's contribution
     /// directly).
     Spectrum weight{1};
@@ -55,7 +58,7 @@ struct MutatorSettings {
 class Mutator {
 public:
     virtual ~Mutator() = default;
-    /// "bidirectional", "lens", "caustic", "multichain".
+    /// "bidirectional", "lens", "caustic", "multichain", "distance", "manifold".
     virtual const char *name() const = 0;
     /// Mitsuba's suitability: 0 if this mutator cannot mutate x (wrong path form), else 1.
     virtual Float suitability(const Path &x) const = 0;
@@ -73,7 +76,8 @@ public:
                                    const MutationRecord &rec) const = 0;
 };
 
-/// Factory: the Veach set by name ("bidirectional", "lens", "caustic", "multichain"),
+/// Factory: the Veach set by name ("bidirectional", "lens", "caustic", "multichain"), the
+/// medium-vertex "distance" perturbation and "manifold",
 /// configured from the scene (the perturbations' jump sizes come from the film size and the
 /// field of view). Throws std::invalid_argument for an unknown name, listing the valid ones.
 /// Each chain / thread owns its mutator instances (they keep scratch subpaths).
@@ -105,6 +109,13 @@ struct LogRadius {
 struct PerturbationSizes {
     LogRadius film, angle, chain_angle;
     Float film_area = 1;
+    /// The distance perturbation's log-scale change |ln(t' / t)| of a medium vertex's distance
+    /// from its pivot (density proportional to 1/r on [r1, r2]; mutation/distance.h).
+    LogRadius distance{1e-3, 1};
+    /// The chains' depth limits (MutatorSettings::max_depth / exclude_direct): in media scenes a
+    /// perturbation may change the index-matched crossings that Path::depth() counts.
+    int max_depth = -1;
+    bool exclude_direct = false;
 };
 
 /// Unit vector at angle `theta` from unit `axis`, azimuth `phi` about it.

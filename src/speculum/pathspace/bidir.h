@@ -88,6 +88,9 @@ struct EdgeTransport {
     bool through_medium = false;
     /// Index-matched boundaries crossed.
     int crossings = 0;
+    /// Of those, boundaries whose BSDF has lobes besides Null (a mask): a walk may also scatter
+    /// there, so the perturbations' retracing (mutation/lens.h) never crosses them.
+    int partial_crossings = 0;
 };
 
 /// Evaluates the segment a-b: in a scene with media by tracing through index-matched

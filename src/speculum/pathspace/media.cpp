@@ -92,6 +92,7 @@ EdgeTransport walk_segment(const Scene &scene, const PathVertex &a, const PathVe
         rev *= bsdf->pdf(BSDFContext{adjoint}, si, wo, wi, Measure::Discrete);
         if (tr.is_black()) return et;
         ++et.crossings;
+        if (bsdf->flags() != BSDFFlags::Null) ++et.partial_crossings;
         if (is_medium_transition(si)) medium = si.target_medium(ray.d);
         const Vec3 o = si.offset_origin(ray.d);
         const Float remaining = ray.tmax - dot(o - ray.o, ray.d);

@@ -60,12 +60,17 @@ public:
     bool is_specular(int i) const { return x[i].delta; }
     /// Whether vertex i can end a deterministic connection (a smooth BSDF part, or an endpoint).
     bool is_connectible(int i) const { return !x[i].delta && x[i].connectible(); }
-    /// Whether the path has a medium vertex or an edge through a participating medium. Only the
-    /// bidirectional mutation samples media (distances, index-matched crossings); the
-    /// perturbations refuse such paths (suitability 0), which keeps detailed balance.
+    /// Whether the path has a medium vertex or an edge through a participating medium. The
+    /// bidirectional mutation samples media (distances, index-matched crossings); the lens,
+    /// caustic and multi-chain perturbations retrace such paths keeping each medium vertex's
+    /// distance, and the distance perturbation moves medium vertices; the manifold perturbation
+    /// refuses them (suitability 0).
     bool touches_media() const { return m_touches_media; }
     /// Transmittance of edge x_i - x_{i+1} (media and index-matched boundaries; 1 in vacuum).
     const Spectrum &edge_transmittance(int i) const { return m_edges[i].transmittance; }
+    /// Edge x_i - x_{i+1} as path_densities evaluated it (its densities pdf_fwd / pdf_rev are
+    /// factors of densities()[i + 1].pdf_light / densities()[i].pdf_camera; 1 in vacuum).
+    const EdgeTransport &edge(int i) const { return m_edges[i]; }
 
     /// Contribution f_k0 in the measure of the reference strategy k0 (see the header comment);
     /// spectral. Its colour (relative_weight) does not depend on the measure.

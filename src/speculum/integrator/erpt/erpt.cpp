@@ -25,6 +25,7 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
     if (mept) {
         d.manifold_perturbation = true;
         d.lens_perturbation = d.caustic_perturbation = d.multi_chain_perturbation = false;
+        d.distance_perturbation = false;
     }
     s.common = PathMCMCSettings::from_properties(props, d);
     s.num_chains = props.get_float("numChains", 1);

@@ -1,0 +1,116 @@
+// mlt and erpt with the lens, caustic, multi-chain and distance perturbations in scenes with
+// participating media (issue 7), against bdpt per 4x4 region (support/agreement.h: t-tests with
+// Sidak correction over the regions, thresholds from the seeds' spread):
+//   - erpt with the perturbations only (bidirectionalMutation false, Mitsuba's erpt default):
+//     each chain starts from a seed path distributed as f and moves only by perturbations, so
+//     any error in their acceptance ratios (transmittance, edge densities, kept distances,
+//     distance densities) biases the image; null-bounded isotropic fog, HG fog, a volumetric
+//     caustic, fog behind a dielectric boundary;
+//   - mlt with all mutations (the bidirectional mutation makes the chain ergodic) on the HG box,
+//     the dielectric-bounded fog and the volumetric caustic;
+//   - the perturbations are used: each one that applies to the scene's paths has accepted
+//     proposals in these renders (the integrators' <type>.<mutation>.accepted counters).
+// The direct component stays in the chains (directSamples = -1).
+
+#include "speculum/image/image.h"
+#include "speculum/integrator/integrator.h"
+#include "speculum/scene/loader.h"
+#include "speculum/scene/scene.h"
+#include "support/agreement.h"
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+
+using namespace speculum;
+using namespace speculum::test;
+
+namespace {
+
+std::string mcmc_block(const std::string &type, const std::string &extra) {
+    return fmt::format(R"(<integrator type="{}"><integer name="maxDepth" value="5"/>)"
+                       R"(<integer name="luminanceSamples" value="20000"/>)"
+                       R"(<integer name="directSamples" value="-1"/>{}</integrator>)",
+                       type, extra);
+}
+
+const std::string ERPTPerturbationsOnly = R"(<integer name="chainLength" value="20"/>)"
+                                          R"(<boolean name="bidirectionalMutation" value="false"/>)";
+
+/// The integrator's <type>.<mutation>.accepted counters of one render.
+std::map<std::string, double> accepted_counts(SceneFn fn, const std::string &type,
+                                              const std::string &extra, int spp, uint64_t seed) {
+    auto scene = load_scene_string(fn(mcmc_block(type, extra), 16, 16), "counters.xml");
+    RenderOptions opts;
+    opts.seed = seed;
+    opts.spp = spp;
+    opts.progress = false;
+    const RenderResult r = scene->integrator()->render(*scene, opts);
+    std::map<std::string, double> acc;
+    const std::string prefix = type + ".", suffix = ".accepted";
+    for (const auto &[name, value] : r.stats)
+        if (name.rfind(prefix, 0) == 0 && name.size() > suffix.size() &&
+            name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0)
+            acc[name.substr(prefix.size(), name.size() - prefix.size() - suffix.size())] = value;
+    return acc;
+}
+
+void check_agreement(SceneFn fn, const std::string &type, const std::string &extra, int spp,
+                     uint64_t seed, const std::vector<std::string> &used) {
+    uint64_t invalid = 0;
+    const RegionStats b = render_stats(fn, "bdpt", 5, 16, 8, 16, 16, seed);
+    const RegionStats m =
+        render_stats_xml(fn, mcmc_block(type, extra), spp, 8, 16, 16, seed + 1, &invalid);
+    fmt::print("image means: bdpt {:.5f} +- {:.5f}, {} {:.5f} +- {:.5f}\n", b.image_mean,
+               std::sqrt(b.image_var), type, m.image_mean, std::sqrt(m.image_var));
+    expect_agree(b, m, 8, ("bdpt vs " + type).c_str());
+    EXPECT_EQ(invalid, 0u);
+    const auto acc = accepted_counts(fn, type, extra, spp, seed + 2);
+    std::string line;
+    for (const auto &[name, count] : acc) line += fmt::format(" {} {:.0f}", name, count);
+    fmt::print("{} accepted:{}\n", type, line);
+    for (const std::string &u : used) {
+        const auto it = acc.find(u);
+        EXPECT_TRUE(it != acc.end() && it->second > 0) << type << ": no accepted " << u;
+    }
+}
+
+} // namespace
+
+TEST(MediaMCMC, ERPTPerturbationsFogBox) {
+    check_agreement(fog_box_scene, "erpt", ERPTPerturbationsOnly, 8, 800, {"lens", "distance"});
+}
+TEST(MediaMCMC, ERPTPerturbationsHGBox) {
+    check_agreement(hg_box_scene, "erpt", ERPTPerturbationsOnly, 8, 810, {"lens", "distance"});
+}
+TEST(MediaMCMC, ERPTPerturbationsVolumetricCaustic) {
+    check_agreement(volumetric_caustic_scene, "erpt", ERPTPerturbationsOnly, 8, 820,
+                    {"lens", "caustic", "distance"});
+}
+TEST(MediaMCMC, ERPTPerturbationsFogBehindGlass) {
+    check_agreement(glass_fog_scene, "erpt", ERPTPerturbationsOnly, 8, 830,
+                    {"lens", "multichain", "distance"});
+}
+TEST(MediaMCMC, MLTHGBox) {
+    check_agreement(hg_box_scene, "mlt", "", 64, 840, {"bidirectional", "lens", "distance"});
+}
+// Medium-vertex paths are a few percent of this image's luminance: mlt's 16 chains need not
+// visit them, so only the mutations every chain uses are required here.
+TEST(MediaMCMC, MLTFogBehindGlass) {
+    check_agreement(glass_fog_scene, "mlt", "", 64, 850, {"bidirectional", "lens"});
+}
+// (The caustic perturbation's L S S M E paths are a small part too; erpt above uses it.)
+TEST(MediaMCMC, MLTVolumetricCaustic) {
+    check_agreement(volumetric_caustic_scene, "mlt", "", 64, 860,
+                    {"bidirectional", "lens", "distance"});
+}
+
+// The lens perturbation with the bidirectional mutation in long chains (4 chains of 64k steps):
+// the retraced vertices must be usable starting points of the bidirectional mutation's walks.
+// With their throughput left at zero this was 23% too dark in a region (z 10).
+TEST(LongMediaMCMC, MLTLensAndBidirectionalLongChainsFogBox) {
+    check_agreement(fog_box_scene, "mlt", R"(<integer name="workUnits" value="4"/>)", 1024, 870,
+                    {"bidirectional", "lens", "distance"});
+}
