@@ -3,7 +3,7 @@
 // heavy-tailed estimates make the K-seed variance unreliable; a flat water-like interface, eta 1.33, over half of a diffuse
 // floor, so the floor under it is lit through the interface and seen through it, L S D S E; a
 // mirror sphere whose reflection caustic on the floor is seen directly, L S D E) bdpt with `sms`
-// agrees with plain bdpt and with the path tracer per 4x4 region (the agreement suite's Welch t
+// agrees with plain bdpt and with the path tracer per 4x4 region (also with smsProbability 0.5) (the agreement suite's Welch t
 // with Sidak correction over regions, K seeds each), and erpt seeded with it agrees with bdpt.
 // The path sampler's SMS records replay (rebuild) to the same value and a path that Path::assign
 // accepts, with the vertex layout emitter, specular, camera subpath.
@@ -38,10 +38,10 @@ std::string sms_scene(const std::string &integ, int w, int h) {
 </scene>)";
 }
 
-std::string bdpt_sms(int max_depth) {
+std::string bdpt_sms(int max_depth, double probability = 1) {
     return fmt::format(R"(<integrator type="bdpt"><integer name="maxDepth" value="{}"/>
-      <boolean name="sms" value="true"/></integrator>)",
-                       max_depth);
+      <boolean name="sms" value="true"/><float name="smsProbability" value="{}"/></integrator>)",
+                       max_depth, probability);
 }
 
 } // namespace
@@ -57,6 +57,10 @@ TEST(SMS, BDPTAgreesWithBDPTAndPath) {
     const RegionStats s = render_stats_xml(sms_scene, bdpt_sms(depth), 32, K, w, h, 37, &invalid);
     expect_agree(b, s, K, "bdpt vs bdpt+sms");
     expect_agree(p, s, K, "path vs bdpt+sms");
+    // The roulette on the strategy (smsProbability 0.5, weight 2) keeps it unbiased.
+    const RegionStats r =
+        render_stats_xml(sms_scene, bdpt_sms(depth, 0.5), 32, K, w, h, 41, &invalid);
+    expect_agree(p, r, K, "path vs bdpt+sms (smsProbability 0.5)");
     EXPECT_EQ(invalid, 0u);
 }
 

@@ -13,7 +13,6 @@ std::vector<std::string> PathMCMCSettings::mutator_names() const {
     if (lens_perturbation) r.emplace_back("lens");
     if (caustic_perturbation) r.emplace_back("caustic");
     if (multi_chain_perturbation) r.emplace_back("multichain");
-    if (distance_perturbation) r.emplace_back("distance");
     if (manifold_perturbation) r.emplace_back("manifold");
     return r;
 }
@@ -25,6 +24,7 @@ PathSamplerSettings PathMCMCSettings::sampler_settings() const {
     p.exclude_direct = separate_direct();
     p.sms = sms;
     p.sms_max_trials = sms_max_trials;
+    p.sms_probability = sms_probability;
     return p;
 }
 
@@ -55,7 +55,6 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     s.caustic_perturbation = props.get_bool("causticPerturbation", d.caustic_perturbation);
     s.multi_chain_perturbation =
         props.get_bool("multiChainPerturbation", d.multi_chain_perturbation);
-    s.distance_perturbation = props.get_bool("distancePerturbation", d.distance_perturbation);
     s.manifold_perturbation = props.get_bool("manifoldPerturbation", d.manifold_perturbation);
     const char *lambda_name = props.has("probFactor") ? "probFactor" : "lambda";
     s.lambda = props.get_float(lambda_name, d.lambda);
@@ -63,20 +62,21 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
         props.get_float("avgAngleChangeSurface", d.avg_angle_change_surface);
     s.sms = props.get_bool("sms", d.sms);
     s.sms_max_trials = int(props.get_int("smsMaxTrials", d.sms_max_trials));
+    s.sms_probability = props.get_float("smsProbability", d.sms_probability);
 
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
     if (s.rr_depth <= 0) props.raise("rrDepth", "must be positive");
     if (s.direct_samples < -1) props.raise("directSamples", "must be -1 or >= 0");
     if (s.luminance_samples <= 0) props.raise("luminanceSamples", "must be positive");
     if (s.sms_max_trials < 1) props.raise("smsMaxTrials", "must be positive");
+    if (!(s.sms_probability > 0 && s.sms_probability <= 1))
+        props.raise("smsProbability", "must be in (0, 1]");
     if (!(s.lambda > 0)) props.raise(lambda_name, "must be positive");
     if (!(s.avg_angle_change_surface >= 0) || !(s.avg_angle_change_surface < 180))
         props.raise("avgAngleChangeSurface", "must be in [0, 180) degrees");
-    // The distance perturbation alone never changes a path without medium vertices.
-    if (s.mutator_names().empty() ||
-        (s.distance_perturbation && s.mutator_names().size() == 1))
+    if (s.mutator_names().empty())
         props.raise(props.has("lensPerturbation") ? "lensPerturbation" : "bidirectionalMutation",
-                    "at least one mutation besides distancePerturbation must be enabled");
+                    "at least one mutation must be enabled");
     return s;
 }
 

@@ -30,9 +30,6 @@ struct PathMCMCSettings {
     bool lens_perturbation = true;
     bool caustic_perturbation = true;
     bool multi_chain_perturbation = true;
-    /// The medium-vertex distance perturbation (mutation/distance.h; no Mitsuba 0.6 counterpart,
-    /// `distancePerturbation`). Never suitable in scenes without media.
-    bool distance_perturbation = true;
     /// The manifold perturbation [Jakob12] and its jump size (Mitsuba's lambda / probFactor).
     bool manifold_perturbation = false;
     Float lambda = 50;
@@ -43,6 +40,8 @@ struct PathMCMCSettings {
     /// (`sms`, pathspace/sms.h) and the cap of its Bernoulli trials (`smsMaxTrials`).
     bool sms = false;
     int sms_max_trials = 1000;
+    /// `smsProbability`: SMS at a camera vertex with this probability (weight 1 / q).
+    Float sms_probability = 1;
 
     /// The mutator names in the order the chains pick from.
     std::vector<std::string> mutator_names() const;

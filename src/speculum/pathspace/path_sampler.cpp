@@ -43,6 +43,7 @@ BidirPathSampler::BidirPathSampler(const Scene &scene, const PathSamplerSettings
         SmsSettings sms;
         sms.enabled = true;
         sms.max_trials = s.sms_max_trials;
+        sms.probability = s.sms_probability;
         auto p = std::make_shared<SpecularManifoldSampler>(scene, sms);
         if (p->active()) m_sms = std::move(p);
     }

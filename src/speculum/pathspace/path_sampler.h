@@ -51,6 +51,8 @@ struct PathSamplerSettings {
     /// it; and the cap of its Bernoulli trials. Ignored with `unidirectional` and in media.
     bool sms = false;
     int sms_max_trials = 1000;
+    /// Probability of running SMS at a camera vertex (SmsSettings::probability).
+    Float sms_probability = 1;
 };
 
 struct PathSampleRecord {

@@ -116,12 +116,15 @@ Connection SpecularManifoldSampler::connect(Sampler &sampler, const Subpath &cam
                                             PathVertex *full_path) const {
     Connection c;
     if (!m_active || t < 2) return c;
-    // --- Samples: emitter choice and point, the trials' seed (always 4) ----------------------
+    // --- Samples: roulette, emitter choice and point, the trials' seed (always 5) ------------
+    const Float u_rr = sampler.next_1d();
     Float u_sel = sampler.next_1d();
     const Vec2 u_pos = sampler.next_2d();
     const Float u_seed = sampler.next_1d();
     const PathVertex &z = camera[t - 1], &zprev = camera[t - 2];
     if (z.kind != VertexKind::Surface || z.infinite || !z.connectible()) return c;
+    const Float q = m_settings.probability;
+    if (!(u_rr < q)) return c;
 
     // --- The emitter point y (light tracing's position density) ------------------------------
     Float pmf = 0;
@@ -171,7 +174,7 @@ Connection SpecularManifoldSampler::connect(Sampler &sampler, const Subpath &cam
         vertex_factor(m_scene, s, &z, y, TransportMode::Radiance, Measure::Discrete);
     const Spectrum le = e->eval_ray(y.position_sample(), normalize(s.p - y.p));
     const Float G = manifold::generalized_G(sol, y.n) / cos_x;
-    const Spectrum value = z.beta * fx * fs * le * (G / y.pdf_fwd);
+    const Spectrum value = z.beta * fx * fs * le * (G / (y.pdf_fwd * q));
     if (value.is_black() || !(G > 0)) return c;
     const int N = reciprocal_probability(rng, walk, x, yt, sol);
     c.value = value * Float(N);

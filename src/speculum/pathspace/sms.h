@@ -35,7 +35,7 @@
 //   trial count per estimate is the sum over solutions of 1 - (1 - p)^M (<= the number of
 //   solutions reachable, and <= M).
 // - The Bernoulli trials draw from a PCG32 seeded by one sample of the connection stream, so
-//   the strategy consumes a fixed number (4) of samples and replays exactly (rebuild).
+//   the strategy consumes a fixed number (5) of samples and replays exactly (rebuild).
 // - Not in scenes with media (the strategy turns itself off; `active`).
 // - One specular vertex (k = 1). L S S D paths keep their BDPT strategies.
 
@@ -59,6 +59,9 @@ struct SmsSettings {
     /// 3000): cone only 0.1 rad 0.062, 0.3 rad 0.129; area only 0.059; 0.9 / 0.3 rad 0.127.
     Float cone_fraction = 0.9;
     Float cone_angle = 0.3;
+    /// Probability q of running the strategy at a camera vertex (`smsProbability`); its estimate
+    /// is divided by q (Russian roulette on the estimator: unbiased, q times the cost).
+    Float probability = 1;
 };
 
 /// Whether the full path with vertices x_0, x_1, x_2 (x_2 scattering through a delta lobe iff
@@ -77,7 +80,7 @@ public:
 
     /// The SMS estimate through camera vertex camera[t - 1] (t >= 2): unweighted value (the
     /// weight is 1 when valid) with film position and depth (t + 1 edges); invalid if x is not
-    /// a non-specular surface vertex, no solution was found, or it is occluded. Consumes 4
+    /// a non-specular surface vertex, no solution was found, or it is occluded. Consumes 5
     /// samples of `sampler` whenever active. `full_path` (optional, capacity t + 2) receives
     /// y, S, z_{t-1}, ..., z_0 (light to camera).
     Connection connect(Sampler &sampler, const Subpath &camera, int t,

@@ -38,6 +38,9 @@ BDPTSettings BDPTSettings::from_properties(const Properties &props) {
     s.sms = props.get_bool("sms", false);
     s.sms_max_trials = int(props.get_int("smsMaxTrials", 1000));
     if (s.sms_max_trials < 1) props.raise("smsMaxTrials", "must be positive");
+    s.sms_probability = props.get_float("smsProbability", 1);
+    if (!(s.sms_probability > 0 && s.sms_probability <= 1))
+        props.raise("smsProbability", "must be in (0, 1]");
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
     if (s.visualize_strategies && (s.max_depth < 0 || s.max_depth > StrategyImageMaxDepth))
         log_warn("{}: visualizeStrategies makes images of paths up to {} edges only; the "
@@ -78,8 +81,9 @@ std::string BDPTIntegrator::to_string() const {
                        m_settings.max_depth, m_settings.rr_depth, m_settings.light_image,
                        m_settings.sample_direct,
                        m_settings.visualize_strategies ? ", visualizeStrategies" : "",
-                       m_settings.sms ? fmt::format(", sms (smsMaxTrials {})",
-                                                    m_settings.sms_max_trials)
+                       m_settings.sms ? fmt::format(", sms (smsMaxTrials {}, smsProbability {})",
+                                                    m_settings.sms_max_trials,
+                                                    m_settings.sms_probability)
                                       : std::string());
 }
 
@@ -91,6 +95,7 @@ std::unique_ptr<TracerState> BDPTIntegrator::make_state(const Scene &scene) cons
         SmsSettings sms;
         sms.enabled = true;
         sms.max_trials = m_settings.sms_max_trials;
+        sms.probability = m_settings.sms_probability;
         st->sms = std::make_unique<SpecularManifoldSampler>(scene, sms);
         if (!st->sms->active()) st->sms.reset();
     }

@@ -32,6 +32,8 @@ struct BDPTSettings {
     /// (2, t), which is invalid for them); `smsMaxTrials` caps its Bernoulli trials.
     bool sms = false;
     int sms_max_trials = 1000;
+    /// `smsProbability`: SMS runs at a camera vertex with this probability (weight 1 / q).
+    Float sms_probability = 1;
     static constexpr int StrategyImageMaxDepth = 8;
     /// Depth up to which strategy images are made (0: none).
     int strategy_image_depth() const;
