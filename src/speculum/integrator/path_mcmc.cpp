@@ -13,6 +13,7 @@ std::vector<std::string> PathMCMCSettings::mutator_names() const {
     if (lens_perturbation) r.emplace_back("lens");
     if (caustic_perturbation) r.emplace_back("caustic");
     if (multi_chain_perturbation) r.emplace_back("multichain");
+    if (distance_perturbation) r.emplace_back("distance");
     if (manifold_perturbation) r.emplace_back("manifold");
     return r;
 }
@@ -55,6 +56,7 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     s.caustic_perturbation = props.get_bool("causticPerturbation", d.caustic_perturbation);
     s.multi_chain_perturbation =
         props.get_bool("multiChainPerturbation", d.multi_chain_perturbation);
+    s.distance_perturbation = props.get_bool("distancePerturbation", d.distance_perturbation);
     s.manifold_perturbation = props.get_bool("manifoldPerturbation", d.manifold_perturbation);
     const char *lambda_name = props.has("probFactor") ? "probFactor" : "lambda";
     s.lambda = props.get_float(lambda_name, d.lambda);
@@ -74,9 +76,11 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     if (!(s.lambda > 0)) props.raise(lambda_name, "must be positive");
     if (!(s.avg_angle_change_surface >= 0) || !(s.avg_angle_change_surface < 180))
         props.raise("avgAngleChangeSurface", "must be in [0, 180) degrees");
-    if (s.mutator_names().empty())
+    // The distance perturbation alone never changes a path without medium vertices.
+    if (s.mutator_names().empty() ||
+        (s.distance_perturbation && s.mutator_names().size() == 1))
         props.raise(props.has("lensPerturbation") ? "lensPerturbation" : "bidirectionalMutation",
-                    "at least one mutation must be enabled");
+                    "at least one mutation besides distancePerturbation must be enabled");
     return s;
 }
 

@@ -30,6 +30,9 @@ struct PathMCMCSettings {
     bool lens_perturbation = true;
     bool caustic_perturbation = true;
     bool multi_chain_perturbation = true;
+    /// The medium-vertex distance perturbation (mutation/distance.h; no Mitsuba 0.6 counterpart,
+    /// `distancePerturbation`). Never suitable in scenes without media.
+    bool distance_perturbation = true;
     /// The manifold perturbation [Jakob12] and its jump size (Mitsuba's lambda / probFactor).
     bool manifold_perturbation = false;
     Float lambda = 50;
