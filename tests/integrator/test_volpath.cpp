@@ -28,6 +28,7 @@
 #include "speculum/scene/scene.h"
 #include "support/agreement.h"
 #include "support/paths.h"
+#include "support/volume_grid.h"
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
@@ -36,7 +37,6 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
-#include <random>
 #include <sstream>
 
 using namespace speculum;
@@ -208,34 +208,10 @@ std::string homogeneous_fog(const std::string &phase) {
            phase + "</medium>";
 }
 
-void put_i32(std::string &s, int32_t v) {
-    for (int i = 0; i < 4; ++i) s.push_back(char((uint32_t(v) >> (8 * i)) & 0xff));
-}
-void put_f32(std::string &s, float f) {
-    int32_t v;
-    std::memcpy(&v, &f, 4);
-    put_i32(s, v);
-}
-
-/// A 5^3 float32 density grid over [-1, 1]^3 with values in [0.2, 1] (fixed seed).
-std::string write_density_grid() {
-    const auto dir = temp_dir("volpath-grid");
-    const auto file = dir / "density.vol";
-    std::string s = "VOL";
-    s.push_back(char(3));
-    put_i32(s, 1);
-    for (int i = 0; i < 3; ++i) put_i32(s, 5);
-    put_i32(s, 1);
-    for (float b : {-1.f, -1.f, -1.f, 1.f, 1.f, 1.f}) put_f32(s, b);
-    std::mt19937 rng(7);
-    std::uniform_real_distribution<float> u(0.2f, 1.0f);
-    for (int i = 0; i < 125; ++i) put_f32(s, u(rng));
-    std::ofstream(file, std::ios::binary) << s;
-    return file.string();
-}
-
 std::string heterogeneous_fog(const std::string &method, const std::string &phase) {
-    static const std::string grid = write_density_grid();
+    // A 5^3 grid over [-1, 1]^3 with values in [0.2, 1] (fixed seed).
+    static const std::string grid =
+        write_density_grid("volpath-grid", 5, Vec3(-1, -1, -1), Vec3(1, 1, 1), 0.2f, 1.0f, 7);
     return fmt::format(R"(<medium type="heterogeneous" id="fog"><string name="method" value="{0}"/>
     <volume name="density" type="gridvolume"><string name="filename" value="{1}"/></volume>
     <volume name="albedo" type="constvolume"><spectrum name="value" value="1"/></volume>

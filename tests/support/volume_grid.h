@@ -1,0 +1,16 @@
+#pragma once
+// Mitsuba 0.6 `.vol` grid files written by tests (gridvolume data for heterogeneous media).
+
+#include "speculum/core/vector.h"
+
+#include <string>
+
+namespace speculum::test {
+
+/// Writes a res^3 float32 one-channel `.vol` grid (Mitsuba's binary format, version 3, x fastest)
+/// over the box [lo, hi] with values uniform in [vmin, vmax] drawn with a fixed `seed`, into
+/// temp_dir(name)/density.vol; returns the file's path.
+std::string write_density_grid(const std::string &name, int res, const Vec3 &lo, const Vec3 &hi,
+                               float vmin, float vmax, unsigned seed);
+
+} // namespace speculum::test
