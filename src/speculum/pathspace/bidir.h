@@ -19,6 +19,7 @@ namespace speculum {
 class Scene;
 class Sensor;
 class Sampler;
+struct EmitterRaySample;
 
 // --- Densities ------------------------------------------------------------------------------
 
@@ -54,6 +55,12 @@ bool vertices_visible(const Scene &scene, const PathVertex &a, const PathVertex 
 /// Positional density of the light-tracing walk choosing emitter point `v` (emitter selection
 /// included).
 Float light_origin_pdf(const Scene &scene, const PathVertex &v);
+
+/// The endpoint at the origin of a ray sampled on the finite emitter `e` (chosen with
+/// probability `pmf`): position, normal, uv, ray offset, delta flag, pdf_fwd = rs.pdf_a * pmf
+/// (area density, emitter selection included) and beta = 1 / pdf_fwd. Light walks start on it;
+/// specular manifold sampling ends on it.
+PathVertex emitter_endpoint(const Emitter *e, const EmitterRaySample &rs, Float pmf);
 
 // --- Media ----------------------------------------------------------------------------------
 // In a scene with media (Scene::has_media()) a segment between two vertices runs through the

@@ -132,15 +132,7 @@ Connection SpecularManifoldSampler::connect(Sampler &sampler, const Subpath &cam
     if (!area_emitter(e) || !(pmf > 0)) return c;
     const auto rs = e->sample_ray(u_pos, Vec2(0.5, 0.5));
     if (!rs || !(rs->pdf_a > 0)) return c;
-    PathVertex y;
-    y.kind = VertexKind::Emitter;
-    y.emitter = e;
-    y.p = rs->p;
-    y.n = rs->n;
-    y.uv = rs->uv;
-    y.offset_eps = rs->offset_eps;
-    y.pdf_fwd = rs->pdf_a * pmf;
-    y.beta = Spectrum(1 / y.pdf_fwd);
+    const PathVertex y = emitter_endpoint(e, *rs, pmf);
 
     // --- A solution x -> S -> y --------------------------------------------------------------
     PCG32 rng(mix_bits(uint64_t(u_seed * 9007199254740992.0) ^ 0x534d53ULL), 0x736d73ULL);

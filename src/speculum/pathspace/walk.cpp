@@ -71,6 +71,20 @@ Float convert_to_area(Float pdf_w, const PathVertex &from, const PathVertex &to)
     return pdf_w * std::abs(dot(to.n, d)) / (dist2 * std::sqrt(dist2));
 }
 
+PathVertex emitter_endpoint(const Emitter *e, const EmitterRaySample &rs, Float pmf) {
+    PathVertex y;
+    y.kind = VertexKind::Emitter;
+    y.emitter = e;
+    y.p = rs.p;
+    y.n = rs.n;
+    y.uv = rs.uv;
+    y.offset_eps = rs.offset_eps;
+    y.degenerate = (e->flags() & EmitterFlags::DeltaPosition) != 0;
+    y.pdf_fwd = rs.pdf_a * pmf;
+    y.beta = Spectrum(1 / y.pdf_fwd);
+    return y;
+}
+
 Float light_origin_pdf(const Scene &scene, const PathVertex &v) {
     const Emitter *e = v.light();
     if (!e) return 0;
@@ -431,16 +445,7 @@ int light_subpath(const Scene &scene, Sampler &sampler, const WalkSettings &cfg,
         return random_walk(scene, sampler, Ray(rs->p, rs->d), rs->weight / pmf, pdf_pos,
                            PathMeasure::Area, TransportMode::Importance, cfg, path, e->medium());
     }
-    y0 = PathVertex{};
-    y0.kind = VertexKind::Emitter;
-    y0.emitter = e;
-    y0.p = rs->p;
-    y0.n = rs->n;
-    y0.uv = rs->uv;
-    y0.offset_eps = rs->offset_eps;
-    y0.degenerate = (e->flags() & EmitterFlags::DeltaPosition) != 0;
-    y0.pdf_fwd = rs->pdf_a * pmf;
-    y0.beta = Spectrum(1 / y0.pdf_fwd);
+    y0 = emitter_endpoint(e, *rs, pmf);
     path.n = 1;
     const Ray ray(offset_point(rs->p, rs->n, rs->offset_eps, rs->d), rs->d);
     return random_walk(scene, sampler, ray, rs->weight / pmf, rs->pdf_dir, PathMeasure::SolidAngle,
