@@ -127,7 +127,7 @@ TEST(SmsSolve, SphereAnalytic) {
 // on the first; from the second no walk reaches it (the walk keeps its shape). Mean of N over K
 // estimates against (1 - (1 - p)^M) / p at M = 100 (~ 1/p) and M = 3, |z| < 3.89 (two-sided
 // 1e-4 Bonferroni over 2). A deliberate off-by-one (N counting only the failed trials) gives
-// z ~ -50.
+// z -16 (M = 100) and -76 (M = 3).
 TEST(SmsEstimator, ReciprocalProbabilityUnbiased) {
     auto scene = make_scene(rectangle(mirror(), 1, 1, 0, 0) + rectangle(mirror(), 3, 1, 4, 0) +
                             R"(<shape type="rectangle"><transform name="toWorld"><scale x="0.05" y="0.05"/>
