@@ -143,7 +143,7 @@ void ClassHistogram::normalise() {
 }
 
 ClassHistogram bdpt_class_histogram(const Scene &scene, int samples, int max_depth, uint64_t seed,
-                                    bool skip_unassignable) {
+                                    bool skip_unassignable, int min_vertices) {
     const Vec2i size = scene.sensor().film().size();
     ClassHistogram hist(size.x, size.y);
     IndependentSampler rng(1);
@@ -161,7 +161,7 @@ ClassHistogram bdpt_class_histogram(const Scene &scene, int samples, int max_dep
         const int nl = light_subpath(scene, rng, cfg, light);
         for (int t = 1; t <= nc; ++t)
             for (int s = 0; s <= nl; ++s) {
-                if (s + t < 2 || s + t > max_depth + 1) continue;
+                if (s + t < std::max(2, min_vertices) || s + t > max_depth + 1) continue;
                 const Connection c = connect(scene, rng, light, s, camera, t, false,
                                              Path::strategy_options(), nullptr, full.data());
                 if (!c.valid) continue;

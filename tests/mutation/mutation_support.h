@@ -73,8 +73,10 @@ struct ClassHistogram {
 /// next-event estimation), `samples` samples of at most max_depth edges. Records whose full
 /// path Path::assign() rejects count in the film regions but in no class, unless
 /// `skip_unassignable`, which drops them entirely (as chains over Path states cannot reach them).
+/// Paths of fewer than `min_vertices` vertices are left out (4: the chains of an integrator with
+/// a separate direct pass, MutatorSettings::exclude_direct).
 ClassHistogram bdpt_class_histogram(const Scene &scene, int samples, int max_depth, uint64_t seed,
-                                    bool skip_unassignable);
+                                    bool skip_unassignable, int min_vertices = 2);
 
 /// Relative difference |a - b| / max(|a|, |b|).
 double rel_diff(double a, double b);

@@ -333,8 +333,9 @@ TEST(LongManifoldPerturbation, HistogramMirrorSensorSide) { histogram_MirrorSens
 
 namespace {
 
-ClassHistogram bdpt_reference(const Scene &scene, int samples, int max_depth, uint64_t seed) {
-    return bdpt_class_histogram(scene, samples, max_depth, seed, true);
+ClassHistogram bdpt_reference(const Scene &scene, int samples, int max_depth, uint64_t seed,
+                              bool exclude_direct) {
+    return bdpt_class_histogram(scene, samples, max_depth, seed, true, exclude_direct ? 4 : 2);
 }
 
 RegionStats region_stats(const std::vector<std::vector<double>> &vals, int rw, int rh) {
@@ -357,14 +358,19 @@ RegionStats region_stats(const std::vector<std::vector<double>> &vals, int rw, i
 /// K batches of `chains` chains (MutationChain, the step mlt/erpt use) with the manifold and
 /// bidirectional mutations, started in proportion to contribution from a BDPT pool, against K
 /// BDPT batches: per film region and per path class (classes >= 0.5% of the reference).
+/// `exclude_direct`: as mlt with its separate direct pass (the default directSamples), the
+/// chains hold only paths of >= 3 edges (the bidirectional mutation proposes no shorter ones;
+/// the pool and the reference leave them out), so the film regions and classes compare the
+/// part where the manifold perturbation and the bidirectional mutation mix.
 void check_stationarity(const std::string &xml, int max_depth, int K, int chains, int steps,
                         int pool_samples, int bdpt_samples, uint64_t seed, const char *what,
-                        Float lambda = 50) {
+                        Float lambda = 50, bool exclude_direct = false) {
     auto scene = load(xml);
     const Vec2i size = scene->sensor().film().size();
     MutatorSettings ms;
     ms.max_depth = max_depth;
     ms.lambda = lambda;
+    ms.exclude_direct = exclude_direct;
     MutatorSet set;
     set.mutators.push_back(make_mutator("manifold", *scene, ms));
     set.mutators.push_back(make_mutator("bidirectional", *scene, ms));
@@ -373,7 +379,9 @@ void check_stationarity(const std::string &xml, int max_depth, int K, int chains
     pick.start(seed + 1, Vec2i(2, 0), 0);
     uint64_t proposed[2] = {0, 0}, accepted[2] = {0, 0}, invalid[2] = {0, 0};
     for (int k = 0; k < K; ++k) {
-        const auto pool = path_pool(*scene, pool_samples, max_depth, seed + 7919 * k);
+        auto pool = path_pool(*scene, pool_samples, max_depth, seed + 7919 * k);
+        if (exclude_direct)
+            std::erase_if(pool, [](const PooledPath &p) { return p.path.n < 4; });
         ASSERT_FALSE(pool.empty());
         double total = 0;
         for (const PooledPath &p : pool) total += p.weight;
@@ -397,7 +405,8 @@ void check_stationarity(const std::string &xml, int max_depth, int K, int chains
         }
         batch.normalise();
         mlt.push_back(std::move(batch));
-        ref.push_back(bdpt_reference(*scene, bdpt_samples, max_depth, seed + 1000 + 31 * uint64_t(k)));
+        ref.push_back(bdpt_reference(*scene, bdpt_samples, max_depth,
+                                     seed + 1000 + 31 * uint64_t(k), exclude_direct));
     }
     for (int i = 0; i < 2; ++i)
         std::printf("%s: %s %llu proposals, %.1f%% invalid, acceptance %.3f (of valid)\n", what,
@@ -795,4 +804,24 @@ TEST(ManifoldPerturbation, StationarityThinLensGlassBox) {
 TEST(LongManifoldPerturbation, StationarityThinLensGlassBox) {
     check_stationarity(with_thinlens(glass_box_scene(16, 16), 0.2, 3.0), 5, 16, 32, 2000, 10000,
                        50000, 42, "long: manifold + bidirectional, thin lens, lambda 4", 4);
+}
+
+// --- The mixture as mlt runs it: the direct component excluded ----------------------------------
+// MEMLT's chains (manifold perturbation + bidirectional mutation, directSamples >= 0) hold only
+// paths of >= 3 edges, where the two mutations mix on every class (L D S S E, L S S D E,
+// L D S E, ...): the glass caustic, pinhole and thin lens (the sensor supernode's lens move
+// included). A point light: with the area light of the integrator tests, L S S D S E (only
+// BDPT's s = 0 strategy, a camera walk through the sphere that hits the light, generates it)
+// is so rare in a pool of this size that the self-normalised start distribution and 1e4-step
+// chains under-represent it whatever the mutations (measured: 0 to 0.014 against 0.012 with
+// either mutator set).
+TEST(LongManifoldPerturbation, StationarityGlassCausticDirectExcluded) {
+    check_stationarity(glass_point_scene(16, 16), 6, 16, 128, 10000, 8000, 200000, 41,
+                       "long: manifold + bidirectional, glass caustic, direct excluded", 50, true);
+}
+TEST(LongManifoldPerturbation, StationarityThinLensGlassCausticDirectExcluded) {
+    check_stationarity(with_thinlens(glass_point_scene(16, 16), 0.2, 3.0), 6, 16, 128, 10000,
+                       8000, 200000, 43,
+                       "long: manifold + bidirectional, thin-lens glass caustic, direct excluded",
+                       50, true);
 }
