@@ -4,7 +4,8 @@
 // floor, so the floor under it is lit through the interface and seen through it, L S D S E; a
 // mirror sphere whose reflection caustic on the floor is seen directly, L S D E) bdpt with `sms`
 // agrees with plain bdpt and with the path tracer per 4x4 region (also with smsProbability 0.5) (the agreement suite's Welch t
-// with Sidak correction over regions, K seeds each), and erpt seeded with it agrees with bdpt.
+// with Sidak correction over regions, K seeds each), and erpt and mlt seeded with it agree with
+// bdpt.
 // The path sampler's SMS records replay (rebuild) to the same value and a path that Path::assign
 // accepts, with the vertex layout emitter, specular, camera subpath.
 
@@ -75,6 +76,20 @@ TEST(SMS, ERPTSeededWithSMSAgreesWithBDPT) {
                                          depth);
     const RegionStats e = render_stats_xml(sms_scene, erpt, 16, K, w, h, 202, &invalid);
     expect_agree(b, e, K, "bdpt vs erpt+sms");
+    EXPECT_EQ(invalid, 0u);
+}
+
+// Proves: mlt whose seeds (and normalisation b) come from the path sampler with sms agrees with
+// bdpt.
+TEST(SMS, MLTSeededWithSMSAgreesWithBDPT) {
+    const int K = 8, w = 16, h = 16, depth = 5;
+    uint64_t invalid = 0;
+    const RegionStats b = render_stats(sms_scene, "bdpt", depth, 64, K, w, h, 303, &invalid);
+    const std::string mlt = fmt::format(R"(<integrator type="mlt"><integer name="maxDepth" value="{}"/>
+      <integer name="luminanceSamples" value="20000"/><boolean name="sms" value="true"/></integrator>)",
+                                        depth);
+    const RegionStats m = render_stats_xml(sms_scene, mlt, 64, K, w, h, 404, &invalid);
+    expect_agree(b, m, K, "bdpt vs mlt+sms");
     EXPECT_EQ(invalid, 0u);
 }
 

@@ -36,6 +36,13 @@
 //   solutions reachable, and <= M).
 // - The Bernoulli trials draw from a PCG32 seeded by one sample of the connection stream, so
 //   the strategy consumes a fixed number (5) of samples and replays exactly (rebuild).
+// - Off by default everywhere, mept included. Measured on water-caustic (256x256, 60 s, 2 shared
+//   cores, one run each): erpt + manifoldPerturbation relMSE 0.117 (mean luminance of rows
+//   128-255: 0.066; SPPM reference 0.129), with sms 0.447 (0.101), with sms and numChains 8
+//   0.366 (0.095); bdpt 6347 (fireflies; 0.289), bdpt + sms 1.65 (0.094; its one 4-spp pass
+//   took 106 s). SMS brings the underwater caustic's energy into the seeds, but each seed sample
+//   costs ~10x more (0.9 instead of 8.4 seed samples per pixel) and the heavy-tailed 1/p
+//   estimates (N up to M) make the error larger than the missing energy.
 // - Not in scenes with media (the strategy turns itself off; `active`).
 // - One specular vertex (k = 1). L S S D paths keep their BDPT strategies.
 
