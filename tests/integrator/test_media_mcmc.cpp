@@ -8,6 +8,8 @@
 //     caustic, fog behind a dielectric boundary;
 //   - mlt with all mutations (the bidirectional mutation makes the chain ergodic) on the HG box,
 //     the dielectric-bounded fog and the volumetric caustic;
+//   - mlt with long chains on the fog box (the lens perturbation's vertices as starting points of
+//     the bidirectional mutation);
 //   - the perturbations are used: each one that applies to the scene's paths has accepted
 //     proposals in these renders (the integrators' <type>.<mutation>.accepted counters).
 // The direct component stays in the chains (directSamples = -1).
@@ -109,8 +111,9 @@ TEST(MediaMCMC, MLTVolumetricCaustic) {
 
 // The lens perturbation with the bidirectional mutation in long chains (4 chains of 64k steps):
 // the retraced vertices must be usable starting points of the bidirectional mutation's walks.
-// With their throughput left at zero this was 23% too dark in a region (z 10).
-TEST(LongMediaMCMC, MLTLensAndBidirectionalLongChainsFogBox) {
+// With their throughput left at zero (PathVertex::beta) this was 21-23% too dark in a region
+// (z 8.2 here); the 64-spp tests above do not see it.
+TEST(MediaMCMC, MLTLensAndBidirectionalLongChainsFogBox) {
     check_agreement(fog_box_scene, "mlt", R"(<integer name="workUnits" value="4"/>)", 1024, 870,
                     {"bidirectional", "lens", "distance"});
 }
