@@ -22,6 +22,11 @@ option(SPECULUM_SANITIZE "Sanitizers to enable (address,undefined | thread)" "")
 # ON by default when an MPI implementation is found (Debian: libopenmpi-dev), else the build is
 # the single-process one; -DSPECULUM_MPI=OFF builds without MPI even where it is installed.
 option(SPECULUM_MPI "Distributed rendering with MPI (needs libopenmpi-dev)" ON)
+# OpenVDB density grids for heterogeneous media (issue 7; medium/volume_vdb.cpp, the one source
+# file that includes OpenVDB): ON by default when Debian's libopenvdb-dev (with the Boost headers
+# it needs but does not depend on: libboost-dev, libboost-iostreams-dev) is installed, else a
+# scene naming a .vdb grid fails with a SceneError saying the build lacks OpenVDB.
+option(SPECULUM_OPENVDB "OpenVDB density grids (needs libopenvdb-dev)" ON)
 
 if(SPECULUM_SANITIZE)
   add_compile_options(-fsanitize=${SPECULUM_SANITIZE} -fno-omit-frame-pointer)
@@ -51,6 +56,33 @@ if(SPECULUM_MPI)
     message(STATUS "SPECULUM_MPI: no MPI found (install libopenmpi-dev); building without MPI")
     set(SPECULUM_MPI OFF CACHE BOOL "Distributed rendering with MPI (needs libopenmpi-dev)" FORCE)
   endif()
+endif()
+
+if(SPECULUM_OPENVDB)
+  # Debian ships FindOpenVDB.cmake (no config file, no pkg-config) beside its own FindTBB and
+  # FindOpenEXR; the module path is set only inside this function so that those do not replace
+  # the project's finds. The module find_package()s its dependencies REQUIRED, so they are
+  # checked quietly first: a missing one turns the option off instead of failing the configure.
+  function(speculum_find_openvdb)
+    find_path(SPECULUM_OPENVDB_HEADER openvdb/openvdb.h)
+    find_path(SPECULUM_BOOST_HEADER boost/numeric/conversion/conversion_traits.hpp)
+    find_package(Boost QUIET COMPONENTS iostreams)
+    find_path(SPECULUM_OPENVDB_MODULE FindOpenVDB.cmake
+              PATHS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB
+                    /usr/local/lib/cmake/OpenVDB /usr/lib/cmake/OpenVDB NO_DEFAULT_PATH)
+    if(SPECULUM_OPENVDB_HEADER AND SPECULUM_BOOST_HEADER AND Boost_FOUND AND SPECULUM_OPENVDB_MODULE)
+      list(PREPEND CMAKE_MODULE_PATH ${SPECULUM_OPENVDB_MODULE})
+      find_package(OpenVDB QUIET)
+    endif()
+    if(NOT TARGET OpenVDB::openvdb)
+      message(STATUS "SPECULUM_OPENVDB: OpenVDB not found (install libopenvdb-dev libboost-dev "
+                     "libboost-iostreams-dev); building without .vdb grids")
+      set(SPECULUM_OPENVDB OFF CACHE BOOL "OpenVDB density grids (needs libopenvdb-dev)" FORCE)
+    else()
+      message(STATUS "SPECULUM_OPENVDB: OpenVDB ${OpenVDB_VERSION}")
+    endif()
+  endfunction()
+  speculum_find_openvdb()
 endif()
 
 add_subdirectory(src)

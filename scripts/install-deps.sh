@@ -10,6 +10,10 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   # Distributed rendering (mpirun -n N speculum render; CMake option SPECULUM_MPI, tests/mpi).
   libopenmpi-dev openmpi-bin
+  # OpenVDB density grids (CMake option SPECULUM_OPENVDB, medium/volume_vdb.cpp; ~61 MB). Debian
+  # 12's libopenvdb-dev does not depend on the Boost headers its own headers include, nor on the
+  # Boost iostreams CMake package its FindOpenVDB.cmake requires: those are listed too (~145 MB).
+  libopenvdb-dev libboost-dev libboost-iostreams-dev
   # Headless browser for the `speculum compare` report test (tests/eval; large, ~100 MB).
   chromium
 )

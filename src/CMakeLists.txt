@@ -8,6 +8,12 @@ list(FILTER SPECULUM_SOURCES EXCLUDE REGEX ".*/speculum/core/distributed_mpi\\.c
 if(SPECULUM_MPI)
   list(FILTER SPECULUM_SOURCES EXCLUDE REGEX ".*/speculum/core/distributed_serial\\.cpp$")
 endif()
+# medium/volume_vdb.cpp (OpenVDB grids): the one file that includes OpenVDB, in a library of its
+# own like MPI's; without SPECULUM_OPENVDB, volume_vdb_none.cpp reports that the build lacks it.
+list(FILTER SPECULUM_SOURCES EXCLUDE REGEX ".*/speculum/medium/volume_vdb\\.cpp$")
+if(SPECULUM_OPENVDB)
+  list(FILTER SPECULUM_SOURCES EXCLUDE REGEX ".*/speculum/medium/volume_vdb_none\\.cpp$")
+endif()
 
 add_library(speculum_core STATIC ${SPECULUM_SOURCES})
 target_include_directories(speculum_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
@@ -23,6 +29,13 @@ if(SPECULUM_MPI)
   # PRIVATE: MPI's compile flags stay on this library (static: its link flags still propagate).
   target_link_libraries(speculum_mpi PRIVATE fmt::fmt MPI::MPI_CXX Threads::Threads)
   target_link_libraries(speculum_core PRIVATE speculum_mpi)
+endif()
+if(SPECULUM_OPENVDB)
+  add_library(speculum_vdb STATIC ${CMAKE_CURRENT_SOURCE_DIR}/speculum/medium/volume_vdb.cpp)
+  target_include_directories(speculum_vdb PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_options(speculum_vdb PRIVATE -Wall -Wextra -Wno-unused-parameter)
+  target_link_libraries(speculum_vdb PRIVATE fmt::fmt OpenVDB::openvdb)
+  target_link_libraries(speculum_core PRIVATE speculum_vdb)
 endif()
 
 file(GLOB SPECULUM_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/speculum/app/*.cpp)

@@ -30,6 +30,12 @@ foreach(folder ${TEST_FOLDERS})
                        PROPERTIES LABELS long TIMEOUT 3600)
 endforeach()
 
+# tests/medium/test_vdb.cpp writes .vdb files with the OpenVDB API (skipped without OpenVDB).
+if(TARGET test_medium AND SPECULUM_OPENVDB)
+  target_link_libraries(test_medium PRIVATE OpenVDB::openvdb)
+  target_compile_definitions(test_medium PRIVATE SPECULUM_TEST_OPENVDB=1)
+endif()
+
 # The command-line tests run the app binary.
 if(TARGET test_app)
   add_dependencies(test_app speculum)

@@ -3,7 +3,9 @@
 
 #include "speculum/core/vector.h"
 
+#include <filesystem>
 #include <string>
+#include <vector>
 
 namespace speculum::test {
 
@@ -12,5 +14,10 @@ namespace speculum::test {
 /// temp_dir(name)/density.vol; returns the file's path.
 std::string write_density_grid(const std::string &name, int res, const Vec3 &lo, const Vec3 &hi,
                                float vmin, float vmax, unsigned seed);
+
+/// Writes a one-channel float32 `.vol` grid of resolution `res` over the box [lo, hi] with the
+/// node values `values` (x fastest, res.x * res.y * res.z of them) to `file`.
+void write_vol_file(const std::filesystem::path &file, const Vec3i &res, const Vec3 &lo,
+                    const Vec3 &hi, const std::vector<float> &values);
 
 } // namespace speculum::test

@@ -228,7 +228,35 @@ ObjectPtr make_constvolume(const Properties &p, const PluginContext &) {
     return std::make_shared<ConstVolume>(v, scalar);
 }
 
+bool is_vdb_file(const std::filesystem::path &file) {
+    return lower(file.extension().string()) == ".vdb";
+}
+
+/// An OpenVDB grid (`.vdb`; `grid` names it, default the first float grid; `fieldname` as in
+/// Bo Zhou's Mitsuba 0.5 `vdbvolume` plugin): its index-to-world transform, then `toWorld`.
+ObjectPtr make_vdb_grid(const Properties &p, const PluginContext &ctx) {
+    const auto file = ctx.resolve_file(p, "filename");
+    const Transform to_world = p.get_transform("toWorld", Transform());
+    p.get_bool("sendData", false);
+    if (p.has("grid") && p.has("fieldname"))
+        p.raise("fieldname", "cannot be combined with 'grid' (they name the same thing)");
+    const std::string key = p.has("fieldname") ? "fieldname" : "grid";
+    const std::string name = p.get_string(key, "");
+    if (p.has("min") || p.has("max"))
+        p.raise(p.has("min") ? "min" : "max",
+                "is not supported for OpenVDB grids (their transform places them; use toWorld)");
+    VdbGrid vdb;
+    try {
+        vdb = read_vdb(file, name);
+    } catch (const SceneError &e) {
+        throw SceneError(p.location_of(p.has(key) ? key : "filename"),
+                         fmt::format("{}: {}", p.plugin_type(), e.what()));
+    }
+    return std::make_shared<GridVolume>(std::move(vdb.grid), to_world * vdb.index_to_world);
+}
+
 ObjectPtr make_gridvolume(const Properties &p, const PluginContext &ctx) {
+    if (is_vdb_file(p.get_string("filename"))) return make_vdb_grid(p, ctx);
     const auto file = ctx.resolve_file(p, "filename");
     const Transform to_world = p.get_transform("toWorld", Transform());
     p.get_bool("sendData", false);
@@ -268,6 +296,7 @@ std::vector<PluginEntry> volume_plugins() {
     return {
         {"constvolume", PluginFactory(make_constvolume), true},
         {"gridvolume", PluginFactory(make_gridvolume), true},
+        {"vdbvolume", PluginFactory(make_vdb_grid), true},
     };
 }
 

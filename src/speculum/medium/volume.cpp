@@ -124,7 +124,10 @@ GridVolume::GridVolume(VolGrid grid, const Transform &to_world)
     const Vec3 ext = m_grid.box.extent();
     for (int i = 0; i < 3; ++i) {
         m_grid_scale[i] = (m_grid.res[i] - 1) / ext[i];
-        if (m_grid.res[i] > 1) m_step = std::min(m_step, 0.5 * ext[i] / (m_grid.res[i] - 1));
+        // The cell edge along axis i, measured in world units (its doc in volume.h).
+        Vec3 edge(0, 0, 0);
+        edge[i] = ext[i] / (m_grid.res[i] - 1);
+        if (m_grid.res[i] > 1) m_step = std::min(m_step, 0.5 * norm(to_world.vector(edge)));
     }
     for (int i = 0; i < 8; ++i)
         m_world_bounds.expand(to_world.point(Vec3(i & 1 ? m_grid.box.max.x : m_grid.box.min.x,
