@@ -3,7 +3,7 @@
 // heavy-tailed estimates make the K-seed variance unreliable; a flat water-like interface, eta 1.33, over half of a diffuse
 // floor, so the floor under it is lit through the interface and seen through it, L S D S E; a
 // mirror sphere whose reflection caustic on the floor is seen directly, L S D E) bdpt with `sms`
-// agrees with plain bdpt and with the path tracer per 4x4 region (also with smsProbability 0.5) (the agreement suite's Welch t
+// agrees with plain bdpt and with the path tracer per 4x4 region (also with smsProbability 0.5, and with smsMaxDepth 3) (the agreement suite's Welch t
 // with Sidak correction over regions, K seeds each), and erpt and mlt seeded with it agree with
 // bdpt.
 // The path sampler's SMS records replay (rebuild) to the same value and a path that Path::assign
@@ -39,10 +39,11 @@ std::string sms_scene(const std::string &integ, int w, int h) {
 </scene>)";
 }
 
-std::string bdpt_sms(int max_depth, double probability = 1) {
+std::string bdpt_sms(int max_depth, double probability = 1, int sms_depth = -1) {
     return fmt::format(R"(<integrator type="bdpt"><integer name="maxDepth" value="{}"/>
-      <boolean name="sms" value="true"/><float name="smsProbability" value="{}"/></integrator>)",
-                       max_depth, probability);
+      <boolean name="sms" value="true"/><float name="smsProbability" value="{}"/>
+      <integer name="smsMaxDepth" value="{}"/></integrator>)",
+                       max_depth, probability, sms_depth);
 }
 
 } // namespace
@@ -62,6 +63,10 @@ TEST(SMS, BDPTAgreesWithBDPTAndPath) {
     const RegionStats r =
         render_stats_xml(sms_scene, bdpt_sms(depth, 0.5), 32, K, w, h, 41, &invalid);
     expect_agree(p, r, K, "path vs bdpt+sms (smsProbability 0.5)");
+    // The partition by depth: SMS owns L S D E (3 edges), bdpt keeps L S D S E and longer.
+    const RegionStats d3 =
+        render_stats_xml(sms_scene, bdpt_sms(depth, 1, 3), 32, K, w, h, 43, &invalid);
+    expect_agree(p, d3, K, "path vs bdpt+sms (smsMaxDepth 3)");
     EXPECT_EQ(invalid, 0u);
 }
 

@@ -26,6 +26,7 @@ PathSamplerSettings PathMCMCSettings::sampler_settings() const {
     p.sms = sms;
     p.sms_max_trials = sms_max_trials;
     p.sms_probability = sms_probability;
+    p.sms_max_depth = sms_max_depth;
     return p;
 }
 
@@ -65,6 +66,7 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     s.sms = props.get_bool("sms", d.sms);
     s.sms_max_trials = int(props.get_int("smsMaxTrials", d.sms_max_trials));
     s.sms_probability = props.get_float("smsProbability", d.sms_probability);
+    s.sms_max_depth = int(props.get_int("smsMaxDepth", d.sms_max_depth));
 
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
     if (s.rr_depth <= 0) props.raise("rrDepth", "must be positive");
@@ -73,6 +75,7 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     if (s.sms_max_trials < 1) props.raise("smsMaxTrials", "must be positive");
     if (!(s.sms_probability > 0 && s.sms_probability <= 1))
         props.raise("smsProbability", "must be in (0, 1]");
+    if (s.sms_max_depth < -1) props.raise("smsMaxDepth", "must be -1 or >= 0");
     if (!(s.lambda > 0)) props.raise(lambda_name, "must be positive");
     if (!(s.avg_angle_change_surface >= 0) || !(s.avg_angle_change_surface < 180))
         props.raise("avgAngleChangeSurface", "must be in [0, 180) degrees");

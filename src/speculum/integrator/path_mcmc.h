@@ -45,6 +45,8 @@ struct PathMCMCSettings {
     int sms_max_trials = 1000;
     /// `smsProbability`: SMS at a camera vertex with this probability (weight 1 / q).
     Float sms_probability = 1;
+    /// `smsMaxDepth`: the longest path (edges) SMS seeds (-1: unbounded).
+    int sms_max_depth = -1;
 
     /// The mutator names in the order the chains pick from.
     std::vector<std::string> mutator_names() const;

@@ -181,6 +181,8 @@ struct StrategyOptions {
     /// (`sms_owns`: an area emitter point, one Dirac specular vertex, then a non-specular surface
     /// vertex) get weight 0 from every (s, t) strategy, all other weights are unchanged.
     bool sms_partition = false;
+    /// With sms_partition: the longest path (edges) SMS owns (-1: unbounded; SmsSettings).
+    int sms_max_depth = -1;
 };
 
 /// Whether strategy k (k light vertices) can sample the full path `x` of n vertices.

@@ -231,7 +231,7 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
     }
     if (c.value.is_black()) return c;
     // Paths the specular-manifold-sampling strategy owns (weight 0 here; sms.h).
-    if (opts.sms_partition && n >= 4) {
+    if (opts.sms_partition && n >= 4 && sms_depth_ok(n, opts.sms_max_depth)) {
         auto vertex = [&](int i) -> const PathVertex & {
             if (i < s) return i == s - 1 ? *a : light[i];
             const int j = n - 1 - i;

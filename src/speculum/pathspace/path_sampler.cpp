@@ -44,6 +44,7 @@ BidirPathSampler::BidirPathSampler(const Scene &scene, const PathSamplerSettings
         sms.enabled = true;
         sms.max_trials = s.sms_max_trials;
         sms.probability = s.sms_probability;
+        sms.max_depth = s.sms_max_depth;
         auto p = std::make_shared<SpecularManifoldSampler>(scene, sms);
         if (p->active()) m_sms = std::move(p);
     }
@@ -97,6 +98,7 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
     opts.light_image = m_settings.light_image;
     opts.sample_direct = m_settings.sample_direct;
     opts.sms_partition = m_sms != nullptr;
+    opts.sms_max_depth = m_settings.sms_max_depth;
     Float total = 0;
     // Appends a nonzero record of strategy (s, t) (finite and non-negative; else counted).
     auto record = [&](const Connection &c, int s, int t) {

@@ -53,6 +53,8 @@ struct PathSamplerSettings {
     int sms_max_trials = 1000;
     /// Probability of running SMS at a camera vertex (SmsSettings::probability).
     Float sms_probability = 1;
+    /// Longest path SMS owns (SmsSettings::max_depth; -1: unbounded).
+    int sms_max_depth = -1;
 };
 
 struct PathSampleRecord {

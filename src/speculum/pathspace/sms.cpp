@@ -123,6 +123,7 @@ Connection SpecularManifoldSampler::connect(Sampler &sampler, const Subpath &cam
     const Float u_seed = sampler.next_1d();
     const PathVertex &z = camera[t - 1], &zprev = camera[t - 2];
     if (z.kind != VertexKind::Surface || z.infinite || !z.connectible()) return c;
+    if (!sms_depth_ok(t + 2, m_settings.max_depth)) return c;
     const Float q = m_settings.probability;
     if (!(u_rr < q)) return c;
 

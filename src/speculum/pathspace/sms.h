@@ -36,13 +36,15 @@
 //   solutions reachable, and <= M).
 // - The Bernoulli trials draw from a PCG32 seeded by one sample of the connection stream, so
 //   the strategy consumes a fixed number (5) of samples and replays exactly (rebuild).
-// - Off by default everywhere, mept included. Measured on water-caustic (256x256, 60 s, 2 shared
-//   cores, one run each): erpt + manifoldPerturbation relMSE 0.117 (mean luminance of rows
-//   128-255: 0.066; SPPM reference 0.129), with sms 0.447 (0.101), with sms and numChains 8
-//   0.366 (0.095); bdpt 6347 (fireflies; 0.289), bdpt + sms 1.65 (0.094; its one 4-spp pass
-//   took 106 s). SMS brings the underwater caustic's energy into the seeds, but each seed sample
-//   costs ~10x more (0.9 instead of 8.4 seed samples per pixel) and the heavy-tailed 1/p
-//   estimates (N up to M) make the error larger than the missing energy.
+// - Defaults: off in bdpt and mlt; on in erpt with the manifold perturbation (mept) with
+//   smsMaxDepth 4 (erpt.h). Measured on water-caustic (256x256, 60 s, 2 shared cores): erpt +
+//   manifoldPerturbation relMSE 0.117 / 0.119 (seeds 1 / 2; mean luminance of rows 128-255
+//   0.066 / 0.065, SPPM reference 0.129); with sms, smsMaxDepth 4: 0.094 / 0.095 (0.108 /
+//   0.104); with sms unbounded 0.447 (0.101), smsMaxDepth 5 0.188 (0.103); bdpt 6347
+//   (fireflies; 0.289), bdpt + sms 1.65 (0.094; one 4-spp pass of 106 s), smsMaxDepth 4 4.09.
+//   SMS brings the underwater caustic's energy into the seeds, but each seed sample costs up to
+//   ~10x more (0.9 instead of 8.4 seed samples per pixel unbounded, 3.9-4.5 at depth 4) and the
+//   heavy-tailed 1/p estimates of deep paths cost more error than their energy is worth.
 // - Not in scenes with media (the strategy turns itself off; `active`).
 // - One specular vertex (k = 1). L S S D paths keep their BDPT strategies.
 
@@ -69,7 +71,13 @@ struct SmsSettings {
     /// Probability q of running the strategy at a camera vertex (`smsProbability`); its estimate
     /// is divided by q (Russian roulette on the estimator: unbiased, q times the cost).
     Float probability = 1;
+    /// Longest path (edges) the strategy produces and owns (`smsMaxDepth`; -1: unbounded). Longer
+    /// paths keep their (s, t) strategies (StrategyOptions::sms_max_depth): a partition by depth.
+    int max_depth = -1;
 };
+
+/// Whether SMS with path-length limit `max_depth` (-1: none) covers paths of n vertices.
+inline bool sms_depth_ok(int n, int max_depth) { return max_depth < 0 || n - 1 <= max_depth; }
 
 /// Whether the full path with vertices x_0, x_1, x_2 (x_2 scattering through a delta lobe iff
 /// `x2_delta`) and n vertices in all belongs to the SMS strategy (see the header comment).
@@ -87,7 +95,8 @@ public:
 
     /// The SMS estimate through camera vertex camera[t - 1] (t >= 2): unweighted value (the
     /// weight is 1 when valid) with film position and depth (t + 1 edges); invalid if x is not
-    /// a non-specular surface vertex, no solution was found, or it is occluded. Consumes 5
+    /// a non-specular surface vertex, the path would exceed max_depth, no solution was found, or
+    /// it is occluded. Consumes 5
     /// samples of `sampler` whenever active. `full_path` (optional, capacity t + 2) receives
     /// y, S, z_{t-1}, ..., z_0 (light to camera).
     Connection connect(Sampler &sampler, const Subpath &camera, int t,

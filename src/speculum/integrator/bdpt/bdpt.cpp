@@ -41,6 +41,8 @@ BDPTSettings BDPTSettings::from_properties(const Properties &props) {
     s.sms_probability = props.get_float("smsProbability", 1);
     if (!(s.sms_probability > 0 && s.sms_probability <= 1))
         props.raise("smsProbability", "must be in (0, 1]");
+    s.sms_max_depth = int(props.get_int("smsMaxDepth", -1));
+    if (s.sms_max_depth < -1) props.raise("smsMaxDepth", "must be -1 or >= 0");
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
     if (s.visualize_strategies && (s.max_depth < 0 || s.max_depth > StrategyImageMaxDepth))
         log_warn("{}: visualizeStrategies makes images of paths up to {} edges only; the "
@@ -96,6 +98,7 @@ std::unique_ptr<TracerState> BDPTIntegrator::make_state(const Scene &scene) cons
         sms.enabled = true;
         sms.max_trials = m_settings.sms_max_trials;
         sms.probability = m_settings.sms_probability;
+        sms.max_depth = m_settings.sms_max_depth;
         st->sms = std::make_unique<SpecularManifoldSampler>(scene, sms);
         if (!st->sms->active()) st->sms.reset();
     }
@@ -130,6 +133,7 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
     opts.light_image = m_settings.light_image;
     opts.sample_direct = m_settings.sample_direct;
     opts.sms_partition = st.sms != nullptr;
+    opts.sms_max_depth = m_settings.sms_max_depth;
     Spectrum L;
     for (int t = 1; t <= nc; ++t) {
         for (int s = 0; s <= nl; ++s) {

@@ -34,6 +34,8 @@ struct BDPTSettings {
     int sms_max_trials = 1000;
     /// `smsProbability`: SMS runs at a camera vertex with this probability (weight 1 / q).
     Float sms_probability = 1;
+    /// `smsMaxDepth`: the longest path (edges) SMS produces and owns (-1: unbounded).
+    int sms_max_depth = -1;
     static constexpr int StrategyImageMaxDepth = 8;
     /// Depth up to which strategy images are made (0: none).
     int strategy_image_depth() const;

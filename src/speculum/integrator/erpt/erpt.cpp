@@ -28,6 +28,13 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
         d.distance_perturbation = false;
     }
     s.common = PathMCMCSettings::from_properties(props, d);
+    // With the manifold perturbation the seeds include specular manifold sampling of paths of
+    // up to 4 edges by default (pathspace/sms.h has the measurements: water-caustic relMSE
+    // 0.094 instead of 0.117-0.119 at 60 s; unbounded depth 0.19-0.45, too costly per seed).
+    if (s.common.manifold_perturbation && !props.has("sms")) {
+        s.common.sms = true;
+        if (!props.has("smsMaxDepth")) s.common.sms_max_depth = 4;
+    }
     s.num_chains = props.get_float("numChains", 1);
     // Mitsuba's documentation calls maxChains a Float; its code reads an integer.
     s.max_chains = props.get_int("maxChains", 0);
@@ -46,9 +53,10 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
 std::string ERPTIntegrator::to_string() const {
     const PathMCMCSettings &c = m_settings.common;
     return fmt::format("erpt (maxDepth {}, numChains {}, chainLength {}, directSamples {}, "
-                       "mutations: {})",
+                       "mutations: {}{})",
                        c.max_depth, m_settings.num_chains, m_settings.chain_length,
-                       c.direct_samples, c.mutator_list());
+                       c.direct_samples, c.mutator_list(),
+                       c.sms ? fmt::format("; sms, smsMaxDepth {}", c.sms_max_depth) : "");
 }
 
 namespace {
