@@ -31,39 +31,6 @@ using namespace speculum::test;
 
 namespace {
 
-/// Node values of a res.x * res.y * res.z grid over [lo, hi] (x fastest, as .vol).
-struct Dense {
-    Vec3i res;
-    Vec3 lo, hi;
-    std::vector<float> values;
-    float at(int x, int y, int z) const { return values[(size_t(z) * res.y + y) * res.x + x]; }
-};
-
-/// Values uniform in [0.2, 1] at the nodes; with `zero_faces` 0 on the box faces (a cloud that
-/// ends in 0, so that the .vdb grid needs no falloff layer and equals the .vol one everywhere).
-Dense cloud(const Vec3i &res, const Vec3 &lo, const Vec3 &hi, unsigned seed, bool zero_faces) {
-    Dense d{res, lo, hi, {}};
-    std::mt19937 rng(seed);
-    std::uniform_real_distribution<float> u(0.2f, 1.0f);
-    for (int z = 0; z < res.z; ++z)
-        for (int y = 0; y < res.y; ++y)
-            for (int x = 0; x < res.x; ++x) {
-                const bool face = x == 0 || y == 0 || z == 0 || x == res.x - 1 || y == res.y - 1 ||
-                                  z == res.z - 1;
-                const float v = u(rng);
-                d.values.push_back(zero_faces && face ? 0.0f : v);
-            }
-    return d;
-}
-
-/// A uniform point in the box [lo - margin, hi + margin].
-Vec3 random_point(std::mt19937 &rng, const Vec3 &lo, const Vec3 &hi, Float margin) {
-    std::uniform_real_distribution<Float> u(0, 1);
-    Vec3 p;
-    for (int a = 0; a < 3; ++a) p[a] = lo[a] - margin + (hi[a] - lo[a] + 2 * margin) * u(rng);
-    return p;
-}
-
 std::string error_of(const std::function<void()> &f) {
     try {
         f();
@@ -103,13 +70,46 @@ std::string grid_xml(const fs::path &file, const std::string &extra = "",
         file.string(), extra);
 }
 
+#if SPECULUM_TEST_OPENVDB
+
+/// Node values of a res.x * res.y * res.z grid over [lo, hi] (x fastest, as .vol).
+struct Dense {
+    Vec3i res;
+    Vec3 lo, hi;
+    std::vector<float> values;
+    float at(int x, int y, int z) const { return values[(size_t(z) * res.y + y) * res.x + x]; }
+};
+
+/// Values uniform in [0.2, 1] at the nodes; with `zero_faces` 0 on the box faces (a cloud that
+/// ends in 0, so that the .vdb grid needs no falloff layer and equals the .vol one everywhere).
+Dense cloud(const Vec3i &res, const Vec3 &lo, const Vec3 &hi, unsigned seed, bool zero_faces) {
+    Dense d{res, lo, hi, {}};
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(0.2f, 1.0f);
+    for (int z = 0; z < res.z; ++z)
+        for (int y = 0; y < res.y; ++y)
+            for (int x = 0; x < res.x; ++x) {
+                const bool face = x == 0 || y == 0 || z == 0 || x == res.x - 1 || y == res.y - 1 ||
+                                  z == res.z - 1;
+                const float v = u(rng);
+                d.values.push_back(zero_faces && face ? 0.0f : v);
+            }
+    return d;
+}
+
+/// A uniform point in the box [lo - margin, hi + margin].
+Vec3 random_point(std::mt19937 &rng, const Vec3 &lo, const Vec3 &hi, Float margin) {
+    std::uniform_real_distribution<Float> u(0, 1);
+    Vec3 p;
+    for (int a = 0; a < 3; ++a) p[a] = lo[a] - margin + (hi[a] - lo[a] + 2 * margin) * u(rng);
+    return p;
+}
+
 const HeterogeneousMedium &interior(const Scene &scene) {
     const auto *m = dynamic_cast<const HeterogeneousMedium *>(scene.shapes().at(0)->interior());
     if (!m) throw std::runtime_error("no heterogeneous interior");
     return *m;
 }
-
-#if SPECULUM_TEST_OPENVDB
 
 /// Voxel index of node (0, 0, 0): not the origin, so that the transform's translation matters.
 const openvdb::Coord Offset(5, -3, 2);
