@@ -70,32 +70,29 @@ TEST(SMS, BDPTAgreesWithBDPTAndPath) {
     EXPECT_EQ(invalid, 0u);
 }
 
+/// A Markov chain integrator block (seeded with sms) against bdpt on sms_scene, 16x16, K seeds.
+void expect_seeded_agrees(const std::string &block, int K, int spp, const char *what) {
+    uint64_t invalid = 0;
+    const RegionStats b = render_stats(sms_scene, "bdpt", 5, 64, K, 16, 16, 101, &invalid);
+    const RegionStats e = render_stats_xml(sms_scene, block, spp, K, 16, 16, 202, &invalid);
+    expect_agree(b, e, K, what);
+    EXPECT_EQ(invalid, 0u);
+}
+
 // Proves: erpt seeded by the path sampler with sms agrees with bdpt.
 TEST(SMS, ERPTSeededWithSMSAgreesWithBDPT) {
-    const int K = 12, w = 16, h = 16, depth = 5;
-    uint64_t invalid = 0;
-    const RegionStats b = render_stats(sms_scene, "bdpt", depth, 64, K, w, h, 101, &invalid);
-    const std::string erpt = fmt::format(R"(<integrator type="erpt"><integer name="maxDepth" value="{}"/>
+    expect_seeded_agrees(R"(<integrator type="erpt"><integer name="maxDepth" value="5"/>
       <integer name="luminanceSamples" value="20000"/><integer name="chainLength" value="20"/>
       <boolean name="manifoldPerturbation" value="true"/><boolean name="sms" value="true"/></integrator>)",
-                                         depth);
-    const RegionStats e = render_stats_xml(sms_scene, erpt, 16, K, w, h, 202, &invalid);
-    expect_agree(b, e, K, "bdpt vs erpt+sms");
-    EXPECT_EQ(invalid, 0u);
+                         12, 16, "bdpt vs erpt+sms");
 }
 
 // Proves: mlt whose seeds (and normalisation b) come from the path sampler with sms agrees with
 // bdpt.
 TEST(SMS, MLTSeededWithSMSAgreesWithBDPT) {
-    const int K = 8, w = 16, h = 16, depth = 5;
-    uint64_t invalid = 0;
-    const RegionStats b = render_stats(sms_scene, "bdpt", depth, 64, K, w, h, 303, &invalid);
-    const std::string mlt = fmt::format(R"(<integrator type="mlt"><integer name="maxDepth" value="{}"/>
+    expect_seeded_agrees(R"(<integrator type="mlt"><integer name="maxDepth" value="5"/>
       <integer name="luminanceSamples" value="20000"/><boolean name="sms" value="true"/></integrator>)",
-                                        depth);
-    const RegionStats m = render_stats_xml(sms_scene, mlt, 64, K, w, h, 404, &invalid);
-    expect_agree(b, m, K, "bdpt vs mlt+sms");
-    EXPECT_EQ(invalid, 0u);
+                         8, 64, "bdpt vs mlt+sms");
 }
 
 // Proves: SMS records exist (s = SmsStrategy), replay to the same value, and their full path
