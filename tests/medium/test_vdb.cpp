@@ -11,6 +11,7 @@
 #include "speculum/scene/loader.h"
 #include "speculum/scene/scene.h"
 #include "support/paths.h"
+#include "support/snippets.h"
 #include "support/volume_grid.h"
 
 #include <fmt/format.h>
@@ -30,15 +31,6 @@ using namespace speculum;
 using namespace speculum::test;
 
 namespace {
-
-std::string error_of(const std::function<void()> &f) {
-    try {
-        f();
-    } catch (const SceneError &e) {
-        return e.what();
-    }
-    return "(no error)";
-}
 
 /// A heterogeneous box: the density volume `volume_xml` (scale 3, albedo 0.8, `method`) inside
 /// a cube over [lo, hi], lit by a point light, seen by a 16x16 volpath camera.
@@ -326,12 +318,15 @@ TEST(VdbMedium, BadInputIsASceneErrorWithFileAndLine) {
 #if SPECULUM_TEST_OPENVDB
     const GridPair g = grid_pair("vdb-bad");
     const fs::path dir = g.vdb.parent_path();
-    // A file with only a vector grid, and one that is not a VDB file at all.
+    // A file with only a vector grid, one that is not a VDB file at all, and a truncated one.
     auto velocity = openvdb::Vec3SGrid::create();
     velocity->tree().setValueOn(openvdb::Coord(0, 0, 0), openvdb::Vec3s(1, 0, 0));
     velocity->setName("velocity");
     write_vdb(dir / "vectors.vdb", {velocity});
     std::ofstream(dir / "garbage.vdb", std::ios::binary) << "not a vdb file";
+    // A file of one grid cut in the middle of its data.
+    write_vdb(dir / "truncated.vdb", {float_grid(g.density, "density")});
+    fs::resize_file(dir / "truncated.vdb", fs::file_size(dir / "truncated.vdb") / 2);
     struct Case {
         std::string volume, message;
     };
@@ -346,11 +341,12 @@ TEST(VdbMedium, BadInputIsASceneErrorWithFileAndLine) {
         {grid_xml(g.vdb, R"(<string name="grid" value="velocity"/>)"),
          "grid 'velocity' holds vec3s values, not float densities"},
         {grid_xml(dir / "garbage.vdb"), "cannot read OpenVDB file"},
+        {grid_xml(dir / "truncated.vdb"), "cannot read OpenVDB file"},
         {grid_xml(g.vdb, R"(<vector name="min" x="0" y="0" z="0"/>)"),
          "parameter 'min' is not supported for OpenVDB grids"},
     };
     for (const Case &c : cases) {
-        const std::string msg = error_of([&] {
+        const std::string msg = scene_error_of([&] {
             load_scene_string(medium_scene(c.volume, Vec3(0, 0, 0), Vec3(1, 1, 1)), "vdb.xml");
         });
         EXPECT_NE(msg.find("vdb.xml:9:"), std::string::npos) << msg; // the filename or grid line
@@ -363,7 +359,7 @@ TEST(VdbMedium, WithoutOpenVdbTheBuildSaysSo) {
     if (openvdb_available()) GTEST_SKIP() << "built with OpenVDB";
     const fs::path file = temp_dir("vdb-none") / "cloud.vdb";
     std::ofstream(file, std::ios::binary) << "any bytes";
-    const std::string msg = error_of([&] {
+    const std::string msg = scene_error_of([&] {
         load_scene_string(medium_scene(grid_xml(file), Vec3(0, 0, 0), Vec3(1, 1, 1)), "vdb.xml");
     });
     EXPECT_NE(msg.find("vdb.xml:9:"), std::string::npos) << msg;

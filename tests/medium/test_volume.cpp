@@ -8,6 +8,7 @@
 #include "speculum/medium/medium.h"
 #include "speculum/scene/plugins.h"
 #include "speculum/scene/xml_parser.h"
+#include "support/snippets.h"
 
 #include <gtest/gtest.h>
 
@@ -18,6 +19,7 @@
 
 namespace fs = std::filesystem;
 using namespace speculum;
+using speculum::test::scene_error_of;
 
 namespace {
 
@@ -73,15 +75,6 @@ std::vector<float> affine_values(int channels) {
             for (int x = 0; x < 3; ++x)
                 for (int c = 0; c < channels; ++c) v.push_back(float(x + 10 * y + 100 * z + c));
     return v;
-}
-
-std::string error_of(const std::function<void()> &f) {
-    try {
-        f();
-    } catch (const SceneError &e) {
-        return e.what();
-    }
-    return "(no error)";
 }
 
 } // namespace
@@ -161,11 +154,11 @@ TEST(VolFile, ErrorsNameTheFile) {
     };
     for (const Case &c : cases) {
         const auto p = write(c.file, c.bytes);
-        const std::string msg = error_of([&] { read_vol(p); });
+        const std::string msg = scene_error_of([&] { read_vol(p); });
         EXPECT_NE(msg.find(p.string()), std::string::npos) << msg;
         EXPECT_NE(msg.find(c.message), std::string::npos) << c.file << ": " << msg;
     }
-    const std::string missing = error_of([&] { read_vol(temp_dir() / "missing.vol"); });
+    const std::string missing = scene_error_of([&] { read_vol(temp_dir() / "missing.vol"); });
     EXPECT_NE(missing.find("missing.vol"), std::string::npos) << missing;
 }
 
@@ -204,7 +197,7 @@ std::shared_ptr<const T> load_as(const std::string &xml) {
 }
 
 std::string load_error(const std::string &xml) {
-    return error_of([&] { load(xml); });
+    return scene_error_of([&] { load(xml); });
 }
 
 void expect_spectrum(const Spectrum &a, const Spectrum &b, const char *what) {

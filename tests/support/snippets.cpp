@@ -25,4 +25,13 @@ void expect_load_error(const std::string &bsdf_xml, std::initializer_list<std::s
     }
 }
 
+std::string scene_error_of(const std::function<void()> &f) {
+    try {
+        f();
+    } catch (const SceneError &e) {
+        return e.what();
+    }
+    return "(no error)";
+}
+
 } // namespace speculum::test

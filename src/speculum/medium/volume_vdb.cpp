@@ -58,7 +58,10 @@ openvdb::FloatGrid::Ptr read_float_grid(const std::filesystem::path &path,
         file.close();
         if (!grid) fail(path, fmt::format("grid '{}' could not be read as a float grid", chosen));
         return grid;
-    } catch (const openvdb::Exception &e) {
+    } catch (const SceneError &) {
+        throw;
+    } catch (const std::exception &e) {
+        // OpenVDB's own exceptions and those of its stream and codec layers (corrupt files).
         fail(path, fmt::format("cannot read OpenVDB file: {}", e.what()));
     }
 }
