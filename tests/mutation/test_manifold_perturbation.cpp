@@ -108,8 +108,10 @@ static void check_vmf_density(int samples) {
         opts.samples = samples;
         opts.test_count = 4;
         // The density varies by e^{-kappa (1 - z)} across a cell: integrate finely (the
-        // midpoint integration of the checker limits the peak that can be tested here)
-        opts.integration_res = 256;
+        // midpoint integration of the checker limits the peak that can be tested here). Its
+        // error is O(res^-2) of the mass and must stay well below one expected sample: at
+        // 256 it misses 6.4e-5 of peak 8's mass (64 of 1e6 samples in the no-sample cell).
+        opts.integration_res = samples > 200000 ? 1024 : 256;
         const Chi2Result r = chi2_directions(
             [&](PCG32 &pcg) -> std::optional<DirectionSample> {
                 return DirectionSample{v.sample(Vec2(pcg.next_double(), pcg.next_double()))};

@@ -41,6 +41,11 @@ bool extend(const Scene &scene, Sampler &rng, TransportMode mode, Subpath &sp, i
     cfg.rr_depth = 1 << 30;
     cfg.count_crossings = false; // exactly `count` vertices; Path::depth() is checked later
     const int want = sp.n + count;
+    // The walk carries the throughput from the last kept vertex only to stop where it turns
+    // black (a medium's sampling weight 0); without roulette its value matters nowhere else. A
+    // kept vertex's stored beta may come from another mutation (a perturbation that retraced
+    // it) or another path, so the walk starts from 1 instead of that stale field.
+    sp.v[sp.n - 1].beta = Spectrum(1);
     if (continue_subpath(scene, rng, mode, cfg, sp) != want) return false;
     for (int i = want - count; i < want; ++i)
         if (sp.v[i].infinite && !(env_last && i + 1 == want)) return false;
