@@ -341,7 +341,12 @@ TEST(VdbMedium, BadInputIsASceneErrorWithFileAndLine) {
         {grid_xml(g.vdb, R"(<string name="grid" value="velocity"/>)"),
          "grid 'velocity' holds vec3s values, not float densities"},
         {grid_xml(dir / "garbage.vdb"), "cannot read OpenVDB file"},
+#if !defined(__SANITIZE_ADDRESS__)
+        // OpenVDB 10.0.1 takes a blosc block size from past the end of a truncated file (an
+        // uninitialised value): std::bad_alloc, a SceneError here, but AddressSanitizer aborts
+        // on the allocation-size-too-big before the exception.
         {grid_xml(dir / "truncated.vdb"), "cannot read OpenVDB file"},
+#endif
         {grid_xml(g.vdb, R"(<vector name="min" x="0" y="0" z="0"/>)"),
          "parameter 'min' is not supported for OpenVDB grids"},
     };
