@@ -315,8 +315,8 @@ TEST(MediaAgreement, PSSMLTWithSeparateDirectPassAgreesWithBDPTFogBox) {
     uint64_t invalid = 0;
     const RegionStats b = render_stats(fog_box_scene, "bdpt", 5, 16, 8, 16, 16, 510);
     const RegionStats m = render_stats_xml(fog_box_scene, block, 64, 8, 16, 16, 511, &invalid);
-    fmt::print("image means: bdpt {:.5f} +- {:.5f}, pssmlt+direct {:.5f} +- {:.5f}\n",
-               b.image_mean, std::sqrt(b.image_var), m.image_mean, std::sqrt(m.image_var));
+    fmt::print("image means: bdpt {:.5f} +- {:.5f}, pssmlt+direct {:.5f} +- {:.5f}\n", b.image_mean,
+               std::sqrt(b.image_var), m.image_mean, std::sqrt(m.image_var));
     expect_agree(b, m, 8, "bdpt vs pssmlt with direct pass");
     EXPECT_EQ(invalid, 0u);
 }

@@ -73,8 +73,8 @@ void print_means(const char *a_name, const RegionStats &a, const char *b_name,
 void check_bdpt_volpath(SceneFn fn, int bdpt_spp, int volpath_spp, int K, uint64_t seed) {
     uint64_t invalid = 0;
     const RegionStats b = render_stats(fn, "bdpt", -1, bdpt_spp, K, 32, 32, seed, &invalid);
-    const RegionStats v = render_stats(fn, "volpath", -1, volpath_spp, K, 32, 32, seed + 1,
-                                       &invalid);
+    const RegionStats v =
+        render_stats(fn, "volpath", -1, volpath_spp, K, 32, 32, seed + 1, &invalid);
     print_means("bdpt", b, "volpath", v);
     EXPECT_GT(b.image_mean, 0);
     EXPECT_EQ(invalid, 0u);
@@ -109,8 +109,12 @@ TEST(HeterogeneousMedia, BDPTAgreesWithVolpathWoodcock) {
 TEST(HeterogeneousMedia, BDPTAgreesWithVolpathSimpson) {
     check_bdpt_volpath(simpson_box, 8, 16, 8, 710);
 }
-TEST(HeterogeneousMedia, BDPTAgreesWithPtracer) { check_bdpt_ptracer(woodcock_hg_box, 8, 8, 720); }
-TEST(HeterogeneousMedia, ERPTAgreesWithBDPT) { check_erpt_bdpt(8, 8, 730); }
+TEST(HeterogeneousMedia, BDPTAgreesWithPtracer) {
+    check_bdpt_ptracer(woodcock_hg_box, 8, 8, 720);
+}
+TEST(HeterogeneousMedia, ERPTAgreesWithBDPT) {
+    check_erpt_bdpt(8, 8, 730);
+}
 
 TEST(LongHeterogeneousMedia, BDPTAgreesWithVolpathWoodcock) {
     check_bdpt_volpath(woodcock_box, 64, 128, 16, 800);
@@ -121,4 +125,6 @@ TEST(LongHeterogeneousMedia, BDPTAgreesWithVolpathSimpson) {
 TEST(LongHeterogeneousMedia, BDPTAgreesWithPtracer) {
     check_bdpt_ptracer(woodcock_hg_box, 64, 16, 820);
 }
-TEST(LongHeterogeneousMedia, ERPTAgreesWithBDPT) { check_erpt_bdpt(64, 16, 830); }
+TEST(LongHeterogeneousMedia, ERPTAgreesWithBDPT) {
+    check_erpt_bdpt(64, 16, 830);
+}

@@ -38,8 +38,9 @@ std::string mcmc_block(const std::string &type, const std::string &extra) {
                        type, extra);
 }
 
-const std::string ERPTPerturbationsOnly = R"(<integer name="chainLength" value="20"/>)"
-                                          R"(<boolean name="bidirectionalMutation" value="false"/>)";
+const std::string ERPTPerturbationsOnly =
+    R"(<integer name="chainLength" value="20"/>)"
+    R"(<boolean name="bidirectionalMutation" value="false"/>)";
 
 /// The integrator's <type>.<mutation>.accepted counters of one render.
 std::map<std::string, double> accepted_counts(SceneFn fn, const std::string &type,

@@ -1,13 +1,13 @@
 // Specular manifold sampling as a bidirectional strategy (pathspace/sms.h): on a small caustic
 // scene (an area light, large enough that bdpt and path find it often: with a tiny one their
-// heavy-tailed estimates make the K-seed variance unreliable; a flat water-like interface, eta 1.33, over half of a diffuse
-// floor, so the floor under it is lit through the interface and seen through it, L S D S E; a
-// mirror sphere whose reflection caustic on the floor is seen directly, L S D E) bdpt with `sms`
-// agrees with plain bdpt and with the path tracer per 4x4 region (also with smsProbability 0.5, and with smsMaxDepth 3) (the agreement suite's Welch t
-// with Sidak correction over regions, K seeds each), and erpt and mlt seeded with it agree with
-// bdpt.
-// The path sampler's SMS records replay (rebuild) to the same value and a path that Path::assign
-// accepts, with the vertex layout emitter, specular, camera subpath.
+// heavy-tailed estimates make the K-seed variance unreliable; a flat water-like interface,
+// eta 1.33, over half of a diffuse floor, so the floor under it is lit through the interface and
+// seen through it, L S D S E; a mirror sphere whose reflection caustic on the floor is seen
+// directly, L S D E) bdpt with `sms` agrees with plain bdpt and with the path tracer per 4x4 region
+// (also with smsProbability 0.5, and with smsMaxDepth 3) (the agreement suite's Welch t with Sidak
+// correction over regions, K seeds each), and erpt and mlt seeded with it agree with bdpt. The path
+// sampler's SMS records replay (rebuild) to the same value and a path that Path::assign accepts,
+// with the vertex layout emitter, specular, camera subpath.
 
 #include "speculum/integrator/integrator.h"
 #include "speculum/pathspace/path.h"

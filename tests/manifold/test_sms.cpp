@@ -129,8 +129,9 @@ TEST(SmsSolve, SphereAnalytic) {
 // 1e-4 Bonferroni over 2). A deliberate off-by-one (N counting only the failed trials) gives
 // z -16 (M = 100) and -76 (M = 3).
 TEST(SmsEstimator, ReciprocalProbabilityUnbiased) {
-    auto scene = make_scene(rectangle(mirror(), 1, 1, 0, 0) + rectangle(mirror(), 3, 1, 4, 0) +
-                            R"(<shape type="rectangle"><transform name="toWorld"><scale x="0.05" y="0.05"/>
+    auto scene =
+        make_scene(rectangle(mirror(), 1, 1, 0, 0) + rectangle(mirror(), 3, 1, 4, 0) +
+                   R"(<shape type="rectangle"><transform name="toWorld"><scale x="0.05" y="0.05"/>
                                  <rotate x="1" angle="180"/><translate x="0.3" y="0.1" z="2"/></transform>
                                  <emitter type="area"><rgb name="radiance" value="1, 1, 1"/></emitter></shape>)");
     const Float p = 4.0 / 16.0;

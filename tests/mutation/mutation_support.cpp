@@ -170,8 +170,10 @@ ClassHistogram bdpt_class_histogram(const Scene &scene, int samples, int max_dep
                 const bool assigned = p.assign(scene, full.data(), s + t);
                 if (!assigned && skip_unassignable) continue;
                 const Vec2 pos = t == 1 ? c.film_pos : film;
-                if (assigned) hist.splat(pos, path_class(p), lum);
-                else hist.splat(pos, lum);
+                if (assigned)
+                    hist.splat(pos, path_class(p), lum);
+                else
+                    hist.splat(pos, lum);
             }
     }
     hist.normalise();

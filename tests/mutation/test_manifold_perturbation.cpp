@@ -48,8 +48,9 @@ std::string mirror_point_scene(int w = 16, int h = 16) {
 }
 
 /// Among the first 150 paths of class `cls` ending on the floor, the one on which pilot
-/// perturbations (jump size `lambda`) from both ends succeed most often (a path far from silhouettes, occluders and
-/// the caustic's focal singularity, so a histogram window around x_b is well covered).
+/// perturbations (jump size `lambda`) from both ends succeed most often (a path far from
+/// silhouettes, occluders and the caustic's focal singularity, so a histogram window around x_b is
+/// well covered).
 const Path *find_path(const Scene &scene, const std::vector<PooledPath> &pool,
                       const std::string &cls, Float lambda) {
     const Path *best = nullptr;
@@ -66,7 +67,8 @@ const Path *find_path(const Scene &scene, const std::vector<PooledPath> &pool,
         for (int k = 0; k < 50; ++k)
             for (int side = 0; side < 2; ++side) {
                 MutationRecord rec;
-                ok[side] += mut.sample_from(scene, rng, x, side ? x.n - 1 : 0, side ? -1 : 1, y, rec);
+                ok[side] +=
+                    mut.sample_from(scene, rng, x, side ? x.n - 1 : 0, side ? -1 : 1, y, rec);
             }
         if (std::min(ok[0], ok[1]) > best_score) {
             best_score = std::min(ok[0], ok[1]);
@@ -82,7 +84,8 @@ void print_stats(const ManifoldPerturbation &m) {
     std::printf("  proposals %llu: generated %.2f%%, propagate failed %.2f%%, walks %llu (failed "
                 "%.2f%%, non-reversible %.3f%%), reconnect failed %.2f%%; walker: %llu walks, "
                 "success %.2f%%, %.2f iterations/walk\n",
-                (unsigned long long)s.proposals, 100.0 * s.generated / std::max<uint64_t>(1, s.proposals),
+                (unsigned long long)s.proposals,
+                100.0 * s.generated / std::max<uint64_t>(1, s.proposals),
                 100.0 * s.propagate_failed / std::max<uint64_t>(1, s.proposals),
                 (unsigned long long)s.walks, 100.0 * s.walk_failed / std::max<uint64_t>(1, s.walks),
                 100.0 * s.non_reversible / std::max<uint64_t>(1, s.walks),
@@ -121,8 +124,12 @@ static void check_vmf_density(int samples) {
     }
 }
 
-TEST(ManifoldPerturbation, VonMisesFisherDensity) { check_vmf_density(100000); }
-TEST(LongManifoldPerturbation, VonMisesFisherDensity) { check_vmf_density(1000000); }
+TEST(ManifoldPerturbation, VonMisesFisherDensity) {
+    check_vmf_density(100000);
+}
+TEST(LongManifoldPerturbation, VonMisesFisherDensity) {
+    check_vmf_density(1000000);
+}
 
 // Proves: for_peak inverts the peak density kappa / (2 pi (1 - e^{-2 kappa})) to 1e-12 from
 // just above the uniform density 1/(4 pi) to the peaks lambda^2 p_w of real proposals (1e8),
@@ -154,7 +161,8 @@ TEST(ManifoldPerturbation, ContributionIndependentOfStrategy) {
         for (int k = 0; k < y.n; ++k)
             if (y.strategy_valid(k)) ks.push_back(k);
         if (ks.size() < 2) continue;
-        const double ref = ManifoldPerturbation::manifold_contribution(*scene, y, ks[0]).luminance();
+        const double ref =
+            ManifoldPerturbation::manifold_contribution(*scene, y, ks[0]).luminance();
         ASSERT_GT(ref, 0);
         for (size_t j = 1; j < ks.size(); ++j) {
             const double f =
@@ -223,9 +231,8 @@ void check_floor_histogram(const Scene &scene, const Path &x, int a, int step,
     opts.samples = samples;
     opts.res_x = opts.res_y = 12;
     opts.integration_res = integration_res;
-    const Chi2Result r = chi2_square(sample, [&](const Vec2 &u) {
-        return pdf_area(to_floor(u)) * 4 * R * R;
-    }, opts);
+    const Chi2Result r = chi2_square(
+        sample, [&](const Vec2 &u) { return pdf_area(to_floor(u)) * 4 * R * R; }, opts);
     EXPECT_TRUE(r.passed) << what << ": " << r.message;
     std::printf("%s (window %.4f): %s\n", what, R, r.message.c_str());
     print_stats(fresh);
@@ -257,8 +264,8 @@ std::function<double(const Vec3 &)> light_side_pdf(const Scene &scene, const Pat
         if (walk.move(chain, p, up) != WalkStatus::Success) return 0;
         const Vec3 w_old = normalize(x.x[1].p - x.x[0].p);
         const Vec3 w_new = normalize(chain[1].p - chain[0].p);
-        const Float pw = std::max(Float(1 / (4 * Pi)),
-                                  ManifoldPerturbation::direction_pdf(scene, x, 0, 1));
+        const Float pw =
+            std::max(Float(1 / (4 * Pi)), ManifoldPerturbation::direction_pdf(scene, x, 0, 1));
         const VonMisesFisher vmf = VonMisesFisher::for_peak(pw * lambda * lambda);
         return vmf.eval(dot(w_old, w_new)) * generalized_G(chain, up);
     };
@@ -321,15 +328,30 @@ void histogram_MirrorSensorSide(int samples) {
 
 // Proposal histograms of x_b' (chi-square p from the counts; the Long versions have 5x the
 // samples).
-TEST(ManifoldPerturbation, HistogramCausticLightSide) { histogram_CausticLightSide(40000); }
-TEST(ManifoldPerturbation, HistogramCausticSensorSide) { histogram_CausticSensorSide(40000); }
-TEST(ManifoldPerturbation, HistogramMirrorLightSide) { histogram_MirrorLightSide(40000); }
-TEST(ManifoldPerturbation, HistogramMirrorSensorSide) { histogram_MirrorSensorSide(40000); }
-TEST(LongManifoldPerturbation, HistogramCausticLightSide) { histogram_CausticLightSide(200000); }
-TEST(LongManifoldPerturbation, HistogramCausticSensorSide) { histogram_CausticSensorSide(200000); }
-TEST(LongManifoldPerturbation, HistogramMirrorLightSide) { histogram_MirrorLightSide(200000); }
-TEST(LongManifoldPerturbation, HistogramMirrorSensorSide) { histogram_MirrorSensorSide(200000); }
-
+TEST(ManifoldPerturbation, HistogramCausticLightSide) {
+    histogram_CausticLightSide(40000);
+}
+TEST(ManifoldPerturbation, HistogramCausticSensorSide) {
+    histogram_CausticSensorSide(40000);
+}
+TEST(ManifoldPerturbation, HistogramMirrorLightSide) {
+    histogram_MirrorLightSide(40000);
+}
+TEST(ManifoldPerturbation, HistogramMirrorSensorSide) {
+    histogram_MirrorSensorSide(40000);
+}
+TEST(LongManifoldPerturbation, HistogramCausticLightSide) {
+    histogram_CausticLightSide(200000);
+}
+TEST(LongManifoldPerturbation, HistogramCausticSensorSide) {
+    histogram_CausticSensorSide(200000);
+}
+TEST(LongManifoldPerturbation, HistogramMirrorLightSide) {
+    histogram_MirrorLightSide(200000);
+}
+TEST(LongManifoldPerturbation, HistogramMirrorSensorSide) {
+    histogram_MirrorSensorSide(200000);
+}
 
 // --- Stationarity ------------------------------------------------------------------------------
 
@@ -382,8 +404,7 @@ void check_stationarity(const std::string &xml, int max_depth, int K, int chains
     uint64_t proposed[2] = {0, 0}, accepted[2] = {0, 0}, invalid[2] = {0, 0};
     for (int k = 0; k < K; ++k) {
         auto pool = path_pool(*scene, pool_samples, max_depth, seed + 7919 * k);
-        if (exclude_direct)
-            std::erase_if(pool, [](const PooledPath &p) { return p.path.n < 4; });
+        if (exclude_direct) std::erase_if(pool, [](const PooledPath &p) { return p.path.n < 4; });
         ASSERT_FALSE(pool.empty());
         double total = 0;
         for (const PooledPath &p : pool) total += p.weight;
@@ -422,8 +443,8 @@ void check_stationarity(const std::string &xml, int max_depth, int K, int chains
         vm.push_back(mlt[k].v);
         vr.push_back(ref[k].v);
     }
-    expect_agree(region_stats(vm, mlt[0].rw, mlt[0].rh), region_stats(vr, ref[0].rw, ref[0].rh),
-                 K, what);
+    expect_agree(region_stats(vm, mlt[0].rw, mlt[0].rh), region_stats(vr, ref[0].rw, ref[0].rh), K,
+                 what);
     // --- Path classes ----------------------------------------------------------------------------
     std::map<std::string, double> mean_ref;
     for (const ClassHistogram &h : ref)
@@ -486,22 +507,25 @@ std::string rough_glass_point_scene(int w, int h, double alpha) {
         R"(<bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf>)";
     const size_t at = xml.find(smooth);
     EXPECT_NE(at, std::string::npos);
-    xml.replace(at, smooth.size(),
-                R"(<bsdf type="roughdielectric"><string name="distribution" value="beckmann"/><float name="alpha" value=")" +
-                    std::to_string(alpha) +
-                    R"("/><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf>)");
+    xml.replace(
+        at, smooth.size(),
+        R"(<bsdf type="roughdielectric"><string name="distribution" value="beckmann"/><float name="alpha" value=")" +
+            std::to_string(alpha) +
+            R"("/><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf>)");
     return xml;
 }
 
 /// mirror_point_scene with a rough silver sphere.
 std::string rough_mirror_point_scene(int w, int h, double alpha) {
     std::string xml = mirror_point_scene(w, h);
-    const std::string smooth = R"(<bsdf type="conductor"><string name="material" value="Ag"/></bsdf>)";
+    const std::string smooth =
+        R"(<bsdf type="conductor"><string name="material" value="Ag"/></bsdf>)";
     const size_t at = xml.find(smooth);
     EXPECT_NE(at, std::string::npos);
-    xml.replace(at, smooth.size(),
-                R"(<bsdf type="roughconductor"><string name="distribution" value="beckmann"/><float name="alpha" value=")" +
-                    std::to_string(alpha) + R"("/><string name="material" value="Ag"/></bsdf>)");
+    xml.replace(
+        at, smooth.size(),
+        R"(<bsdf type="roughconductor"><string name="distribution" value="beckmann"/><float name="alpha" value=")" +
+            std::to_string(alpha) + R"("/><string name="material" value="Ag"/></bsdf>)");
     return xml;
 }
 
@@ -542,8 +566,7 @@ TEST(ManifoldPerturbation, NonspecularProbability) {
                 ManifoldPerturbation::nonspecular_prob_surface(0.1, 2 * deg), 1e-12);
     ms.avg_angle_change_surface = 0;
     const auto one = make_mutator("manifold", *scene, ms);
-    EXPECT_NEAR(static_cast<const ManifoldPerturbation &>(*one).nonspecular_prob(*x, 1), p1,
-                1e-12);
+    EXPECT_NEAR(static_cast<const ManifoldPerturbation &>(*one).nonspecular_prob(*x, 1), p1, 1e-12);
     EXPECT_NEAR(mut.nonspecular_prob(*x, 2), p1, 1e-12);
     EXPECT_EQ(mut.nonspecular_prob(*x, 3), 1); // the diffuse floor
     // From a = 0 (the light): (b, c) = (1, 2), (1, 3), (2, 3), (3, 4) with probabilities
@@ -647,8 +670,8 @@ static void check_emitter_position(int samples) {
     };
     auto pdf = [&](const Vec2 &u) {
         const double dx = (2 * u.x - 1) * R, dz = (2 * u.y - 1) * R;
-        return std::exp(-(dx * dx + dz * dz) / (2 * sigma * sigma)) / (2 * Pi * sigma * sigma) *
-               4 * R * R;
+        return std::exp(-(dx * dx + dz * dz) / (2 * sigma * sigma)) / (2 * Pi * sigma * sigma) * 4 *
+               R * R;
     };
     // The analytic Gaussian and the mutator's density agree at the old position
     {
@@ -665,8 +688,12 @@ static void check_emitter_position(int samples) {
     print_stats(mut);
 }
 
-TEST(ManifoldPerturbation, HistogramEmitterPosition) { check_emitter_position(40000); }
-TEST(LongManifoldPerturbation, HistogramEmitterPosition) { check_emitter_position(200000); }
+TEST(ManifoldPerturbation, HistogramEmitterPosition) {
+    check_emitter_position(40000);
+}
+TEST(LongManifoldPerturbation, HistogramEmitterPosition) {
+    check_emitter_position(200000);
+}
 
 // Proves detailed balance with offset manifolds: chains of manifold + bidirectional mutations
 // on scenes whose specular surfaces are rough (glossy vertices treated as specular with
@@ -763,8 +790,8 @@ static void check_lens_position(int samples) {
     };
     auto pdf = [&](const Vec2 &u) {
         const double dx = (2 * u.x - 1) * R, dz = (2 * u.y - 1) * R;
-        return std::exp(-(dx * dx + dz * dz) / (2 * sigma * sigma)) / (2 * Pi * sigma * sigma) *
-               4 * R * R;
+        return std::exp(-(dx * dx + dz * dz) / (2 * sigma * sigma)) / (2 * Pi * sigma * sigma) * 4 *
+               R * R;
     };
     {
         Path same = *x;
@@ -793,15 +820,20 @@ static void check_lens_position(int samples) {
     }
 }
 
-TEST(ManifoldPerturbation, HistogramLensPosition) { check_lens_position(40000); }
-TEST(LongManifoldPerturbation, HistogramLensPosition) { check_lens_position(200000); }
+TEST(ManifoldPerturbation, HistogramLensPosition) {
+    check_lens_position(40000);
+}
+TEST(LongManifoldPerturbation, HistogramLensPosition) {
+    check_lens_position(200000);
+}
 
 // Proves detailed balance of the lens move with walks: a thin lens looking at a glass sphere in
 // the box (paths E S S D ..., the lens move re-solves the chain through the sphere) converges
 // to BDPT per film region and path class.
 TEST(ManifoldPerturbation, StationarityThinLensGlassBox) {
-    check_stationarity(with_thinlens(glass_box_scene(16, 16), 0.2, 3.0), 5, 8, 16, 600, 3000,
-                       10000, 41, "manifold + bidirectional, glass sphere through a thin lens, lambda 4", 4);
+    check_stationarity(with_thinlens(glass_box_scene(16, 16), 0.2, 3.0), 5, 8, 16, 600, 3000, 10000,
+                       41, "manifold + bidirectional, glass sphere through a thin lens, lambda 4",
+                       4);
 }
 TEST(LongManifoldPerturbation, StationarityThinLensGlassBox) {
     check_stationarity(with_thinlens(glass_box_scene(16, 16), 0.2, 3.0), 5, 16, 32, 2000, 10000,
@@ -822,8 +854,7 @@ TEST(LongManifoldPerturbation, StationarityGlassCausticDirectExcluded) {
                        "long: manifold + bidirectional, glass caustic, direct excluded", 50, true);
 }
 TEST(LongManifoldPerturbation, StationarityThinLensGlassCausticDirectExcluded) {
-    check_stationarity(with_thinlens(glass_point_scene(16, 16), 0.2, 3.0), 6, 16, 128, 10000,
-                       8000, 200000, 43,
-                       "long: manifold + bidirectional, thin-lens glass caustic, direct excluded",
-                       50, true);
+    check_stationarity(
+        with_thinlens(glass_point_scene(16, 16), 0.2, 3.0), 6, 16, 128, 10000, 8000, 200000, 43,
+        "long: manifold + bidirectional, thin-lens glass caustic, direct excluded", 50, true);
 }

@@ -83,8 +83,8 @@ double lens_Q(const Scene &scene, const Path &a, const Path &b, const MutationRe
 
 double caustic_Q(const Scene &scene, const Path &a, const Path &b, const MutationRecord &r) {
     const int k = r.l;
-    const double theta = angle_between(edge_direction(a.x[k], a.x[k + 1]),
-                                       edge_direction(b.x[k], b.x[k + 1]));
+    const double theta =
+        angle_between(edge_direction(a.x[k], a.x[k + 1]), edge_direction(b.x[k], b.x[k + 1]));
     const Vec2i size = scene.sensor().film().size();
     const double pixel = 45 * M_PI / 180 / size.x, r2 = std::sqrt(0.05 * size.x * size.y / M_PI);
     double chain = 0;
@@ -104,9 +104,9 @@ double multichain_Q(const Scene &scene, const MultiChainPerturbation &mut, const
         // The old direction carried into the new shading frame (world space at a medium vertex).
         const Vec3 w_old = normalize(a.x[d - 1].p - a.x[d].p);
         const bool medium = a.x[d].kind == VertexKind::Medium;
-        const Vec3 base = medium ? w_old
-                                 : normalize(b.x[d].si.sh_frame.to_world(
-                                       a.x[d].si.sh_frame.to_local(w_old)));
+        const Vec3 base =
+            medium ? w_old
+                   : normalize(b.x[d].si.sh_frame.to_world(a.x[d].si.sh_frame.to_local(w_old)));
         const double theta = angle_between(base, normalize(b.x[d - 1].p - b.x[d].p));
         t *= cone_density(theta, 0.0001 * M_PI / 180, 0.1 * M_PI / 180) *
              to_area(b.x[d], b.x[d - 1]);
@@ -183,12 +183,17 @@ MediaBalance check_balance(const Scene &scene, const std::vector<PooledPath> &po
         for (int i = 0; i < x.n; ++i) {
             EXPECT_EQ(x.x[i].kind, y.x[i].kind) << name << " vertex " << i;
             EXPECT_EQ(x.is_specular(i), y.is_specular(i)) << name << " vertex " << i;
-            if (x.is_specular(i)) EXPECT_EQ(x.x[i].component, y.x[i].component) << name;
+            if (x.is_specular(i)) {
+                EXPECT_EQ(x.x[i].component, y.x[i].component) << name;
+            }
             if (i > rec.l && i < rec.m) medium |= y.x[i].kind == VertexKind::Medium;
-            // The bidirectional mutation continues walks from kept vertices with their beta, and
-            // a media walk ends on a black one: a new vertex with the zero default would make
-            // every later extension from it fail (MLT in media was 15-25% too dark per region).
-            if (i > rec.l && i < rec.m) EXPECT_FALSE(y.x[i].beta.is_black()) << name << " " << i;
+            // A media walk ends on a black throughput: a retraced vertex left at the zero default
+            // made every later bidirectional extension from it fail (MLT in media was 15-25% too
+            // dark per region). The bidirectional mutation now starts its walks from 1, but the
+            // vertices' throughput must still not be black.
+            if (i > rec.l && i < rec.m) {
+                EXPECT_FALSE(y.x[i].beta.is_black()) << name << " " << i;
+            }
         }
         bool crossing = false;
         for (int i = std::max(rec.l, 0); i < rec.m && i + 1 < y.n; ++i)
@@ -203,7 +208,9 @@ MediaBalance check_balance(const Scene &scene, const std::vector<PooledPath> &po
         const double q_xy = mut.Q(scene, x, y, rec), q_yx = mut.Q(scene, y, x, rev);
         EXPECT_GT(q_xy, 0) << name;
         // A caustic move has no reverse when y's angle range excludes the angle (test_balance).
-        if (name != "caustic") EXPECT_GT(q_yx, 0) << name << " n " << x.n << " l " << rec.l;
+        if (name != "caustic") {
+            EXPECT_GT(q_yx, 0) << name << " n " << x.n << " l " << rec.l;
+        }
         if (!(q_xy > 0) || !(q_yx > 0)) continue;
         // --- Lens: retracing y through x's film position returns x (the move is reversible) ----
         if (name == "lens") {
@@ -398,8 +405,8 @@ TEST(MediaPerturbationHistogram, DistanceAlongEdge) {
                         rec.m = vi + 1;
                         rec.pivot = p;
                         const int k = DistancePerturbation::strategy(vi, p);
-                        const double T = mut->Q(*scene, *x, y, rec) *
-                                         y.contribution_in(*scene, k).luminance();
+                        const double T =
+                            mut->Q(*scene, *x, y, rec) * y.contribution_in(*scene, k).luminance();
                         if (!(T > 0)) continue;
                         // Back to a density per unit s: T / (measure of x_i) dt'/ds.
                         const double measure = x->x[p].delta ? 1 : 1 / (t_new * t_new);
@@ -411,7 +418,8 @@ TEST(MediaPerturbationHistogram, DistanceAlongEdge) {
         }
         expected[cells] = std::max(0.0, 1 - total) * N;
 
-        // --- Pearson's statistic over cells with an expected count >= 5 (the rest pooled) ----------
+        // --- Pearson's statistic over cells with an expected count >= 5 (the rest pooled)
+        // ----------
         double chi2 = 0, pool_o = 0, pool_e = 0;
         int dof = -1;
         for (int c = 0; c <= cells; ++c) {
@@ -434,8 +442,7 @@ TEST(MediaPerturbationHistogram, DistanceAlongEdge) {
                     "dof %d, p %.3g, failed %.0f of %d (expected %.0f)\n",
                     vi, x->n, mask,
                     int(((mask & 1) && x->x[vi - 1].delta) || ((mask & 2) && x->x[vi + 1].delta)),
-                    chi2, dof,
-                    p_value, observed[cells], N, expected[cells]);
+                    chi2, dof, p_value, observed[cells], N, expected[cells]);
         // Two scenes: Sidak over 2 tests at 1%.
         EXPECT_GT(p_value, 1 - std::pow(0.99, 0.5));
         EXPECT_GT(dof, 12);

@@ -417,7 +417,8 @@ std::string fog_box_with_phase(const std::string &integ, int w, int h, const std
     // diffuse sphere half inside the fog (it declares no media: it keeps the current medium).
     return header(integ, w, h, "") + box_walls() + area_light(0.6, 5) + R"(
   <medium type="homogeneous" id="fog"><rgb name="sigmaS" value="0.9, 0.7, 0.5"/>
-    <rgb name="sigmaA" value="0.1, 0.2, 0.3"/>)" + phase + R"(</medium>
+    <rgb name="sigmaA" value="0.1, 0.2, 0.3"/>)" +
+           phase + R"(</medium>
   <shape type="cube"><transform name="toWorld"><scale x="0.85" y="0.7" z="0.85"/><translate y="-0.25"/></transform>
     <ref name="interior" id="fog"/></shape>
   <shape type="sphere"><point name="center" x="0.3" y="-0.6" z="0.2"/><float name="radius" value="0.35"/>

@@ -9,7 +9,8 @@ namespace speculum::test {
 
 std::shared_ptr<BSDF> load_bsdf(const std::string &bsdf_xml) {
     const std::string xml = R"(<scene version="0.6.0"><sensor type="perspective"/>
-<shape type="sphere">)" + bsdf_xml + "</shape></scene>";
+<shape type="sphere">)" + bsdf_xml +
+                            "</shape></scene>";
     auto scene = load_scene_string(xml, "snippet.xml");
     return scene->shapes().at(0)->bsdf_ptr();
 }

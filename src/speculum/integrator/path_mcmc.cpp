@@ -1,6 +1,6 @@
 #include "speculum/integrator/path_mcmc.h"
-#include "speculum/core/properties.h"
 #include "speculum/core/log.h"
+#include "speculum/core/properties.h"
 #include "speculum/mutation/chain.h"
 #include "speculum/mutation/manifold.h"
 #include "speculum/mutation/scratch_pool.h"
@@ -80,8 +80,7 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     if (!(s.avg_angle_change_surface >= 0) || !(s.avg_angle_change_surface < 180))
         props.raise("avgAngleChangeSurface", "must be in [0, 180) degrees");
     // The distance perturbation alone never changes a path without medium vertices.
-    if (s.mutator_names().empty() ||
-        (s.distance_perturbation && s.mutator_names().size() == 1))
+    if (s.mutator_names().empty() || (s.distance_perturbation && s.mutator_names().size() == 1))
         props.raise(props.has("lensPerturbation") ? "lensPerturbation" : "bidirectionalMutation",
                     "at least one mutation besides distancePerturbation must be enabled");
     return s;
@@ -119,8 +118,8 @@ void add_manifold_stats(ChainScratchPool &pool, RenderResult &result, const std:
              "converged, {:.2f} iterations per walk, {:.2f}% non-reversible; failures: "
              "propagation {}, walk {} (cap {}, non-manifold {}), reconnection {}, no record {}",
              prefix, ms.proposals, 100 * gen, ms.walks, 100 * success, ws.mean_iterations(),
-             100 * non_rev, ms.propagate_failed, ms.walk_failed, ws.max_iterations,
-             ws.non_manifold, ms.reconnect_failed, ms.no_record);
+             100 * non_rev, ms.propagate_failed, ms.walk_failed, ws.max_iterations, ws.non_manifold,
+             ms.reconnect_failed, ms.no_record);
     const std::string p = prefix + ".manifold.";
     auto &st = result.stats;
     st.emplace_back(p + "walks", double(ms.walks));

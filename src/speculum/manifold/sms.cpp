@@ -18,8 +18,8 @@ bool sms_initial_chain(const Scene &scene, const SmsStart &x, const Vec3 &d, con
                        ManifoldChain &chain) {
     // --- The first hit along d: an SMS-specular surface ------------------------------------
     const Float cos0 = std::abs(dot(d, x.n));
-    const Ray ray(x.p, d, squared_norm(x.n) > 0 ? 2 * x.offset_eps / std::max(cos0, Float(1e-2))
-                                                : Float(0));
+    const Ray ray(
+        x.p, d, squared_norm(x.n) > 0 ? 2 * x.offset_eps / std::max(cos0, Float(1e-2)) : Float(0));
     SurfaceInteraction si;
     if (!intersect_precise(scene, ray, si) || !sms_specular(si.bsdf())) return false;
     ManifoldVertex s;

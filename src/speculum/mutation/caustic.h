@@ -28,9 +28,6 @@ public:
     /// chain).
     Float Q(const Scene &scene, const Path &source, const Path &proposal,
             const MutationRecord &rec) const override;
-    MutationRecord reverse(const Path &, const Path &, const MutationRecord &rec) const override {
-        return rec;
-    }
     /// Index b of the vertex whose direction is perturbed, or -1 if x is not (L|D) S+ D E.
     int chain_start(const Path &x) const;
     /// The angle range (radians) for perturbing x at x_b.

@@ -34,9 +34,6 @@ public:
     /// rec.pivot the kept neighbour.
     Float Q(const Scene &scene, const Path &source, const Path &proposal,
             const MutationRecord &rec) const override;
-    MutationRecord reverse(const Path &, const Path &, const MutationRecord &rec) const override {
-        return rec;
-    }
     /// Valid pivots of vertex i of x: bit 0 for x_{i-1}, bit 1 for x_{i+1}; 0 unless x_i is a
     /// medium vertex. A pivot is valid if neither it nor the other neighbour is at infinity, the
     /// other neighbour is connectible and strategy k (header comment) can sample x.

@@ -40,7 +40,8 @@ bool follow_delta_component(PathVertex &v, const BSDF &bsdf, TransportMode mode,
 
 bool retrace_vertex(const Scene &scene, Ray ray, const Medium *medium, const Vec3 &origin,
                     const PathVertex &like, Float dist, PathVertex &out) {
-    if (!scene.has_media()) return like.kind == VertexKind::Surface && trace_vertex(scene, ray, out);
+    if (!scene.has_media())
+        return like.kind == VertexKind::Surface && trace_vertex(scene, ray, out);
     constexpr int MaxCrossings = 64; // as edge_transport
     const bool to_medium = like.kind == VertexKind::Medium;
     const Vec3 d = ray.d;

@@ -37,8 +37,8 @@ bool trace_camera_chain(const Scene &scene, const Path &x, const Vec2 &film, int
 /// delta vertices with the components of x's vertices at the same indices, until a vertex with
 /// a smooth part (or a medium vertex) at index `stop`. Each edge is retraced by retrace_vertex
 /// with x's edge length (medium vertices keep their distance from their predecessor in the
-/// trace [as Mitsuba 0.6's PathEdge::perturbDirection]). `mode` is the transport mode of a walk in that direction.
-/// False on a miss or a change of vertex type.
+/// trace [as Mitsuba 0.6's PathEdge::perturbDirection]). `mode` is the transport mode of a walk in
+/// that direction. False on a miss or a change of vertex type.
 bool trace_specular_chain(const Scene &scene, const Path &x, PathVertex *out, int start, int step,
                           int stop, Vec3 d, TransportMode mode);
 /// The same from an already traced vertex out[first] (reached along `d`).
@@ -88,9 +88,6 @@ public:
     /// camera-side measure of the retraced chain).
     Float Q(const Scene &scene, const Path &source, const Path &proposal,
             const MutationRecord &rec) const override;
-    MutationRecord reverse(const Path &, const Path &, const MutationRecord &rec) const override {
-        return rec;
-    }
     const PerturbationSizes &sizes() const { return m_sizes; }
 
 private:

@@ -120,9 +120,6 @@ public:
     /// T / luminance(f_M(proposal)) in the measure mu_M (see the header comment).
     Float Q(const Scene &scene, const Path &source, const Path &proposal,
             const MutationRecord &rec) const override;
-    MutationRecord reverse(const Path &, const Path &, const MutationRecord &rec) const override {
-        return rec;
-    }
 
     /// Proposal with a given (a, step): the part of `sample` after the choice of a (b and c are
     /// drawn with P_ns). False if b or c does not exist or the move fails. Used by tests.
@@ -175,8 +172,8 @@ public:
     /// runs between non-specular vertices inside [lo, hi] (hi = -1: the whole path) are
     /// converted; the others stay in strategy k's measure (Q uses the changed range [l, m]).
     /// Zero if a run to convert starts at an emitter at infinity (not supported).
-    static Spectrum manifold_contribution(const Scene &scene, const Path &y, int k = -1,
-                                          int lo = 0, int hi = -1);
+    static Spectrum manifold_contribution(const Scene &scene, const Path &y, int k = -1, int lo = 0,
+                                          int hi = -1);
     /// dw(x_a) / dA(x_b) through the specular vertices between a and b of `y` (the generalized
     /// geometric term without the cosine at x_a); n_b the geometric normal at x_b.
     static Float direction_to_area(const Path &y, int a, int b);

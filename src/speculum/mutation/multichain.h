@@ -30,9 +30,6 @@ public:
     /// solid-angle density of its new direction converted to area at the next vertex.
     Float Q(const Scene &scene, const Path &source, const Path &proposal,
             const MutationRecord &rec) const override;
-    MutationRecord reverse(const Path &, const Path &, const MutationRecord &rec) const override {
-        return rec;
-    }
     /// The D vertices whose outgoing direction is perturbed (descending indices, the first is
     /// the lens chain's c) and the final D vertex e that connects to x_{e-1}; false if x does
     /// not have the form.

@@ -88,8 +88,9 @@ std::unique_ptr<Mutator> make_mutator(const std::string &name, const Scene &scen
     if (name == "manifold")
         return std::make_unique<ManifoldPerturbation>(
             scene, s.lambda, s.avg_angle_change_surface > 0 ? s.avg_angle_change_surface : 1);
-    throw std::invalid_argument("unknown mutation \"" + name +
-                                "\" (valid: bidirectional, lens, caustic, multichain, distance, manifold)");
+    throw std::invalid_argument(
+        "unknown mutation \"" + name +
+        "\" (valid: bidirectional, lens, caustic, multichain, distance, manifold)");
 }
 
 } // namespace speculum

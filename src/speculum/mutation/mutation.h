@@ -71,9 +71,13 @@ public:
     /// the same for Q(x -> y, rec) and Q(y -> x, reverse(rec)). 0 for impossible moves.
     virtual Float Q(const Scene &scene, const Path &source, const Path &proposal,
                     const MutationRecord &rec) const = 0;
-    /// The record of the reverse move (proposal -> source).
-    virtual MutationRecord reverse(const Path &source, const Path &proposal,
-                                   const MutationRecord &rec) const = 0;
+    /// The record of the reverse move (proposal -> source). By default the same record: the
+    /// perturbations move the same vertices in both directions; the bidirectional mutation,
+    /// whose reverse deletes what it added, overrides it.
+    virtual MutationRecord reverse(const Path & /*source*/, const Path & /*proposal*/,
+                                   const MutationRecord &rec) const {
+        return rec;
+    }
 };
 
 /// Factory: the Veach set by name ("bidirectional", "lens", "caustic", "multichain"), the

@@ -142,8 +142,8 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
         // The SMS strategy through z_{t-1}: t + 2 vertices, t + 1 edges (never direct).
         if (m_sms && t >= 2 && (d <= 0 || t + 1 <= d)) {
             const bool stop = stop_s == SmsStrategy && stop_t == t;
-            Connection c = m_sms->connect(conn_sampler, ws.camera, t,
-                                          stop ? ws.full.data() : nullptr);
+            Connection c =
+                m_sms->connect(conn_sampler, ws.camera, t, stop ? ws.full.data() : nullptr);
             if (stop) {
                 const bool ok = c.valid && !c.value.is_black() && c.value.is_finite() &&
                                 !c.value.has_negative();

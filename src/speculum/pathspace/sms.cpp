@@ -79,13 +79,14 @@ bool SpecularManifoldSampler::sample_solution(PCG32 &rng, ManifoldWalk &walk, co
         const Vec3 axis = y.p - x.p;
         const Float len = norm(axis);
         if (!(len > 0)) return false;
-        d = Frame(axis / len).to_world(warp::square_to_uniform_cone(u, std::cos(m_settings.cone_angle)));
+        d = Frame(axis / len)
+                .to_world(warp::square_to_uniform_cone(u, std::cos(m_settings.cone_angle)));
     } else {
         // A point uniform in area on the SMS-specular shapes
         const Float a = Float(rng.next_double()) * m_cdf.back();
-        const size_t i = std::min(size_t(std::upper_bound(m_cdf.begin(), m_cdf.end(), a) -
-                                         m_cdf.begin()),
-                                  m_shapes.size() - 1);
+        const size_t i =
+            std::min(size_t(std::upper_bound(m_cdf.begin(), m_cdf.end(), a) - m_cdf.begin()),
+                     m_shapes.size() - 1);
         const Vec3 q = m_shapes[i]->sample_position(u).p;
         d = q - x.p;
         const Float len = norm(d);

@@ -77,7 +77,9 @@ struct SmsSettings {
 };
 
 /// Whether SMS with path-length limit `max_depth` (-1: none) covers paths of n vertices.
-inline bool sms_depth_ok(int n, int max_depth) { return max_depth < 0 || n - 1 <= max_depth; }
+inline bool sms_depth_ok(int n, int max_depth) {
+    return max_depth < 0 || n - 1 <= max_depth;
+}
 
 /// Whether the full path with vertices x_0, x_1, x_2 (x_2 scattering through a delta lobe iff
 /// `x2_delta`) and n vertices in all belongs to the SMS strategy (see the header comment).

@@ -79,14 +79,13 @@ std::string BDPTIntegrator::layer_name(int layer) const {
 }
 
 std::string BDPTIntegrator::to_string() const {
-    return fmt::format("bdpt (maxDepth {}, rrDepth {}, lightImage {}, sampleDirect {}{}{})",
-                       m_settings.max_depth, m_settings.rr_depth, m_settings.light_image,
-                       m_settings.sample_direct,
-                       m_settings.visualize_strategies ? ", visualizeStrategies" : "",
-                       m_settings.sms ? fmt::format(", sms (smsMaxTrials {}, smsProbability {})",
-                                                    m_settings.sms_max_trials,
-                                                    m_settings.sms_probability)
-                                      : std::string());
+    return fmt::format(
+        "bdpt (maxDepth {}, rrDepth {}, lightImage {}, sampleDirect {}{}{})", m_settings.max_depth,
+        m_settings.rr_depth, m_settings.light_image, m_settings.sample_direct,
+        m_settings.visualize_strategies ? ", visualizeStrategies" : "",
+        m_settings.sms ? fmt::format(", sms (smsMaxTrials {}, smsProbability {})",
+                                     m_settings.sms_max_trials, m_settings.sms_probability)
+                       : std::string());
 }
 
 std::unique_ptr<TracerState> BDPTIntegrator::make_state(const Scene &scene) const {

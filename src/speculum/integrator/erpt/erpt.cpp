@@ -66,8 +66,8 @@ namespace {
 class ERPTStreams final : public MarkovChains {
 public:
     ERPTStreams(const Scene &scene, const BidirPathSampler &ps, ChainScratchPool &pool,
-                const ERPTSettings &cfg, uint64_t streams, double mean_luminance,
-                double spp, uint64_t seed)
+                const ERPTSettings &cfg, uint64_t streams, double mean_luminance, double spp,
+                uint64_t seed)
         : m_scene(scene), m_ps(ps), m_pool(pool), m_cfg(cfg), m_streams(streams),
           m_chain_scale(cfg.num_chains / (mean_luminance * spp)),
           m_seed_seed(mix_bits(seed ^ 0x65727074ULL)), m_rng_seed(mix_bits(seed ^ 0x636861ULL)),
@@ -171,16 +171,15 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     if (cfg.direct_samples > 0) direct = render_direct(scene, cfg.direct_samples, opts);
 
     const BidirPathSampler ps(scene, cfg.sampler_settings());
-    const Bootstrap boot = bootstrap_over_ranks(ps, uint64_t(cfg.luminance_samples),
-                                                mix_bits(opts.seed ^ 0x6c756dULL), false,
-                                                opts.threads);
+    const Bootstrap boot =
+        bootstrap_over_ranks(ps, uint64_t(cfg.luminance_samples), mix_bits(opts.seed ^ 0x6c756dULL),
+                             false, opts.threads);
     const double L = boot.mean_luminance;
 
     const double area = ps.crop_area();
     const uint64_t nominal_spp = opts.spp ? opts.spp : sensor.sampler().sample_count();
-    const uint64_t total = opts.spp || opts.time_limit <= 0
-                               ? uint64_t(double(nominal_spp) * area)
-                               : 0;
+    const uint64_t total =
+        opts.spp || opts.time_limit <= 0 ? uint64_t(double(nominal_spp) * area) : 0;
     const uint64_t streams = total > 0 ? std::clamp<uint64_t>(total / 256, 1, 1024) : 256;
     MarkovWork work;
     work.chains = streams;
@@ -216,8 +215,8 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     result.cancelled = mr.cancelled;
     result.time_limited = mr.time_limited;
 
-    log_info("erpt: mean sample luminance {:.6g} from {} samples; {} seed samples", L,
-             boot.samples, mr.steps);
+    log_info("erpt: mean sample luminance {:.6g} from {} samples; {} seed samples", L, boot.samples,
+             mr.steps);
     stats.log("erpt");
     if (failed) log_warn("erpt: {} chains could not start from their seed path", failed);
     if (stuck) log_warn("erpt: {} steps on paths no mutation applies to", stuck);
