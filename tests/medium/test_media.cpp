@@ -40,14 +40,6 @@ double chi2_p(const std::vector<double> &observed, const std::vector<double> &pr
     return p;
 }
 
-/// Integral of f over [a, b] by composite Simpson with n (even) intervals.
-double simpson(const std::function<double(double)> &f, double a, double b, int n = 200) {
-    const double h = (b - a) / n;
-    double s = f(a) + f(b);
-    for (int i = 1; i < n; ++i) s += (i % 2 ? 4 : 2) * f(a + i * h);
-    return s * h / 3;
-}
-
 struct DistanceStats {
     std::vector<double> hist;
     double passed = 0;

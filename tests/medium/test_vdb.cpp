@@ -251,6 +251,98 @@ TEST(VdbGrid, SamplesAsOpenVdbBoxSampler) {
 #endif
 }
 
+TEST(VdbGrid, DoubleHalfAndVectorGrids) {
+    SKIP_WITHOUT_OPENVDB();
+#if SPECULUM_TEST_OPENVDB
+    // One cloud as a float grid, a double grid, a float grid saved as half, and the three
+    // channels of a colour as float grids "r", "g", "b" beside a Vec3s and a Vec3d grid of them.
+    const Vec3i res(7, 6, 5);
+    const Vec3 lo(-1, -0.5, -0.75), hi(1, 1, 0.75);
+    const Dense d = cloud(res, lo, hi, 31, false);
+    const Dense ch[3] = {cloud(res, lo, hi, 32, false), cloud(res, lo, hi, 33, false),
+                         cloud(res, lo, hi, 34, false)};
+    auto as_double = openvdb::DoubleGrid::create(0.0);
+    auto as_vec3s = openvdb::Vec3SGrid::create();
+    auto as_vec3d = openvdb::Vec3DGrid::create();
+    {
+        auto ad = as_double->getAccessor();
+        auto as = as_vec3s->getAccessor();
+        auto av = as_vec3d->getAccessor();
+        for (int z = 0; z < res.z; ++z)
+            for (int y = 0; y < res.y; ++y)
+                for (int x = 0; x < res.x; ++x) {
+                    const openvdb::Coord c = Offset + openvdb::Coord(x, y, z);
+                    ad.setValueOn(c, d.at(x, y, z));
+                    const openvdb::Vec3s v(ch[0].at(x, y, z), ch[1].at(x, y, z), ch[2].at(x, y, z));
+                    as.setValueOn(c, v);
+                    av.setValueOn(c, openvdb::Vec3d(v));
+                }
+    }
+    auto reference = float_grid(d, "float");
+    for (openvdb::GridBase::Ptr g : {openvdb::GridBase::Ptr(as_double),
+                                     openvdb::GridBase::Ptr(as_vec3s),
+                                     openvdb::GridBase::Ptr(as_vec3d)})
+        g->setTransform(reference->transform().copy());
+    as_double->setName("double");
+    as_vec3s->setName("color");
+    as_vec3d->setName("color_d");
+    auto half = float_grid(d, "half");
+    half->setSaveFloatAsHalf(true);
+    const fs::path file = temp_dir("vdb-types") / "types.vdb";
+    write_vdb(file, {reference, as_double, half, as_vec3s, as_vec3d, float_grid(ch[0], "r"),
+                     float_grid(ch[1], "g"), float_grid(ch[2], "b")});
+
+    auto volume = [&](const std::string &name) {
+        const VdbGrid v = read_vdb(file, name);
+        return GridVolume(v.grid, v.index_to_world);
+    };
+    const GridVolume f = volume("float"), dbl = volume("double"), hlf = volume("half");
+    const GridVolume rgb[3] = {volume("r"), volume("g"), volume("b")};
+    const GridVolume vs = volume("color"), vd = volume("color_d");
+    EXPECT_TRUE(dbl.supports_float());
+    EXPECT_FALSE(vs.supports_float());
+    // OpenVDB's own reading of the half grid (values rounded to 16 bits).
+    openvdb::io::File in(file.string());
+    in.open(false);
+    auto half_read = openvdb::gridPtrCast<openvdb::FloatGrid>(in.readGrid("half"));
+    in.close();
+    ASSERT_TRUE(half_read);
+    std::mt19937 rng(9);
+    double half_max_diff = 0;
+    for (int i = 0; i < 5000; ++i) {
+        const Vec3 p = random_point(rng, lo, hi, 0.2);
+        ASSERT_NEAR(dbl.lookup_float(p), f.lookup_float(p), 1e-6);
+        const openvdb::Vec3d ip = half_read->worldToIndex(openvdb::Vec3d(p.x, p.y, p.z));
+        ASSERT_NEAR(hlf.lookup_float(p), openvdb::tools::BoxSampler::sample(half_read->tree(), ip),
+                    1e-6);
+        half_max_diff = std::max(half_max_diff, double(std::abs(hlf.lookup_float(p) -
+                                                                f.lookup_float(p))));
+        const Spectrum cs = vs.lookup_spectrum(p), cd = vd.lookup_spectrum(p);
+        for (int c = 0; c < 3; ++c) {
+            ASSERT_NEAR(cs[c], rgb[c].lookup_float(p), 1e-6) << c;
+            ASSERT_NEAR(cd[c], rgb[c].lookup_float(p), 1e-6) << c;
+        }
+    }
+    // Half precision: a relative step of 2^-11 on values below 1, and it was used.
+    EXPECT_GT(half_max_diff, 0.0);
+    EXPECT_LT(half_max_diff, 1.0 / 2048);
+    // A colour grid as a heterogeneous medium's albedo loads and renders.
+    const std::string albedo = fmt::format(
+        R"(<volume name="albedo" type="gridvolume"><string name="filename" value="{}"/><string name="grid" value="color"/></volume>)",
+        file.string());
+    std::string xml = medium_scene(grid_xml(file, R"(<string name="grid" value="double"/>)"), lo, hi);
+    const std::string const_albedo =
+        R"(<volume name="albedo" type="constvolume"><spectrum name="value" value="0.8"/></volume>)";
+    xml.replace(xml.find(const_albedo), const_albedo.size(), albedo);
+    auto scene = load_scene_string(xml, "vdb.xml");
+    const Vec3 mid = (lo + hi) * 0.5;
+    Spectrum sigma_s, sigma_a;
+    interior(*scene).coefficients(mid, sigma_s, sigma_a);
+    for (int c = 0; c < 3; ++c)
+        EXPECT_NEAR(sigma_s[c] / (sigma_s[c] + sigma_a[c]), rgb[c].lookup_float(mid), 1e-6) << c;
+#endif
+}
+
 TEST(VdbMedium, OpticalDepthAndRenderAgreeWithVol) {
     SKIP_WITHOUT_OPENVDB();
 #if SPECULUM_TEST_OPENVDB
@@ -323,6 +415,10 @@ TEST(VdbMedium, BadInputIsASceneErrorWithFileAndLine) {
     velocity->tree().setValueOn(openvdb::Coord(0, 0, 0), openvdb::Vec3s(1, 0, 0));
     velocity->setName("velocity");
     write_vdb(dir / "vectors.vdb", {velocity});
+    auto count = openvdb::Int32Grid::create(0);
+    count->tree().setValueOn(openvdb::Coord(0, 0, 0), 3);
+    count->setName("count");
+    write_vdb(dir / "ints.vdb", {count});
     std::ofstream(dir / "garbage.vdb", std::ios::binary) << "not a vdb file";
     // A file of one grid cut in the middle of its data.
     write_vdb(dir / "truncated.vdb", {float_grid(g.density, "density")});
@@ -333,13 +429,15 @@ TEST(VdbMedium, BadInputIsASceneErrorWithFileAndLine) {
     const Case cases[] = {
         {grid_xml(dir / "missing.vdb"),
          "gridvolume: file '" + (dir / "missing.vdb").string() + "' not found"},
-        {grid_xml(dir / "vectors.vdb"), "the file has no float grid (its grids: 'velocity' "
-                                        "(vec3s))"},
+        {grid_xml(dir / "vectors.vdb"), "the file has no float or double grid (its grids: "
+                                        "'velocity' (vec3s))"},
         {grid_xml(g.vdb, R"(<string name="grid" value="pressure"/>)"),
          "the file has no grid named 'pressure' (its grids: 'density' (float), 'temperature' "
          "(float), 'velocity' (vec3s))"},
         {grid_xml(g.vdb, R"(<string name="grid" value="velocity"/>)"),
-         "grid 'velocity' holds vec3s values, not float densities"},
+         "must be a scalar volume (one channel)"},
+        {grid_xml(dir / "ints.vdb", R"(<string name="grid" value="count"/>)"),
+         "grid 'count' holds int32 values, not float or double scalars or 3-vectors"},
         {grid_xml(dir / "garbage.vdb"), "cannot read OpenVDB file"},
 #if !defined(__SANITIZE_ADDRESS__)
         // OpenVDB 10.0.1 takes a blosc block size from past the end of a truncated file (an

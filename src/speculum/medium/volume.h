@@ -77,13 +77,14 @@ VolGrid read_vol(const std::filesystem::path &path);
 /// Parses `.vol` bytes; `name` is used in error messages.
 VolGrid parse_vol(const std::string &bytes, const std::string &name);
 
-/// One float grid of an OpenVDB file as a node grid (medium/volume_vdb.cpp). OpenVDB's voxel
-/// (i, j, k) is a sample at index-space point (i, j, k) (the voxel centre, what its BoxSampler
-/// interpolates between), so voxels are the nodes of a `.vol` grid: `grid.box` spans the nodes in
-/// index space and `index_to_world` is the grid's transform. Inactive voxels and everything
-/// outside the active ones are 0 (a fog volume); a face of the active box with a nonzero value
-/// gets one more layer of zero nodes, so that the density falls to 0 over one voxel outside as
-/// OpenVDB's trilinear BoxSampler does (faces that are all zero already end in 0).
+/// One grid of an OpenVDB file as a node grid (medium/volume_vdb.cpp): float and double scalars
+/// (also grids saved as half) give 1 channel, float and double 3-vectors 3 (a colour, e.g. an
+/// albedo). OpenVDB's voxel (i, j, k) is a sample at index-space point (i, j, k) (the voxel centre,
+/// what its BoxSampler interpolates between), so voxels are the nodes of a `.vol` grid: `grid.box`
+/// spans the nodes in index space and `index_to_world` is the grid's transform. Inactive voxels and
+/// everything outside the active ones are 0 (a fog volume); a face of the active box with a nonzero
+/// value gets one more layer of zero nodes, so that the density falls to 0 over one voxel outside
+/// as OpenVDB's trilinear BoxSampler does (faces that are all zero already end in 0).
 struct VdbGrid {
     VolGrid grid;
     Transform index_to_world;
@@ -92,10 +93,11 @@ struct VdbGrid {
 
 /// Whether this build reads OpenVDB files (the CMake option SPECULUM_OPENVDB).
 bool openvdb_available();
-/// Reads the float grid named `grid_name` of an OpenVDB file (empty: the float grid "density",
-/// else the first float grid in OpenVDB's by-name order). Throws SceneError naming the file (and
-/// the grid) if the file cannot be read, holds no such float grid, is a level set, has a non-affine
-/// transform or non-finite values, or if this build lacks OpenVDB.
+/// Reads the grid named `grid_name` of an OpenVDB file (empty: the scalar grid "density", else the
+/// first float or double grid in OpenVDB's by-name order). Throws SceneError naming the file (and
+/// the grid) if the file cannot be read, holds no such grid or one of another value type (int,
+/// bool, mask, 2-vectors), is a level set, has a non-affine transform or non-finite values, or if
+/// this build lacks OpenVDB.
 VdbGrid read_vdb(const std::filesystem::path &path, const std::string &grid_name);
 
 /// A trilinearly interpolated grid (Mitsuba's `gridvolume`). The grid's box (from the file or
