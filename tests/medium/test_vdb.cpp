@@ -420,9 +420,21 @@ TEST(VdbMedium, BadInputIsASceneErrorWithFileAndLine) {
     count->setName("count");
     write_vdb(dir / "ints.vdb", {count});
     std::ofstream(dir / "garbage.vdb", std::ios::binary) << "not a vdb file";
-    // A file of one grid cut in the middle of its data.
-    write_vdb(dir / "truncated.vdb", {float_grid(g.density, "density")});
-    fs::resize_file(dir / "truncated.vdb", fs::file_size(dir / "truncated.vdb") / 2);
+    // A file of one grid cut in the middle of its data, and cut at every tenth of it.
+    write_vdb(dir / "whole.vdb", {float_grid(g.density, "density")});
+    const auto whole = fs::file_size(dir / "whole.vdb");
+    fs::copy_file(dir / "whole.vdb", dir / "truncated.vdb", fs::copy_options::overwrite_existing);
+    fs::resize_file(dir / "truncated.vdb", whole / 2);
+    for (int k = 1; k < 10; ++k) {
+        const fs::path cut = dir / fmt::format("cut{}.vdb", k);
+        fs::copy_file(dir / "whole.vdb", cut, fs::copy_options::overwrite_existing);
+        fs::resize_file(cut, whole * k / 10);
+        const std::string msg = scene_error_of([&] { (void)read_vdb(cut, ""); });
+        // Not a std::bad_alloc: nothing is allocated from sizes past the end.
+        EXPECT_NE(msg.find("cannot read OpenVDB file: it ends in the middle of its data"),
+                  std::string::npos)
+            << k << ": " << msg;
+    }
     struct Case {
         std::string volume, message;
     };
@@ -439,12 +451,10 @@ TEST(VdbMedium, BadInputIsASceneErrorWithFileAndLine) {
         {grid_xml(dir / "ints.vdb", R"(<string name="grid" value="count"/>)"),
          "grid 'count' holds int32 values, not float or double scalars or 3-vectors"},
         {grid_xml(dir / "garbage.vdb"), "cannot read OpenVDB file"},
-#if !defined(__SANITIZE_ADDRESS__)
-        // OpenVDB 10.0.1 takes a blosc block size from past the end of a truncated file (an
-        // uninitialised value): std::bad_alloc, a SceneError here, but AddressSanitizer aborts
-        // on the allocation-size-too-big before the exception.
-        {grid_xml(dir / "truncated.vdb"), "cannot read OpenVDB file"},
-#endif
+        // Cut in the middle of its data. OpenVDB 10.0.1 does not check its reads and would take a
+        // blosc block size from past the end (~100 TB: AddressSanitizer aborts on the
+        // allocation); the reader's stream throws first.
+        {grid_xml(dir / "truncated.vdb"), "cannot read OpenVDB file: it ends in the middle"},
         {grid_xml(g.vdb, R"(<vector name="min" x="0" y="0" z="0"/>)"),
          "parameter 'min' is not supported for OpenVDB grids"},
     };

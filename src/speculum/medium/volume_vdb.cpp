@@ -10,11 +10,17 @@
 #include "speculum/medium/volume.h"
 
 #include <fmt/format.h>
+#include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
 
+#include <algorithm>
 #include <cmath>
+#include <fstream>
+#include <iterator>
 #include <mutex>
+#include <sstream>
 #include <type_traits>
+#include <vector>
 
 namespace speculum {
 
@@ -42,13 +48,26 @@ openvdb::GridBase::Ptr read_grid(const std::filesystem::path &path, const std::s
     static std::once_flag init;
     std::call_once(init, [] { openvdb::initialize(); });
     try {
-        openvdb::io::File file(path.string());
-        file.open(false); // no delayed loading: the file is read once, here
-        const openvdb::GridPtrVecPtr grids = file.readAllGridMetadata();
-        // OpenVDB lists a file's grids by name. The default is the scalar grid "density" (the
-        // name pbrt-v4 and Blender read), else the first scalar grid in that order.
+        // The whole file is read into memory and parsed from a stream that throws on a read
+        // past its end: OpenVDB does not check its reads, so on a truncated file it would
+        // otherwise take a compressed block's size from bytes it never read (OpenVDB 10.0.1
+        // then allocates ~100 TB) instead of failing.
+        std::ifstream f(path, std::ios::binary);
+        if (!f) fail(path, "cannot open the file");
+        std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+        std::istringstream in(std::move(bytes));
+        in.exceptions(std::ios::failbit | std::ios::badbit | std::ios::eofbit);
+        openvdb::io::Stream stream(in, false);
+        const openvdb::GridPtrVecPtr read = stream.getGrids();
+        // By name, the order in which OpenVDB's File lists a file's grids. The default is the
+        // scalar grid "density" (the name pbrt-v4 and Blender read), else the first scalar grid
+        // in that order.
+        std::vector<openvdb::GridBase::Ptr> grids;
+        if (read) grids.assign(read->begin(), read->end());
+        std::stable_sort(grids.begin(), grids.end(),
+                         [](const auto &a, const auto &b) { return a->getName() < b->getName(); });
         std::string chosen, first_scalar, listed;
-        for (const auto &g : *grids) {
+        for (const auto &g : grids) {
             listed += fmt::format("{}'{}' ({})", listed.empty() ? "" : ", ", g->getName(),
                                   g->valueType());
             const int channels = channels_of(*g);
@@ -69,13 +88,14 @@ openvdb::GridBase::Ptr read_grid(const std::filesystem::path &path, const std::s
         if (chosen.empty())
             fail(path,
                  fmt::format("the file has no grid named '{}' (its grids: {})", name, listed));
-        openvdb::GridBase::Ptr grid = file.readGrid(chosen);
-        file.close();
-        if (!grid || channels_of(*grid) == 0)
-            fail(path, fmt::format("grid '{}' could not be read", chosen));
+        openvdb::GridBase::Ptr grid;
+        for (const auto &g : grids)
+            if (g->getName() == chosen) grid = g;
         return grid;
     } catch (const SceneError &) {
         throw;
+    } catch (const std::ios_base::failure &) {
+        fail(path, "cannot read OpenVDB file: it ends in the middle of its data (truncated)");
     } catch (const std::exception &e) {
         // OpenVDB's own exceptions and those of its stream and codec layers (corrupt files).
         fail(path, fmt::format("cannot read OpenVDB file: {}", e.what()));
