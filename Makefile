@@ -51,7 +51,7 @@ test-tsan: deps
 # -leak-*, -timeout-*). Reproduce with build-fuzz/fuzz/fuzz_<target> <file>.
 FUZZ_SECONDS ?= 60
 FUZZ_TIMEOUT ?= 10
-FUZZ_TARGETS = xml obj ply serialized image vol
+FUZZ_TARGETS = xml obj ply serialized image vol vdb
 fuzz: deps
 	bash scripts/install-fuzz-deps.sh
 	@if [ ! -f build-fuzz/build.ninja ]; then \
@@ -61,7 +61,8 @@ fuzz: deps
 	cmake --build build-fuzz -j $(JOBS) $(addprefix --target fuzz_,$(FUZZ_TARGETS))
 	for t in $(FUZZ_TARGETS); do \
 	  mkdir -p build-fuzz/corpus/$$t build-fuzz/artifacts && \
-	  (cd build-fuzz && ./fuzz/fuzz_$$t -max_total_time=$(FUZZ_SECONDS) -timeout=$(FUZZ_TIMEOUT) \
+	  (cd build-fuzz && LSAN_OPTIONS=suppressions=$(CURDIR)/fuzz/lsan.supp \
+	     ./fuzz/fuzz_$$t -max_total_time=$(FUZZ_SECONDS) -timeout=$(FUZZ_TIMEOUT) \
 	     -rss_limit_mb=2048 -print_final_stats=1 -artifact_prefix=artifacts/$$t- \
 	     corpus/$$t ../fuzz/corpus/$$t) || exit 1; \
 	done

@@ -9,7 +9,12 @@ if(NOT SPECULUM_SANITIZE MATCHES "fuzzer-no-link")
   message(WARNING "SPECULUM_BUILD_FUZZ without SPECULUM_SANITIZE=fuzzer-no-link,...: the core "
                   "library is not coverage-instrumented and fuzzing is blind")
 endif()
-foreach(target xml obj ply serialized image vol)
+set(speculum_fuzz_targets xml obj ply serialized image vol)
+# The .vdb reader exists only in a build with OpenVDB (SPECULUM_OPENVDB).
+if(SPECULUM_OPENVDB)
+  list(APPEND speculum_fuzz_targets vdb)
+endif()
+foreach(target ${speculum_fuzz_targets})
   add_executable(fuzz_${target} fuzz_${target}.cpp)
   target_link_libraries(fuzz_${target} PRIVATE speculum_core)
   target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
