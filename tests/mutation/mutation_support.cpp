@@ -112,6 +112,18 @@ double camera_density(const Scene &scene, const Path &y, int i) {
     return vertex_pdf(scene, from, prev, x[i], TransportMode::Radiance);
 }
 
+double contribution_media(const Scene &scene, const Path &y, int k) {
+    double p = 1;
+    for (int i = 0; i < y.n; ++i)
+        p *= i < k ? light_density(scene, y, i) : camera_density(scene, y, i);
+    for (int i = 0; i + 1 < y.n; ++i) {
+        const EdgeTransport et = edge_transport(scene, y.x[i], y.x[i + 1]);
+        if (i + 1 < k) p *= et.pdf_fwd;
+        if (i >= k) p *= et.pdf_rev;
+    }
+    return (y.strategy_contribution(scene, k) * p).luminance();
+}
+
 double area_contribution(const Scene &scene, const Path &y) {
     return path_contribution(scene, y.x.data(), y.n).luminance();
 }

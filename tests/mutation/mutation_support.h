@@ -47,6 +47,12 @@ double light_density(const Scene &scene, const Path &y, int i);
 /// Density of vertex i sampled from the camera side.
 double camera_density(const Scene &scene, const Path &y, int i);
 
+/// f_k(y) = C_k(y) p_k(y) (luminance) in a scene with media, p_k recomputed from vertex_pdf
+/// (light_density / camera_density) and the edges' medium densities from edge_transport: a
+/// light-side vertex x_i (i < k) takes edge i-1's walk density towards it, a camera-side vertex
+/// x_i (i >= k) edge i's walk density from x_{i+1}.
+double contribution_media(const Scene &scene, const Path &y, int k);
+
 /// Luminance of path_contribution (area measure; paths without delta vertices).
 double area_contribution(const Scene &scene, const Path &y);
 

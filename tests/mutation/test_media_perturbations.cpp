@@ -38,21 +38,6 @@ std::unique_ptr<Scene> media_scene(SceneFn fn, int w = 32, int h = 32) {
     return load(fn(integrator_block("bdpt", 7), w, h));
 }
 
-/// f_k(y) = C_k(y) p_k(y), p_k from vertex_pdf (mutation_support) and the edges' medium
-/// densities from edge_transport: a light-side vertex x_i (i < k) takes edge i-1's walk
-/// density towards it, a camera-side vertex x_i (i >= k) edge i's walk density from x_{i+1}.
-double contribution_media(const Scene &scene, const Path &y, int k) {
-    double p = 1;
-    for (int i = 0; i < y.n; ++i)
-        p *= i < k ? light_density(scene, y, i) : camera_density(scene, y, i);
-    for (int i = 0; i + 1 < y.n; ++i) {
-        const EdgeTransport et = edge_transport(scene, y.x[i], y.x[i + 1]);
-        if (i + 1 < k) p *= et.pdf_fwd;
-        if (i >= k) p *= et.pdf_rev;
-    }
-    return (y.strategy_contribution(scene, k) * p).luminance();
-}
-
 /// Veach's film density of the offset times the camera's area (volume) density of y_{n-2}.
 double film_T(const Scene &scene, const Path &x, const Path &y) {
     const Vec2i size = scene.sensor().film().size();

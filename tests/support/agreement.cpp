@@ -482,16 +482,27 @@ std::string volumetric_caustic_scene(const std::string &integ, int w, int h) {
 </scene>)";
 }
 
-std::string glass_fog_scene(const std::string &integ, int w, int h) {
-    // A dielectric sphere (eta 1.5) filled with forward-scattering fog (HG g = 0.5) in the box
-    // under a small area light: the camera sees the fog through a refracting boundary (E S M).
+namespace {
+/// A dielectric sphere (eta 1.5) filled with HG fog of anisotropy `g` in the box under a small
+/// area light: the camera sees the fog through a refracting boundary (E S M).
+std::string glass_fog_with_g(const std::string &integ, int w, int h, const char *g) {
     return header(integ, w, h, "") + box_walls() + area_light(0.3, 10) + R"(
   <medium type="homogeneous" id="milk"><rgb name="sigmaS" value="1.2, 1.0, 0.8"/>
-    <rgb name="sigmaA" value="0.05, 0.1, 0.15"/><phase type="hg"><float name="g" value="0.5"/></phase></medium>
+    <rgb name="sigmaA" value="0.05, 0.1, 0.15"/><phase type="hg"><float name="g" value=")" +
+           std::string(g) + R"("/></phase></medium>
   <shape type="sphere"><point name="center" x="0" y="-0.45" z="0.1"/><float name="radius" value="0.5"/>
     <bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf>
     <ref name="interior" id="milk"/></shape>
 </scene>)";
+}
+} // namespace
+
+std::string glass_fog_scene(const std::string &integ, int w, int h) {
+    return glass_fog_with_g(integ, w, h, "0.5");
+}
+
+std::string hg_glass_fog_scene(const std::string &integ, int w, int h) {
+    return glass_fog_with_g(integ, w, h, "0.9");
 }
 
 } // namespace speculum::test

@@ -139,5 +139,7 @@ std::string volumetric_caustic_scene(const std::string &integ, int w = 32, int h
 /// A dielectric sphere filled with HG fog (g = 0.5) in the box with a small area light: medium
 /// vertices behind a refracting (not index-matched) boundary.
 std::string glass_fog_scene(const std::string &integ, int w = 32, int h = 32);
+/// glass_fog_scene with strongly forward-scattering fog (HG g = 0.9).
+std::string hg_glass_fog_scene(const std::string &integ, int w = 32, int h = 32);
 
 } // namespace speculum::test

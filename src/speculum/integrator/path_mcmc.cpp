@@ -132,6 +132,7 @@ void add_manifold_stats(ChainScratchPool &pool, RenderResult &result, const std:
     st.emplace_back(p + "reconnect_failed", double(ms.reconnect_failed));
     st.emplace_back(p + "no_record", double(ms.no_record));
     st.emplace_back(p + "generated", double(ms.generated));
+    st.emplace_back(p + "generated_media", double(ms.generated_media));
     st.emplace_back(p + "generation_rate", gen);
 }
 

@@ -1,5 +1,6 @@
 #include "speculum/manifold/walk.h"
 
+#include "speculum/bsdf/bsdf.h"
 #include "speculum/geometry/mesh.h"
 #include "speculum/scene/scene.h"
 
@@ -65,6 +66,19 @@ namespace {
 
 Float max_abs_coord(const Vec3 &p) {
     return std::max(std::abs(p.x), std::max(std::abs(p.y), std::abs(p.z)));
+}
+
+/// intersect_precise, crossing index-matched boundaries (a purely Null BSDF) in scenes with
+/// media without a vertex, as the core's edges do (pathspace edge_transport); at most 64.
+bool intersect_crossing_null(const Scene &scene, Ray ray, SurfaceInteraction &si) {
+    for (int crossings = 0; crossings <= 64; ++crossings) {
+        if (!intersect_precise(scene, ray, si)) return false;
+        const BSDF *bsdf = si.bsdf();
+        if (!scene.has_media() || !bsdf || bsdf->flags() != BSDFFlags::Null) return true;
+        ray = Ray(si.p, ray.d,
+                  2 * si.offset_eps / std::max(std::abs(dot(ray.d, si.n_g)), Float(1e-2)));
+    }
+    return false;
 }
 
 } // namespace
@@ -153,7 +167,7 @@ bool ManifoldWalk::project(const ManifoldChain &chain, const std::vector<Mat2> &
         }
         // Trace to the next surface; it must be the same shape
         SurfaceInteraction si;
-        if (!intersect_precise(m_scene, ray, si)) {
+        if (!intersect_crossing_null(m_scene, ray, si)) {
             ++m_stats.proj_miss;
             return false;
         }

@@ -18,7 +18,8 @@
 // - Iteration cap 20 (MTS_MANIFOLD_MAX_ITERATIONS); optionally an earlier stop once beta falls
 //   below WalkOptions::min_beta (not in Mitsuba; off by default).
 // - A converged chain whose last two vertices coincide is a failure (Mitsuba's corner case).
-// - Projection requires the same shape at every vertex (Mitsuba compares the BSDF pointer),
+// - Projection crosses index-matched boundaries (a purely Null BSDF) without a vertex in scenes
+//   with media, as the core's edges do; it requires the same shape at every vertex (Mitsuba compares the BSDF pointer),
 //   rejects total internal reflection, and rejects any vertex whose reflection/refraction type
 //   (geometric-normal test) differs from the original: a refraction chain never accepts a
 //   reflection solution (SMS post-check). The plane intersection must lie ahead of the ray.

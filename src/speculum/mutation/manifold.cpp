@@ -6,6 +6,7 @@
 #include "speculum/emitter/emitter.h"
 #include "speculum/bsdf/bsdf.h"
 #include "speculum/manifold/geometric.h"
+#include "speculum/medium/medium.h"
 #include "speculum/mutation/lens.h"
 #include "speculum/sampler/sampler.h"
 #include "speculum/scene/scene.h"
@@ -43,7 +44,12 @@ Float chain_area_ratio(const Path &y, int from, int to) {
         if (y.x[i].kind != VertexKind::Surface || !surface_vertex(y.x[i].si, v)) return 0;
         chain.push_back(v);
     }
-    chain.push_back(movable(y.x[to].p, y.x[to].n));
+    // A medium vertex moves in the plane perpendicular to its incoming edge (MANIFOLD.md
+    // Sec. 1.8, Mitsuba G(): "last.n = edge direction"): dV = dA_perp dl along that edge
+    const Vec3 n_to = y.x[to].kind == VertexKind::Medium
+                          ? normalize(y.x[to].p - y.x[to - step].p)
+                          : y.x[to].n;
+    chain.push_back(movable(y.x[to].p, n_to));
     if (!classify(chain)) return 0;
     std::vector<Mat2> Tp;
     if (!compute_tangents(chain, Tp)) return 0;
@@ -63,6 +69,25 @@ manifold::WalkOptions walk_options() {
 
 } // namespace
 
+Float ManifoldPerturbation::medium_distance_rate(const Path &x, int b) const {
+    const PathVertex &v = x.x[b];
+    if (v.kind != VertexKind::Medium || !v.medium) return 0;
+    Spectrum sigma_s, sigma_a;
+    v.medium->coefficients(v.p, sigma_s, sigma_a);
+    const Float rate = m_lambda * Float((sigma_s + sigma_a).average());
+    return std::isfinite(rate) && rate > 0 ? rate : 0;
+}
+
+Float ManifoldPerturbation::sample_laplace(Float rate, Float u) {
+    // Inverse CDF of (rate / 2) exp(-rate |d|)
+    return u < Float(0.5) ? std::log(std::max(2 * u, Float(1e-300))) / rate
+                          : -std::log(std::max(2 * (1 - u), Float(1e-300))) / rate;
+}
+
+Float ManifoldPerturbation::laplace_pdf(Float rate, Float d) {
+    return rate > 0 ? Float(0.5) * rate * std::exp(-rate * std::abs(d)) : 0;
+}
+
 void ManifoldPerturbationStats::merge(const ManifoldPerturbationStats &o) {
     proposals += o.proposals;
     no_record += o.no_record;
@@ -74,6 +99,7 @@ void ManifoldPerturbationStats::merge(const ManifoldPerturbationStats &o) {
     generated += o.generated;
     generated_importance += o.generated_importance;
     generated_radiance += o.generated_radiance;
+    generated_media += o.generated_media;
 }
 
 // --- von Mises-Fisher ---------------------------------------------------------------------------
@@ -130,6 +156,11 @@ ManifoldPerturbation::ManifoldPerturbation(const Scene &scene, Float lambda,
     : m_lambda(lambda), m_theta_diff(avg_angle_change_deg * Pi / 180),
       m_walk(scene, walk_options()), m_lens_ok(!scene.sensor().is_pinhole()) {}
 
+Float ManifoldPerturbation::suitability(const Path &x) const {
+    if (x.n < 3) return 0;
+    return !x.touches_media() || retraceable_edges(x, 0, x.n - 1) ? 1 : 0;
+}
+
 bool ManifoldPerturbation::chain_ends(const Path &x, int a, int step, int &b, int &c) {
     const int n = x.n;
     if (a < 0 || a >= n || x.is_specular(a) || x.x[a].infinite) return false;
@@ -155,6 +186,11 @@ Float ManifoldPerturbation::direction_pdf(const Scene &scene, const Path &x, int
         const TransportMode mode = step > 0 ? TransportMode::Importance : TransportMode::Radiance;
         return bsdf->pdf(BSDFContext{mode}, v.si, v.si.to_local(wi), v.si.to_local(wo),
                          Measure::SolidAngle);
+    }
+    case VertexKind::Medium: {
+        // The phase function's sampling density (MANIFOLD.md Sec. 1.6 step 2)
+        if (!v.medium || a - step < 0 || a - step >= x.n) return 0;
+        return v.medium->phase().pdf(edge_direction(v, x.x[a - step]), wo);
     }
     case VertexKind::Emitter:
         return v.emitter ? v.emitter->pdf_ray_direction(v.position_sample(), wo) : 0;
@@ -300,8 +336,9 @@ bool ManifoldPerturbation::choose_chain(const Path &x, int a, int step, Sampler 
     } else if (a == n) {
         // x_b = x_{n-1} moves on the lens
         if (b != n - 1) return false;
-    } else if (b < 1 || b > n - 2 || x.x[b].kind != VertexKind::Surface) {
-        // x_b moves on a surface: an interior vertex with a smooth part
+    } else if (b < 1 || b > n - 2 ||
+               (x.x[b].kind != VertexKind::Surface && x.x[b].kind != VertexKind::Medium)) {
+        // x_b moves on a surface (an interior vertex with a smooth part) or in a medium
         return false;
     }
     c = chain_end(b + step);
@@ -332,7 +369,13 @@ bool ManifoldPerturbation::walk_chain(const Scene &scene, const Path &x, int b, 
     }
     rel = rel / len;
     Vec3 n1 = x.x[b].n;
-    const Vec3 n2 = nb_new;
+    Vec3 n2 = nb_new;
+    if (x.x[b].kind == VertexKind::Medium) {
+        // A medium vertex: the incident directions (from x_{b-step}) in x and the proposal
+        // (MANIFOLD.md Sec. 1.6 step 4); the same pair in the reverse move
+        n1 = normalize(pb_old - x.x[b - step].p);
+        n2 = normalize(pb_new - out[b - step].p);
+    }
     if (dot(n1, n2) < 0) n1 = -n1;
     Vec3 np = n1 + n2;
     np = np - rel * dot(rel, np);
@@ -383,7 +426,10 @@ bool ManifoldPerturbation::walk_chain(const Scene &scene, const Path &x, int b, 
         const int i = c - step * int(j);
         const Vec3 d = normalize(chain[j].p - out[prev].p);
         PathVertex v;
-        if (!trace_vertex(scene, out[prev], d, v) || v.si.shape != chain[j].shape ||
+        // In media: crossing index-matched boundaries as the core's edges do (lens.h)
+        const bool hit = scene.has_media() ? retrace_vertex(scene, out[prev], d, x.x[i], 0, v)
+                                           : trace_vertex(scene, out[prev], d, v);
+        if (!hit || v.kind != VertexKind::Surface || v.si.shape != chain[j].shape ||
             norm(v.p - chain[j].p) > tol) {
             ++m_stats.reconnect_failed;
             return false;
@@ -430,9 +476,24 @@ bool ManifoldPerturbation::sample_chain(const Scene &scene, Sampler &rng, const 
     const Vec3 w_old = edge_direction(x.x[a], x.x[a + step]);
     const Vec3 w_new = normalize(Frame(w_old).to_world(vmf.sample(rng.next_2d())));
 
+    // --- A medium x_b: the last segment's length perturbed (two-sided exponential) -------------
+    Float dist_b = 0;
+    if (x.x[b].kind == VertexKind::Medium) {
+        const Float rate = medium_distance_rate(x, b);
+        if (!(rate > 0)) {
+            ++m_stats.propagate_failed;
+            return false;
+        }
+        dist_b = norm(x.x[b].p - x.x[b - step].p) + sample_laplace(rate, rng.next_1d());
+        if (!(dist_b > 0)) {
+            ++m_stats.propagate_failed;
+            return false;
+        }
+    }
+
     // --- Propagate through the specular vertices a+step .. b-step to x_b ------------------------
     const TransportMode mode = step > 0 ? TransportMode::Importance : TransportMode::Radiance;
-    if (!propagate(scene, x, a, b, step, w_new, mode)) {
+    if (!propagate(scene, x, a, b, step, w_new, mode, dist_b)) {
         ++m_stats.propagate_failed;
         return false;
     }
@@ -467,16 +528,34 @@ bool ManifoldPerturbation::sample_chain(const Scene &scene, Sampler &rng, const 
     // non-finite value as an invalid proposal (a third evaluation cost ~5% of MEPT's time).
     ++m_stats.generated;
     ++(step > 0 ? m_stats.generated_importance : m_stats.generated_radiance);
+    bool media = false;
+    for (int i = std::max(rec.l, 0); i <= std::min(rec.m, n - 1); ++i)
+        media |= y.x[i].kind == VertexKind::Medium;
+    m_stats.generated_media += media;
     return true;
 }
 
 bool ManifoldPerturbation::propagate(const Scene &scene, const Path &x, int a, int b, int step,
-                                     Vec3 d, TransportMode mode) {
+                                     Vec3 d, TransportMode mode, Float dist_b) {
     using namespace manifold;
     PathVertex *out = m_scratch.data();
+    const bool media = scene.has_media();
     for (int i = a + step;; i += step) {
         PathVertex &v = out[i];
-        if (!trace_vertex(scene, out[i - step], d, v)) return false;
+        if (media) {
+            // Index-matched boundaries crossed without a vertex; a medium x_b at the perturbed
+            // distance dist_b from x_{b-step} (lens.h retrace_vertex)
+            const Float dist = i == b ? dist_b : norm(x.x[i].p - x.x[i - step].p);
+            if (!retrace_vertex(scene, out[i - step], d, x.x[i], dist, v)) return false;
+            if (v.kind == VertexKind::Medium) {
+                // Medium vertices are non-specular (P_ns = 1): only x_b
+                v.component = -1;
+                v.delta = false;
+                return i == b;
+            }
+        } else if (!trace_vertex(scene, out[i - step], d, v)) {
+            return false;
+        }
         const BSDF *bsdf = v.si.bsdf();
         // The same shape and BSDF (Mitsuba: "todo: this is perhaps a bit drastic")
         if (!bsdf || v.si.shape != x.x[i].si.shape || bsdf != x.x[i].si.bsdf()) return false;
@@ -682,8 +761,16 @@ Float ManifoldPerturbation::transition_density(const Scene &scene, const Path &s
     const int c = step > 0 ? rec.m : rec.l;
     // The choice of which vertices of (a, c] are treated as specular (Sec. 1.7); 1 without
     // glossy vertices
-    const Float t = vmf.eval(dot(w_old, w_new)) * direction_to_area(proposal, a, b) *
-                    treatment_prob(source, a, b, c);
+    Float t = vmf.eval(dot(w_old, w_new)) * direction_to_area(proposal, a, b) *
+              treatment_prob(source, a, b, c);
+    if (source.x[b].kind == VertexKind::Medium) {
+        // The length of the last segment: dV(x_b) = dA_perp dl, dw / dA_perp from
+        // direction_to_area (the incoming edge as the normal), dl from the two-sided exponential
+        if (proposal.x[b].kind != VertexKind::Medium) return 0;
+        const Float l_old = norm(source.x[b].p - source.x[b - step].p);
+        const Float l_new = norm(proposal.x[b].p - proposal.x[b - step].p);
+        t *= laplace_pdf(medium_distance_rate(source, b), l_new - l_old);
+    }
     return std::isfinite(t) ? t : 0;
 }
 
@@ -691,6 +778,12 @@ Float ManifoldPerturbation::Q(const Scene &scene, const Path &source, const Path
                               const MutationRecord &rec) const {
     const Float t = transition_density(scene, source, proposal, rec);
     if (!(t > 0)) return 0;
+    // Both paths' changed edges are retraceable (no mask-like boundary: the move and its reverse
+    // exist), as the other perturbations require (lens.h)
+    const int lo = std::max(rec.l, 0), hi = std::min(rec.m, source.n - 1);
+    if (source.touches_media() &&
+        (!retraceable_edges(source, lo, hi) || !retraceable_edges(proposal, lo, hi)))
+        return 0;
     // Runs outside [l, m] are the same in source and proposal: their factors cancel
     const int step = rec.added_camera;
     const int a = step > 0 ? rec.l : rec.m, c = step > 0 ? rec.m : rec.l;

@@ -54,9 +54,36 @@
 // moves with glossy vertices treated as specular between x_b and x_c (given density 0). A
 // direction perturbation at the emitter or sensor vertex is chosen as before.
 //
-// Scope: surface vertices only. A
-// BSDF/shape change along the propagated chain fails the move (Mitsuba: "perhaps a bit
+// A BSDF/shape change along the propagated chain fails the move (Mitsuba: "perhaps a bit
 // drastic").
+//
+// Media (issue 7; MANIFOLD.md Sec. 1.2, 1.6, 1.8). x_a, x_b and x_c may be medium vertices
+// (isotropic, HG or any phase function); they are always non-specular (P_ns = 1: medium
+// vertices treated as specular, Sec. 1.7's HG quantile, are not implemented), so the specular
+// chains a -> b and b -> c hold Dirac / glossy surface vertices only. Edges cross index-matched
+// (purely Null) boundaries without a vertex, as the core's edge transport does: the propagation
+// and the re-trace of the walked chain use lens.h's retrace_vertex, the walk's projection
+// crosses them too (manifold/walk.h). Homogeneous and heterogeneous media.
+//   - f: f_k of Path (contribution_in: sigma_s * phase at medium vertices, no cosine there,
+//     transmittance on every edge, volume measure at medium vertices), each specular run
+//     converted to the area of its end vertex; a medium end vertex moves in the plane
+//     perpendicular to its incoming edge (dA_perp; Mitsuba G(): the edge direction as the
+//     "normal"): f_k's dA(first specular) dl becomes dV = dA_perp dl.
+//   - Direction at a medium x_a: the vMF peak lambda^2 max(1/(4 pi), p_phase(w_a)).
+//   - Medium x_b: the propagation keeps the direction and the last segment gets a new length
+//     l' = l + dl, dl with the symmetric two-sided exponential density (sigma / 2)
+//     exp(-sigma |dl|), sigma = lambda * mean(sigma_t(x_b)) (Mitsuba perturbMediumDistance /
+//     pdfMediumPerturbation, monochromatic); l' <= 0, or a surface before l', fails the move.
+//     With l' kept the direction maps to dA_perp(x_b), so
+//         T = p_vMF(w'_a) * dw/dA_perp(x'_b) * (sigma(x_b) / 2) exp(-sigma |l' - l|)
+//     per unit volume at x'_b (dV = dA_perp dl'); dw/dA_perp = 1 / l'^2 for a direct edge.
+//     The walk b -> c moves x_b in the plane through x_b and x'_b whose normal is the sum of
+//     the old and new incident directions (from x_{b-step}), projected perpendicular to
+//     x'_b - x_b (the same plane in the reverse move).
+//   - A medium x_c is a pinned chain end (no normal).
+//   - Refused (suitability 0): paths with an edge crossing a mask-like boundary (a Null lobe
+//     besides others: PathEdge::partial_crossings), which the retracing cannot follow; Q is 0
+//     when a proposal's changed edges have one.
 //
 // Record. MutationRecord has no extra slots: l = min(a, c), m = max(a, c), added_light = b,
 // added_camera = step (+1: towards the camera, importance transport; -1: towards the light).
@@ -87,6 +114,8 @@ struct ManifoldPerturbationStats {
     uint64_t generated = 0;
     /// Proposals per transport direction (step +1 = importance, -1 = radiance).
     uint64_t generated_importance = 0, generated_radiance = 0;
+    /// Proposals with a medium vertex among x_a .. x_c.
+    uint64_t generated_media = 0;
     void merge(const ManifoldPerturbationStats &o);
 };
 
@@ -108,13 +137,11 @@ public:
     /// `avg_angle_change_deg`: theta_diff of P_ns in degrees (Mitsuba's initial guess 1).
     ManifoldPerturbation(const Scene &scene, Float lambda = 50, Float avg_angle_change_deg = 1);
     const char *name() const override { return "manifold"; }
-    /// 1 for paths of >= 3 vertices (Mitsuba: length >= 4 edges counting its supernodes).
-    /// Paths with medium vertices or edges through media are left to the other mutations:
-    /// medium vertices in chains (manifold/constraint.h) are not yet wired into the proposal
-    /// and its densities.
-    Float suitability(const Path &x) const override {
-        return x.n >= 3 && !x.touches_media() ? 1 : 0;
-    }
+    /// 1 for paths of >= 3 vertices (Mitsuba: length >= 4 edges counting its supernodes),
+    /// with or without media, except paths with an edge that crosses a mask-like boundary
+    /// (a BSDF with a Null lobe besides others: PathEdge::partial_crossings), which the
+    /// retracing cannot follow (lens.h retraceable_edges).
+    Float suitability(const Path &x) const override;
     bool sample(const Scene &scene, Sampler &rng, const Path &x, Path &y,
                 MutationRecord &rec) override;
     /// T / luminance(f_M(proposal)) in the measure mu_M (see the header comment).
@@ -162,6 +189,14 @@ public:
     /// only non-Dirac vertex strictly between a and c); 0 on a singular configuration.
     static Float offset_jacobian(const Path &y, int a, int b, int c);
 
+    /// Rate sigma = lambda * mean(sigma_t(x_b)) (1/length) of the distance perturbation of a
+    /// medium vertex x_b (MANIFOLD.md Sec. 1.8, Mitsuba pdfMediumPerturbation); 0 if x_b is
+    /// not a medium vertex or sigma_t is 0 there.
+    Float medium_distance_rate(const Path &x, int b) const;
+    /// A length change with density (rate / 2) exp(-rate |d|) from u in [0, 1).
+    static Float sample_laplace(Float rate, Float u);
+    /// Its density (1/length); 0 for rate <= 0.
+    static Float laplace_pdf(Float rate, Float d);
     /// Solid-angle density p_w of the old direction x_a -> x_{a+step} (BSDF, emitter, sensor).
     static Float direction_pdf(const Scene &scene, const Path &x, int a, int step);
     /// Transition density T(source -> proposal) in area measure at proposal.x[b] (1/area).
@@ -188,7 +223,7 @@ private:
     /// Traces m_scratch[a + step .. b] from m_scratch[a] in direction d through x's specular
     /// and glossy-treated-as-specular vertices; false on a miss or a changed shape/BSDF.
     bool propagate(const Scene &scene, const Path &x, int a, int b, int step, Vec3 d,
-                   TransportMode mode);
+                   TransportMode mode, Float dist_b = 0);
     Float position_sigma(const Path &x) const;
     bool perturb_position(const Scene &scene, Sampler &rng, const Path &x, PathVertex &out) const;
     bool perturb_lens(const Scene &scene, Sampler &rng, const Path &x, PathVertex &out) const;

@@ -63,8 +63,8 @@ public:
     /// Whether the path has a medium vertex or an edge through a participating medium. The
     /// bidirectional mutation samples media (distances, index-matched crossings); the lens,
     /// caustic and multi-chain perturbations retrace such paths keeping each medium vertex's
-    /// distance, and the distance perturbation moves medium vertices; the manifold perturbation
-    /// refuses them (suitability 0).
+    /// distance, the distance perturbation moves medium vertices, and the manifold perturbation
+    /// takes medium vertices as non-specular chain ends (mutation/manifold.h).
     bool touches_media() const { return m_touches_media; }
     /// Transmittance of edge x_i - x_{i+1} (media and index-matched boundaries; 1 in vacuum).
     const Spectrum &edge_transmittance(int i) const { return m_edges[i].transmittance; }
