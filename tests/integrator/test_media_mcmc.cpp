@@ -42,15 +42,19 @@ const std::string ERPTPerturbationsOnly =
     R"(<integer name="chainLength" value="20"/>)"
     R"(<boolean name="bidirectionalMutation" value="false"/>)";
 
-/// The integrator's <type>.<mutation>.accepted counters of one render.
+/// The integrator's <type>.<mutation>.accepted counters of one render (and all its statistics
+/// in `all`, if given).
 std::map<std::string, double> accepted_counts(SceneFn fn, const std::string &type,
-                                              const std::string &extra, int spp, uint64_t seed) {
+                                              const std::string &extra, int spp, uint64_t seed,
+                                              std::map<std::string, double> *all = nullptr) {
     auto scene = load_scene_string(fn(mcmc_block(type, extra), 16, 16), "counters.xml");
     RenderOptions opts;
     opts.seed = seed;
     opts.spp = spp;
     opts.progress = false;
     const RenderResult r = scene->integrator()->render(*scene, opts);
+    if (all)
+        for (const auto &[name, value] : r.stats) (*all)[name] = value;
     std::map<std::string, double> acc;
     const std::string prefix = type + ".", suffix = ".accepted";
     for (const auto &[name, value] : r.stats)
@@ -60,8 +64,11 @@ std::map<std::string, double> accepted_counts(SceneFn fn, const std::string &typ
     return acc;
 }
 
+/// `nonzero`: statistics of the counter render that must be positive (e.g. the manifold
+/// perturbation's proposals through media, <type>.manifold.generated_media).
 void check_agreement(SceneFn fn, const std::string &type, const std::string &extra, int spp,
-                     uint64_t seed, const std::vector<std::string> &used) {
+                     uint64_t seed, const std::vector<std::string> &used,
+                     const std::vector<std::string> &nonzero = {}) {
     uint64_t invalid = 0;
     const RegionStats b = render_stats(fn, "bdpt", 5, 16, 8, 16, 16, seed);
     const RegionStats m =
@@ -70,10 +77,16 @@ void check_agreement(SceneFn fn, const std::string &type, const std::string &ext
                std::sqrt(b.image_var), type, m.image_mean, std::sqrt(m.image_var));
     expect_agree(b, m, 8, ("bdpt vs " + type).c_str());
     EXPECT_EQ(invalid, 0u);
-    const auto acc = accepted_counts(fn, type, extra, spp, seed + 2);
+    std::map<std::string, double> all;
+    const auto acc = accepted_counts(fn, type, extra, spp, seed + 2, &all);
     std::string line;
     for (const auto &[name, count] : acc) line += fmt::format(" {} {:.0f}", name, count);
     fmt::print("{} accepted:{}\n", type, line);
+    for (const std::string &name : nonzero) {
+        const auto it = all.find(name);
+        fmt::print("{} = {}\n", name, it == all.end() ? -1.0 : it->second);
+        EXPECT_TRUE(it != all.end() && it->second > 0) << name;
+    }
     for (const std::string &u : used) {
         const auto it = acc.find(u);
         EXPECT_TRUE(it != acc.end() && it->second > 0) << type << ": no accepted " << u;
@@ -117,4 +130,65 @@ TEST(MediaMCMC, MLTVolumetricCaustic) {
 TEST(MediaMCMC, MLTLensAndBidirectionalLongChainsFogBox) {
     check_agreement(fog_box_scene, "mlt", R"(<integer name="workUnits" value="4"/>)", 1024, 870,
                     {"bidirectional", "lens", "distance"});
+}
+
+// --- The manifold perturbation through media (mutation/manifold.h) ---------------------------
+// MEPT (erpt with the manifold perturbation as its only mutation: any error in its acceptance
+// ratio in media biases the image) and MEMLT (mlt with the bidirectional mutation and the
+// manifold perturbation) against bdpt; the manifold move must be accepted and must have
+// proposed paths with medium vertices (manifold.generated_media).
+
+namespace {
+const std::string ERPTManifoldOnly =
+    R"(<integer name="chainLength" value="20"/>)"
+    R"(<boolean name="bidirectionalMutation" value="false"/>)"
+    R"(<boolean name="lensPerturbation" value="false"/>)"
+    R"(<boolean name="causticPerturbation" value="false"/>)"
+    R"(<boolean name="multiChainPerturbation" value="false"/>)"
+    R"(<boolean name="distancePerturbation" value="false"/>)"
+    R"(<boolean name="manifoldPerturbation" value="true"/>)";
+const std::string MLTManifold =
+    R"(<boolean name="lensPerturbation" value="false"/>)"
+    R"(<boolean name="causticPerturbation" value="false"/>)"
+    R"(<boolean name="multiChainPerturbation" value="false"/>)"
+    R"(<boolean name="distancePerturbation" value="false"/>)"
+    R"(<boolean name="manifoldPerturbation" value="true"/>)";
+} // namespace
+
+TEST(MediaManifoldMCMC, MEPTFogBox) {
+    check_agreement(fog_box_scene, "erpt", ERPTManifoldOnly, 8, 900, {"manifold"},
+                    {"erpt.manifold.generated_media"});
+}
+TEST(MediaManifoldMCMC, MEPTHGFogBehindGlass) {
+    check_agreement(hg_glass_fog_scene, "erpt", ERPTManifoldOnly, 8, 910, {"manifold"},
+                    {"erpt.manifold.generated_media"});
+}
+TEST(MediaManifoldMCMC, MEPTVolumetricCaustic) {
+    check_agreement(volumetric_caustic_scene, "erpt", ERPTManifoldOnly, 8, 920, {"manifold"},
+                    {"erpt.manifold.generated_media"});
+}
+TEST(MediaManifoldMCMC, MEMLTFogBox) {
+    check_agreement(fog_box_scene, "mlt", MLTManifold, 64, 930, {"bidirectional", "manifold"},
+                    {"mlt.manifold.generated_media"});
+}
+TEST(MediaManifoldMCMC, MEMLTHGFogBehindGlass) {
+    check_agreement(hg_glass_fog_scene, "mlt", MLTManifold, 64, 940,
+                    {"bidirectional", "manifold"}, {"mlt.manifold.generated_media"});
+}
+TEST(MediaManifoldMCMC, MEMLTVolumetricCaustic) {
+    check_agreement(volumetric_caustic_scene, "mlt", MLTManifold, 64, 950,
+                    {"bidirectional", "manifold"}, {"mlt.manifold.generated_media"});
+}
+// Longer chains: 8x the samples per pixel.
+TEST(LongMediaManifoldMCMC, MEPTVolumetricCaustic) {
+    check_agreement(volumetric_caustic_scene, "erpt", ERPTManifoldOnly, 64, 960, {"manifold"},
+                    {"erpt.manifold.generated_media"});
+}
+TEST(LongMediaManifoldMCMC, MEPTHGFogBehindGlass) {
+    check_agreement(hg_glass_fog_scene, "erpt", ERPTManifoldOnly, 64, 970, {"manifold"},
+                    {"erpt.manifold.generated_media"});
+}
+TEST(LongMediaManifoldMCMC, MEMLTVolumetricCaustic) {
+    check_agreement(volumetric_caustic_scene, "mlt", MLTManifold, 512, 980,
+                    {"bidirectional", "manifold"}, {"mlt.manifold.generated_media"});
 }

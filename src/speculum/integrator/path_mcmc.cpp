@@ -133,6 +133,7 @@ void add_manifold_stats(ChainScratchPool &pool, RenderResult &result, const std:
     st.emplace_back(p + "no_record", double(ms.no_record));
     st.emplace_back(p + "generated", double(ms.generated));
     st.emplace_back(p + "generated_media", double(ms.generated_media));
+    st.emplace_back(p + "depth_rejected", double(ms.depth_rejected));
     st.emplace_back(p + "generation_rate", gen);
 }
 

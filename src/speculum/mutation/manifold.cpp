@@ -96,6 +96,7 @@ void ManifoldPerturbationStats::merge(const ManifoldPerturbationStats &o) {
     walk_failed += o.walk_failed;
     non_reversible += o.non_reversible;
     reconnect_failed += o.reconnect_failed;
+    depth_rejected += o.depth_rejected;
     generated += o.generated;
     generated_importance += o.generated_importance;
     generated_radiance += o.generated_radiance;
@@ -519,6 +520,10 @@ bool ManifoldPerturbation::sample_chain(const Scene &scene, Sampler &rng, const 
             ++m_stats.reconnect_failed;
             return false;
         }
+    if (!depth_allowed(y, m_max_depth, m_exclude_direct)) {
+        ++m_stats.depth_rejected;
+        return false;
+    }
     y.x[n - 1].film_pos = y.film_pos();
     rec.l = std::min(a, c);
     rec.m = std::max(a, c);

@@ -110,6 +110,9 @@ struct ManifoldPerturbationStats {
     uint64_t non_reversible = 0;
     /// Re-tracing the walked chain, visibility, or an invalid proposal path.
     uint64_t reconnect_failed = 0;
+    /// Proposals whose depth (index-matched crossings counted, Path::depth) leaves the chains'
+    /// range (set_depth_limits): a moved edge gained or lost a crossing.
+    uint64_t depth_rejected = 0;
     /// Proposals returned as valid.
     uint64_t generated = 0;
     /// Proposals per transport direction (step +1 = importance, -1 = radiance).
@@ -137,6 +140,12 @@ public:
     /// `avg_angle_change_deg`: theta_diff of P_ns in degrees (Mitsuba's initial guess 1).
     ManifoldPerturbation(const Scene &scene, Float lambda = 50, Float avg_angle_change_deg = 1);
     const char *name() const override { return "manifold"; }
+    /// The chains' depth range (MutatorSettings::max_depth, exclude_direct): in media a moved
+    /// edge can gain or lose index-matched crossings, which count in Path::depth().
+    void set_depth_limits(int max_depth, bool exclude_direct) {
+        m_max_depth = max_depth;
+        m_exclude_direct = exclude_direct;
+    }
     /// 1 for paths of >= 3 vertices (Mitsuba: length >= 4 edges counting its supernodes),
     /// with or without media, except paths with an edge that crosses a mask-like boundary
     /// (a BSDF with a Null lobe besides others: PathEdge::partial_crossings), which the
@@ -238,6 +247,8 @@ private:
     std::vector<PathVertex> m_scratch;
     /// The sensor has a finite aperture (the sensor supernode can be chosen).
     bool m_lens_ok = false;
+    int m_max_depth = -1;
+    bool m_exclude_direct = false;
 };
 
 } // namespace speculum

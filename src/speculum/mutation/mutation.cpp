@@ -85,9 +85,12 @@ std::unique_ptr<Mutator> make_mutator(const std::string &name, const Scene &scen
         return std::make_unique<MultiChainPerturbation>(perturbation_sizes(scene, s));
     if (name == "distance")
         return std::make_unique<DistancePerturbation>(perturbation_sizes(scene, s));
-    if (name == "manifold")
-        return std::make_unique<ManifoldPerturbation>(
+    if (name == "manifold") {
+        auto m = std::make_unique<ManifoldPerturbation>(
             scene, s.lambda, s.avg_angle_change_surface > 0 ? s.avg_angle_change_surface : 1);
+        m->set_depth_limits(s.max_depth, s.exclude_direct);
+        return m;
+    }
     throw std::invalid_argument(
         "unknown mutation \"" + name +
         "\" (valid: bidirectional, lens, caustic, multichain, distance, manifold)");
