@@ -27,28 +27,6 @@ using namespace speculum::test;
 
 namespace {
 
-/// fog_box_scene (or hg_box_scene) with its homogeneous fog replaced by a heterogeneous medium
-/// over the fog cube's bounds: a random 6^3 density grid in [0.1, 1.5], scale 1.5, coloured
-/// albedo, tracking `method`.
-std::string heterogeneous_box(SceneFn base, const std::string &integ, int w, int h,
-                              const char *method, const char *phase) {
-    // The fog cube: scale (0.85, 0.7, 0.85), translated by y -0.25 (support/agreement.cpp).
-    static const std::string grid = write_density_grid(
-        "heterogeneous-box", 6, Vec3(-0.85, -0.95, -0.85), Vec3(0.85, 0.45, 0.85), 0.1f, 1.5f, 17);
-    std::string xml = base(integ, w, h);
-    const size_t a = xml.find("<medium type=\"homogeneous\" id=\"fog\">");
-    const size_t b = xml.find("</medium>", a);
-    EXPECT_NE(a, std::string::npos);
-    EXPECT_NE(b, std::string::npos);
-    const std::string medium = fmt::format(
-        R"(<medium type="heterogeneous" id="fog"><string name="method" value="{}"/>
-    <volume name="density" type="gridvolume"><string name="filename" value="{}"/></volume>
-    <volume name="albedo" type="constvolume"><rgb name="value" value="0.9, 0.75, 0.6"/></volume>
-    <float name="scale" value="1.5"/>{}</medium>)",
-        method, grid, phase);
-    return xml.substr(0, a) + medium + xml.substr(b + 9);
-}
-
 constexpr const char *Isotropic = R"(<phase type="isotropic"/>)";
 constexpr const char *ForwardHG = R"(<phase type="hg"><float name="g" value="0.7"/></phase>)";
 

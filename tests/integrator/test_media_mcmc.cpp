@@ -167,6 +167,33 @@ TEST(MediaManifoldMCMC, MEPTVolumetricCaustic) {
     check_agreement(volumetric_caustic_scene, "erpt", ERPTManifoldOnly, 8, 920, {"manifold"},
                     {"erpt.manifold.generated_media"});
 }
+// Large steps (lambda 5) in longer chains: the chains move far enough from their seeds for an
+// error in the acceptance ratio to show in the image.
+const std::string ERPTManifoldLargeSteps =
+    R"(<integer name="chainLength" value="200"/>)"
+    R"(<boolean name="bidirectionalMutation" value="false"/>)"
+    R"(<boolean name="lensPerturbation" value="false"/>)"
+    R"(<boolean name="causticPerturbation" value="false"/>)"
+    R"(<boolean name="multiChainPerturbation" value="false"/>)"
+    R"(<boolean name="distancePerturbation" value="false"/>)"
+    R"(<boolean name="manifoldPerturbation" value="true"/><float name="lambda" value="5"/>)";
+TEST(MediaManifoldMCMC, MEPTLargeStepsFogBox) {
+    check_agreement(fog_box_scene, "erpt", ERPTManifoldLargeSteps, 8, 1000, {"manifold"},
+                    {"erpt.manifold.generated_media"});
+}
+TEST(MediaManifoldMCMC, MEPTLargeStepsVolumetricCaustic) {
+    check_agreement(volumetric_caustic_scene, "erpt", ERPTManifoldLargeSteps, 8, 1010,
+                    {"manifold"}, {"erpt.manifold.generated_media"});
+}
+
+// Heterogeneous fog: the length perturbation's densities at x_b and x'_b differ (sigma_t).
+std::string heterogeneous_fog_box(const std::string &integ, int w, int h) {
+    return heterogeneous_box(fog_box_scene, integ, w, h, "woodcock", R"(<phase type="isotropic"/>)");
+}
+TEST(MediaManifoldMCMC, MEPTHeterogeneousFogBox) {
+    check_agreement(heterogeneous_fog_box, "erpt", ERPTManifoldOnly, 8, 990, {"manifold"},
+                    {"erpt.manifold.generated_media"});
+}
 TEST(MediaManifoldMCMC, MEMLTFogBox) {
     check_agreement(fog_box_scene, "mlt", MLTManifold, 64, 930, {"bidirectional", "manifold"},
                     {"mlt.manifold.generated_media"});
@@ -179,7 +206,15 @@ TEST(MediaManifoldMCMC, MEMLTVolumetricCaustic) {
     check_agreement(volumetric_caustic_scene, "mlt", MLTManifold, 64, 950,
                     {"bidirectional", "manifold"}, {"mlt.manifold.generated_media"});
 }
-// Longer chains: 8x the samples per pixel.
+// More samples per pixel (8x).
+TEST(LongMediaManifoldMCMC, MEPTLargeStepsFogBox) {
+    check_agreement(fog_box_scene, "erpt", ERPTManifoldLargeSteps, 512, 1020, {"manifold"},
+                    {"erpt.manifold.generated_media"});
+}
+TEST(LongMediaManifoldMCMC, MEPTLargeStepsHeterogeneousFogBox) {
+    check_agreement(heterogeneous_fog_box, "erpt", ERPTManifoldLargeSteps, 512, 1030,
+                    {"manifold"}, {"erpt.manifold.generated_media"});
+}
 TEST(LongMediaManifoldMCMC, MEPTVolumetricCaustic) {
     check_agreement(volumetric_caustic_scene, "erpt", ERPTManifoldOnly, 64, 960, {"manifold"},
                     {"erpt.manifold.generated_media"});

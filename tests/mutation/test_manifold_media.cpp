@@ -1,8 +1,8 @@
 // The manifold perturbation on paths through participating media (issue 7; mutation/manifold.h,
 // MANIFOLD.md Sec. 1.6, 1.8):
 // - detailed balance numerically: for BDPT paths x of the media scenes of support/agreement.h
-//   (null-bounded isotropic and HG fog, a volumetric caustic behind a glass sphere, HG fog
-//   inside a dielectric sphere) and the manifold proposals y, Q(y -> x) / Q(x -> y) equals
+//   (null-bounded isotropic, HG and heterogeneous fog, a volumetric caustic behind a glass
+//   sphere, HG fog inside a dielectric sphere) and the manifold proposals y, Q(y -> x) / Q(x -> y) equals
 //   T(y -> x) f(y) / (T(x -> y) f(x)) with T and f written out here: the vMF density with its
 //   peak from the phase function / BSDF / sensor density, dw -> dA at a surface x_b or
 //   dw -> dA_perp at a medium x_b (1 / l^2 for a direct edge, the library's generalized G with
@@ -336,6 +336,17 @@ TEST(ManifoldMediaBalance, FogBehindGlass) {
     EXPECT_GE(st.checked, 300);
     EXPECT_GE(st.medium_b_chain, 5);
     EXPECT_GE(st.medium_walk, 5);
+}
+
+// Heterogeneous fog (a random density grid, delta tracking): sigma_t differs between x_b and
+// x'_b, so the distance densities do not cancel in the ratio.
+std::string heterogeneous_fog_box(const std::string &integ, int w, int h) {
+    return heterogeneous_box(fog_box_scene, integ, w, h, "woodcock", R"(<phase type="isotropic"/>)");
+}
+TEST(ManifoldMediaBalance, HeterogeneousFogBox) {
+    const BalanceCounts st = check_media_balance(heterogeneous_fog_box, 600, 300, 76);
+    EXPECT_GE(st.checked, 300);
+    EXPECT_GE(st.medium_b, 50);
 }
 
 // The same with HG g = 0.9 fog inside the sphere.

@@ -139,6 +139,11 @@ std::string volumetric_caustic_scene(const std::string &integ, int w = 32, int h
 /// A dielectric sphere filled with HG fog (g = 0.5) in the box with a small area light: medium
 /// vertices behind a refracting (not index-matched) boundary.
 std::string glass_fog_scene(const std::string &integ, int w = 32, int h = 32);
+/// `base` (fog_box_scene or hg_box_scene) with its homogeneous fog replaced by a heterogeneous
+/// medium over the fog cube's bounds: a random 6^3 density grid in [0.1, 1.5], scale 1.5,
+/// coloured albedo, tracking `method` ("woodcock", "simpson"), phase function XML `phase`.
+std::string heterogeneous_box(SceneFn base, const std::string &integ, int w, int h,
+                              const char *method, const char *phase);
 /// glass_fog_scene with strongly forward-scattering fog (HG g = 0.9).
 std::string hg_glass_fog_scene(const std::string &integ, int w = 32, int h = 32);
 
