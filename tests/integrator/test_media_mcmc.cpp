@@ -139,20 +139,18 @@ TEST(MediaMCMC, MLTLensAndBidirectionalLongChainsFogBox) {
 // proposed paths with medium vertices (manifold.generated_media).
 
 namespace {
-const std::string ERPTManifoldOnly =
-    R"(<integer name="chainLength" value="20"/>)"
-    R"(<boolean name="bidirectionalMutation" value="false"/>)"
-    R"(<boolean name="lensPerturbation" value="false"/>)"
-    R"(<boolean name="causticPerturbation" value="false"/>)"
-    R"(<boolean name="multiChainPerturbation" value="false"/>)"
-    R"(<boolean name="distancePerturbation" value="false"/>)"
-    R"(<boolean name="manifoldPerturbation" value="true"/>)";
-const std::string MLTManifold =
-    R"(<boolean name="lensPerturbation" value="false"/>)"
-    R"(<boolean name="causticPerturbation" value="false"/>)"
-    R"(<boolean name="multiChainPerturbation" value="false"/>)"
-    R"(<boolean name="distancePerturbation" value="false"/>)"
-    R"(<boolean name="manifoldPerturbation" value="true"/>)";
+const std::string ERPTManifoldOnly = R"(<integer name="chainLength" value="20"/>)"
+                                     R"(<boolean name="bidirectionalMutation" value="false"/>)"
+                                     R"(<boolean name="lensPerturbation" value="false"/>)"
+                                     R"(<boolean name="causticPerturbation" value="false"/>)"
+                                     R"(<boolean name="multiChainPerturbation" value="false"/>)"
+                                     R"(<boolean name="distancePerturbation" value="false"/>)"
+                                     R"(<boolean name="manifoldPerturbation" value="true"/>)";
+const std::string MLTManifold = R"(<boolean name="lensPerturbation" value="false"/>)"
+                                R"(<boolean name="causticPerturbation" value="false"/>)"
+                                R"(<boolean name="multiChainPerturbation" value="false"/>)"
+                                R"(<boolean name="distancePerturbation" value="false"/>)"
+                                R"(<boolean name="manifoldPerturbation" value="true"/>)";
 } // namespace
 
 TEST(MediaManifoldMCMC, MEPTFogBox) {
@@ -182,13 +180,14 @@ TEST(MediaManifoldMCMC, MEPTLargeStepsFogBox) {
                     {"erpt.manifold.generated_media"});
 }
 TEST(MediaManifoldMCMC, MEPTLargeStepsVolumetricCaustic) {
-    check_agreement(volumetric_caustic_scene, "erpt", ERPTManifoldLargeSteps, 8, 1010,
-                    {"manifold"}, {"erpt.manifold.generated_media"});
+    check_agreement(volumetric_caustic_scene, "erpt", ERPTManifoldLargeSteps, 8, 1010, {"manifold"},
+                    {"erpt.manifold.generated_media"});
 }
 
 // Heterogeneous fog: the length perturbation's densities at x_b and x'_b differ (sigma_t).
 std::string heterogeneous_fog_box(const std::string &integ, int w, int h) {
-    return heterogeneous_box(fog_box_scene, integ, w, h, "woodcock", R"(<phase type="isotropic"/>)");
+    return heterogeneous_box(fog_box_scene, integ, w, h, "woodcock",
+                             R"(<phase type="isotropic"/>)");
 }
 TEST(MediaManifoldMCMC, MEPTHeterogeneousFogBox) {
     check_agreement(heterogeneous_fog_box, "erpt", ERPTManifoldOnly, 8, 990, {"manifold"},
@@ -199,8 +198,8 @@ TEST(MediaManifoldMCMC, MEMLTFogBox) {
                     {"mlt.manifold.generated_media"});
 }
 TEST(MediaManifoldMCMC, MEMLTHGFogBehindGlass) {
-    check_agreement(hg_glass_fog_scene, "mlt", MLTManifold, 64, 940,
-                    {"bidirectional", "manifold"}, {"mlt.manifold.generated_media"});
+    check_agreement(hg_glass_fog_scene, "mlt", MLTManifold, 64, 940, {"bidirectional", "manifold"},
+                    {"mlt.manifold.generated_media"});
 }
 TEST(MediaManifoldMCMC, MEMLTVolumetricCaustic) {
     check_agreement(volumetric_caustic_scene, "mlt", MLTManifold, 64, 950,
@@ -212,8 +211,8 @@ TEST(LongMediaManifoldMCMC, MEPTLargeStepsFogBox) {
                     {"erpt.manifold.generated_media"});
 }
 TEST(LongMediaManifoldMCMC, MEPTLargeStepsHeterogeneousFogBox) {
-    check_agreement(heterogeneous_fog_box, "erpt", ERPTManifoldLargeSteps, 512, 1030,
-                    {"manifold"}, {"erpt.manifold.generated_media"});
+    check_agreement(heterogeneous_fog_box, "erpt", ERPTManifoldLargeSteps, 512, 1030, {"manifold"},
+                    {"erpt.manifold.generated_media"});
 }
 TEST(LongMediaManifoldMCMC, MEPTVolumetricCaustic) {
     check_agreement(volumetric_caustic_scene, "erpt", ERPTManifoldOnly, 64, 960, {"manifold"},

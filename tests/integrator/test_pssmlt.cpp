@@ -13,6 +13,7 @@
 #include "speculum/scene/loader.h"
 #include "speculum/scene/scene.h"
 #include "support/agreement.h"
+#include "support/fixed_sampler.h"
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
@@ -191,26 +192,6 @@ TEST(PSSMLT, ParameterErrors) {
 // --- The Metropolis step on a toy target with a known answer --------------------------------
 
 namespace {
-
-/// Hands out fixed values (the start state of a toy chain, replayed into a PSSSampler).
-class FixedSampler final : public Sampler {
-public:
-    explicit FixedSampler(std::vector<Float> v) : m_v(std::move(v)) {}
-    std::unique_ptr<Sampler> clone() const override {
-        return std::make_unique<FixedSampler>(*this);
-    }
-    void start(uint64_t, Vec2i, uint32_t) override { m_i = 0; }
-    Float next_1d() override { return m_v[m_i++ % m_v.size()]; }
-    Vec2 next_2d() override {
-        const Float a = next_1d();
-        return {a, next_1d()};
-    }
-    std::string to_string() const override { return "fixed"; }
-
-private:
-    std::vector<Float> m_v;
-    size_t m_i = 0;
-};
 
 /// A dim floor, a smooth ramp and a bright narrow band over the unit square.
 double toy_f(double x, double y) {

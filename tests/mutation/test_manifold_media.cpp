@@ -2,15 +2,14 @@
 // MANIFOLD.md Sec. 1.6, 1.8):
 // - detailed balance numerically: for BDPT paths x of the media scenes of support/agreement.h
 //   (null-bounded isotropic, HG and heterogeneous fog, a volumetric caustic behind a glass
-//   sphere, HG fog inside a dielectric sphere) and the manifold proposals y, Q(y -> x) / Q(x -> y) equals
-//   T(y -> x) f(y) / (T(x -> y) f(x)) with T and f written out here: the vMF density with its
-//   peak from the phase function / BSDF / sensor density, dw -> dA at a surface x_b or
-//   dw -> dA_perp at a medium x_b (1 / l^2 for a direct edge, the library's generalized G with
-//   the incoming edge as the normal through a specular chain), the distance density
-//   (sigma / 2) exp(-sigma |dl|), sigma = lambda mean sigma_t(x_b), and f = f_k from
-//   contribution_media (vertex and medium densities recomputed, transmittance on every edge)
-//   with each specular run converted to the area (perpendicular area at a medium vertex) of its
-//   end vertex;
+//   sphere, HG fog inside a dielectric sphere) and the manifold proposals y, Q(y -> x) / Q(x -> y)
+//   equals T(y -> x) f(y) / (T(x -> y) f(x)) with T and f written out here: the vMF density with
+//   its peak from the phase function / BSDF / sensor density, dw -> dA at a surface x_b or dw ->
+//   dA_perp at a medium x_b (1 / l^2 for a direct edge, the library's generalized G with the
+//   incoming edge as the normal through a specular chain), the distance density (sigma / 2)
+//   exp(-sigma |dl|), sigma = lambda mean sigma_t(x_b), and f = f_k from contribution_media (vertex
+//   and medium densities recomputed, transmittance on every edge) with each specular run converted
+//   to the area (perpendicular area at a medium vertex) of its end vertex;
 // - exact reversibility: the reverse move from y with the random numbers that map y's direction
 //   and length back onto x's returns x;
 // - proposal histograms of a medium x_b' (a direct edge from the sensor or from a medium vertex
@@ -27,6 +26,7 @@
 #include "speculum/sensor/sensor.h"
 #include "support/agreement.h"
 #include "support/chi2.h"
+#include "support/fixed_sampler.h"
 
 #include <gtest/gtest.h>
 
@@ -54,26 +54,6 @@ std::unique_ptr<Scene> media_scene(SceneFn fn) {
     return load(fn(integrator_block("bdpt", 7), 32, 32));
 }
 
-/// Hands out fixed values (the random numbers of one reverse move).
-class FixedSampler final : public Sampler {
-public:
-    explicit FixedSampler(std::vector<Float> v) : m_v(std::move(v)) {}
-    std::unique_ptr<Sampler> clone() const override {
-        return std::make_unique<FixedSampler>(*this);
-    }
-    void start(uint64_t, Vec2i, uint32_t) override { m_i = 0; }
-    Float next_1d() override { return m_v[m_i++ % m_v.size()]; }
-    Vec2 next_2d() override {
-        const Float a = next_1d();
-        return {a, next_1d()};
-    }
-    std::string to_string() const override { return "fixed"; }
-
-private:
-    std::vector<Float> m_v;
-    size_t m_i = 0;
-};
-
 /// Phase function density written out: isotropic 1 / (4 pi), Henyey-Greenstein
 /// (1 - g^2) / (4 pi (1 + g^2 + 2 g wi.wo)^1.5) (wi towards the previous vertex).
 double phase_density(const Medium &m, const Vec3 &wi, const Vec3 &wo) {
@@ -89,8 +69,7 @@ double leaving_density(const Scene &scene, const Path &x, int a, int step) {
     const PathVertex &v = x.x[a];
     const Vec3 wo = normalize(x.x[a + step].p - v.p);
     if (v.kind == VertexKind::Sensor) return scene.sensor().pdf_direction(v.p, wo);
-    if (v.kind == VertexKind::Emitter)
-        return v.emitter->pdf_ray_direction(v.position_sample(), wo);
+    if (v.kind == VertexKind::Emitter) return v.emitter->pdf_ray_direction(v.position_sample(), wo);
     const Vec3 wi = normalize(x.x[a - step].p - v.p);
     if (v.kind == VertexKind::Medium) return phase_density(*v.medium, wi, wo);
     const BSDFContext ctx{step > 0 ? TransportMode::Importance : TransportMode::Radiance};
@@ -116,8 +95,8 @@ double chain_G(const Path &y, int from, int to) {
         if (!surface_vertex(y.x[i].si, v)) return 0;
         chain.push_back(v);
     }
-    const Vec3 n = y.x[to].kind == VertexKind::Medium ? normalize(y.x[to].p - y.x[to - step].p)
-                                                      : y.x[to].n;
+    const Vec3 n =
+        y.x[to].kind == VertexKind::Medium ? normalize(y.x[to].p - y.x[to - step].p) : y.x[to].n;
     chain.push_back(movable(y.x[to].p, n));
     if (!classify(chain)) return 0;
     return generalized_G(chain, n);
@@ -141,8 +120,7 @@ double T_written(const Scene &scene, const Path &x, const Path &y, int a, int b,
     double t = vmf.eval(dot(w0, w1)) * geo;
     if (medium) {
         const double sigma = Lambda * mean_sigma_t(x.x[b]);
-        const double dl =
-            norm(y.x[b].p - y.x[b - step].p) - norm(x.x[b].p - x.x[b - step].p);
+        const double dl = norm(y.x[b].p - y.x[b - step].p) - norm(x.x[b].p - x.x[b - step].p);
         t *= 0.5 * sigma * std::exp(-sigma * std::abs(dl));
     }
     return t;
@@ -162,8 +140,7 @@ double f_written(const Scene &scene, const Path &y) {
             if (!(w < k) && !(u >= k)) return 0;
             const int s1 = from + (to > from ? 1 : -1);
             const Vec3 d = y.x[s1].p - y.x[from].p;
-            f *= chain_G(y, from, to) * squared_norm(d) /
-                 std::abs(dot(y.x[s1].n, normalize(d)));
+            f *= chain_G(y, from, to) * squared_norm(d) / std::abs(dot(y.x[s1].n, normalize(d)));
         }
         u = w;
     }
@@ -209,7 +186,8 @@ BalanceCounts check_media_balance(SceneFn fn, int pool_samples, int want, uint64
         if (!p.touches_media() || mut.suitability(p) == 0) continue;
         states.push_back(&p);
         for (int i = 1; i + 1 < p.n; ++i)
-            if (p.x[i].kind == VertexKind::Medium && (p.is_specular(i - 1) || p.is_specular(i + 1))) {
+            if (p.x[i].kind == VertexKind::Medium &&
+                (p.is_specular(i - 1) || p.is_specular(i + 1))) {
                 next_to_specular.push_back(&p);
                 break;
             }
@@ -254,9 +232,9 @@ BalanceCounts check_media_balance(SceneFn fn, int pool_samples, int want, uint64
                               (T_written(*scene, x, y, a, b, step) / f_written(*scene, y));
         const double e = rel_diff(q_yx / q_xy, expect);
         st.worst = std::max(st.worst, e);
-        EXPECT_LT(e, 1e-5) << "Q ratio " << q_yx / q_xy << ", expected " << expect << " (n "
-                           << x.n << ", a " << a << ", b " << b << ", c " << c << ", "
-                           << path_class(x) << ")";
+        EXPECT_LT(e, 1e-5) << "Q ratio " << q_yx / q_xy << ", expected " << expect << " (n " << x.n
+                           << ", a " << a << ", b " << b << ", c " << c << ", " << path_class(x)
+                           << ")";
         // --- Reversibility: the reverse move with x's numbers returns x -------------------------
         FixedSampler fixed(reverse_numbers(*scene, x, y, a, b, step));
         ManifoldPerturbation rmut(*scene, Float(Lambda));
@@ -264,8 +242,7 @@ BalanceCounts check_media_balance(SceneFn fn, int pool_samples, int want, uint64
         double err = 1;
         if (rmut.sample_from(*scene, fixed, y, a, step, back, rec2)) {
             err = 0;
-            for (int i = 0; i < x.n; ++i)
-                err = std::max(err, double(norm(back.x[i].p - x.x[i].p)));
+            for (int i = 0; i < x.n; ++i) err = std::max(err, double(norm(back.x[i].p - x.x[i].p)));
             ++st.reversed;
         }
         st.worst_reverse = std::max(st.worst_reverse, err);
@@ -289,8 +266,8 @@ BalanceCounts check_media_balance(SceneFn fn, int pool_samples, int want, uint64
                 "medium x_a %d, x_b %d (through a specular chain %d, walked to x_c %d), x_c %d; "
                 "%d reversed (worst distance %.2g; %d moving only x_b in a medium: worst %.2g)\n",
                 st.proposals, st.checked, st.worst, st.supernode, st.medium_a, st.medium_b,
-                st.medium_b_chain, st.medium_walk, st.medium_c, st.reversed, st.worst_reverse, st.reversed_media_only,
-                st.worst_reverse_media_only);
+                st.medium_b_chain, st.medium_walk, st.medium_c, st.reversed, st.worst_reverse,
+                st.reversed_media_only, st.worst_reverse_media_only);
     const ManifoldPerturbationStats &s = mut.stats();
     std::printf("  stats: proposals %llu, generated %llu (media %llu), propagation failed %llu, "
                 "walks %llu (failed %llu, non-reversible %llu), reconnection failed %llu\n",
@@ -301,60 +278,59 @@ BalanceCounts check_media_balance(SceneFn fn, int pool_samples, int want, uint64
     return st;
 }
 
+/// The counts of `st` are at least those of `min` (the ones the test names).
+void expect_at_least(const BalanceCounts &st, const BalanceCounts &min) {
+    EXPECT_GE(st.checked, min.checked);
+    EXPECT_GE(st.medium_a, min.medium_a);
+    EXPECT_GE(st.medium_b, min.medium_b);
+    EXPECT_GE(st.medium_c, min.medium_c);
+    EXPECT_GE(st.medium_b_chain, min.medium_b_chain);
+    EXPECT_GE(st.medium_walk, min.medium_walk);
+}
+
 } // namespace
 
 // Isotropic fog (fog box): medium x_a, x_b, x_c with direct edges; the suitability is 1 there.
 TEST(ManifoldMediaBalance, FogBox) {
-    const BalanceCounts st = check_media_balance(fog_box_scene, 600, 300, 71);
-    EXPECT_GE(st.checked, 300);
-    EXPECT_GE(st.medium_a, 30);
-    EXPECT_GE(st.medium_b, 50);
-    EXPECT_GE(st.medium_c, 30);
+    expect_at_least(check_media_balance(fog_box_scene, 600, 300, 71),
+                    {.checked = 300, .medium_a = 30, .medium_b = 50, .medium_c = 30});
 }
 
 // HG fog (g = 0.9, non-specular here): the vMF peak from the phase function's density.
 TEST(ManifoldMediaBalance, HGBox) {
-    const BalanceCounts st = check_media_balance(hg_box_scene, 600, 300, 72);
-    EXPECT_GE(st.checked, 300);
-    EXPECT_GE(st.medium_a, 30);
-    EXPECT_GE(st.medium_b, 50);
+    expect_at_least(check_media_balance(hg_box_scene, 600, 300, 72),
+                    {.checked = 300, .medium_a = 30, .medium_b = 50});
 }
 
 // A glass sphere focusing the light into fog: L S S M E (x_b medium through the chain, or the
 // walk from a medium x_b through the sphere to the light), index-matched fog boundaries crossed
 // by the propagation and the walk.
 TEST(ManifoldMediaBalance, VolumetricCaustic) {
-    const BalanceCounts st = check_media_balance(volumetric_caustic_scene, 3000, 300, 73);
-    EXPECT_GE(st.checked, 300);
-    EXPECT_GE(st.medium_b_chain, 5);
-    EXPECT_GE(st.medium_walk, 5);
+    expect_at_least(check_media_balance(volumetric_caustic_scene, 3000, 300, 73),
+                    {.checked = 300, .medium_b_chain = 5, .medium_walk = 5});
 }
 
 // HG fog (g = 0.5) inside a dielectric sphere: medium vertices behind a refracting boundary.
 TEST(ManifoldMediaBalance, FogBehindGlass) {
-    const BalanceCounts st = check_media_balance(glass_fog_scene, 1500, 300, 74);
-    EXPECT_GE(st.checked, 300);
-    EXPECT_GE(st.medium_b_chain, 5);
-    EXPECT_GE(st.medium_walk, 5);
+    expect_at_least(check_media_balance(glass_fog_scene, 1500, 300, 74),
+                    {.checked = 300, .medium_b_chain = 5, .medium_walk = 5});
 }
 
 // Heterogeneous fog (a random density grid, delta tracking): sigma_t differs between x_b and
 // x'_b, so the distance densities do not cancel in the ratio.
 std::string heterogeneous_fog_box(const std::string &integ, int w, int h) {
-    return heterogeneous_box(fog_box_scene, integ, w, h, "woodcock", R"(<phase type="isotropic"/>)");
+    return heterogeneous_box(fog_box_scene, integ, w, h, "woodcock",
+                             R"(<phase type="isotropic"/>)");
 }
 TEST(ManifoldMediaBalance, HeterogeneousFogBox) {
-    const BalanceCounts st = check_media_balance(heterogeneous_fog_box, 600, 300, 76);
-    EXPECT_GE(st.checked, 300);
-    EXPECT_GE(st.medium_b, 50);
+    expect_at_least(check_media_balance(heterogeneous_fog_box, 600, 300, 76),
+                    {.checked = 300, .medium_b = 50});
 }
 
 // The same with HG g = 0.9 fog inside the sphere.
 TEST(ManifoldMediaBalance, HGFogBehindGlass) {
-    const BalanceCounts st = check_media_balance(hg_glass_fog_scene, 1500, 300, 75);
-    EXPECT_GE(st.checked, 300);
-    EXPECT_GE(st.medium_b_chain, 5);
-    EXPECT_GE(st.medium_walk, 5);
+    expect_at_least(check_media_balance(hg_glass_fog_scene, 1500, 300, 75),
+                    {.checked = 300, .medium_b_chain = 5, .medium_walk = 5});
 }
 
 namespace {
@@ -403,7 +379,8 @@ void check_medium_histogram(const Scene &scene, const Path &x, int a, int sample
         observed[cell_of(1 - xi, phi, u3)] += 1;
     }
 
-    // --- Expected: T (the mutation's) over sub-cell midpoints --------------------------------------
+    // --- Expected: T (the mutation's) over sub-cell midpoints
+    // --------------------------------------
     std::vector<PathVertex> v(x.x.begin(), x.x.begin() + x.n);
     double total = 0;
     const double du = 1.0 / (R * Sub);
@@ -414,16 +391,20 @@ void check_medium_histogram(const Scene &scene, const Path &x, int a, int sample
                 const double xi = 1 - u1, den = xi + (1 - xi) * e2k;
                 const double ct = 1 + std::log(den) / kappa;
                 const double st = std::sqrt(std::max(0.0, 1 - ct * ct)), phi = 2 * M_PI * u2;
-                const double dl = u3 < 0.5 ? std::log(2 * u3) / sigma : -std::log(2 * (1 - u3)) / sigma;
+                const double dl =
+                    u3 < 0.5 ? std::log(2 * u3) / sigma : -std::log(2 * (1 - u3)) / sigma;
                 const double l_new = l + dl;
                 if (!(l_new > 0)) continue;
-                const Vec3 w = fr.to_world(Vec3(Float(st * std::cos(phi)), Float(st * std::sin(phi)), Float(ct)));
+                const Vec3 w = fr.to_world(
+                    Vec3(Float(st * std::cos(phi)), Float(st * std::sin(phi)), Float(ct)));
                 v[b] = x.x[b];
                 v[b].p = x.x[a].p + w * Float(l_new);
-                const EdgeTransport et = edge_transport(scene, x.x[a], v[b], TransportMode::Radiance);
+                const EdgeTransport et =
+                    edge_transport(scene, x.x[a], v[b], TransportMode::Radiance);
                 if (!et.open || !et.end_medium) continue;
                 v[b].medium = et.end_medium;
-                if (!y.assign(scene, v.data(), x.n) || !path_visible(scene, y.x[b], y.x[c])) continue;
+                if (!y.assign(scene, v.data(), x.n) || !path_visible(scene, y.x[b], y.x[c]))
+                    continue;
                 MutationRecord rec;
                 rec.l = c;
                 rec.m = a;
@@ -440,24 +421,11 @@ void check_medium_histogram(const Scene &scene, const Path &x, int a, int sample
     expected[cells] = std::max(0.0, 1 - total) * samples;
 
     // --- Pearson's statistic over cells with an expected count >= 5 (the rest pooled) -----------
-    double chi2 = 0, pool_o = 0, pool_e = 0;
-    int dof = -1;
-    for (int i = 0; i <= cells; ++i) {
-        if (expected[i] < 5) {
-            pool_o += observed[i];
-            pool_e += expected[i];
-            continue;
-        }
-        chi2 += (observed[i] - expected[i]) * (observed[i] - expected[i]) / expected[i];
-        ++dof;
+    const PooledChi2 pc = pearson_pooled(observed, expected);
+    if (!pc.pool_counted) {
+        EXPECT_LT(pc.pool_observed, 10) << what << ": proposals where the density claims none";
     }
-    if (pool_e >= 5) {
-        chi2 += (pool_o - pool_e) * (pool_o - pool_e) / pool_e;
-        ++dof;
-    } else {
-        EXPECT_LT(pool_o, 10) << what << ": proposals where the density claims none";
-    }
-    const double p = chi2_survival(chi2, dof);
+    const double p = chi2_survival(pc.chi2, pc.dof);
     const ManifoldPerturbationStats &ms = mut.stats();
     std::printf("  stats: proposals %llu, generated %llu, propagation failed %llu, reconnection "
                 "failed %llu\n",
@@ -465,10 +433,11 @@ void check_medium_histogram(const Scene &scene, const Path &x, int a, int sample
                 (unsigned long long)ms.propagate_failed, (unsigned long long)ms.reconnect_failed);
     std::printf("%s: kappa %.3g, sigma %.3g, l %.3g: chi2 %.1f, dof %d, p %.3g; failed %.0f of %d "
                 "(expected %.0f)\n",
-                what, kappa, sigma, l, chi2, dof, p, observed[cells], samples, expected[cells]);
+                what, kappa, sigma, l, pc.chi2, pc.dof, p, observed[cells], samples,
+                expected[cells]);
     // Two histograms: Sidak over 2 tests at 1%.
     EXPECT_GT(p, 1 - std::pow(0.99, 0.5)) << what;
-    EXPECT_GT(dof, 30) << what;
+    EXPECT_GT(pc.dof, 30) << what;
 }
 
 /// A path of `fn`'s pool with x_{a-1} a medium vertex (a = n-1 the sensor, or a medium vertex
@@ -476,8 +445,8 @@ void check_medium_histogram(const Scene &scene, const Path &x, int a, int sample
 /// (away from the fog's boundaries and occluders: moves that fail within a sliver of a cell,
 /// e.g. lengths beyond a nearby boundary in the last 1e-4 of the length CDF, are below the
 /// resolution of the cell integration).
-const Path *find_medium_path(const Scene &scene, const std::vector<PooledPath> &pool,
-                             bool medium_a, int &a_out) {
+const Path *find_medium_path(const Scene &scene, const std::vector<PooledPath> &pool, bool medium_a,
+                             int &a_out) {
     const Path *best = nullptr;
     int best_ok = -1, seen = 0;
     Path y;
@@ -530,5 +499,9 @@ void medium_histograms(int samples) {
 
 } // namespace
 
-TEST(ManifoldMediaHistogram, MediumVertexDirectionAndDistance) { medium_histograms(60000); }
-TEST(LongManifoldMediaHistogram, MediumVertexDirectionAndDistance) { medium_histograms(2000000); }
+TEST(ManifoldMediaHistogram, MediumVertexDirectionAndDistance) {
+    medium_histograms(60000);
+}
+TEST(LongManifoldMediaHistogram, MediumVertexDirectionAndDistance) {
+    medium_histograms(2000000);
+}

@@ -403,33 +403,19 @@ TEST(MediaPerturbationHistogram, DistanceAlongEdge) {
         }
         expected[cells] = std::max(0.0, 1 - total) * N;
 
-        // --- Pearson's statistic over cells with an expected count >= 5 (the rest pooled)
-        // ----------
-        double chi2 = 0, pool_o = 0, pool_e = 0;
-        int dof = -1;
-        for (int c = 0; c <= cells; ++c) {
-            if (expected[c] < 5) {
-                pool_o += observed[c];
-                pool_e += expected[c];
-                continue;
-            }
-            chi2 += (observed[c] - expected[c]) * (observed[c] - expected[c]) / expected[c];
-            ++dof;
+        // --- Pearson's statistic over cells with an expected count >= 5 (the rest pooled) ------
+        const PooledChi2 pc = pearson_pooled(observed, expected);
+        if (!pc.pool_counted) {
+            EXPECT_LT(pc.pool_observed, 10) << "proposals where the density claims none";
         }
-        if (pool_e >= 5) {
-            chi2 += (pool_o - pool_e) * (pool_o - pool_e) / pool_e;
-            ++dof;
-        } else {
-            EXPECT_LT(pool_o, 10) << "proposals where the density claims none";
-        }
-        const double p_value = chi2_survival(chi2, dof);
+        const double p_value = chi2_survival(pc.chi2, pc.dof);
         std::printf("distance histogram (vertex %d of %d, pivots %d, delta pivot %d): chi2 %.1f, "
                     "dof %d, p %.3g, failed %.0f of %d (expected %.0f)\n",
                     vi, x->n, mask,
                     int(((mask & 1) && x->x[vi - 1].delta) || ((mask & 2) && x->x[vi + 1].delta)),
-                    chi2, dof, p_value, observed[cells], N, expected[cells]);
+                    pc.chi2, pc.dof, p_value, observed[cells], N, expected[cells]);
         // Two scenes: Sidak over 2 tests at 1%.
         EXPECT_GT(p_value, 1 - std::pow(0.99, 0.5));
-        EXPECT_GT(dof, 12);
+        EXPECT_GT(pc.dof, 12);
     }
 }

@@ -205,4 +205,25 @@ Chi2Result chi2_square(const std::function<std::optional<Vec2>(PCG32 &)> &sample
     return r;
 }
 
+PooledChi2 pearson_pooled(const std::vector<double> &observed,
+                          const std::vector<double> &expected) {
+    PooledChi2 r;
+    for (size_t c = 0; c < observed.size() && c < expected.size(); ++c) {
+        if (expected[c] < 5) {
+            r.pool_observed += observed[c];
+            r.pool_expected += expected[c];
+            continue;
+        }
+        r.chi2 += (observed[c] - expected[c]) * (observed[c] - expected[c]) / expected[c];
+        ++r.dof;
+    }
+    if (r.pool_expected >= 5) {
+        const double d = r.pool_observed - r.pool_expected;
+        r.chi2 += d * d / r.pool_expected;
+        ++r.dof;
+        r.pool_counted = true;
+    }
+    return r;
+}
+
 } // namespace speculum::test

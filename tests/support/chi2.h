@@ -51,12 +51,26 @@ struct Chi2Options {
 /// fails (absorption).
 Chi2Result chi2_directions(const std::function<std::optional<DirectionSample>(PCG32 &)> &sample,
                            const std::function<double(const Vec3 &)> &pdf,
-                           const std::vector<double> &discrete_masses, const Chi2Options &opts = {});
+                           const std::vector<double> &discrete_masses,
+                           const Chi2Options &opts = {});
 
 /// Tests a sampler of points in the unit square against its density (for 2D distributions,
 /// environment maps in (u, v), and position sampling mapped to a square).
 Chi2Result chi2_square(const std::function<std::optional<Vec2>(PCG32 &)> &sample,
-                       const std::function<double(const Vec2 &)> &pdf, const Chi2Options &opts = {});
+                       const std::function<double(const Vec2 &)> &pdf,
+                       const Chi2Options &opts = {});
+
+/// Pearson's statistic of `observed` against `expected` counts over the cells whose expected
+/// count is >= 5, the others pooled into one cell that counts if its expected count is >= 5;
+/// dof = counted cells - 1.
+struct PooledChi2 {
+    double chi2 = 0;
+    int dof = -1;
+    /// The pool of the small cells and whether it was counted.
+    double pool_observed = 0, pool_expected = 0;
+    bool pool_counted = false;
+};
+PooledChi2 pearson_pooled(const std::vector<double> &observed, const std::vector<double> &expected);
 
 /// P(X >= x) for X ~ chi-square with `dof` degrees of freedom.
 double chi2_survival(double x, int dof);
