@@ -786,7 +786,7 @@ Float ManifoldPerturbation::Q(const Scene &scene, const Path &source, const Path
     // Both paths' changed edges are retraceable (no mask-like boundary: the move and its reverse
     // exist), as the other perturbations require (lens.h)
     const int lo = std::max(rec.l, 0), hi = std::min(rec.m, source.n - 1);
-    if (source.touches_media() &&
+    if ((source.touches_media() || proposal.touches_media()) &&
         (!retraceable_edges(source, lo, hi) || !retraceable_edges(proposal, lo, hi)))
         return 0;
     // Runs outside [l, m] are the same in source and proposal: their factors cancel
