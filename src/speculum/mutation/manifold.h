@@ -171,8 +171,9 @@ public:
     /// P_ns of a surface with microfacet roughness alpha (0: Dirac, infinity: diffuse) for the
     /// mean half-vector change theta_diff (radians).
     static Float nonspecular_prob_surface(Float alpha, Float theta_diff);
-    /// P_ns of vertex i of x: 0 for Dirac / non-connectible vertices, 1 for endpoints and
-    /// purely diffuse BSDFs, the mean over the smooth lobes otherwise.
+    /// P_ns of vertex i of x: 0 for Dirac / non-connectible vertices, 1 for endpoints, medium
+    /// vertices (never treated as specular) and purely diffuse BSDFs, the mean over the smooth
+    /// lobes otherwise.
     Float nonspecular_prob(const Path &x, int i) const;
     /// Probability that choose_chain treats the vertices of x strictly between a and b and
     /// between b and c as specular and b, c as non-specular (a, b, c in path order from a).
