@@ -38,21 +38,6 @@ std::unique_ptr<Scene> media_scene(SceneFn fn, int w = 32, int h = 32) {
     return load(fn(integrator_block("bdpt", 7), w, h));
 }
 
-/// f_k(y) = C_k(y) p_k(y), p_k from vertex_pdf (mutation_support) and the edges' medium
-/// densities from edge_transport: a light-side vertex x_i (i < k) takes edge i-1's walk
-/// density towards it, a camera-side vertex x_i (i >= k) edge i's walk density from x_{i+1}.
-double contribution_media(const Scene &scene, const Path &y, int k) {
-    double p = 1;
-    for (int i = 0; i < y.n; ++i)
-        p *= i < k ? light_density(scene, y, i) : camera_density(scene, y, i);
-    for (int i = 0; i + 1 < y.n; ++i) {
-        const EdgeTransport et = edge_transport(scene, y.x[i], y.x[i + 1]);
-        if (i + 1 < k) p *= et.pdf_fwd;
-        if (i >= k) p *= et.pdf_rev;
-    }
-    return (y.strategy_contribution(scene, k) * p).luminance();
-}
-
 /// Veach's film density of the offset times the camera's area (volume) density of y_{n-2}.
 double film_T(const Scene &scene, const Path &x, const Path &y) {
     const Vec2i size = scene.sensor().film().size();
@@ -418,33 +403,19 @@ TEST(MediaPerturbationHistogram, DistanceAlongEdge) {
         }
         expected[cells] = std::max(0.0, 1 - total) * N;
 
-        // --- Pearson's statistic over cells with an expected count >= 5 (the rest pooled)
-        // ----------
-        double chi2 = 0, pool_o = 0, pool_e = 0;
-        int dof = -1;
-        for (int c = 0; c <= cells; ++c) {
-            if (expected[c] < 5) {
-                pool_o += observed[c];
-                pool_e += expected[c];
-                continue;
-            }
-            chi2 += (observed[c] - expected[c]) * (observed[c] - expected[c]) / expected[c];
-            ++dof;
+        // --- Pearson's statistic over cells with an expected count >= 5 (the rest pooled) ------
+        const PooledChi2 pc = pearson_pooled(observed, expected);
+        if (!pc.pool_counted) {
+            EXPECT_LT(pc.pool_observed, 10) << "proposals where the density claims none";
         }
-        if (pool_e >= 5) {
-            chi2 += (pool_o - pool_e) * (pool_o - pool_e) / pool_e;
-            ++dof;
-        } else {
-            EXPECT_LT(pool_o, 10) << "proposals where the density claims none";
-        }
-        const double p_value = chi2_survival(chi2, dof);
+        const double p_value = chi2_survival(pc.chi2, pc.dof);
         std::printf("distance histogram (vertex %d of %d, pivots %d, delta pivot %d): chi2 %.1f, "
                     "dof %d, p %.3g, failed %.0f of %d (expected %.0f)\n",
                     vi, x->n, mask,
                     int(((mask & 1) && x->x[vi - 1].delta) || ((mask & 2) && x->x[vi + 1].delta)),
-                    chi2, dof, p_value, observed[cells], N, expected[cells]);
+                    pc.chi2, pc.dof, p_value, observed[cells], N, expected[cells]);
         // Two scenes: Sidak over 2 tests at 1%.
         EXPECT_GT(p_value, 1 - std::pow(0.99, 0.5));
-        EXPECT_GT(dof, 12);
+        EXPECT_GT(pc.dof, 12);
     }
 }
