@@ -99,6 +99,9 @@ void print_stats(const ManifoldPerturbation &m) {
                 (unsigned long long)w.steps_too_far, (unsigned long long)w.proj_miss,
                 (unsigned long long)w.proj_wrong_shape, (unsigned long long)w.proj_tir,
                 (unsigned long long)w.proj_type_changed, (unsigned long long)w.proj_plane);
+    std::printf("  endpoint moves: fixed end at infinity %llu, supernode with offsets %llu\n",
+                (unsigned long long)s.generated_infinite_end,
+                (unsigned long long)s.generated_supernode_glossy);
 }
 
 } // namespace
@@ -388,7 +391,8 @@ RegionStats region_stats(const std::vector<std::vector<double>> &vals, int rw, i
 /// part where the manifold perturbation and the bidirectional mutation mix.
 void check_stationarity(const std::string &xml, int max_depth, int K, int chains, int steps,
                         int pool_samples, int bdpt_samples, uint64_t seed, const char *what,
-                        Float lambda = 50, bool exclude_direct = false) {
+                        Float lambda = 50, bool exclude_direct = false,
+                        ManifoldPerturbationStats *stats_out = nullptr) {
     auto scene = load(xml);
     const Vec2i size = scene->sensor().film().size();
     MutatorSettings ms;
@@ -437,6 +441,7 @@ void check_stationarity(const std::string &xml, int max_depth, int K, int chains
                     100.0 * invalid[i] / std::max<uint64_t>(1, proposed[i]),
                     double(accepted[i]) / std::max<uint64_t>(1, proposed[i] - invalid[i]));
     print_stats(*static_cast<ManifoldPerturbation *>(set.mutators[0].get()));
+    if (stats_out) *stats_out = static_cast<ManifoldPerturbation *>(set.mutators[0].get())->stats();
     // --- Film regions ----------------------------------------------------------------------------
     std::vector<std::vector<double>> vm, vr;
     for (int k = 0; k < K; ++k) {
@@ -857,4 +862,409 @@ TEST(LongManifoldPerturbation, StationarityThinLensGlassCausticDirectExcluded) {
     check_stationarity(
         with_thinlens(glass_point_scene(16, 16), 0.2, 3.0), 6, 16, 128, 10000, 8000, 200000, 43,
         "long: manifold + bidirectional, thin-lens glass caustic, direct excluded", 50, true);
+}
+
+// --- Endpoints: emitters at infinity (pinned direction) and supernode moves with offsets --------
+
+namespace {
+
+/// `xml` with its point light replaced by `emitter`.
+std::string with_emitter(std::string xml, const std::string &emitter) {
+    const size_t at = xml.find(R"(<emitter type="point">)");
+    EXPECT_NE(at, std::string::npos);
+    const size_t end = xml.find("</emitter>", at);
+    xml.replace(at, end + std::string("</emitter>").size() - at, emitter);
+    return xml;
+}
+
+/// glass_point_scene lit by a directional light: caustics L S S D E whose light end is a
+/// pinned direction (the camera cannot see the light; L D S S E has no path-space strategy).
+std::string directional_glass_scene(int w, int h) {
+    return with_emitter(glass_point_scene(w, h),
+                        R"(<emitter type="directional"><vector name="direction" x="0.2" y="-1" z="-0.6"/>
+    <rgb name="irradiance" value="2, 2, 2"/></emitter>)");
+}
+
+/// glass_point_scene under a constant environment: L S S D E from both ends (light tracing and
+/// camera paths that escape through the sphere).
+std::string constant_glass_scene(int w, int h) {
+    return with_emitter(glass_point_scene(w, h),
+                        R"(<emitter type="constant"><rgb name="radiance" value="1, 1, 1"/></emitter>)");
+}
+
+/// The glass sphere of glass_point_scene (centre, radius) and its floor y = -1.
+const Vec3 SphereCentre(0, -0.45, 0);
+constexpr double SphereRadius = 0.55, Eta = 1.5;
+
+/// Refraction of unit d (travelling) at unit normal n facing the incoming side, relative index
+/// eta = n_in / n_out; false on total internal reflection (Snell's law, written out).
+bool refract_dir(const Vec3 &d, const Vec3 &n, double eta, Vec3 &out) {
+    const double c = -dot(d, n), k = 1 - eta * eta * (1 - c * c);
+    if (k < 0) return false;
+    out = normalize(d * eta + n * (eta * c - std::sqrt(k)));
+    return true;
+}
+
+/// A ray of direction d through the analytic sphere (refracted in and out) onto the floor:
+/// the three hit points, independent of the renderer's intersection and BSDF code.
+bool trace_sphere_floor(const Vec3 &o, const Vec3 &d, Vec3 hit[3]) {
+    auto sphere_t = [](const Vec3 &o, const Vec3 &d, bool far) {
+        const Vec3 oc = o - SphereCentre;
+        const double b = dot(oc, d), c = squared_norm(oc) - SphereRadius * SphereRadius;
+        const double disc = b * b - c;
+        if (disc < 0) return -1.0;
+        return far ? -b + std::sqrt(disc) : -b - std::sqrt(disc);
+    };
+    const double t1 = sphere_t(o, d, false);
+    if (!(t1 > 0)) return false;
+    hit[0] = o + d * t1;
+    Vec3 d1, d2;
+    if (!refract_dir(d, normalize(hit[0] - SphereCentre), 1 / Eta, d1)) return false;
+    const double t2 = sphere_t(hit[0], d1, true);
+    hit[1] = hit[0] + d1 * t2;
+    if (!refract_dir(d1, -normalize(hit[1] - SphereCentre), Eta, d2)) return false;
+    if (!(d2.y < 0)) return false;
+    hit[2] = hit[1] + d2 * ((-1 - hit[1].y) / d2.y);
+    return true;
+}
+
+/// dA(x_1) / dA(x_3) of a directional-light path L S S D through the analytic sphere by central
+/// differences of parallel rays (the pinned direction kept exactly): the perpendicular area
+/// ds dt at the light is |n . n_1| dA(x_1).
+double directional_area_ratio_fd(const Path &x) {
+    const Vec3 n = x.x[0].n;
+    const Frame f(n);
+    const Vec3 o = x.x[1].p - n * 5.0;
+    const double h = 1e-6;
+    Vec3 hp[3], hm[3];
+    auto floor_at = [&](double s, double t, Vec3 out[3]) {
+        return trace_sphere_floor(o + f.s * s + f.t * t, n, out);
+    };
+    if (!floor_at(h, 0, hp) || !floor_at(-h, 0, hm)) return 0;
+    const Vec3 ds = (hp[2] - hm[2]) / (2 * h);
+    if (!floor_at(0, h, hp) || !floor_at(0, -h, hm)) return 0;
+    const Vec3 dt = (hp[2] - hm[2]) / (2 * h);
+    const double area3 = norm(cross(ds, dt));
+    const double cos1 = std::abs(dot(n, normalize(x.x[1].p - SphereCentre)));
+    return 1 / (cos1 * area3);
+}
+
+/// Directional-light L S S D E paths of the pool.
+std::vector<const Path *> directional_caustics(const std::vector<PooledPath> &pool, size_t max) {
+    std::vector<const Path *> out;
+    for (const PooledPath &p : pool)
+        if (path_class(p.path) == "LSSDE" && p.path.x[0].infinite && p.path.x[3].p.y < -0.99) {
+            out.push_back(&p.path);
+            if (out.size() == max) break;
+        }
+    return out;
+}
+
+} // namespace
+
+// Proves: across a specular chain from a directional light (a pinned-direction end) the
+// contribution in mu_M is f_k times dA(x_1) / dA(x_3) at fixed direction (the generalized
+// geometric term [Jakob12, Sec. 4.2; MANIFOLD.md Sec. 1.4]: dA_perp / dA(x_3) = |cos_1| times
+// it), measured by central differences of parallel rays traced through the analytic sphere with
+// Snell's law written out in the test. Not statistical: finite differences with h = 1e-6 on the
+// renderer's float-precision hits (measured worst ~1e-6 relative).
+TEST(ManifoldPerturbation, DirectionalGeneralizedGMatchesRayDifferences) {
+    auto scene = load(directional_glass_scene(16, 16));
+    const auto pool = path_pool(*scene, 20000, 4, 3);
+    const auto paths = directional_caustics(pool, 20);
+    ASSERT_EQ(paths.size(), 20u);
+    for (const Path *x : paths) {
+        const int k = x->reference_strategy();
+        const double fk = x->contribution_in(*scene, k).luminance();
+        const double fm = ManifoldPerturbation::manifold_contribution(*scene, *x).luminance();
+        const double fd = directional_area_ratio_fd(*x);
+        ASSERT_GT(fk, 0);
+        ASSERT_GT(fd, 0);
+        EXPECT_LT(rel_diff(fm / fk, fd), 1e-4) << "ratio " << fm / fk << " ray differences " << fd;
+    }
+}
+
+// Proves: at an environment emitter (a direction at infinity with solid-angle density) the
+// camera-side conversion (infinite_camera_factor: f_0 from a camera path that escapes through
+// the sphere) and the light-side one (pinned-direction chain) give the same f_M: the measure at
+// the infinite end is consistent with Path's densities. Not statistical (as
+// ContributionIndependentOfStrategy).
+TEST(ManifoldPerturbation, ContributionIndependentOfStrategyEnvironment) {
+    auto scene = load(constant_glass_scene(16, 16));
+    const auto pool = path_pool(*scene, 6000, 4, 7);
+    int tested = 0;
+    for (const PooledPath &pp : pool) {
+        const Path &y = pp.path;
+        if (!y.x[0].infinite || y.n < 4 || !y.is_specular(1)) continue;
+        // Edges of at least 0.2: rays leave a vertex from an offset origin, so over short edges
+        // (the sphere touches the floor) the path's specular constraint holds only to
+        // offset / length (measured 3e-4 at 0.08)
+        bool short_edge = false;
+        for (int i = 1; i + 2 < y.n; ++i) short_edge |= norm(y.x[i + 1].p - y.x[i].p) < 0.2;
+        if (short_edge) continue;
+        std::vector<int> ks;
+        for (int k = 0; k < y.n; ++k)
+            if (y.strategy_valid(k)) ks.push_back(k);
+        if (ks.size() < 2 || ks[0] != 0) continue;
+        const double ref =
+            ManifoldPerturbation::manifold_contribution(*scene, y, ks[0]).luminance();
+        ASSERT_GT(ref, 0) << path_class(y);
+        for (size_t j = 1; j < ks.size(); ++j) {
+            const double f =
+                ManifoldPerturbation::manifold_contribution(*scene, y, ks[j]).luminance();
+            EXPECT_LT(rel_diff(f, ref), 1e-4)
+                << path_class(y) << " k " << ks[0] << " vs " << ks[j] << ": " << ref << " " << f
+                << " cos_w " << dot(y.x[2].n, normalize(y.x[1].p - y.x[2].p)) << " cos_1 "
+                << dot(y.x[1].n, normalize(y.x[1].p - y.x[2].p)) << " cos_01 "
+                << dot(y.x[0].n, y.x[1].n) << " d " << norm(y.x[1].p - y.x[2].p);
+        }
+        if (++tested == 200) break;
+    }
+    std::printf("environment: %d paths with a specular run from infinity and >= 2 strategies\n",
+                tested);
+    EXPECT_GE(tested, 50);
+}
+
+// Proves detailed balance of the sensor-side move on directional caustics (c = the light, a
+// pinned-direction end; the walk re-solves x_1, x_2 through the sphere at fixed direction):
+// - exact reversibility: an independent walk (library ManifoldWalk, tight tolerance) from the
+//   proposal's chain back to the source's x_3 returns the source's x_1, x_2 (1e-6);
+// - the acceptance ratio Q(y -> x) / Q(x -> y) equals an independent formula
+//   [f(y) T(y -> x)] / [f(x) T(x -> y)] with T = vMF(camera direction) |cos_3| / d^2 and
+//   f = f_k times the ray-difference area ratio of the previous test (1e-2: not statistical;
+//   the proposal's chain is solved to the walk's tolerance, 1e-4 of the scene scale, so its
+//   vertices agree with its x_3 only to that, and near the caustic's focus the area ratio
+//   amplifies it: measured worst 4e-3 for f, 1e-16 for T; a missing or wrong factor in the
+//   pinned-direction G changes the ratio by far more, see the report).
+//   Walk back: measured within 5e-6 (the source path's own float hits), required 1e-4.
+TEST(ManifoldPerturbation, DetailedBalanceDirectionalGlass) {
+    using namespace manifold;
+    auto scene = load(directional_glass_scene(16, 16));
+    const auto pool = path_pool(*scene, 20000, 4, 3);
+    const auto paths = directional_caustics(pool, 10);
+    ASSERT_EQ(paths.size(), 10u);
+    const Float lambda = 50;
+    ManifoldPerturbation mut(*scene, lambda);
+    auto T = [&](const Path &from, const Path &to) {
+        const int n = from.n;
+        const Vec3 cam = from.x[n - 1].p;
+        const Vec3 w_old = normalize(from.x[n - 2].p - cam);
+        const Vec3 d = to.x[n - 2].p - cam;
+        const double d2 = squared_norm(d);
+        const Vec3 w_new = d / std::sqrt(d2);
+        const Float pw = std::max(Float(1 / (4 * Pi)),
+                                  ManifoldPerturbation::direction_pdf(*scene, from, n - 1, -1));
+        const VonMisesFisher vmf = VonMisesFisher::for_peak(pw * lambda * lambda);
+        return vmf.eval(dot(w_old, w_new)) * std::abs(dot(w_new, to.x[n - 2].n)) / d2;
+    };
+    auto f = [&](const Path &p) {
+        return p.contribution_in(*scene, p.reference_strategy()).luminance() *
+               directional_area_ratio_fd(p);
+    };
+    int checked = 0;
+    double max_back = 0, max_ratio = 0;
+    Path y;
+    IndependentSampler rng(1);
+    rng.start(3, Vec2i(0, 0), 0);
+    for (const Path *x : paths) {
+        for (int t = 0; t < 40; ++t) {
+            MutationRecord rec;
+            if (!mut.sample_from(*scene, rng, *x, x->n - 1, -1, y, rec)) continue;
+            ASSERT_EQ(rec.l, 0);
+            ASSERT_EQ(rec.added_light, 3);
+            ASSERT_TRUE(y.x[0].infinite);
+            // --- Reversibility: walk y's chain back to x_3 ----------------------------------------
+            ManifoldChain chain;
+            chain.push_back(pinned_direction(y.x[1].p - y.x[0].n * 5.0, y.x[0].n));
+            for (int i = 1; i < 3; ++i) {
+                ManifoldVertex v;
+                ASSERT_TRUE(surface_vertex(y.x[i].si, v));
+                chain.push_back(v);
+            }
+            const Vec3 up(0, 1, 0);
+            chain.push_back(movable(y.x[3].p, up));
+            ASSERT_TRUE(classify(chain));
+            WalkOptions wo;
+            wo.max_iterations = 50;
+            wo.epsilon = 1e-10;
+            ManifoldWalk walk(*scene, wo);
+            ASSERT_EQ(walk.move(chain, x->x[3].p, up), WalkStatus::Success);
+            for (int i = 1; i < 3; ++i) {
+                max_back = std::max(max_back, double(norm(chain[i].p - x->x[i].p)));
+                EXPECT_LT(norm(chain[i].p - x->x[i].p), 1e-4) << i;
+            }
+            // --- The acceptance ratio ----------------------------------------------------------
+            const double qxy = mut.Q(*scene, *x, y, rec), qyx = mut.Q(*scene, y, *x, rec);
+            ASSERT_GT(qxy, 0);
+            ASSERT_GT(qyx, 0);
+            const double indep = (f(y) * T(y, *x)) / (f(*x) * T(*x, y));
+            max_ratio = std::max(max_ratio, rel_diff(qyx / qxy, indep));
+            EXPECT_LT(rel_diff(qyx / qxy, indep), 1e-2) << qyx / qxy << " vs " << indep;
+            ++checked;
+        }
+    }
+    std::printf("directional detailed balance: %d proposals, walk back within %.3g, acceptance "
+                "ratio within %.3g relative\n",
+                checked, max_back, max_ratio);
+    print_stats(mut);
+    EXPECT_GT(checked, 150);
+    EXPECT_EQ(mut.stats().generated_infinite_end, mut.stats().generated);
+}
+
+// Proves: the sensor-side move on a directional caustic proposes x_3' on the floor with the
+// density transition_density (chi-square, 12x12 window), every in-window proposal surviving the
+// walk through the sphere to the light's fixed direction.
+static void check_directional_histogram(int samples) {
+    auto scene = load(directional_glass_scene(16, 16));
+    const auto pool = path_pool(*scene, 20000, 4, 3);
+    const auto paths = directional_caustics(pool, 50);
+    ASSERT_FALSE(paths.empty());
+    // The path whose pilot perturbations succeed most often (away from silhouettes)
+    const Path *best = nullptr;
+    int best_ok = -1;
+    Path y;
+    for (const Path *x : paths) {
+        ManifoldPerturbation m(*scene, 200);
+        IndependentSampler r(1);
+        r.start(11, Vec2i(0, 0), 0);
+        int ok = 0;
+        for (int k = 0; k < 50; ++k) {
+            MutationRecord rec;
+            ok += m.sample_from(*scene, r, *x, x->n - 1, -1, y, rec);
+        }
+        if (ok > best_ok) {
+            best_ok = ok;
+            best = x;
+        }
+    }
+    check_floor_histogram(*scene, *best, best->n - 1, -1, sensor_side_pdf(*scene, *best, 200),
+                          samples, "directional caustic, sensor side (walk to the light)", 200);
+}
+TEST(ManifoldPerturbation, HistogramDirectionalSensorSide) {
+    check_directional_histogram(40000);
+}
+TEST(LongManifoldPerturbation, HistogramDirectionalSensorSide) {
+    check_directional_histogram(200000);
+}
+
+// Proves detailed balance with the light's end at infinity: chains of manifold + bidirectional
+// mutations on the directional caustic converge to BDPT per film region and path class, with
+// the pinned-direction moves in use.
+static void check_directional_stationarity(int K, int chains, int steps, int pool, int ref,
+                                           uint64_t seed, Float lambda, const char *what) {
+    ManifoldPerturbationStats st;
+    check_stationarity(directional_glass_scene(16, 16), 4, K, chains, steps, pool, ref, seed, what,
+                       lambda, false, &st);
+    EXPECT_GT(st.generated_infinite_end, st.generated / 4) << what;
+}
+TEST(ManifoldPerturbation, StationarityDirectionalGlassCaustic) {
+    check_directional_stationarity(8, 48, 500, 4000, 20000, 51, 50,
+                                   "manifold + bidirectional, directional caustic");
+}
+TEST(ManifoldPerturbation, StationarityDirectionalGlassCausticLargeSteps) {
+    check_directional_stationarity(8, 48, 500, 4000, 20000, 52, 4,
+                                   "manifold + bidirectional, directional caustic, lambda 4");
+}
+TEST(LongManifoldPerturbation, StationarityDirectionalGlassCaustic) {
+    check_directional_stationarity(16, 64, 5000, 20000, 100000, 53, 50,
+                                   "long: manifold + bidirectional, directional caustic");
+}
+
+namespace {
+
+/// glass_box_scene with its sphere rough: `bsdf` replaces the smooth dielectric.
+std::string rough_box_scene(const std::string &bsdf) {
+    std::string xml = glass_box_scene(16, 16);
+    const std::string smooth =
+        R"(<bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf>)";
+    const size_t at = xml.find(smooth);
+    EXPECT_NE(at, std::string::npos);
+    xml.replace(at, smooth.size(), bsdf);
+    return xml;
+}
+std::string rough_glass_box_scene(double alpha) {
+    return rough_box_scene(
+        R"(<bsdf type="roughdielectric"><string name="distribution" value="beckmann"/><float name="alpha" value=")" +
+        std::to_string(alpha) + R"("/><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf>)");
+}
+std::string rough_mirror_box_scene(double alpha) {
+    return rough_box_scene(
+        R"(<bsdf type="roughconductor"><string name="distribution" value="beckmann"/><float name="alpha" value=")" +
+        std::to_string(alpha) + R"("/><string name="material" value="Ag"/></bsdf>)");
+}
+
+} // namespace
+
+// Proves: for the emitter supernode (a = -1, x_b = x_0 on the area light) with one glossy vertex
+// x_1 treated as specular before x_c = x_2, offset_jacobian is |d x_1 / d(o_1, x_0)| =
+// 1 / |det d o_1 / d(u, v)_1| with x_0 and x_2 fixed (x_0's row is the identity), by central
+// differences of the raw constraint as x_1 slides in its frame; the sensor supernode of a thin
+// lens the same with x_b = x_{n-1}.
+TEST(ManifoldPerturbation, SupernodeOffsetJacobianMatchesFiniteDifferences) {
+    using namespace manifold;
+    auto scene = load(with_thinlens(rough_mirror_box_scene(0.05), 0.2, 3.0));
+    const auto pool = path_pool(*scene, 8000, 3, 9);
+    int tested[2] = {0, 0};
+    for (const PooledPath &p : pool) {
+        const Path &x = p.path;
+        if (x.n != 4 || x.x[1].kind != VertexKind::Surface || x.x[2].kind != VertexKind::Surface)
+            continue;
+        for (int side = 0; side < 2; ++side) {
+            // side 0: L G D E with the glossy x_1 (the sphere); side 1: L D G E with x_2
+            const int g = side ? 2 : 1, a = side ? x.n : -1, b = side ? 3 : 0, c = side ? 1 : 2;
+            if (tested[side] >= 10 || x.is_specular(g) || x.x[g].si.bsdf()->has_smooth() == false ||
+                std::abs(norm(x.x[g].p - Vec3(0.1, -0.45, 0)) - 0.45) > 1e-4 ||
+                std::abs(norm(x.x[c].p - Vec3(0.1, -0.45, 0)) - 0.45) < 1e-3)
+                continue;
+            if (!(side ? ManifoldPerturbation::lens_perturbable(*scene, x)
+                       : ManifoldPerturbation::position_perturbable(x)))
+                continue;
+            const Float jac = ManifoldPerturbation::offset_jacobian(x, a, b, c);
+            ManifoldChain chain(3);
+            chain[0] = pinned_position(x.x[b].p);
+            ASSERT_TRUE(surface_vertex(x.x[g].si, chain[1]));
+            chain[2] = movable(x.x[c].p, x.x[c].n);
+            ASSERT_TRUE(classify(chain));
+            const Float h = 1e-6;
+            auto o_at = [&](Float du, Float dv) {
+                ManifoldChain cc = chain;
+                cc[1].p = chain[1].p + chain[1].dpdu * du + chain[1].dpdv * dv;
+                cc[1].n = normalize(chain[1].n + chain[1].dndu * du + chain[1].dndv * dv);
+                return constraint_raw(cc, 1);
+            };
+            const Vec2 ou = (o_at(h, 0) - o_at(-h, 0)) / (2 * h);
+            const Vec2 ov = (o_at(0, h) - o_at(0, -h)) / (2 * h);
+            const Float fd = 1 / std::abs(ou.x * ov.y - ou.y * ov.x);
+            EXPECT_NEAR(jac / fd, 1, 1e-5) << "side " << side << ": jacobian " << jac << " fd " << fd;
+            ++tested[side];
+        }
+        if (tested[0] >= 10 && tested[1] >= 10) break;
+    }
+    EXPECT_EQ(tested[0], 10);
+    EXPECT_EQ(tested[1], 10);
+}
+
+// Proves detailed balance of supernode moves followed by glossy vertices treated as specular
+// (offset manifolds between x_b on the light / the lens and x_c, the offset Jacobian in Q): an
+// area light over a rough glass (alpha 0.05: P_ns ~ 0.06, so the sphere's vertices are nearly
+// always treated as specular) / rough mirror sphere in the box, with a thin lens, converges to
+// BDPT per film region and path class, the moves in use; lambda 4 makes the Jacobian ratio of a
+// move differ from 1 well beyond the statistical error.
+static void check_supernode_stationarity(const std::string &xml, int K, int chains, int steps,
+                                         int pool, int ref, uint64_t seed, const char *what) {
+    ManifoldPerturbationStats st;
+    check_stationarity(xml, 5, K, chains, steps, pool, ref, seed, what, 4, false, &st);
+    EXPECT_GT(st.generated_supernode_glossy, st.generated / 50) << what;
+}
+TEST(ManifoldPerturbation, StationaritySupernodeRoughGlass) {
+    check_supernode_stationarity(with_thinlens(rough_glass_box_scene(0.05), 0.2, 3.0), 8, 16, 800,
+                                 4000, 12000, 61, "supernode moves, rough glass (alpha 0.05)");
+}
+TEST(ManifoldPerturbation, StationaritySupernodeRoughMirror) {
+    check_supernode_stationarity(with_thinlens(rough_mirror_box_scene(0.05), 0.2, 3.0), 8, 16, 800,
+                                 4000, 12000, 62, "supernode moves, rough mirror (alpha 0.05)");
+}
+TEST(LongManifoldPerturbation, StationaritySupernodeRoughGlass) {
+    check_supernode_stationarity(with_thinlens(rough_glass_box_scene(0.05), 0.2, 3.0), 16, 32,
+                                 2000, 10000, 50000, 63, "long: supernode moves, rough glass");
 }

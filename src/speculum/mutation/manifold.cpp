@@ -37,7 +37,9 @@ Float chain_area_ratio(const Path &y, int from, int to) {
     const int step = to > from ? 1 : -1;
     ManifoldChain chain;
     chain.reserve(size_t(std::abs(to - from)) + 1);
-    chain.push_back(pinned_position(y.x[from].p));
+    chain.push_back(y.x[from].infinite
+                        ? ManifoldPerturbation::direction_endpoint(y, from, from + step, 1)
+                        : pinned_position(y.x[from].p));
     for (int i = from + step; i != to; i += step) {
         ManifoldVertex v;
         if (y.x[i].kind != VertexKind::Surface || !surface_vertex(y.x[i].si, v)) return 0;
@@ -74,6 +76,8 @@ void ManifoldPerturbationStats::merge(const ManifoldPerturbationStats &o) {
     generated += o.generated;
     generated_importance += o.generated_importance;
     generated_radiance += o.generated_radiance;
+    generated_infinite_end += o.generated_infinite_end;
+    generated_supernode_glossy += o.generated_supernode_glossy;
 }
 
 // --- von Mises-Fisher ---------------------------------------------------------------------------
@@ -140,8 +144,8 @@ bool ManifoldPerturbation::chain_ends(const Path &x, int a, int step, int &b, in
         return false;
     c = b + step;
     while (c >= 0 && c < n && x.is_specular(c)) c += step;
-    if (c < 0 || c >= n || x.x[c].infinite) return false;
-    return true;
+    // x_c may be an emitter at infinity (a pinned-direction end, manifold_endpoints.cpp)
+    return c >= 0 && c < n;
 }
 
 Float ManifoldPerturbation::direction_pdf(const Scene &scene, const Path &x, int a, int step) {
@@ -188,10 +192,11 @@ Spectrum ManifoldPerturbation::manifold_contribution(const Scene &scene, const P
     for (int w = 1; w < y.n; ++w) {
         if (y.is_specular(w)) continue;
         if (w - u >= 2 && u >= lo && w <= hi) {
-            if (y.x[u].infinite) return {};
             Float r = 0;
             if (w < k) r = chain_area_ratio(y, u, w);
-            else if (u >= k) r = chain_area_ratio(y, w, u);
+            else if (u >= k)
+                r = y.x[u].infinite ? chain_area_ratio(y, u, w) * infinite_camera_factor(y, u, w)
+                                    : chain_area_ratio(y, w, u);
             if (!(r > 0)) return {};
             f *= r;
         }
@@ -305,7 +310,7 @@ bool ManifoldPerturbation::choose_chain(const Path &x, int a, int step, Sampler 
         return false;
     }
     c = chain_end(b + step);
-    return c >= 0 && !x.x[c].infinite;
+    return c >= 0; // an emitter at infinity is a pinned-direction end
 }
 
 Float ManifoldPerturbation::treatment_prob(const Path &x, int a, int b, int c) const {
@@ -346,8 +351,10 @@ bool ManifoldPerturbation::walk_chain(const Scene &scene, const Path &x, int b, 
     // --- The source chain x_c (pinned) .. x_b (movable) ------------------------------------------
     const PathVertex &vc = x.x[c];
     ManifoldChain chain;
-    chain.push_back(pinned_position(vc.p, vc.kind == VertexKind::Surface ? vc.n : Vec3(),
-                                    vc.eps()));
+    chain.push_back(vc.infinite ? direction_endpoint(x, c, c - step, far_distance(scene))
+                                : pinned_position(vc.p,
+                                                  vc.kind == VertexKind::Surface ? vc.n : Vec3(),
+                                                  vc.eps()));
     for (int i = c - step; i != b; i -= step) {
         ManifoldVertex v;
         if (!surface_vertex(x.x[i].si, v)) {
@@ -381,9 +388,13 @@ bool ManifoldPerturbation::walk_chain(const Scene &scene, const Path &x, int b, 
     int prev = c;
     for (size_t j = 1; j + 1 < chain.size(); ++j) {
         const int i = c - step * int(j);
-        const Vec3 d = normalize(chain[j].p - out[prev].p);
         PathVertex v;
-        if (!trace_vertex(scene, out[prev], d, v) || v.si.shape != chain[j].shape ||
+        // From an emitter at infinity: along its direction from the walked proxy point
+        const bool hit = out[prev].infinite
+                             ? trace_vertex(scene, Ray(chain[0].p, out[prev].n), v)
+                             : trace_vertex(scene, out[prev],
+                                            normalize(chain[j].p - out[prev].p), v);
+        if (!hit || v.si.shape != chain[j].shape ||
             norm(v.p - chain[j].p) > tol) {
             ++m_stats.reconnect_failed;
             return false;
@@ -467,6 +478,8 @@ bool ManifoldPerturbation::sample_chain(const Scene &scene, Sampler &rng, const 
     // non-finite value as an invalid proposal (a third evaluation cost ~5% of MEPT's time).
     ++m_stats.generated;
     ++(step > 0 ? m_stats.generated_importance : m_stats.generated_radiance);
+    if (x.x[c].infinite) ++m_stats.generated_infinite_end;
+    if (supernode_with_offsets(x, a, b, c)) ++m_stats.generated_supernode_glossy;
     return true;
 }
 
@@ -638,22 +651,24 @@ Float ManifoldPerturbation::offset_jacobian(const Path &y, int a, int b, int c) 
     int glossy = 0;
     for (int i = a + step; i != c; i += step) glossy += !y.is_specular(i);
     if (glossy <= 1) return 1; // only x_b: no offsets
-    // Emitter / sensor supernode with glossy vertices treated as specular between x_b and x_c:
-    // not supported (0 in both directions: such proposals are never accepted)
-    if (a < 0 || a >= y.n) return 0;
     ManifoldChain chain;
-    chain.push_back(pinned_position(y.x[a].p));
-    for (int i = a + step; i != c; i += step) {
+    // Emitter / sensor supernode (glossy vertices treated as specular between x_b and x_c): the
+    // chain starts at x_b (manifold_endpoints.cpp)
+    const bool supernode = a < 0 || a >= y.n;
+    if (supernode) {
+        if (!supernode_chain_start(y, b, chain)) return 0;
+    } else {
+        chain.push_back(pinned_position(y.x[a].p));
+    }
+    for (int i = (supernode ? b : a) + step; i != c; i += step) {
         ManifoldVertex v;
         if (y.x[i].kind != VertexKind::Surface || !surface_vertex(y.x[i].si, v)) return 0;
         v.degenerate = y.is_specular(i);
         chain.push_back(v);
     }
-    Vec3 nc = y.x[c].n;
-    if (!(squared_norm(nc) > 0)) nc = normalize(y.x[c - step].p - y.x[c].p);
-    chain.push_back(movable(y.x[c].p, nc));
+    chain.push_back(fixed_end_vertex(y, c, c - step));
     if (!classify(chain)) return 0;
-    const Float det = offset_determinant(chain, size_t(std::abs(b - a)));
+    const Float det = offset_determinant(chain, supernode ? 1 : size_t(std::abs(b - a)));
     return std::isfinite(det) ? det : 0;
 }
 

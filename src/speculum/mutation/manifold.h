@@ -50,9 +50,24 @@
 // the projection is the identity; outside the aperture the move fails), step = -1, then the
 // chain x_{n-1} .. x_c is re-solved or reconnected; the record has m = n. (Mitsuba 0.6 would
 // re-project the Gaussian point by intersecting a sensor *shape*; its thinlens has none, so
-// there this move always fails and only shaped sensors use it.) Not implemented: supernode
-// moves with glossy vertices treated as specular between x_b and x_c (given density 0). A
+// there this move always fails and only shaped sensors use it.) Supernode moves followed by
+// glossy vertices treated as specular between x_b and x_c walk on the offset manifold like the
+// interior moves; their offset Jacobian |d x_glossy / d(o, x_b)| has x_b's row replaced by the
+// identity with x_b the chain's first vertex (supernode_chain_start, manifold_endpoints.cpp). A
 // direction perturbation at the emitter or sensor vertex is chosen as before.
+//
+// Emitters at infinity (directional, constant, envmap; x_0 with PathVertex::infinite, a
+// direction: MANIFOLD.md Sec. 1.2 EPinnedDirection) are chain ends x_c: the walk b -> c starts
+// at a pinned direction (the light's direction; a proxy point outside the scene slides in the
+// plane perpendicular to it) and re-traces from there. The measure at that end is the one
+// pathspace gives the light end: the direction (discrete for a directional light, solid angle
+// for an environment), the next vertex in area; so a light-side specular run x_0 .. x_w converts
+// dA(x_1) -> dA(x_w) at fixed direction (the generalized G of a pinned-direction start is
+// |cos_1| times it), and a camera-side one (an environment reached by a camera path) converts
+// dA(x_{w-1}) -> d omega(x_0) (infinite_camera_factor). x_a is never an emitter at infinity and
+// the emitter supernode is refused there: a directional light is degenerate in direction, and
+// for an environment the direction is the vertex itself (Mitsuba: the supernode only where the
+// endpoint is not degenerate).
 //
 // Scope: surface vertices only. A
 // BSDF/shape change along the propagated chain fails the move (Mitsuba: "perhaps a bit
@@ -87,6 +102,9 @@ struct ManifoldPerturbationStats {
     uint64_t generated = 0;
     /// Proposals per transport direction (step +1 = importance, -1 = radiance).
     uint64_t generated_importance = 0, generated_radiance = 0;
+    /// Generated proposals whose fixed end x_c is an emitter at infinity (pinned direction),
+    /// and supernode proposals with glossy vertices treated as specular between x_b and x_c.
+    uint64_t generated_infinite_end = 0, generated_supernode_glossy = 0;
     void merge(const ManifoldPerturbationStats &o);
 };
 
@@ -126,8 +144,8 @@ public:
     bool sample_from(const Scene &scene, Sampler &rng, const Path &x, int a, int step, Path &y,
                      MutationRecord &rec);
     /// b and c for (a, step) when Dirac vertices are specular and every other vertex is not:
-    /// next non-specular vertices; false if they do not exist or b is not an interior surface
-    /// vertex.
+    /// next non-specular vertices; false if they do not exist, a is specular or at infinity,
+    /// or b is not an interior surface vertex (c may be an emitter at infinity).
     static bool chain_ends(const Path &x, int a, int step, int &b, int &c);
     /// b and c for (a, step) with glossy vertices treated as specular with probability
     /// 1 - P_ns (random numbers from `rng` only for 0 < P_ns < 1).
@@ -159,7 +177,9 @@ public:
     /// sigma of the lens position perturbation (world units); 0 if not applicable.
     Float lens_sigma(const Scene &scene, const Path &x) const;
     /// The offset Jacobian |d x_glossy / d(o, x_b)| of the chain a .. c of y (1 if x_b is the
-    /// only non-Dirac vertex strictly between a and c); 0 on a singular configuration.
+    /// only non-Dirac vertex strictly between a and c); 0 on a singular configuration. For a
+    /// supernode a (-1 or n) the chain is x_b .. x_c with x_b free; for x_c at infinity its
+    /// far proxy (fixed_end_vertex).
     static Float offset_jacobian(const Path &y, int a, int b, int c);
 
     /// Solid-angle density p_w of the old direction x_a -> x_{a+step} (BSDF, emitter, sensor).
@@ -171,12 +191,52 @@ public:
     /// strategy k's contribution (k = -1: the reference strategy). Spectral. Only the specular
     /// runs between non-specular vertices inside [lo, hi] (hi = -1: the whole path) are
     /// converted; the others stay in strategy k's measure (Q uses the changed range [l, m]).
-    /// Zero if a run to convert starts at an emitter at infinity (not supported).
+    /// A run from an emitter at infinity is converted to the light-side measure (the direction
+    /// at x_0; see the header comment).
     static Spectrum manifold_contribution(const Scene &scene, const Path &y, int k = -1, int lo = 0,
                                           int hi = -1);
     /// dw(x_a) / dA(x_b) through the specular vertices between a and b of `y` (the generalized
     /// geometric term without the cosine at x_a); n_b the geometric normal at x_b.
     static Float direction_to_area(const Path &y, int a, int b);
+
+    // --- Chain ends (manifold_endpoints.cpp) ----------------------------------------------------
+    /// World position of the fixed end x_c of a chain that continues to x_next: x_c.p, or for
+    /// an emitter at infinity a proxy point `far` (world units) before x_next against the
+    /// light's direction (x_next.p - far n_c).
+    static Vec3 endpoint_position(const Path &y, int c, int next, Float far);
+    /// The chain start for the emitter at infinity x_c whose chain continues to x_next: a
+    /// pinned direction (the light's direction x_c.n) at endpoint_position(y, c, next, far);
+    /// `far` must put it outside the scene if the chain is walked (far_distance).
+    static manifold::ManifoldVertex direction_endpoint(const Path &y, int c, int next, Float far);
+    /// Twice the scene's bounding-box diagonal plus 1: a proxy at this distance before any
+    /// scene point lies outside the scene.
+    static Float far_distance(const Scene &scene);
+    /// The fixed last vertex x_c of an offset-Jacobian chain ending after x_prev: movable in
+    /// the plane of x_c's normal (its direction to x_prev for a normal-less point); for an
+    /// emitter at infinity the proxy point 1e6 (1 + |x_prev|) away in the plane perpendicular
+    /// to the light's direction (the constraint at x_prev then sees the fixed direction to
+    /// relative 1e-6).
+    static manifold::ManifoldVertex fixed_end_vertex(const Path &y, int c, int prev);
+    /// Camera-side conversion at an emitter at infinity u (= 0) ending the specular run u .. w:
+    /// f_k of a camera-side strategy is in dA(x_{w-1}) (x_u discrete), f_M in d omega(x_u) (the
+    /// light-side measure of a direction at infinity). With the pinned-direction chain u .. w
+    /// (x_w moving in the plane of its normal), by reciprocity of the generalized geometric
+    /// term [Jakob12, Eq. 9] in the limit of a far x_u,
+    ///     dA(x_{w-1}) / d omega(x_u) = (dA_perp(x_u) / dA(x_w)) / G(x_w <-> x_{w-1})
+    ///                                = dA(x_{u+1}) / dA(x_w) |cos_{u+1}| / G(x_w <-> x_{w-1}),
+    /// and the first ratio is chain_area_ratio(u, w) (manifold.cpp), so this returns
+    /// |n_u . n_{u+1}| d^2 / (|cos_w| |cos_{w-1}|) (geometric normals; 0 if degenerate).
+    static Float infinite_camera_factor(const Path &y, int u, int w);
+    /// First two vertices of the offset-Jacobian chain of an emitter or sensor supernode move
+    /// whose free vertex x_b (on the area emitter / the lens) starts the chain: a dummy pinned
+    /// point (its row is never used) and x_b as a surface-type vertex in the tangent plane of
+    /// x_b.n (emitter normal / camera axis), degenerate = false. offset_determinant(chain, 1)
+    /// then replaces b's row by the identity: |d x_glossy / d(o, x_b)| with x_c fixed, as in
+    /// the interior case. False if x_b has no normal.
+    static bool supernode_chain_start(const Path &y, int b, manifold::ManifoldChain &chain);
+    /// Whether (a, b, c) is a supernode move (a = -1 or n) with a non-Dirac vertex of x
+    /// strictly between b and c (a glossy vertex treated as specular).
+    static bool supernode_with_offsets(const Path &x, int a, int b, int c);
 
     Float lambda() const { return m_lambda; }
     const ManifoldPerturbationStats &stats() const { return m_stats; }
