@@ -1034,8 +1034,9 @@ TEST(ManifoldPerturbation, ContributionIndependentOfStrategyEnvironment) {
 //   f = f_k times the ray-difference area ratio of the previous test (1e-2: not statistical;
 //   the proposal's chain is solved to the walk's tolerance, 1e-4 of the scene scale, so its
 //   vertices agree with its x_3 only to that, and near the caustic's focus the area ratio
-//   amplifies it: measured worst 4e-3 for f, 1e-16 for T; a missing or wrong factor in the
-//   pinned-direction G changes the ratio by far more, see the report).
+//   amplifies it: measured worst 6e-4 here (4e-3 at lambda 50), 1e-16 for T, while the area
+//   ratio itself changes by up to 99% between x and y at lambda 10: a pinned-direction G
+//   without the area ratio, or measured in dA_perp instead of dA(x_1), fails with 99% / 79%).
 //   Walk back: measured within 5e-6 (the source path's own float hits), required 1e-4.
 TEST(ManifoldPerturbation, DetailedBalanceDirectionalGlass) {
     using namespace manifold;
@@ -1043,7 +1044,7 @@ TEST(ManifoldPerturbation, DetailedBalanceDirectionalGlass) {
     const auto pool = path_pool(*scene, 20000, 4, 3);
     const auto paths = directional_caustics(pool, 10);
     ASSERT_EQ(paths.size(), 10u);
-    const Float lambda = 50;
+    const Float lambda = 10;
     ManifoldPerturbation mut(*scene, lambda);
     auto T = [&](const Path &from, const Path &to) {
         const int n = from.n;
@@ -1062,12 +1063,12 @@ TEST(ManifoldPerturbation, DetailedBalanceDirectionalGlass) {
                directional_area_ratio_fd(p);
     };
     int checked = 0;
-    double max_back = 0, max_ratio = 0;
+    double max_back = 0, max_ratio = 0, max_g = 0;
     Path y;
     IndependentSampler rng(1);
     rng.start(3, Vec2i(0, 0), 0);
     for (const Path *x : paths) {
-        for (int t = 0; t < 40; ++t) {
+        for (int t = 0; t < 100; ++t) {
             MutationRecord rec;
             if (!mut.sample_from(*scene, rng, *x, x->n - 1, -1, y, rec)) continue;
             ASSERT_EQ(rec.l, 0);
@@ -1099,13 +1100,15 @@ TEST(ManifoldPerturbation, DetailedBalanceDirectionalGlass) {
             ASSERT_GT(qyx, 0);
             const double indep = (f(y) * T(y, *x)) / (f(*x) * T(*x, y));
             max_ratio = std::max(max_ratio, rel_diff(qyx / qxy, indep));
+            max_g = std::max(max_g, rel_diff(directional_area_ratio_fd(y),
+                                             directional_area_ratio_fd(*x)));
             EXPECT_LT(rel_diff(qyx / qxy, indep), 1e-2) << qyx / qxy << " vs " << indep;
             ++checked;
         }
     }
     std::printf("directional detailed balance: %d proposals, walk back within %.3g, acceptance "
-                "ratio within %.3g relative\n",
-                checked, max_back, max_ratio);
+                "ratio within %.3g relative (the area ratio changes by up to %.3g)\n",
+                checked, max_back, max_ratio, max_g);
     print_stats(mut);
     EXPECT_GT(checked, 150);
     EXPECT_EQ(mut.stats().generated_infinite_end, mut.stats().generated);
@@ -1193,6 +1196,28 @@ std::string rough_mirror_box_scene(double alpha) {
         std::to_string(alpha) + R"("/><string name="material" value="Ag"/></bsdf>)");
 }
 
+/// |d x_g / d o_g| = 1 / |det d o_g / d(u, v)_g| of the glossy vertex g between b and c (both
+/// fixed), by central differences of the raw constraint (s . h, t . h) as x_g slides in its
+/// orthonormal frame (position and shading normal to first order); 0 on failure.
+double offset_jacobian_fd(const Path &x, int b, int g, int c) {
+    using namespace manifold;
+    ManifoldChain chain(3);
+    chain[0] = pinned_position(x.x[b].p);
+    if (!surface_vertex(x.x[g].si, chain[1])) return 0;
+    chain[2] = movable(x.x[c].p, x.x[c].n);
+    if (!classify(chain)) return 0;
+    const Float h = 1e-6;
+    auto o_at = [&](Float du, Float dv) {
+        ManifoldChain cc = chain;
+        cc[1].p = chain[1].p + chain[1].dpdu * du + chain[1].dpdv * dv;
+        cc[1].n = normalize(chain[1].n + chain[1].dndu * du + chain[1].dndv * dv);
+        return constraint_raw(cc, 1);
+    };
+    const Vec2 ou = (o_at(h, 0) - o_at(-h, 0)) / (2 * h);
+    const Vec2 ov = (o_at(0, h) - o_at(0, -h)) / (2 * h);
+    return 1 / std::abs(ou.x * ov.y - ou.y * ov.x);
+}
+
 } // namespace
 
 // Proves: for the emitter supernode (a = -1, x_b = x_0 on the area light) with one glossy vertex
@@ -1220,21 +1245,7 @@ TEST(ManifoldPerturbation, SupernodeOffsetJacobianMatchesFiniteDifferences) {
                        : ManifoldPerturbation::position_perturbable(x)))
                 continue;
             const Float jac = ManifoldPerturbation::offset_jacobian(x, a, b, c);
-            ManifoldChain chain(3);
-            chain[0] = pinned_position(x.x[b].p);
-            ASSERT_TRUE(surface_vertex(x.x[g].si, chain[1]));
-            chain[2] = movable(x.x[c].p, x.x[c].n);
-            ASSERT_TRUE(classify(chain));
-            const Float h = 1e-6;
-            auto o_at = [&](Float du, Float dv) {
-                ManifoldChain cc = chain;
-                cc[1].p = chain[1].p + chain[1].dpdu * du + chain[1].dpdv * dv;
-                cc[1].n = normalize(chain[1].n + chain[1].dndu * du + chain[1].dndv * dv);
-                return constraint_raw(cc, 1);
-            };
-            const Vec2 ou = (o_at(h, 0) - o_at(-h, 0)) / (2 * h);
-            const Vec2 ov = (o_at(0, h) - o_at(0, -h)) / (2 * h);
-            const Float fd = 1 / std::abs(ou.x * ov.y - ou.y * ov.x);
+            const Float fd = offset_jacobian_fd(x, b, g, c);
             EXPECT_NEAR(jac / fd, 1, 1e-5) << "side " << side << ": jacobian " << jac << " fd " << fd;
             ++tested[side];
         }
@@ -1242,6 +1253,59 @@ TEST(ManifoldPerturbation, SupernodeOffsetJacobianMatchesFiniteDifferences) {
     }
     EXPECT_EQ(tested[0], 10);
     EXPECT_EQ(tested[1], 10);
+}
+
+// Proves detailed balance of the emitter-supernode move followed by a glossy vertex treated as
+// specular (L G D E on the rough mirror sphere, x_1 on its offset manifold): the acceptance
+// ratio Q(y -> x) / Q(x -> y) equals [f_M(y) J(y) T(y -> x)] / [f_M(x) J(x) T(x -> y)] with J
+// the finite-difference offset Jacobian (offset_jacobian_fd) and T the Gaussian position
+// density times the treatment probability; lambda 2 so that J(y) / J(x) is far from 1.
+// Not statistical (finite differences and the walk's tolerance).
+TEST(ManifoldPerturbation, DetailedBalanceSupernodeRoughMirror) {
+    auto scene = load(rough_mirror_box_scene(0.05));
+    const auto pool = path_pool(*scene, 8000, 3, 9);
+    ManifoldPerturbation mut(*scene, 2);
+    int checked = 0;
+    double max_ratio = 0, max_j = 0;
+    Path y;
+    IndependentSampler rng(1);
+    rng.start(5, Vec2i(0, 0), 0);
+    for (const PooledPath &p : pool) {
+        const Path &x = p.path;
+        if (x.n != 4 || !ManifoldPerturbation::position_perturbable(x) ||
+            std::abs(norm(x.x[1].p - Vec3(0.1, -0.45, 0)) - 0.45) > 1e-4 ||
+            std::abs(norm(x.x[2].p - Vec3(0.1, -0.45, 0)) - 0.45) < 1e-3)
+            continue;
+        for (int t = 0; t < 20 && checked < 200; ++t) {
+            MutationRecord rec;
+            if (!mut.sample_from(*scene, rng, x, -1, 1, y, rec) || rec.m != 2) continue;
+            const double qxy = mut.Q(*scene, x, y, rec), qyx = mut.Q(*scene, y, x, rec);
+            ASSERT_GT(qxy, 0);
+            ASSERT_GT(qyx, 0);
+            auto T = [&](const Path &from, const Path &to) {
+                return mut.position_density(*scene, from, to) *
+                       (1 - mut.nonspecular_prob(from, 1)) * mut.nonspecular_prob(from, 0) *
+                       mut.nonspecular_prob(from, 2);
+            };
+            auto f = [&](const Path &q) {
+                return ManifoldPerturbation::manifold_contribution(*scene, q).luminance() *
+                       offset_jacobian_fd(q, 0, 1, 2);
+            };
+            const double indep = f(y) * T(y, x) / (f(x) * T(x, y));
+            max_ratio = std::max(max_ratio, rel_diff(qyx / qxy, indep));
+            max_j = std::max(max_j, rel_diff(offset_jacobian_fd(y, 0, 1, 2),
+                                             offset_jacobian_fd(x, 0, 1, 2)));
+            EXPECT_LT(rel_diff(qyx / qxy, indep), 1e-4) << qyx / qxy << " vs " << indep;
+            ++checked;
+        }
+        if (checked >= 200) break;
+    }
+    std::printf("supernode detailed balance: %d proposals, acceptance ratio within %.3g relative "
+                "(the offset Jacobian changes by up to %.3g)\n",
+                checked, max_ratio, max_j);
+    print_stats(mut);
+    EXPECT_GE(checked, 200);
+    EXPECT_GE(mut.stats().generated_supernode_glossy, uint64_t(checked));
 }
 
 // Proves detailed balance of supernode moves followed by glossy vertices treated as specular
