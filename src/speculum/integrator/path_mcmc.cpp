@@ -133,6 +133,8 @@ void add_manifold_stats(ChainScratchPool &pool, RenderResult &result, const std:
     st.emplace_back(p + "no_record", double(ms.no_record));
     st.emplace_back(p + "generated", double(ms.generated));
     st.emplace_back(p + "generation_rate", gen);
+    st.emplace_back(p + "generated_infinite_end", double(ms.generated_infinite_end));
+    st.emplace_back(p + "generated_supernode_glossy", double(ms.generated_supernode_glossy));
 }
 
 } // namespace speculum
