@@ -598,6 +598,34 @@ TEST(ManifoldPerturbation, NonspecularProbability) {
     }
 }
 
+namespace {
+
+/// |d x_g / d o_g| = 1 / |det d o_g / d(u, v)_g| of the glossy vertex g between b and c (both
+/// fixed), by central differences of the raw constraint (s . h, t . h) as x_g slides in its
+/// orthonormal frame (position and shading normal to first order); 0 on failure.
+double offset_jacobian_fd(const Path &x, int b, int g, int c) {
+    using namespace manifold;
+    ManifoldChain chain(3);
+    chain[0] = pinned_position(x.x[b].p);
+    if (!surface_vertex(x.x[g].si, chain[1])) return 0;
+    chain[2] = movable(x.x[c].p, x.x[c].n);
+    if (!classify(chain)) return 0;
+    const Float h = 1e-6;
+    auto o_at = [&](Float du, Float dv) {
+        ManifoldChain cc = chain;
+        // Slide along the surface to first order: position and shading normal (the frame
+        // rotation of B_1)
+        cc[1].p = chain[1].p + chain[1].dpdu * du + chain[1].dpdv * dv;
+        cc[1].n = normalize(chain[1].n + chain[1].dndu * du + chain[1].dndv * dv);
+        return constraint_raw(cc, 1);
+    };
+    const Vec2 ou = (o_at(h, 0) - o_at(-h, 0)) / (2 * h);
+    const Vec2 ov = (o_at(0, h) - o_at(0, -h)) / (2 * h);
+    return 1 / std::abs(ou.x * ov.y - ou.y * ov.x);
+}
+
+} // namespace
+
 // Proves: offset_jacobian on a path with one glossy vertex x_1 treated as specular between
 // a = x_0 and b = x_2 is |d x_1 / d o_1| = 1 / |det d o_1 / d(u, v)_1| with the neighbours
 // fixed, measured by central differences of the raw constraint (s . h, t . h) while x_1 slides
@@ -613,23 +641,7 @@ TEST(ManifoldPerturbation, OffsetJacobianMatchesFiniteDifferences) {
         if (path_class(x) != "LDDDE" || !(x.x[1].p.y > -0.99) || !(x.x[2].p.y > -0.99)) continue;
         const Float jac = ManifoldPerturbation::offset_jacobian(x, 0, 2, 3);
         EXPECT_EQ(ManifoldPerturbation::offset_jacobian(x, 0, 1, 2), 1);
-        ManifoldChain chain(3);
-        chain[0] = pinned_position(x.x[0].p);
-        ASSERT_TRUE(surface_vertex(x.x[1].si, chain[1]));
-        chain[2] = movable(x.x[2].p, x.x[2].n);
-        ASSERT_TRUE(classify(chain));
-        const Float h = 1e-6;
-        auto o_at = [&](Float du, Float dv) {
-            ManifoldChain c = chain;
-            // Slide along the surface to first order: position and shading normal (the frame
-            // rotation of B_1)
-            c[1].p = chain[1].p + chain[1].dpdu * du + chain[1].dpdv * dv;
-            c[1].n = normalize(chain[1].n + chain[1].dndu * du + chain[1].dndv * dv);
-            return constraint_raw(c, 1);
-        };
-        const Vec2 ou = (o_at(h, 0) - o_at(-h, 0)) / (2 * h);
-        const Vec2 ov = (o_at(0, h) - o_at(0, -h)) / (2 * h);
-        const Float fd = 1 / std::abs(ou.x * ov.y - ou.y * ov.x);
+        const Float fd = offset_jacobian_fd(x, 0, 1, 2);
         EXPECT_NEAR(jac / fd, 1, 1e-5) << "jacobian " << jac << " finite differences " << fd;
         if (++tested == 10) break;
     }
@@ -1194,28 +1206,6 @@ std::string rough_mirror_box_scene(double alpha) {
     return rough_box_scene(
         R"(<bsdf type="roughconductor"><string name="distribution" value="beckmann"/><float name="alpha" value=")" +
         std::to_string(alpha) + R"("/><string name="material" value="Ag"/></bsdf>)");
-}
-
-/// |d x_g / d o_g| = 1 / |det d o_g / d(u, v)_g| of the glossy vertex g between b and c (both
-/// fixed), by central differences of the raw constraint (s . h, t . h) as x_g slides in its
-/// orthonormal frame (position and shading normal to first order); 0 on failure.
-double offset_jacobian_fd(const Path &x, int b, int g, int c) {
-    using namespace manifold;
-    ManifoldChain chain(3);
-    chain[0] = pinned_position(x.x[b].p);
-    if (!surface_vertex(x.x[g].si, chain[1])) return 0;
-    chain[2] = movable(x.x[c].p, x.x[c].n);
-    if (!classify(chain)) return 0;
-    const Float h = 1e-6;
-    auto o_at = [&](Float du, Float dv) {
-        ManifoldChain cc = chain;
-        cc[1].p = chain[1].p + chain[1].dpdu * du + chain[1].dpdv * dv;
-        cc[1].n = normalize(chain[1].n + chain[1].dndu * du + chain[1].dndv * dv);
-        return constraint_raw(cc, 1);
-    };
-    const Vec2 ou = (o_at(h, 0) - o_at(-h, 0)) / (2 * h);
-    const Vec2 ov = (o_at(0, h) - o_at(0, -h)) / (2 * h);
-    return 1 / std::abs(ou.x * ov.y - ou.y * ov.x);
 }
 
 } // namespace
