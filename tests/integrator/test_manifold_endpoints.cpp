@@ -122,3 +122,51 @@ TEST(LongMEMLT, RoughGlassSupernodeAgreesWithBDPT) {
     check(rough_glass_05_scene, memlt_block(6), "mlt", 512, 512, 16,
           "generated_supernode_glossy", 0.01, "long memlt rough glass, supernode moves");
 }
+
+// --- avgAngleChangeSurface = 0: theta_diff learned in a pilot before the chains ----------------
+
+namespace {
+
+RenderResult render_once(const std::string &xml, uint64_t spp, uint64_t seed, int threads) {
+    const auto scene = load_scene_string(xml, "pilot.xml");
+    RenderOptions o;
+    o.spp = spp;
+    o.seed = seed;
+    o.threads = threads;
+    o.progress = false;
+    return scene->integrator()->render(*scene, o);
+}
+
+std::string with_angle(const std::string &block, const std::string &angle) {
+    return replace_once(block, "</integrator>",
+                        R"(<float name="avgAngleChangeSurface" value=")" + angle +
+                            R"("/></integrator>)");
+}
+
+} // namespace
+
+// Proves the pilot leaves the render a fixed-kernel Metropolis-Hastings sampler: with
+// avgAngleChangeSurface 0 (learned: a value other than Mitsuba's 1-degree guess, from pilot
+// proposals) the image is bit-identical to the render of the same seed with that value given
+// explicitly, on 1 and 2 threads; so conditional on the learned value the render is the
+// unbiased fixed-theta render (the pilot's random numbers are its own), and the learned value
+// does not depend on the thread count. A given value skips the pilot.
+TEST(MEPT, LearnedAngleChangeIsAFixedKernel) {
+    for (const std::string &block : {mept_block(6), memlt_block(6)}) {
+        const std::string prefix = block.find("mept") != std::string::npos ? "erpt" : "mlt";
+        const RenderResult learned = render_once(rough_glass_05_scene(block, 16, 16), 8, 5, 2);
+        const double deg = stat(learned, prefix + ".manifold.avg_angle_change_surface");
+        EXPECT_GT(stat(learned, prefix + ".manifold.pilot_proposals"), 1000) << prefix;
+        EXPECT_GT(std::abs(deg - 1), 0.05) << prefix << ": learned " << deg;
+        const RenderResult fixed = render_once(
+            rough_glass_05_scene(with_angle(block, fmt::format("{:.17g}", deg)), 16, 16), 8, 5, 1);
+        EXPECT_EQ(stat(fixed, prefix + ".manifold.avg_angle_change_surface"), deg);
+        for (const auto &[k, v] : fixed.stats) EXPECT_NE(k, prefix + ".manifold.pilot_proposals");
+        bool same = learned.image.width() == fixed.image.width();
+        for (int y = 0; same && y < fixed.image.height(); ++y)
+            for (int x = 0; x < fixed.image.width(); ++x)
+                same &= learned.image.rgb(x, y) == fixed.image.rgb(x, y);
+        EXPECT_TRUE(same) << prefix << ": learned " << deg;
+        std::printf("%s: learned avgAngleChangeSurface %.4f degrees\n", prefix.c_str(), deg);
+    }
+}

@@ -19,6 +19,7 @@
 #include "speculum/manifold/walk.h"
 #include "speculum/mutation/chain.h"
 #include "speculum/mutation/manifold.h"
+#include "speculum/pathspace/path_sampler.h"
 #include "speculum/sensor/sensor.h"
 #include "support/agreement.h"
 #include "support/chi2.h"
@@ -1321,4 +1322,36 @@ TEST(ManifoldPerturbation, StationaritySupernodeRoughMirror) {
 TEST(LongManifoldPerturbation, StationaritySupernodeRoughGlass) {
     check_supernode_stationarity(with_thinlens(rough_glass_box_scene(0.05), 0.2, 3.0), 16, 32,
                                  2000, 10000, 50000, 63, "long: supernode moves, rough glass");
+}
+
+// Proves: the theta_diff pilot measures the half-vector change at x_b of real proposals (zero for
+// an unchanged path; a positive mean over > 1000 proposals on the rough glass, away from the
+// 1-degree initial guess) and is deterministic for a fixed seed.
+TEST(ManifoldPerturbation, PilotLearnsAngleChange) {
+    auto scene = load(rough_glass_point_scene(16, 16, 0.1));
+    PathSamplerSettings st;
+    st.max_depth = 4;
+    const BidirPathSampler ps(*scene, st);
+    MutatorSettings ms;
+    ms.lambda = 50;
+    const AngleChangePilot a = learn_avg_angle_change(*scene, ps, ms, 7, 20000);
+    const AngleChangePilot b = learn_avg_angle_change(*scene, ps, ms, 7, 20000);
+    const AngleChangePilot c = learn_avg_angle_change(*scene, ps, ms, 8, 20000);
+    std::printf("pilot: %.4f degrees from %llu proposals (%llu samples); seed 8: %.4f degrees\n",
+                a.degrees, (unsigned long long)a.measured, (unsigned long long)a.samples,
+                c.degrees);
+    EXPECT_EQ(a.degrees, b.degrees);
+    EXPECT_EQ(a.measured, b.measured);
+    EXPECT_GT(a.measured, 1000u);
+    EXPECT_GT(a.degrees, 0);
+    EXPECT_GT(std::abs(a.degrees - 1), 0.05);
+    const auto pool = path_pool(*scene, 2000, 4, 3);
+    int b_vertex = -1;
+    for (const PooledPath &p : pool)
+        if (p.path.n >= 3 && p.path.x[1].kind == VertexKind::Surface) {
+            b_vertex = 1;
+            EXPECT_EQ(ManifoldPerturbation::half_vector_change(p.path, p.path, 1), 0);
+            break;
+        }
+    EXPECT_EQ(b_vertex, 1);
 }

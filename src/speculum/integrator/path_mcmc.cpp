@@ -1,5 +1,6 @@
 #include "speculum/integrator/path_mcmc.h"
 #include "speculum/core/log.h"
+#include "speculum/core/rng.h"
 #include "speculum/core/properties.h"
 #include "speculum/mutation/chain.h"
 #include "speculum/mutation/manifold.h"
@@ -135,6 +136,26 @@ void add_manifold_stats(ChainScratchPool &pool, RenderResult &result, const std:
     st.emplace_back(p + "generation_rate", gen);
     st.emplace_back(p + "generated_infinite_end", double(ms.generated_infinite_end));
     st.emplace_back(p + "generated_supernode_glossy", double(ms.generated_supernode_glossy));
+}
+
+MutatorSettings pilot_mutator_settings(const Scene &scene, const BidirPathSampler &ps,
+                                       const PathMCMCSettings &cfg, uint64_t seed,
+                                       RenderResult &result, const std::string &prefix) {
+    MutatorSettings ms = cfg.mutator_settings();
+    if (!cfg.manifold_perturbation) return ms;
+    if (!(ms.avg_angle_change_surface > 0)) {
+        const uint64_t samples = uint64_t(std::min<int64_t>(cfg.luminance_samples, 20000));
+        const AngleChangePilot pilot =
+            learn_avg_angle_change(scene, ps, ms, mix_bits(seed ^ 0x7468657461ULL), samples);
+        ms.avg_angle_change_surface = pilot.degrees;
+        log_info("{}: manifold perturbation: avgAngleChangeSurface {:.4g} degrees learned from {} "
+                 "pilot proposals ({} seed samples)",
+                 prefix, pilot.degrees, pilot.measured, pilot.samples);
+        result.stats.emplace_back(prefix + ".manifold.pilot_proposals", double(pilot.measured));
+    }
+    result.stats.emplace_back(prefix + ".manifold.avg_angle_change_surface",
+                              ms.avg_angle_change_surface);
+    return ms;
 }
 
 } // namespace speculum

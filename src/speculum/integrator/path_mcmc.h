@@ -36,8 +36,9 @@ struct PathMCMCSettings {
     /// The manifold perturbation [Jakob12] and its jump size (Mitsuba's lambda / probFactor).
     bool manifold_perturbation = false;
     Float lambda = 50;
-    /// theta_diff of the manifold perturbation's P_ns, degrees (`avgAngleChangeSurface`; 0 =
-    /// 1 degree). Mitsuba learns it when 0; here it stays fixed (see mutation/manifold.h).
+    /// theta_diff of the manifold perturbation's P_ns, degrees (`avgAngleChangeSurface`). 0:
+    /// learned, as Mitsuba, but in a pilot run before the chains start (learn_avg_angle_change,
+    /// mutation/manifold.h), so the render's kernel stays fixed.
     Float avg_angle_change_surface = 0;
     /// Seed paths from the bidirectional sampler with its specular-manifold-sampling strategy
     /// (`sms`, pathspace/sms.h) and the cap of its Bernoulli trials (`smsMaxTrials`).
@@ -84,6 +85,15 @@ class ChainScratchPool;
 ///   <prefix>.manifold.generation_rate     generated / proposals.
 /// (The acceptance is <prefix>.manifold.acceptance from MarkovStats::append_to.)
 void add_manifold_stats(ChainScratchPool &pool, RenderResult &result, const std::string &prefix);
+
+/// mutator_settings() of `cfg` with theta_diff learned by the pilot when the manifold
+/// perturbation is on and avgAngleChangeSurface is 0 (seed samples: luminanceSamples, at most
+/// 20000; random numbers from mix_bits(seed ^ "theta"), used by nothing else); logs it and adds
+/// <prefix>.manifold.avg_angle_change_surface (degrees used) and, when learned,
+/// <prefix>.manifold.pilot_proposals to the result.
+MutatorSettings pilot_mutator_settings(const Scene &scene, const BidirPathSampler &ps,
+                                       const PathMCMCSettings &cfg, uint64_t seed,
+                                       RenderResult &result, const std::string &prefix);
 
 /// Seconds of wall time since `t0`.
 inline double seconds_since(std::chrono::steady_clock::time_point t0) {

@@ -36,9 +36,10 @@
 // local frames (offset manifolds); the proposal is then a density over (x_b, offsets), so f is
 // taken with the offset Jacobian |d x_glossy / d(o, x_b)| (manifold::offset_determinant,
 // Mitsuba `det`), and T includes the probability of the specular/non-specular choices.
-// theta_diff is a constant (Mitsuba's initial guess 1 degree, or avgAngleChangeSurface): Mitsuba
-// learns it during the first 50000 proposals, which makes the proposal adaptive (and thread
-// dependent); a fixed value keeps detailed balance exact.
+// theta_diff is a constant during a render (avgAngleChangeSurface > 0, or learned before the
+// render by learn_avg_angle_change when it is 0): Mitsuba learns it during the first 50000
+// proposals, which makes the proposal adaptive (and thread dependent); a value fixed before the
+// chains start keeps detailed balance exact.
 //
 // Endpoints: a = -1 stands for the emitter "supernode" (Mitsuba's vertex 0): x_b = x_0 on an
 // area emitter moves by a 2D Gaussian in its tangent plane with sigma = 1 / sqrt(2 pi lambda^2
@@ -84,6 +85,8 @@
 #include <vector>
 
 namespace speculum {
+
+class BidirPathSampler;
 
 /// Counters of the manifold perturbation (Mitsuba's statistics, MANIFOLD.md Sec. 5 item 15).
 struct ManifoldPerturbationStats {
@@ -238,6 +241,15 @@ public:
     /// strictly between b and c (a glossy vertex treated as specular).
     static bool supernode_with_offsets(const Path &x, int a, int b, int c);
 
+    // --- theta_diff pilot (manifold_pilot.cpp) ----------------------------------------------
+    /// Angle (radians) between the generalized half vectors of x_b in x and in y, both in x_b's
+    /// local shading frame (Mitsuba's statistic of the half-vector change at x_b); -1 if x_b is
+    /// not an interior surface vertex of both or a half vector is undefined.
+    static Float half_vector_change(const Path &x, const Path &y, int b);
+    /// theta_diff of P_ns in degrees.
+    Float avg_angle_change_deg() const { return m_theta_diff * 180 / Pi; }
+    void set_avg_angle_change_deg(Float deg) { m_theta_diff = deg * Pi / 180; }
+
     Float lambda() const { return m_lambda; }
     const ManifoldPerturbationStats &stats() const { return m_stats; }
     const manifold::WalkStats &walk_stats() const { return m_walk.stats(); }
@@ -264,5 +276,30 @@ private:
     /// The sensor has a finite aperture (the sensor supernode can be chosen).
     bool m_lens_ok = false;
 };
+
+/// The outcome of learn_avg_angle_change.
+struct AngleChangePilot {
+    /// The learned theta_diff (degrees), 1 if nothing was measured.
+    Float degrees = 1;
+    /// Seed samples drawn and manifold proposals measured.
+    uint64_t samples = 0, measured = 0;
+};
+
+/// Learns the manifold perturbation's theta_diff (`avgAngleChangeSurface` = 0) in a pilot run
+/// whose samples are discarded [Mitsuba learns it online during the first 50000 proposals of
+/// the render, which makes the proposal adaptive and breaks detailed balance]. Seed paths from
+/// `ps` (seed_sampler_start(seed, i), i < max_samples) are each perturbed once by a manifold
+/// perturbation with `ms`' lambda, and theta_diff is the running mean of half_vector_change at
+/// x_b over the generated proposals, starting from Mitsuba's guess 1 degree with 50
+/// pseudo-samples; the pilot's mutator uses the running mean, updated every 1000 proposals,
+/// and stops after max_measured proposals. Single-threaded and deterministic for a fixed seed.
+/// Unbiasedness: the value depends only on the pilot's random numbers, which the render does
+/// not use (the caller passes a seed of its own), and is fixed before the render starts, so
+/// conditional on it the render is a Metropolis-Hastings sampler with a fixed kernel that
+/// satisfies detailed balance: E[image] = E_theta[E[image | theta]] = the image.
+AngleChangePilot learn_avg_angle_change(const Scene &scene, const BidirPathSampler &ps,
+                                        const MutatorSettings &ms, uint64_t seed,
+                                        uint64_t max_samples = 20000,
+                                        uint64_t max_measured = 50000);
 
 } // namespace speculum

@@ -51,7 +51,8 @@ struct MutatorSettings {
     /// steps).
     Float lambda = 50;
     /// Manifold perturbation: mean half-vector change theta_diff of P_ns in degrees (Mitsuba's
-    /// `avgAngleChangeSurface`; 0 = Mitsuba's initial guess, 1 degree).
+    /// `avgAngleChangeSurface`; 0 = Mitsuba's initial guess, 1 degree; the integrators replace 0
+    /// by a value learned in a pilot, pilot_mutator_settings in integrator/path_mcmc.h).
     Float avg_angle_change_surface = 0;
 };
 

@@ -194,7 +194,8 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
         };
 
     const std::vector<std::string> names = cfg.mutator_names();
-    ChainScratchPool pool(scene, ps, names, cfg.mutator_settings());
+    ChainScratchPool pool(scene, ps, names,
+                          pilot_mutator_settings(scene, ps, cfg, opts.seed, result, "erpt"));
 
     MarkovResult mr;
     MarkovStats stats(names);

@@ -141,7 +141,8 @@ RenderResult MLTIntegrator::render(const Scene &scene, const RenderOptions &opts
         };
 
     const std::vector<std::string> names = cfg.mutator_names();
-    ChainScratchPool pool(scene, ps, names, cfg.mutator_settings());
+    ChainScratchPool pool(scene, ps, names,
+                          pilot_mutator_settings(scene, ps, cfg, opts.seed, result, "mlt"));
 
     MarkovResult mr;
     uint64_t failed = 0, stuck = 0;
