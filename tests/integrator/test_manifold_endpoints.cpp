@@ -79,12 +79,7 @@ void check(SceneFn scene_fn, const std::string &block, const std::string &prefix
     const RegionStats got = render_stats_xml(scene_fn, block, spp, K, 16, 16, 202, &invalid);
     EXPECT_EQ(invalid, 0u) << what;
     expect_agree(ref, got, K, what);
-    const auto scene = load_scene_string(scene_fn(block, 16, 16), "endpoints.xml");
-    RenderOptions o;
-    o.spp = uint64_t(spp);
-    o.seed = 9;
-    o.progress = false;
-    const RenderResult r = scene->integrator()->render(*scene, o);
+    const RenderResult r = render_once(scene_fn(block, 16, 16), uint64_t(spp), 9, 0);
     const double gen = stat(r, prefix + ".manifold.generated");
     const double used = stat(r, prefix + ".manifold." + counter);
     std::printf("%s: %.0f manifold proposals generated, %.0f (%.1f%%) %s\n", what, gen, used,
@@ -126,16 +121,6 @@ TEST(LongMEMLT, RoughGlassSupernodeAgreesWithBDPT) {
 // --- avgAngleChangeSurface = 0: theta_diff learned in a pilot before the chains ----------------
 
 namespace {
-
-RenderResult render_once(const std::string &xml, uint64_t spp, uint64_t seed, int threads) {
-    const auto scene = load_scene_string(xml, "pilot.xml");
-    RenderOptions o;
-    o.spp = spp;
-    o.seed = seed;
-    o.threads = threads;
-    o.progress = false;
-    return scene->integrator()->render(*scene, o);
-}
 
 std::string with_angle(const std::string &block, const std::string &angle) {
     return replace_once(block, "</integrator>",

@@ -53,15 +53,6 @@ void check(const Case &c, const std::string &block, const char *what) {
     expect_agree(ref, got, c.K, what);
 }
 
-RenderResult render_once(const std::string &xml, uint64_t spp, uint64_t seed, int threads) {
-    const auto scene = load_scene_string(xml, "mlt_test.xml");
-    RenderOptions o;
-    o.spp = spp;
-    o.seed = seed;
-    o.threads = threads;
-    o.progress = false;
-    return scene->integrator()->render(*scene, o);
-}
 
 } // namespace
 

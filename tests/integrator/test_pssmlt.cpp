@@ -118,13 +118,8 @@ TEST(LongPSSMLT, TwoStageAgreesWithBDPTGlass) {
 namespace {
 
 RenderResult render_once(const std::string &integrator, uint64_t seed, int threads, int spp = 32) {
-    auto scene = load_scene_string(glass_scene(integrator, 16, 16), "pssmlt.xml");
-    RenderOptions o;
-    o.seed = seed;
-    o.spp = spp;
-    o.threads = threads;
-    o.progress = false;
-    return scene->integrator()->render(*scene, o);
+    return speculum::test::render_once(glass_scene(integrator, 16, 16), uint64_t(spp), seed,
+                                       threads);
 }
 
 void expect_identical(const Image &a, const Image &b) {

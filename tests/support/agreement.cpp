@@ -235,6 +235,16 @@ RegionStats render_stats(SceneFn scene_fn, const std::string &type, int max_dept
                             invalid);
 }
 
+RenderResult render_once(const std::string &xml, uint64_t spp, uint64_t seed, int threads) {
+    const auto scene = load_scene_string(xml, "render_once.xml");
+    RenderOptions o;
+    o.spp = spp;
+    o.seed = seed;
+    o.threads = threads;
+    o.progress = false;
+    return scene->integrator()->render(*scene, o);
+}
+
 RegionStats render_stats_xml(SceneFn scene_fn, const std::string &integrator_xml, int spp, int K,
                              int w, int h, uint64_t seed0, uint64_t *invalid, int threads) {
     auto scene = load_scene_string(scene_fn(integrator_xml, w, h), "agree.xml");

@@ -92,6 +92,9 @@ private:
 RegionStats render_stats_xml(SceneFn scene_fn, const std::string &integrator_xml, int spp, int K,
                              int w, int h, uint64_t seed0, uint64_t *invalid = nullptr,
                              int threads = 0);
+/// One render of the scene `xml` with its integrator at `spp` samples per pixel (mutations per
+/// pixel for the MCMC integrators), `seed`, on `threads` threads (0 = all), no progress output.
+RenderResult render_once(const std::string &xml, uint64_t spp, uint64_t seed, int threads);
 /// render_stats_xml with integrator_block(type, max_depth).
 RegionStats render_stats(SceneFn scene_fn, const std::string &type, int max_depth, int spp, int K,
                          int w, int h, uint64_t seed0, uint64_t *invalid = nullptr);
