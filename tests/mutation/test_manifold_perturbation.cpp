@@ -602,12 +602,14 @@ TEST(ManifoldPerturbation, NonspecularProbability) {
 namespace {
 
 /// |d x_g / d o_g| = 1 / |det d o_g / d(u, v)_g| of the glossy vertex g between b and c (both
-/// fixed), by central differences of the raw constraint (s . h, t . h) as x_g slides in its
+/// fixed; b may be a light at infinity), by central differences of the raw constraint (s . h, t . h) as x_g slides in its
 /// orthonormal frame (position and shading normal to first order); 0 on failure.
 double offset_jacobian_fd(const Path &x, int b, int g, int c) {
     using namespace manifold;
     ManifoldChain chain(3);
-    chain[0] = pinned_position(x.x[b].p);
+    // A light at infinity: a point 1e7 away against its direction (the direction into x_g
+    // then stays fixed to 1e-7)
+    chain[0] = pinned_position(x.x[b].infinite ? x.x[g].p - x.x[b].n * 1e7 : x.x[b].p);
     if (!surface_vertex(x.x[g].si, chain[1])) return 0;
     chain[2] = movable(x.x[c].p, x.x[c].n);
     if (!classify(chain)) return 0;
@@ -1354,4 +1356,35 @@ TEST(ManifoldPerturbation, PilotLearnsAngleChange) {
             break;
         }
     EXPECT_EQ(b_vertex, 1);
+}
+
+// Proves: with the fixed end x_c at infinity (a directional light over a rough mirror sphere,
+// L G D E, the sensor-side move with x_1 treated as specular between x_b = x_2 and x_c = x_0),
+// offset_jacobian (its far proxy for x_0) is |d x_1 / d(o_1, x_2)| at the light's fixed
+// direction, by finite differences; and chains of manifold + bidirectional mutations on that
+// scene converge to BDPT per film region and path class, such moves in use.
+TEST(ManifoldPerturbation, DirectionalRoughMirror) {
+    const std::string xml = with_emitter(
+        rough_mirror_point_scene(16, 16, 0.05),
+        R"(<emitter type="directional"><vector name="direction" x="0.5" y="-1" z="0.2"/>
+    <rgb name="irradiance" value="2, 2, 2"/></emitter>)");
+    auto scene = load(xml);
+    const auto pool = path_pool(*scene, 20000, 3, 4);
+    int tested = 0;
+    for (const PooledPath &p : pool) {
+        const Path &x = p.path;
+        if (x.n != 4 || !x.x[0].infinite || x.x[1].kind != VertexKind::Surface ||
+            x.x[1].p.y < -0.99 || x.x[2].p.y > -0.99)
+            continue;
+        const Float jac = ManifoldPerturbation::offset_jacobian(x, 3, 2, 0);
+        const Float fd = offset_jacobian_fd(x, 0, 1, 2);
+        EXPECT_NEAR(jac / fd, 1, 1e-5) << "jacobian " << jac << " finite differences " << fd;
+        if (++tested == 10) break;
+    }
+    EXPECT_EQ(tested, 10);
+    ManifoldPerturbationStats st;
+    check_stationarity(xml, 4, 8, 48, 500, 4000, 20000, 71,
+                       "manifold + bidirectional, directional light, rough mirror (alpha 0.05)",
+                       50, false, &st);
+    EXPECT_GT(st.generated_infinite_end, st.generated / 4);
 }
