@@ -68,7 +68,9 @@
 // dA(x_{w-1}) -> d omega(x_0) (infinite_camera_factor). x_a is never an emitter at infinity and
 // the emitter supernode is refused there: a directional light is degenerate in direction, and
 // for an environment the direction is the vertex itself (Mitsuba: the supernode only where the
-// endpoint is not degenerate).
+// endpoint is not degenerate). Point lights are pinned positions (their supernode is refused:
+// degenerate in position). Not implemented: an orthographic sensor as a pinned-direction end
+// (the renderer has no orthographic sensor).
 //
 // Scope: surface vertices only. A
 // BSDF/shape change along the propagated chain fails the move (Mitsuba: "perhaps a bit
@@ -216,9 +218,9 @@ public:
     static Float far_distance(const Scene &scene);
     /// The fixed last vertex x_c of an offset-Jacobian chain ending after x_prev: movable in
     /// the plane of x_c's normal (its direction to x_prev for a normal-less point); for an
-    /// emitter at infinity the proxy point 1e6 (1 + |x_prev|) away in the plane perpendicular
-    /// to the light's direction (the constraint at x_prev then sees the fixed direction to
-    /// relative 1e-6).
+    /// emitter at infinity a proxy point 1e6 (1 + |x_prev|) before x_prev against the light's
+    /// direction, movable in the plane perpendicular to it (the constraint at x_prev then sees
+    /// the fixed direction to relative 1e-6).
     static manifold::ManifoldVertex fixed_end_vertex(const Path &y, int c, int prev);
     /// Camera-side conversion at an emitter at infinity u (= 0) ending the specular run u .. w:
     /// f_k of a camera-side strategy is in dA(x_{w-1}) (x_u discrete), f_M in d omega(x_u) (the
@@ -248,6 +250,8 @@ public:
     static Float half_vector_change(const Path &x, const Path &y, int b);
     /// theta_diff of P_ns in degrees.
     Float avg_angle_change_deg() const { return m_theta_diff * 180 / Pi; }
+    /// Sets theta_diff (degrees, > 0). Only the pilot calls it, between proposals: a render's
+    /// mutators keep the value they were built with (detailed balance).
     void set_avg_angle_change_deg(Float deg) { m_theta_diff = deg * Pi / 180; }
 
     Float lambda() const { return m_lambda; }
