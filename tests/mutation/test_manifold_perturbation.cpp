@@ -1053,6 +1053,7 @@ TEST(ManifoldPerturbation, ContributionIndependentOfStrategyEnvironment) {
 //   ratio itself changes by up to 99% between x and y at lambda 10: a pinned-direction G
 //   without the area ratio, or measured in dA_perp instead of dA(x_1), fails with 99% / 79%).
 //   Walk back: measured within 5e-6 (the source path's own float hits), required 1e-4.
+// - the light end is refused as a (direction perturbation at x_0, emitter supernode).
 TEST(ManifoldPerturbation, DetailedBalanceDirectionalGlass) {
     using namespace manifold;
     auto scene = load(directional_glass_scene(16, 16));
@@ -1083,6 +1084,14 @@ TEST(ManifoldPerturbation, DetailedBalanceDirectionalGlass) {
     IndependentSampler rng(1);
     rng.start(3, Vec2i(0, 0), 0);
     for (const Path *x : paths) {
+        // The light end is never perturbed: a direction perturbation at x_0 (degenerate in
+        // direction) and the emitter supernode are refused
+        for (int a : {0, -1}) {
+            MutationRecord rec;
+            EXPECT_FALSE(mut.sample_from(*scene, rng, *x, a, 1, y, rec)) << a;
+            int b, c;
+            EXPECT_FALSE(mut.choose_chain(*x, a, 1, rng, b, c)) << a;
+        }
         for (int t = 0; t < 100; ++t) {
             MutationRecord rec;
             if (!mut.sample_from(*scene, rng, *x, x->n - 1, -1, y, rec)) continue;
