@@ -1337,7 +1337,8 @@ TEST(LongManifoldPerturbation, StationaritySupernodeRoughGlass) {
 
 // Proves: the theta_diff pilot measures the half-vector change at x_b of real proposals (zero for
 // an unchanged path; a positive mean over > 1000 proposals on the rough glass, away from the
-// 1-degree initial guess) and is deterministic for a fixed seed.
+// 1-degree initial guess) and is deterministic for a fixed seed; a scene without glossy lobes
+// runs no pilot.
 TEST(ManifoldPerturbation, PilotLearnsAngleChange) {
     auto scene = load(rough_glass_point_scene(16, 16, 0.1));
     PathSamplerSettings st;
@@ -1356,6 +1357,14 @@ TEST(ManifoldPerturbation, PilotLearnsAngleChange) {
     EXPECT_GT(a.measured, 1000u);
     EXPECT_GT(a.degrees, 0);
     EXPECT_GT(std::abs(a.degrees - 1), 0.05);
+    EXPECT_TRUE(a.needed);
+    // Smooth glass only: theta_diff is never used, no pilot
+    auto smooth = load(glass_point_scene(16, 16));
+    const BidirPathSampler ps_smooth(*smooth, st);
+    const AngleChangePilot none = learn_avg_angle_change(*smooth, ps_smooth, ms, 7, 20000);
+    EXPECT_FALSE(none.needed);
+    EXPECT_EQ(none.measured, 0u);
+    EXPECT_EQ(none.degrees, 1);
     const auto pool = path_pool(*scene, 2000, 4, 3);
     int b_vertex = -1;
     for (const PooledPath &p : pool)

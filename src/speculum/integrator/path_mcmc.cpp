@@ -148,9 +148,10 @@ MutatorSettings pilot_mutator_settings(const Scene &scene, const BidirPathSample
         const AngleChangePilot pilot =
             learn_avg_angle_change(scene, ps, ms, mix_bits(seed ^ 0x7468657461ULL), samples);
         ms.avg_angle_change_surface = pilot.degrees;
-        log_info("{}: manifold perturbation: avgAngleChangeSurface {:.4g} degrees learned from {} "
-                 "pilot proposals ({} seed samples)",
-                 prefix, pilot.degrees, pilot.measured, pilot.samples);
+        if (pilot.needed)
+            log_info("{}: manifold perturbation: avgAngleChangeSurface {:.4g} degrees learned "
+                     "from {} pilot proposals ({} seed samples)",
+                     prefix, pilot.degrees, pilot.measured, pilot.samples);
         result.stats.emplace_back(prefix + ".manifold.pilot_proposals", double(pilot.measured));
     }
     result.stats.emplace_back(prefix + ".manifold.avg_angle_change_surface",

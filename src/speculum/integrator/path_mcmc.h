@@ -88,8 +88,9 @@ void add_manifold_stats(ChainScratchPool &pool, RenderResult &result, const std:
 
 /// mutator_settings() of `cfg` with theta_diff learned by the pilot when the manifold
 /// perturbation is on and avgAngleChangeSurface is 0 (seed samples: luminanceSamples, at most
-/// 20000; random numbers from mix_bits(seed ^ "theta"), used by nothing else); logs it and adds
-/// <prefix>.manifold.avg_angle_change_surface (degrees used) and, when learned,
+/// 20000; at most 10000 proposals; random numbers from mix_bits(seed ^ "theta"), used by
+/// nothing else; no pilot without glossy BSDFs); logs it and adds
+/// <prefix>.manifold.avg_angle_change_surface (degrees used) and, when 0 was given,
 /// <prefix>.manifold.pilot_proposals to the result.
 MutatorSettings pilot_mutator_settings(const Scene &scene, const BidirPathSampler &ps,
                                        const PathMCMCSettings &cfg, uint64_t seed,

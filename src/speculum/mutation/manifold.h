@@ -287,6 +287,9 @@ struct AngleChangePilot {
     Float degrees = 1;
     /// Seed samples drawn and manifold proposals measured.
     uint64_t samples = 0, measured = 0;
+    /// False if no BSDF of the scene has a glossy lobe (theta_diff is then never used and no
+    /// pilot runs).
+    bool needed = false;
 };
 
 /// Learns the manifold perturbation's theta_diff (`avgAngleChangeSurface` = 0) in a pilot run
@@ -297,6 +300,7 @@ struct AngleChangePilot {
 /// x_b over the generated proposals, starting from Mitsuba's guess 1 degree with 50
 /// pseudo-samples; the pilot's mutator uses the running mean, updated every 1000 proposals,
 /// and stops after max_measured proposals. Single-threaded and deterministic for a fixed seed.
+/// Scenes without glossy lobes return at once (needed = false, 1 degree).
 /// Unbiasedness: the value depends only on the pilot's random numbers, which the render does
 /// not use (the caller passes a seed of its own), and is fixed before the render starts, so
 /// conditional on it the render is a Metropolis-Hastings sampler with a fixed kernel that
@@ -304,6 +308,6 @@ struct AngleChangePilot {
 AngleChangePilot learn_avg_angle_change(const Scene &scene, const BidirPathSampler &ps,
                                         const MutatorSettings &ms, uint64_t seed,
                                         uint64_t max_samples = 20000,
-                                        uint64_t max_measured = 50000);
+                                        uint64_t max_measured = 10000);
 
 } // namespace speculum

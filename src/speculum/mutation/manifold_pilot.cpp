@@ -3,6 +3,8 @@
 
 #include "speculum/mutation/manifold.h"
 
+#include "speculum/bsdf/bsdf.h"
+#include "speculum/geometry/shape.h"
 #include "speculum/manifold/constraint.h"
 #include "speculum/pathspace/path_sampler.h"
 #include "speculum/sampler/sampler.h"
@@ -35,6 +37,20 @@ bool local_half_vector(const Path &y, int b, Vec3 &h) {
     return true;
 }
 
+/// Whether some shape's BSDF has a smooth lobe of finite nonzero roughness: a vertex the
+/// perturbation may treat as specular with 0 < P_ns < 1 (else theta_diff is never used).
+bool scene_has_glossy(const Scene &scene) {
+    for (const auto &shape : scene.shapes()) {
+        const BSDF *bsdf = shape->bsdf();
+        if (!bsdf) continue;
+        for (const BSDFLobe &l : bsdf->lobes())
+            if ((l.flags & BSDFFlags::Smooth) && !(l.flags & BSDFFlags::Diffuse) &&
+                l.roughness > 0 && std::isfinite(l.roughness))
+                return true;
+    }
+    return false;
+}
+
 /// Mitsuba's initial guess and its weight in pseudo-samples.
 constexpr Float InitialDegrees = 1;
 constexpr double InitialWeight = 50;
@@ -53,6 +69,7 @@ AngleChangePilot learn_avg_angle_change(const Scene &scene, const BidirPathSampl
                                         const MutatorSettings &ms, uint64_t seed,
                                         uint64_t max_samples, uint64_t max_measured) {
     AngleChangePilot out;
+    if (!(out.needed = scene_has_glossy(scene))) return out;
     ManifoldPerturbation mut(scene, ms.lambda, InitialDegrees);
     auto ws = ps.make_workspace();
     IndependentSampler replay(1), rng(1);
