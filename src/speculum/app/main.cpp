@@ -362,6 +362,9 @@ int cmd_diff(const std::string &a, const std::string &b, const std::string &erro
                ref.width(), ref.height(), d.mean_ref.r, d.mean_ref.g, d.mean_ref.b, d.nonfinite_ref);
     fmt::print("relMSE     {:.6g}\nMSE        {:.6g}\nMAE        {:.6g}\nmean ratio {:.5f}\n",
                d.rel_mse, d.mse, d.mae, d.mean_luminance_ratio);
+    // Labelled without "relMSE" so that scripts matching /relMSE/ read the plain figure only.
+    fmt::print("trimmed    {:.6g} (relMSE without the largest 0.1 % of the terms)\n",
+               relative_mse_trimmed(x, ref));
     if (!error_out.empty()) {
         const ErrorMapRange range;
         write_error_map_png(relative_error_image(x, ref), error_out, range);
