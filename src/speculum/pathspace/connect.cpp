@@ -9,6 +9,7 @@
 #include "speculum/scene/scene.h"
 
 #include <array>
+#include <cmath>
 
 namespace speculum {
 
@@ -61,6 +62,10 @@ bool vertices_visible(const Scene &scene, const PathVertex &a, const PathVertex 
         if (f.kind == VertexKind::Surface) return !scene.occluded(f.si.spawn_ray(d));
         return !scene.occluded(Ray(offset_point(f.p, f.n, f.eps(), d), d));
     }
+    // Coincident (or non-finite) vertices have no edge between them: the shadow ray would have
+    // no direction (a NaN ray, which Embree asserts on). The manifold walk can return such a
+    // chain, a vertex collapsed onto its planar neighbour on the same mesh.
+    if (!(squared_norm(b.p - a.p) > 0) || !std::isfinite(squared_norm(b.p - a.p))) return false;
     const PathVertex *src = &a, *dst = &b;
     if (src->kind != VertexKind::Surface && dst->kind == VertexKind::Surface) std::swap(src, dst);
     if (src->kind == VertexKind::Surface)
