@@ -363,7 +363,7 @@ int cmd_diff(const std::string &a, const std::string &b, const std::string &erro
     fmt::print("relMSE     {:.6g}\nMSE        {:.6g}\nMAE        {:.6g}\nmean ratio {:.5f}\n",
                d.rel_mse, d.mse, d.mae, d.mean_luminance_ratio);
     // Labelled without "relMSE" so that scripts matching /relMSE/ read the plain figure only.
-    fmt::print("trimmed    {:.6g} (relMSE without the largest 0.1 % of the terms)\n",
+    fmt::print("trimmed    {:.6g} (relative MSE without the largest 0.1 % of the terms)\n",
                relative_mse_trimmed(x, ref));
     if (!error_out.empty()) {
         const ErrorMapRange range;
