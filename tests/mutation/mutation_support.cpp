@@ -19,6 +19,21 @@ std::string hdr(int w, int h, const std::string &origin = "0, 0, -3.4",
     return header(R"(<integrator type="bdpt"/>)", w, h, "", "perspective", origin, target);
 }
 
+/// Vertex cap of the harness's unbounded walks: the bidirectional mutation's own cap for
+/// unbounded chains (mutation/bidirectional.cpp), so the reference reaches every length the
+/// chains can hold.
+constexpr int UnboundedVertices = 64;
+
+/// The walks of the harness's BDPT: at most max_depth + 1 vertices (index-matched crossings
+/// counted, as the chains' Path::depth()) without Russian roulette; unbounded (-1): roulette from
+/// 5 vertices (as the bdpt integrator) up to UnboundedVertices.
+WalkSettings reference_walk(int max_depth) {
+    WalkSettings cfg;
+    cfg.max_vertices = max_depth >= 0 ? max_depth + 1 : UnboundedVertices;
+    cfg.rr_depth = max_depth >= 0 ? 1 << 30 : 5;
+    return cfg;
+}
+
 } // namespace
 
 std::string empty_box_scene(int w, int h) {
@@ -54,10 +69,8 @@ std::vector<PooledPath> path_pool(const Scene &scene, int samples, int max_depth
     std::vector<PooledPath> pool;
     IndependentSampler rng(1);
     rng.start(seed, Vec2i(0, 0), 0);
-    const int max_v = max_depth >= 0 ? max_depth + 1 : 12;
-    WalkSettings cfg;
-    cfg.max_vertices = max_v;
-    cfg.rr_depth = 1 << 30;
+    const WalkSettings cfg = reference_walk(max_depth);
+    const int max_v = cfg.max_vertices;
     Subpath light, camera;
     std::vector<PathVertex> full(max_v + 1);
     const StrategyOptions &opts = Path::strategy_options();
@@ -72,6 +85,8 @@ std::vector<PooledPath> path_pool(const Scene &scene, int samples, int max_depth
                 const Connection c =
                     connect(scene, rng, light, s, camera, t, false, opts, nullptr, full.data());
                 if (!c.valid || c.value.is_black()) continue;
+                // maxDepth counts index-matched crossings (Connection::depth), as the chains.
+                if (max_depth >= 0 && c.depth > max_depth) continue;
                 PooledPath p;
                 if (!p.path.assign(scene, full.data(), s + t)) continue;
                 p.weight = (c.value * c.weight).luminance();
@@ -160,11 +175,10 @@ ClassHistogram bdpt_class_histogram(const Scene &scene, int samples, int max_dep
     ClassHistogram hist(size.x, size.y);
     IndependentSampler rng(1);
     rng.start(seed, Vec2i(0, 0), 0);
-    WalkSettings cfg;
-    cfg.max_vertices = max_depth + 1;
-    cfg.rr_depth = 1 << 30;
+    const WalkSettings cfg = reference_walk(max_depth);
+    const int max_v = cfg.max_vertices;
     Subpath light, camera;
-    std::vector<PathVertex> full(size_t(max_depth) + 2);
+    std::vector<PathVertex> full(size_t(max_v) + 1);
     Path p;
     for (int k = 0; k < samples; ++k) {
         const Vec2 u = rng.next_2d();
@@ -173,10 +187,15 @@ ClassHistogram bdpt_class_histogram(const Scene &scene, int samples, int max_dep
         const int nl = light_subpath(scene, rng, cfg, light);
         for (int t = 1; t <= nc; ++t)
             for (int s = 0; s <= nl; ++s) {
-                if (s + t < std::max(2, min_vertices) || s + t > max_depth + 1) continue;
+                if (s + t < 2 || s + t > max_v) continue;
                 const Connection c = connect(scene, rng, light, s, camera, t, false,
                                              Path::strategy_options(), nullptr, full.data());
                 if (!c.valid) continue;
+                // Depth as the chains count it (Path::depth(): edges plus index-matched
+                // crossings, Connection::depth): a 4-edge path through a null-bounded fog cube
+                // is deeper than 4 and the chains of maxDepth 4 never hold it.
+                if (max_depth >= 0 && c.depth > max_depth) continue;
+                if (c.depth + 1 < min_vertices) continue;
                 const double lum = (c.value * c.weight).luminance();
                 if (!(lum > 0)) continue;
                 const bool assigned = p.assign(scene, full.data(), s + t);

@@ -37,8 +37,9 @@ struct PooledPath {
     Spectrum value;
 };
 
-/// Runs `samples` BDPT samples (strategies of Path::strategy_options(), at most max_depth
-/// edges, -1 unbounded) and returns every valid connected full path.
+/// Runs `samples` BDPT samples (strategies of Path::strategy_options(), depth at most max_depth
+/// with index-matched crossings counted as Path::depth(); -1 unbounded) and returns every valid
+/// connected full path.
 std::vector<PooledPath> path_pool(const Scene &scene, int samples, int max_depth, uint64_t seed);
 
 /// Density of vertex i of y sampled from the light side (light_origin_pdf / vertex_pdf of its
@@ -76,11 +77,14 @@ struct ClassHistogram {
 };
 
 /// BDPT's luminance histogram with the path-space strategies (Path::strategy_options(), no
-/// next-event estimation), `samples` samples of at most max_depth edges. Records whose full
+/// next-event estimation), `samples` samples of depth (Connection::depth, index-matched
+/// crossings counted as in Path::depth()) at most max_depth (-1: unbounded, Russian roulette
+/// from 5 vertices). Records whose full
 /// path Path::assign() rejects count in the film regions but in no class, unless
 /// `skip_unassignable`, which drops them entirely (as chains over Path states cannot reach them).
-/// Paths of fewer than `min_vertices` vertices are left out (4: the chains of an integrator with
-/// a separate direct pass, MutatorSettings::exclude_direct).
+/// Paths of depth below min_vertices - 1 are left out (4: the chains of an integrator with a
+/// separate direct pass, MutatorSettings::exclude_direct: depth <= 2; without media, paths of
+/// fewer than `min_vertices` vertices).
 ClassHistogram bdpt_class_histogram(const Scene &scene, int samples, int max_depth, uint64_t seed,
                                     bool skip_unassignable, int min_vertices = 2);
 

@@ -390,10 +390,13 @@ RegionStats region_stats(const std::vector<std::vector<double>> &vals, int rw, i
 /// chains hold only paths of >= 3 edges (the bidirectional mutation proposes no shorter ones;
 /// the pool and the reference leave them out), so the film regions and classes compare the
 /// part where the manifold perturbation and the bidirectional mutation mix.
-void check_stationarity(const std::string &xml, int max_depth, int K, int chains, int steps,
-                        int pool_samples, int bdpt_samples, uint64_t seed, const char *what,
-                        Float lambda = 50, bool exclude_direct = false,
-                        ManifoldPerturbationStats *stats_out = nullptr) {
+/// `names`: the mutators (MutatorSet, equal selection weights; check_stationarity: manifold and
+/// bidirectional). In media the depth on both sides is Path::depth() (index-matched crossings
+/// counted, Connection::depth on BDPT's side), and the direct exclusion is depth <= 2.
+void check_chain_stationarity(const std::string &xml, const std::vector<std::string> &names,
+                              int max_depth, int K, int chains, int steps, int pool_samples,
+                              int bdpt_samples, uint64_t seed, const char *what, Float lambda,
+                              bool exclude_direct, ManifoldPerturbationStats *stats_out) {
     auto scene = load(xml);
     const Vec2i size = scene->sensor().film().size();
     MutatorSettings ms;
@@ -401,15 +404,16 @@ void check_stationarity(const std::string &xml, int max_depth, int K, int chains
     ms.lambda = lambda;
     ms.exclude_direct = exclude_direct;
     MutatorSet set;
-    set.mutators.push_back(make_mutator("manifold", *scene, ms));
-    set.mutators.push_back(make_mutator("bidirectional", *scene, ms));
+    for (const std::string &name : names) set.mutators.push_back(make_mutator(name, *scene, ms));
+    const size_t nm = set.mutators.size();
     std::vector<ClassHistogram> mlt, ref;
     IndependentSampler pick(1);
     pick.start(seed + 1, Vec2i(2, 0), 0);
-    uint64_t proposed[2] = {0, 0}, accepted[2] = {0, 0}, invalid[2] = {0, 0};
+    std::vector<uint64_t> proposed(nm, 0), accepted(nm, 0), invalid(nm, 0);
     for (int k = 0; k < K; ++k) {
         auto pool = path_pool(*scene, pool_samples, max_depth, seed + 7919 * k);
-        if (exclude_direct) std::erase_if(pool, [](const PooledPath &p) { return p.path.n < 4; });
+        if (exclude_direct)
+            std::erase_if(pool, [](const PooledPath &p) { return p.path.depth() <= 2; });
         ASSERT_FALSE(pool.empty());
         double total = 0;
         for (const PooledPath &p : pool) total += p.weight;
@@ -425,7 +429,7 @@ void check_stationarity(const std::string &xml, int max_depth, int K, int chains
             rng.start(seed + 17 * uint64_t(k * chains + c), Vec2i(1, 0), 0);
             for (int st = 0; st < steps; ++st) chain.step(*scene, rng, set, splat);
             chain.flush(splat);
-            for (size_t i = 0; i < 2 && i < chain.counters().size(); ++i) {
+            for (size_t i = 0; i < nm && i < chain.counters().size(); ++i) {
                 proposed[i] += chain.counters()[i].proposed;
                 accepted[i] += chain.counters()[i].accepted;
                 invalid[i] += chain.counters()[i].invalid;
@@ -436,13 +440,16 @@ void check_stationarity(const std::string &xml, int max_depth, int K, int chains
         ref.push_back(bdpt_reference(*scene, bdpt_samples, max_depth,
                                      seed + 1000 + 31 * uint64_t(k), exclude_direct));
     }
-    for (int i = 0; i < 2; ++i)
+    for (size_t i = 0; i < nm; ++i)
         std::printf("%s: %s %llu proposals, %.1f%% invalid, acceptance %.3f (of valid)\n", what,
                     set.mutators[i]->name(), (unsigned long long)proposed[i],
                     100.0 * invalid[i] / std::max<uint64_t>(1, proposed[i]),
                     double(accepted[i]) / std::max<uint64_t>(1, proposed[i] - invalid[i]));
-    print_stats(*static_cast<ManifoldPerturbation *>(set.mutators[0].get()));
-    if (stats_out) *stats_out = static_cast<ManifoldPerturbation *>(set.mutators[0].get())->stats();
+    for (const auto &m : set.mutators)
+        if (auto *mp = dynamic_cast<ManifoldPerturbation *>(m.get())) {
+            print_stats(*mp);
+            if (stats_out) *stats_out = mp->stats();
+        }
     // --- Film regions ----------------------------------------------------------------------------
     std::vector<std::vector<double>> vm, vr;
     for (int k = 0; k < K; ++k) {
@@ -477,6 +484,15 @@ void check_stationarity(const std::string &xml, int max_depth, int K, int chains
                     i < keys.size() ? keys[i].c_str() : "other", cm.mean[i], std::sqrt(cm.var[i]),
                     cr.mean[i], std::sqrt(cr.var[i]));
     expect_agree(cm, cr, K, (std::string(what) + " (path classes)").c_str());
+}
+
+void check_stationarity(const std::string &xml, int max_depth, int K, int chains, int steps,
+                        int pool_samples, int bdpt_samples, uint64_t seed, const char *what,
+                        Float lambda = 50, bool exclude_direct = false,
+                        ManifoldPerturbationStats *stats_out = nullptr) {
+    check_chain_stationarity(xml, {"manifold", "bidirectional"}, max_depth, K, chains, steps,
+                             pool_samples, bdpt_samples, seed, what, lambda, exclude_direct,
+                             stats_out);
 }
 
 } // namespace
@@ -1405,4 +1421,58 @@ TEST(ManifoldPerturbation, DirectionalRoughMirror) {
                        "manifold + bidirectional, directional light, rough mirror (alpha 0.05)",
                        50, false, &st);
     EXPECT_GT(st.generated_infinite_end, st.generated / 4);
+}
+
+// --- Stationarity in media -----------------------------------------------------------------------
+// The fog box (a null-bounded cube of isotropic fog) and the HG box (g = 0.9): chains over
+// medium vertices and index-matched crossings against BDPT, per film region and path class
+// (medium vertices are 'D'). maxDepth counts the crossings on both sides (Path::depth()), so a
+// 4-edge path L D D D E that enters and leaves the cube (depth 6) is in neither at maxDepth 4.
+
+namespace {
+
+std::string fog_box_16() { return fog_box_scene(R"(<integrator type="bdpt"/>)", 16, 16); }
+std::string hg_box_16() { return hg_box_scene(R"(<integrator type="bdpt"/>)", 16, 16); }
+
+const std::vector<std::string> LensBidirDistance = {"lens", "bidirectional", "distance"};
+const std::vector<std::string> ManifoldBidir = {"manifold", "bidirectional"};
+
+} // namespace
+
+TEST(ManifoldPerturbation, StationarityFogBoxLensBidirectional) {
+    check_chain_stationarity(fog_box_16(), LensBidirDistance, 4, 8, 16, 600, 3000, 10000, 41,
+                             "lens + bidirectional + distance, fog box", 50, false, nullptr);
+}
+TEST(ManifoldPerturbation, StationarityFogBoxManifold) {
+    check_chain_stationarity(fog_box_16(), ManifoldBidir, 4, 8, 16, 600, 3000, 10000, 43,
+                             "manifold + bidirectional, fog box", 50, false, nullptr);
+}
+TEST(ManifoldPerturbation, StationarityHGBoxManifold) {
+    check_chain_stationarity(hg_box_16(), ManifoldBidir, 5, 8, 16, 600, 3000, 10000, 45,
+                             "manifold + bidirectional, HG box", 50, false, nullptr);
+}
+TEST(LongManifoldPerturbation, StationarityFogBoxLensBidirectional) {
+    check_chain_stationarity(fog_box_16(), LensBidirDistance, 4, 16, 32, 2000, 10000, 40000, 42,
+                             "long: lens + bidirectional + distance, fog box", 50, false,
+                             nullptr);
+}
+TEST(LongManifoldPerturbation, StationarityFogBoxManifold) {
+    check_chain_stationarity(fog_box_16(), ManifoldBidir, 4, 16, 32, 2000, 10000, 40000, 44,
+                             "long: manifold + bidirectional, fog box", 50, false, nullptr);
+}
+TEST(LongManifoldPerturbation, StationarityHGBoxManifold) {
+    check_chain_stationarity(hg_box_16(), ManifoldBidir, 5, 16, 32, 2000, 10000, 40000, 46,
+                             "long: manifold + bidirectional, HG box", 50, false, nullptr);
+}
+// Unbounded depth (-1): BDPT's side with Russian roulette up to the chains' own vertex cap.
+TEST(LongManifoldPerturbation, StationarityFogBoxUnbounded) {
+    check_chain_stationarity(fog_box_16(), LensBidirDistance, -1, 16, 32, 2000, 10000, 40000, 47,
+                             "long: lens + bidirectional + distance, fog box, unbounded", 50,
+                             false, nullptr);
+}
+// A separate direct pass: 2-edge paths with a crossing (depth 3) stay in the chains.
+TEST(LongManifoldPerturbation, StationarityFogBoxManifoldDirectExcluded) {
+    check_chain_stationarity(fog_box_16(), ManifoldBidir, 5, 16, 32, 2000, 10000, 40000, 48,
+                             "long: manifold + bidirectional, fog box, direct excluded", 50, true,
+                             nullptr);
 }
