@@ -1439,40 +1439,52 @@ const std::vector<std::string> ManifoldBidir = {"manifold", "bidirectional"};
 
 } // namespace
 
+// maxDepth 4 with the direct component: the configuration in which the harness used to count
+// vertices instead of Path::depth() on BDPT's side (L D D D E: 0.0145 in the chains vs 0.040).
 TEST(ManifoldPerturbation, StationarityFogBoxLensBidirectional) {
     check_chain_stationarity(fog_box_16(), LensBidirDistance, 4, 8, 16, 600, 3000, 10000, 41,
                              "lens + bidirectional + distance, fog box", 50, false, nullptr);
 }
+// Without the direct component (depth <= 2: L E and unoccluded L D E) the media classes carry
+// most of the luminance, so the comparison is sensitive to the medium-vertex moves.
+TEST(ManifoldPerturbation, StationarityFogBoxLensBidirectionalDirectExcluded) {
+    check_chain_stationarity(fog_box_16(), LensBidirDistance, 5, 8, 24, 1000, 3000, 12000, 49,
+                             "lens + bidirectional + distance, fog box, direct excluded", 50, true,
+                             nullptr);
+}
 TEST(ManifoldPerturbation, StationarityFogBoxManifold) {
-    check_chain_stationarity(fog_box_16(), ManifoldBidir, 4, 8, 16, 600, 3000, 10000, 43,
-                             "manifold + bidirectional, fog box", 50, false, nullptr);
+    check_chain_stationarity(fog_box_16(), ManifoldBidir, 5, 8, 24, 1000, 3000, 12000, 43,
+                             "manifold + bidirectional, fog box, direct excluded", 50, true,
+                             nullptr);
 }
 TEST(ManifoldPerturbation, StationarityHGBoxManifold) {
-    check_chain_stationarity(hg_box_16(), ManifoldBidir, 5, 8, 16, 600, 3000, 10000, 45,
-                             "manifold + bidirectional, HG box", 50, false, nullptr);
+    check_chain_stationarity(hg_box_16(), ManifoldBidir, 5, 8, 24, 1000, 3000, 12000, 45,
+                             "manifold + bidirectional, HG box, direct excluded", 50, true,
+                             nullptr);
 }
 TEST(LongManifoldPerturbation, StationarityFogBoxLensBidirectional) {
     check_chain_stationarity(fog_box_16(), LensBidirDistance, 4, 16, 32, 2000, 10000, 40000, 42,
                              "long: lens + bidirectional + distance, fog box", 50, false,
                              nullptr);
 }
+TEST(LongManifoldPerturbation, StationarityFogBoxLensBidirectionalDirectExcluded) {
+    check_chain_stationarity(fog_box_16(), LensBidirDistance, 5, 16, 32, 3000, 10000, 40000, 50,
+                             "long: lens + bidirectional + distance, fog box, direct excluded",
+                             50, true, nullptr);
+}
 TEST(LongManifoldPerturbation, StationarityFogBoxManifold) {
-    check_chain_stationarity(fog_box_16(), ManifoldBidir, 4, 16, 32, 2000, 10000, 40000, 44,
-                             "long: manifold + bidirectional, fog box", 50, false, nullptr);
+    check_chain_stationarity(fog_box_16(), ManifoldBidir, 5, 16, 32, 3000, 10000, 40000, 44,
+                             "long: manifold + bidirectional, fog box, direct excluded", 50, true,
+                             nullptr);
 }
 TEST(LongManifoldPerturbation, StationarityHGBoxManifold) {
-    check_chain_stationarity(hg_box_16(), ManifoldBidir, 5, 16, 32, 2000, 10000, 40000, 46,
-                             "long: manifold + bidirectional, HG box", 50, false, nullptr);
+    check_chain_stationarity(hg_box_16(), ManifoldBidir, 5, 16, 32, 3000, 10000, 40000, 46,
+                             "long: manifold + bidirectional, HG box, direct excluded", 50, true,
+                             nullptr);
 }
 // Unbounded depth (-1): BDPT's side with Russian roulette up to the chains' own vertex cap.
 TEST(LongManifoldPerturbation, StationarityFogBoxUnbounded) {
     check_chain_stationarity(fog_box_16(), LensBidirDistance, -1, 16, 32, 2000, 10000, 40000, 47,
                              "long: lens + bidirectional + distance, fog box, unbounded", 50,
                              false, nullptr);
-}
-// A separate direct pass: 2-edge paths with a crossing (depth 3) stay in the chains.
-TEST(LongManifoldPerturbation, StationarityFogBoxManifoldDirectExcluded) {
-    check_chain_stationarity(fog_box_16(), ManifoldBidir, 5, 16, 32, 2000, 10000, 40000, 48,
-                             "long: manifold + bidirectional, fog box, direct excluded", 50, true,
-                             nullptr);
 }
