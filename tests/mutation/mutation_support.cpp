@@ -157,6 +157,16 @@ std::string path_class(const Path &p) {
     return s;
 }
 
+std::string media_path_class(const Path &p) {
+    std::string s = path_class(p);
+    for (int i = 1; i + 1 < p.n; ++i)
+        if (p.x[i].kind == VertexKind::Medium) s[i] = 'M';
+    auto bin = [&](int i, int j) { return std::to_string(int(2 * norm(p.x[i].p - p.x[j].p))); };
+    if (p.n >= 3 && s[p.n - 2] == 'M') return s + "@" + bin(p.n - 2, p.n - 1);
+    if (p.n >= 3 && s[1] == 'M' && !p.x[0].infinite) return s + "@" + bin(1, 0);
+    return s;
+}
+
 void ClassHistogram::splat(const Vec2 &p, double weight) {
     const int x = std::clamp(int(p.x / 4), 0, rw - 1), y = std::clamp(int(p.y / 4), 0, rh - 1);
     v[size_t(y * rw + x)] += weight;
@@ -170,7 +180,8 @@ void ClassHistogram::normalise() {
 }
 
 ClassHistogram bdpt_class_histogram(const Scene &scene, int samples, int max_depth, uint64_t seed,
-                                    bool skip_unassignable, int min_vertices) {
+                                    bool skip_unassignable, int min_vertices,
+                                    PathClassifier classify) {
     const Vec2i size = scene.sensor().film().size();
     ClassHistogram hist(size.x, size.y);
     IndependentSampler rng(1);
@@ -202,7 +213,7 @@ ClassHistogram bdpt_class_histogram(const Scene &scene, int samples, int max_dep
                 if (!assigned && skip_unassignable) continue;
                 const Vec2 pos = t == 1 ? c.film_pos : film;
                 if (assigned)
-                    hist.splat(pos, path_class(p), lum);
+                    hist.splat(pos, classify(p), lum);
                 else
                     hist.splat(pos, lum);
             }

@@ -59,6 +59,13 @@ double area_contribution(const Scene &scene, const Path &y);
 
 /// The class of a path: its L/D/S/E pattern (S for delta vertices).
 std::string path_class(const Path &p);
+/// The class of a path in a scene with media: path_class with M for medium vertices, and for a
+/// medium vertex next to an endpoint the length of that edge in 0.5-unit bins ("LME@6": the
+/// camera sees the medium vertex 3.0 .. 3.5 away; the camera side's edge when x_{n-2} is a
+/// medium vertex, else the light side's when x_1 is), so that a bias along camera / light rays
+/// (distances in the medium), invisible in film regions and vertex patterns, shows.
+std::string media_path_class(const Path &p);
+using PathClassifier = std::string (*)(const Path &);
 
 /// Luminance over 4x4-pixel film regions and over path classes, normalised to sum 1 (the
 /// stationarity tests compare chains with BDPT through it).
@@ -85,8 +92,10 @@ struct ClassHistogram {
 /// Paths of depth below min_vertices - 1 are left out (4: the chains of an integrator with a
 /// separate direct pass, MutatorSettings::exclude_direct: depth <= 2; without media, paths of
 /// fewer than `min_vertices` vertices).
+/// `classify`: the class of a path (path_class, media_path_class).
 ClassHistogram bdpt_class_histogram(const Scene &scene, int samples, int max_depth, uint64_t seed,
-                                    bool skip_unassignable, int min_vertices = 2);
+                                    bool skip_unassignable, int min_vertices = 2,
+                                    PathClassifier classify = path_class);
 
 /// Relative difference |a - b| / max(|a|, |b|).
 double rel_diff(double a, double b);

@@ -362,8 +362,9 @@ TEST(LongManifoldPerturbation, HistogramMirrorSensorSide) {
 namespace {
 
 ClassHistogram bdpt_reference(const Scene &scene, int samples, int max_depth, uint64_t seed,
-                              bool exclude_direct) {
-    return bdpt_class_histogram(scene, samples, max_depth, seed, true, exclude_direct ? 4 : 2);
+                              bool exclude_direct, PathClassifier classify = path_class) {
+    return bdpt_class_histogram(scene, samples, max_depth, seed, true, exclude_direct ? 4 : 2,
+                                classify);
 }
 
 RegionStats region_stats(const std::vector<std::vector<double>> &vals, int rw, int rh) {
@@ -398,6 +399,8 @@ void check_chain_stationarity(const std::string &xml, const std::vector<std::str
                               int bdpt_samples, uint64_t seed, const char *what, Float lambda,
                               bool exclude_direct, ManifoldPerturbationStats *stats_out) {
     auto scene = load(xml);
+    // In media the classes tell medium vertices apart and bin their distances (media_path_class)
+    const PathClassifier classify = scene->has_media() ? media_path_class : path_class;
     const Vec2i size = scene->sensor().film().size();
     MutatorSettings ms;
     ms.max_depth = max_depth;
@@ -418,7 +421,7 @@ void check_chain_stationarity(const std::string &xml, const std::vector<std::str
         double total = 0;
         for (const PooledPath &p : pool) total += p.weight;
         ClassHistogram batch(size.x, size.y);
-        auto splat = [&](const Path &p, Float w) { batch.splat(p.film_pos(), path_class(p), w); };
+        auto splat = [&](const Path &p, Float w) { batch.splat(p.film_pos(), classify(p), w); };
         for (int c = 0; c < chains; ++c) {
             double u = pick.next_1d() * total;
             size_t s = 0;
@@ -438,7 +441,7 @@ void check_chain_stationarity(const std::string &xml, const std::vector<std::str
         batch.normalise();
         mlt.push_back(std::move(batch));
         ref.push_back(bdpt_reference(*scene, bdpt_samples, max_depth,
-                                     seed + 1000 + 31 * uint64_t(k), exclude_direct));
+                                     seed + 1000 + 31 * uint64_t(k), exclude_direct, classify));
     }
     for (size_t i = 0; i < nm; ++i)
         std::printf("%s: %s %llu proposals, %.1f%% invalid, acceptance %.3f (of valid)\n", what,
@@ -1448,17 +1451,17 @@ TEST(ManifoldPerturbation, StationarityFogBoxLensBidirectional) {
 // Without the direct component (depth <= 2: L E and unoccluded L D E) the media classes carry
 // most of the luminance, so the comparison is sensitive to the medium-vertex moves.
 TEST(ManifoldPerturbation, StationarityFogBoxLensBidirectionalDirectExcluded) {
-    check_chain_stationarity(fog_box_16(), LensBidirDistance, 5, 8, 24, 1000, 3000, 12000, 49,
+    check_chain_stationarity(fog_box_16(), LensBidirDistance, 5, 8, 32, 2000, 3000, 20000, 49,
                              "lens + bidirectional + distance, fog box, direct excluded", 50, true,
                              nullptr);
 }
 TEST(ManifoldPerturbation, StationarityFogBoxManifold) {
-    check_chain_stationarity(fog_box_16(), ManifoldBidir, 5, 8, 24, 1000, 3000, 12000, 43,
+    check_chain_stationarity(fog_box_16(), ManifoldBidir, 5, 8, 32, 2000, 3000, 20000, 43,
                              "manifold + bidirectional, fog box, direct excluded", 50, true,
                              nullptr);
 }
 TEST(ManifoldPerturbation, StationarityHGBoxManifold) {
-    check_chain_stationarity(hg_box_16(), ManifoldBidir, 5, 8, 24, 1000, 3000, 12000, 45,
+    check_chain_stationarity(hg_box_16(), ManifoldBidir, 5, 8, 32, 2000, 3000, 20000, 45,
                              "manifold + bidirectional, HG box, direct excluded", 50, true,
                              nullptr);
 }
