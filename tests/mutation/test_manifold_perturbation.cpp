@@ -1451,7 +1451,7 @@ TEST(ManifoldPerturbation, StationarityFogBoxLensBidirectional) {
 // Without the direct component (depth <= 2: L E and unoccluded L D E) the media classes carry
 // most of the luminance, so the comparison is sensitive to the medium-vertex moves.
 TEST(ManifoldPerturbation, StationarityFogBoxLensBidirectionalDirectExcluded) {
-    check_chain_stationarity(fog_box_16(), LensBidirDistance, 5, 8, 32, 2000, 3000, 20000, 49,
+    check_chain_stationarity(fog_box_16(), LensBidirDistance, 5, 16, 16, 2000, 3000, 20000, 49,
                              "lens + bidirectional + distance, fog box, direct excluded", 50, true,
                              nullptr);
 }
@@ -1464,6 +1464,25 @@ TEST(ManifoldPerturbation, StationarityHGBoxManifold) {
     check_chain_stationarity(hg_box_16(), ManifoldBidir, 5, 8, 32, 2000, 3000, 20000, 45,
                              "manifold + bidirectional, HG box, direct excluded", 50, true,
                              nullptr);
+}
+// Large steps (lambda 2: the medium distance step 1 / (lambda sigma_t) ~ 0.6 instead of 0.025),
+// so the perturbation's own stationary law is not masked by the bidirectional mutation's
+// large jumps (a T missing the 1/l'^2 of dV = l^2 dw dl biases chains towards far medium
+// vertices; with lambda 50 its per-step effect is ~1%).
+TEST(ManifoldPerturbation, StationarityFogBoxManifoldLargeSteps) {
+    check_chain_stationarity(fog_box_16(), ManifoldBidir, 5, 16, 16, 2000, 3000, 20000, 51,
+                             "manifold (lambda 2) + bidirectional, fog box, direct excluded", 2,
+                             true, nullptr);
+}
+TEST(ManifoldPerturbation, StationarityHGBoxManifoldLargeSteps) {
+    check_chain_stationarity(hg_box_16(), ManifoldBidir, 5, 16, 16, 2000, 3000, 20000, 53,
+                             "manifold (lambda 2) + bidirectional, HG box, direct excluded", 2,
+                             true, nullptr);
+}
+TEST(LongManifoldPerturbation, StationarityFogBoxManifoldLargeSteps) {
+    check_chain_stationarity(fog_box_16(), ManifoldBidir, 5, 16, 32, 3000, 10000, 40000, 52,
+                             "long: manifold (lambda 2) + bidirectional, fog box, direct excluded",
+                             2, true, nullptr);
 }
 TEST(LongManifoldPerturbation, StationarityFogBoxLensBidirectional) {
     check_chain_stationarity(fog_box_16(), LensBidirDistance, 4, 16, 32, 2000, 10000, 40000, 42,
