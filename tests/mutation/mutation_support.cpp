@@ -85,8 +85,6 @@ std::vector<PooledPath> path_pool(const Scene &scene, int samples, int max_depth
                 const Connection c =
                     connect(scene, rng, light, s, camera, t, false, opts, nullptr, full.data());
                 if (!c.valid || c.value.is_black()) continue;
-                // maxDepth counts index-matched crossings (Connection::depth), as the chains.
-                if (max_depth >= 0 && c.depth > max_depth) continue;
                 PooledPath p;
                 if (!p.path.assign(scene, full.data(), s + t)) continue;
                 p.weight = (c.value * c.weight).luminance();

@@ -37,9 +37,10 @@ struct PooledPath {
     Spectrum value;
 };
 
-/// Runs `samples` BDPT samples (strategies of Path::strategy_options(), depth at most max_depth
-/// with index-matched crossings counted as Path::depth(); -1 unbounded) and returns every valid
-/// connected full path.
+/// Runs `samples` BDPT samples (strategies of Path::strategy_options(), at most max_depth + 1
+/// vertices; -1 unbounded) and returns every valid connected full path. In media a path may be
+/// deeper than max_depth (Path::depth() counts the connection edge's index-matched crossings):
+/// chains of a given maxDepth filter the pool by Path::depth().
 std::vector<PooledPath> path_pool(const Scene &scene, int samples, int max_depth, uint64_t seed);
 
 /// Density of vertex i of y sampled from the light side (light_origin_pdf / vertex_pdf of its

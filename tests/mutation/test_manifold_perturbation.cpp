@@ -415,8 +415,11 @@ void check_chain_stationarity(const std::string &xml, const std::vector<std::str
     std::vector<uint64_t> proposed(nm, 0), accepted(nm, 0), invalid(nm, 0);
     for (int k = 0; k < K; ++k) {
         auto pool = path_pool(*scene, pool_samples, max_depth, seed + 7919 * k);
-        if (exclude_direct)
-            std::erase_if(pool, [](const PooledPath &p) { return p.path.depth() <= 2; });
+        // The chains' depth range (Path::depth(), index-matched crossings counted)
+        std::erase_if(pool, [&](const PooledPath &p) {
+            return (max_depth >= 0 && p.path.depth() > max_depth) ||
+                   (exclude_direct && p.path.depth() <= 2);
+        });
         ASSERT_FALSE(pool.empty());
         double total = 0;
         for (const PooledPath &p : pool) total += p.weight;
