@@ -10,7 +10,9 @@
 //   camera direction density; every in-window proposal must survive the walk through the
 //   sphere to the light and the reversibility check);
 // - stationarity: a minimal Metropolis driver with the manifold and bidirectional mutations
-//   converges to BDPT's luminance distribution over film regions and path classes.
+//   converges to BDPT's luminance distribution over film regions and path classes; in media
+//   (fog / HG box) with lens + bidirectional + distance or manifold + bidirectional, depth as
+//   Path::depth() on both sides and classes that bin medium-vertex distances.
 
 #include "mutation_support.h"
 
