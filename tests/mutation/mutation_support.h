@@ -37,8 +37,10 @@ struct PooledPath {
     Spectrum value;
 };
 
-/// Runs `samples` BDPT samples (strategies of Path::strategy_options(), at most max_depth
-/// edges, -1 unbounded) and returns every valid connected full path.
+/// Runs `samples` BDPT samples (strategies of Path::strategy_options(), at most max_depth + 1
+/// vertices; -1 unbounded) and returns every valid connected full path. In media a path may be
+/// deeper than max_depth (Path::depth() counts the connection edge's index-matched crossings):
+/// chains of a given maxDepth filter the pool by Path::depth().
 std::vector<PooledPath> path_pool(const Scene &scene, int samples, int max_depth, uint64_t seed);
 
 /// Density of vertex i of y sampled from the light side (light_origin_pdf / vertex_pdf of its
@@ -58,6 +60,13 @@ double area_contribution(const Scene &scene, const Path &y);
 
 /// The class of a path: its L/D/S/E pattern (S for delta vertices).
 std::string path_class(const Path &p);
+/// The class of a path in a scene with media: path_class with M for medium vertices, and for a
+/// medium vertex next to an endpoint the length of that edge in 0.5-unit bins ("LME@6": the
+/// camera sees the medium vertex 3.0 .. 3.5 away; the camera side's edge when x_{n-2} is a
+/// medium vertex, else the light side's when x_1 is), so that a bias along camera / light rays
+/// (distances in the medium), invisible in film regions and vertex patterns, shows.
+std::string media_path_class(const Path &p);
+using PathClassifier = std::string (*)(const Path &);
 
 /// Luminance over 4x4-pixel film regions and over path classes, normalised to sum 1 (the
 /// stationarity tests compare chains with BDPT through it).
@@ -76,13 +85,18 @@ struct ClassHistogram {
 };
 
 /// BDPT's luminance histogram with the path-space strategies (Path::strategy_options(), no
-/// next-event estimation), `samples` samples of at most max_depth edges. Records whose full
+/// next-event estimation), `samples` samples of depth (Connection::depth, index-matched
+/// crossings counted as in Path::depth()) at most max_depth (-1: unbounded, Russian roulette
+/// from 5 vertices). Records whose full
 /// path Path::assign() rejects count in the film regions but in no class, unless
 /// `skip_unassignable`, which drops them entirely (as chains over Path states cannot reach them).
-/// Paths of fewer than `min_vertices` vertices are left out (4: the chains of an integrator with
-/// a separate direct pass, MutatorSettings::exclude_direct).
+/// Paths of depth below min_vertices - 1 are left out (4: the chains of an integrator with a
+/// separate direct pass, MutatorSettings::exclude_direct: depth <= 2; without media, paths of
+/// fewer than `min_vertices` vertices).
+/// `classify`: the class of a path (path_class, media_path_class).
 ClassHistogram bdpt_class_histogram(const Scene &scene, int samples, int max_depth, uint64_t seed,
-                                    bool skip_unassignable, int min_vertices = 2);
+                                    bool skip_unassignable, int min_vertices = 2,
+                                    PathClassifier classify = path_class);
 
 /// Relative difference |a - b| / max(|a|, |b|).
 double rel_diff(double a, double b);

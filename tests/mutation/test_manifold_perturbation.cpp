@@ -10,7 +10,9 @@
 //   camera direction density; every in-window proposal must survive the walk through the
 //   sphere to the light and the reversibility check);
 // - stationarity: a minimal Metropolis driver with the manifold and bidirectional mutations
-//   converges to BDPT's luminance distribution over film regions and path classes.
+//   converges to BDPT's luminance distribution over film regions and path classes; in media
+//   (fog / HG box) with lens + bidirectional + distance or manifold + bidirectional, depth as
+//   Path::depth() on both sides and classes that bin medium-vertex distances.
 
 #include "mutation_support.h"
 
@@ -362,8 +364,9 @@ TEST(LongManifoldPerturbation, HistogramMirrorSensorSide) {
 namespace {
 
 ClassHistogram bdpt_reference(const Scene &scene, int samples, int max_depth, uint64_t seed,
-                              bool exclude_direct) {
-    return bdpt_class_histogram(scene, samples, max_depth, seed, true, exclude_direct ? 4 : 2);
+                              bool exclude_direct, PathClassifier classify = path_class) {
+    return bdpt_class_histogram(scene, samples, max_depth, seed, true, exclude_direct ? 4 : 2,
+                                classify);
 }
 
 RegionStats region_stats(const std::vector<std::vector<double>> &vals, int rw, int rh) {
@@ -390,31 +393,40 @@ RegionStats region_stats(const std::vector<std::vector<double>> &vals, int rw, i
 /// chains hold only paths of >= 3 edges (the bidirectional mutation proposes no shorter ones;
 /// the pool and the reference leave them out), so the film regions and classes compare the
 /// part where the manifold perturbation and the bidirectional mutation mix.
-void check_stationarity(const std::string &xml, int max_depth, int K, int chains, int steps,
-                        int pool_samples, int bdpt_samples, uint64_t seed, const char *what,
-                        Float lambda = 50, bool exclude_direct = false,
-                        ManifoldPerturbationStats *stats_out = nullptr) {
+/// `names`: the mutators (MutatorSet, equal selection weights; check_stationarity: manifold and
+/// bidirectional). In media the depth on both sides is Path::depth() (index-matched crossings
+/// counted, Connection::depth on BDPT's side), and the direct exclusion is depth <= 2.
+void check_chain_stationarity(const std::string &xml, const std::vector<std::string> &names,
+                              int max_depth, int K, int chains, int steps, int pool_samples,
+                              int bdpt_samples, uint64_t seed, const char *what, Float lambda,
+                              bool exclude_direct, ManifoldPerturbationStats *stats_out) {
     auto scene = load(xml);
+    // In media the classes tell medium vertices apart and bin their distances (media_path_class)
+    const PathClassifier classify = scene->has_media() ? media_path_class : path_class;
     const Vec2i size = scene->sensor().film().size();
     MutatorSettings ms;
     ms.max_depth = max_depth;
     ms.lambda = lambda;
     ms.exclude_direct = exclude_direct;
     MutatorSet set;
-    set.mutators.push_back(make_mutator("manifold", *scene, ms));
-    set.mutators.push_back(make_mutator("bidirectional", *scene, ms));
+    for (const std::string &name : names) set.mutators.push_back(make_mutator(name, *scene, ms));
+    const size_t nm = set.mutators.size();
     std::vector<ClassHistogram> mlt, ref;
     IndependentSampler pick(1);
     pick.start(seed + 1, Vec2i(2, 0), 0);
-    uint64_t proposed[2] = {0, 0}, accepted[2] = {0, 0}, invalid[2] = {0, 0};
+    std::vector<uint64_t> proposed(nm, 0), accepted(nm, 0), invalid(nm, 0);
     for (int k = 0; k < K; ++k) {
         auto pool = path_pool(*scene, pool_samples, max_depth, seed + 7919 * k);
-        if (exclude_direct) std::erase_if(pool, [](const PooledPath &p) { return p.path.n < 4; });
+        // The chains' depth range (Path::depth(), index-matched crossings counted)
+        std::erase_if(pool, [&](const PooledPath &p) {
+            return (max_depth >= 0 && p.path.depth() > max_depth) ||
+                   (exclude_direct && p.path.depth() <= 2);
+        });
         ASSERT_FALSE(pool.empty());
         double total = 0;
         for (const PooledPath &p : pool) total += p.weight;
         ClassHistogram batch(size.x, size.y);
-        auto splat = [&](const Path &p, Float w) { batch.splat(p.film_pos(), path_class(p), w); };
+        auto splat = [&](const Path &p, Float w) { batch.splat(p.film_pos(), classify(p), w); };
         for (int c = 0; c < chains; ++c) {
             double u = pick.next_1d() * total;
             size_t s = 0;
@@ -425,7 +437,7 @@ void check_stationarity(const std::string &xml, int max_depth, int K, int chains
             rng.start(seed + 17 * uint64_t(k * chains + c), Vec2i(1, 0), 0);
             for (int st = 0; st < steps; ++st) chain.step(*scene, rng, set, splat);
             chain.flush(splat);
-            for (size_t i = 0; i < 2 && i < chain.counters().size(); ++i) {
+            for (size_t i = 0; i < nm && i < chain.counters().size(); ++i) {
                 proposed[i] += chain.counters()[i].proposed;
                 accepted[i] += chain.counters()[i].accepted;
                 invalid[i] += chain.counters()[i].invalid;
@@ -434,15 +446,18 @@ void check_stationarity(const std::string &xml, int max_depth, int K, int chains
         batch.normalise();
         mlt.push_back(std::move(batch));
         ref.push_back(bdpt_reference(*scene, bdpt_samples, max_depth,
-                                     seed + 1000 + 31 * uint64_t(k), exclude_direct));
+                                     seed + 1000 + 31 * uint64_t(k), exclude_direct, classify));
     }
-    for (int i = 0; i < 2; ++i)
+    for (size_t i = 0; i < nm; ++i)
         std::printf("%s: %s %llu proposals, %.1f%% invalid, acceptance %.3f (of valid)\n", what,
                     set.mutators[i]->name(), (unsigned long long)proposed[i],
                     100.0 * invalid[i] / std::max<uint64_t>(1, proposed[i]),
                     double(accepted[i]) / std::max<uint64_t>(1, proposed[i] - invalid[i]));
-    print_stats(*static_cast<ManifoldPerturbation *>(set.mutators[0].get()));
-    if (stats_out) *stats_out = static_cast<ManifoldPerturbation *>(set.mutators[0].get())->stats();
+    for (const auto &m : set.mutators)
+        if (auto *mp = dynamic_cast<ManifoldPerturbation *>(m.get())) {
+            print_stats(*mp);
+            if (stats_out) *stats_out = mp->stats();
+        }
     // --- Film regions ----------------------------------------------------------------------------
     std::vector<std::vector<double>> vm, vr;
     for (int k = 0; k < K; ++k) {
@@ -477,6 +492,15 @@ void check_stationarity(const std::string &xml, int max_depth, int K, int chains
                     i < keys.size() ? keys[i].c_str() : "other", cm.mean[i], std::sqrt(cm.var[i]),
                     cr.mean[i], std::sqrt(cr.var[i]));
     expect_agree(cm, cr, K, (std::string(what) + " (path classes)").c_str());
+}
+
+void check_stationarity(const std::string &xml, int max_depth, int K, int chains, int steps,
+                        int pool_samples, int bdpt_samples, uint64_t seed, const char *what,
+                        Float lambda = 50, bool exclude_direct = false,
+                        ManifoldPerturbationStats *stats_out = nullptr) {
+    check_chain_stationarity(xml, {"manifold", "bidirectional"}, max_depth, K, chains, steps,
+                             pool_samples, bdpt_samples, seed, what, lambda, exclude_direct,
+                             stats_out);
 }
 
 } // namespace
@@ -1405,4 +1429,89 @@ TEST(ManifoldPerturbation, DirectionalRoughMirror) {
                        "manifold + bidirectional, directional light, rough mirror (alpha 0.05)",
                        50, false, &st);
     EXPECT_GT(st.generated_infinite_end, st.generated / 4);
+}
+
+// --- Stationarity in media -----------------------------------------------------------------------
+// The fog box (a null-bounded cube of isotropic fog) and the HG box (g = 0.9): chains over
+// medium vertices and index-matched crossings against BDPT, per film region and path class
+// (medium vertices are 'D'). maxDepth counts the crossings on both sides (Path::depth()), so a
+// 4-edge path L D D D E that enters and leaves the cube (depth 6) is in neither at maxDepth 4.
+
+namespace {
+
+std::string fog_box_16() { return fog_box_scene(R"(<integrator type="bdpt"/>)", 16, 16); }
+std::string hg_box_16() { return hg_box_scene(R"(<integrator type="bdpt"/>)", 16, 16); }
+
+const std::vector<std::string> LensBidirDistance = {"lens", "bidirectional", "distance"};
+const std::vector<std::string> ManifoldBidir = {"manifold", "bidirectional"};
+
+} // namespace
+
+// maxDepth 4 with the direct component: the configuration in which the harness used to count
+// vertices instead of Path::depth() on BDPT's side (L D D D E: 0.0145 in the chains vs 0.040).
+TEST(ManifoldPerturbation, StationarityFogBoxLensBidirectional) {
+    check_chain_stationarity(fog_box_16(), LensBidirDistance, 4, 8, 16, 600, 3000, 10000, 41,
+                             "lens + bidirectional + distance, fog box", 50, false, nullptr);
+}
+// Without the direct component (depth <= 2: L E and unoccluded L D E) the media classes carry
+// most of the luminance, so the comparison is sensitive to the medium-vertex moves.
+TEST(ManifoldPerturbation, StationarityFogBoxLensBidirectionalDirectExcluded) {
+    check_chain_stationarity(fog_box_16(), LensBidirDistance, 5, 16, 16, 2000, 3000, 20000, 49,
+                             "lens + bidirectional + distance, fog box, direct excluded", 50, true,
+                             nullptr);
+}
+TEST(ManifoldPerturbation, StationarityFogBoxManifold) {
+    check_chain_stationarity(fog_box_16(), ManifoldBidir, 5, 8, 32, 2000, 3000, 20000, 43,
+                             "manifold + bidirectional, fog box, direct excluded", 50, true,
+                             nullptr);
+}
+TEST(ManifoldPerturbation, StationarityHGBoxManifold) {
+    check_chain_stationarity(hg_box_16(), ManifoldBidir, 5, 8, 32, 2000, 3000, 20000, 45,
+                             "manifold + bidirectional, HG box, direct excluded", 50, true,
+                             nullptr);
+}
+// Large steps (lambda 2: the medium distance step 1 / (lambda sigma_t) ~ 0.6 instead of 0.025),
+// so the perturbation's own stationary law is not masked by the bidirectional mutation's
+// large jumps (a T missing the 1/l'^2 of dV = l^2 dw dl biases chains towards far medium
+// vertices; with lambda 50 its per-step effect is ~1%).
+TEST(ManifoldPerturbation, StationarityFogBoxManifoldLargeSteps) {
+    check_chain_stationarity(fog_box_16(), ManifoldBidir, 5, 16, 16, 2000, 3000, 20000, 51,
+                             "manifold (lambda 2) + bidirectional, fog box, direct excluded", 2,
+                             true, nullptr);
+}
+TEST(ManifoldPerturbation, StationarityHGBoxManifoldLargeSteps) {
+    check_chain_stationarity(hg_box_16(), ManifoldBidir, 5, 16, 16, 2000, 3000, 20000, 53,
+                             "manifold (lambda 2) + bidirectional, HG box, direct excluded", 2,
+                             true, nullptr);
+}
+TEST(LongManifoldPerturbation, StationarityFogBoxManifoldLargeSteps) {
+    check_chain_stationarity(fog_box_16(), ManifoldBidir, 5, 16, 32, 3000, 10000, 40000, 52,
+                             "long: manifold (lambda 2) + bidirectional, fog box, direct excluded",
+                             2, true, nullptr);
+}
+TEST(LongManifoldPerturbation, StationarityFogBoxLensBidirectional) {
+    check_chain_stationarity(fog_box_16(), LensBidirDistance, 4, 16, 32, 2000, 10000, 40000, 42,
+                             "long: lens + bidirectional + distance, fog box", 50, false,
+                             nullptr);
+}
+TEST(LongManifoldPerturbation, StationarityFogBoxLensBidirectionalDirectExcluded) {
+    check_chain_stationarity(fog_box_16(), LensBidirDistance, 5, 16, 32, 3000, 10000, 40000, 50,
+                             "long: lens + bidirectional + distance, fog box, direct excluded",
+                             50, true, nullptr);
+}
+TEST(LongManifoldPerturbation, StationarityFogBoxManifold) {
+    check_chain_stationarity(fog_box_16(), ManifoldBidir, 5, 16, 32, 3000, 10000, 40000, 44,
+                             "long: manifold + bidirectional, fog box, direct excluded", 50, true,
+                             nullptr);
+}
+TEST(LongManifoldPerturbation, StationarityHGBoxManifold) {
+    check_chain_stationarity(hg_box_16(), ManifoldBidir, 5, 16, 32, 3000, 10000, 40000, 46,
+                             "long: manifold + bidirectional, HG box, direct excluded", 50, true,
+                             nullptr);
+}
+// Unbounded depth (-1): BDPT's side with Russian roulette up to the chains' own vertex cap.
+TEST(LongManifoldPerturbation, StationarityFogBoxUnbounded) {
+    check_chain_stationarity(fog_box_16(), LensBidirDistance, -1, 16, 32, 2000, 10000, 40000, 47,
+                             "long: lens + bidirectional + distance, fog box, unbounded", 50,
+                             false, nullptr);
 }
