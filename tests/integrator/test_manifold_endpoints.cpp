@@ -7,9 +7,19 @@
 // (b) an area light over a rough glass sphere (alpha 0.05: its vertices are treated as specular
 //     with probability 1 - P_ns ~ 0.94), so the emitter supernode moves are followed by offset
 //     manifolds through the sphere;
+// (c) a `constant` environment (and a procedural `sky`, an envmap-backed emitter) over a glass
+//     sphere on a diffuse floor: floor -> sphere -> sky and camera -> sphere -> floor -> sphere
+//     -> sky (L S S D S S E, reference strategy 0: the camera-side conversion
+//     infinite_camera_factor); the moves with x_c at infinity are used (the integrators'
+//     counter), the camera-side ones counted on paths of the scene through ManifoldPerturbation;
 // and the moves in question are used (the integrators' counters).
 
 #include "speculum/integrator/integrator.h"
+#include "speculum/mutation/manifold.h"
+#include "speculum/pathspace/bidir.h"
+#include "speculum/pathspace/path.h"
+#include "speculum/sampler/sampler.h"
+#include "speculum/sensor/sensor.h"
 #include "speculum/scene/loader.h"
 #include "speculum/scene/scene.h"
 #include "support/agreement.h"
@@ -47,6 +57,25 @@ std::string rough_glass_05_scene(const std::string &integ, int w, int h) {
         R"(<bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf>)",
         R"(<bsdf type="roughdielectric"><string name="distribution" value="beckmann"/>
       <float name="alpha" value="0.05"/><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf>)");
+}
+
+/// glass_scene lit by a uniform environment instead of its area light.
+std::string constant_glass_scene(const std::string &integ, int w, int h) {
+    const std::string xml = glass_scene(integ, w, h);
+    const size_t light = xml.rfind("<shape type=\"rectangle\">");
+    return xml.substr(0, light) +
+           R"(<emitter type="constant"><rgb name="radiance" value="1, 1, 1"/></emitter>
+</scene>)";
+}
+
+/// glass_scene lit by a procedural sky (a small lat-long envmap rasterised at load time).
+std::string sky_glass_scene(const std::string &integ, int w, int h) {
+    const std::string xml = glass_scene(integ, w, h);
+    const size_t light = xml.rfind("<shape type=\"rectangle\">");
+    return xml.substr(0, light) +
+           R"(<emitter type="sky"><integer name="resolution" value="64"/>
+    <vector name="sunDirection" x="0.3" y="0.8" z="0.2"/></emitter>
+</scene>)";
 }
 
 std::string mept_block(int max_depth) {
@@ -109,6 +138,92 @@ TEST(MEMLT, RoughGlassSupernodeAgreesWithBDPT) {
     check(rough_glass_05_scene, memlt_block(6), "mlt", 64, 64, 8, "generated_supernode_glossy",
           0.01, "memlt rough glass (alpha 0.05), supernode moves");
 }
+// (c) Environment emitters through glass.
+namespace {
+
+/// Camera-side moves with x_c at infinity: on `paths` camera paths of scene_fn's scene (pure
+/// camera strategy s = 0, up to `max_depth` edges) that hit the environment through a specular
+/// run ending at the environment, a non-specular interior vertex and reference strategy 0
+/// (L S+ D S+ E: no connection is valid, so f_M holds
+/// infinite_camera_factor), `tries` manifold proposals each; returns the generated proposals
+/// whose kept end x_c is the environment vertex x_0 (record l = 0), and the number of such paths.
+std::pair<uint64_t, int> camera_side_infinite_moves(SceneFn scene_fn, int max_depth, int paths,
+                                                    int tries) {
+    const auto scene = load_scene_string(scene_fn(mept_block(max_depth), 16, 16), "env.xml");
+    IndependentSampler rng(1);
+    rng.start(17, Vec2i(0, 0), 0);
+    WalkSettings cfg;
+    cfg.max_vertices = max_depth + 1;
+    cfg.rr_depth = 1 << 30;
+    Subpath light, camera;
+    std::vector<PathVertex> full(max_depth + 2);
+    const Vec2i size = scene->sensor().film().size();
+    ManifoldPerturbation mut(*scene);
+    uint64_t moves = 0;
+    int found = 0;
+    for (int k = 0; k < 200 * paths && found < paths; ++k) {
+        // --- A camera path hitting the environment (s = 0) ---------------------------------------
+        const Vec2 u = rng.next_2d();
+        const int nc = camera_subpath(*scene, rng, Vec2(u.x * size.x, u.y * size.y), cfg, camera);
+        if (nc < 3) continue;
+        const Connection c = connect(*scene, rng, light, 0, camera, nc, false,
+                                     Path::strategy_options(), nullptr, full.data());
+        Path x;
+        if (!c.valid || c.value.is_black() || !x.assign(*scene, full.data(), nc)) continue;
+        // --- Reference strategy 0 with a specular run at the environment end ---------------------
+        bool interior = false; // a non-specular vertex for x_b (not the case on L S+ E)
+        for (int i = 2; i + 1 < x.n; ++i) interior |= !x.is_specular(i);
+        if (!x.x[0].infinite || x.reference_strategy() != 0 || !x.is_specular(1) || !interior)
+            continue;
+        ++found;
+        for (int t = 0; t < tries; ++t) {
+            Path y;
+            MutationRecord rec;
+            if (mut.sample(*scene, rng, x, y, rec) && rec.l == 0) ++moves;
+        }
+    }
+    return {moves, found};
+}
+
+/// check() on an environment scene, then the camera-side infinite-end moves on its paths.
+void check_environment(SceneFn scene_fn, const std::string &block, const std::string &prefix,
+                       int spp, int ref_spp, int K, const char *what) {
+    check(scene_fn, block, prefix, spp, ref_spp, K, "generated_infinite_end", 0.05, what);
+    const auto [moves, found] = camera_side_infinite_moves(scene_fn, 6, 40, 50);
+    std::printf("%s: %d camera paths L S+ D .. E with reference strategy 0, "
+                "%llu of %d proposals moved with x_c at infinity (camera side)\n",
+                what, found, (unsigned long long)moves, 50 * found);
+    EXPECT_EQ(found, 40) << what;
+    EXPECT_GT(moves, uint64_t(50 * found / 20)) << what;
+}
+
+} // namespace
+
+TEST(MEPT, ConstantEnvironmentGlassAgreesWithBDPT) {
+    check_environment(constant_glass_scene, mept_block(6), "erpt", 8, 64, 8,
+                      "mept constant environment, glass sphere");
+}
+TEST(MEMLT, ConstantEnvironmentGlassAgreesWithBDPT) {
+    check_environment(constant_glass_scene, memlt_block(6), "mlt", 64, 64, 8,
+                      "memlt constant environment, glass sphere");
+}
+TEST(MEPT, SkyEnvmapGlassAgreesWithBDPT) {
+    check_environment(sky_glass_scene, mept_block(6), "erpt", 8, 64, 8,
+                      "mept sky envmap, glass sphere");
+}
+TEST(LongMEPT, ConstantEnvironmentGlassAgreesWithBDPT) {
+    check_environment(constant_glass_scene, mept_block(6), "erpt", 64, 512, 16,
+                      "long mept constant environment, glass sphere");
+}
+TEST(LongMEMLT, ConstantEnvironmentGlassAgreesWithBDPT) {
+    check_environment(constant_glass_scene, memlt_block(6), "mlt", 512, 512, 16,
+                      "long memlt constant environment, glass sphere");
+}
+TEST(LongMEPT, SkyEnvmapGlassAgreesWithBDPT) {
+    check_environment(sky_glass_scene, mept_block(6), "erpt", 64, 512, 16,
+                      "long mept sky envmap, glass sphere");
+}
+
 TEST(LongMEPT, DirectionalCausticAgreesWithBDPT) {
     check(directional_glass_scene, mept_block(6), "erpt", 64, 512, 16, "generated_infinite_end",
           0.1, "long mept directional caustic");
