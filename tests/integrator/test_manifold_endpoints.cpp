@@ -68,6 +68,19 @@ std::string constant_glass_scene(const std::string &integ, int w, int h) {
 </scene>)";
 }
 
+/// A glass sphere on a diffuse floor under a uniform environment, seen from above: the sphere
+/// fills the middle of the image, which shows the floor under it, lit mostly through the sphere
+/// (L S S D S S E: no valid connection, reference strategy 0, the camera-side conversion).
+std::string constant_sphere_top_scene(const std::string &integ, int w, int h) {
+    return header(integ, w, h, "", "perspective", "0, 1.4, -0.4", "0, -0.45, 0") + R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="3" y="3"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.6, 0.6, 0.6"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0" y="-0.45" z="0"/><float name="radius" value="0.55"/>
+    <bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf></shape>
+  <emitter type="constant"><rgb name="radiance" value="1, 1, 1"/></emitter>
+</scene>)";
+}
+
 /// glass_scene lit by a procedural sky (a small lat-long envmap rasterised at load time).
 std::string sky_glass_scene(const std::string &integ, int w, int h) {
     const std::string xml = glass_scene(integ, w, h);
@@ -188,6 +201,9 @@ std::pair<uint64_t, int> camera_side_infinite_moves(SceneFn scene_fn, int max_de
 /// check() on an environment scene, then the camera-side infinite-end moves on its paths.
 void check_environment(SceneFn scene_fn, const std::string &block, const std::string &prefix,
                        int spp, int ref_spp, int K, const char *what) {
+    // The printed fractions: moves with x_c at infinity among the integrator's manifold
+    // proposals (mostly x_b adjacent to the environment, L D E), and among the proposals on
+    // L S+ D S+ E paths the camera-side ones (x_c = x_0, a walk through the glass)
     check(scene_fn, block, prefix, spp, ref_spp, K, "generated_infinite_end", 0.05, what);
     const auto [moves, found] = camera_side_infinite_moves(scene_fn, 6, 40, 50);
     std::printf("%s: %d camera paths L S+ D .. E with reference strategy 0, "
@@ -195,6 +211,16 @@ void check_environment(SceneFn scene_fn, const std::string &block, const std::st
                 what, found, (unsigned long long)moves, 50 * found);
     EXPECT_EQ(found, 40) << what;
     EXPECT_GT(moves, uint64_t(50 * found / 20)) << what;
+}
+
+/// Large steps and long chains (lambda 5; MEPT chains of 200 mutations), so that the chains
+/// cross the L S S D S S E region under the sphere and a wrong camera-side factor shows.
+std::string large_steps(const std::string &block) {
+    std::string b = replace_once(block, "</integrator>",
+                                 R"(<float name="lambda" value="5"/></integrator>)");
+    if (b.find("chainLength") != std::string::npos)
+        b = replace_once(b, R"(name="chainLength" value="20")", R"(name="chainLength" value="200")");
+    return b;
 }
 
 } // namespace
@@ -207,6 +233,16 @@ TEST(MEMLT, ConstantEnvironmentGlassAgreesWithBDPT) {
     check_environment(constant_glass_scene, memlt_block(6), "mlt", 64, 64, 8,
                       "memlt constant environment, glass sphere");
 }
+// The sphere from above (L S S D S S E fills the middle): the test that a wrong camera-side
+// factor fails (infinite_camera_factor replaced by 1: region z 6.8 (MEPT), 4.8 (MEMLT)).
+TEST(MEPT, ConstantEnvironmentSphereTopAgreesWithBDPT) {
+    check_environment(constant_sphere_top_scene, large_steps(mept_block(6)), "erpt", 16, 256, 16,
+                      "mept constant environment, glass sphere from above, lambda 5");
+}
+TEST(MEMLT, ConstantEnvironmentSphereTopAgreesWithBDPT) {
+    check_environment(constant_sphere_top_scene, large_steps(memlt_block(6)), "mlt", 128, 256, 16,
+                      "memlt constant environment, glass sphere from above, lambda 5");
+}
 TEST(MEPT, SkyEnvmapGlassAgreesWithBDPT) {
     check_environment(sky_glass_scene, mept_block(6), "erpt", 8, 64, 8,
                       "mept sky envmap, glass sphere");
@@ -218,6 +254,14 @@ TEST(LongMEPT, ConstantEnvironmentGlassAgreesWithBDPT) {
 TEST(LongMEMLT, ConstantEnvironmentGlassAgreesWithBDPT) {
     check_environment(constant_glass_scene, memlt_block(6), "mlt", 512, 512, 16,
                       "long memlt constant environment, glass sphere");
+}
+TEST(LongMEPT, ConstantEnvironmentSphereTopAgreesWithBDPT) {
+    check_environment(constant_sphere_top_scene, large_steps(mept_block(6)), "erpt", 128, 1024, 32,
+                      "long mept constant environment, glass sphere from above, lambda 5");
+}
+TEST(LongMEMLT, ConstantEnvironmentSphereTopAgreesWithBDPT) {
+    check_environment(constant_sphere_top_scene, large_steps(memlt_block(6)), "mlt", 1024, 1024,
+                      32, "long memlt constant environment, glass sphere from above, lambda 5");
 }
 TEST(LongMEPT, SkyEnvmapGlassAgreesWithBDPT) {
     check_environment(sky_glass_scene, mept_block(6), "erpt", 64, 512, 16,
