@@ -59,36 +59,30 @@ std::string rough_glass_05_scene(const std::string &integ, int w, int h) {
       <float name="alpha" value="0.05"/><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf>)");
 }
 
-/// glass_scene lit by a uniform environment instead of its area light.
-std::string constant_glass_scene(const std::string &integ, int w, int h) {
+/// glass_scene with its area light replaced by `emitter` (XML).
+std::string glass_scene_lit_by(const std::string &integ, int w, int h, const std::string &emitter) {
     const std::string xml = glass_scene(integ, w, h);
-    const size_t light = xml.rfind("<shape type=\"rectangle\">");
-    return xml.substr(0, light) +
-           R"(<emitter type="constant"><rgb name="radiance" value="1, 1, 1"/></emitter>
-</scene>)";
+    return xml.substr(0, xml.rfind("<shape type=\"rectangle\">")) + emitter + "\n</scene>";
 }
 
-/// A glass sphere on a diffuse floor under a uniform environment, seen from above: the sphere
-/// fills the middle of the image, which shows the floor under it, lit mostly through the sphere
-/// (L S S D S S E: no valid connection, reference strategy 0, the camera-side conversion).
+/// glass_scene lit by a uniform environment instead of its area light.
+std::string constant_glass_scene(const std::string &integ, int w, int h) {
+    return glass_scene_lit_by(
+        integ, w, h, R"(<emitter type="constant"><rgb name="radiance" value="1, 1, 1"/></emitter>)");
+}
+
+/// constant_glass_scene seen from above: the sphere fills the middle of the image, which shows
+/// the floor under it, lit mostly through the sphere (L S S D S S E: no valid connection,
+/// reference strategy 0, the camera-side conversion).
 std::string constant_sphere_top_scene(const std::string &integ, int w, int h) {
-    return header(integ, w, h, "", "perspective", "0, 1.4, -0.4", "0, -0.45, 0") + R"(
-  <shape type="rectangle"><transform name="toWorld"><scale x="3" y="3"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
-    <bsdf type="diffuse"><rgb name="reflectance" value="0.6, 0.6, 0.6"/></bsdf></shape>
-  <shape type="sphere"><point name="center" x="0" y="-0.45" z="0"/><float name="radius" value="0.55"/>
-    <bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf></shape>
-  <emitter type="constant"><rgb name="radiance" value="1, 1, 1"/></emitter>
-</scene>)";
+    return replace_once(constant_glass_scene(integ, w, h), R"(origin="0, 1.2, -3.2")",
+                        R"(origin="0, 1.4, -0.4")");
 }
 
 /// glass_scene lit by a procedural sky (a small lat-long envmap rasterised at load time).
 std::string sky_glass_scene(const std::string &integ, int w, int h) {
-    const std::string xml = glass_scene(integ, w, h);
-    const size_t light = xml.rfind("<shape type=\"rectangle\">");
-    return xml.substr(0, light) +
-           R"(<emitter type="sky"><integer name="resolution" value="64"/>
-    <vector name="sunDirection" x="0.3" y="0.8" z="0.2"/></emitter>
-</scene>)";
+    return glass_scene_lit_by(integ, w, h, R"(<emitter type="sky"><integer name="resolution" value="64"/>
+    <vector name="sunDirection" x="0.3" y="0.8" z="0.2"/></emitter>)");
 }
 
 std::string mept_block(int max_depth) {
@@ -198,21 +192,6 @@ std::pair<uint64_t, int> camera_side_infinite_moves(SceneFn scene_fn, int max_de
     return {moves, found};
 }
 
-/// check() on an environment scene, then the camera-side infinite-end moves on its paths.
-void check_environment(SceneFn scene_fn, const std::string &block, const std::string &prefix,
-                       int spp, int ref_spp, int K, const char *what) {
-    // The printed fractions: moves with x_c at infinity among the integrator's manifold
-    // proposals (mostly x_b adjacent to the environment, L D E), and among the proposals on
-    // L S+ D S+ E paths the camera-side ones (x_c = x_0, a walk through the glass)
-    check(scene_fn, block, prefix, spp, ref_spp, K, "generated_infinite_end", 0.05, what);
-    const auto [moves, found] = camera_side_infinite_moves(scene_fn, 6, 40, 50);
-    std::printf("%s: %d camera paths L S+ D .. E with reference strategy 0, "
-                "%llu of %d proposals moved with x_c at infinity (camera side)\n",
-                what, found, (unsigned long long)moves, 50 * found);
-    EXPECT_EQ(found, 40) << what;
-    EXPECT_GT(moves, uint64_t(50 * found / 20)) << what;
-}
-
 /// Large steps and long chains (lambda 5; MEPT chains of 200 mutations), so that the chains
 /// cross the L S S D S S E region under the sphere and a wrong camera-side factor shows.
 std::string large_steps(const std::string &block) {
@@ -223,49 +202,63 @@ std::string large_steps(const std::string &block) {
     return b;
 }
 
+/// Sample counts of an environment test: `spp` for MEPT (MEMLT: 8 spp), bdpt `ref_spp`, K seeds.
+struct EnvSizes {
+    int spp, ref_spp, K;
+};
+
+/// check() of MEPT (`memlt` false) or MEMLT, with large_steps when `large`, on an environment
+/// scene; then the camera-side infinite-end moves on its paths. The printed fractions: moves
+/// with x_c at infinity among the integrator's manifold proposals (mostly x_b adjacent to the
+/// environment, L D E), and among the proposals on L S+ D S+ E paths the camera-side ones
+/// (x_c = x_0, a walk through the glass).
+void check_environment(SceneFn scene_fn, bool memlt, bool large, EnvSizes n, const char *what) {
+    std::string block = memlt ? memlt_block(6) : mept_block(6);
+    if (large) block = large_steps(block);
+    check(scene_fn, block, memlt ? "mlt" : "erpt", memlt ? 8 * n.spp : n.spp, n.ref_spp, n.K,
+          "generated_infinite_end", 0.05, what);
+    const auto [moves, found] = camera_side_infinite_moves(scene_fn, 6, 40, 50);
+    std::printf("%s: %d camera paths L S+ D .. E with reference strategy 0, "
+                "%llu of %d proposals moved with x_c at infinity (camera side)\n",
+                what, found, (unsigned long long)moves, 50 * found);
+    EXPECT_EQ(found, 40) << what;
+    EXPECT_GT(moves, uint64_t(50 * found / 20)) << what;
+}
+
 } // namespace
 
+// The brief's view of the sphere (L S S D S S E covers little of the image): the moves in use.
 TEST(MEPT, ConstantEnvironmentGlassAgreesWithBDPT) {
-    check_environment(constant_glass_scene, mept_block(6), "erpt", 8, 64, 8,
-                      "mept constant environment, glass sphere");
+    check_environment(constant_glass_scene, false, false, {8, 64, 8}, "mept constant, glass");
 }
 TEST(MEMLT, ConstantEnvironmentGlassAgreesWithBDPT) {
-    check_environment(constant_glass_scene, memlt_block(6), "mlt", 64, 64, 8,
-                      "memlt constant environment, glass sphere");
-}
-// The sphere from above (L S S D S S E fills the middle): the test that a wrong camera-side
-// factor fails (infinite_camera_factor replaced by 1: region z 6.8 (MEPT), 4.8 (MEMLT)).
-TEST(MEPT, ConstantEnvironmentSphereTopAgreesWithBDPT) {
-    check_environment(constant_sphere_top_scene, large_steps(mept_block(6)), "erpt", 16, 256, 16,
-                      "mept constant environment, glass sphere from above, lambda 5");
-}
-TEST(MEMLT, ConstantEnvironmentSphereTopAgreesWithBDPT) {
-    check_environment(constant_sphere_top_scene, large_steps(memlt_block(6)), "mlt", 128, 256, 16,
-                      "memlt constant environment, glass sphere from above, lambda 5");
+    check_environment(constant_glass_scene, true, false, {8, 64, 8}, "memlt constant, glass");
 }
 TEST(MEPT, SkyEnvmapGlassAgreesWithBDPT) {
-    check_environment(sky_glass_scene, mept_block(6), "erpt", 8, 64, 8,
-                      "mept sky envmap, glass sphere");
+    check_environment(sky_glass_scene, false, false, {8, 64, 8}, "mept sky envmap, glass");
+}
+// The sphere from above (L S S D S S E fills the middle): the test that a wrong camera-side
+// factor fails (infinite_camera_factor replaced by 1: region z 6.1 (MEPT), 5.7 (MEMLT)).
+TEST(MEPT, ConstantEnvironmentSphereTopAgreesWithBDPT) {
+    check_environment(constant_sphere_top_scene, false, true, {16, 256, 16}, "mept constant, top");
+}
+TEST(MEMLT, ConstantEnvironmentSphereTopAgreesWithBDPT) {
+    check_environment(constant_sphere_top_scene, true, true, {16, 256, 16}, "memlt constant, top");
 }
 TEST(LongMEPT, ConstantEnvironmentGlassAgreesWithBDPT) {
-    check_environment(constant_glass_scene, mept_block(6), "erpt", 64, 512, 16,
-                      "long mept constant environment, glass sphere");
+    check_environment(constant_glass_scene, false, false, {64, 512, 16}, "long mept constant");
 }
 TEST(LongMEMLT, ConstantEnvironmentGlassAgreesWithBDPT) {
-    check_environment(constant_glass_scene, memlt_block(6), "mlt", 512, 512, 16,
-                      "long memlt constant environment, glass sphere");
-}
-TEST(LongMEPT, ConstantEnvironmentSphereTopAgreesWithBDPT) {
-    check_environment(constant_sphere_top_scene, large_steps(mept_block(6)), "erpt", 128, 1024, 32,
-                      "long mept constant environment, glass sphere from above, lambda 5");
-}
-TEST(LongMEMLT, ConstantEnvironmentSphereTopAgreesWithBDPT) {
-    check_environment(constant_sphere_top_scene, large_steps(memlt_block(6)), "mlt", 1024, 1024,
-                      32, "long memlt constant environment, glass sphere from above, lambda 5");
+    check_environment(constant_glass_scene, true, false, {64, 512, 16}, "long memlt constant");
 }
 TEST(LongMEPT, SkyEnvmapGlassAgreesWithBDPT) {
-    check_environment(sky_glass_scene, mept_block(6), "erpt", 64, 512, 16,
-                      "long mept sky envmap, glass sphere");
+    check_environment(sky_glass_scene, false, false, {64, 512, 16}, "long mept sky envmap");
+}
+TEST(LongMEPT, ConstantEnvironmentSphereTopAgreesWithBDPT) {
+    check_environment(constant_sphere_top_scene, false, true, {128, 1024, 32}, "long mept top");
+}
+TEST(LongMEMLT, ConstantEnvironmentSphereTopAgreesWithBDPT) {
+    check_environment(constant_sphere_top_scene, true, true, {128, 1024, 32}, "long memlt top");
 }
 
 TEST(LongMEPT, DirectionalCausticAgreesWithBDPT) {
