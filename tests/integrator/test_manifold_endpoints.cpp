@@ -75,8 +75,9 @@ std::string constant_glass_scene(const std::string &integ, int w, int h) {
 /// the floor under it, lit mostly through the sphere (L S S D S S E: no valid connection,
 /// reference strategy 0, the camera-side conversion).
 std::string constant_sphere_top_scene(const std::string &integ, int w, int h) {
-    return replace_once(constant_glass_scene(integ, w, h), R"(origin="0, 1.2, -3.2")",
-                        R"(origin="0, 1.4, -0.4")");
+    return replace_once(constant_glass_scene(integ, w, h),
+                        R"(origin="0, 1.2, -3.2" target="0, -0.5, 0")",
+                        R"(origin="0, 1.4, -0.4" target="0, -0.45, 0")");
 }
 
 /// glass_scene lit by a procedural sky (a small lat-long envmap rasterised at load time).
@@ -238,7 +239,9 @@ TEST(MEPT, SkyEnvmapGlassAgreesWithBDPT) {
     check_environment(sky_glass_scene, false, false, {8, 64, 8}, "mept sky envmap, glass");
 }
 // The sphere from above (L S S D S S E fills the middle): the test that a wrong camera-side
-// factor fails (infinite_camera_factor replaced by 1: region z 6.1 (MEPT), 5.7 (MEMLT)).
+// factor fails: with infinite_camera_factor replaced by 1 the worst region has z 6.1 (MEPT),
+// 5.7 (MEMLT); Long: 9.4, 14.1. Dropping only its |n0.n1| is not detected here (worst z 3.1
+// and 2.0; Long 2.0 and 3.3).
 TEST(MEPT, ConstantEnvironmentSphereTopAgreesWithBDPT) {
     check_environment(constant_sphere_top_scene, false, true, {16, 256, 16}, "mept constant, top");
 }
