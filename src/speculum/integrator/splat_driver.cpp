@@ -190,10 +190,14 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
     const bool checkpoints = opts.on_checkpoint && layers == 0;
     uint64_t passes_done = first_pass, boundary_samples = 0, boundary_invalid = 0;
     double last_checkpoint = 0;
-    // The image a state develops to: the film plus the splats scaled by 1 / (samples per pixel).
+    // The image a state develops to: the film plus the splats scaled by (pixels of the whole
+    // film) / (samples). The sensor's importance is normalised over the whole image plane, so a
+    // crop window's n = crop pixels x spp light paths estimate each pixel with that scale, not
+    // 1 / spp (with the crop's pixel count, t = 1 splats were film/crop times too dark).
+    const double film_pixels = double(film.size().x) * film.size().y;
     auto develop = [&](const Film &f, const SplatImage &sp, uint64_t n) {
         Image img = f.develop();
-        if (n > 0) sp.add_to(img, double(size.x) * size.y / double(n));
+        if (n > 0) sp.add_to(img, film_pixels / double(n));
         return img;
     };
     auto make_checkpoint = [&](const std::vector<ImageBlock::Pixel> &px,
@@ -319,7 +323,7 @@ RenderResult SplattingIntegrator::render(const Scene &scene, const RenderOptions
     RenderResult result;
     const uint64_t all_samples = samples_before + run_samples;
     result.image = develop(film, splat_image, all_samples);
-    const double pixels = double(size.x) * size.y;
+    const double pixels = film_pixels;
     for (int i = 0; i < layers; ++i) {
         Image img(size.x, size.y, 3);
         for (int y = 0; y < size.y; ++y)
