@@ -53,21 +53,6 @@ void check_scene(SceneFn fn, uint64_t seed, int max_depth, const Budget &bud,
     EXPECT_EQ(invalid, 0u);
 }
 
-/// cornell_scene on a 2w x 2h film cropped to its central w x h window (Mitsuba's hdrfilm
-/// cropOffsetX/Y, cropWidth/Height): the render is the window, w x h pixels.
-std::string cropped_cornell(const std::string &integ, int w, int h) {
-    std::string xml = cornell_scene(integ, 2 * w, 2 * h);
-    const std::string film = R"(<film type="hdrfilm">)";
-    const size_t at = xml.find(film);
-    if (at == std::string::npos) throw std::runtime_error("cropped_cornell: no hdrfilm");
-    xml.insert(at + film.size(),
-               fmt::format(R"(<integer name="cropOffsetX" value="{}"/><integer name="cropOffsetY" )"
-                           R"(value="{}"/><integer name="cropWidth" value="{}"/>)"
-                           R"(<integer name="cropHeight" value="{}"/>)",
-                           w / 2, h / 2, w, h));
-    return xml;
-}
-
 const Budget Short{8, 8, 4, 16};
 const Budget Long{64, 64, 32, 32};
 
@@ -80,7 +65,7 @@ TEST(Agreement, CornellBox) {
 // film's pixel count over the number of light paths, not the window's (a window of a quarter of
 // the film was 4x too dark on the light-traced part before).
 TEST(Agreement, CropWindow) {
-    check_scene(cropped_cornell, 1500, 5, Short, true, 16, 16);
+    check_scene(cropped_cornell_scene, 1500, 5, Short, true, 16, 16);
 }
 TEST(Agreement, PointLight) {
     check_scene(point_light_scene, 2000, 5, Short);

@@ -83,6 +83,14 @@ TEST(ERPT, CornellBoxAgreesWithBDPT) {
           erpt_block(5, R"(<boolean name="bidirectionalMutation" value="true"/>)"),
           "erpt cornell");
 }
+// A crop window: the chains' target is the window's (seeds come from it only; energy carried
+// out of it would not be balanced by chains moving in), so pixels at its edges are not dark.
+TEST(ERPT, CropWindowAgreesWithBDPT) {
+    check({cropped_cornell_scene, 5, 16, 16, 8, 64, 8}, erpt_block(5), "erpt crop window");
+}
+TEST(MLT, CropWindowAgreesWithBDPT) {
+    check({cropped_cornell_scene, 5, 16, 16, 8, 64, 8}, mlt_block(5), "mlt crop window");
+}
 TEST(ERPT, GlassCausticAgreesWithBDPT) {
     check({glass_scene, 6, 16, 16, 8, 64, 8}, erpt_block(6), "erpt glass caustic");
 }

@@ -61,6 +61,12 @@ const char *TwoStage =
 TEST(PSSMLT, AgreesWithBDPTCornell) {
     check_against_bdpt(cornell_scene, 5, "", 100, Short, "bdpt vs pssmlt (cornell)");
 }
+// A crop window (light-image samples are scaled by film / window pixels and only those landing
+// in the window count: BidirPathSampler).
+TEST(PSSMLT, AgreesWithBDPTCropWindow) {
+    check_against_bdpt(cropped_cornell_scene, 5, NoDirect, 150, Short,
+                       "bdpt vs pssmlt (crop window, direct in chains)");
+}
 TEST(PSSMLT, AgreesWithBDPTCornellDirectInChains) {
     check_against_bdpt(cornell_scene, 5, NoDirect, 200, Short, "bdpt vs pssmlt, directSamples -1");
 }

@@ -67,6 +67,19 @@ std::string cornell_scene(const std::string &integ, int w, int h) {
 </scene>)";
 }
 
+std::string cropped_cornell_scene(const std::string &integ, int w, int h) {
+    std::string xml = cornell_scene(integ, 2 * w, 2 * h);
+    const std::string film = R"(<film type="hdrfilm">)";
+    const size_t at = xml.find(film);
+    if (at == std::string::npos) throw std::runtime_error("cropped_cornell_scene: no hdrfilm");
+    xml.insert(at + film.size(),
+               fmt::format(R"(<integer name="cropOffsetX" value="{}"/><integer name="cropOffsetY" )"
+                           R"(value="{}"/><integer name="cropWidth" value="{}"/>)"
+                           R"(<integer name="cropHeight" value="{}"/>)",
+                           w / 2, h / 2, w, h));
+    return xml;
+}
+
 std::string point_light_scene(const std::string &integ, int w, int h) {
     return header(integ, w, h, "") + box_walls() + R"(
   <emitter type="point"><point name="position" x="0.3" y="0.7" z="0"/><rgb name="intensity" value="3, 3, 3"/></emitter>

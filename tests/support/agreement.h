@@ -34,6 +34,9 @@ std::string box_walls();
 std::string area_light(double size = 0.35, double radiance = 12);
 
 std::string cornell_scene(const std::string &integ, int w = 32, int h = 32);
+/// cornell_scene on a 2w x 2h film cropped to its central w x h window (Mitsuba's hdrfilm
+/// cropOffsetX/Y, cropWidth/Height): the render is the window, w x h pixels.
+std::string cropped_cornell_scene(const std::string &integ, int w = 16, int h = 16);
 std::string point_light_scene(const std::string &integ, int w = 32, int h = 32);
 /// A glass sphere (eta 1.5) over a diffuse plane, lit from above: caustics.
 std::string glass_scene(const std::string &integ, int w = 32, int h = 32);

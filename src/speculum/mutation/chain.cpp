@@ -1,9 +1,28 @@
 #include "speculum/mutation/chain.h"
 #include "speculum/sampler/sampler.h"
+#include "speculum/scene/scene.h"
+#include "speculum/sensor/film.h"
+#include "speculum/sensor/sensor.h"
 
 #include <cmath>
 
 namespace speculum {
+
+namespace {
+
+/// Whether a path lands in the film's crop window (always, without a crop). With a crop the
+/// chains' target is f restricted to the window: the seeds come from the window only, so a
+/// chain that could leave it would carry energy out that no chain brings in (erpt), and mlt's
+/// normalisation b is the window's mean (its image was 20 % too dark on a quarter window).
+bool in_crop_window(const Scene &scene, const Path &y) {
+    const Film &film = scene.sensor().film();
+    const Vec2i off = film.crop_offset(), size = film.crop_size();
+    if (off.x == 0 && off.y == 0 && size == film.size()) return true;
+    const Vec2 p = y.film_pos();
+    return p.x >= off.x && p.y >= off.y && p.x < off.x + size.x && p.y < off.y + size.y;
+}
+
+} // namespace
 
 std::vector<std::string> MutatorSet::names() const {
     std::vector<std::string> r;
@@ -27,8 +46,7 @@ void MutationChain::release() {
     m_started = false;
 }
 
-MutationChain::Decision MutationChain::propose(const Scene &scene, Sampler &rng,
-                                                MutatorSet &set) {
+MutationChain::Decision MutationChain::propose(const Scene &scene, Sampler &rng, MutatorSet &set) {
     Decision d;
     const size_t k = set.mutators.size();
     if (!m_started || k == 0) return d;
@@ -46,7 +64,8 @@ MutationChain::Decision MutationChain::propose(const Scene &scene, Sampler &rng,
     }
     const Float u = rng.next_1d() * total;
     size_t idx = 0;
-    for (Float acc = m_suit[0]; idx + 1 < k && u >= acc; acc += m_suit[++idx]) {}
+    for (Float acc = m_suit[0]; idx + 1 < k && u >= acc; acc += m_suit[++idx]) {
+    }
     // Guard against round-off landing on an unsuitable mutator.
     while (m_suit[idx] <= 0) idx = (idx + 1) % k;
     Mutator &mut = *set.mutators[idx];
@@ -57,7 +76,7 @@ MutationChain::Decision MutationChain::propose(const Scene &scene, Sampler &rng,
     // --- Propose and evaluate both directions -----------------------------------------------
     MutationRecord rec;
     rec.kind = int(idx);
-    if (!mut.sample(scene, rng, x, y, rec) || !(y.luminance() > 0)) {
+    if (!mut.sample(scene, rng, x, y, rec) || !(y.luminance() > 0) || !in_crop_window(scene, y)) {
         ++cnt.invalid;
         return d;
     }

@@ -100,9 +100,19 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
     opts.sms_partition = m_sms != nullptr;
     opts.sms_max_depth = m_settings.sms_max_depth;
     Float total = 0;
+    // Light-image strategies (t = 1) estimate a pixel with the whole film's pixel count over the
+    // number of samples (the sensor's importance is normalised over the whole image plane), the
+    // others with the crop window's: with a crop window a t = 1 value is scaled by film / window
+    // pixels to be commensurable, and one outside the window is no sample of it.
+    const Vec2i full = film.size();
+    const Float light_image_scale = Float(double(full.x) * full.y / (double(size.x) * size.y));
+    auto in_window = [&](const Vec2 &p) {
+        return p.x >= off.x && p.y >= off.y && p.x < off.x + size.x && p.y < off.y + size.y;
+    };
     // Appends a nonzero record of strategy (s, t) (finite and non-negative; else counted).
     auto record = [&](const Connection &c, int s, int t) {
-        const Spectrum v = c.value * c.weight;
+        if (t == 1 && !in_window(c.film_pos)) return;
+        const Spectrum v = c.value * c.weight * (t == 1 ? light_image_scale : Float(1));
         if (v.is_black()) return;
         if (!v.is_finite() || v.has_negative()) {
             ++ws.invalid;
@@ -131,10 +141,12 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
                 c.valid = false;
             if (stop) {
                 const bool ok = c.valid && c.weight > 0 && !c.value.is_black() &&
-                                c.value.is_finite() && !c.value.has_negative();
+                                c.value.is_finite() && !c.value.has_negative() &&
+                                (t != 1 || in_window(c.film_pos));
+                const Spectrum value = c.value * (t == 1 ? light_image_scale : Float(1));
                 if (ok && n_out) *n_out = s + t;
-                if (ok && value_out) *value_out = c.value;
-                return ok ? (c.value * c.weight).luminance() : 0;
+                if (ok && value_out) *value_out = value;
+                return ok ? (value * c.weight).luminance() : 0;
             }
             if (!c.valid || c.weight == 0) continue;
             record(c, s, t);
