@@ -61,7 +61,7 @@ fuzz: deps
 	cmake --build build-fuzz -j $(JOBS) $(addprefix --target fuzz_,$(FUZZ_TARGETS))
 	for t in $(FUZZ_TARGETS); do \
 	  mkdir -p build-fuzz/corpus/$$t build-fuzz/artifacts && \
-	  (cd build-fuzz && LSAN_OPTIONS=suppressions=$(CURDIR)/fuzz/lsan.supp \
+	  (cd build-fuzz && LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp \
 	     ./fuzz/fuzz_$$t -max_total_time=$(FUZZ_SECONDS) -timeout=$(FUZZ_TIMEOUT) \
 	     -rss_limit_mb=2048 -print_final_stats=1 -artifact_prefix=artifacts/$$t- \
 	     corpus/$$t ../fuzz/corpus/$$t) || exit 1; \
