@@ -159,7 +159,7 @@ TEST(MediaManifoldMCMC, MEPTFogBox) {
 }
 TEST(MediaManifoldMCMC, MEPTHGFogBehindGlass) {
     check_agreement(hg_glass_fog_scene, "erpt", ERPTManifoldOnly, 8, 910, {"manifold"},
-                    {"erpt.manifold.generated_media"});
+                    {"erpt.manifold.generated_media", "erpt.manifold.generated_specular_media"});
 }
 TEST(MediaManifoldMCMC, MEPTVolumetricCaustic) {
     check_agreement(volumetric_caustic_scene, "erpt", ERPTManifoldOnly, 8, 920, {"manifold"},
@@ -178,6 +178,13 @@ const std::string ERPTManifoldLargeSteps =
 TEST(MediaManifoldMCMC, MEPTLargeStepsFogBox) {
     check_agreement(fog_box_scene, "erpt", ERPTManifoldLargeSteps, 8, 1000, {"manifold"},
                     {"erpt.manifold.generated_media"});
+}
+// HG g = 0.9 fog: medium vertices treated as specular (learned avgAngleChangeMedium) in long
+// chains of large steps, so the chains travel along the offset manifolds through the fog.
+TEST(MediaManifoldMCMC, MEPTLargeStepsHGBox) {
+    check_agreement(hg_box_scene, "erpt", ERPTManifoldLargeSteps, 8, 1040, {"manifold"},
+                    {"erpt.manifold.generated_specular_media",
+                     "erpt.manifold.pilot_medium_proposals"});
 }
 TEST(MediaManifoldMCMC, MEPTLargeStepsVolumetricCaustic) {
     check_agreement(volumetric_caustic_scene, "erpt", ERPTManifoldLargeSteps, 8, 1010, {"manifold"},

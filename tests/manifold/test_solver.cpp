@@ -206,3 +206,31 @@ TEST(ManifoldSolver, OffsetDeterminantRecurrenceMatchesDense) {
     }
     EXPECT_GT(tested, 80);
 }
+
+// Proves: with surface vertices only, the fixed-end Jacobian of the two parts a .. b and b .. c
+// (x_b fixed) multiplies to the offset determinant of the whole chain with b's row the identity
+// (offset_determinant_fixed_ends, used when medium vertices are treated as specular), for
+// all-glossy chains and chains with Dirac vertices; a part without non-Dirac interior is 1.
+TEST(ManifoldSolver, FixedEndPartsMultiplyToOffsetDeterminant) {
+    PCG32 rng(29, 5);
+    int tested = 0;
+    for (int trial = 0; trial < 200; ++trial) {
+        const int k = 3 + trial % 5;
+        ManifoldChain chain = random_chain(k, rng, false);
+        for (size_t i = 1; i + 1 < chain.size(); ++i)
+            chain[i].degenerate = trial % 2 == 1 && rng.next_double() < 0.3;
+        const size_t b = 1 + size_t(trial) % size_t(k);
+        chain[b].degenerate = false;
+        const Float whole = offset_determinant_dense(chain, b);
+        if (whole == 0) continue;
+        const ManifoldChain left(chain.begin(), chain.begin() + long(b) + 1),
+            right(chain.begin() + long(b), chain.end());
+        const Float parts = offset_determinant_fixed_ends(left) * offset_determinant_fixed_ends(right);
+        EXPECT_NEAR(parts / whole, 1, 1e-7) << "k=" << k << " b=" << b;
+        ++tested;
+        ManifoldChain dirac = left;
+        for (size_t i = 1; i + 1 < dirac.size(); ++i) dirac[i].degenerate = true;
+        EXPECT_EQ(offset_determinant_fixed_ends(dirac), 1);
+    }
+    EXPECT_GT(tested, 150);
+}

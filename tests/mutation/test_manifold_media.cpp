@@ -1,6 +1,8 @@
 // The manifold perturbation on paths through participating media (issue 7; mutation/manifold.h,
 // MANIFOLD.md Sec. 1.6, 1.8):
-// - detailed balance numerically: for BDPT paths x of the media scenes of support/agreement.h
+// - detailed balance numerically (with HG medium vertices treated as specular: T with the
+//   probability of the treatment written out, f with the offset Jacobian |d x / d(x_b, offsets,
+//   distances)| by finite differences): for BDPT paths x of the media scenes of support/agreement.h
 //   (null-bounded isotropic, HG and heterogeneous fog, a volumetric caustic behind a glass
 //   sphere, HG fog inside a dielectric sphere) and the manifold proposals y, Q(y -> x) / Q(x -> y)
 //   equals T(y -> x) f(y) / (T(x -> y) f(x)) with T and f written out here: the vMF density with
@@ -85,14 +87,26 @@ double mean_sigma_t(const PathVertex &v) {
 
 /// The generalized G from the pinned x_from (no cosine there) through the specular vertices of
 /// y to x_to, whose "normal" is its geometric normal, or its incoming edge at a medium vertex.
+/// Vertex i of y as a chain vertex after `pred` (a medium vertex: its frame from its direction
+/// to pred).
+bool test_chain_vertex(const Path &y, int i, const Vec3 &pred, manifold::ManifoldVertex &v) {
+    using namespace manifold;
+    if (y.x[i].kind == VertexKind::Medium) return medium_vertex(y.x[i].p, pred, v);
+    if (!surface_vertex(y.x[i].si, v)) return false;
+    v.degenerate = y.is_specular(i);
+    return true;
+}
+
 double chain_G(const Path &y, int from, int to) {
     using namespace manifold;
     const int step = to > from ? 1 : -1;
     ManifoldChain chain;
     chain.push_back(pinned_position(y.x[from].p));
     for (int i = from + step; i != to; i += step) {
+        // Medium vertices treated as specular keep their distance from the from side: the
+        // library's tangent map with the distance coupling
         ManifoldVertex v;
-        if (!surface_vertex(y.x[i].si, v)) return 0;
+        if (!test_chain_vertex(y, i, chain.back().p, v)) return 0;
         chain.push_back(v);
     }
     const Vec3 n =
@@ -102,9 +116,133 @@ double chain_G(const Path &y, int from, int to) {
     return generalized_G(chain, n);
 }
 
+/// Half-mass angle of a Henyey-Greenstein lobe from its inverse CDF in cos theta,
+/// cos theta = (1 + g^2 - ((1 - g^2) / (1 + g - 2 g xi))^2) / (2 g) at xi = 1/2 (|g| > 0).
+double hg_half_angle(double g) {
+    g = std::abs(g);
+    const double k = (1 - g * g) / (1 + g - 2 * g * 0.5);
+    return std::acos(std::clamp((1 + g * g - k * k) / (2 * g), -1.0, 1.0));
+}
+
+/// P_ns written out for these scenes (diffuse and smooth dielectric surfaces; isotropic or HG
+/// media): Dirac 0, diffuse 1, isotropic medium 1, HG medium (1 - cos q) / (1 - cos(q + td)).
+double p_ns_written(const Path &x, int i, double theta_diff) {
+    if (x.is_specular(i)) return 0;
+    if (x.x[i].kind != VertexKind::Medium) return 1;
+    const auto *hg = dynamic_cast<const HGPhase *>(&x.x[i].medium->phase());
+    if (!hg || hg->g() == 0) return 1;
+    const double q = hg_half_angle(hg->g());
+    return (1 - std::cos(q)) / (1 - std::cos(std::min(M_PI, q + theta_diff)));
+}
+
+/// Probability of treating the vertices strictly between a and b and between b and c of x as
+/// specular and b, c as not (the mutator's default theta_diff of media: 1 degree).
+double treatment_written(const Path &x, int a, int b, int c) {
+    const int step = c > a ? 1 : -1;
+    double p = 1;
+    for (int i = a + step; i != c + step; i += step) {
+        const double ns = p_ns_written(x, i, M_PI / 180);
+        p *= (i == b || i == c) ? ns : 1 - ns;
+    }
+    return p;
+}
+
+/// |d x_nonDirac / d(x_b, offsets, distances)| by central differences: per part (a .. b with
+/// medium distances from the a side, c .. b from the c side; ends fixed) the matrix of the
+/// parameters (constraint_raw of every interior vertex, and |x_i - x_{i-1}| of a medium vertex)
+/// over the coordinates (a surface vertex sliding in its orthonormal frame, position and normal
+/// to first order; a medium vertex along its frame and its incoming direction), inverted, the
+/// Dirac vertices crossed out; the product of the parts. A part with no non-Dirac interior
+/// vertex is 1.
+double offset_jacobian_written(const Path &y, int a, int b, int c) {
+    using namespace manifold;
+    auto part = [&](int from) -> double {
+        const int dir = b > from ? 1 : -1;
+        ManifoldChain chain{pinned_position(y.x[from].p)};
+        for (int i = from + dir; i != b; i += dir) {
+            ManifoldVertex v;
+            if (!test_chain_vertex(y, i, chain.back().p, v)) return 0;
+            chain.push_back(v);
+        }
+        chain.push_back(pinned_position(y.x[b].p));
+        if (!classify(chain)) return 0;
+        const int n = int(chain.size()) - 1;
+        std::vector<int> off, dim;
+        int size = 0;
+        bool free = false;
+        for (int i = 1; i < n; ++i) {
+            const bool med = chain[size_t(i)].type == VertexType::Medium;
+            free |= med || !chain[size_t(i)].degenerate;
+            off.push_back(size);
+            dim.push_back(med ? 3 : 2);
+            size += med ? 3 : 2;
+        }
+        if (!free) return 1;
+        // A medium vertex's offset in its frame (Mitsuba's coordinateSystem) on the branch of
+        // the unperturbed vertex: the differences must not straddle the branch switch
+        auto medium_offset = [](const ManifoldChain &cc, int i, int branch) {
+            const Vec3 wi = normalize(cc[size_t(i - 1)].p - cc[size_t(i)].p);
+            const Vec3 wo = normalize(cc[size_t(i + 1)].p - cc[size_t(i)].p);
+            const Vec3 t = branch == 0 ? normalize(Vec3(wi.z, 0, -wi.x))
+                                       : normalize(Vec3(0, wi.z, -wi.y));
+            const Vec3 sv = cross(t, wi);
+            return Vec2(dot(sv, wo), dot(t, wo));
+        };
+        auto params = [&](const ManifoldChain &cc) {
+            std::vector<double> p;
+            for (int i = 1; i < n; ++i) {
+                const bool med = cc[size_t(i)].type == VertexType::Medium;
+                const Vec2 o = med ? medium_offset(cc, i, chain[size_t(i)].frame_branch)
+                                   : constraint_raw(cc, size_t(i));
+                p.push_back(o.x);
+                p.push_back(o.y);
+                if (med) p.push_back(norm(cc[size_t(i)].p - cc[size_t(i - 1)].p));
+            }
+            return p;
+        };
+        const double h = 1e-6;
+        DenseMatrix M(size, size);
+        for (int j = 1; j < n; ++j)
+            for (int k = 0; k < dim[size_t(j - 1)]; ++k) {
+                const ManifoldVertex &v = chain[size_t(j)];
+                auto moved = [&](double e) {
+                    ManifoldChain cc = chain;
+                    ManifoldVertex &w = cc[size_t(j)];
+                    if (v.type == VertexType::Medium) {
+                        const Vec3 axis = k == 0   ? v.dpdu
+                                          : k == 1 ? v.dpdv
+                                                   : normalize(chain[size_t(j - 1)].p - v.p);
+                        w.p = v.p + axis * Float(e);
+                    } else {
+                        const Float du = k == 0 ? Float(e) : 0, dv = k == 1 ? Float(e) : 0;
+                        w.p = v.p + v.dpdu * du + v.dpdv * dv;
+                        w.n = normalize(v.n + v.dndu * du + v.dndv * dv);
+                    }
+                    return params(cc);
+                };
+                const std::vector<double> pp = moved(h), pm = moved(-h);
+                for (int r = 0; r < size; ++r)
+                    M(r, off[size_t(j - 1)] + k) = Float((pp[size_t(r)] - pm[size_t(r)]) / (2 * h));
+            }
+        DenseMatrix Mi;
+        if (!dense_inverse(M, Mi)) return 0;
+        for (int j = 1; j < n; ++j) {
+            if (chain[size_t(j)].type == VertexType::Medium || !chain[size_t(j)].degenerate)
+                continue;
+            for (int k = 0; k < 2; ++k) {
+                const int q = off[size_t(j - 1)] + k;
+                for (int r = 0; r < size; ++r) Mi(q, r) = Mi(r, q) = 0;
+                Mi(q, q) = 1;
+            }
+        }
+        return std::abs(double(dense_determinant(Mi)));
+    };
+    return part(a) * part(c);
+}
+
 /// T(x -> y) for the move (a, step) with non-specular b: vMF x (dw -> dA or dA_perp at y_b) x
-/// the distance density at a medium x_b.
-double T_written(const Scene &scene, const Path &x, const Path &y, int a, int b, int step) {
+/// the distance density at a medium x_b x the probability of the specular treatment.
+double T_written(const Scene &scene, const Path &x, const Path &y, int a, int b, int c, int step) {
     const double pw = std::max(1 / (4 * M_PI), leaving_density(scene, x, a, step));
     const VonMisesFisher vmf = VonMisesFisher::for_peak(Float(pw * Lambda * Lambda));
     const Vec3 w0 = normalize(x.x[a + step].p - x.x[a].p);
@@ -117,7 +255,7 @@ double T_written(const Scene &scene, const Path &x, const Path &y, int a, int b,
     } else {
         geo = chain_G(y, a, b);
     }
-    double t = vmf.eval(dot(w0, w1)) * geo;
+    double t = vmf.eval(dot(w0, w1)) * geo * treatment_written(x, a, b, c);
     if (medium) {
         const double sigma = Lambda * mean_sigma_t(x.x[b]);
         const double dl = norm(y.x[b].p - y.x[b - step].p) - norm(x.x[b].p - x.x[b - step].p);
@@ -149,8 +287,15 @@ double f_written(const Scene &scene, const Path &y) {
 
 /// The random numbers with which sample_from(y, a, step) proposes x's direction at x_a and
 /// (medium x_b) x's last segment length: the inverse vMF and two-sided exponential CDFs.
-std::vector<Float> reverse_numbers(const Scene &scene, const Path &x, const Path &y, int a, int b,
-                                   int step) {
+std::vector<Float> reverse_numbers(const Scene &scene, const ManifoldPerturbation &mut,
+                                   const Path &x, const Path &y, int a, int b, int c, int step) {
+    // The choice of b and c first: a number per vertex with 0 < P_ns < 1 up to c (treated as
+    // specular: above P_ns; b and c: below)
+    std::vector<Float> u;
+    for (int i = a + step; i != c + step; i += step) {
+        const Float p = mut.nonspecular_prob(y, i);
+        if (p > 0 && p < 1) u.push_back(i == b || i == c ? Float(0) : Float(0.9999999));
+    }
     const double pw = std::max(1 / (4 * M_PI), leaving_density(scene, y, a, step));
     const double kappa = VonMisesFisher::for_peak(Float(pw * Lambda * Lambda)).kappa;
     const Vec3 wy = normalize(y.x[a + step].p - y.x[a].p);
@@ -159,11 +304,13 @@ std::vector<Float> reverse_numbers(const Scene &scene, const Path &x, const Path
     const double xi = kappa > 0 ? (std::exp(kappa * (l.z - 1)) - e) / (1 - e) : (1 + l.z) / 2;
     double phi = std::atan2(double(l.y), double(l.x)) / (2 * M_PI);
     if (phi < 0) phi += 1;
-    std::vector<Float> u{Float(1 - xi), Float(phi), 0.5};
+    u.push_back(Float(1 - xi));
+    u.push_back(Float(phi));
+    u.push_back(0.5);
     if (y.x[b].kind == VertexKind::Medium) {
         const double sigma = Lambda * mean_sigma_t(y.x[b]);
         const double dl = norm(x.x[b].p - x.x[b - step].p) - norm(y.x[b].p - y.x[b - step].p);
-        u[2] = Float(dl < 0 ? 0.5 * std::exp(sigma * dl) : 1 - 0.5 * std::exp(-sigma * dl));
+        u.back() = Float(dl < 0 ? 0.5 * std::exp(sigma * dl) : 1 - 0.5 * std::exp(-sigma * dl));
     }
     return u;
 }
@@ -171,6 +318,11 @@ std::vector<Float> reverse_numbers(const Scene &scene, const Path &x, const Path
 struct BalanceCounts {
     int proposals = 0, checked = 0, supernode = 0, medium_a = 0, medium_b = 0, medium_c = 0;
     int medium_b_chain = 0, medium_walk = 0, reversed = 0, reversed_media_only = 0;
+    /// Checked proposals with a medium vertex treated as specular between a and b, between b
+    /// and c.
+    int specular_medium_ab = 0, specular_medium_bc = 0;
+    /// Reverse moves that return x_b to 1e-6 but walked vertices only beyond the tolerance.
+    int ill_conditioned = 0;
     double worst = 0, worst_reverse = 0, worst_reverse_media_only = 0;
 };
 
@@ -228,22 +380,41 @@ BalanceCounts check_media_balance(SceneFn fn, int pool_samples, int want, uint64
         EXPECT_GT(q_yx, 0);
         if (!(q_xy > 0) || !(q_yx > 0)) continue;
         // --- The ratio against T and f written out ---------------------------------------------
-        const double expect = (T_written(*scene, y, x, a, b, step) / f_written(*scene, x)) /
-                              (T_written(*scene, x, y, a, b, step) / f_written(*scene, y));
+        const double expect =
+            (T_written(*scene, y, x, a, b, c, step) /
+             (f_written(*scene, x) * offset_jacobian_written(x, a, b, c))) /
+            (T_written(*scene, x, y, a, b, c, step) /
+             (f_written(*scene, y) * offset_jacobian_written(y, a, b, c)));
         const double e = rel_diff(q_yx / q_xy, expect);
         st.worst = std::max(st.worst, e);
         EXPECT_LT(e, 1e-5) << "Q ratio " << q_yx / q_xy << ", expected " << expect << " (n " << x.n
                            << ", a " << a << ", b " << b << ", c " << c << ", " << path_class(x)
                            << ")";
         // --- Reversibility: the reverse move with x's numbers returns x -------------------------
-        FixedSampler fixed(reverse_numbers(*scene, x, y, a, b, step));
+        FixedSampler fixed(reverse_numbers(*scene, mut, x, y, a, b, c, step));
         ManifoldPerturbation rmut(*scene, Float(Lambda));
         MutationRecord rec2;
-        double err = 1;
+        double err = 1, err_walked = 0;
         if (rmut.sample_from(*scene, fixed, y, a, step, back, rec2)) {
             err = 0;
-            for (int i = 0; i < x.n; ++i) err = std::max(err, double(norm(back.x[i].p - x.x[i].p)));
+            for (int i = 0; i < x.n; ++i) {
+                const double d = norm(back.x[i].p - x.x[i].p);
+                // The vertices the walk b -> c solved for: near a fold of the specular manifold
+                // (a caustic) they depend on x_b ill-conditioned, so the reverse move started
+                // from the re-traced y (ray offsets ~1e-6) may land a little beyond the walk's
+                // own reversibility tolerance although x_b returns to rounding
+                const bool walked = (i - b) * step > 0 && (c - i) * step > 0;
+                (walked ? err_walked : err) = std::max(walked ? err_walked : err, d);
+            }
             ++st.reversed;
+        }
+        if (err_walked > tol && err < 1e-6 * scene_scale(*scene)) {
+            ++st.ill_conditioned;
+            std::printf("ill-conditioned walked chain (%s, a %d b %d c %d): walked vertices "
+                        "return within %.2g, x_b within %.2g\n",
+                        path_class(x).c_str(), a, b, c, err_walked, err);
+        } else {
+            err = std::max(err, err_walked);
         }
         st.worst_reverse = std::max(st.worst_reverse, err);
         EXPECT_LT(err, tol) << "not reversible: " << path_class(x) << " a " << a << " b " << b;
@@ -258,16 +429,23 @@ BalanceCounts check_media_balance(SceneFn fn, int pool_samples, int want, uint64
         st.medium_a += x.x[a].kind == VertexKind::Medium;
         st.medium_b += mb;
         st.medium_c += x.x[c].kind == VertexKind::Medium;
+        bool sab = false, sbc = false;
+        for (int i = a + step; i != b; i += step) sab |= x.x[i].kind == VertexKind::Medium;
+        for (int i = b + step; i != c; i += step) sbc |= x.x[i].kind == VertexKind::Medium;
+        st.specular_medium_ab += sab;
+        st.specular_medium_bc += sbc;
         st.medium_b_chain += mb && std::abs(b - a) > 1;
         st.medium_walk += mb && std::abs(c - b) > 1;
         ++st.checked;
     }
     std::printf("%d proposals, %d ratios checked (worst relative error %.2g), %d supernode moves; "
                 "medium x_a %d, x_b %d (through a specular chain %d, walked to x_c %d), x_c %d; "
-                "%d reversed (worst distance %.2g; %d moving only x_b in a medium: worst %.2g)\n",
+                "%d reversed (worst distance %.2g; %d moving only x_b in a medium: worst %.2g); "
+                "medium vertices treated as specular a..b %d, b..c %d\n",
                 st.proposals, st.checked, st.worst, st.supernode, st.medium_a, st.medium_b,
                 st.medium_b_chain, st.medium_walk, st.medium_c, st.reversed, st.worst_reverse,
-                st.reversed_media_only, st.worst_reverse_media_only);
+                st.reversed_media_only, st.worst_reverse_media_only, st.specular_medium_ab,
+                st.specular_medium_bc);
     const ManifoldPerturbationStats &s = mut.stats();
     std::printf("  stats: proposals %llu, generated %llu (media %llu), propagation failed %llu, "
                 "walks %llu (failed %llu, non-reversible %llu), reconnection failed %llu\n",
@@ -286,6 +464,10 @@ void expect_at_least(const BalanceCounts &st, const BalanceCounts &min) {
     EXPECT_GE(st.medium_c, min.medium_c);
     EXPECT_GE(st.medium_b_chain, min.medium_b_chain);
     EXPECT_GE(st.medium_walk, min.medium_walk);
+    EXPECT_GE(st.specular_medium_ab, min.specular_medium_ab);
+    EXPECT_GE(st.specular_medium_bc, min.specular_medium_bc);
+    // Ill-conditioned walks are rare: at most 1 % of the checked proposals
+    EXPECT_LE(st.ill_conditioned, st.checked / 100);
 }
 
 } // namespace
@@ -296,10 +478,16 @@ TEST(ManifoldMediaBalance, FogBox) {
                     {.checked = 300, .medium_a = 30, .medium_b = 50, .medium_c = 30});
 }
 
-// HG fog (g = 0.9, non-specular here): the vMF peak from the phase function's density.
+// HG fog (g = 0.9): the vMF peak from the phase function's density; medium vertices treated as
+// specular (P_ns 0.82 at theta_diff 1 degree) in the propagation a -> b and in the walk b -> c
+// (chains of medium vertices only), with T's treatment probability and f's offset Jacobian.
 TEST(ManifoldMediaBalance, HGBox) {
     expect_at_least(check_media_balance(hg_box_scene, 600, 300, 72),
-                    {.checked = 300, .medium_a = 30, .medium_b = 50});
+                    {.checked = 300,
+                     .medium_a = 30,
+                     .medium_b = 50,
+                     .specular_medium_ab = 10,
+                     .specular_medium_bc = 10});
 }
 
 // A glass sphere focusing the light into fog: L S S M E (x_b medium through the chain, or the
@@ -327,10 +515,15 @@ TEST(ManifoldMediaBalance, HeterogeneousFogBox) {
                     {.checked = 300, .medium_b = 50});
 }
 
-// The same with HG g = 0.9 fog inside the sphere.
+// The same with HG g = 0.9 fog inside the sphere: medium vertices treated as specular next to
+// the sphere's refractions, in the propagation and in the walk.
 TEST(ManifoldMediaBalance, HGFogBehindGlass) {
     expect_at_least(check_media_balance(hg_glass_fog_scene, 1500, 300, 75),
-                    {.checked = 300, .medium_b_chain = 5, .medium_walk = 5});
+                    {.checked = 300,
+                     .medium_b_chain = 5,
+                     .medium_walk = 5,
+                     .specular_medium_ab = 8,
+                     .specular_medium_bc = 8});
 }
 
 namespace {
@@ -343,7 +536,8 @@ namespace {
 void check_medium_histogram(const Scene &scene, const Path &x, int a, int samples, uint64_t seed,
                             const char *what) {
     const int b = a - 1, c = a - 2;
-    ManifoldPerturbation mut(scene, Float(Lambda));
+    // Medium vertices never treated as specular: x_b = x_{a-1}, x_c = x_{a-2}
+    ManifoldPerturbation mut(scene, Float(Lambda), 1, 1, false);
     const double pw = std::max(1 / (4 * M_PI), leaving_density(scene, x, a, -1));
     const double kappa = VonMisesFisher::for_peak(Float(pw * Lambda * Lambda)).kappa;
     const double e2k = std::exp(-2 * kappa);
@@ -464,7 +658,7 @@ const Path *find_medium_path(const Scene &scene, const std::vector<PooledPath> &
                 norm(si.p - x.x[a - 1].p) * Lambda * mean_sigma_t(x.x[a - 1]) < 14)
                 continue;
             if (++seen > 60) return best;
-            ManifoldPerturbation mut(scene, Float(Lambda));
+            ManifoldPerturbation mut(scene, Float(Lambda), 1, 1, false);
             IndependentSampler rng(1);
             rng.start(seen, Vec2i(0, 0), 0);
             int ok = 0;

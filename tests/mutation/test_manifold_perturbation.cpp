@@ -84,6 +84,11 @@ const Path *find_path(const Scene &scene, const std::vector<PooledPath> &pool,
 void print_stats(const ManifoldPerturbation &m) {
     const ManifoldPerturbationStats &s = m.stats();
     const manifold::WalkStats &w = m.walk_stats();
+    if (s.generated_media)
+        std::printf("  generated with medium vertices %llu, with medium vertices treated as "
+                    "specular %llu\n",
+                    (unsigned long long)s.generated_media,
+                    (unsigned long long)s.generated_specular_media);
     std::printf("  proposals %llu: generated %.2f%%, propagate failed %.2f%%, walks %llu (failed "
                 "%.2f%%, non-reversible %.3f%%), reconnect failed %.2f%%; walker: %llu walks, "
                 "success %.2f%%, %.2f iterations/walk\n",
@@ -1465,10 +1470,13 @@ TEST(ManifoldPerturbation, StationarityFogBoxManifold) {
                              "manifold + bidirectional, fog box, direct excluded", 50, true,
                              nullptr);
 }
+// HG g = 0.9: medium vertices are also treated as specular (P_ns 0.82 at theta_diff 1 degree),
+// so chains walk through medium vertices on offset manifolds.
 TEST(ManifoldPerturbation, StationarityHGBoxManifold) {
+    ManifoldPerturbationStats st;
     check_chain_stationarity(hg_box_16(), ManifoldBidir, 5, 8, 32, 2000, 3000, 20000, 45,
-                             "manifold + bidirectional, HG box, direct excluded", 50, true,
-                             nullptr);
+                             "manifold + bidirectional, HG box, direct excluded", 50, true, &st);
+    EXPECT_GT(st.generated_specular_media, 2000u);
 }
 // Large steps (lambda 2: the medium distance step 1 / (lambda sigma_t) ~ 0.6 instead of 0.025),
 // so the perturbation's own stationary law is not masked by the bidirectional mutation's
@@ -1480,9 +1488,11 @@ TEST(ManifoldPerturbation, StationarityFogBoxManifoldLargeSteps) {
                              true, nullptr);
 }
 TEST(ManifoldPerturbation, StationarityHGBoxManifoldLargeSteps) {
+    ManifoldPerturbationStats st;
     check_chain_stationarity(hg_box_16(), ManifoldBidir, 5, 16, 16, 2000, 3000, 20000, 53,
                              "manifold (lambda 2) + bidirectional, HG box, direct excluded", 2,
-                             true, nullptr);
+                             true, &st);
+    EXPECT_GT(st.generated_specular_media, 500u);
 }
 TEST(LongManifoldPerturbation, StationarityFogBoxManifoldLargeSteps) {
     check_chain_stationarity(fog_box_16(), ManifoldBidir, 5, 16, 32, 3000, 10000, 40000, 52,

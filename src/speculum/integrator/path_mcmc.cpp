@@ -37,6 +37,8 @@ MutatorSettings PathMCMCSettings::mutator_settings() const {
     m.exclude_direct = separate_direct();
     m.lambda = lambda;
     m.avg_angle_change_surface = avg_angle_change_surface;
+    m.avg_angle_change_medium = avg_angle_change_medium;
+    m.specular_media = specular_media;
     return m;
 }
 
@@ -64,6 +66,9 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     s.lambda = props.get_float(lambda_name, d.lambda);
     s.avg_angle_change_surface =
         props.get_float("avgAngleChangeSurface", d.avg_angle_change_surface);
+    s.avg_angle_change_medium =
+        props.get_float("avgAngleChangeMedium", d.avg_angle_change_medium);
+    s.specular_media = props.get_bool("enableSpecularMedia", d.specular_media);
     s.sms = props.get_bool("sms", d.sms);
     s.sms_max_trials = int(props.get_int("smsMaxTrials", d.sms_max_trials));
     s.sms_probability = props.get_float("smsProbability", d.sms_probability);
@@ -80,6 +85,8 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     if (!(s.lambda > 0)) props.raise(lambda_name, "must be positive");
     if (!(s.avg_angle_change_surface >= 0) || !(s.avg_angle_change_surface < 180))
         props.raise("avgAngleChangeSurface", "must be in [0, 180) degrees");
+    if (!(s.avg_angle_change_medium >= 0) || !(s.avg_angle_change_medium < 180))
+        props.raise("avgAngleChangeMedium", "must be in [0, 180) degrees");
     // The distance perturbation alone never changes a path without medium vertices.
     if (s.mutator_names().empty() || (s.distance_perturbation && s.mutator_names().size() == 1))
         props.raise(props.has("lensPerturbation") ? "lensPerturbation" : "bidirectionalMutation",
@@ -138,6 +145,7 @@ void add_manifold_stats(ChainScratchPool &pool, RenderResult &result, const std:
     st.emplace_back(p + "generation_rate", gen);
     st.emplace_back(p + "generated_infinite_end", double(ms.generated_infinite_end));
     st.emplace_back(p + "generated_supernode_glossy", double(ms.generated_supernode_glossy));
+    st.emplace_back(p + "generated_specular_media", double(ms.generated_specular_media));
 }
 
 MutatorSettings pilot_mutator_settings(const Scene &scene, const BidirPathSampler &ps,
@@ -145,19 +153,33 @@ MutatorSettings pilot_mutator_settings(const Scene &scene, const BidirPathSample
                                        RenderResult &result, const std::string &prefix) {
     MutatorSettings ms = cfg.mutator_settings();
     if (!cfg.manifold_perturbation) return ms;
-    if (!(ms.avg_angle_change_surface > 0)) {
+    const bool learn_surface = !(ms.avg_angle_change_surface > 0);
+    const bool learn_medium = !(ms.avg_angle_change_medium > 0);
+    if (learn_surface || learn_medium) {
         const uint64_t samples = uint64_t(std::min<int64_t>(cfg.luminance_samples, 20000));
         const AngleChangePilot pilot =
             learn_avg_angle_change(scene, ps, ms, mix_bits(seed ^ 0x7468657461ULL), samples);
         ms.avg_angle_change_surface = pilot.degrees;
+        ms.avg_angle_change_medium = pilot.medium_degrees;
         if (pilot.needed)
             log_info("{}: manifold perturbation: avgAngleChangeSurface {:.4g} degrees learned "
                      "from {} pilot proposals ({} seed samples)",
                      prefix, pilot.degrees, pilot.measured, pilot.samples);
-        result.stats.emplace_back(prefix + ".manifold.pilot_proposals", double(pilot.measured));
+        if (pilot.medium_needed)
+            log_info("{}: manifold perturbation: avgAngleChangeMedium {:.4g} degrees learned "
+                     "from {} pilot proposals ({} seed samples)",
+                     prefix, pilot.medium_degrees, pilot.medium_measured, pilot.samples);
+        if (learn_surface)
+            result.stats.emplace_back(prefix + ".manifold.pilot_proposals",
+                                      double(pilot.measured));
+        if (learn_medium)
+            result.stats.emplace_back(prefix + ".manifold.pilot_medium_proposals",
+                                      double(pilot.medium_measured));
     }
     result.stats.emplace_back(prefix + ".manifold.avg_angle_change_surface",
                               ms.avg_angle_change_surface);
+    result.stats.emplace_back(prefix + ".manifold.avg_angle_change_medium",
+                              ms.avg_angle_change_medium);
     return ms;
 }
 

@@ -40,6 +40,10 @@ struct PathMCMCSettings {
     /// learned, as Mitsuba, but in a pilot run before the chains start (learn_avg_angle_change,
     /// mutation/manifold.h), so the render's kernel stays fixed.
     Float avg_angle_change_surface = 0;
+    /// The same for medium vertices (`avgAngleChangeMedium`, degrees, 0: learned) and whether
+    /// anisotropic medium vertices may be treated as specular (`enableSpecularMedia`).
+    Float avg_angle_change_medium = 0;
+    bool specular_media = true;
     /// Seed paths from the bidirectional sampler with its specular-manifold-sampling strategy
     /// (`sms`, pathspace/sms.h) and the cap of its Bernoulli trials (`smsMaxTrials`).
     bool sms = false;

@@ -118,4 +118,75 @@ Float offset_determinant_dense(const ManifoldChain &chain, size_t b) {
     return std::isfinite(r) ? r : 0;
 }
 
+Float offset_determinant_fixed_ends(const ManifoldChain &chain) {
+    const int n = int(chain.size()) - 1;
+    if (n < 2) return 1;
+    // --- Layout: 2 coordinates / parameters per surface vertex, 3 per medium vertex -----------
+    std::vector<int> off(size_t(n + 1), -1), dim(size_t(n + 1), 0);
+    int size = 0;
+    bool any_free = false;
+    for (int i = 1; i < n; ++i) {
+        const ManifoldVertex &v = chain[size_t(i)];
+        if (v.type == VertexType::Medium) dim[size_t(i)] = 3;
+        else if (v.is_surface()) dim[size_t(i)] = 2;
+        else return 0;
+        any_free |= v.type == VertexType::Medium || !v.degenerate;
+        off[size_t(i)] = size;
+        size += dim[size_t(i)];
+    }
+    if (!any_free) return 1;
+    // The coordinate axes of vertex j: its orthonormal (dp/du, dp/dv), plus for a medium vertex
+    // its incoming direction w_j = unit(x_{j-1} - x_j), which completes its frame
+    auto axis = [&](int j, int k) -> Vec3 {
+        const ManifoldVertex &v = chain[size_t(j)];
+        if (k == 0) return v.dpdu;
+        if (k == 1) return v.dpdv;
+        return normalize(chain[size_t(j - 1)].p - v.p);
+    };
+    DenseMatrix M(size, size);
+    // --- Offset rows: the constraint blocks; the third axis of a medium neighbour by the
+    // blocks of a chain whose first tangent of that vertex is replaced by the axis -------------
+    for (int i = 1; i < n; ++i) {
+        BlockRow row;
+        if (!constraint_blocks(chain, size_t(i), row)) return 0;
+        for (int j = i - 1; j <= i + 1; ++j) {
+            if (j < 1 || j >= n) continue;
+            const Mat2 &blk = j == i - 1 ? row.A : j == i ? row.B : row.C;
+            for (int r = 0; r < 2; ++r)
+                for (int k = 0; k < 2; ++k) M(off[size_t(i)] + r, off[size_t(j)] + k) = blk(r, k);
+            if (dim[size_t(j)] == 3) {
+                ManifoldChain along = chain;
+                along[size_t(j)].dpdu = axis(j, 2);
+                BlockRow ra;
+                if (!constraint_blocks(along, size_t(i), ra)) return 0;
+                const Mat2 &b2 = j == i - 1 ? ra.A : j == i ? ra.B : ra.C;
+                for (int r = 0; r < 2; ++r) M(off[size_t(i)] + r, off[size_t(j)] + 2) = b2(r, 0);
+            }
+        }
+        // --- Distance row of a medium vertex: l_i = |x_i - x_{i-1}| ---------------------------
+        if (dim[size_t(i)] == 3) {
+            const Vec3 w = axis(i, 2); // unit(x_{i-1} - x_i): dl = -w . dx_i + w . dx_{i-1}
+            const int r = off[size_t(i)] + 2;
+            for (int k = 0; k < 3; ++k) M(r, off[size_t(i)] + k) = -dot(w, axis(i, k));
+            if (i - 1 >= 1)
+                for (int k = 0; k < dim[size_t(i - 1)]; ++k)
+                    M(r, off[size_t(i - 1)] + k) = dot(w, axis(i - 1, k));
+        }
+    }
+    // --- Invert, cross out the Dirac vertices, |det| of the rest -------------------------------
+    DenseMatrix Mi;
+    if (!dense_inverse(M, Mi)) return 0;
+    for (int i = 1; i < n; ++i) {
+        const ManifoldVertex &v = chain[size_t(i)];
+        if (v.type == VertexType::Medium || !v.degenerate) continue;
+        for (int k = 0; k < dim[size_t(i)]; ++k) {
+            const int q = off[size_t(i)] + k;
+            for (int j = 0; j < size; ++j) Mi(q, j) = Mi(j, q) = 0;
+            Mi(q, q) = 1;
+        }
+    }
+    const Float r = std::abs(dense_determinant(Mi));
+    return std::isfinite(r) ? r : 0;
+}
+
 } // namespace speculum::manifold

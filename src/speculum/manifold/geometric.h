@@ -39,4 +39,21 @@ Float offset_determinant(const ManifoldChain &chain, size_t b);
 /// The same quantity by dense elimination in every case (reference for tests).
 Float offset_determinant_dense(const ManifoldChain &chain, size_t b);
 
+/// Offset-manifold Jacobian of a chain whose two ends chain[0] and chain.back() are both fixed
+/// (positions only are read; chain[0] may be a far proxy of an emitter at infinity), with
+/// interior surface vertices (Dirac: degenerate = true, or glossy treated as specular) and
+/// medium vertices treated as specular (MANIFOLD.md Sec. 1.7, 1.8). Each interior vertex is a
+/// function of parameters that the manifold perturbation keeps fixed: a surface vertex its
+/// offset o (constraint_raw), a medium vertex its direction-space offset o (2, in the frame of
+/// its incoming direction from chain[i-1]) and its distance l = |x_i - x_{i-1}| from its chain
+/// predecessor (the propagation and the walk keep both). Returns
+///     |det d x_nonDirac / d p_nonDirac|
+/// with the Dirac offsets held, x in area (surface: the orthonormal tangent frame) or volume
+/// (medium: its frame plus the incoming direction), p the parameters of those vertices: the
+/// determinant of the non-Dirac block of M^{-1}, M = d p / d x over all interior vertices
+/// (dense; the distance rows couple a medium vertex to its predecessor's every coordinate).
+/// 1 if no interior vertex is non-Dirac; 0 on a singular matrix. With surface vertices only,
+/// offset_determinant(a .. c, b) = this(a .. b) this(b .. c) (x_b separates the two parts).
+Float offset_determinant_fixed_ends(const ManifoldChain &chain);
+
 } // namespace speculum::manifold

@@ -81,6 +81,15 @@ bool intersect_crossing_null(const Scene &scene, Ray ray, SurfaceInteraction &si
     return false;
 }
 
+/// Whether nothing but index-matched boundaries (in scenes with media) lies on the ray within
+/// `length` of its origin: the segment to a medium vertex, which the core's edges cross.
+bool segment_clear(const Scene &scene, const Ray &ray, Float length) {
+    if (!scene.has_media()) return !scene.occluded(Ray(ray.o, ray.d, ray.tmin, length));
+    SurfaceInteraction si;
+    if (!intersect_crossing_null(scene, ray, si)) return true;
+    return dot(si.p - ray.o, ray.d) > length;
+}
+
 } // namespace
 
 bool intersect_precise(const Scene &scene, const Ray &ray, SurfaceInteraction &si) {
@@ -144,9 +153,10 @@ bool ManifoldWalk::project(const ManifoldChain &chain, const std::vector<Mat2> &
         const ManifoldVertex &old = chain[i];
         if (old.type == VertexType::Medium) {
             // A medium vertex keeps its distance from its predecessor along the new ray and
-            // must be visible from it (Mitsuba `project`, EMedium)
+            // must be visible from it (Mitsuba `project`, EMedium), index-matched boundaries
+            // crossed as by the core's edges
             const Float length = norm(old.p - chain[i - 1].p);
-            if (m_scene.occluded(Ray(ray.o, ray.d, ray.tmin, length))) {
+            if (!segment_clear(m_scene, ray, length)) {
                 ++m_stats.proj_miss;
                 return false;
             }

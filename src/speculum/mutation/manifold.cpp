@@ -24,12 +24,28 @@ constexpr Float InvFourPi = 1 / (4 * Pi);
 constexpr int MaxRecordTries = 1000;
 /// Quantile of the lobe width in P_ns (MTS_MANIFOLD_QUANTILE_SURFACE).
 constexpr Float NonspecularQuantile = 0.9;
+/// Quantile of the phase function's lobe width in P_ns (MTS_MANIFOLD_QUANTILE_MEDIUM).
+constexpr Float NonspecularQuantileMedium = 0.5;
 /// Sensor-side perturbation probability (Mitsuba's SENSOR_PROB).
 constexpr Float SensorProb = 0.25;
 /// Reversibility: the walk back must return the vertex next to x_c within this distance
 /// relative to the scene scale (Mitsuba: Epsilon relative to the coordinates). Ten times the
 /// walk's convergence tolerance.
 constexpr Float ReversibleTolerance = 1e-4;
+
+} // namespace
+
+bool ManifoldPerturbation::chain_vertex(const Path &y, int i, const Vec3 &pred,
+                                        manifold::ManifoldVertex &v) {
+    using namespace manifold;
+    const PathVertex &pv = y.x[i];
+    if (pv.kind == VertexKind::Medium) return medium_vertex(pv.p, pred, v);
+    if (pv.kind != VertexKind::Surface || !surface_vertex(pv.si, v)) return false;
+    v.degenerate = y.is_specular(i); // false: glossy, treated as specular (offset manifold)
+    return true;
+}
+
+namespace {
 
 /// Area ratio dA(x_{from+step}) / dA(x_to) of the specular chain from (pinned) .. to (moving in
 /// its tangent plane, geometric normal), first order [Jakob12, Sec. 4.2]. 0 on failure.
@@ -43,7 +59,7 @@ Float chain_area_ratio(const Path &y, int from, int to) {
                         : pinned_position(y.x[from].p));
     for (int i = from + step; i != to; i += step) {
         ManifoldVertex v;
-        if (y.x[i].kind != VertexKind::Surface || !surface_vertex(y.x[i].si, v)) return 0;
+        if (!ManifoldPerturbation::chain_vertex(y, i, chain.back().p, v)) return 0;
         chain.push_back(v);
     }
     // A medium vertex moves in the plane perpendicular to its incoming edge (MANIFOLD.md
@@ -105,6 +121,7 @@ void ManifoldPerturbationStats::merge(const ManifoldPerturbationStats &o) {
     generated_media += o.generated_media;
     generated_infinite_end += o.generated_infinite_end;
     generated_supernode_glossy += o.generated_supernode_glossy;
+    generated_specular_media += o.generated_specular_media;
 }
 
 // --- von Mises-Fisher ---------------------------------------------------------------------------
@@ -157,8 +174,11 @@ Vec3 VonMisesFisher::sample(const Vec2 &u) const {
 // --- The mutator ---------------------------------------------------------------------------------
 
 ManifoldPerturbation::ManifoldPerturbation(const Scene &scene, Float lambda,
-                                           Float avg_angle_change_deg)
+                                           Float avg_angle_change_deg,
+                                           Float avg_angle_change_medium_deg, bool specular_media)
     : m_lambda(lambda), m_theta_diff(avg_angle_change_deg * Pi / 180),
+      m_theta_diff_medium(avg_angle_change_medium_deg * Pi / 180),
+      m_specular_media(specular_media),
       m_walk(scene, walk_options()), m_lens_ok(!scene.sensor().is_pinhole()) {}
 
 Float ManifoldPerturbation::suitability(const Path &x) const {
@@ -212,7 +232,11 @@ Float ManifoldPerturbation::direction_to_area(const Path &y, int a, int b) {
     const Vec3 d = v1.p - y.x[a].p;
     const Float d2 = squared_norm(d);
     if (!(ratio > 0) || !(d2 > 0)) return 0;
-    const Float g = ratio * std::abs(dot(d / std::sqrt(d2), v1.n)) / d2;
+    // A medium x_{a+step} (treated as specular): the ratio is of its perpendicular area,
+    // dA_perp = d^2 dw, no cosine
+    const Float cos1 =
+        v1.kind == VertexKind::Medium ? Float(1) : std::abs(dot(d / std::sqrt(d2), v1.n));
+    const Float g = ratio * cos1 / d2;
     return std::isfinite(g) ? g : 0;
 }
 
@@ -296,9 +320,37 @@ Float ManifoldPerturbation::nonspecular_prob_surface(Float alpha, Float theta_di
     return std::clamp(p, Float(0), Float(1));
 }
 
+Float ManifoldPerturbation::medium_lobe_angle(Float g) {
+    // The angle around the forward (g > 0) or backward (g < 0) direction holding the fraction
+    // q of the Henyey-Greenstein phase function's mass: the inverse of its CDF in cos theta,
+    //     cos theta_q = (1 + g^2 - ((1 - g^2) / (1 + g - 2 g q))^2) / (2 g),
+    // written without the division by g (exact at g = 0: cos theta_q = 1 - 2q)
+    const Float a = std::min(std::abs(g), Float(0.999999));
+    const Float q = NonspecularQuantileMedium;
+    const Float t0 = 1 + a, t1 = 1 + a * a, t2 = t0 - 2 * a * q;
+    const Float c = (t0 * t0 - 2 * q * t0 * t1 + 2 * a * q * q * t1) / (t2 * t2);
+    return std::acos(std::clamp(c, Float(-1), Float(1)));
+}
+
+Float ManifoldPerturbation::nonspecular_prob_medium(Float g, Float theta_diff) {
+    // Mitsuba nonspecularProbMedium: an isotropic phase function is never treated as specular;
+    // otherwise the HG lobe width at the 0.5 quantile against the cone widened by the mean
+    // change of the scattering angle (the widened cone capped at pi)
+    if (g == 0 || !std::isfinite(g)) return 1;
+    const Float dom = medium_lobe_angle(g);
+    const Float wide = std::min(Float(Pi), dom + std::max(theta_diff, Float(0)));
+    const Float den = 1 - std::cos(wide);
+    if (!(den > 0)) return 1;
+    return std::clamp((1 - std::cos(dom)) / den, Float(0), Float(1));
+}
+
 Float ManifoldPerturbation::nonspecular_prob(const Path &x, int i) const {
     if (!x.is_connectible(i)) return 0;
     const PathVertex &v = x.x[i];
+    if (v.kind == VertexKind::Medium && i > 0 && i + 1 < x.n)
+        return m_specular_media && v.medium
+                   ? nonspecular_prob_medium(v.medium->phase().mean_cosine(), m_theta_diff_medium)
+                   : 1;
     if (v.kind != VertexKind::Surface) return 1;
     const BSDF *bsdf = v.si.bsdf();
     if (!bsdf) return 1;
@@ -400,12 +452,15 @@ bool ManifoldPerturbation::walk_chain(const Scene &scene, const Path &x, int b, 
                                                   vc.kind == VertexKind::Surface ? vc.n : Vec3(),
                                                   vc.eps()));
     for (int i = c - step; i != b; i -= step) {
+        // A medium vertex treated as specular keeps its offset in the frame of its direction to
+        // the c side and its distance from there, as the walk's projection does (walk.h). The
+        // re-trace below cannot start a medium vertex's segment at an emitter at infinity.
         ManifoldVertex v;
-        if (!surface_vertex(x.x[i].si, v)) {
+        if (!chain_vertex(x, i, chain.back().p, v) ||
+            (v.type == VertexType::Medium && vc.infinite && i == c - step)) {
             ++m_stats.walk_failed;
             return false;
         }
-        v.degenerate = x.is_specular(i); // false: glossy, treated as specular (offset manifold)
         chain.push_back(v);
     }
     chain.push_back(movable(pb_old, np));
@@ -434,16 +489,19 @@ bool ManifoldPerturbation::walk_chain(const Scene &scene, const Path &x, int b, 
         const int i = c - step * int(j);
         PathVertex v;
         bool hit;
+        const bool medium = chain[j].type == VertexType::Medium;
         if (out[prev].infinite) {
             // From an emitter at infinity: along its direction from the walked proxy point
             hit = trace_vertex(scene, Ray(chain[0].p, out[prev].n), v);
         } else {
-            // In media: crossing index-matched boundaries as the core's edges do (lens.h)
+            // In media: crossing index-matched boundaries as the core's edges do (lens.h); a
+            // medium vertex at its walked distance
             const Vec3 d = normalize(chain[j].p - out[prev].p);
-            hit = scene.has_media() ? retrace_vertex(scene, out[prev], d, x.x[i], 0, v)
+            const Float dist = medium ? norm(chain[j].p - out[prev].p) : 0;
+            hit = scene.has_media() ? retrace_vertex(scene, out[prev], d, x.x[i], dist, v)
                                     : trace_vertex(scene, out[prev], d, v);
         }
-        if (!hit || v.kind != VertexKind::Surface || v.si.shape != chain[j].shape ||
+        if (!hit || v.kind != x.x[i].kind || (!medium && v.si.shape != chain[j].shape) ||
             norm(v.p - chain[j].p) > tol) {
             ++m_stats.reconnect_failed;
             return false;
@@ -552,6 +610,10 @@ bool ManifoldPerturbation::sample_chain(const Scene &scene, Sampler &rng, const 
     m_stats.generated_media += media;
     if (x.x[c].infinite) ++m_stats.generated_infinite_end;
     if (supernode_with_offsets(x, a, b, c)) ++m_stats.generated_supernode_glossy;
+    bool specular_media = false;
+    for (int i = std::max(rec.l, 0) + 1; i < std::min(rec.m, n - 1); ++i)
+        specular_media |= i != b && y.x[i].kind == VertexKind::Medium;
+    m_stats.generated_specular_media += specular_media;
     return true;
 }
 
@@ -568,11 +630,18 @@ bool ManifoldPerturbation::propagate(const Scene &scene, const Path &x, int a, i
             const Float dist = i == b ? dist_b : norm(x.x[i].p - x.x[i - step].p);
             if (!retrace_vertex(scene, out[i - step], d, x.x[i], dist, v)) return false;
             if (v.kind == VertexKind::Medium) {
-                // Medium vertices are non-specular (P_ns = 1): only x_b
                 v.component = -1;
                 v.delta = false;
-                return i == b;
+                if (i == b) return true;
+                // A medium vertex treated as specular (Sec. 1.7): at its old distance from
+                // its predecessor, scattering by the same angle in the frame of the new
+                // incident direction (the direction-space offset; Mitsuba also jitters the
+                // azimuth, which this deterministic propagation does not)
+                if (x.x[i].kind != VertexKind::Medium || !scatter_medium(x, i, step, v, d))
+                    return false;
+                continue;
             }
+            if (x.x[i].kind != VertexKind::Surface) return false;
         } else if (!trace_vertex(scene, out[i - step], d, v)) {
             return false;
         }
@@ -610,6 +679,29 @@ bool ManifoldPerturbation::propagate(const Scene &scene, const Path &x, int a, i
         v.delta = false;
         d = wo;
     }
+}
+
+bool ManifoldPerturbation::scatter_medium(const Path &x, int i, int step, const PathVertex &v,
+                                          Vec3 &d) const {
+    using namespace manifold;
+    // The offset m = (s . wo, t . wo, wi . wo) of x_i in x, the frame from the incident
+    // direction towards x_{i-step}
+    ManifoldChain local(3);
+    local[0] = pinned_position(x.x[i - step].p);
+    if (!medium_vertex(x.x[i].p, x.x[i - step].p, local[1])) return false;
+    local[2] = movable(x.x[i + step].p, Vec3(0, 0, 1));
+    store_offsets(local);
+    // The same offset in the proposal's frame; a frame on the other branch of medium_frame is
+    // refused as in the walk (constraint.h), which keeps the map smooth and its reverse the same
+    ManifoldVertex nv;
+    if (!medium_vertex(v.p, m_scratch[size_t(i - step)].p, nv) ||
+        nv.frame_branch != local[1].frame_branch)
+        return false;
+    nv.m = local[1].m;
+    Vec3 wo;
+    if (offset_scatter(nv, -d, wo) != ScatterResult::Ok) return false;
+    d = wo;
+    return true;
 }
 
 bool ManifoldPerturbation::position_perturbable(const Path &x) {
@@ -735,8 +827,13 @@ Float ManifoldPerturbation::offset_jacobian(const Path &y, int a, int b, int c) 
     using namespace manifold;
     const int step = c > a ? 1 : -1;
     int glossy = 0;
-    for (int i = a + step; i != c; i += step) glossy += !y.is_specular(i);
+    bool media = false;
+    for (int i = a + step; i != c; i += step) {
+        glossy += !y.is_specular(i);
+        media |= i != b && y.x[i].kind == VertexKind::Medium;
+    }
     if (glossy <= 1) return 1; // only x_b: no offsets
+    if (media) return offset_jacobian_media(y, a, b, c);
     ManifoldChain chain;
     // Emitter / sensor supernode (glossy vertices treated as specular between x_b and x_c): the
     // chain starts at x_b (manifold_endpoints.cpp)
@@ -755,6 +852,31 @@ Float ManifoldPerturbation::offset_jacobian(const Path &y, int a, int b, int c) 
     chain.push_back(fixed_end_vertex(y, c, c - step));
     if (!classify(chain)) return 0;
     const Float det = offset_determinant(chain, supernode ? 1 : size_t(std::abs(b - a)));
+    return std::isfinite(det) ? det : 0;
+}
+
+Float ManifoldPerturbation::offset_jacobian_media(const Path &y, int a, int b, int c) {
+    using namespace manifold;
+    const int step = c > a ? 1 : -1;
+    // The proposal's parameters are x_b and, per vertex treated as specular, its offset and (a
+    // medium vertex) its distance from the a side between a and b (the propagation) and from the
+    // c side between b and c (the walk). With x_b fixed the two parts are independent, so the
+    // Jacobian is the product of the two fixed-end chains' (manifold/geometric.h).
+    auto part = [&](int from, ManifoldVertex first) -> Float {
+        const int dir = b > from ? 1 : -1;
+        ManifoldChain chain{first};
+        for (int i = from + dir; i != b; i += dir) {
+            ManifoldVertex v;
+            if (!chain_vertex(y, i, chain.back().p, v)) return 0;
+            chain.push_back(v);
+        }
+        chain.push_back(pinned_position(y.x[b].p));
+        if (!classify(chain)) return 0;
+        return offset_determinant_fixed_ends(chain);
+    };
+    Float det = 1;
+    if (a >= 0 && a < y.n) det *= part(a, pinned_position(y.x[a].p));
+    det *= part(c, fixed_end_vertex(y, c, c - step));
     return std::isfinite(det) ? det : 0;
 }
 

@@ -76,9 +76,7 @@
 // drastic").
 //
 // Media (issue 7; MANIFOLD.md Sec. 1.2, 1.6, 1.8). x_a, x_b and x_c may be medium vertices
-// (isotropic, HG or any phase function); they are always non-specular (P_ns = 1: medium
-// vertices treated as specular, Sec. 1.7's HG quantile, are not implemented), so the specular
-// chains a -> b and b -> c hold Dirac / glossy surface vertices only. Edges cross index-matched
+// (isotropic, HG or any phase function). Edges cross index-matched
 // (purely Null) boundaries without a vertex, as the core's edge transport does: the propagation
 // and the re-trace of the walked chain use lens.h's retrace_vertex, the walk's projection
 // crosses them too (manifold/walk.h). Homogeneous and heterogeneous media.
@@ -99,6 +97,26 @@
 //     the old and new incident directions (from x_{b-step}), projected perpendicular to
 //     x'_b - x_b (the same plane in the reverse move).
 //   - A medium x_c is a pinned chain end (no normal).
+//   - Medium vertices treated as specular (Sec. 1.7, Mitsuba nonspecularProbMedium; switch
+//     `enableSpecularMedia`): an anisotropic medium vertex is non-specular with probability
+//     P_ns = (1 - cos theta_dom) / (1 - cos min(pi, theta_dom + theta_diff_medium)), theta_dom
+//     the angle holding half of the HG lobe of g = the phase function's mean cosine (0.5
+//     quantile), theta_diff_medium the mean change of the scattering angle at a medium x_b
+//     (`avgAngleChangeMedium`, learned by the pilot when 0); P_ns = 1 for g = 0 (isotropic,
+//     Rayleigh). A medium vertex treated as specular keeps its direction-space offset
+//     m = (s . wo, t . wo, wi . wo) in the frame of its incident direction (constraint.h) and
+//     its distance from its predecessor: the predecessor on the x_a side in the propagation
+//     a -> b (the scattered direction rebuilt in the new frame), on the x_c side in the walk
+//     b -> c (the walk's projection does the same). The proposal is then a density over
+//     (x_b, offsets, distances); f is taken with |d x_nonDirac / d(x_b, o, l)|, the product of
+//     the fixed-end Jacobians of the parts a .. b and b .. c (offset_jacobian_media,
+//     manifold::offset_determinant_fixed_ends), and T includes the treatment probabilities and,
+//     for dw -> dA(x_b) through the a -> b chain, the tangent map with the distance coupling
+//     (compute_tangents). Mitsuba's random azimuth jitter at such a vertex in the propagation
+//     is not done (the kept offset is a deterministic, reversible parametrisation); a frame on
+//     the other branch of medium_frame fails the move, as in the walk. Refused: such a vertex
+//     next to an emitter at infinity that ends the walked chain (its segment would start at
+//     the light's proxy point).
 //   - Refused (suitability 0): paths with an edge crossing a mask-like boundary (a Null lobe
 //     besides others: PathEdge::partial_crossings), which the retracing cannot follow; Q is 0
 //     when a proposal's changed edges have one.
@@ -142,6 +160,9 @@ struct ManifoldPerturbationStats {
     /// Generated proposals whose fixed end x_c is an emitter at infinity (pinned direction),
     /// and supernode proposals with glossy vertices treated as specular between x_b and x_c.
     uint64_t generated_infinite_end = 0, generated_supernode_glossy = 0;
+    /// Generated proposals with a medium vertex treated as specular (strictly between x_a and
+    /// x_c, not x_b).
+    uint64_t generated_specular_media = 0;
     void merge(const ManifoldPerturbationStats &o);
 };
 
@@ -160,8 +181,11 @@ struct VonMisesFisher {
 class ManifoldPerturbation final : public Mutator {
 public:
     /// `lambda`: Mitsuba's `lambda` / `probFactor` (default 50); larger is a smaller step.
-    /// `avg_angle_change_deg`: theta_diff of P_ns in degrees (Mitsuba's initial guess 1).
-    ManifoldPerturbation(const Scene &scene, Float lambda = 50, Float avg_angle_change_deg = 1);
+    /// `avg_angle_change_deg`: theta_diff of P_ns in degrees (Mitsuba's initial guess 1);
+    /// `avg_angle_change_medium_deg` the same for medium vertices; `specular_media`: whether
+    /// anisotropic medium vertices may be treated as specular (Mitsuba enableSpecularMedia).
+    ManifoldPerturbation(const Scene &scene, Float lambda = 50, Float avg_angle_change_deg = 1,
+                         Float avg_angle_change_medium_deg = 1, bool specular_media = true);
     const char *name() const override { return "manifold"; }
     /// The chains' depth range (MutatorSettings::max_depth, exclude_direct): in media a moved
     /// edge can gain or lose index-matched crossings, which count in Path::depth().
@@ -194,9 +218,15 @@ public:
     /// P_ns of a surface with microfacet roughness alpha (0: Dirac, infinity: diffuse) for the
     /// mean half-vector change theta_diff (radians).
     static Float nonspecular_prob_surface(Float alpha, Float theta_diff);
-    /// P_ns of vertex i of x: 0 for Dirac / non-connectible vertices, 1 for endpoints, medium
-    /// vertices (never treated as specular) and purely diffuse BSDFs, the mean over the smooth
-    /// lobes otherwise.
+    /// P_ns of a medium vertex whose phase function has mean cosine g for the mean change
+    /// theta_diff (radians) of the scattering angle: 1 for g = 0.
+    static Float nonspecular_prob_medium(Float g, Float theta_diff);
+    /// Angle (radians) around the lobe direction that holds half of the mass of a
+    /// Henyey-Greenstein phase function with parameter g (MTS_MANIFOLD_QUANTILE_MEDIUM 0.5).
+    static Float medium_lobe_angle(Float g);
+    /// P_ns of vertex i of x: 0 for Dirac / non-connectible vertices, 1 for endpoints and purely
+    /// diffuse BSDFs, the mean over the smooth lobes for other surfaces, and
+    /// nonspecular_prob_medium for medium vertices (1 without specular media).
     Float nonspecular_prob(const Path &x, int i) const;
     /// Probability that choose_chain treats the vertices of x strictly between a and b and
     /// between b and c as specular and b, c as non-specular (a, b, c in path order from a).
@@ -223,6 +253,14 @@ public:
     /// supernode a (-1 or n) the chain is x_b .. x_c with x_b free; for x_c at infinity its
     /// far proxy (fixed_end_vertex).
     static Float offset_jacobian(const Path &y, int a, int b, int c);
+    /// offset_jacobian when a medium vertex other than x_b lies strictly between a and c:
+    /// |d x_nonDirac / d(x_b, o, l)| = J(a .. b) J(b .. c) with the medium vertices' distances
+    /// from their a-side (a .. b) or c-side (b .. c) neighbours (see the header comment).
+    static Float offset_jacobian_media(const Path &y, int a, int b, int c);
+    /// Vertex i of y as a chain vertex whose chain predecessor is at `pred`: a medium vertex
+    /// (frame from its direction to pred, degenerate = false) or a surface vertex (degenerate
+    /// if Dirac); false for other kinds or degenerate derivatives.
+    static bool chain_vertex(const Path &y, int i, const Vec3 &pred, manifold::ManifoldVertex &v);
 
     /// Rate sigma = lambda * mean(sigma_t(x_b)) (1/length) of the distance perturbation of a
     /// medium vertex x_b (MANIFOLD.md Sec. 1.8, Mitsuba pdfMediumPerturbation); 0 if x_b is
@@ -293,11 +331,18 @@ public:
     /// local shading frame (Mitsuba's statistic of the half-vector change at x_b); -1 if x_b is
     /// not an interior surface vertex of both or a half vector is undefined.
     static Float half_vector_change(const Path &x, const Path &y, int b);
+    /// |angle(x_{b-1} - x_b, x_{b+1} - x_b) in x - the same in y| (radians) at a medium vertex
+    /// x_b of both (Mitsuba's statistic for theta_diff of media); -1 otherwise.
+    static Float scattering_angle_change(const Path &x, const Path &y, int b);
     /// theta_diff of P_ns in degrees.
     Float avg_angle_change_deg() const { return m_theta_diff * 180 / Pi; }
     /// Sets theta_diff (degrees, > 0). Only the pilot calls it, between proposals: a render's
     /// mutators keep the value they were built with (detailed balance).
     void set_avg_angle_change_deg(Float deg) { m_theta_diff = deg * Pi / 180; }
+    /// theta_diff of the medium P_ns in degrees, and its setter (the pilot only).
+    Float avg_angle_change_medium_deg() const { return m_theta_diff_medium * 180 / Pi; }
+    void set_avg_angle_change_medium_deg(Float deg) { m_theta_diff_medium = deg * Pi / 180; }
+    bool specular_media() const { return m_specular_media; }
 
     Float lambda() const { return m_lambda; }
     const ManifoldPerturbationStats &stats() const { return m_stats; }
@@ -313,12 +358,18 @@ private:
     Float position_sigma(const Path &x) const;
     bool perturb_position(const Scene &scene, Sampler &rng, const Path &x, PathVertex &out) const;
     bool perturb_lens(const Scene &scene, Sampler &rng, const Path &x, PathVertex &out) const;
+    /// The new direction `d` (in: the incident ray's direction) leaving the medium vertex v =
+    /// m_scratch[i] treated as specular: x_i's offset, frame from x_{i-step}, rebuilt in v's
+    /// frame from m_scratch[i - step]; false on a frame-branch change.
+    bool scatter_medium(const Path &x, int i, int step, const PathVertex &v, Vec3 &d) const;
     bool walk_chain(const Scene &scene, const Path &x, int b, int c, int step, const Vec3 &pb_new,
                     const Vec3 &nb_new, PathVertex *out);
 
     Float m_lambda;
-    /// theta_diff of P_ns (radians).
+    /// theta_diff of P_ns (radians), of surfaces and of media.
     Float m_theta_diff;
+    Float m_theta_diff_medium;
+    bool m_specular_media = true;
     manifold::ManifoldWalk m_walk;
     ManifoldPerturbationStats m_stats;
     std::vector<PathVertex> m_scratch;
@@ -330,16 +381,22 @@ private:
 
 /// The outcome of learn_avg_angle_change.
 struct AngleChangePilot {
-    /// The learned theta_diff (degrees), 1 if nothing was measured.
-    Float degrees = 1;
-    /// Seed samples drawn and manifold proposals measured.
-    uint64_t samples = 0, measured = 0;
-    /// False if no BSDF of the scene has a glossy lobe (theta_diff is then never used and no
-    /// pilot runs).
+    /// The learned theta_diff of surfaces and of media (degrees); the given value if it was
+    /// not 0, else 1 if nothing was measured.
+    Float degrees = 1, medium_degrees = 1;
+    /// Seed samples drawn and manifold proposals measured (surface x_b; medium x_b).
+    uint64_t samples = 0, measured = 0, medium_measured = 0;
+    /// Whether the surface angle was learned: false if it was given or no BSDF of the scene
+    /// has a glossy lobe (theta_diff is then never used).
     bool needed = false;
+    /// Whether the medium angle was learned: false if it was given, specular media are off,
+    /// or no medium of the scene is anisotropic.
+    bool medium_needed = false;
 };
 
-/// Learns the manifold perturbation's theta_diff (`avgAngleChangeSurface` = 0) in a pilot run
+/// Learns the manifold perturbation's theta_diff (`avgAngleChangeSurface` = 0, and the medium
+/// one, `avgAngleChangeMedium` = 0, from the change of the scattering angle at a medium x_b,
+/// scattering_angle_change, in the same proposals) in a pilot run
 /// whose samples are discarded [Mitsuba learns it online during the first 50000 proposals of
 /// the render, which makes the proposal adaptive and breaks detailed balance]. Seed paths from
 /// `ps` (seed_sampler_start(seed, i), i < max_samples) are each perturbed once by a manifold

@@ -87,7 +87,8 @@ std::unique_ptr<Mutator> make_mutator(const std::string &name, const Scene &scen
         return std::make_unique<DistancePerturbation>(perturbation_sizes(scene, s));
     if (name == "manifold") {
         auto m = std::make_unique<ManifoldPerturbation>(
-            scene, s.lambda, s.avg_angle_change_surface > 0 ? s.avg_angle_change_surface : 1);
+            scene, s.lambda, s.avg_angle_change_surface > 0 ? s.avg_angle_change_surface : 1,
+            s.avg_angle_change_medium > 0 ? s.avg_angle_change_medium : 1, s.specular_media);
         m->set_depth_limits(s.max_depth, s.exclude_direct);
         return m;
     }

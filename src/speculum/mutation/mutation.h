@@ -54,6 +54,12 @@ struct MutatorSettings {
     /// `avgAngleChangeSurface`; 0 = Mitsuba's initial guess, 1 degree; the integrators replace 0
     /// by a value learned in a pilot, pilot_mutator_settings in integrator/path_mcmc.h).
     Float avg_angle_change_surface = 0;
+    /// The same for medium vertices (Mitsuba's `avgAngleChangeMedium`: the mean change of the
+    /// scattering angle; 0 = 1 degree, replaced by the pilot's value in the integrators).
+    Float avg_angle_change_medium = 0;
+    /// Whether the manifold perturbation may treat anisotropic medium vertices as specular
+    /// (Mitsuba's `enableSpecularMedia`).
+    bool specular_media = true;
 };
 
 class Mutator {

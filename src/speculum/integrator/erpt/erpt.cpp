@@ -40,9 +40,6 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
     s.max_chains = props.get_int("maxChains", 0);
     // Mitsuba's documentation says the default is 1; its code uses 100.
     s.chain_length = props.get_int("chainLength", 100);
-    // avgAngleChangeSurface is read with the shared parameters (path_mcmc); the medium one is
-    // accepted, media vertices are not supported by the manifold perturbation yet.
-    props.get_float("avgAngleChangeMedium", 0);
     if (!(s.num_chains > 0) || !std::isfinite(s.num_chains))
         props.raise("numChains", "must be positive");
     if (s.max_chains < 0) props.raise("maxChains", "must be >= 0");
