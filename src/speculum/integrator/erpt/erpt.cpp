@@ -20,7 +20,7 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
     d.luminance_samples = 15000;
     d.bidirectional_mutation = false;
     // Mitsuba 0.6's ERPT builds its seed (and luminance) path sampler with rrDepth 10, fixed;
-    // 5 (PathMCMCSettings' default) puts 1/q roulette weights on depths 5..9 and heavier tails on seeds.
+    // 5 (the mlt default) puts 1/q roulette weights on depths 5..9 and heavier tails on seeds.
     d.rr_depth = 10;
     if (mept) {
         d.manifold_perturbation = true;

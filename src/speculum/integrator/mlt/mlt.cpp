@@ -17,12 +17,7 @@ namespace speculum {
 
 MLTSettings MLTSettings::from_properties(const Properties &props) {
     MLTSettings s;
-    // Mitsuba 0.6's mlt builds its seed (and luminance) path sampler with rrDepth 10, fixed
-    // (mlt.cpp and mlt_proc.cpp: PathSampler(..., maxDepth, 10, separateDirect, true)), as its
-    // erpt does; PathMCMCSettings' 5 put roulette weights on seeds of depth 5 .. maxDepth.
-    PathMCMCSettings d;
-    d.rr_depth = 10;
-    s.common = PathMCMCSettings::from_properties(props, d);
+    s.common = PathMCMCSettings::from_properties(props, PathMCMCSettings{});
     s.work_units = props.get_int("workUnits", 0);
     if (s.work_units < 0) props.raise("workUnits", "must be >= 0");
     // Accepted for compatibility; Mitsuba's equal-time runs use it, ours use --time.

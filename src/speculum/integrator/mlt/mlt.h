@@ -26,7 +26,7 @@ class Properties;
 
 struct MLTSettings {
     /// Path length, direct illumination, luminanceSamples, mutation switches (defaults:
-    /// luminanceSamples 100000, bidirectional mutation on, rrDepth 10 as Mitsuba 0.6's mlt).
+    /// luminanceSamples 100000, bidirectional mutation on).
     PathMCMCSettings common;
     /// Chains (Mitsuba's workUnits); 0 = automatic (from the film size, never the threads).
     int64_t work_units = 0;
