@@ -337,7 +337,9 @@ TEST(MEPT, AvgAngleChangeSurfaceIsValidated) {
 }
 
 TEST(ERPT, SeedRouletteDepthIsMitsubas) {
-    // Mitsuba 0.6's erpt: PathSampler(..., maxDepth, rrDepth = 10, ...); mlt keeps 5
+    // Mitsuba 0.6's erpt (and mlt): PathSampler(..., maxDepth, rrDepth = 10, ...); our mlt keeps 5
+    // for now: 10 tips MEMLT.RoughGlassSupernodeAgreesWithBDPT over its level (bench/README.md,
+    // "Why mlt is 80-130x bdpt")
     for (const char *type : {"erpt", "mept"}) {
         const auto scene = load_scene_string(
             cornell_scene(fmt::format(R"(<integrator type="{}"/>)", type), 8, 8), "rr.xml");
