@@ -217,6 +217,10 @@ TEST(LongMediaManifoldMCMC, MEPTLargeStepsFogBox) {
     check_agreement(fog_box_scene, "erpt", ERPTManifoldLargeSteps, 512, 1020, {"manifold"},
                     {"erpt.manifold.generated_media"});
 }
+TEST(LongMediaManifoldMCMC, MEPTLargeStepsHGBox) {
+    check_agreement(hg_box_scene, "erpt", ERPTManifoldLargeSteps, 512, 1050, {"manifold"},
+                    {"erpt.manifold.generated_specular_media"});
+}
 TEST(LongMediaManifoldMCMC, MEPTLargeStepsHeterogeneousFogBox) {
     check_agreement(heterogeneous_fog_box, "erpt", ERPTManifoldLargeSteps, 512, 1030, {"manifold"},
                     {"erpt.manifold.generated_media"});

@@ -56,7 +56,8 @@
 //   predecessor moves (G off by up to 10% on surface -> medium -> surface chains, and the walk's
 //   predictor only first-order right). `compute_tangents` includes the coupling for such chains
 //   (dense solve) and is unchanged (block Thomas) for all others; the blocks A, B, C remain the
-//   plain partial derivatives of Mitsuba. `offset_determinant` does not include it yet.
+//   plain partial derivatives of Mitsuba. The offset Jacobian of chains with medium vertices
+//   (geometric.h `offset_determinant_fixed_ends`) includes it through the distance rows.
 
 #include "speculum/geometry/interaction.h"
 #include "speculum/manifold/solver.h"

@@ -32,8 +32,9 @@ Float generalized_G(const ManifoldChain &chain, const Vec3 &n_end);
 ///       [Salkuyeh 2006, "Comments on 'A note on a three-term recurrence for a tridiagonal
 ///       matrix'"]),
 ///   |det M^{-1}| with the Dirac rows and columns crossed out (replaced by identity) otherwise,
-/// i.e. |det dx_glossy / d(h_glossy, x_b)|. 0 on a singular matrix. Medium vertices enter with
-/// the plain blocks (Mitsuba), without the distance coupling of `compute_tangents` (a gap).
+/// i.e. |det dx_glossy / d(h_glossy, x_b)|. 0 on a singular matrix. A medium vertex may be b
+/// (held fixed, so its along-ray coordinate does not matter); chains with medium vertices
+/// treated as specular need their distance parameters: offset_determinant_fixed_ends.
 Float offset_determinant(const ManifoldChain &chain, size_t b);
 
 /// The same quantity by dense elimination in every case (reference for tests).
