@@ -91,11 +91,13 @@ class ChainScratchPool;
 void add_manifold_stats(ChainScratchPool &pool, RenderResult &result, const std::string &prefix);
 
 /// mutator_settings() of `cfg` with theta_diff learned by the pilot when the manifold
-/// perturbation is on and avgAngleChangeSurface is 0 (seed samples: luminanceSamples, at most
-/// 20000; at most 10000 proposals; random numbers from mix_bits(seed ^ "theta"), used by
-/// nothing else; no pilot without glossy BSDFs); logs it and adds
-/// <prefix>.manifold.avg_angle_change_surface (degrees used) and, when 0 was given,
-/// <prefix>.manifold.pilot_proposals to the result.
+/// perturbation is on and avgAngleChangeSurface or avgAngleChangeMedium is 0 (seed samples:
+/// luminanceSamples, at most 20000; at most 10000 proposals per angle; random numbers from
+/// mix_bits(seed ^ "theta"), used by nothing else; the surface angle is not learned without
+/// glossy BSDFs, the medium one not without anisotropic media or with enableSpecularMedia
+/// off); logs them and adds <prefix>.manifold.avg_angle_change_surface / _medium (degrees
+/// used) and, for an angle given as 0, <prefix>.manifold.pilot_proposals /
+/// pilot_medium_proposals to the result.
 MutatorSettings pilot_mutator_settings(const Scene &scene, const BidirPathSampler &ps,
                                        const PathMCMCSettings &cfg, uint64_t seed,
                                        RenderResult &result, const std::string &prefix);
