@@ -24,6 +24,8 @@ int CausticPerturbation::chain_start(const Path &x) const {
     const int n = x.n;
     if (n < 4) return -1;
     if (!x.is_connectible(n - 2) || !x.x[n - 3].delta) return -1;
+    // The move ends on a connection to the sensor: none to a Dirac-direction (orthographic) one.
+    if (!x.is_connectible(n - 1)) return -1;
     int b = n - 3;
     while (b >= 0 && x.x[b].delta) --b;
     if (b < 0) return -1;

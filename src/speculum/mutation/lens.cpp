@@ -148,7 +148,12 @@ bool trace_camera_chain(const Scene &scene, const Path &x, const Vec2 &film, int
     out[n - 1] = x.x[n - 1];
     out[n - 1].film_pos = film;
     Ray ray = cs->ray;
-    if (!sensor.is_pinhole()) {
+    if (sensor.delta_direction()) {
+        // Orthographic: the film point itself moves (a translation of the film position, so the
+        // film offset's density maps to a constant area density on the film), the direction is
+        // the camera axis; z_{n-2} follows with discrete probability 1.
+        out[n - 1].p = cs->ray.o;
+    } else if (!sensor.is_pinhole()) {
         // Thin lens: keep x's lens point and aim at the in-focus point of the film position,
         // where the rays through every lens point meet (found from the rays through the lens
         // centre and through its rim) [as Mitsuba 0.6's perturbations].
@@ -162,7 +167,7 @@ bool trace_camera_chain(const Scene &scene, const Path &x, const Vec2 &film, int
         ray = Ray(x.x[n - 1].p, normalize(focus - x.x[n - 1].p), cs->ray.tmin, cs->ray.tmax);
     }
     const Medium *medium = scene.has_media() ? sensor.medium() : nullptr;
-    if (!retrace_vertex(scene, ray, medium, x.x[n - 1].p, x.x[n - 2],
+    if (!retrace_vertex(scene, ray, medium, out[n - 1].p, x.x[n - 2],
                         norm(x.x[n - 2].p - x.x[n - 1].p), out[n - 2]))
         return false;
     return trace_specular_chain_from(scene, x, out, n - 2, -1, c, ray.d, TransportMode::Radiance);

@@ -154,8 +154,9 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
         else
             return c;
     } else if (t == 1) {
-        // Connect a light vertex to the camera: the contribution splats.
-        if (!a->connectible()) return c;
+        // Connect a light vertex to the camera: the contribution splats. Nothing connects to a
+        // sensor whose direction is a Dirac delta (orthographic): t = 1 is no strategy there.
+        if (!a->connectible() || sensor.delta_direction()) return c;
         if (a->infinite) {
             // The environment seen directly (light tracing only): the ray from a lens point
             // along -n. W_pos / p(z_0) = 1 for a uniform lens point (and for a pinhole).
@@ -362,6 +363,9 @@ Float neighbour_pdf(const Scene &scene, const PathVertex &from, const PathVertex
         const Vec3 wo = from.si.to_local(edge_direction(from, to));
         return from.si.bsdf()->pdf(BSDFContext{mode}, from.si, wi, wo, Measure::Discrete);
     }
+    // A Dirac-direction sensor (orthographic) chooses its successor with a discrete probability.
+    if (from.kind == VertexKind::Sensor && scene.sensor().delta_direction())
+        return scene.sensor().pdf_direction(from.p, edge_direction(from, to));
     return vertex_pdf(scene, from, prev, to, mode);
 }
 
@@ -516,7 +520,8 @@ std::string verify(const Scene &scene, const Subpath &path, TransportMode mode, 
             pdf_w = sensor.pdf_direction(u.p, d);
             // W_pos / pdf_position = 1 is already in beta_0.
             f = Spectrum(sensor.eval_importance(u.p, d) * std::abs(dot(u.n, d)));
-            pdf_fwd = convert_to_area(pdf_w, u, v);
+            // A Dirac direction (orthographic): discrete, like a delta lobe's successor.
+            pdf_fwd = v.measure == PathMeasure::Discrete ? pdf_w : convert_to_area(pdf_w, u, v);
         } else if (u.infinite) {
             // From infinity: the disk point's density, times |cos| at v.
             pdf_w = u.emitter->pdf_ray_position(u.position_sample());

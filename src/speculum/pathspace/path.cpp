@@ -33,7 +33,8 @@ Spectrum step_factor(const Scene &scene, const PathVertex *x, int i, int prev, i
                      TransportMode mode) {
     const PathVertex *p = prev >= 0 ? &x[prev] : nullptr;
     const Spectrum f = path_vertex_factor(scene, x[i], p, x[j], mode);
-    if (x[i].delta && x[i].kind == VertexKind::Surface) return f;
+    if (x[i].delta && (x[i].kind == VertexKind::Surface || x[i].kind == VertexKind::Sensor))
+        return f;
     return f * convert_to_area(1, x[i], x[j]);
 }
 
@@ -128,6 +129,9 @@ bool Path::update(const Scene &scene) {
     make_light_endpoint(x0);
     if (x0.kind != VertexKind::Emitter || !x0.emitter) return false;
     if (x[n - 1].kind != VertexKind::Sensor) return false;
+    // A Dirac-direction sensor (orthographic) is a delta vertex whatever strategy produced the
+    // copy (a connection clears the flags of its ends): nothing connects to it.
+    if (scene.sensor().delta_direction()) x[n - 1].delta = x[n - 1].degenerate = true;
     for (int i = 1; i + 1 < n; ++i)
         if (x[i].kind != VertexKind::Surface && x[i].kind != VertexKind::Medium) return false;
     if (scene.has_media()) {

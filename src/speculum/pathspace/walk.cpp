@@ -410,7 +410,13 @@ int camera_subpath(const Scene &scene, Sampler &sampler, const Vec2 &film_pos,
     z0.pdf_fwd = sensor.pdf_position(z0.p);
     path.n = 1;
     const Float pdf_dir = sensor.pdf_direction(z0.p, cs->ray.d);
-    return random_walk(scene, sampler, cs->ray, cs->weight, pdf_dir, PathMeasure::SolidAngle,
+    // An orthographic sensor's direction is a Dirac delta: z_0 is a delta vertex (nothing
+    // connects to it) and z_1 has its discrete probability, as after a specular lobe.
+    const bool delta_dir = sensor.delta_direction();
+    z0.delta = delta_dir;
+    z0.degenerate = z0.degenerate || delta_dir;
+    return random_walk(scene, sampler, cs->ray, cs->weight, pdf_dir,
+                       delta_dir ? PathMeasure::Discrete : PathMeasure::SolidAngle,
                        TransportMode::Radiance, cfg, path, sensor.medium());
 }
 

@@ -13,6 +13,7 @@
 #include "speculum/integrator/ptracer/ptracer.h"
 #include "speculum/sampler/sampler.h"
 #include "speculum/sensor/film.h"
+#include "speculum/sensor/orthographic.h"
 #include "speculum/sensor/sensor.h"
 #include "speculum/texture/texture.h"
 
@@ -228,6 +229,39 @@ ObjectPtr make_thinlens(const Properties &p, const PluginContext &) {
     return std::make_shared<PerspectiveCamera>(pp);
 }
 
+ObjectPtr make_orthographic(const Properties &p, const PluginContext &) {
+    // Mitsuba 0.6 src/sensors/orthographic.cpp: toWorld (its scale sets the viewed extent),
+    // nearClip / farClip, shutterOpen / shutterOpenTime (read, unused: no motion).
+    OrthographicParams op;
+    op.to_world = p.get_transform("toWorld", Transform());
+    const Matrix4 &m = op.to_world.matrix();
+    if (m.m[3][0] != 0 || m.m[3][1] != 0 || m.m[3][2] != 0 || m.m[3][3] != 1)
+        p.raise("toWorld", "must be affine (an orthographic camera has no perspective divide)");
+    const Vec3 ex = op.to_world.vector(Vec3(1, 0, 0)), ey = op.to_world.vector(Vec3(0, 1, 0));
+    const Vec3 ez = op.to_world.vector(Vec3(0, 0, 1));
+    const Float lx = norm(ex), ly = norm(ey), lz = norm(ez);
+    if (!(lx > 0 && ly > 0 && lz > 0) || !std::isfinite(lx * ly * lz) ||
+        !(norm(cross(ex, ey)) > 0))
+        p.raise("toWorld", fmt::format("maps the film to a degenerate rectangle (axis lengths "
+                                       "{}, {}, {})",
+                                       lx, ly, lz));
+    const Float cx = dot(ex, ez) / (lx * lz), cy = dot(ey, ez) / (ly * lz);
+    if (std::abs(cx) > 1e-6 || std::abs(cy) > 1e-6)
+        p.raise("toWorld", fmt::format("must keep the viewing axis perpendicular to the film "
+                                       "(cosines {:.3g}, {:.3g} between them)",
+                                       cx, cy));
+    op.near_clip = p.get_float("nearClip", 1e-2);
+    op.far_clip = p.get_float("farClip", 1e4);
+    if (!(op.near_clip >= 0 && std::isfinite(op.near_clip)))
+        p.raise("nearClip", fmt::format("must be finite and non-negative, got {}", op.near_clip));
+    if (!(op.far_clip > op.near_clip))
+        p.raise("farClip", fmt::format("must be larger than nearClip ({}), got {}", op.near_clip,
+                                       op.far_clip));
+    p.get_float("shutterOpen", 0);
+    p.get_float("shutterOpenTime", 0);
+    return std::make_shared<OrthographicCamera>(op);
+}
+
 ObjectPtr make_film(const Properties &p, Film::Type type) {
     const int64_t w = p.get_int("width", 768), h = p.get_int("height", 576);
     if (w <= 0 || h <= 0 || w > (1 << 15) || h > (1 << 15))
@@ -319,6 +353,7 @@ const std::vector<PluginEntry> &plugin_table(ObjectKind kind) {
     static const std::vector<PluginEntry> sensors = {
         entry("perspective", make_perspective),
         entry("thinlens", make_thinlens),
+        entry("orthographic", make_orthographic),
     };
     static const std::vector<PluginEntry> films = {
         entry("hdrfilm", [](const Properties &p, const PluginContext &) { return make_film(p, Film::Type::HDR); }),

@@ -1,6 +1,7 @@
 #pragma once
-// Sensors: Mitsuba's `perspective` (pinhole) and `thinlens` cameras. Camera space looks along
-// +Z with +Y up and +X to the left of the image, exactly as Mitsuba 0.6 (DESIGN.md).
+// Sensors: Mitsuba's `perspective` (pinhole) and `thinlens` cameras (`orthographic` is in
+// sensor/orthographic.h). Camera space looks along +Z with +Y up and +X to the left of the image,
+// exactly as Mitsuba 0.6 (DESIGN.md).
 
 #include "speculum/core/object.h"
 #include "speculum/core/spectrum.h"
@@ -54,6 +55,11 @@ public:
     virtual void update() = 0;
     /// True if the camera's position is a single point (pinhole).
     virtual bool is_pinhole() const = 0;
+    /// True if every film point looks along one direction only (orthographic): the directional
+    /// importance is a Dirac delta, so pdf_direction / eval_importance are discrete (1 along
+    /// forward(), 0 otherwise), the vertex after the sensor is found with a discrete density,
+    /// and no strategy connects to the sensor (sample_direct fails, t = 1 is no strategy).
+    virtual bool delta_direction() const { return false; }
 
     // --- Importance (light tracing, bidirectional methods) ---------------------------------
     // The sensor's importance factors into a positional part (pdf_position: 1/(pi r^2) on a

@@ -1,6 +1,9 @@
 #include "speculum/integrator/ptracer/ptracer.h"
+#include "speculum/core/error.h"
 #include "speculum/core/properties.h"
 #include "speculum/pathspace/bidir.h"
+#include "speculum/scene/scene.h"
+#include "speculum/sensor/sensor.h"
 
 #include <fmt/format.h>
 
@@ -29,6 +32,16 @@ ParticleTracerSettings ParticleTracerSettings::from_properties(const Properties 
 std::string ParticleTracer::to_string() const {
     return fmt::format("ptracer (maxDepth {}, rrDepth {})", m_settings.max_depth,
                        m_settings.rr_depth);
+}
+
+RenderResult ParticleTracer::render(const Scene &scene, const RenderOptions &opts) {
+    if (scene.sensor().delta_direction())
+        throw SceneError(fmt::format(
+            "ptracer: cannot render the sensor '{}': its direction is a Dirac delta per film "
+            "point, so light paths can never be connected to it (use path, volpath, bdpt or the "
+            "Markov chain integrators)",
+            scene.sensor().to_string()));
+    return SplattingIntegrator::render(scene, opts);
 }
 
 std::unique_ptr<TracerState> ParticleTracer::make_state(const Scene &) const {

@@ -8,6 +8,8 @@
 // counterpart of Mitsuba 0.6's ptracer emitting from the scene's bounding sphere and connecting
 // that point to the camera. Delta surfaces seen directly (glass, smooth plastic coatings, and
 // their mirror images of lights) stay out of light tracing's reach, as in Mitsuba.
+// An orthographic sensor (a Dirac direction per film point) is refused with a SceneError: light
+// tracing only has t = 1 connections, which cannot reach such a sensor here (sensor/orthographic.h).
 
 #include "speculum/integrator/splat_driver.h"
 
@@ -30,6 +32,8 @@ class ParticleTracer final : public SplattingIntegrator {
 public:
     explicit ParticleTracer(const ParticleTracerSettings &s) : m_settings(s) {}
     std::string to_string() const override;
+    /// Throws SceneError for a sensor light tracing cannot connect to (orthographic).
+    RenderResult render(const Scene &scene, const RenderOptions &opts) override;
 
 protected:
     std::unique_ptr<TracerState> make_state(const Scene &scene) const override;
