@@ -202,6 +202,14 @@ TEST(OrthographicERPT, GlassWithManifoldAgreesWithBDPT) {
                        8, 64, 8, 16, 16, "ortho glass: erpt + manifold vs bdpt");
 }
 
+// mept: erpt with only the manifold perturbation, which never moves the orthographic sensor's
+// vertex (manifold.h): the chains keep their film points, stationarity still holds.
+TEST(OrthographicMEPT, GlassAgreesWithBDPT) {
+    check_against_bdpt(ortho_glass, 6,
+                       chain_block("mept", 6, R"(<integer name="chainLength" value="20"/>)"), 8,
+                       64, 8, 16, 16, "ortho glass: mept vs bdpt");
+}
+
 // The perturbations that move the sensor's film point (lens, multi-chain) run and are accepted;
 // the caustic perturbation (it ends on a connection to the sensor) is never suitable; the
 // manifold perturbation runs (its sensor-side moves are refused, interior ones are not).

@@ -69,8 +69,11 @@
 // the emitter supernode is refused there: a directional light is degenerate in direction, and
 // for an environment the direction is the vertex itself (Mitsuba: the supernode only where the
 // endpoint is not degenerate). Point lights are pinned positions (their supernode is refused:
-// degenerate in position). Not implemented: an orthographic sensor as a pinned-direction end
-// (the renderer has no orthographic sensor).
+// degenerate in position). An orthographic sensor (sensor/orthographic.h, a Dirac direction per
+// film point: PathVertex::delta and degenerate on x_{n-1}) is refused rather than supported as a
+// pinned-direction end: it is never x_a (not connectible), never x_c (chain_end treats it as
+// specular and finds no end), and its supernode move is refused (degenerate); the lens and
+// multi-chain perturbations move its film point instead.
 //
 // A BSDF/shape change along the propagated chain fails the move (Mitsuba: "perhaps a bit
 // drastic").
