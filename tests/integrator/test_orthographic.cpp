@@ -140,6 +140,8 @@ TEST(OrthographicPathSpace, VerifyAndMisSum) {
                         ASSERT_TRUE(connection_consistent(*scene, full.data(), x.data(), s, t,
                                                           opts, c.value, contributed));
                         ASSERT_NEAR(c.weight, mis_weight(x.data(), s + t, s, opts), 1e-12);
+                        // t = 1 takes no weight: the remaining strategies sum to one.
+                        ASSERT_FALSE(strategy_valid(x.data(), s + t, s + t - 1, opts));
                         // The chains' route to the same value (no next-event density there).
                         if (direct && s == 1) continue;
                         Path path;
@@ -187,6 +189,19 @@ TEST(OrthographicAgreement, GlassPathBdpt) {
 TEST(OrthographicPSSMLT, GlassAgreesWithBDPT) {
     check_against_bdpt(ortho_glass, 6, chain_block("pssmlt", 6, ""), 32, 64, 8, 16, 16,
                        "ortho glass: pssmlt vs bdpt");
+}
+
+// The box seen obliquely: the film-to-z_1 distance and the cosine at z_1 vary strongly over the
+// image (walls at grazing angles), so a proposal density with a wrong Jacobian at z_1 shows.
+TEST(OrthographicMLT, CornellAgreesWithBDPT) {
+    check_against_bdpt(ortho_cornell, 5, chain_block("mlt", 5, ""), 64, 64, 8, 16, 16,
+                       "ortho cornell: mlt vs bdpt");
+}
+
+TEST(OrthographicERPT, CornellAgreesWithBDPT) {
+    check_against_bdpt(ortho_cornell, 5,
+                       chain_block("erpt", 5, R"(<integer name="chainLength" value="20"/>)"), 8,
+                       64, 8, 16, 16, "ortho cornell: erpt vs bdpt");
 }
 
 TEST(OrthographicMLT, GlassWithManifoldAgreesWithBDPT) {
