@@ -26,6 +26,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <stdexcept>
 #include <vector>
 
 using namespace speculum;
@@ -33,40 +34,33 @@ using namespace speculum::test;
 
 namespace {
 
-std::string ortho_header(const std::string &integ, int w, int h, const std::string &origin,
-                         const std::string &target, double extent) {
-    return fmt::format(R"(<scene version="0.6.0">
-  {0}
-  <sensor type="orthographic">
-    <transform name="toWorld"><scale x="{5}" y="{5}"/><lookat origin="{3}" target="{4}" up="0, 1, 0"/></transform>
+/// `xml` (a scene of support/agreement.h) with its sensor replaced by an orthographic one at
+/// `origin` looking at `target`, the film [-extent, extent] x [-extent / aspect, ...] in world
+/// units.
+std::string with_ortho_sensor(const std::string &xml, int w, int h, const std::string &origin,
+                              const std::string &target, double extent) {
+    const size_t a = xml.find("<sensor"), b = xml.find("</sensor>");
+    if (a == std::string::npos || b == std::string::npos)
+        throw std::runtime_error("with_ortho_sensor: no sensor");
+    const std::string sensor = fmt::format(R"(<sensor type="orthographic">
+    <transform name="toWorld"><scale x="{4}" y="{4}"/><lookat origin="{2}" target="{3}" up="0, 1, 0"/></transform>
     <sampler type="independent"><integer name="sampleCount" value="4"/></sampler>
-    <film type="hdrfilm"><integer name="width" value="{1}"/><integer name="height" value="{2}"/>
+    <film type="hdrfilm"><integer name="width" value="{0}"/><integer name="height" value="{1}"/>
       <rfilter type="box"/></film>
-  </sensor>
-)",
-                       integ, w, h, origin, target, extent);
+  )",
+                                           w, h, origin, target, extent);
+    return xml.substr(0, a) + sensor + xml.substr(b);
 }
 
-/// The Cornell box of the agreement suite seen obliquely (side walls, floor and ceiling visible).
+/// The suite's Cornell box seen obliquely (side walls, floor and ceiling visible).
 std::string ortho_cornell(const std::string &integ, int w, int h) {
-    return ortho_header(integ, w, h, "0.9, 0.7, -3.4", "0, 0, 0", 1.25) + box_walls() +
-           area_light() + R"(
-  <shape type="sphere"><point name="center" x="-0.35" y="-0.6" z="0.2"/><float name="radius" value="0.4"/>
-    <bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.8, 0.5"/></bsdf></shape>
-</scene>)";
+    return with_ortho_sensor(cornell_scene(integ, w, h), w, h, "0.9, 0.7, -3.4", "0, 0, 0", 1.25);
 }
 
-/// The glass sphere (eta 1.5) over a diffuse plane of the agreement suite: caustics on the
-/// plane, and the plane seen through the sphere (E S+ D).
+/// The suite's glass sphere (eta 1.5) over a diffuse plane: caustics on the plane, and the plane
+/// seen through the sphere (E S+ D).
 std::string ortho_glass(const std::string &integ, int w, int h) {
-    return ortho_header(integ, w, h, "0, 1.2, -3.2", "0, -0.5, 0", 1.1) + R"(
-  <shape type="rectangle"><transform name="toWorld"><scale x="3" y="3"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
-    <bsdf type="diffuse"><rgb name="reflectance" value="0.6, 0.6, 0.6"/></bsdf></shape>
-  <shape type="sphere"><point name="center" x="0" y="-0.45" z="0"/><float name="radius" value="0.55"/>
-    <bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf></shape>
-  <shape type="rectangle"><transform name="toWorld"><scale x="0.5" y="0.5"/><rotate x="1" angle="90"/><translate x="0.2" y="1.6" z="0.1"/></transform>
-    <emitter type="area"><rgb name="radiance" value="10, 10, 10"/></emitter></shape>
-</scene>)";
+    return with_ortho_sensor(glass_scene(integ, w, h), w, h, "0, 1.2, -3.2", "0, -0.5, 0", 1.1);
 }
 
 std::string chain_block(const char *type, int max_depth, const std::string &extra) {
