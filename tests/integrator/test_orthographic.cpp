@@ -26,31 +26,12 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
-#include <stdexcept>
 #include <vector>
 
 using namespace speculum;
 using namespace speculum::test;
 
 namespace {
-
-/// `xml` (a scene of support/agreement.h) with its sensor replaced by an orthographic one at
-/// `origin` looking at `target`, the film [-extent, extent] x [-extent / aspect, ...] in world
-/// units.
-std::string with_ortho_sensor(const std::string &xml, int w, int h, const std::string &origin,
-                              const std::string &target, double extent) {
-    const size_t a = xml.find("<sensor"), b = xml.find("</sensor>");
-    if (a == std::string::npos || b == std::string::npos)
-        throw std::runtime_error("with_ortho_sensor: no sensor");
-    const std::string sensor = fmt::format(R"(<sensor type="orthographic">
-    <transform name="toWorld"><scale x="{4}" y="{4}"/><lookat origin="{2}" target="{3}" up="0, 1, 0"/></transform>
-    <sampler type="independent"><integer name="sampleCount" value="4"/></sampler>
-    <film type="hdrfilm"><integer name="width" value="{0}"/><integer name="height" value="{1}"/>
-      <rfilter type="box"/></film>
-  )",
-                                           w, h, origin, target, extent);
-    return xml.substr(0, a) + sensor + xml.substr(b);
-}
 
 /// The suite's Cornell box seen obliquely (side walls, floor and ceiling visible).
 std::string ortho_cornell(const std::string &integ, int w, int h) {

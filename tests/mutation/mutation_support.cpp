@@ -116,6 +116,8 @@ double camera_density(const Scene &scene, const Path &y, int i) {
     if (i == n - 1) return scene.sensor().pdf_position(x[i].p);
     const PathVertex &from = x[i + 1];
     const PathVertex *prev = i + 2 < n ? &x[i + 2] : nullptr;
+    // An orthographic sensor's Dirac direction: z_1 with discrete probability 1.
+    if (from.kind == VertexKind::Sensor && from.delta) return 1;
     if (from.delta) {
         const Vec3 wi = from.si.to_local(edge_direction(from, *prev));
         const Vec3 wo = from.si.to_local(edge_direction(from, x[i]));

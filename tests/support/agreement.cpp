@@ -548,4 +548,19 @@ std::string hg_glass_fog_scene(const std::string &integ, int w, int h) {
     return glass_fog_with_g(integ, w, h, "0.9");
 }
 
+std::string with_ortho_sensor(const std::string &xml, int w, int h, const std::string &origin,
+                              const std::string &target, double extent) {
+    const size_t a = xml.find("<sensor"), b = xml.find("</sensor>");
+    if (a == std::string::npos || b == std::string::npos)
+        throw std::runtime_error("with_ortho_sensor: no sensor");
+    const std::string sensor = fmt::format(R"(<sensor type="orthographic">
+    <transform name="toWorld"><scale x="{4}" y="{4}"/><lookat origin="{2}" target="{3}" up="0, 1, 0"/></transform>
+    <sampler type="independent"><integer name="sampleCount" value="4"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="{0}"/><integer name="height" value="{1}"/>
+      <rfilter type="box"/></film>
+  )",
+                                           w, h, origin, target, extent);
+    return xml.substr(0, a) + sensor + xml.substr(b);
+}
+
 } // namespace speculum::test

@@ -153,4 +153,13 @@ std::string heterogeneous_box(SceneFn base, const std::string &integ, int w, int
 /// glass_fog_scene with strongly forward-scattering fog (HG g = 0.9).
 std::string hg_glass_fog_scene(const std::string &integ, int w = 32, int h = 32);
 
+// --- Orthographic sensor ----------------------------------------------------------------------
+
+/// `xml` (a scene with one `<sensor>` block) with that block replaced by an orthographic sensor
+/// at `origin` looking at `target` (up +Y), toWorld's scale `extent` (the film spans
+/// [-extent, extent] x [-extent / aspect, extent / aspect] world units), an independent sampler
+/// (sampleCount 4) and a w x h hdrfilm with a box filter.
+std::string with_ortho_sensor(const std::string &xml, int w, int h, const std::string &origin,
+                              const std::string &target, double extent);
+
 } // namespace speculum::test

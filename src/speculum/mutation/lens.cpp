@@ -197,7 +197,7 @@ bool LensPerturbation::sample(const Scene &scene, Sampler &rng, const Path &x, P
     if (!depth_allowed(y, m_sizes.max_depth, m_sizes.exclude_direct)) return false;
     if (!path_visible(scene, y.x[c - 1], y.x[c])) return false;
     rec.l = c - 1;
-    rec.m = n - 1;
+    rec.m = scene.sensor().delta_direction() ? n : n - 1; // an orthographic film point moves
     // Directions recomputed from the offset ray hits can leave the jump range: no move.
     return Q(scene, x, y, rec) > 0;
 }

@@ -6,6 +6,7 @@
 #include "speculum/mutation/lens.h"
 #include "speculum/sampler/sampler.h"
 #include "speculum/scene/scene.h"
+#include "speculum/sensor/sensor.h"
 
 #include <cmath>
 
@@ -77,7 +78,7 @@ bool MultiChainPerturbation::sample(const Scene &scene, Sampler &rng, const Path
     if (!depth_allowed(y, m_sizes.max_depth, m_sizes.exclude_direct)) return false;
     if (!path_visible(scene, y.x[e - 1], y.x[e])) return false;
     rec.l = e - 1;
-    rec.m = n - 1;
+    rec.m = scene.sensor().delta_direction() ? n : n - 1; // an orthographic film point moves
     // Directions recomputed from the offset ray hits can leave the jump range: no move.
     return Q(scene, x, y, rec) > 0;
 }
