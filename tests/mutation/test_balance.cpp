@@ -346,31 +346,29 @@ TEST(DetailedBalance, OrthographicPaths) {
                                               "0, 0, 0", 1.25);
     const std::string point = with_ortho_sensor(glass_point_scene(32, 32), 32, 32,
                                                 "0, 1.2, -3.2", "0, -0.5, 0", 1.1);
-    for (const std::string &xml : {box, point}) {
-        auto scene = load(xml);
+    for (const std::string *xml : {&box, &point}) {
+        auto scene = load(*xml);
         ASSERT_TRUE(scene->sensor().delta_direction());
         const auto pool = path_pool(*scene, 3000, 7, 21);
         auto caustic = make_mutator("caustic", *scene, {});
         for (const PooledPath &pp : pool) EXPECT_EQ(caustic->suitability(pp.path), 0);
         for (const char *name : {"bidirectional", "lens", "multichain"}) {
             auto mut = make_mutator(name, *scene, {});
-            std::function<double(const Path &, const Path &, const MutationRecord &)> q;
-            const std::string nm = name;
-            if (nm == "bidirectional")
-                q = [&](const Path &a, const Path &b, const MutationRecord &r) {
-                    return bidir_Q(*scene, a, b, r.l, r.m, MutatorSettings{});
-                };
-            else if (nm == "lens")
-                q = [&](const Path &a, const Path &b, const MutationRecord &r) {
-                    return lens_T(*scene, a, b) / contribution_in(*scene, b, r.l + 1);
-                };
-            const BalanceStats st = run(*scene, pool, *mut, 300, 23, nullptr, q);
+            // Q against the independent densities (bidirectional, lens); none for multichain.
+            const bool lens = std::string(name) == "lens";
+            const bool with_q = std::string(name) != "multichain";
+            auto q = [&](const Path &a, const Path &b, const MutationRecord &r) {
+                if (lens) return lens_T(*scene, a, b) / contribution_in(*scene, b, r.l + 1);
+                return bidir_Q(*scene, a, b, r.l, r.m, MutatorSettings{});
+            };
+            const BalanceStats st = with_q ? run(*scene, pool, *mut, 300, 23, nullptr, q)
+                                           : run(*scene, pool, *mut, 300, 23, nullptr);
             std::printf("orthographic %s: %d proposals, %d reversible, %d Q ratios checked "
                         "(worst %.2g)\n",
                         name, st.proposals, st.reversible, st.checked, st.worst);
-            if (nm != "multichain") {
+            if (with_q) {
                 EXPECT_GT(st.checked, 100) << name;
-            } else if (&xml == &box) {
+            } else if (xml == &box) {
                 EXPECT_GT(st.proposals, 20) << name;
             }
         }
