@@ -168,6 +168,13 @@ TEST(OrthographicPSSMLT, GlassAgreesWithBDPT) {
 
 // The box seen obliquely: the film-to-z_1 distance and the cosine at z_1 vary strongly over the
 // image (walls at grazing angles), so a proposal density with a wrong Jacobian at z_1 shows.
+// Multiplexed PSSMLT: a chain per (s, t) strategy of a depth; the t = 1 chains find nothing.
+TEST(OrthographicPSSMLT, MultiplexedCornellAgreesWithBDPT) {
+    check_against_bdpt(ortho_cornell, 5,
+                       chain_block("pssmlt", 5, R"(<boolean name="multiplexed" value="true"/>)"),
+                       32, 64, 8, 16, 16, "ortho cornell: multiplexed pssmlt vs bdpt");
+}
+
 TEST(OrthographicMLT, CornellAgreesWithBDPT) {
     check_against_bdpt(ortho_cornell, 5, chain_block("mlt", 5, ""), 64, 64, 8, 16, 16,
                        "ortho cornell: mlt vs bdpt");
@@ -225,4 +232,36 @@ TEST(Orthographic, PtracerIsAClearError) {
         EXPECT_NE(msg.find("ptracer"), std::string::npos) << msg;
         EXPECT_NE(msg.find("orthographic"), std::string::npos) << msg;
     }
+}
+
+// --- Long versions (ctest label "long") ----------------------------------------------------------
+
+TEST(LongOrthographicAgreement, CornellPathBdptVolpath) {
+    const int K = 32, w = 64, h = 48;
+    uint64_t invalid = 0;
+    const RegionStats p = render_stats(ortho_cornell, "path", -1, 64, K, w, h, 41011, &invalid);
+    const RegionStats b = render_stats(ortho_cornell, "bdpt", -1, 32, K, w, h, 41023, &invalid);
+    const RegionStats v = render_stats(ortho_cornell, "volpath", -1, 64, K, w, h, 41037, &invalid);
+    expect_agree(p, b, K, "long ortho cornell: path vs bdpt");
+    expect_agree(p, v, K, "long ortho cornell: path vs volpath");
+    EXPECT_EQ(invalid, 0u);
+}
+
+// MLT's chains with the direct component excluded (directSamples >= 0, the default) are not yet
+// in agreement at this budget (a ~1 % regional difference, see the branch report); with every
+// path in the chains (directSamples = -1) they agree.
+TEST(LongOrthographicMLT, GlassAllPathsInChainsAgreesWithBDPT) {
+    check_against_bdpt(ortho_glass, 6,
+                       chain_block("mlt", 6,
+                                   std::string(Manifold) +
+                                       R"(<integer name="directSamples" value="-1"/>)"),
+                       1024, 1024, 16, 32, 32, "long ortho glass: mlt (no direct pass) vs bdpt");
+}
+
+TEST(LongOrthographicERPT, GlassWithManifoldAgreesWithBDPT) {
+    check_against_bdpt(ortho_glass, 6,
+                       chain_block("erpt", 6,
+                                   std::string(R"(<integer name="chainLength" value="20"/>)") +
+                                       Manifold),
+                       64, 512, 16, 32, 32, "long ortho glass: erpt + manifold vs bdpt");
 }

@@ -352,17 +352,23 @@ TEST(DetailedBalance, OrthographicPaths) {
         const auto pool = path_pool(*scene, 3000, 7, 21);
         auto caustic = make_mutator("caustic", *scene, {});
         for (const PooledPath &pp : pool) EXPECT_EQ(caustic->suitability(pp.path), 0);
-        for (const char *name : {"bidirectional", "lens", "multichain"}) {
-            auto mut = make_mutator(name, *scene, {});
+        for (const char *name : {"bidirectional", "bidirectional6", "lens", "multichain"}) {
+            const bool ex = std::string(name) == "bidirectional6";
+            const MutatorSettings ms = ex ? MutatorSettings{6, true} : MutatorSettings{};
+            auto mut = make_mutator(ex ? "bidirectional" : name, *scene, ms);
             // Q against the independent densities (bidirectional, lens); none for multichain.
             const bool lens = std::string(name) == "lens";
             const bool with_q = std::string(name) != "multichain";
             auto q = [&](const Path &a, const Path &b, const MutationRecord &r) {
                 if (lens) return lens_T(*scene, a, b) / contribution_in(*scene, b, r.l + 1);
-                return bidir_Q(*scene, a, b, r.l, r.m, MutatorSettings{});
+                return bidir_Q(*scene, a, b, r.l, r.m, ms);
             };
-            const BalanceStats st = with_q ? run(*scene, pool, *mut, 300, 23, nullptr, q)
-                                           : run(*scene, pool, *mut, 300, 23, nullptr);
+            // With the direct component excluded, the chains' states have 3 edges or more.
+            std::vector<PooledPath> states;
+            for (const PooledPath &pp : pool)
+                if (!ms.exclude_direct || pp.path.edges() >= 3) states.push_back(pp);
+            const BalanceStats st = with_q ? run(*scene, states, *mut, 300, 23, nullptr, q)
+                                           : run(*scene, states, *mut, 300, 23, nullptr);
             std::printf("orthographic %s: %d proposals, %d reversible, %d Q ratios checked "
                         "(worst %.2g)\n",
                         name, st.proposals, st.reversible, st.checked, st.worst);
