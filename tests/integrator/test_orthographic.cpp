@@ -52,6 +52,12 @@ std::string chain_block(const char *type, int max_depth, const std::string &extr
 
 const char *Manifold = R"(<boolean name="manifoldPerturbation" value="true"/>)";
 
+/// erpt (chains of 20 steps) with the manifold perturbation beside the Veach perturbations.
+std::string erpt_manifold_block() {
+    return chain_block("erpt", 6,
+                       std::string(R"(<integer name="chainLength" value="20"/>)") + Manifold);
+}
+
 /// `type` (its XML block) against bdpt on `scene`; the MCMC budget is mutations (mlt, pssmlt)
 /// or seed samples (erpt) per pixel.
 void check_against_bdpt(SceneFn scene, int max_depth, const std::string &block, int spp,
@@ -192,11 +198,8 @@ TEST(OrthographicMLT, GlassWithManifoldAgreesWithBDPT) {
 }
 
 TEST(OrthographicERPT, GlassWithManifoldAgreesWithBDPT) {
-    check_against_bdpt(ortho_glass, 6,
-                       chain_block("erpt", 6,
-                                   std::string(R"(<integer name="chainLength" value="20"/>)") +
-                                       Manifold),
-                       8, 64, 8, 16, 16, "ortho glass: erpt + manifold vs bdpt");
+    check_against_bdpt(ortho_glass, 6, erpt_manifold_block(), 8, 64, 8, 16, 16,
+                       "ortho glass: erpt + manifold vs bdpt");
 }
 
 // mept: erpt with only the manifold perturbation, which never moves the orthographic sensor's
@@ -259,9 +262,6 @@ TEST(LongOrthographicMLT, GlassAllPathsInChainsAgreesWithBDPT) {
 }
 
 TEST(LongOrthographicERPT, GlassWithManifoldAgreesWithBDPT) {
-    check_against_bdpt(ortho_glass, 6,
-                       chain_block("erpt", 6,
-                                   std::string(R"(<integer name="chainLength" value="20"/>)") +
-                                       Manifold),
-                       64, 512, 16, 32, 32, "long ortho glass: erpt + manifold vs bdpt");
+    check_against_bdpt(ortho_glass, 6, erpt_manifold_block(), 64, 512, 16, 32, 32,
+                       "long ortho glass: erpt + manifold vs bdpt");
 }
