@@ -80,6 +80,12 @@ MutationChain::Decision MutationChain::propose(const Scene &scene, Sampler &rng,
         ++cnt.invalid;
         return d;
     }
+    // A restricted target f * 1_R: zero outside R.
+    if (m_region && !m_region->contains(y)) {
+        ++cnt.invalid;
+        ++m_outside;
+        return d;
+    }
     Float total_y = 0;
     for (size_t i = 0; i < k; ++i) total_y += set.mutators[i]->suitability(y);
     const Float p_y = total_y > 0 ? mut.suitability(y) / total_y : 0;

@@ -12,6 +12,10 @@
 //
 // Invalid proposals (no path, Q not positive and finite) and states no mutator is suitable for
 // count as rejections with a = 0 (the whole step's weight stays on x).
+//
+// A chain may restrict its target to a region R of path space (set_region): the target is then
+// f * 1_R, and a proposal outside R has target 0, i.e. a = 0 (counted as invalid and in
+// outside_region()). The chain must start inside R.
 
 #include "speculum/mutation/mutation.h"
 
@@ -27,6 +31,14 @@ class Scene;
 /// Per-mutator counters of a chain (index = mutator index).
 struct ChainCounters {
     uint64_t proposed = 0, accepted = 0, invalid = 0;
+};
+
+/// A subset R of path space; a chain with a region samples f * 1_R (see the header comment).
+class PathRegion {
+public:
+    virtual ~PathRegion() = default;
+    /// Whether the (valid) path x lies in R; must depend on the path only.
+    virtual bool contains(const Path &x) const = 0;
 };
 
 /// The mutators of one thread (they keep scratch subpaths); shared by the chains that thread
@@ -55,6 +67,12 @@ public:
         m_pending = 0;
     }
 
+    /// Restricts the target to `region` (null: all of path space); not owned, must outlive the
+    /// chain's steps.
+    void set_region(const PathRegion *region) { m_region = region; }
+    /// Proposals rejected because they lie outside the region.
+    uint64_t outside_region() const { return m_outside; }
+
     /// Counters per mutator index, and steps on which no mutator was suitable.
     const std::vector<ChainCounters> &counters() const { return m_counters; }
     uint64_t stuck_steps() const { return m_stuck; }
@@ -77,6 +95,8 @@ private:
     std::vector<ChainCounters> m_counters;
     std::vector<Float> m_suit;
     uint64_t m_stuck = 0;
+    const PathRegion *m_region = nullptr;
+    uint64_t m_outside = 0;
 };
 
 template <typename SplatFn>

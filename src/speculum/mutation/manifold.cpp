@@ -346,8 +346,11 @@ Float ManifoldPerturbation::nonspecular_prob_medium(Float g, Float theta_diff) {
 
 Float ManifoldPerturbation::nonspecular_prob(const Path &x, int i) const {
     if (!x.is_connectible(i)) return 0;
-    const PathVertex &v = x.x[i];
-    if (v.kind == VertexKind::Medium && i > 0 && i + 1 < x.n)
+    return nonspecular_prob_connectible(x.x[i], i > 0 && i + 1 < x.n);
+}
+
+Float ManifoldPerturbation::nonspecular_prob_connectible(const PathVertex &v, bool interior) const {
+    if (v.kind == VertexKind::Medium && interior)
         return m_specular_media && v.medium
                    ? nonspecular_prob_medium(v.medium->phase().mean_cosine(), m_theta_diff_medium)
                    : 1;

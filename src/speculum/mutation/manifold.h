@@ -228,6 +228,9 @@ public:
     /// diffuse BSDFs, the mean over the smooth lobes for other surfaces, and
     /// nonspecular_prob_medium for medium vertices (1 without specular media).
     Float nonspecular_prob(const Path &x, int i) const;
+    /// nonspecular_prob of a connectible vertex v (PathVertex::connectible, not delta);
+    /// `interior`: v is neither endpoint of its path.
+    Float nonspecular_prob_connectible(const PathVertex &v, bool interior) const;
     /// Probability that choose_chain treats the vertices of x strictly between a and b and
     /// between b and c as specular and b, c as non-specular (a, b, c in path order from a).
     Float treatment_prob(const Path &x, int a, int b, int c) const;

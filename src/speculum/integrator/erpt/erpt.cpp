@@ -1,4 +1,5 @@
 #include "speculum/integrator/erpt/erpt.h"
+#include "speculum/integrator/erpt/path_split.h"
 #include "speculum/core/log.h"
 #include "speculum/core/properties.h"
 #include "speculum/core/rng.h"
@@ -11,6 +12,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 
 namespace speculum {
 
@@ -40,6 +42,13 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
     s.max_chains = props.get_int("maxChains", 0);
     // Mitsuba's documentation says the default is 1; its code uses 100.
     s.chain_length = props.get_int("chainLength", 100);
+    const std::string paths = props.get_string("chainPaths", "all");
+    if (paths == "all")
+        s.chain_paths = ChainPaths::All;
+    else if (paths == "specular")
+        s.chain_paths = ChainPaths::Specular;
+    else
+        props.raise("chainPaths", "must be \"all\" or \"specular\"");
     if (!(s.num_chains > 0) || !std::isfinite(s.num_chains))
         props.raise("numChains", "must be positive");
     if (s.max_chains < 0) props.raise("maxChains", "must be >= 0");
@@ -49,9 +58,10 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
 
 std::string ERPTIntegrator::to_string() const {
     const PathMCMCSettings &c = m_settings.common;
-    return fmt::format("erpt (maxDepth {}, numChains {}, chainLength {}, directSamples {}, "
-                       "mutations: {}{})",
+    return fmt::format("erpt (maxDepth {}, numChains {}, chainLength {}, chainPaths {}, "
+                       "directSamples {}, mutations: {}{})",
                        c.max_depth, m_settings.num_chains, m_settings.chain_length,
+                       m_settings.chain_paths == ChainPaths::All ? "all" : "specular",
                        c.direct_samples, c.mutator_list(),
                        c.sms ? fmt::format("; sms, smsMaxDepth {}", c.sms_max_depth) : "");
 }
@@ -63,12 +73,14 @@ namespace {
 class ERPTStreams final : public MarkovChains {
 public:
     ERPTStreams(const Scene &scene, const BidirPathSampler &ps, ChainScratchPool &pool,
-                const ERPTSettings &cfg, uint64_t streams, double mean_luminance, double spp,
-                uint64_t seed)
-        : m_scene(scene), m_ps(ps), m_pool(pool), m_cfg(cfg), m_streams(streams),
+                const ERPTSettings &cfg, const HardPathRule *hard, uint64_t streams,
+                double mean_luminance, double spp, uint64_t seed)
+        : m_scene(scene), m_ps(ps), m_pool(pool), m_cfg(cfg), m_hard(hard), m_streams(streams),
           m_chain_scale(cfg.num_chains / (mean_luminance * spp)),
           m_seed_seed(mix_bits(seed ^ 0x65727074ULL)), m_rng_seed(mix_bits(seed ^ 0x636861ULL)),
-          m_states(streams) {}
+          m_states(streams) {
+        for (State &st : m_states) st.chain.set_region(hard);
+    }
 
     void advance(uint64_t c, uint64_t steps, ChainSplatter &out) override {
         State &st = m_states[c];
@@ -98,6 +110,18 @@ public:
         for (const State &st : m_states) n += st.failed;
         return n;
     }
+    /// chainPaths = specular: records splatted directly (easy paths), proposals rejected as
+    /// easy.
+    uint64_t easy_records() const {
+        uint64_t n = 0;
+        for (const State &st : m_states) n += st.easy;
+        return n;
+    }
+    uint64_t outside_region() const {
+        uint64_t n = 0;
+        for (const State &st : m_states) n += st.chain.outside_region();
+        return n;
+    }
 
 private:
     struct State {
@@ -105,7 +129,8 @@ private:
         IndependentSampler rng{1};
         std::vector<PathSampleRecord> records;
         std::vector<PathVertex> start;
-        uint64_t done = 0, chains = 0, failed = 0;
+        std::vector<char> hard;
+        uint64_t done = 0, chains = 0, failed = 0, easy = 0;
     };
 
     void seed_sample(uint64_t i, State &st, ChainScratch &scratch, ChainSplatter &out) {
@@ -113,9 +138,23 @@ private:
         m_ps.sample(scratch.replay, scratch.ws, st.records);
         if (st.records.empty()) return;
         st.rng.start(m_rng_seed, Vec2i(int(i & 0x7fffffff), int(i >> 31)), 0);
-        for (const PathSampleRecord &rec : st.records) {
+        // The split (path_split.h): classify every record while ws holds the sample's subpaths
+        // (the rebuilds below overwrite the connection scratch).
+        if (m_hard) {
+            st.hard.resize(st.records.size());
+            for (size_t r = 0; r < st.records.size(); ++r)
+                st.hard[r] = m_hard->record_hard(scratch.ws, st.records[r]);
+        }
+        for (size_t r = 0; r < st.records.size(); ++r) {
+            const PathSampleRecord &rec = st.records[r];
             const Float w = rec.value.luminance();
             if (!(w > 0)) continue;
+            // An easy path: its BDPT estimate as it is.
+            if (m_hard && !st.hard[r]) {
+                ++st.easy;
+                out.splat(rec.film_pos, rec.value);
+                continue;
+            }
             // Chains for this record: floor(xi + n), n = numChains * w / (L * spp) [Cline05].
             Float mean = m_chain_scale * w;
             if (m_cfg.max_chains > 0) mean = std::min(mean, Float(m_cfg.max_chains));
@@ -149,6 +188,7 @@ private:
     const BidirPathSampler &m_ps;
     ChainScratchPool &m_pool;
     const ERPTSettings &m_cfg;
+    const HardPathRule *m_hard;
     uint64_t m_streams;
     double m_chain_scale;
     uint64_t m_seed_seed, m_rng_seed;
@@ -191,19 +231,25 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
         };
 
     const std::vector<std::string> names = cfg.mutator_names();
-    ChainScratchPool pool(scene, ps, names,
-                          pilot_mutator_settings(scene, ps, cfg, opts.seed, result, "erpt"));
+    const MutatorSettings ms = pilot_mutator_settings(scene, ps, cfg, opts.seed, result, "erpt");
+    ChainScratchPool pool(scene, ps, names, ms);
+    std::unique_ptr<HardPathRule> hard;
+    if (m_settings.chain_paths == ChainPaths::Specular)
+        hard = std::make_unique<HardPathRule>(scene, ms, cfg.manifold_perturbation);
 
     MarkovResult mr;
     MarkovStats stats(names);
-    uint64_t stuck = 0, failed = 0;
+    uint64_t stuck = 0, failed = 0, easy = 0, outside = 0;
     if (L > 0) {
-        ERPTStreams impl(scene, ps, pool, m_settings, streams, L, double(nominal_spp), opts.seed);
+        ERPTStreams impl(scene, ps, pool, m_settings, hard.get(), streams, L, double(nominal_spp),
+                         opts.seed);
         RenderOptions o = opts;
         if (o.time_limit > 0) o.time_limit = std::max(1e-3, o.time_limit - seconds_since(t0));
         mr = run_markov_chains(scene, o, work, impl);
         stats = impl.stats(names, &stuck);
         failed = impl.failed_starts();
+        easy = impl.easy_records();
+        outside = impl.outside_region();
     }
     result.image = mr.steps > 0 ? mr.image(area / double(mr.steps)) : Image(size.x, size.y);
     if (cfg.direct_samples > 0) add_image(result.image, direct);
@@ -223,6 +269,12 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     result.stats.emplace_back("erpt.mean_luminance", L);
     result.stats.emplace_back("erpt.stuck_steps", double(stuck));
     result.stats.emplace_back("erpt.failed_starts", double(failed));
+    if (hard) {
+        log_info("erpt: chainPaths specular: {} easy records splatted, {} proposals rejected as "
+                 "easy", easy, outside);
+        result.stats.emplace_back("erpt.easy_records", double(easy));
+        result.stats.emplace_back("erpt.easy_proposals", double(outside));
+    }
     return result;
 }
 

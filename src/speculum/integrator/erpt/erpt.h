@@ -13,6 +13,12 @@
 // unbiased for any chain length [Cline05, Sec. 4]. Paths of <= 2 edges are rendered separately
 // (directSamples), as in mlt.
 //
+// chainPaths = "specular" splits path space (path_split.h): seed records of easy paths are
+// splatted as plain BDPT, only records of hard paths start chains, and those chains' target is
+// f restricted to the hard paths (a proposal of an easy path is rejected). The chain counts and
+// deposits above are unchanged (n from the luminance L of all records), so the hard part is
+// unbiased as before and the easy part is BDPT's estimate of it.
+//
 // The seed samples are spp (sampleCount, or --spp) per pixel; with --time they continue until the
 // budget ends. For a fixed seed the image is the same for any thread count.
 
@@ -25,6 +31,12 @@ namespace speculum {
 
 class Properties;
 
+/// Which seed paths start Markov chains (erpt's chainPaths).
+enum class ChainPaths {
+    All,      ///< "all": every seed record (Mitsuba).
+    Specular, ///< "specular": hard paths only; easy ones are plain BDPT (path_split.h).
+};
+
 struct ERPTSettings {
     /// Path length, direct illumination, luminanceSamples, mutation switches (defaults:
     /// luminanceSamples 15000, bidirectional mutation off, as Mitsuba).
@@ -33,6 +45,8 @@ struct ERPTSettings {
     Float num_chains = 1;
     int64_t max_chains = 0;
     int64_t chain_length = 100;
+    /// chainPaths: "all" (default) or "specular".
+    ChainPaths chain_paths = ChainPaths::All;
 
     /// `mept`: the paper's MEPT configuration as defaults (manifold perturbation on; lens,
     /// caustic and multi-chain perturbations off) [Jakob12, Sec. 5; MANIFOLD.md Sec. 1.9].

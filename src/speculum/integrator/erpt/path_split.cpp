@@ -1,0 +1,56 @@
+#include "speculum/integrator/erpt/path_split.h"
+#include "speculum/mutation/manifold.h"
+#include "speculum/pathspace/path.h"
+
+namespace speculum {
+
+HardPathRule::HardPathRule(const Scene &scene, const MutatorSettings &ms, bool near_specular) {
+    if (!near_specular) return;
+    // The chains' own manifold perturbation (make_mutator: 0 degrees means 1).
+    m_manifold = std::make_unique<ManifoldPerturbation>(
+        scene, ms.lambda, ms.avg_angle_change_surface > 0 ? ms.avg_angle_change_surface : 1,
+        ms.avg_angle_change_medium > 0 ? ms.avg_angle_change_medium : 1, ms.specular_media);
+}
+
+HardPathRule::~HardPathRule() = default;
+
+template <typename VertexAt, typename DiracAt>
+bool HardPathRule::hard(int n, VertexAt &&vertex, DiracAt &&dirac) const {
+    for (int i = 1; i + 1 < n; ++i) {
+        if (dirac(i)) continue;
+        const PathVertex &v = vertex(i);
+        if (!v.connectible()) continue;
+        // A connectible interior vertex next to an interior Dirac vertex
+        if ((i > 1 && dirac(i - 1)) || (i + 2 < n && dirac(i + 1))) return true;
+        // ... or one the manifold perturbation may treat as specular
+        if (m_manifold && m_manifold->nonspecular_prob_connectible(v, true) < 1) return true;
+    }
+    return false;
+}
+
+bool HardPathRule::contains(const Path &x) const {
+    return hard(
+        x.n, [&](int i) -> const PathVertex & { return x.x[i]; },
+        [&](int i) { return x.x[i].delta; });
+}
+
+bool HardPathRule::vertices_hard(const PathVertex *v, int n) const {
+    return hard(
+        n, [&](int i) -> const PathVertex & { return v[i]; }, [&](int i) { return v[i].delta; });
+}
+
+bool HardPathRule::record_hard(const BidirPathSampler::Workspace &ws,
+                               const PathSampleRecord &rec) const {
+    if (rec.s == SmsStrategy) return true;
+    const int s = rec.s, t = rec.t, n = s + t;
+    // The full path as connect() assembles it: y_0 .. y_{s-1}, z_{t-1} .. z_0; the connection
+    // vertices y_{s-1}, z_{t-1} are not Dirac there. Fresh endpoints (s = 1, t = 1) are never
+    // interior, so the stored subpath vertices stand for every interior vertex.
+    auto vertex = [&](int i) -> const PathVertex & {
+        return i < s ? ws.light.v[i] : ws.camera.v[n - 1 - i];
+    };
+    auto dirac = [&](int i) { return i != s - 1 && i != s && vertex(i).delta; };
+    return hard(n, vertex, dirac);
+}
+
+} // namespace speculum

@@ -1,0 +1,169 @@
+// erpt's path-space split, chainPaths = "specular" (integrator/erpt/path_split.h): easy paths
+// are plain BDPT, hard paths (a connectible interior vertex next to a Dirac one, or glossy with
+// the manifold perturbation) are the chains' with target f * 1_hard.
+//   - the classification of a seed record from the sample's subpaths (what erpt uses, no
+//     rebuild) equals the classification of the rebuilt full path and of that path as the
+//     chains hold it (Path), so it depends on the path only; both classes occur;
+//   - erpt with the split agrees with bdpt per 4x4 region (support/agreement.h: t-tests with
+//     Sidak correction, thresholds from the seeds' spread) on a diffuse box with a glass sphere
+//     (caustic: hard; diffuse interreflection and the light seen in the sphere: easy), with the
+//     manifold perturbation, and with the bidirectional mutation, which moves between the
+//     classes (so proposals of easy paths occur and must be rejected); and in a fog box behind
+//     glass with anisotropic fog (the manifold perturbation's specular media: near-specular
+//     medium vertices are hard).
+// Deliberate bugs (see the report of the split branch): without the easy splats the box's
+// regions are dark (every test below fails); with easy proposals accepted, the bidirectional
+// test fails (the chains carry hard energy onto easy paths, which the easy splats already
+// cover).
+
+#include "speculum/core/error.h"
+#include "speculum/integrator/erpt/path_split.h"
+#include "speculum/integrator/integrator.h"
+#include "speculum/mutation/mutation.h"
+#include "speculum/pathspace/path.h"
+#include "speculum/pathspace/path_sampler.h"
+#include "speculum/sampler/sampler.h"
+#include "speculum/scene/loader.h"
+#include "speculum/scene/scene.h"
+#include "support/agreement.h"
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <map>
+
+using namespace speculum;
+using namespace speculum::test;
+
+namespace {
+
+/// The diffuse box with a glass sphere under the light.
+std::string glass_box_scene(const std::string &integ, int w, int h) {
+    return header(integ, w, h, "") + box_walls() + area_light(0.5, 12) + R"(
+  <shape type="sphere"><point name="center" x="0.1" y="-0.45" z="0"/><float name="radius" value="0.45"/>
+    <bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf></shape>
+</scene>)";
+}
+
+std::string split_block(int max_depth, const std::string &extra) {
+    return fmt::format(R"(<integrator type="erpt"><integer name="maxDepth" value="{}"/>)"
+                       R"(<integer name="luminanceSamples" value="20000"/>)"
+                       R"(<integer name="chainLength" value="20"/>)"
+                       R"(<string name="chainPaths" value="specular"/>{}</integrator>)",
+                       max_depth, extra);
+}
+
+/// Record classification == rebuilt path's == Path's, over `count` samples; returns the
+/// numbers of easy and hard records.
+void check_classification(const std::string &xml, bool near_specular, bool sms, int count,
+                          uint64_t *easy, uint64_t *hard) {
+    auto scene = load_scene_string(xml, "split.xml");
+    PathSamplerSettings pss;
+    pss.max_depth = 6;
+    pss.rr_depth = 10;
+    pss.exclude_direct = true;
+    pss.sms = sms;
+    pss.sms_max_depth = 4;
+    const BidirPathSampler ps(*scene, pss);
+    MutatorSettings ms;
+    ms.max_depth = 6;
+    ms.exclude_direct = true;
+    const HardPathRule rule(*scene, ms, near_specular);
+    auto ws = ps.make_workspace();
+    std::vector<PathSampleRecord> records;
+    std::vector<char> classes;
+    IndependentSampler sampler(1);
+    Path path;
+    *easy = *hard = 0;
+    uint64_t mismatches = 0, path_mismatches = 0;
+    for (int i = 0; i < count; ++i) {
+        seed_sampler_start(sampler, 77, uint64_t(i));
+        ps.sample(sampler, ws, records);
+        classes.clear();
+        for (const PathSampleRecord &rec : records) classes.push_back(rule.record_hard(ws, rec));
+        for (size_t r = 0; r < records.size(); ++r) {
+            seed_sampler_start(sampler, 77, uint64_t(i));
+            const int n = ps.rebuild(sampler, ws, records[r].s, records[r].t);
+            ASSERT_GT(n, 0) << "sample " << i << " record " << r;
+            const bool h = rule.vertices_hard(ws.full.data(), n);
+            ++(h ? *hard : *easy);
+            if (h != bool(classes[r])) ++mismatches;
+            if (path.assign(*scene, ws.full.data(), n) && rule.contains(path) != h)
+                ++path_mismatches;
+        }
+    }
+    fmt::print("classification: {} easy, {} hard records; {} record / {} path mismatches\n",
+               *easy, *hard, mismatches, path_mismatches);
+    EXPECT_EQ(mismatches, 0u);
+    EXPECT_EQ(path_mismatches, 0u);
+}
+
+/// bdpt against erpt with `block` (16x16, K = 8); returns the statistics of one more erpt
+/// render.
+std::map<std::string, double> check_agreement(SceneFn fn, int max_depth, const std::string &block,
+                                              int spp, uint64_t seed, const char *what) {
+    const RegionStats b = render_stats(fn, "bdpt", max_depth, 64, 8, 16, 16, seed);
+    uint64_t invalid = 0;
+    const RegionStats e = render_stats_xml(fn, block, spp, 8, 16, 16, seed + 1, &invalid);
+    fmt::print("image means: bdpt {:.5f} +- {:.5f}, erpt split {:.5f} +- {:.5f}\n", b.image_mean,
+               std::sqrt(b.image_var), e.image_mean, std::sqrt(e.image_var));
+    expect_agree(b, e, 8, what);
+    EXPECT_EQ(invalid, 0u);
+    std::map<std::string, double> stats;
+    for (const auto &[name, value] : render_once(fn(block, 16, 16), spp, seed + 2, 0).stats)
+        stats[name] = value;
+    EXPECT_GT(stats["erpt.easy_records"], 0) << what;
+    EXPECT_GT(stats["erpt.chains"], 0) << what;
+    return stats;
+}
+
+} // namespace
+
+TEST(ERPTSplit, RecordClassificationIsThePaths) {
+    uint64_t easy = 0, hard = 0;
+    check_classification(glass_box_scene(split_block(6, ""), 16, 16), false, true, 3000, &easy,
+                         &hard);
+    EXPECT_GT(easy, 0u);
+    EXPECT_GT(hard, 0u);
+    // Glossy vertices are hard with the manifold perturbation's rule, not without it.
+    uint64_t easy_g = 0, hard_g = 0;
+    check_classification(glossy_scene(split_block(5, ""), 16, 16), true, false, 1500, &easy_g,
+                         &hard_g);
+    EXPECT_GT(easy_g, 0u);
+    EXPECT_GT(hard_g, 0u);
+    check_classification(glossy_scene(split_block(5, ""), 16, 16), false, false, 300, &easy_g,
+                         &hard_g);
+    EXPECT_EQ(hard_g, 0u);
+}
+
+TEST(ERPTSplit, GlassBoxManifoldAgreesWithBDPT) {
+    check_agreement(glass_box_scene, 6,
+                    split_block(6, R"(<boolean name="manifoldPerturbation" value="true"/>)"), 8,
+                    1300, "erpt split, manifold, glass box");
+}
+
+// The bidirectional mutation changes path types: chains started on hard paths propose easy
+// ones, which the restricted target rejects.
+TEST(ERPTSplit, GlassBoxBidirectionalAgreesWithBDPT) {
+    const auto stats = check_agreement(
+        glass_box_scene, 6, split_block(6, R"(<boolean name="bidirectionalMutation" value="true"/>)"),
+        8, 1400, "erpt split, bidirectional, glass box");
+    EXPECT_GT(stats.at("erpt.easy_proposals"), 0);
+}
+
+TEST(ERPTSplit, HGFogBehindGlassAgreesWithBDPT) {
+    check_agreement(hg_glass_fog_scene, 5,
+                    split_block(5, R"(<integer name="directSamples" value="-1"/>)"
+                                   R"(<boolean name="manifoldPerturbation" value="true"/>)"),
+                    8, 1500, "erpt split, manifold, HG fog behind glass");
+}
+
+TEST(ERPTSplit, BadChainPathsIsAnError) {
+    EXPECT_THROW(
+        load_scene_string(
+            cornell_scene(R"(<integrator type="erpt"><string name="chainPaths" value="hard"/>)"
+                          R"(</integrator>)",
+                          8, 8),
+            "bad.xml"),
+        SceneError);
+}
