@@ -19,6 +19,7 @@
 #include "speculum/core/error.h"
 #include "speculum/integrator/erpt/path_split.h"
 #include "speculum/integrator/integrator.h"
+#include "speculum/mutation/chain.h"
 #include "speculum/mutation/mutation.h"
 #include "speculum/pathspace/path.h"
 #include "speculum/pathspace/path_sampler.h"
@@ -45,12 +46,12 @@ std::string glass_box_scene(const std::string &integ, int w, int h) {
 </scene>)";
 }
 
-std::string split_block(int max_depth, const std::string &extra) {
+std::string split_block(int max_depth, const std::string &extra, int chain_length = 20) {
     return fmt::format(R"(<integrator type="erpt"><integer name="maxDepth" value="{}"/>)"
                        R"(<integer name="luminanceSamples" value="20000"/>)"
-                       R"(<integer name="chainLength" value="20"/>)"
+                       R"(<integer name="chainLength" value="{}"/>)"
                        R"(<string name="chainPaths" value="specular"/>{}</integrator>)",
-                       max_depth, extra);
+                       max_depth, chain_length, extra);
 }
 
 /// Record classification == rebuilt path's == Path's, over `count` samples; returns the
@@ -136,6 +137,54 @@ TEST(ERPTSplit, RecordClassificationIsThePaths) {
     EXPECT_EQ(hard_g, 0u);
 }
 
+// A chain with the hard region never splats an easy path, and the bidirectional mutation does
+// propose easy ones (the restriction is exercised).
+TEST(ERPTSplit, RestrictedChainStaysOnHardPaths) {
+    auto scene = load_scene_string(glass_box_scene(split_block(6, ""), 16, 16), "split.xml");
+    PathSamplerSettings pss;
+    pss.max_depth = 6;
+    pss.rr_depth = 10;
+    pss.exclude_direct = true;
+    const BidirPathSampler ps(*scene, pss);
+    MutatorSettings ms;
+    ms.max_depth = 6;
+    ms.exclude_direct = true;
+    const HardPathRule rule(*scene, ms, false);
+    MutatorSet set;
+    set.mutators.push_back(make_mutator("bidirectional", *scene, ms));
+    auto ws = ps.make_workspace();
+    std::vector<PathSampleRecord> records;
+    IndependentSampler sampler(1), rng(1);
+    rng.start(5, Vec2i(0, 0), 0);
+    uint64_t chains = 0, easy_splats = 0, splats = 0, outside = 0;
+    for (int i = 0; i < 4000 && chains < 20; ++i) {
+        seed_sampler_start(sampler, 91, uint64_t(i));
+        ps.sample(sampler, ws, records);
+        for (const PathSampleRecord &rec : records) {
+            if (!rule.record_hard(ws, rec)) continue;
+            seed_sampler_start(sampler, 91, uint64_t(i));
+            const int n = ps.rebuild(sampler, ws, rec.s, rec.t);
+            MutationChain chain;
+            chain.set_region(&rule);
+            if (n == 0 || !chain.start(*scene, ws.full.data(), n)) continue;
+            auto splat = [&](const Path &p, Float) {
+                ++splats;
+                if (!rule.contains(p)) ++easy_splats;
+            };
+            for (int k = 0; k < 200; ++k) chain.step(*scene, rng, set, splat);
+            chain.flush(splat);
+            outside += chain.outside_region();
+            ++chains;
+            break;
+        }
+    }
+    fmt::print("{} chains: {} splats, {} of easy paths; {} easy proposals rejected\n", chains,
+               splats, easy_splats, outside);
+    EXPECT_EQ(chains, 20u);
+    EXPECT_EQ(easy_splats, 0u);
+    EXPECT_GT(outside, 0u);
+}
+
 TEST(ERPTSplit, GlassBoxManifoldAgreesWithBDPT) {
     check_agreement(glass_box_scene, 6,
                     split_block(6, R"(<boolean name="manifoldPerturbation" value="true"/>)"), 8,
@@ -143,10 +192,18 @@ TEST(ERPTSplit, GlassBoxManifoldAgreesWithBDPT) {
 }
 
 // The bidirectional mutation changes path types: chains started on hard paths propose easy
-// ones, which the restricted target rejects.
+// ones, which the restricted target rejects. Alone and in chains of 100 steps it moves them far
+// from their seeds' type, so a chain that kept easy proposals would spread the caustic's
+// energy over the diffuse paths.
 TEST(ERPTSplit, GlassBoxBidirectionalAgreesWithBDPT) {
     const auto stats = check_agreement(
-        glass_box_scene, 6, split_block(6, R"(<boolean name="bidirectionalMutation" value="true"/>)"),
+        glass_box_scene, 6,
+        split_block(6,
+                    R"(<boolean name="bidirectionalMutation" value="true"/>)"
+                    R"(<boolean name="lensPerturbation" value="false"/>)"
+                    R"(<boolean name="causticPerturbation" value="false"/>)"
+                    R"(<boolean name="multiChainPerturbation" value="false"/>)",
+                    100),
         8, 1400, "erpt split, bidirectional, glass box");
     EXPECT_GT(stats.at("erpt.easy_proposals"), 0);
 }
