@@ -17,6 +17,7 @@
 // cover).
 
 #include "speculum/core/error.h"
+#include "speculum/integrator/erpt/erpt.h"
 #include "speculum/integrator/erpt/path_split.h"
 #include "speculum/integrator/integrator.h"
 #include "speculum/mutation/chain.h"
@@ -223,4 +224,22 @@ TEST(ERPTSplit, BadChainPathsIsAnError) {
                           8, 8),
             "bad.xml"),
         SceneError);
+}
+
+// Mitsuba's behaviour for plain erpt; the split with the manifold perturbation (and mept).
+TEST(ERPTSplit, DefaultFollowsTheManifoldPerturbation) {
+    auto paths = [](const std::string &block) {
+        auto scene = load_scene_string(cornell_scene(block, 8, 8), "default.xml");
+        const auto *erpt = dynamic_cast<const ERPTIntegrator *>(scene->integrator().get());
+        EXPECT_NE(erpt, nullptr) << block;
+        return erpt ? erpt->settings().chain_paths : ChainPaths::All;
+    };
+    const std::string manifold = R"(<boolean name="manifoldPerturbation" value="true"/>)";
+    EXPECT_EQ(paths(R"(<integrator type="erpt"/>)"), ChainPaths::All);
+    EXPECT_EQ(paths(R"(<integrator type="erpt">)" + manifold + "</integrator>"),
+              ChainPaths::Specular);
+    EXPECT_EQ(paths(R"(<integrator type="mept"/>)"), ChainPaths::Specular);
+    EXPECT_EQ(paths(R"(<integrator type="erpt"><string name="chainPaths" value="all"/>)" +
+                    manifold + "</integrator>"),
+              ChainPaths::All);
 }

@@ -139,7 +139,10 @@ TEST(MediaMCMC, MLTLensAndBidirectionalLongChainsFogBox) {
 // proposed paths with medium vertices (manifold.generated_media).
 
 namespace {
+// chainPaths all: every seed starts chains (the split, the default with the manifold
+// perturbation, would leave the isotropic-fog paths to the seeds and the perturbation unused).
 const std::string ERPTManifoldOnly = R"(<integer name="chainLength" value="20"/>)"
+                                     R"(<string name="chainPaths" value="all"/>)"
                                      R"(<boolean name="bidirectionalMutation" value="false"/>)"
                                      R"(<boolean name="lensPerturbation" value="false"/>)"
                                      R"(<boolean name="causticPerturbation" value="false"/>)"
@@ -169,6 +172,7 @@ TEST(MediaManifoldMCMC, MEPTVolumetricCaustic) {
 // error in the acceptance ratio to show in the image.
 const std::string ERPTManifoldLargeSteps =
     R"(<integer name="chainLength" value="200"/>)"
+    R"(<string name="chainPaths" value="all"/>)"
     R"(<boolean name="bidirectionalMutation" value="false"/>)"
     R"(<boolean name="lensPerturbation" value="false"/>)"
     R"(<boolean name="causticPerturbation" value="false"/>)"

@@ -45,7 +45,8 @@ struct ERPTSettings {
     Float num_chains = 1;
     int64_t max_chains = 0;
     int64_t chain_length = 100;
-    /// chainPaths: "all" (default) or "specular".
+    /// chainPaths: "all" (default) or "specular" (the default with the manifold perturbation,
+    /// also for mept).
     ChainPaths chain_paths = ChainPaths::All;
 
     /// `mept`: the paper's MEPT configuration as defaults (manifold perturbation on; lens,
