@@ -43,8 +43,8 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
     // Mitsuba's documentation says the default is 1; its code uses 100.
     s.chain_length = props.get_int("chainLength", 100);
     // With the manifold perturbation the split is the default (measured at equal time on the
-    // unseen bench scenes, bench/README.md: trimmed relMSE lower on caustic-through-glass and
-    // glass-of-water, level on glossy-chain, where nearly every path is hard).
+    // unseen bench scenes, bench/README.md: trimmed relMSE 0.82-0.90 x on caustic-through-glass,
+    // level on glass-of-water and on glossy-chain, where nearly every path is hard).
     const std::string paths =
         props.get_string("chainPaths", s.common.manifold_perturbation ? "specular" : "all");
     if (paths == "all")
