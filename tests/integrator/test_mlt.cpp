@@ -17,6 +17,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <functional>
+#include <vector>
 
 using namespace speculum;
 using namespace speculum::test;
@@ -93,6 +95,14 @@ TEST(MLT, CropWindowAgreesWithBDPT) {
 }
 TEST(ERPT, GlassCausticAgreesWithBDPT) {
     check({glass_scene, 6, 16, 16, 8, 64, 8}, erpt_block(6), "erpt glass caustic");
+}
+// maxChains caps a record's chains, each then carrying w / (cap * chainLength): still unbiased
+// (the expected deposit of every record stays w). numChains 8 at 8 seed samples per pixel gives
+// records of luminance above the mean sample luminance more than one chain: most are capped.
+TEST(ERPT, MaxChainsCapAgreesWithBDPT) {
+    check({glass_scene, 6, 16, 16, 8, 64, 8},
+          erpt_block(6, R"(<float name="numChains" value="8"/><integer name="maxChains" value="1"/>)"),
+          "erpt maxChains 1");
 }
 TEST(ERPT, GlossyAgreesWithBDPT) {
     check({glossy_scene, 5, 16, 16, 8, 64, 8}, erpt_block(5), "erpt glossy");
@@ -393,4 +403,58 @@ TEST(LongMEPT, ThinLensGlassCausticAgreesWithBDPT) {
 TEST(LongMEMLT, ThinLensGlassCausticAgreesWithBDPT) {
     check({thinlens_glass_scene, 6, 32, 32, 256, 256, 16}, memlt_block(6),
           "long memlt thin-lens caustic");
+}
+
+// --- The direct pass under a time budget (directTimeFraction) ---------------------------------
+
+namespace {
+double stat_of(const RenderResult &r, const std::string &name) {
+    for (const auto &[n, v] : r.stats)
+        if (n == name) return v;
+    ADD_FAILURE() << "missing stat " << name;
+    return -1;
+}
+RenderResult render_timed(const std::string &xml, double seconds) {
+    const auto scene = load_scene_string(xml, "timed.xml");
+    RenderOptions o;
+    o.time_limit = seconds;
+    o.seed = 3;
+    o.threads = 1;
+    o.progress = false;
+    return scene->integrator()->render(*scene, o);
+}
+} // namespace
+
+// With --time the direct pass gets its share of the budget (a fixed 16 spp left an emitter's
+// reflection in glass, E S L, at a fixed error: bench/README.md, "the direct pass"); with a
+// sample count, or directTimeFraction 0, it renders exactly directSamples spp as Mitsuba.
+TEST(MLT, DirectPassTakesItsShareOfATimeBudget) {
+    const std::string pss = R"(<integrator type="pssmlt"><integer name="maxDepth" value="5"/>
+        <integer name="luminanceSamples" value="5000"/>{}</integrator>)";
+    struct Kind {
+        std::string prefix;
+        std::function<std::string(const std::string &)> block;
+    };
+    const std::vector<Kind> kinds = {
+        {"mlt", [](const std::string &e) { return mlt_block(5, e); }},
+        {"erpt", [](const std::string &e) { return erpt_block(5, e); }},
+        {"pssmlt", [&](const std::string &e) { return fmt::format(fmt::runtime(pss), e); }}};
+    for (const Kind &k : kinds) {
+        // 8x8 pixels: 0.1 of a 1-s budget is thousands of direct samples per pixel.
+        const RenderResult timed = render_timed(glass_scene(k.block(""), 8, 8), 1.0);
+        EXPECT_GT(stat_of(timed, k.prefix + ".direct_spp"), 64) << k.prefix;
+        const RenderResult fixed = render_timed(
+            glass_scene(k.block(R"(<float name="directTimeFraction" value="0"/>)"), 8, 8), 1.0);
+        EXPECT_EQ(stat_of(fixed, k.prefix + ".direct_spp"), 16) << k.prefix;
+        const RenderResult counted = render_once(glass_scene(k.block(""), 8, 8), 4, 3, 1);
+        EXPECT_EQ(stat_of(counted, k.prefix + ".direct_spp"), 16) << k.prefix;
+        for (const char *bad : {"1", "-0.1"})
+            EXPECT_THROW(load_scene_string(glass_scene(k.block(fmt::format(
+                                                           R"(<float name="directTimeFraction" value="{}"/>)",
+                                                           bad)),
+                                                       8, 8),
+                                           "bad.xml"),
+                         SceneError)
+                << k.prefix << " " << bad;
+    }
 }

@@ -249,12 +249,27 @@ void replay_seed_start(Sampler &sampler, uint64_t seed, uint64_t index) {
 
 // --- Direct illumination ---------------------------------------------------------------------
 
-Image render_direct(const Scene &scene, int spp, const RenderOptions &opts) {
+namespace {
+Image direct_result(RenderResult r, const Scene &scene, double *spp_out) {
+    const Vec2i size = scene.sensor().film().crop_size();
+    const double spp = double(r.samples) / (double(size.x) * size.y);
+    log_info("direct pass: {:.1f} spp in {:.2f} s", spp, r.seconds);
+    if (spp_out) *spp_out = spp;
+    return std::move(r.image);
+}
+} // namespace
+
+Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
+                    double time_fraction, double *spp_out) {
     PathTracerSettings s;
     s.max_depth = 2;
     RenderOptions o;
     o.seed = mix_bits(opts.seed ^ 0xd1ec7ULL);
     o.spp = uint64_t(std::max(spp, 1));
+    if (opts.time_limit > 0 && time_fraction > 0) {
+        o.spp = 0; // as many as the time allows
+        o.time_limit = time_fraction * opts.time_limit;
+    }
     o.threads = opts.threads;
     o.cancel = opts.cancel;
     o.progress = false;
@@ -265,9 +280,9 @@ Image render_direct(const Scene &scene, int spp, const RenderOptions &opts) {
     if (scene.has_media()) {
         BDPTSettings b;
         b.max_depth = 2;
-        return BDPTIntegrator(b).render(scene, o).image;
+        return direct_result(BDPTIntegrator(b).render(scene, o), scene, spp_out);
     }
-    return PathTracer(s).render(scene, o).image;
+    return direct_result(PathTracer(s).render(scene, o), scene, spp_out);
 }
 
 void add_image(Image &a, const Image &b) {

@@ -130,8 +130,14 @@ void replay_seed_start(Sampler &sampler, uint64_t seed, uint64_t index);
 
 /// Mitsuba's directSamples: the paths of <= 2 edges (emitters seen directly and direct
 /// illumination) rendered by the path tracer (maxDepth 2) at `spp` samples per pixel, with
-/// `opts`' seed (salted), threads and cancellation (no time limit, no progress bar).
-Image render_direct(const Scene &scene, int spp, const RenderOptions &opts);
+/// `opts`' seed (salted), threads and cancellation (no progress bar).
+/// With a time budget in `opts` and `time_fraction` > 0 (directTimeFraction) the pass renders
+/// instead as many samples as time_fraction x the budget allows (its first pass of up to 4 spp
+/// always completes): a fixed 16 spp would leave the direct part, e.g. an emitter's reflection
+/// in glass (E S L, found by BSDF sampling only), at a fixed error however long the render.
+/// `spp_out`, if given, receives the samples per pixel rendered.
+Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
+                    double time_fraction = 0, double *spp_out = nullptr);
 
 /// Adds `b` to `a` pixel by pixel (same size).
 void add_image(Image &a, const Image &b);

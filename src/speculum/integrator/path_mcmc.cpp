@@ -54,6 +54,7 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     s.max_depth = int(props.get_int("maxDepth", d.max_depth));
     s.rr_depth = int(props.get_int("rrDepth", d.rr_depth));
     s.direct_samples = int(props.get_int("directSamples", d.direct_samples));
+    s.direct_time_fraction = props.get_float("directTimeFraction", Float(d.direct_time_fraction));
     s.luminance_samples = props.get_int("luminanceSamples", d.luminance_samples);
     s.bidirectional_mutation = props.get_bool("bidirectionalMutation", d.bidirectional_mutation);
     s.lens_perturbation = props.get_bool("lensPerturbation", d.lens_perturbation);
@@ -77,6 +78,8 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
     if (s.rr_depth <= 0) props.raise("rrDepth", "must be positive");
     if (s.direct_samples < -1) props.raise("directSamples", "must be -1 or >= 0");
+    if (!(s.direct_time_fraction >= 0 && s.direct_time_fraction < 1))
+        props.raise("directTimeFraction", "must be in [0, 1)");
     if (s.luminance_samples <= 0) props.raise("luminanceSamples", "must be positive");
     if (s.sms_max_trials < 1) props.raise("smsMaxTrials", "must be positive");
     if (!(s.sms_probability > 0 && s.sms_probability <= 1))

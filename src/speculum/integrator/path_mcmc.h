@@ -25,6 +25,9 @@ struct PathMCMCSettings {
     /// Direct illumination samples per pixel, rendered by the path tracer (-1: the chains
     /// render direct illumination too).
     int direct_samples = 16;
+    /// With a time budget, the direct pass's share of it (`directTimeFraction`, 0 = exactly
+    /// directSamples spp, as Mitsuba; render_direct).
+    double direct_time_fraction = 0.1;
     int64_t luminance_samples = 100000;
     bool bidirectional_mutation = true;
     bool lens_perturbation = true;

@@ -38,8 +38,14 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
         if (!props.has("smsMaxDepth")) s.common.sms_max_depth = 4;
     }
     s.num_chains = props.get_float("numChains", 1);
-    // Mitsuba's documentation calls maxChains a Float; its code reads an integer.
-    s.max_chains = props.get_int("maxChains", 0);
+    // Mitsuba's documentation calls maxChains a Float; its code reads an integer. The cap keeps
+    // the image unbiased here (a capped record's chains carry w / (cap * chainLength) each, so
+    // its expected deposit stays w, and ERPT's argument holds for any expected chain count per
+    // seed [Cline05, Sec. 4]); it bounds the time one seed takes: on water-caustic a camera path
+    // hitting the tiny light through glass after three diffuse bounces (L S D S D S D S S E, only
+    // s = 0 samples it) weighed 1.7e6 mean sample luminances and would start 94,466 chains
+    // (9.4 M steps, 70 s past a 60-s budget). Mitsuba's default is 0 (no cap).
+    s.max_chains = props.get_int("maxChains", 1000);
     // Mitsuba's documentation says the default is 1; its code uses 100.
     s.chain_length = props.get_int("chainLength", 100);
     // The split is opt-in (measured at equal time on the unseen bench scenes, bench/README.md:
@@ -208,7 +214,10 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     const PathMCMCSettings &cfg = m_settings.common;
 
     Image direct;
-    if (cfg.direct_samples > 0) direct = render_direct(scene, cfg.direct_samples, opts);
+    double direct_spp = 0;
+    if (cfg.direct_samples > 0)
+        direct = render_direct(scene, cfg.direct_samples, opts, cfg.direct_time_fraction,
+                               &direct_spp);
 
     const BidirPathSampler ps(scene, cfg.sampler_settings());
     const Bootstrap boot =
@@ -271,6 +280,7 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     add_manifold_stats(pool, result, "erpt");
     result.stats.emplace_back("erpt.mean_luminance", L);
     result.stats.emplace_back("erpt.stuck_steps", double(stuck));
+    result.stats.emplace_back("erpt.direct_spp", direct_spp);
     result.stats.emplace_back("erpt.failed_starts", double(failed));
     if (hard) {
         log_info("erpt: chainPaths specular: {} easy records splatted, {} proposals rejected as "

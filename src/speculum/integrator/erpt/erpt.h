@@ -5,8 +5,9 @@
 //
 // Every seed sample is one BDPT sample (film position uniform over the crop window); each of its
 // MIS-weighted (s, t) records of luminance w starts floor(xi + n) Markov chains of
-// `chainLength` steps, n = numChains * w / (L * spp) (capped at maxChains), L the mean sample
-// luminance from `luminanceSamples` samples. Every step deposits e = w / (n * chainLength),
+// `chainLength` steps, n = numChains * w / (L * spp) (capped at maxChains, default 1000), L the
+// mean sample luminance from `luminanceSamples` samples. Every step deposits
+// e = w / (n * chainLength) with the capped n,
 // coloured by the current path's f / lum(f), with expected-value splitting between the current
 // and the proposed path; a seed thus deposits w in expectation, and because every mutation
 // leaves lum(f) invariant and the records' MIS weights sum to one over strategies, the image is
@@ -41,9 +42,10 @@ struct ERPTSettings {
     /// Path length, direct illumination, luminanceSamples, mutation switches (defaults:
     /// luminanceSamples 15000, bidirectional mutation off, as Mitsuba).
     PathMCMCSettings common;
-    /// Average number of chains started per pixel, a cap per seed (0 = none), steps per chain.
+    /// Average number of chains started per pixel, a cap per seed record (0 = none; unbiased,
+    /// see above), steps per chain.
     Float num_chains = 1;
-    int64_t max_chains = 0;
+    int64_t max_chains = 1000;
     int64_t chain_length = 100;
     /// chainPaths: "all" (default) or "specular" (the default with the manifold perturbation,
     /// also for mept).

@@ -111,7 +111,10 @@ RenderResult MLTIntegrator::render(const Scene &scene, const RenderOptions &opts
 
     // --- Direct illumination, rendered separately ----------------------------------------
     Image direct;
-    if (cfg.direct_samples > 0) direct = render_direct(scene, cfg.direct_samples, opts);
+    double direct_spp = 0;
+    if (cfg.direct_samples > 0)
+        direct = render_direct(scene, cfg.direct_samples, opts, cfg.direct_time_fraction,
+                               &direct_spp);
 
     // --- Bootstrap: normalisation and start paths ------------------------------------------
     const BidirPathSampler ps(scene, cfg.sampler_settings());
@@ -173,6 +176,7 @@ RenderResult MLTIntegrator::render(const Scene &scene, const RenderOptions &opts
     add_manifold_stats(pool, result, "mlt");
     result.stats.emplace_back("mlt.normalisation", b);
     result.stats.emplace_back("mlt.stuck_steps", double(stuck));
+    result.stats.emplace_back("mlt.direct_spp", direct_spp);
     result.stats.emplace_back("mlt.failed_chains", double(failed));
     return result;
 }

@@ -34,6 +34,7 @@ PSSMLTSettings PSSMLTSettings::from_properties(const Properties &props) {
     props.get_bool("firstStage", false);
     s.p_large = props.get_float("pLarge", 0.3);
     s.direct_samples = int(props.get_int("directSamples", 16));
+    s.direct_time_fraction = props.get_float("directTimeFraction", 0.1);
     s.light_image = props.get_bool("lightImage", true);
     // Mitsuba's pssmlt calls it directSampling; bdpt's name is accepted too.
     s.sample_direct = props.has("sampleDirect") ? props.get_bool("sampleDirect")
@@ -53,6 +54,8 @@ PSSMLTSettings PSSMLTSettings::from_properties(const Properties &props) {
         props.raise("firstStageSizeReduction", "must be positive");
     if (!(s.p_large >= 0 && s.p_large <= 1)) props.raise("pLarge", "must be in [0, 1]");
     if (s.direct_samples < -1) props.raise("directSamples", "must be -1 (off), 0 or positive");
+    if (!(s.direct_time_fraction >= 0 && s.direct_time_fraction < 1))
+        props.raise("directTimeFraction", "must be in [0, 1)");
     if (!(s.mutation_size_low > 0 && s.mutation_size_low < 1))
         props.raise("mutationSizeLow", "must be in (0, 1)");
     if (!(s.mutation_size_high > s.mutation_size_low && s.mutation_size_high < 1))
@@ -510,8 +513,9 @@ RenderResult PSSMLTIntegrator::render(const Scene &scene, const RenderOptions &o
 
     RenderResult result;
     Image direct;
+    double direct_spp = 0;
     if (separate_direct && s.direct_samples > 0)
-        direct = render_direct(scene, s.direct_samples, opts);
+        direct = render_direct(scene, s.direct_samples, opts, s.direct_time_fraction, &direct_spp);
 
     ImportanceMap imp;
     if (s.two_stage) imp = first_stage(scene, s, opts, total, separate_direct);
@@ -545,6 +549,7 @@ RenderResult PSSMLTIntegrator::render(const Scene &scene, const RenderOptions &o
         log_warn("pssmlt: {} seeds did not replay to their bootstrap luminance", st.mismatches);
     st.stats.append_to(result, "pssmlt");
     result.stats.emplace_back("pssmlt.b", st.b);
+    result.stats.emplace_back("pssmlt.direct_spp", direct_spp);
     result.stats.emplace_back("pssmlt.mutations_per_chain", double(st.mr.steps_per_chain));
     result.stats.emplace_back("pssmlt.seed_mismatches", double(st.mismatches));
     return result;

@@ -55,6 +55,8 @@ struct PSSMLTSettings {
     /// Samples per pixel of the separately rendered direct component; -1 = MCMC renders it
     /// too; 0 = the direct component is left out (Mitsuba: "hidden").
     int direct_samples = 16;
+    /// With a time budget, the direct pass's share of it (directTimeFraction; render_direct).
+    double direct_time_fraction = 0.1;
     bool light_image = true;
     /// s = 1 / t = 1 strategies sample fresh endpoints (Mitsuba's directSampling /
     /// bdpt's sampleDirect).
