@@ -440,9 +440,11 @@ TEST(MLT, DirectPassTakesItsShareOfATimeBudget) {
         {"erpt", [](const std::string &e) { return erpt_block(5, e); }},
         {"pssmlt", [&](const std::string &e) { return fmt::format(fmt::runtime(pss), e); }}};
     for (const Kind &k : kinds) {
-        // 8x8 pixels: 0.1 of a 1-s budget is thousands of direct samples per pixel.
-        const RenderResult timed = render_timed(glass_scene(k.block(""), 8, 8), 1.0);
-        EXPECT_GT(stat_of(timed, k.prefix + ".direct_spp"), 64) << k.prefix;
+        // 8x8 pixels: half of a 1-s budget is hundreds of direct samples per pixel, also under
+        // the sanitizers (more than the 16 of a fixed pass is what matters).
+        const RenderResult timed = render_timed(
+            glass_scene(k.block(R"(<float name="directTimeFraction" value="0.5"/>)"), 8, 8), 1.0);
+        EXPECT_GT(stat_of(timed, k.prefix + ".direct_spp"), 16) << k.prefix;
         const RenderResult fixed = render_timed(
             glass_scene(k.block(R"(<float name="directTimeFraction" value="0"/>)"), 8, 8), 1.0);
         EXPECT_EQ(stat_of(fixed, k.prefix + ".direct_spp"), 16) << k.prefix;
