@@ -7,7 +7,8 @@
 // (also with smsProbability 0.5, and with smsMaxDepth 3) (the agreement suite's Welch t with Sidak
 // correction over regions, K seeds each), and erpt and mlt seeded with it agree with bdpt. The path
 // sampler's SMS records replay (rebuild) to the same value and a path that Path::assign accepts,
-// with the vertex layout emitter, specular, camera subpath.
+// with the vertex layout emitter, specular, camera subpath. The sensor end (L S E: a light seen in
+// a mirror sphere and in water, glint_scene) agrees with path and bdpt, also on a crop window.
 
 #include "speculum/integrator/integrator.h"
 #include "speculum/pathspace/path.h"
@@ -37,6 +38,37 @@ std::string sms_scene(const std::string &integ, int w, int h) {
   <shape type="rectangle"><transform name="toWorld"><scale x="0.4" y="0.4"/><rotate x="1" angle="90"/><translate x="0.1" y="1.4" z="0.1"/></transform>
     <emitter type="area"><rgb name="radiance" value="8, 8, 8"/></emitter></shape>
 </scene>)";
+}
+
+/// The sensor end's scene: a small area light above a flat water-like interface (eta 1.33) over
+/// a diffuse floor and a mirror sphere; the camera sees the light's reflections in both
+/// (L S E), and the light itself.
+std::string glint_scene(const std::string &integ, int w, int h) {
+    return header(integ, w, h, "", "perspective", "0, 1, -3", "0, -0.3, 0") + R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="3" y="3"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.5, 0.6, 0.5"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="1.5" y="1.5"/><rotate x="1" angle="-90"/><translate y="-0.5"/></transform>
+    <bsdf type="dielectric"><float name="intIOR" value="1.33"/><float name="extIOR" value="1"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0.55" y="-0.15" z="0.2"/><float name="radius" value="0.3"/>
+    <bsdf type="conductor"><string name="material" value="none"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.15" y="0.15"/><lookat origin="0, 1.2, 1" target="0, -0.5, -1.1" up="0, 1, 0"/></transform>
+    <emitter type="area"><rgb name="radiance" value="10, 10, 10"/></emitter></shape>
+</scene>)";
+}
+
+/// glint_scene on a 2w x 2h film cropped to a w x h window off its centre (over the reflection
+/// in the water).
+std::string cropped_glint_scene(const std::string &integ, int w, int h) {
+    std::string xml = glint_scene(integ, 2 * w, 2 * h);
+    const std::string film = R"(<film type="hdrfilm">)";
+    const size_t at = xml.find(film);
+    if (at == std::string::npos) throw std::runtime_error("cropped_glint_scene: no hdrfilm");
+    xml.insert(at + film.size(),
+               fmt::format(R"(<integer name="cropOffsetX" value="{}"/><integer name="cropOffsetY" )"
+                           R"(value="{}"/><integer name="cropWidth" value="{}"/>)"
+                           R"(<integer name="cropHeight" value="{}"/>)",
+                           w / 2, h, w, h));
+    return xml;
 }
 
 std::string bdpt_sms(int max_depth, double probability = 1, int sms_depth = -1) {
@@ -70,6 +102,27 @@ TEST(SMS, BDPTAgreesWithBDPTAndPath) {
     EXPECT_EQ(invalid, 0u);
 }
 
+// Proves: the sensor end of SMS (L S E, a light seen in a mirror and in water) splats the
+// same image as the path tracer, which finds those paths only by hitting the light, and as bdpt
+// whose s = 0 strategy the partition turns off for them; on the whole film and on a crop window
+// (its per-pixel estimate is scaled by the window's pixel count). Giving L S E to both SMS and
+// bdpt (sms_owns false for n = 3) fails it (doubled reflections), and so does the scale of the
+// whole film instead of the window's on the crop.
+TEST(SMS, SensorEndAgreesWithPath) {
+    const int K = 16, w = 24, h = 24;
+    uint64_t invalid = 0;
+    const RegionStats p = render_stats(glint_scene, "path", 2, 128, K, w, h, 51, &invalid);
+    const RegionStats b = render_stats(glint_scene, "bdpt", 2, 64, K, w, h, 53, &invalid);
+    const RegionStats s = render_stats_xml(glint_scene, bdpt_sms(2), 32, K, w, h, 57, &invalid);
+    expect_agree(p, s, K, "path vs bdpt+sms, L S E");
+    expect_agree(b, s, K, "bdpt vs bdpt+sms, L S E");
+    const RegionStats pc = render_stats(cropped_glint_scene, "path", 2, 128, K, 12, 12, 61, &invalid);
+    const RegionStats sc =
+        render_stats_xml(cropped_glint_scene, bdpt_sms(2), 32, K, 12, 12, 67, &invalid);
+    expect_agree(pc, sc, K, "path vs bdpt+sms, L S E, crop window");
+    EXPECT_EQ(invalid, 0u);
+}
+
 /// A Markov chain integrator block (seeded with sms) against bdpt on sms_scene, 16x16, K seeds.
 void expect_seeded_agrees(const std::string &block, int K, int spp, const char *what) {
     uint64_t invalid = 0;
@@ -96,38 +149,47 @@ TEST(SMS, MLTSeededWithSMSAgreesWithBDPT) {
 }
 
 // Proves: SMS records exist (s = SmsStrategy), replay to the same value, and their full path
-// (emitter, Dirac vertex, non-specular camera vertex ... sensor) is a valid Markov chain state
-// that the partition assigns to SMS.
+// (emitter, Dirac vertex, non-specular camera vertex ... sensor; or emitter, Dirac vertex, sensor
+// at the sensor end, t = 1, landing where the record splats) is a valid Markov chain state that
+// the partition assigns to SMS.
 TEST(SMS, PathSamplerRecordsReplay) {
-    const auto scene = load_scene_string(sms_scene(integrator_block("bdpt", 5), 16, 16), "s.xml");
-    PathSamplerSettings st;
-    st.max_depth = 5;
-    st.sms = true;
-    const BidirPathSampler ps(*scene, st);
-    auto ws = ps.make_workspace();
-    IndependentSampler sampler(1);
-    std::vector<PathSampleRecord> records;
-    int found = 0;
-    for (uint64_t i = 0; i < 4000 && found < 40; ++i) {
-        seed_sampler_start(sampler, 5, i);
-        ps.sample(sampler, ws, records);
-        for (const PathSampleRecord &r : records) {
-            if (r.s != SmsStrategy) continue;
-            ++found;
+    for (SceneFn scene_fn : {sms_scene, glint_scene}) {
+        const auto scene = load_scene_string(scene_fn(integrator_block("bdpt", 5), 16, 16), "s.xml");
+        PathSamplerSettings st;
+        st.max_depth = 5;
+        st.sms = true;
+        const BidirPathSampler ps(*scene, st);
+        auto ws = ps.make_workspace();
+        IndependentSampler sampler(1);
+        std::vector<PathSampleRecord> records;
+        int found = 0, sensor_end = 0;
+        for (uint64_t i = 0; i < 20000 && (found < 40 || sensor_end < 20); ++i) {
             seed_sampler_start(sampler, 5, i);
-            Spectrum v;
-            const int n = ps.rebuild(sampler, ws, r.s, r.t, &v);
-            ASSERT_EQ(n, r.t + 2);
-            EXPECT_NEAR(v.luminance(), r.value.luminance(), 1e-9 * r.value.luminance());
-            const PathVertex *x = ws.full.data();
-            EXPECT_EQ(x[0].kind, VertexKind::Emitter);
-            EXPECT_TRUE(x[1].delta);
-            EXPECT_FALSE(x[2].delta);
-            EXPECT_EQ(x[n - 1].kind, VertexKind::Sensor);
-            EXPECT_TRUE(sms_owns(x[0], x[1], x[2], x[2].delta, n));
-            Path path;
-            EXPECT_TRUE(path.assign(*scene, x, n));
+            ps.sample(sampler, ws, records);
+            for (const PathSampleRecord &r : records) {
+                if (r.s != SmsStrategy) continue;
+                ++found;
+                sensor_end += r.t == 1;
+                seed_sampler_start(sampler, 5, i);
+                Spectrum v;
+                const int n = ps.rebuild(sampler, ws, r.s, r.t, &v);
+                ASSERT_EQ(n, r.t + 2);
+                EXPECT_NEAR(v.luminance(), r.value.luminance(), 1e-9 * r.value.luminance());
+                const PathVertex *x = ws.full.data();
+                EXPECT_EQ(x[0].kind, VertexKind::Emitter);
+                EXPECT_TRUE(x[1].delta);
+                EXPECT_FALSE(x[2].delta);
+                EXPECT_EQ(x[n - 1].kind, VertexKind::Sensor);
+                EXPECT_TRUE(sms_owns(x[0], x[1], x[2], x[2].delta, n));
+                Path path;
+                EXPECT_TRUE(path.assign(*scene, x, n));
+                if (r.t == 1) {
+                    EXPECT_NEAR(path.film_pos().x, r.film_pos.x, 1e-3);
+                    EXPECT_NEAR(path.film_pos().y, r.film_pos.y, 1e-3);
+                }
+            }
         }
+        EXPECT_GE(found, 40);
+        if (scene_fn == glint_scene) EXPECT_GE(sensor_end, 20);
     }
-    EXPECT_GE(found, 40);
 }

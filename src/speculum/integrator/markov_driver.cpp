@@ -260,7 +260,7 @@ Image direct_result(RenderResult r, const Scene &scene, double *spp_out) {
 } // namespace
 
 Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
-                    double time_fraction, double *spp_out) {
+                    double time_fraction, double *spp_out, const DirectSms &sms) {
     PathTracerSettings s;
     s.max_depth = 2;
     RenderOptions o;
@@ -277,9 +277,12 @@ Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
     // way, with index-matched crossings counted in the depth: BDPT at maxDepth 2, whose light
     // tracing also finds small lights seen directly (behind a null boundary a path tracer only
     // finds them by hitting them).
-    if (scene.has_media()) {
+    if (scene.has_media() || sms.enabled) {
         BDPTSettings b;
         b.max_depth = 2;
+        b.sms = sms.enabled; // off with media (the strategy turns itself off there)
+        b.sms_max_trials = sms.max_trials;
+        b.sms_probability = sms.probability;
         return direct_result(BDPTIntegrator(b).render(scene, o), scene, spp_out);
     }
     return direct_result(PathTracer(s).render(scene, o), scene, spp_out);

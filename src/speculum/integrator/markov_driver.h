@@ -136,8 +136,17 @@ void replay_seed_start(Sampler &sampler, uint64_t seed, uint64_t index);
 /// always completes): a fixed 16 spp would leave the direct part, e.g. an emitter's reflection
 /// in glass (E S L, found by BSDF sampling only), at a fixed error however long the render.
 /// `spp_out`, if given, receives the samples per pixel rendered.
+/// With `sms` (the chains' seeds use specular manifold sampling) and no media, the pass is BDPT
+/// at maxDepth 2 with SMS, whose sensor end finds L S E (an emitter seen in a mirror, glass or
+/// water) by a manifold solve from the lens instead of by chance (pathspace/sms.h).
+struct DirectSms {
+    bool enabled = false;
+    int max_trials = 1000;
+    Float probability = 1;
+};
 Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
-                    double time_fraction = 0, double *spp_out = nullptr);
+                    double time_fraction = 0, double *spp_out = nullptr,
+                    const DirectSms &sms = {});
 
 /// Adds `b` to `a` pixel by pixel (same size).
 void add_image(Image &a, const Image &b);

@@ -62,6 +62,8 @@ struct PathMCMCSettings {
     bool separate_direct() const { return direct_samples >= 0; }
     /// The seed path sampler's and the mutators' settings (path length, direct paths).
     PathSamplerSettings sampler_settings() const;
+    /// The direct pass's SMS: on when the seeds use it (render_direct).
+    DirectSms direct_sms() const { return {sms, sms_max_trials, sms_probability}; }
     MutatorSettings mutator_settings() const;
     /// "a, b, c" of mutator_names().
     std::string mutator_list() const;

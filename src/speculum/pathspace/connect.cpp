@@ -236,8 +236,9 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
                   edge_dist2(*a, *b);
     }
     if (c.value.is_black()) return c;
-    // Paths the specular-manifold-sampling strategy owns (weight 0 here; sms.h).
-    if (opts.sms_partition && n >= 4 && sms_depth_ok(n, opts.sms_max_depth)) {
+    // Paths the specular-manifold-sampling strategy owns (weight 0 here; sms.h); L S E only
+    // with the light image, where its splats go.
+    if (opts.sms_partition && n >= (opts.light_image ? 3 : 4) && sms_depth_ok(n, opts.sms_max_depth)) {
         auto vertex = [&](int i) -> const PathVertex & {
             if (i < s) return i == s - 1 ? *a : light[i];
             const int j = n - 1 - i;

@@ -151,17 +151,20 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
             if (!c.valid || c.weight == 0) continue;
             record(c, s, t);
         }
-        // The SMS strategy through z_{t-1}: t + 2 vertices, t + 1 edges (never direct).
-        if (m_sms && t >= 2 && (d <= 0 || t + 1 <= d)) {
+        // The SMS strategy through z_{t-1}: t + 2 vertices, t + 1 edges; with t = 1 the chain
+        // from the lens, L S E, whose value splats as a t = 1 connection's (direct: 2 edges).
+        if (m_sms && (t >= 2 || m_settings.light_image) && (d <= 0 || t + 1 <= d)) {
             const bool stop = stop_s == SmsStrategy && stop_t == t;
             Connection c =
                 m_sms->connect(conn_sampler, ws.camera, t, stop ? ws.full.data() : nullptr);
+            if (m_settings.exclude_direct && t + 1 <= 2) c.valid = false;
             if (stop) {
-                const bool ok = c.valid && !c.value.is_black() && c.value.is_finite() &&
-                                !c.value.has_negative();
+                const Spectrum value = c.value * (t == 1 ? light_image_scale : Float(1));
+                const bool ok = c.valid && !value.is_black() && value.is_finite() &&
+                                !value.has_negative() && (t != 1 || in_window(c.film_pos));
                 if (ok && n_out) *n_out = t + 2;
-                if (ok && value_out) *value_out = c.value;
-                return ok ? c.value.luminance() : 0;
+                if (ok && value_out) *value_out = value;
+                return ok ? value.luminance() : 0;
             }
             if (c.valid) record(c, SmsStrategy, t);
         }

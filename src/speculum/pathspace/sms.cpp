@@ -9,6 +9,8 @@
 #include "speculum/pathspace/path.h"
 #include "speculum/sampler/sampler.h"
 #include "speculum/scene/scene.h"
+#include "speculum/sensor/film.h"
+#include "speculum/sensor/sensor.h"
 
 #include <algorithm>
 #include <cmath>
@@ -48,8 +50,10 @@ int dirac_component(const BSDF *bsdf, bool refraction) {
 
 bool sms_owns(const PathVertex &x0, const PathVertex &x1, const PathVertex &x2, bool x2_delta,
               int n) {
-    if (n < 4 || x0.infinite || !area_emitter(x0.light())) return false;
+    if (n < 3 || x0.infinite || !area_emitter(x0.light())) return false;
     if (x1.kind != VertexKind::Surface || !manifold::sms_specular(x1.si.bsdf())) return false;
+    // L S E: the sensor end, unless its direction is a Dirac delta (orthographic).
+    if (n == 3) return x2.kind == VertexKind::Sensor && !x2_delta;
     if (x2.kind != VertexKind::Surface || x2_delta) return false;
     const BSDF *b2 = x2.si.bsdf();
     return b2 && b2->has_smooth();
@@ -70,11 +74,18 @@ SpecularManifoldSampler::SpecularManifoldSampler(const Scene &scene, const SmsSe
 }
 
 bool SpecularManifoldSampler::sample_solution(PCG32 &rng, ManifoldWalk &walk, const SmsStart &x,
-                                              const SmsTarget &y, ManifoldChain &chain) const {
+                                              const SmsTarget &y, ManifoldChain &chain,
+                                              const Vec2 *pixel) const {
     const Float u0 = Float(rng.next_double());
     const Vec2 u(Float(rng.next_double()), Float(rng.next_double()));
     Vec3 d;
-    if (u0 < m_settings.cone_fraction) {
+    if (pixel) {
+        // From the lens: the direction of the camera ray (through the lens centre) of a film
+        // position uniform in the pixel.
+        const auto cs = m_scene.sensor().sample_ray(*pixel + u, Vec2(0.5, 0.5));
+        if (!cs) return false;
+        d = cs->ray.d;
+    } else if (u0 < m_settings.cone_fraction) {
         // A direction in the cone around x -> y (the MNEE seed, jittered)
         const Vec3 axis = y.p - x.p;
         const Float len = norm(axis);
@@ -98,7 +109,8 @@ bool SpecularManifoldSampler::sample_solution(PCG32 &rng, ManifoldWalk &walk, co
 
 int SpecularManifoldSampler::reciprocal_probability(PCG32 &rng, ManifoldWalk &walk,
                                                     const SmsStart &x, const SmsTarget &y,
-                                                    const ManifoldChain &solution) const {
+                                                    const ManifoldChain &solution,
+                                                    const Vec2 *pixel) const {
     // N = trials until the solution comes out again: geometric, E[N] = 1/p [SMS, Eq. 12]
     const Float tol = SameSolution * walk.scale();
     const int cap = std::max(1, m_settings.max_trials);
@@ -106,7 +118,7 @@ int SpecularManifoldSampler::reciprocal_probability(PCG32 &rng, ManifoldWalk &wa
     int N = 0;
     do {
         ++N;
-        if (sample_solution(rng, walk, x, y, trial) &&
+        if (sample_solution(rng, walk, x, y, trial, pixel) &&
             manifold::same_solution(trial, solution, tol))
             break;
     } while (N < cap);
@@ -116,12 +128,13 @@ int SpecularManifoldSampler::reciprocal_probability(PCG32 &rng, ManifoldWalk &wa
 Connection SpecularManifoldSampler::connect(Sampler &sampler, const Subpath &camera, int t,
                                             PathVertex *full_path) const {
     Connection c;
-    if (!m_active || t < 2) return c;
+    if (!m_active || t < 1) return c;
     // --- Samples: roulette, emitter choice and point, the trials' seed (always 5) ------------
     const Float u_rr = sampler.next_1d();
     Float u_sel = sampler.next_1d();
     const Vec2 u_pos = sampler.next_2d();
     const Float u_seed = sampler.next_1d();
+    if (t == 1) return connect_sensor(u_rr, u_sel, u_pos, u_seed, camera[0], full_path);
     const PathVertex &z = camera[t - 1], &zprev = camera[t - 2];
     if (z.kind != VertexKind::Surface || z.infinite || !z.connectible()) return c;
     if (!sms_depth_ok(t + 2, m_settings.max_depth)) return c;
@@ -182,6 +195,85 @@ Connection SpecularManifoldSampler::connect(Sampler &sampler, const Subpath &cam
         full_path[1] = s;
         for (int j = 0; j < t; ++j) full_path[n - 1 - j] = camera[j];
         full_path[2].delta = false;
+    }
+    return c;
+}
+
+Connection SpecularManifoldSampler::connect_sensor(Float u_rr, Float u_sel, const Vec2 &u_pos,
+                                                   Float u_seed, const PathVertex &z,
+                                                   PathVertex *full_path) const {
+    Connection c;
+    const Sensor &sensor = m_scene.sensor();
+    if (z.kind != VertexKind::Sensor || z.delta || sensor.delta_direction()) return c;
+    if (!sms_depth_ok(3, m_settings.max_depth)) return c;
+    const Float q = m_settings.probability;
+    if (!(u_rr < q)) return c;
+
+    // --- The emitter point y (light tracing's position density) ------------------------------
+    Float pmf = 0;
+    const Emitter *e = m_scene.sample_emitter(u_sel, pmf);
+    if (!area_emitter(e) || !(pmf > 0)) return c;
+    const auto rs = e->sample_ray(u_pos, Vec2(0.5, 0.5));
+    if (!rs || !(rs->pdf_a > 0)) return c;
+    const PathVertex y = emitter_endpoint(e, *rs, pmf);
+
+    // --- A solution z -> S -> y from the lens point z (pinned; no normal, so that G is
+    // d omega(z) / dA(y) without the lens cosine, which the importance term carries) ----------
+    PCG32 rng(mix_bits(uint64_t(u_seed * 9007199254740992.0) ^ 0x534d53ULL), 0x736d73ULL);
+    manifold::WalkOptions wo;
+    wo.min_beta = WalkMinBeta;
+    ManifoldWalk walk(m_scene, wo);
+    const SmsStart x{z.p, Vec3(0, 0, 0), 0};
+    const SmsTarget yt{y.p, y.n};
+    ManifoldChain sol;
+    const Vec2 pixel(std::floor(z.film_pos.x), std::floor(z.film_pos.y));
+    if (!sample_solution(rng, walk, x, yt, sol, &pixel)) return c;
+
+    // --- The real path: landing in the pixel, in the clip range, S re-traced, S -> y
+    // unoccluded ----------------------------------------------------------------------------
+    const Vec3 d1 = normalize(sol[1].p - z.p);
+    const Float we = sensor.eval_importance(z.p, d1, &c.film_pos);
+    if (!(we > 0) || !sensor.in_clip_range(sol[1].p) || std::floor(c.film_pos.x) != pixel.x ||
+        std::floor(c.film_pos.y) != pixel.y)
+        return c;
+    PathVertex s;
+    if (!trace_vertex(m_scene, z, d1, s) || s.si.shape != sol[1].shape ||
+        norm(s.p - sol[1].p) > SameSolution * walk.scale())
+        return c;
+    const bool refraction = sol[1].type == manifold::VertexType::Refraction;
+    s.component = dirac_component(s.si.bsdf(), refraction);
+    if (s.component < 0) return c;
+    s.delta = true;
+    s.measure = PathMeasure::Discrete;
+    s.sampled_flags = s.si.bsdf()->lobes()[size_t(s.component)].flags;
+    if (!vertices_visible(m_scene, s, y)) return c;
+
+    // --- Contribution: W_e |cos_lens| T(S) Le G / p_A(y), then N ~ 1/p. As the t = 1
+    // connection to a stored lens point, W_pos / p(z) = 1 (connect.cpp) -----------------------
+    const Spectrum fs =
+        vertex_factor(m_scene, s, &z, y, TransportMode::Radiance, Measure::Discrete);
+    const Spectrum le = e->eval_ray(y.position_sample(), normalize(s.p - y.p));
+    const Float G = manifold::generalized_G(sol, y.n);
+    const Spectrum value =
+        z.beta * fs * le * (we * std::abs(dot(z.n, d1)) * G / (y.pdf_fwd * q));
+    if (value.is_black() || !(G > 0)) return c;
+    const int N = reciprocal_probability(rng, walk, x, yt, sol, &pixel);
+    // In units of a t = 1 connection's value. That one estimates the whole film from each
+    // sample with W_e normalised over the whole image: the film scales splats by film pixels /
+    // samples, the path sampler by film / window pixels. This estimate covers one pixel, from
+    // the spp = samples / window pixels samples of that pixel: times the window's pixel count.
+    const Vec2i window = sensor.film().crop_size();
+    const Float units = Float(window.x) * Float(window.y);
+    c.value = value * (Float(N) * units);
+    c.weight = 1;
+    c.depth = 2;
+    c.valid = true;
+
+    if (full_path) {
+        full_path[0] = y;
+        full_path[1] = s;
+        full_path[2] = z;
+        full_path[2].film_pos = c.film_pos;
     }
     return c;
 }

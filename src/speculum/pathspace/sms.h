@@ -22,6 +22,12 @@
 //   strategy gives it weight 0 (StrategyOptions::sms_partition) and SMS weight 1. For all other
 //   paths the MIS weights are unchanged. Each such path has one SMS strategy (x_2 = z_{t-1}
 //   fixes t), so the estimator is unbiased up to the trial cap.
+// - The sensor end (t = 1): L S E, a small light seen in a mirror or a glass or water surface
+//   (x_2 the lens point, unless the sensor's direction is a Dirac delta), belongs to SMS too
+//   when the light image is on: the chain is solved from the lens point the camera subpath
+//   started at, and its value splats where z_0 -> S lands, as a t = 1 connection's. Otherwise
+//   only a camera path that hits the light after the Dirac bounce finds these paths: for a
+//   light covering 2 % of a pixel (water-caustic) its mirror images were most of the error.
 // - Initial sampling (any density works for the Bernoulli estimator; it only has to reach
 //   every solution with positive probability): with probability `cone_fraction` a direction
 //   uniform in the cone of half angle `cone_angle` around x -> y (the manifold next-event
@@ -96,24 +102,34 @@ public:
     const SmsSettings &settings() const { return m_settings; }
 
     /// The SMS estimate through camera vertex camera[t - 1] (t >= 2): unweighted value (the
-    /// weight is 1 when valid) with film position and depth (t + 1 edges); invalid if x is not
-    /// a non-specular surface vertex, the path would exceed max_depth, no solution was found, or
-    /// it is occluded. Consumes 5
-    /// samples of `sampler` whenever active. `full_path` (optional, capacity t + 2) receives
-    /// y, S, z_{t-1}, ..., z_0 (light to camera).
+    /// weight is 1 when valid) with depth (t + 1 edges); invalid if x is not a non-specular
+    /// surface vertex, the path would exceed max_depth, no solution was found, or it is
+    /// occluded. With t = 1 the chain starts at the lens point z_0 (L S E, 2 edges): the value
+    /// splats at `film_pos` like a t = 1 connection; invalid for a sensor whose direction is a
+    /// Dirac delta, outside the image or the clip range. Consumes 5 samples of `sampler`
+    /// whenever active. `full_path` (optional, capacity t + 2) receives y, S, z_{t-1}, ..., z_0
+    /// (light to camera).
     Connection connect(Sampler &sampler, const Subpath &camera, int t,
                        PathVertex *full_path = nullptr) const;
 
     /// One initial sample and solve; true with the converged chain in `chain`.
+    /// With `pixel` (its corner, in film coordinates) x is the lens point and the initial
+    /// direction a camera ray's, uniform in that pixel, instead of the cone or the area sampling.
     bool sample_solution(PCG32 &rng, manifold::ManifoldWalk &walk, const manifold::SmsStart &x,
-                         const manifold::SmsTarget &y, manifold::ManifoldChain &chain) const;
+                         const manifold::SmsTarget &y, manifold::ManifoldChain &chain,
+                         const Vec2 *pixel = nullptr) const;
     /// The Bernoulli estimate N of 1/p(solution): trials of sample_solution until one returns
     /// `solution` again, at most max_trials (>= 1).
     int reciprocal_probability(PCG32 &rng, manifold::ManifoldWalk &walk,
                                const manifold::SmsStart &x, const manifold::SmsTarget &y,
-                               const manifold::ManifoldChain &solution) const;
+                               const manifold::ManifoldChain &solution,
+                               const Vec2 *pixel = nullptr) const;
 
 private:
+    /// connect() for t = 1: the chain z_0 -> S -> y from the lens point z.
+    Connection connect_sensor(Float u_rr, Float u_sel, const Vec2 &u_pos, Float u_seed,
+                              const PathVertex &z, PathVertex *full_path) const;
+
     const Scene &m_scene;
     SmsSettings m_settings;
     bool m_active = false;

@@ -73,6 +73,11 @@ Float PerspectiveCamera::pdf_position(const Vec3 &) const {
     return r > 0 ? 1 / (Pi * r * r) : 1;
 }
 
+bool PerspectiveCamera::in_clip_range(const Vec3 &p) const {
+    const Float z = m_to_local.point(p).z;
+    return z >= m_params.near_clip && z <= m_params.far_clip;
+}
+
 std::optional<SensorDirectSample> PerspectiveCamera::sample_direct(const Vec3 &ref,
                                                                    const Vec2 &u) const {
     // --- A lens point (the pinhole itself, or uniform on the aperture disk) ---------------

@@ -77,6 +77,9 @@ public:
     virtual Float eval_importance(const Vec3 &p, const Vec3 &d, Vec2 *film_pos = nullptr) const {
         return 0;
     }
+    /// Whether world point `p` lies within the clip range (camera rays start at the near plane
+    /// and end at the far one).
+    virtual bool in_clip_range(const Vec3 &p) const { return true; }
     /// Solid-angle density of sample_ray producing direction `d` from lens point `p`.
     virtual Float pdf_direction(const Vec3 &p, const Vec3 &d) const { return 0; }
     /// Area density of sample_ray's origin on the lens (1 for a pinhole: a delta position).
@@ -128,6 +131,7 @@ public:
     Float eval_importance(const Vec3 &p, const Vec3 &d, Vec2 *film_pos = nullptr) const override;
     Float pdf_direction(const Vec3 &p, const Vec3 &d) const override;
     Float pdf_position(const Vec3 &p) const override;
+    bool in_clip_range(const Vec3 &p) const override;
     Vec3 forward() const override { return m_forward; }
     std::string to_string() const override;
     /// Horizontal field of view in degrees after the fovAxis conversion.

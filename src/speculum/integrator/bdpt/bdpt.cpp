@@ -151,10 +151,13 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
                 sink.add_to_layer(layer, c.value * c.weight);
             }
         }
-        // Specular manifold sampling through z_{t-1} (t + 1 edges; weight 1, sms.h).
-        if (st.sms && t >= 2 && (d <= 0 || t + 1 <= d)) {
+        // Specular manifold sampling through z_{t-1} (t + 1 edges; weight 1, sms.h); for t = 1
+        // from the lens (L S E), a splat.
+        if (st.sms && (t >= 2 || m_settings.light_image) && (d <= 0 || t + 1 <= d)) {
             const Connection c = st.sms->connect(sampler, st.camera, t);
-            if (c.valid) {
+            if (c.valid && t == 1) {
+                sink.splat(c.film_pos, c.value, m_settings.strategy_image_index(2, 1));
+            } else if (c.valid) {
                 L += c.value;
                 sink.add_to_layer(m_settings.strategy_image_index(2, t), c.value);
             }

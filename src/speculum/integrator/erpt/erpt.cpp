@@ -217,7 +217,7 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     double direct_spp = 0;
     if (cfg.direct_samples > 0)
         direct = render_direct(scene, cfg.direct_samples, opts, cfg.direct_time_fraction,
-                               &direct_spp);
+                               &direct_spp, cfg.direct_sms());
 
     const BidirPathSampler ps(scene, cfg.sampler_settings());
     const Bootstrap boot =

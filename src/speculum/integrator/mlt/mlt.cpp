@@ -114,7 +114,7 @@ RenderResult MLTIntegrator::render(const Scene &scene, const RenderOptions &opts
     double direct_spp = 0;
     if (cfg.direct_samples > 0)
         direct = render_direct(scene, cfg.direct_samples, opts, cfg.direct_time_fraction,
-                               &direct_spp);
+                               &direct_spp, cfg.direct_sms());
 
     // --- Bootstrap: normalisation and start paths ------------------------------------------
     const BidirPathSampler ps(scene, cfg.sampler_settings());
