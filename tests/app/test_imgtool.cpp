@@ -66,6 +66,17 @@ TEST(ImgTool, DiffWritesErrorMap) {
                         (dir / "err.png").string()});
     ASSERT_EQ(r.status, 0) << r.output;
     EXPECT_NE(r.output.find("relMSE"), std::string::npos);
+    EXPECT_EQ(r.output.find("excluding"), std::string::npos);
+    // --exclude: the one wrong pixel left out, and a malformed rectangle is an error.
+    const auto e = run({"diff", (dir / "x.exr").string(), (dir / "ref.exr").string(), "--exclude",
+                        "3,1,1,1"});
+    ASSERT_EQ(e.status, 0) << e.output;
+    EXPECT_NE(e.output.find("excluding  0 (relative MSE over the 7 pixels"), std::string::npos)
+        << e.output;
+    const auto bad = run({"diff", (dir / "x.exr").string(), (dir / "ref.exr").string(),
+                          "--exclude", "3,1,1"});
+    EXPECT_NE(bad.status, 0);
+    EXPECT_NE(bad.output.find("'3,1,1'"), std::string::npos) << bad.output;
     const Image map = read_image((dir / "err.png").string(), false);
     ASSERT_EQ(map.width(), 4);
     ASSERT_EQ(map.height(), 2);

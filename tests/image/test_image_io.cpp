@@ -777,6 +777,17 @@ TEST(Metrics, NonFiniteTrimmingAndSizes) {
     EXPECT_GT(relative_mse(x, ref), 1000.0);
     EXPECT_EQ(relative_mse_trimmed(x, ref, 0.01), 0.0);
     EXPECT_DOUBLE_EQ(relative_mse_trimmed(x, ref, 0.0), relative_mse(x, ref));
+    // Excluding the firefly's pixel leaves 99 exact pixels; excluding a rectangle elsewhere
+    // averages the same terms over fewer pixels.
+    size_t kept = 0;
+    EXPECT_EQ(relative_mse_excluding(x, ref, {{4, 4, 1, 1}}, &kept), 0.0);
+    EXPECT_EQ(kept, 99u);
+    EXPECT_NEAR(relative_mse_excluding(x, ref, {{0, 0, 2, 5}}, &kept),
+                relative_mse(x, ref) * 100.0 / 90.0, 1e-9 * relative_mse(x, ref));
+    EXPECT_EQ(kept, 90u);
+    EXPECT_DOUBLE_EQ(relative_mse_excluding(x, ref, {}), relative_mse(x, ref));
+    EXPECT_THROW(relative_mse_excluding(x, ref, {{8, 8, 3, 1}}), SceneError);
+    EXPECT_THROW(relative_mse_excluding(x, ref, {{0, 0, 0, 1}}), SceneError);
 
     x.at(1, 1, 1) = std::numeric_limits<float>::quiet_NaN();
     x.at(2, 1, 1) = std::numeric_limits<float>::infinity();

@@ -353,7 +353,17 @@ int cmd_info(const CommonArgs &a) {
     return 0;
 }
 
-int cmd_diff(const std::string &a, const std::string &b, const std::string &error_out) {
+/// "X,Y,W,H" -> PixelRect (SceneError naming the value otherwise).
+PixelRect parse_rect(const std::string &v) {
+    PixelRect r;
+    char tail = 0;
+    if (std::sscanf(v.c_str(), "%d,%d,%d,%d%c", &r.x, &r.y, &r.w, &r.h, &tail) != 4)
+        throw SceneError(fmt::format("diff: --exclude '{}' is not X,Y,W,H (four integers)", v));
+    return r;
+}
+
+int cmd_diff(const std::string &a, const std::string &b, const std::string &error_out,
+             const std::vector<std::string> &exclude) {
     const Image x = read_image(a), ref = read_image(b);
     const ImageDifference d = compare_images(x, ref);
     fmt::print("image      {} ({}x{}), mean [{:.5f}, {:.5f}, {:.5f}], {} non-finite\n", a, x.width(),
@@ -365,6 +375,14 @@ int cmd_diff(const std::string &a, const std::string &b, const std::string &erro
     // Labelled without "relMSE" so that scripts matching /relMSE/ read the plain figure only.
     fmt::print("trimmed    {:.6g} (relative MSE without the largest 0.1 % of the terms)\n",
                relative_mse_trimmed(x, ref));
+    if (!exclude.empty()) {
+        std::vector<PixelRect> rects;
+        for (const std::string &e : exclude) rects.push_back(parse_rect(e));
+        size_t kept = 0;
+        const double r = relative_mse_excluding(x, ref, rects, &kept);
+        fmt::print("excluding  {:.6g} (relative MSE over the {} pixels outside --exclude)\n", r,
+                   kept);
+    }
     if (!error_out.empty()) {
         const ErrorMapRange range;
         write_error_map_png(relative_error_image(x, ref), error_out, range);
@@ -504,6 +522,9 @@ int main(int argc, char **argv) {
     std::string diff_out;
     diff->add_option("-o,--output", diff_out,
                      "Write a false-colour PNG of log10 per-pixel relative squared error");
+    std::vector<std::string> diff_exclude;
+    diff->add_option("--exclude", diff_exclude,
+                     "Also report the relMSE without the pixel rectangle X,Y,W,H (repeatable)");
 
     std::string conv_in, conv_out;
     double conv_exposure = 0, conv_gamma = 0;
@@ -573,7 +594,7 @@ int main(int argc, char **argv) {
         if (render->parsed())
             return cmd_render(render_args, out, png, spp, time_limit, threads, seed, quiet,
                               checkpoint_minutes, resume, reduce_interval);
-        if (diff->parsed()) return cmd_diff(diff_a, diff_b, diff_out);
+        if (diff->parsed()) return cmd_diff(diff_a, diff_b, diff_out, diff_exclude);
         if (convert->parsed()) return cmd_convert(conv_in, conv_out, conv_exposure, conv_gamma);
         if (compare->parsed()) return cmd_compare(compare_args, cmp_args, cmp);
         return cmd_info(info_args);

@@ -74,6 +74,31 @@ double relative_mse_trimmed(const Image &x, const Image &ref, double trim_fracti
     return total / double(keep);
 }
 
+double relative_mse_excluding(const Image &x, const Image &ref,
+                              const std::vector<PixelRect> &excluded, size_t *kept, double eps) {
+    check_same_size(x, ref);
+    const int w = x.width(), h = x.height();
+    std::vector<char> out(size_t(w) * size_t(h), 0);
+    for (const PixelRect &r : excluded) {
+        if (r.w <= 0 || r.h <= 0 || r.x < 0 || r.y < 0 || r.x + r.w > w || r.y + r.h > h)
+            throw_scene_error({}, "excluded rectangle {},{},{},{} is not inside the {}x{} image",
+                              r.x, r.y, r.w, r.h, w, h);
+        for (int py = r.y; py < r.y + r.h; ++py)
+            for (int px = r.x; px < r.x + r.w; ++px) out[size_t(py) * size_t(w) + size_t(px)] = 1;
+    }
+    double total = 0;
+    size_t n = 0;
+    for (int py = 0; py < h; ++py)
+        for (int px = 0; px < w; ++px) {
+            if (out[size_t(py) * size_t(w) + size_t(px)]) continue;
+            ++n;
+            const Spectrum a = x.rgb(px, py), b = ref.rgb(px, py);
+            for (int c = 0; c < 3; ++c) total += (a[c] - b[c]) * (a[c] - b[c]) / (b[c] * b[c] + eps);
+        }
+    if (kept) *kept = n;
+    return n > 0 ? total / (3.0 * double(n)) : 0;
+}
+
 double mean_luminance_ratio(const Image &x, const Image &ref) {
     check_same_size(x, ref);
     return x.mean().luminance() / ref.mean().luminance();

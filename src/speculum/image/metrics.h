@@ -9,6 +9,7 @@
 #include "speculum/image/image.h"
 
 #include <cstddef>
+#include <vector>
 
 namespace speculum {
 
@@ -28,6 +29,16 @@ double relative_mse(const Image &x, const Image &ref, double eps = k_rel_mse_eps
 /// fireflies); trim_fraction in [0, 1), 0 gives relative_mse.
 double relative_mse_trimmed(const Image &x, const Image &ref, double trim_fraction = 0.001,
                             double eps = k_rel_mse_eps);
+/// A pixel rectangle: x, y of the top-left pixel, width and height.
+struct PixelRect {
+    int x = 0, y = 0, w = 0, h = 0;
+};
+/// Relative MSE over the pixels outside every rectangle of `excluded` (for a reference known to
+/// be wrong in a few pixels); the rectangles must lie inside the image (SceneError otherwise).
+/// `kept`, if given, receives the number of pixels left. 0 when none is.
+double relative_mse_excluding(const Image &x, const Image &ref,
+                              const std::vector<PixelRect> &excluded, size_t *kept = nullptr,
+                              double eps = k_rel_mse_eps);
 /// luminance(mean RGB of x) / luminance(mean RGB of ref) (Inf or NaN if ref's is zero).
 double mean_luminance_ratio(const Image &x, const Image &ref);
 /// Number of NaN / Inf values in the image (all channels).

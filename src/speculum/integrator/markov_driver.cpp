@@ -5,6 +5,7 @@
 #include "speculum/core/progress.h"
 #include "speculum/integrator/path/path.h"
 #include "speculum/integrator/bdpt/bdpt.h"
+#include "speculum/pathspace/sms.h"
 #include "speculum/scene/scene.h"
 #include "speculum/sensor/film.h"
 #include "speculum/sensor/sensor.h"
@@ -277,10 +278,18 @@ Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
     // way, with index-matched crossings counted in the depth: BDPT at maxDepth 2, whose light
     // tracing also finds small lights seen directly (behind a null boundary a path tracer only
     // finds them by hitting them).
-    if (scene.has_media() || sms.enabled) {
+    // SMS only where it has something to solve (an SMS-specular shape and an area emitter);
+    // elsewhere the path tracer's direct pass is 3x cheaper per sample.
+    bool use_sms = false;
+    if (sms.enabled && !scene.has_media()) {
+        SmsSettings probe;
+        probe.enabled = true;
+        use_sms = SpecularManifoldSampler(scene, probe).active();
+    }
+    if (scene.has_media() || use_sms) {
         BDPTSettings b;
         b.max_depth = 2;
-        b.sms = sms.enabled; // off with media (the strategy turns itself off there)
+        b.sms = use_sms;
         b.sms_max_trials = sms.max_trials;
         b.sms_probability = sms.probability;
         return direct_result(BDPTIntegrator(b).render(scene, o), scene, spp_out);

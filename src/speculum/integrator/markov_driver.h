@@ -136,9 +136,13 @@ void replay_seed_start(Sampler &sampler, uint64_t seed, uint64_t index);
 /// always completes): a fixed 16 spp would leave the direct part, e.g. an emitter's reflection
 /// in glass (E S L, found by BSDF sampling only), at a fixed error however long the render.
 /// `spp_out`, if given, receives the samples per pixel rendered.
-/// With `sms` (the chains' seeds use specular manifold sampling) and no media, the pass is BDPT
-/// at maxDepth 2 with SMS, whose sensor end finds L S E (an emitter seen in a mirror, glass or
-/// water) by a manifold solve from the lens instead of by chance (pathspace/sms.h).
+/// With `sms` (the chains' seeds use specular manifold sampling), no media and something for SMS
+/// to solve (an SMS-specular shape and an area emitter), the pass is BDPT at maxDepth 2 with
+/// SMS, whose sensor end finds L S E (an emitter seen in a mirror, glass or water) by a
+/// manifold solve from the lens instead of by chance (pathspace/sms.h). Measured on
+/// water-caustic (256x256, 10 s, 2 threads, against a 150-s BDPT+SMS depth-2 render): path
+/// tracing 459 spp, relMSE 3.9e-4 (7.7e-5 without the 50 pixels around the light and its
+/// mirror image); BDPT 152 spp, 2.9e-4 (9.1e-5); BDPT+SMS 83 spp, 1.0e-4 (4.2e-5).
 struct DirectSms {
     bool enabled = false;
     int max_trials = 1000;
