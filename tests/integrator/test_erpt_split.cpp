@@ -237,9 +237,12 @@ TEST(ERPTSplit, DefaultFollowsTheManifoldPerturbation) {
     const std::string manifold = R"(<boolean name="manifoldPerturbation" value="true"/>)";
     EXPECT_EQ(paths(R"(<integrator type="erpt"/>)"), ChainPaths::All);
     EXPECT_EQ(paths(R"(<integrator type="erpt">)" + manifold + "</integrator>"),
-              ChainPaths::All);
-    EXPECT_EQ(paths(R"(<integrator type="mept"/>)"), ChainPaths::All);
-    EXPECT_EQ(paths(R"(<integrator type="erpt"><string name="chainPaths" value="specular"/>)" +
+              ChainPaths::Specular);
+    EXPECT_EQ(paths(R"(<integrator type="mept"/>)"), ChainPaths::Specular);
+    EXPECT_EQ(paths(R"(<integrator type="erpt"><string name="chainPaths" value="all"/>)" +
                     manifold + "</integrator>"),
+              ChainPaths::All);
+    EXPECT_EQ(paths(R"(<integrator type="erpt"><string name="chainPaths" value="specular"/>)"
+                    R"(</integrator>)"),
               ChainPaths::Specular);
 }

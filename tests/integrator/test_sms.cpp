@@ -59,16 +59,7 @@ std::string glint_scene(const std::string &integ, int w, int h) {
 /// glint_scene on a 2w x 2h film cropped to a w x h window off its centre (over the reflection
 /// in the water).
 std::string cropped_glint_scene(const std::string &integ, int w, int h) {
-    std::string xml = glint_scene(integ, 2 * w, 2 * h);
-    const std::string film = R"(<film type="hdrfilm">)";
-    const size_t at = xml.find(film);
-    if (at == std::string::npos) throw std::runtime_error("cropped_glint_scene: no hdrfilm");
-    xml.insert(at + film.size(),
-               fmt::format(R"(<integer name="cropOffsetX" value="{}"/><integer name="cropOffsetY" )"
-                           R"(value="{}"/><integer name="cropWidth" value="{}"/>)"
-                           R"(<integer name="cropHeight" value="{}"/>)",
-                           w / 2, h, w, h));
-    return xml;
+    return crop_film(glint_scene(integ, 2 * w, 2 * h), w / 2, h, w, h);
 }
 
 std::string bdpt_sms(int max_depth, double probability = 1, int sms_depth = -1) {

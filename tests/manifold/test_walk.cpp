@@ -283,7 +283,7 @@ TEST(ManifoldWalk, ProjectionRejectsTypeChange) {
 }
 
 // Proves: walks report failure causes: an unsupported chain (interior movable vertex), a target already
-// reached (zero iterations), and the iteration cap.
+// reached (zero iterations), the iteration cap, and a stall (step size below min_beta).
 TEST(ManifoldWalk, StatusAndStatistics) {
     SphereSetup s = glass_sphere_setup();
     ManifoldWalk walk(*s.scene);
@@ -303,6 +303,22 @@ TEST(ManifoldWalk, StatusAndStatistics) {
     EXPECT_EQ(walk.stats().walks, 2u);
     EXPECT_EQ(walk.stats().unsupported, 1u);
     EXPECT_EQ(capped.stats().max_iterations, 1u);
+    EXPECT_EQ(capped.stats().stalled, 0u);
+    // The same walk with a step-size floor stalls before the cap: counted apart.
+    WalkOptions so;
+    so.max_iterations = 100;
+    so.min_beta = 0.3;
+    ManifoldWalk stalling(*s.scene, so);
+    c = s.chain;
+    // Far out in the endpoint plane: every long step leaves the sphere, so beta only halves.
+    const Vec3 side = normalize(cross(s.n_end, std::abs(s.n_end.x) < 0.9 ? Vec3(1, 0, 0)
+                                                                          : Vec3(0, 1, 0)));
+    EXPECT_EQ(stalling.move(c, s.chain.back().p + side * 50.0, s.n_end),
+              WalkStatus::MaxIterations);
+    EXPECT_LT(stalling.last_iterations(), 100);
+    EXPECT_EQ(stalling.stats().stalled, 1u);
+    EXPECT_EQ(stalling.stats().max_iterations, 0u);
+    EXPECT_NE(stalling.stats().summary().find("stalled 1"), std::string::npos);
     WalkStats sum = walk.stats();
     sum.merge(capped.stats());
     EXPECT_EQ(sum.walks, 3u);

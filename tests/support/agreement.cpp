@@ -67,17 +67,20 @@ std::string cornell_scene(const std::string &integ, int w, int h) {
 </scene>)";
 }
 
-std::string cropped_cornell_scene(const std::string &integ, int w, int h) {
-    std::string xml = cornell_scene(integ, 2 * w, 2 * h);
+std::string crop_film(std::string xml, int x, int y, int w, int h) {
     const std::string film = R"(<film type="hdrfilm">)";
     const size_t at = xml.find(film);
-    if (at == std::string::npos) throw std::runtime_error("cropped_cornell_scene: no hdrfilm");
+    if (at == std::string::npos) throw std::runtime_error("crop_film: no hdrfilm");
     xml.insert(at + film.size(),
                fmt::format(R"(<integer name="cropOffsetX" value="{}"/><integer name="cropOffsetY" )"
                            R"(value="{}"/><integer name="cropWidth" value="{}"/>)"
                            R"(<integer name="cropHeight" value="{}"/>)",
-                           w / 2, h / 2, w, h));
+                           x, y, w, h));
     return xml;
+}
+
+std::string cropped_cornell_scene(const std::string &integ, int w, int h) {
+    return crop_film(cornell_scene(integ, 2 * w, 2 * h), w / 2, h / 2, w, h);
 }
 
 std::string point_light_scene(const std::string &integ, int w, int h) {

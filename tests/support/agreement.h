@@ -34,6 +34,9 @@ std::string box_walls();
 std::string area_light(double size = 0.35, double radiance = 12);
 
 std::string cornell_scene(const std::string &integ, int w = 32, int h = 32);
+/// `xml` with its hdrfilm cropped to the window at (x, y) of w x h pixels (Mitsuba's
+/// cropOffsetX/Y, cropWidth/Height).
+std::string crop_film(std::string xml, int x, int y, int w, int h);
 /// cornell_scene on a 2w x 2h film cropped to its central w x h window (Mitsuba's hdrfilm
 /// cropOffsetX/Y, cropWidth/Height): the render is the window, w x h pixels.
 std::string cropped_cornell_scene(const std::string &integ, int w = 16, int h = 16);

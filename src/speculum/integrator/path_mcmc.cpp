@@ -127,16 +127,18 @@ void add_manifold_stats(ChainScratchPool &pool, RenderResult &result, const std:
     const double gen = ratio(ms.generated, ms.proposals);
     log_info("{}: manifold perturbation: {} proposals, {:.1f}% generated; {} walks, {:.1f}% "
              "converged, {:.2f} iterations per walk, {:.2f}% non-reversible; failures: "
-             "propagation {}, walk {} (cap {}, non-manifold {}), reconnection {}, no record {}",
+             "propagation {}, walk {} (cap {}, stalled {}, non-manifold {}), reconnection {}, "
+             "no record {}",
              prefix, ms.proposals, 100 * gen, ms.walks, 100 * success, ws.mean_iterations(),
-             100 * non_rev, ms.propagate_failed, ms.walk_failed, ws.max_iterations, ws.non_manifold,
-             ms.reconnect_failed, ms.no_record);
+             100 * non_rev, ms.propagate_failed, ms.walk_failed, ws.max_iterations, ws.stalled,
+             ws.non_manifold, ms.reconnect_failed, ms.no_record);
     const std::string p = prefix + ".manifold.";
     auto &st = result.stats;
     st.emplace_back(p + "walks", double(ms.walks));
     st.emplace_back(p + "walk_success", success);
     st.emplace_back(p + "walk_iterations", double(ws.mean_iterations()));
     st.emplace_back(p + "walk_max_iterations", double(ws.max_iterations));
+    st.emplace_back(p + "walk_stalled", double(ws.stalled));
     st.emplace_back(p + "walk_non_manifold", double(ws.non_manifold));
     st.emplace_back(p + "non_reversible", non_rev);
     st.emplace_back(p + "propagate_failed", double(ms.propagate_failed));

@@ -87,6 +87,8 @@ class ChainScratchPool;
 ///   <prefix>.manifold.walk_success        fraction of those whose forward walk converged,
 ///   <prefix>.manifold.walk_iterations     mean iterations per walk (forward and back walks),
 ///   <prefix>.manifold.walk_max_iterations walks (both directions) that hit the iteration cap,
+///   <prefix>.manifold.walk_stalled        walks that gave up earlier, their step size halved
+///                                         below the perturbation's minimum 0.05,
 ///   <prefix>.manifold.walk_non_manifold   walks that met a singular block,
 ///   <prefix>.manifold.non_reversible      fraction of converged forward walks whose walk back
 ///                                         did not return to the source chain,

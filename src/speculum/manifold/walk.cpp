@@ -30,6 +30,7 @@ void WalkStats::merge(const WalkStats &o) {
     successes += o.successes;
     non_manifold += o.non_manifold;
     max_iterations += o.max_iterations;
+    stalled += o.stalled;
     coincident += o.coincident;
     unsupported += o.unsupported;
     iterations += o.iterations;
@@ -47,12 +48,14 @@ void WalkStats::merge(const WalkStats &o) {
 std::string WalkStats::summary() const {
     char buf[512];
     std::snprintf(buf, sizeof(buf),
-                  "walks %llu, success %.2f%%, non-manifold %llu, max-iterations %llu, coincident "
+                  "walks %llu, success %.2f%%, non-manifold %llu, max-iterations %llu, stalled %llu, "
+                  "coincident "
                   "%llu, unsupported %llu; mean iterations %.2f (successful %.2f); steps accepted "
                   "%llu, too far %llu; projection failures: miss %llu, other shape %llu, TIR %llu, "
                   "type changed %llu, plane %llu, medium frame branch %llu",
                   (unsigned long long)walks, 100 * success_rate(), (unsigned long long)non_manifold,
-                  (unsigned long long)max_iterations, (unsigned long long)coincident,
+                  (unsigned long long)max_iterations, (unsigned long long)stalled,
+                  (unsigned long long)coincident,
                   (unsigned long long)unsupported, mean_iterations(),
                   successes ? Float(iterations_success) / Float(successes) : 0,
                   (unsigned long long)steps_accepted, (unsigned long long)steps_too_far,
@@ -258,6 +261,7 @@ WalkStatus ManifoldWalk::move(ManifoldChain &chain, const Vec3 &target, const Ve
     const Float tol = tolerance(target);
 
     Float beta = 1;
+    bool stalled = false;
     std::vector<Mat2> Tp;
     ManifoldChain proposal;
     while (true) {
@@ -275,7 +279,11 @@ WalkStatus ManifoldWalk::move(ManifoldChain &chain, const Vec3 &target, const Ve
             m_stats.iterations_success += m_iterations;
             return WalkStatus::Success;
         }
-        if (m_iterations >= m_options.max_iterations || beta < m_options.min_beta) break;
+        if (m_iterations >= m_options.max_iterations) break;
+        if (beta < m_options.min_beta) {
+            stalled = true;
+            break;
+        }
         ++m_iterations;
 
         // First-order step with the tangent map, then projection onto the scene
@@ -297,7 +305,7 @@ WalkStatus ManifoldWalk::move(ManifoldChain &chain, const Vec3 &target, const Ve
         chain.swap(proposal);
         beta = std::min(Float(1), beta * 2);
     }
-    ++m_stats.max_iterations;
+    ++(stalled ? m_stats.stalled : m_stats.max_iterations);
     m_stats.iterations += m_iterations;
     return WalkStatus::MaxIterations;
 }

@@ -65,7 +65,9 @@ const char *to_string(WalkStatus s);
 /// Counters of walks, steps and failure causes (summable across threads with `merge`).
 struct WalkStats {
     uint64_t walks = 0, successes = 0;
-    uint64_t non_manifold = 0, max_iterations = 0, coincident = 0, unsupported = 0;
+    /// Gave up: the iteration cap, or (`stalled`) the step size fell below WalkOptions::min_beta
+    /// first; both return WalkStatus::MaxIterations.
+    uint64_t non_manifold = 0, max_iterations = 0, stalled = 0, coincident = 0, unsupported = 0;
     /// Iterations of all walks and of the successful ones.
     uint64_t iterations = 0, iterations_success = 0;
     /// Accepted steps; rejected steps that increased the distance.

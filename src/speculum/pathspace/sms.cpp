@@ -46,6 +46,47 @@ int dirac_component(const BSDF *bsdf, bool refraction) {
     return -1;
 }
 
+/// The emitter point y of a solve, with light tracing's position density (emitter selection
+/// included); false unless the chosen emitter is an area emitter.
+bool sample_emitter_point(const Scene &scene, Float u_sel, const Vec2 &u_pos, const Emitter *&e,
+                          PathVertex &y) {
+    Float pmf = 0;
+    e = scene.sample_emitter(u_sel, pmf);
+    if (!area_emitter(e) || !(pmf > 0)) return false;
+    const auto rs = e->sample_ray(u_pos, Vec2(0.5, 0.5));
+    if (!rs || !(rs->pdf_a > 0)) return false;
+    y = emitter_endpoint(e, *rs, pmf);
+    return true;
+}
+
+/// The Bernoulli trials' generator, seeded by one sample so that the strategy replays exactly.
+PCG32 trial_rng(Float u_seed) {
+    return PCG32(mix_bits(uint64_t(u_seed * 9007199254740992.0) ^ 0x534d53ULL), 0x736d73ULL);
+}
+
+manifold::WalkOptions solve_options() {
+    manifold::WalkOptions wo;
+    wo.min_beta = WalkMinBeta;
+    return wo;
+}
+
+/// The real path of a solution: S re-traced from `from` along `d1` (the same shape, within the
+/// same-solution distance of the solution's vertex), its Dirac lobe of the solution's type, and
+/// S -> y unoccluded. False if any of that fails.
+bool retrace_specular(const Scene &scene, const PathVertex &from, const Vec3 &d1,
+                      const ManifoldChain &sol, const PathVertex &y, Float scale, PathVertex &s) {
+    if (!trace_vertex(scene, from, d1, s) || s.si.shape != sol[1].shape ||
+        norm(s.p - sol[1].p) > SameSolution * scale)
+        return false;
+    const bool refraction = sol[1].type == manifold::VertexType::Refraction;
+    s.component = dirac_component(s.si.bsdf(), refraction);
+    if (s.component < 0) return false;
+    s.delta = true;
+    s.measure = PathMeasure::Discrete;
+    s.sampled_flags = s.si.bsdf()->lobes()[size_t(s.component)].flags;
+    return vertices_visible(scene, s, y);
+}
+
 } // namespace
 
 bool sms_owns(const PathVertex &x0, const PathVertex &x1, const PathVertex &x2, bool x2_delta,
@@ -141,19 +182,12 @@ Connection SpecularManifoldSampler::connect(Sampler &sampler, const Subpath &cam
     const Float q = m_settings.probability;
     if (!(u_rr < q)) return c;
 
-    // --- The emitter point y (light tracing's position density) ------------------------------
-    Float pmf = 0;
-    const Emitter *e = m_scene.sample_emitter(u_sel, pmf);
-    if (!area_emitter(e) || !(pmf > 0)) return c;
-    const auto rs = e->sample_ray(u_pos, Vec2(0.5, 0.5));
-    if (!rs || !(rs->pdf_a > 0)) return c;
-    const PathVertex y = emitter_endpoint(e, *rs, pmf);
-
-    // --- A solution x -> S -> y --------------------------------------------------------------
-    PCG32 rng(mix_bits(uint64_t(u_seed * 9007199254740992.0) ^ 0x534d53ULL), 0x736d73ULL);
-    manifold::WalkOptions wo;
-    wo.min_beta = WalkMinBeta;
-    ManifoldWalk walk(m_scene, wo);
+    // --- The emitter point y, then a solution x -> S -> y --------------------------------------
+    const Emitter *e = nullptr;
+    PathVertex y;
+    if (!sample_emitter_point(m_scene, u_sel, u_pos, e, y)) return c;
+    PCG32 rng = trial_rng(u_seed);
+    ManifoldWalk walk(m_scene, solve_options());
     const SmsStart x{z.p, z.n, z.si.offset_eps};
     const SmsTarget yt{y.p, y.n};
     ManifoldChain sol;
@@ -164,16 +198,7 @@ Connection SpecularManifoldSampler::connect(Sampler &sampler, const Subpath &cam
     const Float cos_x = std::abs(dot(z.n, d1));
     if (!(cos_x > 0)) return c;
     PathVertex s;
-    if (!trace_vertex(m_scene, z, d1, s) || s.si.shape != sol[1].shape ||
-        norm(s.p - sol[1].p) > SameSolution * walk.scale())
-        return c;
-    const bool refraction = sol[1].type == manifold::VertexType::Refraction;
-    s.component = dirac_component(s.si.bsdf(), refraction);
-    if (s.component < 0) return c;
-    s.delta = true;
-    s.measure = PathMeasure::Discrete;
-    s.sampled_flags = s.si.bsdf()->lobes()[size_t(s.component)].flags;
-    if (!vertices_visible(m_scene, s, y)) return c;
+    if (!retrace_specular(m_scene, z, d1, sol, y, walk.scale(), s)) return c;
 
     // --- Contribution: f_s(x) T(S) Le G / |cos_g x| / p_A(y), then N ~ 1/p --------------------
     const Spectrum fx = vertex_factor(m_scene, z, &zprev, s, TransportMode::Radiance);
@@ -209,20 +234,14 @@ Connection SpecularManifoldSampler::connect_sensor(Float u_rr, Float u_sel, cons
     const Float q = m_settings.probability;
     if (!(u_rr < q)) return c;
 
-    // --- The emitter point y (light tracing's position density) ------------------------------
-    Float pmf = 0;
-    const Emitter *e = m_scene.sample_emitter(u_sel, pmf);
-    if (!area_emitter(e) || !(pmf > 0)) return c;
-    const auto rs = e->sample_ray(u_pos, Vec2(0.5, 0.5));
-    if (!rs || !(rs->pdf_a > 0)) return c;
-    const PathVertex y = emitter_endpoint(e, *rs, pmf);
-
-    // --- A solution z -> S -> y from the lens point z (pinned; no normal, so that G is
-    // d omega(z) / dA(y) without the lens cosine, which the importance term carries) ----------
-    PCG32 rng(mix_bits(uint64_t(u_seed * 9007199254740992.0) ^ 0x534d53ULL), 0x736d73ULL);
-    manifold::WalkOptions wo;
-    wo.min_beta = WalkMinBeta;
-    ManifoldWalk walk(m_scene, wo);
+    // --- The emitter point y, then a solution z -> S -> y from the lens point z (pinned; no
+    // normal, so that G is d omega(z) / dA(y) without the lens cosine, which the importance
+    // term carries) ---------------------------------------------------------------------------
+    const Emitter *e = nullptr;
+    PathVertex y;
+    if (!sample_emitter_point(m_scene, u_sel, u_pos, e, y)) return c;
+    PCG32 rng = trial_rng(u_seed);
+    ManifoldWalk walk(m_scene, solve_options());
     const SmsStart x{z.p, Vec3(0, 0, 0), 0};
     const SmsTarget yt{y.p, y.n};
     ManifoldChain sol;
@@ -237,16 +256,7 @@ Connection SpecularManifoldSampler::connect_sensor(Float u_rr, Float u_sel, cons
         std::floor(c.film_pos.y) != pixel.y)
         return c;
     PathVertex s;
-    if (!trace_vertex(m_scene, z, d1, s) || s.si.shape != sol[1].shape ||
-        norm(s.p - sol[1].p) > SameSolution * walk.scale())
-        return c;
-    const bool refraction = sol[1].type == manifold::VertexType::Refraction;
-    s.component = dirac_component(s.si.bsdf(), refraction);
-    if (s.component < 0) return c;
-    s.delta = true;
-    s.measure = PathMeasure::Discrete;
-    s.sampled_flags = s.si.bsdf()->lobes()[size_t(s.component)].flags;
-    if (!vertices_visible(m_scene, s, y)) return c;
+    if (!retrace_specular(m_scene, z, d1, sol, y, walk.scale(), s)) return c;
 
     // --- Contribution: W_e |cos_lens| T(S) Le G / p_A(y), then N ~ 1/p. As the t = 1
     // connection to a stored lens point, W_pos / p(z) = 1 (connect.cpp) -----------------------

@@ -48,10 +48,13 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
     s.max_chains = props.get_int("maxChains", 1000);
     // Mitsuba's documentation says the default is 1; its code uses 100.
     s.chain_length = props.get_int("chainLength", 100);
-    // The split is opt-in (measured at equal time on the unseen bench scenes, bench/README.md:
-    // trimmed relMSE 0.82-0.90 x on caustic-through-glass, the plain relMSE level there and on
-    // glass-of-water and glossy-chain), so the default stays Mitsuba's erpt.
-    const std::string paths = props.get_string("chainPaths", "all");
+    // The split is the default with the manifold perturbation (MEPT), Mitsuba's erpt without.
+    // Measured at equal time on the unseen bench scenes (bench/README.md, 60 s, seeds 0-2,
+    // ratio of relMSE to bdpt's, specular against all): caustic-through-glass 0.57 0.71 0.54
+    // against 0.61 0.76 0.59; glass-of-water 0.57 0.43 0.53 against 0.75 0.45 0.46;
+    // glossy-chain 1.53 1.33 1.48 against 1.56 1.40 1.58; water-caustic seed 2 the same.
+    const std::string paths =
+        props.get_string("chainPaths", s.common.manifold_perturbation ? "specular" : "all");
     if (paths == "all")
         s.chain_paths = ChainPaths::All;
     else if (paths == "specular")

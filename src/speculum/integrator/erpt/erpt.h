@@ -47,8 +47,8 @@ struct ERPTSettings {
     Float num_chains = 1;
     int64_t max_chains = 1000;
     int64_t chain_length = 100;
-    /// chainPaths: "all" (default) or "specular" (the default with the manifold perturbation,
-    /// also for mept).
+    /// chainPaths: "all" (the default without the manifold perturbation, Mitsuba's erpt) or
+    /// "specular" (the default with it, also for mept).
     ChainPaths chain_paths = ChainPaths::All;
 
     /// `mept`: the paper's MEPT configuration as defaults (manifold perturbation on; lens,
