@@ -152,12 +152,14 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
             record(c, s, t);
         }
         // The SMS strategy through z_{t-1}: t + 2 vertices, t + 1 edges; with t = 1 the chain
-        // from the lens, L S E, whose value splats as a t = 1 connection's (direct: 2 edges).
-        if (m_sms && (t >= 2 || m_settings.light_image) && (d <= 0 || t + 1 <= d)) {
+        // from the lens, L S E, whose value splats as a t = 1 connection's. That one is direct
+        // (2 edges): not solved when the direct paths are left out (sample and rebuild skip it
+        // alike, so the replay holds).
+        const bool sms_here = t >= 2 || (m_settings.light_image && !m_settings.exclude_direct);
+        if (m_sms && sms_here && (d <= 0 || t + 1 <= d)) {
             const bool stop = stop_s == SmsStrategy && stop_t == t;
             Connection c =
                 m_sms->connect(conn_sampler, ws.camera, t, stop ? ws.full.data() : nullptr);
-            if (m_settings.exclude_direct && t + 1 <= 2) c.valid = false;
             if (stop) {
                 const Spectrum value = c.value * (t == 1 ? light_image_scale : Float(1));
                 const bool ok = c.valid && !value.is_black() && value.is_finite() &&
