@@ -19,6 +19,8 @@
 #include "speculum/scene/scene.h"
 #include "support/agreement.h"
 
+#include <cmath>
+
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
@@ -60,6 +62,25 @@ std::string glint_scene(const std::string &integ, int w, int h) {
 /// in the water).
 std::string cropped_glint_scene(const std::string &integ, int w, int h) {
     return crop_film(glint_scene(integ, 2 * w, 2 * h), w / 2, h, w, h);
+}
+
+/// The interior strategy's scene: the camera sees a diffuse wall in a mirror (E S D); the wall
+/// sees a diffuse floor in a mirror ceiling (D S D); a light facing the ceiling lights the floor
+/// through it (L S D). So L S D S D S E, which no (s, t) strategy connects, is part of the
+/// wall's image; with smsMaxDepth 4 the light-end strategy leaves it to the interior one.
+std::string interior_scene(const std::string &integ, int w, int h) {
+    return header(integ, w, h, "", "perspective", "0, 0, -1", "0, 0, 1") + R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="1.2" y="1.2"/><lookat origin="0, 0, 1.5" target="-1, 0, 0.5" up="0, 1, 0"/></transform>
+    <bsdf type="conductor"><string name="material" value="none"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="1.5" y="1.5"/><lookat origin="-2, 0, 1.5" target="0, 0, 1.5" up="0, 1, 0"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.7, 0.7"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="1.5" y="1.5"/><lookat origin="-1, 1.5, 1.5" target="-1, 0, 1.5" up="0, 0, 1"/></transform>
+    <bsdf type="conductor"><string name="material" value="none"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="1.5" y="1.5"/><lookat origin="-1, -1.5, 1.5" target="-1, 0, 1.5" up="0, 0, 1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.7, 0.7"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.8" y="0.8"/><lookat origin="-0.8, -1.3, 1.5" target="-0.8, 0, 1.5" up="0, 0, 1"/></transform>
+    <emitter type="area"><rgb name="radiance" value="10, 10, 10"/></emitter></shape>
+</scene>)";
 }
 
 std::string bdpt_sms(int max_depth, double probability = 1, int sms_depth = -1) {
@@ -183,4 +204,96 @@ TEST(SMS, PathSamplerRecordsReplay) {
         EXPECT_GE(found, 40);
         if (scene_fn == glint_scene) EXPECT_GE(sensor_end, 20);
     }
+}
+
+namespace {
+
+/// Mean and standard error of per-sample luminance sums.
+struct MeanSe {
+    double mean = 0, se = 0;
+};
+MeanSe mean_se(const std::vector<double> &x) {
+    double m = 0, v = 0;
+    for (double a : x) m += a;
+    m /= double(x.size());
+    for (double a : x) v += (a - m) * (a - m);
+    return {m, std::sqrt(v / double(x.size() - 1) / double(x.size()))};
+}
+
+/// Whether the full path ws.full[0, n) belongs to the interior strategy.
+bool interior_owned(const PathVertex *x, int n, int light_end_depth) {
+    return sms_interior_index(
+               n, [&](int i) { return &x[i]; }, [&](int i) { return x[i].delta; }, true,
+               light_end_depth) >= 0;
+}
+
+} // namespace
+
+// Proves: the interior strategy (D S D connections) estimates the same energy as the only
+// (s, t) strategy that samples its paths without it, s = 0 (hitting the light after
+// L S D S D S E), per sample (means over M samples agree within 4.5 standard errors); no s = 0
+// record it owns remains with it on (no double counting); its records replay to the same value
+// and to a path that Path::assign accepts, that the partition gives to it. Dropping the
+// 1 / (|cos z| |cos y|) of its value fails the first part (z ~ 30); dropping its ownership in
+// connect() fails the second.
+TEST(SMS, InteriorAgreesWithHits) {
+    const auto scene =
+        load_scene_string(interior_scene(integrator_block("bdpt", 6), 16, 16), "i.xml");
+    PathSamplerSettings st;
+    st.max_depth = 6;
+    st.sms = true;
+    st.sms_max_depth = 4;
+    PathSamplerSettings off = st;
+    off.sms_interior = false;
+    const BidirPathSampler with(*scene, st), without(*scene, off);
+    auto ws = with.make_workspace();
+    IndependentSampler sampler(1);
+    std::vector<PathSampleRecord> records;
+    const uint64_t M = 600000;
+    std::vector<double> interior(M, 0), hits(M, 0);
+    int replayed = 0;
+    for (uint64_t i = 0; i < M; ++i) {
+        seed_sampler_start(sampler, 7, i);
+        with.sample(sampler, ws, records);
+        for (const PathSampleRecord &r : records) {
+            if (r.s == 0) {
+                seed_sampler_start(sampler, 7, i);
+                const int n = with.rebuild(sampler, ws, 0, r.t);
+                ASSERT_EQ(n, r.t);
+                EXPECT_FALSE(interior_owned(ws.full.data(), n, 4)) << "sample " << i;
+                continue;
+            }
+            if (!is_sms_interior_label(r.s)) continue;
+            interior[i] += r.value.luminance();
+            if (replayed >= 50) continue;
+            ++replayed;
+            seed_sampler_start(sampler, 7, i);
+            Spectrum v;
+            const int n = with.rebuild(sampler, ws, r.s, r.t, &v);
+            ASSERT_EQ(n, sms_interior_light_vertices(r.s) + r.t + 1);
+            EXPECT_NEAR(v.luminance(), r.value.luminance(), 1e-9 * r.value.luminance());
+            const PathVertex *x = ws.full.data();
+            EXPECT_EQ(x[0].kind, VertexKind::Emitter);
+            EXPECT_EQ(x[n - 1].kind, VertexKind::Sensor);
+            EXPECT_TRUE(x[sms_interior_light_vertices(r.s)].delta);
+            EXPECT_TRUE(interior_owned(x, n, 4));
+            Path path;
+            EXPECT_TRUE(path.assign(*scene, x, n));
+        }
+        seed_sampler_start(sampler, 7, i);
+        without.sample(sampler, ws, records);
+        for (const PathSampleRecord &r : records) {
+            if (r.s != 0) continue;
+            seed_sampler_start(sampler, 7, i);
+            const int n = without.rebuild(sampler, ws, 0, r.t);
+            if (interior_owned(ws.full.data(), n, 4)) hits[i] += r.value.luminance();
+        }
+    }
+    EXPECT_GE(replayed, 50);
+    const MeanSe a = mean_se(interior), b = mean_se(hits);
+    const double z = std::abs(a.mean - b.mean) / std::hypot(a.se, b.se);
+    EXPECT_LT(z, 4.5) << "interior " << a.mean << " +- " << a.se << ", s = 0 " << b.mean
+                      << " +- " << b.se;
+    EXPECT_GT(b.mean, 0);
+    EXPECT_LT(a.se, b.se) << "the interior strategy should have the lower variance";
 }

@@ -28,6 +28,7 @@ PathSamplerSettings PathMCMCSettings::sampler_settings() const {
     p.sms_max_trials = sms_max_trials;
     p.sms_probability = sms_probability;
     p.sms_max_depth = sms_max_depth;
+    p.sms_interior = sms_interior;
     return p;
 }
 
@@ -74,6 +75,7 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     s.sms_max_trials = int(props.get_int("smsMaxTrials", d.sms_max_trials));
     s.sms_probability = props.get_float("smsProbability", d.sms_probability);
     s.sms_max_depth = int(props.get_int("smsMaxDepth", d.sms_max_depth));
+    s.sms_interior = props.get_bool("smsInterior", d.sms_interior);
 
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
     if (s.rr_depth <= 0) props.raise("rrDepth", "must be positive");

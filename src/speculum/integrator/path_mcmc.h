@@ -55,6 +55,8 @@ struct PathMCMCSettings {
     Float sms_probability = 1;
     /// `smsMaxDepth`: the longest path (edges) SMS seeds (-1: unbounded).
     int sms_max_depth = -1;
+    /// `smsInterior`: with sms, the interior strategy too (SmsSettings::interior).
+    bool sms_interior = true;
 
     /// The mutator names in the order the chains pick from.
     std::vector<std::string> mutator_names() const;

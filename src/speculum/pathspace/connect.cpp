@@ -238,14 +238,21 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
     if (c.value.is_black()) return c;
     // Paths the specular-manifold-sampling strategy owns (weight 0 here; sms.h); L S E only
     // with the light image, where its splats go.
-    if (opts.sms_partition && n >= (opts.light_image ? 3 : 4) && sms_depth_ok(n, opts.sms_max_depth)) {
+    if (opts.sms_partition) {
         auto vertex = [&](int i) -> const PathVertex & {
             if (i < s) return i == s - 1 ? *a : light[i];
             const int j = n - 1 - i;
             return j == t - 1 ? *b : camera[j];
         };
-        const bool delta2 = s != 2 && s != 3 && vertex(2).delta;
-        if (sms_owns(vertex(0), vertex(1), vertex(2), delta2, n)) return c;
+        // The connection's vertices x_{s-1}, x_s are not in the discrete component.
+        auto dirac = [&](int i) { return i != s - 1 && i != s && vertex(i).delta; };
+        if (n >= (opts.light_image ? 3 : 4) && sms_depth_ok(n, opts.sms_max_depth) &&
+            sms_owns(vertex(0), vertex(1), vertex(2), dirac(2), n))
+            return c;
+        if (opts.sms_interior &&
+            sms_interior_index(
+                n, [&](int i) { return &vertex(i); }, dirac, true, opts.sms_max_depth) >= 0)
+            return c;
     }
     // The connection edge: visibility, and in media its transmittance and edge densities.
     const bool media = scene.has_media();

@@ -45,6 +45,7 @@ BidirPathSampler::BidirPathSampler(const Scene &scene, const PathSamplerSettings
         sms.max_trials = s.sms_max_trials;
         sms.probability = s.sms_probability;
         sms.max_depth = s.sms_max_depth;
+        sms.interior = s.sms_interior;
         auto p = std::make_shared<SpecularManifoldSampler>(scene, sms);
         if (p->active()) m_sms = std::move(p);
     }
@@ -91,7 +92,7 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
     if (uni) light_cfg.max_vertices = 1; // s <= 1: an emitter point at most
     const int nc = camera_subpath(m_scene, cam_sampler, film_pos, cam_cfg, ws.camera);
     const int nl = light_subpath(m_scene, light_sampler, light_cfg, ws.light);
-    if (int(ws.full.size()) < std::max(nc + nl, nc + 2)) ws.full.resize(std::max(nc + nl, nc + 2));
+    if (int(ws.full.size()) < nc + std::max(nl + 1, 2)) ws.full.resize(nc + std::max(nl + 1, 2));
     if (ws.mis.size() < ws.full.size()) ws.mis.resize(ws.full.size());
 
     StrategyOptions opts;
@@ -99,6 +100,7 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
     opts.sample_direct = m_settings.sample_direct;
     opts.sms_partition = m_sms != nullptr;
     opts.sms_max_depth = m_settings.sms_max_depth;
+    opts.sms_interior = m_sms && m_sms->settings().interior;
     Float total = 0;
     // Light-image strategies (t = 1) estimate a pixel with the whole film's pixel count over the
     // number of samples (the sensor's importance is normalised over the whole image plane), the
@@ -170,6 +172,22 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
             }
             if (c.valid) record(c, SmsStrategy, t);
         }
+        // The interior SMS strategy through y_{s-1} and z_{t-1}: s + t + 1 vertices (never
+        // direct: at least 6 edges).
+        for (int s = 3; opts.sms_interior && s <= nl && (d <= 0 || s + t <= d); ++s) {
+            const int label = sms_interior_label(s);
+            const bool stop = stop_s == label && stop_t == t;
+            Connection c = m_sms->connect_interior(conn_sampler, ws.light, s, ws.camera, t,
+                                                   stop ? ws.full.data() : nullptr);
+            if (stop) {
+                const bool ok = c.valid && !c.value.is_black() && c.value.is_finite() &&
+                                !c.value.has_negative();
+                if (ok && n_out) *n_out = s + t + 1;
+                if (ok && value_out) *value_out = c.value;
+                return ok ? c.value.luminance() : 0;
+            }
+            if (c.valid) record(c, label, t);
+        }
     }
     return total;
 }
@@ -191,7 +209,7 @@ Float BidirPathSampler::sample_at(Sampler &sampler, const Vec2 &film_pos, Worksp
 
 int BidirPathSampler::rebuild_at(Sampler &sampler, const Vec2 &film_pos, Workspace &ws, int s,
                                  int t, Spectrum *value) const {
-    if ((s < 0 && s != SmsStrategy) || t < 1) return 0;
+    if ((s < 0 && s != SmsStrategy && !is_sms_interior_label(s)) || t < 1) return 0;
     int n = 0;
     run(sampler, sampler, sampler, ws, nullptr, s, t, &n, value, &film_pos);
     return n;
@@ -204,7 +222,7 @@ int BidirPathSampler::rebuild(Sampler &sampler, Workspace &ws, int s, int t,
 
 int BidirPathSampler::rebuild(Sampler &camera, Sampler &light, Sampler &connection, Workspace &ws,
                               int s, int t, Spectrum *value) const {
-    if ((s < 0 && s != SmsStrategy) || t < 1) return 0;
+    if ((s < 0 && s != SmsStrategy && !is_sms_interior_label(s)) || t < 1) return 0;
     int n = 0;
     run(camera, light, connection, ws, nullptr, s, t, &n, value);
     return n;

@@ -29,6 +29,11 @@ class SpecularManifoldSampler;
 /// Strategy label (PathSampleRecord::s, rebuild) of the specular-manifold-sampling strategy
 /// (pathspace/sms.h): the path y, S, z_{t-1}, ..., z_0 of t + 2 vertices.
 constexpr int SmsStrategy = -2;
+/// Labels of the interior SMS strategy (SpecularManifoldSampler::connect_interior) with s light
+/// vertices (s >= 3): the path y_0 .. y_{s-1}, S, z_{t-1} .. z_0 of s + t + 1 vertices.
+constexpr int sms_interior_label(int s) { return -3 - s; }
+constexpr bool is_sms_interior_label(int label) { return label <= -3; }
+constexpr int sms_interior_light_vertices(int label) { return -3 - label; }
 
 struct PathSamplerSettings {
     /// Longest path in edges (-1 = unbounded).
@@ -55,6 +60,8 @@ struct PathSamplerSettings {
     Float sms_probability = 1;
     /// Longest path SMS owns (SmsSettings::max_depth; -1: unbounded).
     int sms_max_depth = -1;
+    /// With sms, the interior strategy too (SmsSettings::interior).
+    bool sms_interior = true;
 };
 
 struct PathSampleRecord {

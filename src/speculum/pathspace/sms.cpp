@@ -289,3 +289,68 @@ Connection SpecularManifoldSampler::connect_sensor(Float u_rr, Float u_sel, cons
 }
 
 } // namespace speculum
+
+namespace speculum {
+
+Connection SpecularManifoldSampler::connect_interior(Sampler &sampler, const Subpath &light,
+                                                     int s, const Subpath &camera, int t,
+                                                     PathVertex *full_path) const {
+    Connection c;
+    if (!m_active || !m_settings.interior || s < 3 || t < 3) return c;
+    const int n = s + t + 1;
+    // --- Does the path y_0 .. y_{s-1}, S, z_{t-1} .. z_0 belong to this strategy? ------------
+    auto vertex = [&](int i) -> const PathVertex * {
+        if (i < s) return &light[i];
+        if (i == s) return nullptr;
+        return &camera[n - 1 - i];
+    };
+    auto dirac = [&](int i) { return i != s - 1 && i != s + 1 && i != s && vertex(i)->delta; };
+    if (sms_interior_index(n, vertex, dirac, true, m_settings.max_depth) != s) return c;
+    const Float u_rr = sampler.next_1d();
+    const Float u_seed = sampler.next_1d();
+    const Float q = m_settings.probability;
+    if (!(u_rr < q)) return c;
+
+    // --- A solution z -> S -> y ---------------------------------------------------------------
+    const PathVertex &y = light[s - 1], &yprev = light[s - 2];
+    const PathVertex &z = camera[t - 1], &zprev = camera[t - 2];
+    PCG32 rng = trial_rng(u_seed);
+    ManifoldWalk walk(m_scene, solve_options());
+    const SmsStart x{z.p, z.n, z.si.offset_eps};
+    const SmsTarget yt{y.p, y.n};
+    ManifoldChain sol;
+    if (!sample_solution(rng, walk, x, yt, sol)) return c;
+    const Vec3 d1 = normalize(sol[1].p - z.p);
+    const Float cos_x = std::abs(dot(z.n, d1));
+    if (!(cos_x > 0)) return c;
+    PathVertex sv;
+    if (!retrace_specular(m_scene, z, d1, sol, y, walk.scale(), sv)) return c;
+    const Float cos_y = std::abs(dot(y.n, normalize(sv.p - y.p)));
+    if (!(cos_y > 0)) return c;
+
+    // --- beta_L f(y) T(S) f(z) beta_E G / (|cos z| |cos y|), then N ~ 1/p ----------------------
+    // The vertex factors carry the cosines towards S; the generalized G carries them too.
+    const Spectrum fz = vertex_factor(m_scene, z, &zprev, sv, TransportMode::Radiance);
+    const Spectrum fs =
+        vertex_factor(m_scene, sv, &z, y, TransportMode::Radiance, Measure::Discrete);
+    const Spectrum fy = vertex_factor(m_scene, y, &yprev, sv, TransportMode::Importance);
+    const Float G = manifold::generalized_G(sol, y.n) / (cos_x * cos_y);
+    const Spectrum value = y.beta * fy * fs * fz * z.beta * (G / q);
+    if (value.is_black() || !(G > 0) || !value.is_finite()) return c;
+    const int N = reciprocal_probability(rng, walk, x, yt, sol);
+    c.value = value * Float(N);
+    c.weight = 1;
+    c.depth = y.depth + z.depth + 2;
+    c.valid = true;
+
+    if (full_path) {
+        for (int i = 0; i < s; ++i) full_path[i] = light[i];
+        full_path[s] = sv;
+        for (int j = 0; j < t; ++j) full_path[n - 1 - j] = camera[j];
+        full_path[s - 1].delta = false;
+        full_path[s + 1].delta = false;
+    }
+    return c;
+}
+
+} // namespace speculum

@@ -28,6 +28,16 @@
 //   started at, and its value splats where z_0 -> S lands, as a t = 1 connection's. Otherwise
 //   only a camera path that hits the light after the Dirac bounce finds these paths: for a
 //   light covering 2 % of a pixel (water-caustic) its mirror images were most of the error.
+// - The interior strategy (`interior`): a light subpath vertex y = y_{s-1} and a camera subpath
+//   vertex z = z_{t-1}, both non-specular surfaces, joined through one solved specular vertex:
+//   y_0 .. y, S, z .. z_0, the value beta_L(y) f(y) T(S) f(z) beta_E(z) G(z <-> y) /
+//   (|cos_g z| |cos_g y|) N. It owns the paths in which no edge joins two vertices any (s, t)
+//   strategy could connect (s >= 1 or t = 1), i.e. the paths that only s = 0 samples, by
+//   hitting the emitter, and that hold a pattern D S D (sms_interior_index): on water-caustic
+//   L S S D S D S E, light -> water -> tank wall -> floor -> water -> wall -> front glass ->
+//   camera, one such sample (1 in 10^6) carried most of the relMSE of a 60-s render. The
+//   pattern nearest the camera defines the strategy (s, t), so each owned path has exactly one;
+//   paths the light-end strategy owns stay its own.
 // - Initial sampling (any density works for the Bernoulli estimator; it only has to reach
 //   every solution with positive probability): with probability `cone_fraction` a direction
 //   uniform in the cone of half angle `cone_angle` around x -> y (the manifold next-event
@@ -52,7 +62,8 @@
 //   ~10x more (0.9 instead of 8.4 seed samples per pixel unbounded, 3.9-4.5 at depth 4) and the
 //   heavy-tailed 1/p estimates of deep paths cost more error than their energy is worth.
 // - Not in scenes with media (the strategy turns itself off; `active`).
-// - One specular vertex (k = 1). L S S D paths keep their BDPT strategies.
+// - One specular vertex (k = 1). L S S D paths keep their BDPT strategies (or go to the interior
+//   strategy when they qualify).
 
 #include "speculum/core/rng.h"
 #include "speculum/manifold/sms.h"
@@ -80,6 +91,9 @@ struct SmsSettings {
     /// Longest path (edges) the strategy produces and owns (`smsMaxDepth`; -1: unbounded). Longer
     /// paths keep their (s, t) strategies (StrategyOptions::sms_max_depth): a partition by depth.
     int max_depth = -1;
+    /// The interior strategy (`smsInterior`, see the header comment): D S D connections of a
+    /// light and a camera subpath for the paths only s = 0 samples otherwise.
+    bool interior = true;
 };
 
 /// Whether SMS with path-length limit `max_depth` (-1: none) covers paths of n vertices.
@@ -91,6 +105,47 @@ inline bool sms_depth_ok(int n, int max_depth) {
 /// `x2_delta`) and n vertices in all belongs to the SMS strategy (see the header comment).
 bool sms_owns(const PathVertex &x0, const PathVertex &x1, const PathVertex &x2, bool x2_delta,
               int n);
+
+/// The interior SMS strategy's vertex in the full path x_0 .. x_{n-1} (light to camera) of n
+/// vertices, or -1 when it does not own the path (see the header comment): the largest i with
+/// x_i an SMS-specular Dirac vertex between two non-Dirac smooth surface vertices, in a path none
+/// of whose edges joins two vertices an (s, t) strategy could connect (the endpoints count as
+/// such), and which the light-end strategy does not own (`light_end`, with its depth limit).
+/// `vertex(i)` gives x_i, or null for the specular vertex still to be solved (an SMS-specular
+/// Dirac vertex); `dirac(i)` whether x_i is in the discrete component (sampled by a delta lobe,
+/// never for the vertices a connection joins).
+template <class VertexFn, class DiracFn>
+int sms_interior_index(int n, VertexFn vertex, DiracFn dirac, bool light_end,
+                       int light_end_depth) {
+    // x_{i-1} and x_{i+1} connectible and their other neighbours not: 3 <= i <= n - 4.
+    if (n < 7) return -1;
+    auto conn = [&](int i) {
+        if (i == 0 || i == n - 1) return true;
+        const PathVertex *v = vertex(i);
+        return v && !dirac(i) && v->connectible();
+    };
+    bool prev = true;
+    for (int j = 1; j < n; ++j) {
+        const bool c = conn(j);
+        if (prev && c) return -1;
+        prev = c;
+    }
+    if (light_end && sms_depth_ok(n, light_end_depth) && vertex(1) && vertex(2) &&
+        sms_owns(*vertex(0), *vertex(1), *vertex(2), dirac(2), n))
+        return -1;
+    auto smooth_surface = [&](int i) {
+        const PathVertex *v = vertex(i);
+        return v && !dirac(i) && v->kind == VertexKind::Surface && !v->infinite &&
+               v->connectible();
+    };
+    for (int i = n - 4; i >= 3; --i) {
+        const PathVertex *v = vertex(i);
+        const bool specular = !v || (v->kind == VertexKind::Surface && dirac(i) &&
+                                     manifold::sms_specular(v->si.bsdf()));
+        if (specular && smooth_surface(i - 1) && smooth_surface(i + 1)) return i;
+    }
+    return -1;
+}
 
 /// The strategy for one scene: the SMS-specular shapes and their area distribution.
 class SpecularManifoldSampler {
@@ -124,6 +179,16 @@ public:
                                const manifold::SmsStart &x, const manifold::SmsTarget &y,
                                const manifold::ManifoldChain &solution,
                                const Vec2 *pixel = nullptr) const;
+
+    /// The interior SMS estimate joining light vertex y = light[s - 1] and camera vertex
+    /// z = camera[t - 1] through one solved specular vertex S: the path y_0 .. y_{s-1}, S,
+    /// z_{t-1} .. z_0 of s + t + 1 vertices, valid (weight 1) only if sms_interior_index gives
+    /// it index s. Consumes 2 samples of `sampler` when the subpaths qualify (a function of the
+    /// subpaths alone, so rebuilds replay it), none otherwise. `full_path` (optional, capacity
+    /// s + t + 1) receives the path.
+    Connection connect_interior(Sampler &sampler, const Subpath &light, int s,
+                                const Subpath &camera, int t,
+                                PathVertex *full_path = nullptr) const;
 
 private:
     /// connect() for t = 1: the chain z_0 -> S -> y from the lens point z.

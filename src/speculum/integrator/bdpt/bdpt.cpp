@@ -43,6 +43,7 @@ BDPTSettings BDPTSettings::from_properties(const Properties &props) {
         props.raise("smsProbability", "must be in (0, 1]");
     s.sms_max_depth = int(props.get_int("smsMaxDepth", -1));
     if (s.sms_max_depth < -1) props.raise("smsMaxDepth", "must be -1 or >= 0");
+    s.sms_interior = props.get_bool("smsInterior", true);
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
     if (s.visualize_strategies && (s.max_depth < 0 || s.max_depth > StrategyImageMaxDepth))
         log_warn("{}: visualizeStrategies makes images of paths up to {} edges only; the "
@@ -83,8 +84,9 @@ std::string BDPTIntegrator::to_string() const {
         "bdpt (maxDepth {}, rrDepth {}, lightImage {}, sampleDirect {}{}{})", m_settings.max_depth,
         m_settings.rr_depth, m_settings.light_image, m_settings.sample_direct,
         m_settings.visualize_strategies ? ", visualizeStrategies" : "",
-        m_settings.sms ? fmt::format(", sms (smsMaxTrials {}, smsProbability {})",
-                                     m_settings.sms_max_trials, m_settings.sms_probability)
+        m_settings.sms ? fmt::format(", sms (smsMaxTrials {}, smsProbability {}, smsInterior {})",
+                                     m_settings.sms_max_trials, m_settings.sms_probability,
+                                     m_settings.sms_interior)
                        : std::string());
 }
 
@@ -98,6 +100,7 @@ std::unique_ptr<TracerState> BDPTIntegrator::make_state(const Scene &scene) cons
         sms.max_trials = m_settings.sms_max_trials;
         sms.probability = m_settings.sms_probability;
         sms.max_depth = m_settings.sms_max_depth;
+        sms.interior = m_settings.sms_interior;
         st->sms = std::make_unique<SpecularManifoldSampler>(scene, sms);
         if (!st->sms->active()) st->sms.reset();
     }
@@ -133,6 +136,7 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
     opts.sample_direct = m_settings.sample_direct;
     opts.sms_partition = st.sms != nullptr;
     opts.sms_max_depth = m_settings.sms_max_depth;
+    opts.sms_interior = st.sms && st.sms->settings().interior;
     Spectrum L;
     for (int t = 1; t <= nc; ++t) {
         for (int s = 0; s <= nl; ++s) {
@@ -161,6 +165,13 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
                 L += c.value;
                 sink.add_to_layer(m_settings.strategy_image_index(2, t), c.value);
             }
+        }
+        // The interior strategy: y_{s-1} -> S -> z_{t-1} (s + t edges; weight 1, sms.h).
+        for (int s = 3; opts.sms_interior && s <= nl && (d <= 0 || s + t <= d); ++s) {
+            const Connection c = st.sms->connect_interior(sampler, st.light, s, st.camera, t);
+            if (!c.valid) continue;
+            L += c.value;
+            sink.add_to_layer(m_settings.strategy_image_index(s + 1, t), c.value);
         }
     }
     sink.put(film_pos, L);

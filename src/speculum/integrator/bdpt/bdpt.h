@@ -36,6 +36,9 @@ struct BDPTSettings {
     Float sms_probability = 1;
     /// `smsMaxDepth`: the longest path (edges) SMS produces and owns (-1: unbounded).
     int sms_max_depth = -1;
+    /// `smsInterior`: with sms, also the interior strategy (D S D connections for the paths
+    /// only s = 0 samples otherwise; SmsSettings::interior).
+    bool sms_interior = true;
     static constexpr int StrategyImageMaxDepth = 8;
     /// Depth up to which strategy images are made (0: none).
     int strategy_image_depth() const;

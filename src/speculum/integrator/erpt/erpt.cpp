@@ -75,7 +75,9 @@ std::string ERPTIntegrator::to_string() const {
                        c.max_depth, m_settings.num_chains, m_settings.chain_length,
                        m_settings.chain_paths == ChainPaths::All ? "all" : "specular",
                        c.direct_samples, c.mutator_list(),
-                       c.sms ? fmt::format("; sms, smsMaxDepth {}", c.sms_max_depth) : "");
+                       c.sms ? fmt::format("; sms, smsMaxDepth {}, smsInterior {}", c.sms_max_depth,
+                                            c.sms_interior)
+                             : "");
 }
 
 namespace {
