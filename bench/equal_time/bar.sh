@@ -14,8 +14,8 @@
 #        BAR_DEPTH (maxDepth, default 9), OUT (default build/bench-bar),
 #        BAR_EXCLUDE (pixel rectangles X,Y,W,H, space-separated, also left out of a second
 #        relMSE figure; default on water-caustic: the 5x5 pixels around the light and around
-#        its mirror image in the water, where the reference is known to be wrong, see
-#        bench/README.md)
+#        its two mirror images (in the water, and at 119-120, 66-67), where the reference is
+#        known to be wrong, see bench/README.md)
 #
 # Also prints the relMSE "excluding" those rectangles (speculum diff --exclude).
 set -uo pipefail
@@ -33,7 +33,7 @@ if [ ! -f "$scene" ] || [ ! -f "$ref" ]; then echo "bar: $scene or $ref missing"
 mkdir -p "$out"
 configs=("erpt manifoldPerturbation=true" "mept" "bdpt")
 default_exclude=""
-[ "$name" = water-caustic ] && [ "$size" = 256x256 ] && default_exclude="125,18,5,5 104,51,5,5"
+[ "$name" = water-caustic ] && [ "$size" = 256x256 ] && default_exclude="125,18,5,5 104,51,5,5 117,64,5,5"
 exclude_args=()
 for r in ${BAR_EXCLUDE-$default_exclude}; do exclude_args+=(--exclude "$r"); done
 for seed in $seeds; do

@@ -1,14 +1,15 @@
 // Specular manifold sampling as a bidirectional strategy (pathspace/sms.h): on a small caustic
 // scene (an area light, large enough that bdpt and path find it often: with a tiny one their
-// heavy-tailed estimates make the K-seed variance unreliable; a flat water-like interface,
-// eta 1.33, over half of a diffuse floor, so the floor under it is lit through the interface and
-// seen through it, L S D S E; a mirror sphere whose reflection caustic on the floor is seen
-// directly, L S D E) bdpt with `sms` agrees with plain bdpt and with the path tracer per 4x4 region
-// (also with smsProbability 0.5, and with smsMaxDepth 3) (the agreement suite's Welch t with Sidak
-// correction over regions, K seeds each), and erpt and mlt seeded with it agree with bdpt. The path
-// sampler's SMS records replay (rebuild) to the same value and a path that Path::assign accepts,
-// with the vertex layout emitter, specular, camera subpath. The sensor end (L S E: a light seen in
-// a mirror sphere and in water, glint_scene) agrees with path and bdpt, also on a crop window.
+// heavy-tailed estimates make the K-seed variance unreliable; a flat water-like interface, eta
+// 1.33, over half of a diffuse floor, so the floor under it is lit through the interface and seen
+// through it, L S D S E; a mirror sphere whose reflection caustic on the floor is seen directly, L
+// S D E, which light tracing samples and SMS leaves to bdpt) bdpt with `sms` agrees with plain
+// bdpt and with the path tracer per 4x4 region (also with smsProbability 0.5, and with smsMaxDepth
+// 4) (the agreement suite's Welch t with Sidak correction over regions, K seeds each), and erpt
+// and mlt seeded with it agree with bdpt. The path sampler's SMS records replay (rebuild) to the
+// same value and a path that Path::assign accepts, with the vertex layout emitter, specular,
+// camera subpath. The sensor end (L S E: a light seen in a mirror sphere and in water,
+// glint_scene) agrees with path and bdpt, also on a crop window.
 
 #include "speculum/integrator/integrator.h"
 #include "speculum/pathspace/path.h"
@@ -107,10 +108,11 @@ TEST(SMS, BDPTAgreesWithBDPTAndPath) {
     const RegionStats r =
         render_stats_xml(sms_scene, bdpt_sms(depth, 0.5), 32, K, w, h, 41, &invalid);
     expect_agree(p, r, K, "path vs bdpt+sms (smsProbability 0.5)");
-    // The partition by depth: SMS owns L S D E (3 edges), bdpt keeps L S D S E and longer.
-    const RegionStats d3 =
-        render_stats_xml(sms_scene, bdpt_sms(depth, 1, 3), 32, K, w, h, 43, &invalid);
-    expect_agree(p, d3, K, "path vs bdpt+sms (smsMaxDepth 3)");
+    // The partition by depth: SMS owns L S D S E (4 edges), bdpt keeps L S D S S E (the floor
+    // under the water seen in the sphere) and longer.
+    const RegionStats d4 =
+        render_stats_xml(sms_scene, bdpt_sms(depth, 1, 4), 32, K, w, h, 43, &invalid);
+    expect_agree(p, d4, K, "path vs bdpt+sms (smsMaxDepth 4)");
     EXPECT_EQ(invalid, 0u);
 }
 
@@ -192,7 +194,8 @@ TEST(SMS, PathSamplerRecordsReplay) {
                 EXPECT_TRUE(x[1].delta);
                 EXPECT_FALSE(x[2].delta);
                 EXPECT_EQ(x[n - 1].kind, VertexKind::Sensor);
-                EXPECT_TRUE(sms_owns(x[0], x[1], x[2], x[2].delta, n));
+                EXPECT_TRUE(sms_light_end_owns(
+                    n, [&](int k) { return &x[k]; }, [&](int k) { return x[k].delta; }, -1));
                 Path path;
                 EXPECT_TRUE(path.assign(*scene, x, n));
                 if (r.t == 1) {

@@ -246,12 +246,12 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
         };
         // The connection's vertices x_{s-1}, x_s are not in the discrete component.
         auto dirac = [&](int i) { return i != s - 1 && i != s && vertex(i).delta; };
-        if (n >= (opts.light_image ? 3 : 4) && sms_depth_ok(n, opts.sms_max_depth) &&
-            sms_owns(vertex(0), vertex(1), vertex(2), dirac(2), n))
+        auto vertex_ptr = [&](int i) { return &vertex(i); };
+        if (n >= (opts.light_image ? 3 : 4) &&
+            sms_light_end_owns(n, vertex_ptr, dirac, opts.sms_max_depth))
             return c;
         if (opts.sms_interior &&
-            sms_interior_index(
-                n, [&](int i) { return &vertex(i); }, dirac, true, opts.sms_max_depth) >= 0)
+            sms_interior_index(n, vertex_ptr, dirac, true, opts.sms_max_depth) >= 0)
             return c;
     }
     // The connection edge: visibility, and in media its transmittance and edge densities.

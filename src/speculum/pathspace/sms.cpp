@@ -179,6 +179,14 @@ Connection SpecularManifoldSampler::connect(Sampler &sampler, const Subpath &cam
     const PathVertex &z = camera[t - 1], &zprev = camera[t - 2];
     if (z.kind != VertexKind::Surface || z.infinite || !z.connectible()) return c;
     if (!sms_depth_ok(t + 2, m_settings.max_depth)) return c;
+    // Only paths no (s, t) connection samples: z_{t-2} .. z_0 join no two connectible vertices
+    // (sms_hit_only; y and S are not looked at).
+    const int n = t + 2;
+    auto vertex = [&](int i) -> const PathVertex * {
+        return i < 2 ? nullptr : &camera[n - 1 - i];
+    };
+    auto dirac = [&](int i) { return i != 2 && camera[n - 1 - i].delta; };
+    if (!sms_hit_only(n, vertex, dirac)) return c;
     const Float q = m_settings.probability;
     if (!(u_rr < q)) return c;
 
@@ -215,7 +223,6 @@ Connection SpecularManifoldSampler::connect(Sampler &sampler, const Subpath &cam
     c.valid = true;
 
     if (full_path) {
-        const int n = t + 2;
         full_path[0] = y;
         full_path[1] = s;
         for (int j = 0; j < t; ++j) full_path[n - 1 - j] = camera[j];

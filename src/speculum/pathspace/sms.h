@@ -18,10 +18,16 @@
 // - Partition of path space instead of MIS (SMS gives no density, only an estimate of 1/p):
 //   every path x_0 .. x_{n-1} whose x_0 is a point of an area emitter, x_1 an SMS-specular
 //   vertex (manifold::sms_specular) and x_2 a non-delta surface vertex with a smooth BSDF part
-//   other than the sensor (n >= 4) belongs to this strategy alone (`sms_owns`): every (s, t)
-//   strategy gives it weight 0 (StrategyOptions::sms_partition) and SMS weight 1. For all other
-//   paths the MIS weights are unchanged. Each such path has one SMS strategy (x_2 = z_{t-1}
-//   fixes t), so the estimator is unbiased up to the trial cap.
+//   other than the sensor (n >= 4), and none of whose edges joins two vertices an (s, t)
+//   strategy could connect (`sms_hit_only`: only s = 0, hitting the light, samples it
+//   otherwise), belongs to this strategy alone (`sms_light_end_owns`): every (s, t) strategy
+//   gives it weight 0 (StrategyOptions::sms_partition) and SMS weight 1. For all other paths the
+//   MIS weights are unchanged. Each such path has one SMS strategy (x_2 = z_{t-1} fixes t), so
+//   the estimator is unbiased up to the trial cap. So SMS takes a caustic seen through water
+//   (L S D S E) but not one seen directly (L S D E) or lighting a diffuse surface (L S D D E),
+//   which light tracing and the (s, t) connections sample well: owning those too, SMS left the
+//   ceiling around water-caustic's light (its reflection off the wavy water, L S D E) at 0.72 of
+//   the reference, the trial cap's bias, where bdpt gave 1.00.
 // - The sensor end (t = 1): L S E, a small light seen in a mirror or a glass or water surface
 //   (x_2 the lens point, unless the sensor's direction is a Dirac delta), belongs to SMS too
 //   when the light image is on: the chain is solved from the lens point the camera subpath
@@ -106,19 +112,13 @@ inline bool sms_depth_ok(int n, int max_depth) {
 bool sms_owns(const PathVertex &x0, const PathVertex &x1, const PathVertex &x2, bool x2_delta,
               int n);
 
-/// The interior SMS strategy's vertex in the full path x_0 .. x_{n-1} (light to camera) of n
-/// vertices, or -1 when it does not own the path (see the header comment): the largest i with
-/// x_i an SMS-specular Dirac vertex between two non-Dirac smooth surface vertices, in a path none
-/// of whose edges joins two vertices an (s, t) strategy could connect (the endpoints count as
-/// such), and which the light-end strategy does not own (`light_end`, with its depth limit).
-/// `vertex(i)` gives x_i, or null for the specular vertex still to be solved (an SMS-specular
-/// Dirac vertex); `dirac(i)` whether x_i is in the discrete component (sampled by a delta lobe,
-/// never for the vertices a connection joins).
+/// Whether no edge of the full path x_0 .. x_{n-1} (light to camera) joins two vertices an
+/// (s, t) strategy could connect, the endpoints counting as such: then only s = 0, a camera
+/// path hitting the emitter, samples it without SMS. `vertex(i)` gives x_i, or null for a
+/// specular vertex still to be solved (an SMS-specular Dirac vertex); `dirac(i)` whether x_i is
+/// in the discrete component (sampled by a delta lobe; never the vertices a connection joins).
 template <class VertexFn, class DiracFn>
-int sms_interior_index(int n, VertexFn vertex, DiracFn dirac, bool light_end,
-                       int light_end_depth) {
-    // x_{i-1} and x_{i+1} connectible and their other neighbours not: 3 <= i <= n - 4.
-    if (n < 7) return -1;
+bool sms_hit_only(int n, VertexFn vertex, DiracFn dirac) {
     auto conn = [&](int i) {
         if (i == 0 || i == n - 1) return true;
         const PathVertex *v = vertex(i);
@@ -127,10 +127,34 @@ int sms_interior_index(int n, VertexFn vertex, DiracFn dirac, bool light_end,
     bool prev = true;
     for (int j = 1; j < n; ++j) {
         const bool c = conn(j);
-        if (prev && c) return -1;
+        if (prev && c) return false;
         prev = c;
     }
-    if (light_end && sms_depth_ok(n, light_end_depth) && vertex(1) && vertex(2) &&
+    return true;
+}
+
+/// Whether the light-end strategy (`connect`) owns the full path (vertex and dirac as in
+/// sms_hit_only, every vertex given): the pattern of sms_owns, at most `max_depth` edges, and
+/// sampled by s = 0 alone otherwise (sms_hit_only).
+template <class VertexFn, class DiracFn>
+bool sms_light_end_owns(int n, VertexFn vertex, DiracFn dirac, int max_depth) {
+    return n >= 3 && sms_depth_ok(n, max_depth) &&
+           sms_owns(*vertex(0), *vertex(1), *vertex(2), dirac(2), n) &&
+           sms_hit_only(n, vertex, dirac);
+}
+
+/// The interior SMS strategy's vertex in the full path x_0 .. x_{n-1} (light to camera) of n
+/// vertices, or -1 when it does not own the path (see the header comment): the largest i with
+/// x_i an SMS-specular Dirac vertex between two non-Dirac smooth surface vertices, in a path that
+/// only s = 0 samples otherwise (sms_hit_only), and which the light-end strategy does not own
+/// (`light_end`, with its depth limit). `vertex` and `dirac` as for sms_hit_only (null only at
+/// index i).
+template <class VertexFn, class DiracFn>
+int sms_interior_index(int n, VertexFn vertex, DiracFn dirac, bool light_end,
+                       int light_end_depth) {
+    // x_{i-1} and x_{i+1} connectible and their other neighbours not: 3 <= i <= n - 4.
+    if (n < 7 || !sms_hit_only(n, vertex, dirac)) return -1;
+    if (light_end && vertex(1) && vertex(2) && sms_depth_ok(n, light_end_depth) &&
         sms_owns(*vertex(0), *vertex(1), *vertex(2), dirac(2), n))
         return -1;
     auto smooth_surface = [&](int i) {
