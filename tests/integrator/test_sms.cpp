@@ -21,6 +21,7 @@
 #include "support/agreement.h"
 
 #include <cmath>
+#include <utility>
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
@@ -195,7 +196,7 @@ TEST(SMS, PathSamplerRecordsReplay) {
                 EXPECT_FALSE(x[2].delta);
                 EXPECT_EQ(x[n - 1].kind, VertexKind::Sensor);
                 EXPECT_TRUE(sms_light_end_owns(
-                    n, [&](int k) { return &x[k]; }, [&](int k) { return x[k].delta; }, -1));
+                    n, [&](int k) { return &x[k]; }, [&](int k) { return x[k].delta; }, -1, 2));
                 Path path;
                 EXPECT_TRUE(path.assign(*scene, x, n));
                 if (r.t == 1) {
@@ -223,11 +224,74 @@ MeanSe mean_se(const std::vector<double> &x) {
     return {m, std::sqrt(v / double(x.size() - 1) / double(x.size()))};
 }
 
-/// Whether the full path ws.full[0, n) belongs to the interior strategy.
+/// Whether the full path x[0, n) belongs to the interior strategy.
 bool interior_owned(const PathVertex *x, int n, int light_end_depth) {
     return sms_interior_index(
-               n, [&](int i) { return &x[i]; }, [&](int i) { return x[i].delta; }, true,
-               light_end_depth) >= 0;
+               n, [&](int i) { return &x[i]; }, [&](int i) { return x[i].delta; },
+               light_end_depth, 2) >= 0;
+}
+
+/// One SMS strategy (records whose label satisfies `is_label`) against the s = 0 hits on the
+/// paths it owns (`owned`), per sample over M samples of `scene`: the strategy with settings
+/// `with`, the hits with `without` (the strategy off). Checks that with it on no s = 0 record
+/// it owns remains, that its records replay (n vertices: `vertices(label, t)`) to the same value
+/// and to a path Path::assign accepts that it owns, and that both means agree within 4.5
+/// standard errors; returns the two standard errors (strategy, hits).
+template <class LabelFn, class OwnedFn, class VerticesFn>
+std::pair<double, double> expect_agrees_with_hits(const Scene &scene,
+                                                  const PathSamplerSettings &with_settings,
+                                                  const PathSamplerSettings &without_settings,
+                                                  LabelFn is_label, OwnedFn owned,
+                                                  VerticesFn vertices, uint64_t M) {
+    const BidirPathSampler with(scene, with_settings), without(scene, without_settings);
+    auto ws = with.make_workspace();
+    IndependentSampler sampler(1);
+    std::vector<PathSampleRecord> records;
+    std::vector<double> strategy(M, 0), hits(M, 0);
+    int replayed = 0;
+    for (uint64_t i = 0; i < M; ++i) {
+        seed_sampler_start(sampler, 7, i);
+        with.sample(sampler, ws, records);
+        for (const PathSampleRecord &r : records) {
+            if (r.s == 0) {
+                seed_sampler_start(sampler, 7, i);
+                const int n = with.rebuild(sampler, ws, 0, r.t);
+                EXPECT_EQ(n, r.t);
+                EXPECT_FALSE(owned(ws.full.data(), n)) << "sample " << i;
+                continue;
+            }
+            if (!is_label(r.s)) continue;
+            strategy[i] += r.value.luminance();
+            if (replayed >= 50) continue;
+            ++replayed;
+            seed_sampler_start(sampler, 7, i);
+            Spectrum v;
+            const int n = with.rebuild(sampler, ws, r.s, r.t, &v);
+            EXPECT_EQ(n, vertices(r.s, r.t));
+            EXPECT_NEAR(v.luminance(), r.value.luminance(), 1e-9 * r.value.luminance());
+            const PathVertex *x = ws.full.data();
+            EXPECT_EQ(x[0].kind, VertexKind::Emitter);
+            EXPECT_EQ(x[n - 1].kind, VertexKind::Sensor);
+            EXPECT_TRUE(owned(x, n));
+            Path path;
+            EXPECT_TRUE(path.assign(scene, x, n));
+        }
+        seed_sampler_start(sampler, 7, i);
+        without.sample(sampler, ws, records);
+        for (const PathSampleRecord &r : records) {
+            if (r.s != 0) continue;
+            seed_sampler_start(sampler, 7, i);
+            const int n = without.rebuild(sampler, ws, 0, r.t);
+            if (owned(ws.full.data(), n)) hits[i] += r.value.luminance();
+        }
+    }
+    EXPECT_GE(replayed, 50);
+    const MeanSe a = mean_se(strategy), b = mean_se(hits);
+    const double z = std::abs(a.mean - b.mean) / std::hypot(a.se, b.se);
+    EXPECT_LT(z, 4.5) << "strategy " << a.mean << " +- " << a.se << ", s = 0 " << b.mean
+                      << " +- " << b.se;
+    EXPECT_GT(b.mean, 0);
+    return {a.se, b.se};
 }
 
 } // namespace
@@ -237,8 +301,8 @@ bool interior_owned(const PathVertex *x, int n, int light_end_depth) {
 // L S D S D S E), per sample (means over M samples agree within 4.5 standard errors); no s = 0
 // record it owns remains with it on (no double counting); its records replay to the same value
 // and to a path that Path::assign accepts, that the partition gives to it. Dropping the
-// 1 / (|cos z| |cos y|) of its value fails the first part (z ~ 30); dropping its ownership in
-// connect() fails the second.
+// 1 / |cos y| of its value fails the first part (z 6.2); dropping its ownership in connect()
+// fails the second.
 TEST(SMS, InteriorAgreesWithHits) {
     const auto scene =
         load_scene_string(interior_scene(integrator_block("bdpt", 6), 16, 16), "i.xml");
@@ -248,55 +312,53 @@ TEST(SMS, InteriorAgreesWithHits) {
     st.sms_max_depth = 4;
     PathSamplerSettings off = st;
     off.sms_interior = false;
-    const BidirPathSampler with(*scene, st), without(*scene, off);
-    auto ws = with.make_workspace();
-    IndependentSampler sampler(1);
-    std::vector<PathSampleRecord> records;
-    const uint64_t M = 600000;
-    std::vector<double> interior(M, 0), hits(M, 0);
-    int replayed = 0;
-    for (uint64_t i = 0; i < M; ++i) {
-        seed_sampler_start(sampler, 7, i);
-        with.sample(sampler, ws, records);
-        for (const PathSampleRecord &r : records) {
-            if (r.s == 0) {
-                seed_sampler_start(sampler, 7, i);
-                const int n = with.rebuild(sampler, ws, 0, r.t);
-                ASSERT_EQ(n, r.t);
-                EXPECT_FALSE(interior_owned(ws.full.data(), n, 4)) << "sample " << i;
-                continue;
-            }
-            if (!is_sms_interior_label(r.s)) continue;
-            interior[i] += r.value.luminance();
-            if (replayed >= 50) continue;
-            ++replayed;
-            seed_sampler_start(sampler, 7, i);
-            Spectrum v;
-            const int n = with.rebuild(sampler, ws, r.s, r.t, &v);
-            ASSERT_EQ(n, sms_interior_light_vertices(r.s) + r.t + 1);
-            EXPECT_NEAR(v.luminance(), r.value.luminance(), 1e-9 * r.value.luminance());
-            const PathVertex *x = ws.full.data();
-            EXPECT_EQ(x[0].kind, VertexKind::Emitter);
-            EXPECT_EQ(x[n - 1].kind, VertexKind::Sensor);
-            EXPECT_TRUE(x[sms_interior_light_vertices(r.s)].delta);
-            EXPECT_TRUE(interior_owned(x, n, 4));
-            Path path;
-            EXPECT_TRUE(path.assign(*scene, x, n));
-        }
-        seed_sampler_start(sampler, 7, i);
-        without.sample(sampler, ws, records);
-        for (const PathSampleRecord &r : records) {
-            if (r.s != 0) continue;
-            seed_sampler_start(sampler, 7, i);
-            const int n = without.rebuild(sampler, ws, 0, r.t);
-            if (interior_owned(ws.full.data(), n, 4)) hits[i] += r.value.luminance();
-        }
-    }
-    EXPECT_GE(replayed, 50);
-    const MeanSe a = mean_se(interior), b = mean_se(hits);
-    const double z = std::abs(a.mean - b.mean) / std::hypot(a.se, b.se);
-    EXPECT_LT(z, 4.5) << "interior " << a.mean << " +- " << a.se << ", s = 0 " << b.mean
-                      << " +- " << b.se;
-    EXPECT_GT(b.mean, 0);
-    EXPECT_LT(a.se, b.se) << "the interior strategy should have the lower variance";
+    const auto [se_strategy, se_hits] = expect_agrees_with_hits(
+        *scene, st, off, [](int label) { return is_sms_interior_label(label); },
+        [](const PathVertex *x, int n) { return interior_owned(x, n, 4); },
+        [](int label, int t) { return sms_interior_light_vertices(label) + t + 1; }, 600000);
+    EXPECT_LT(se_strategy, se_hits) << "the interior strategy should have the lower variance";
+}
+
+namespace {
+
+/// The two-vertex chains' scene: the camera sees a diffuse wall in a mirror (E S D); a glass
+/// ball between a small light and the wall casts its caustic on the wall (L S S D). So
+/// L S S D S E, which no (s, t) strategy connects, is part of the wall's image.
+std::string ball_scene(const std::string &integ, int w, int h) {
+    return header(integ, w, h, "", "perspective", "0, 0, -1", "0, 0, 1") + R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="1.2" y="1.2"/><lookat origin="0, 0, 1.5" target="-1, 0, 0.5" up="0, 1, 0"/></transform>
+    <bsdf type="conductor"><string name="material" value="none"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="1.5" y="1.5"/><lookat origin="-2, 0, 1.5" target="0, 0, 1.5" up="0, 1, 0"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.7, 0.7"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="-1.1" y="0.4" z="1.5"/><float name="radius" value="0.3"/>
+    <bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.3" y="0.3"/><lookat origin="-0.3, 0.9, 1.5" target="-2, -0.2, 1.5" up="0, 1, 0"/></transform>
+    <emitter type="area"><rgb name="radiance" value="10, 10, 10"/></emitter></shape>
+</scene>)";
+}
+
+} // namespace
+
+// Proves: SMS chains with two specular vertices (smsMaxSpecular 2: light -> glass ball, in
+// and out -> wall -> mirror -> camera) estimate the same energy as the s = 0 hits they
+// replace, without double counting, and replay, as InteriorAgreesWithHits. Dropping the second
+// vertex's Dirac weight fails it (z 11.4); so does leaving k = 2 paths to the (s, t) strategies
+// too (StrategyOptions::sms_max_specular 1: the double-count check).
+TEST(SMS, TwoVertexChainsAgreeWithHits) {
+    const auto scene = load_scene_string(ball_scene(integrator_block("bdpt", 5), 16, 16), "b.xml");
+    PathSamplerSettings st;
+    st.max_depth = 5;
+    st.sms = true;
+    st.sms_interior = false;
+    PathSamplerSettings off = st;
+    off.sms_max_specular = 1;
+    auto owned = [](const PathVertex *x, int n) {
+        auto vertex = [&](int i) { return &x[i]; };
+        auto dirac = [&](int i) { return x[i].delta; };
+        return sms_light_end_pattern(n, vertex, dirac) == 2 &&
+               sms_light_end_owns(n, vertex, dirac, -1, 2);
+    };
+    expect_agrees_with_hits(
+        *scene, st, off, [](int label) { return label == sms_light_end_label(2); }, owned,
+        [](int, int t) { return t + 3; }, 400000);
 }

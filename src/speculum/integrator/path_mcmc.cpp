@@ -5,6 +5,9 @@
 #include "speculum/mutation/chain.h"
 #include "speculum/mutation/manifold.h"
 #include "speculum/mutation/scratch_pool.h"
+#include "speculum/pathspace/sms.h"
+
+#include <fmt/format.h>
 
 namespace speculum {
 
@@ -29,6 +32,7 @@ PathSamplerSettings PathMCMCSettings::sampler_settings() const {
     p.sms_probability = sms_probability;
     p.sms_max_depth = sms_max_depth;
     p.sms_interior = sms_interior;
+    p.sms_max_specular = sms_max_specular;
     return p;
 }
 
@@ -76,6 +80,7 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     s.sms_probability = props.get_float("smsProbability", d.sms_probability);
     s.sms_max_depth = int(props.get_int("smsMaxDepth", d.sms_max_depth));
     s.sms_interior = props.get_bool("smsInterior", d.sms_interior);
+    s.sms_max_specular = int(props.get_int("smsMaxSpecular", d.sms_max_specular));
 
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
     if (s.rr_depth <= 0) props.raise("rrDepth", "must be positive");
@@ -87,6 +92,8 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     if (!(s.sms_probability > 0 && s.sms_probability <= 1))
         props.raise("smsProbability", "must be in (0, 1]");
     if (s.sms_max_depth < -1) props.raise("smsMaxDepth", "must be -1 or >= 0");
+    if (s.sms_max_specular < 1 || s.sms_max_specular > SmsMaxSpecular)
+        props.raise("smsMaxSpecular", fmt::format("must be in [1, {}]", SmsMaxSpecular));
     if (!(s.lambda > 0)) props.raise(lambda_name, "must be positive");
     if (!(s.avg_angle_change_surface >= 0) || !(s.avg_angle_change_surface < 180))
         props.raise("avgAngleChangeSurface", "must be in [0, 180) degrees");

@@ -57,6 +57,8 @@ struct PathMCMCSettings {
     int sms_max_depth = -1;
     /// `smsInterior`: with sms, the interior strategy too (SmsSettings::interior).
     bool sms_interior = true;
+    /// `smsMaxSpecular`: the most specular vertices of SMS's light-end chains.
+    int sms_max_specular = 2;
 
     /// The mutator names in the order the chains pick from.
     std::vector<std::string> mutator_names() const;

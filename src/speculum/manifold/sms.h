@@ -10,10 +10,11 @@
 // ManifoldWalk::tolerance(y) of y.
 //
 // Decisions:
-// - One Dirac vertex (k = 1). Its type is chosen from the initial point's geometry: refraction
-//   if x and y lie on opposite sides of the tangent plane (geometric normal) of the first hit,
-//   reflection otherwise; the walk keeps the type (walk.h), so every solution found from an
-//   initial point has the type that point implies.
+// - k Dirac vertices (k = 1 or 2 in use). The last one's type is chosen from the initial
+//   point's geometry: refraction if its predecessor and y lie on opposite sides of its tangent
+//   plane (geometric normal), reflection otherwise; the earlier ones' at random (Fresnel); the
+//   walk keeps the types (walk.h), so every solution found from an initial point has the types
+//   that point implies.
 // - Only "SMS-specular" BSDFs: every lobe Dirac (no smooth part, no Null pass-through), and a
 //   transmitting one must bend light (eta != 1: a thin dielectric is no refractor). Dielectric
 //   and conductor interfaces qualify.
@@ -25,6 +26,7 @@
 
 namespace speculum {
 class BSDF;
+class PCG32;
 }
 
 namespace speculum::manifold {
@@ -45,17 +47,20 @@ struct SmsTarget {
     Vec3 p, n;
 };
 
-/// Builds the initial chain [x, S, endpoint] for the unit direction `d` from x: S is the first
-/// surface hit along d (it must be sms_specular), the type from the sides of x and y, the
-/// endpoint the intersection of the scattered ray with y's plane. False (chain undefined) on a
-/// miss, a non-specular hit, total internal reflection or a plane behind the scattered ray.
+/// Builds the initial chain [x, S_1 .. S_k, endpoint] for the unit direction `d` from x: each
+/// S_i is the next surface hit (it must be sms_specular); the last one's type comes from the
+/// sides of its predecessor and y, the others' from `rng` (refraction through a dielectric
+/// with the Fresnel transmittance's probability, so every type sequence is reachable); the
+/// endpoint is the intersection of the last scattered ray with y's plane. False (chain
+/// undefined) on a miss, a non-specular hit, total internal reflection or a plane behind the
+/// scattered ray. k > 1 needs `rng`.
 bool sms_initial_chain(const Scene &scene, const SmsStart &x, const Vec3 &d, const SmsTarget &y,
-                       ManifoldChain &chain);
+                       ManifoldChain &chain, int k = 1, PCG32 *rng = nullptr);
 
 /// sms_initial_chain followed by the walk to y. Success: `chain` holds the converged chain
 /// (its endpoint within walk.tolerance(y.p) of y). Unsupported when no initial chain exists.
 WalkStatus sms_solve(ManifoldWalk &walk, const Scene &scene, const SmsStart &x, const Vec3 &d,
-                     const SmsTarget &y, ManifoldChain &chain);
+                     const SmsTarget &y, ManifoldChain &chain, int k = 1, PCG32 *rng = nullptr);
 
 /// Whether two converged chains are the same solution: same length, and every interior vertex on
 /// the same shape, of the same type, closer than `tol` (world units).

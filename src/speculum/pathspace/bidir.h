@@ -183,6 +183,9 @@ struct StrategyOptions {
     bool sms_partition = false;
     /// With sms_partition: the longest path (edges) SMS owns (-1: unbounded; SmsSettings).
     int sms_max_depth = -1;
+    /// With sms_partition: the most specular vertices of SMS's light-end chains
+    /// (SmsSettings::max_specular).
+    int sms_max_specular = 1;
     /// The interior SMS strategy runs too: paths it owns (sms_interior_index, paths that only
     /// s = 0 samples otherwise) get weight 0 here.
     bool sms_interior = false;

@@ -248,10 +248,10 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
         auto dirac = [&](int i) { return i != s - 1 && i != s && vertex(i).delta; };
         auto vertex_ptr = [&](int i) { return &vertex(i); };
         if (n >= (opts.light_image ? 3 : 4) &&
-            sms_light_end_owns(n, vertex_ptr, dirac, opts.sms_max_depth))
+            sms_light_end_owns(n, vertex_ptr, dirac, opts.sms_max_depth, opts.sms_max_specular))
             return c;
-        if (opts.sms_interior &&
-            sms_interior_index(n, vertex_ptr, dirac, true, opts.sms_max_depth) >= 0)
+        if (opts.sms_interior && sms_interior_index(n, vertex_ptr, dirac, opts.sms_max_depth,
+                                                    opts.sms_max_specular) >= 0)
             return c;
     }
     // The connection edge: visibility, and in media its transmittance and edge densities.

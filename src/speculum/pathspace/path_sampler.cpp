@@ -46,6 +46,7 @@ BidirPathSampler::BidirPathSampler(const Scene &scene, const PathSamplerSettings
         sms.probability = s.sms_probability;
         sms.max_depth = s.sms_max_depth;
         sms.interior = s.sms_interior;
+        sms.max_specular = s.sms_max_specular;
         auto p = std::make_shared<SpecularManifoldSampler>(scene, sms);
         if (p->active()) m_sms = std::move(p);
     }
@@ -92,7 +93,8 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
     if (uni) light_cfg.max_vertices = 1; // s <= 1: an emitter point at most
     const int nc = camera_subpath(m_scene, cam_sampler, film_pos, cam_cfg, ws.camera);
     const int nl = light_subpath(m_scene, light_sampler, light_cfg, ws.light);
-    if (int(ws.full.size()) < nc + std::max(nl + 1, 2)) ws.full.resize(nc + std::max(nl + 1, 2));
+    const int full_cap = nc + std::max(nl + 1, SmsMaxSpecular + 1);
+    if (int(ws.full.size()) < full_cap) ws.full.resize(full_cap);
     if (ws.mis.size() < ws.full.size()) ws.mis.resize(ws.full.size());
 
     StrategyOptions opts;
@@ -101,6 +103,7 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
     opts.sms_partition = m_sms != nullptr;
     opts.sms_max_depth = m_settings.sms_max_depth;
     opts.sms_interior = m_sms && m_sms->settings().interior;
+    opts.sms_max_specular = m_sms ? m_sms->light_end_specular() : 1;
     Float total = 0;
     // Light-image strategies (t = 1) estimate a pixel with the whole film's pixel count over the
     // number of samples (the sensor's importance is normalised over the whole image plane), the
@@ -153,24 +156,26 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
             if (!c.valid || c.weight == 0) continue;
             record(c, s, t);
         }
-        // The SMS strategy through z_{t-1}: t + 2 vertices, t + 1 edges; with t = 1 the chain
-        // from the lens, L S E, whose value splats as a t = 1 connection's. That one is direct
-        // (2 edges): not solved when the direct paths are left out (sample and rebuild skip it
-        // alike, so the replay holds).
+        // The SMS strategy through z_{t-1} with k specular vertices: t + k + 1 vertices, t + k
+        // edges; with t = 1 (k = 1) the chain from the lens, L S E, whose value splats as a
+        // t = 1 connection's. That one is direct (2 edges): not solved when the direct paths are
+        // left out (sample and rebuild skip it alike, so the replay holds).
         const bool sms_here = t >= 2 || (m_settings.light_image && !m_settings.exclude_direct);
-        if (m_sms && sms_here && (d <= 0 || t + 1 <= d)) {
-            const bool stop = stop_s == SmsStrategy && stop_t == t;
+        const int kmax = m_sms && sms_here ? (t == 1 ? 1 : m_sms->light_end_specular()) : 0;
+        for (int k = 1; k <= kmax && (d <= 0 || t + k <= d); ++k) {
+            const int label = sms_light_end_label(k);
+            const bool stop = stop_s == label && stop_t == t;
             Connection c =
-                m_sms->connect(conn_sampler, ws.camera, t, stop ? ws.full.data() : nullptr);
+                m_sms->connect(conn_sampler, ws.camera, t, k, stop ? ws.full.data() : nullptr);
             if (stop) {
                 const Spectrum value = c.value * (t == 1 ? light_image_scale : Float(1));
                 const bool ok = c.valid && !value.is_black() && value.is_finite() &&
                                 !value.has_negative() && (t != 1 || in_window(c.film_pos));
-                if (ok && n_out) *n_out = t + 2;
+                if (ok && n_out) *n_out = t + k + 1;
                 if (ok && value_out) *value_out = value;
                 return ok ? value.luminance() : 0;
             }
-            if (c.valid) record(c, SmsStrategy, t);
+            if (c.valid) record(c, label, t);
         }
         // The interior SMS strategy through y_{s-1} and z_{t-1}: s + t + 1 vertices (never
         // direct: at least 6 edges).
@@ -209,7 +214,7 @@ Float BidirPathSampler::sample_at(Sampler &sampler, const Vec2 &film_pos, Worksp
 
 int BidirPathSampler::rebuild_at(Sampler &sampler, const Vec2 &film_pos, Workspace &ws, int s,
                                  int t, Spectrum *value) const {
-    if ((s < 0 && s != SmsStrategy && !is_sms_interior_label(s)) || t < 1) return 0;
+    if ((s < 0 && !is_sms_light_end_label(s) && !is_sms_interior_label(s)) || t < 1) return 0;
     int n = 0;
     run(sampler, sampler, sampler, ws, nullptr, s, t, &n, value, &film_pos);
     return n;
@@ -222,7 +227,7 @@ int BidirPathSampler::rebuild(Sampler &sampler, Workspace &ws, int s, int t,
 
 int BidirPathSampler::rebuild(Sampler &camera, Sampler &light, Sampler &connection, Workspace &ws,
                               int s, int t, Spectrum *value) const {
-    if ((s < 0 && s != SmsStrategy && !is_sms_interior_label(s)) || t < 1) return 0;
+    if ((s < 0 && !is_sms_light_end_label(s) && !is_sms_interior_label(s)) || t < 1) return 0;
     int n = 0;
     run(camera, light, connection, ws, nullptr, s, t, &n, value);
     return n;

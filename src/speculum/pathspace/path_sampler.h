@@ -29,10 +29,15 @@ class SpecularManifoldSampler;
 /// Strategy label (PathSampleRecord::s, rebuild) of the specular-manifold-sampling strategy
 /// (pathspace/sms.h): the path y, S, z_{t-1}, ..., z_0 of t + 2 vertices.
 constexpr int SmsStrategy = -2;
+/// Labels of the light-end SMS strategy with k specular vertices (1 <= k <= SmsMaxSpecular = 4;
+/// k = 1 is SmsStrategy): the path y, S_k .. S_1, z_{t-1} .. z_0 of t + k + 1 vertices.
+constexpr int sms_light_end_label(int k) { return -1 - k; }
+constexpr bool is_sms_light_end_label(int label) { return label <= -2 && label >= -5; }
+constexpr int sms_light_end_specular(int label) { return -1 - label; }
 /// Labels of the interior SMS strategy (SpecularManifoldSampler::connect_interior) with s light
 /// vertices (s >= 3): the path y_0 .. y_{s-1}, S, z_{t-1} .. z_0 of s + t + 1 vertices.
 constexpr int sms_interior_label(int s) { return -3 - s; }
-constexpr bool is_sms_interior_label(int label) { return label <= -3; }
+constexpr bool is_sms_interior_label(int label) { return label <= -6; }
 constexpr int sms_interior_light_vertices(int label) { return -3 - label; }
 
 struct PathSamplerSettings {
@@ -62,6 +67,8 @@ struct PathSamplerSettings {
     int sms_max_depth = -1;
     /// With sms, the interior strategy too (SmsSettings::interior).
     bool sms_interior = true;
+    /// Most specular vertices of the light-end chains (SmsSettings::max_specular).
+    int sms_max_specular = 2;
 };
 
 struct PathSampleRecord {

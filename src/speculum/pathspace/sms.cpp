@@ -70,35 +70,45 @@ manifold::WalkOptions solve_options() {
     return wo;
 }
 
-/// The real path of a solution: S re-traced from `from` along `d1` (the same shape, within the
-/// same-solution distance of the solution's vertex), its Dirac lobe of the solution's type, and
-/// S -> y unoccluded. False if any of that fails.
-bool retrace_specular(const Scene &scene, const PathVertex &from, const Vec3 &d1,
-                      const ManifoldChain &sol, const PathVertex &y, Float scale, PathVertex &s) {
-    if (!trace_vertex(scene, from, d1, s) || s.si.shape != sol[1].shape ||
-        norm(s.p - sol[1].p) > SameSolution * scale)
-        return false;
-    const bool refraction = sol[1].type == manifold::VertexType::Refraction;
-    s.component = dirac_component(s.si.bsdf(), refraction);
-    if (s.component < 0) return false;
-    s.delta = true;
-    s.measure = PathMeasure::Discrete;
-    s.sampled_flags = s.si.bsdf()->lobes()[size_t(s.component)].flags;
-    return vertices_visible(scene, s, y);
+/// The real path of a solution with k = sol.size() - 2 specular vertices: S_1 .. S_k re-traced
+/// from `from` towards the solution's vertices (each on the same shape, within the
+/// same-solution distance of the solution's vertex, with its Dirac lobe of the solution's type)
+/// into s[0 .. k), and S_k -> y unoccluded. False if any of that fails.
+bool retrace_chain(const Scene &scene, const PathVertex &from, const ManifoldChain &sol,
+                   const PathVertex &y, Float scale, PathVertex *s) {
+    const int k = int(sol.size()) - 2;
+    const PathVertex *prev = &from;
+    for (int i = 1; i <= k; ++i) {
+        PathVertex &v = s[i - 1];
+        if (!trace_vertex(scene, *prev, normalize(sol[size_t(i)].p - prev->p), v) ||
+            v.si.shape != sol[size_t(i)].shape ||
+            norm(v.p - sol[size_t(i)].p) > SameSolution * scale)
+            return false;
+        const bool refraction = sol[size_t(i)].type == manifold::VertexType::Refraction;
+        v.component = dirac_component(v.si.bsdf(), refraction);
+        if (v.component < 0) return false;
+        v.delta = true;
+        v.measure = PathMeasure::Discrete;
+        v.sampled_flags = v.si.bsdf()->lobes()[size_t(v.component)].flags;
+        prev = &v;
+    }
+    return vertices_visible(scene, *prev, y);
+}
+
+/// The product of the Dirac weights T(S_1) .. T(S_k) of a re-traced chain from `from` to y
+/// (radiance transport: Fresnel and the eta^2 of refraction).
+Spectrum chain_weight(const Scene &scene, const PathVertex &from, const PathVertex *s, int k,
+                      const PathVertex &y) {
+    Spectrum w(1);
+    for (int i = 0; i < k; ++i)
+        w *= vertex_factor(scene, s[i], i == 0 ? &from : &s[i - 1], i + 1 < k ? s[i + 1] : y,
+                           TransportMode::Radiance, Measure::Discrete);
+    return w;
 }
 
 } // namespace
 
-bool sms_owns(const PathVertex &x0, const PathVertex &x1, const PathVertex &x2, bool x2_delta,
-              int n) {
-    if (n < 3 || x0.infinite || !area_emitter(x0.light())) return false;
-    if (x1.kind != VertexKind::Surface || !manifold::sms_specular(x1.si.bsdf())) return false;
-    // L S E: the sensor end, unless its direction is a Dirac delta (orthographic).
-    if (n == 3) return x2.kind == VertexKind::Sensor && !x2_delta;
-    if (x2.kind != VertexKind::Surface || x2_delta) return false;
-    const BSDF *b2 = x2.si.bsdf();
-    return b2 && b2->has_smooth();
-}
+bool sms_area_emitter(const Emitter *e) { return area_emitter(e); }
 
 SpecularManifoldSampler::SpecularManifoldSampler(const Scene &scene, const SmsSettings &settings)
     : m_scene(scene), m_settings(settings) {
@@ -116,7 +126,7 @@ SpecularManifoldSampler::SpecularManifoldSampler(const Scene &scene, const SmsSe
 
 bool SpecularManifoldSampler::sample_solution(PCG32 &rng, ManifoldWalk &walk, const SmsStart &x,
                                               const SmsTarget &y, ManifoldChain &chain,
-                                              const Vec2 *pixel) const {
+                                              const Vec2 *pixel, int k) const {
     const Float u0 = Float(rng.next_double());
     const Vec2 u(Float(rng.next_double()), Float(rng.next_double()));
     Vec3 d;
@@ -145,7 +155,8 @@ bool SpecularManifoldSampler::sample_solution(PCG32 &rng, ManifoldWalk &walk, co
         if (!(len > 0)) return false;
         d = d / len;
     }
-    return manifold::sms_solve(walk, m_scene, x, d, y, chain) == manifold::WalkStatus::Success;
+    return manifold::sms_solve(walk, m_scene, x, d, y, chain, k, &rng) ==
+           manifold::WalkStatus::Success;
 }
 
 int SpecularManifoldSampler::reciprocal_probability(PCG32 &rng, ManifoldWalk &walk,
@@ -159,7 +170,7 @@ int SpecularManifoldSampler::reciprocal_probability(PCG32 &rng, ManifoldWalk &wa
     int N = 0;
     do {
         ++N;
-        if (sample_solution(rng, walk, x, y, trial, pixel) &&
+        if (sample_solution(rng, walk, x, y, trial, pixel, int(solution.size()) - 2) &&
             manifold::same_solution(trial, solution, tol))
             break;
     } while (N < cap);
@@ -167,30 +178,32 @@ int SpecularManifoldSampler::reciprocal_probability(PCG32 &rng, ManifoldWalk &wa
 }
 
 Connection SpecularManifoldSampler::connect(Sampler &sampler, const Subpath &camera, int t,
-                                            PathVertex *full_path) const {
+                                            int k, PathVertex *full_path) const {
     Connection c;
-    if (!m_active || t < 1) return c;
+    if (!m_active || t < 1 || k < 1 || k > light_end_specular())
+        return c;
     // --- Samples: roulette, emitter choice and point, the trials' seed (always 5) ------------
     const Float u_rr = sampler.next_1d();
     Float u_sel = sampler.next_1d();
     const Vec2 u_pos = sampler.next_2d();
     const Float u_seed = sampler.next_1d();
-    if (t == 1) return connect_sensor(u_rr, u_sel, u_pos, u_seed, camera[0], full_path);
+    if (t == 1)
+        return k == 1 ? connect_sensor(u_rr, u_sel, u_pos, u_seed, camera[0], full_path) : c;
     const PathVertex &z = camera[t - 1], &zprev = camera[t - 2];
     if (z.kind != VertexKind::Surface || z.infinite || !z.connectible()) return c;
-    if (!sms_depth_ok(t + 2, m_settings.max_depth)) return c;
+    const int n = t + k + 1;
+    if (!sms_depth_ok(n, m_settings.max_depth)) return c;
     // Only paths no (s, t) connection samples: z_{t-2} .. z_0 join no two connectible vertices
-    // (sms_hit_only; y and S are not looked at).
-    const int n = t + 2;
+    // (sms_hit_only; y and S_1 .. S_k are not looked at).
     auto vertex = [&](int i) -> const PathVertex * {
-        return i < 2 ? nullptr : &camera[n - 1 - i];
+        return i <= k ? nullptr : &camera[n - 1 - i];
     };
-    auto dirac = [&](int i) { return i != 2 && camera[n - 1 - i].delta; };
+    auto dirac = [&](int i) { return i != k + 1 && camera[n - 1 - i].delta; };
     if (!sms_hit_only(n, vertex, dirac)) return c;
     const Float q = m_settings.probability;
     if (!(u_rr < q)) return c;
 
-    // --- The emitter point y, then a solution x -> S -> y --------------------------------------
+    // --- The emitter point y, then a solution x -> S_1 .. S_k -> y -----------------------------
     const Emitter *e = nullptr;
     PathVertex y;
     if (!sample_emitter_point(m_scene, u_sel, u_pos, e, y)) return c;
@@ -199,34 +212,33 @@ Connection SpecularManifoldSampler::connect(Sampler &sampler, const Subpath &cam
     const SmsStart x{z.p, z.n, z.si.offset_eps};
     const SmsTarget yt{y.p, y.n};
     ManifoldChain sol;
-    if (!sample_solution(rng, walk, x, yt, sol)) return c;
+    if (!sample_solution(rng, walk, x, yt, sol, nullptr, k)) return c;
 
-    // --- The real path: S re-traced from x, S -> y unoccluded ---------------------------------
+    // --- The real path: S_1 .. S_k re-traced from x, S_k -> y unoccluded -----------------------
     const Vec3 d1 = normalize(sol[1].p - z.p);
     const Float cos_x = std::abs(dot(z.n, d1));
     if (!(cos_x > 0)) return c;
-    PathVertex s;
-    if (!retrace_specular(m_scene, z, d1, sol, y, walk.scale(), s)) return c;
+    PathVertex s[SmsMaxSpecular];
+    if (!retrace_chain(m_scene, z, sol, y, walk.scale(), s)) return c;
 
-    // --- Contribution: f_s(x) T(S) Le G / |cos_g x| / p_A(y), then N ~ 1/p --------------------
-    const Spectrum fx = vertex_factor(m_scene, z, &zprev, s, TransportMode::Radiance);
-    const Spectrum fs =
-        vertex_factor(m_scene, s, &z, y, TransportMode::Radiance, Measure::Discrete);
-    const Spectrum le = e->eval_ray(y.position_sample(), normalize(s.p - y.p));
+    // --- Contribution: f_s(x) T(S_1) .. T(S_k) Le G / |cos_g x| / p_A(y), then N ~ 1/p ---------
+    const Spectrum fx = vertex_factor(m_scene, z, &zprev, s[0], TransportMode::Radiance);
+    const Spectrum fs = chain_weight(m_scene, z, s, k, y);
+    const Spectrum le = e->eval_ray(y.position_sample(), normalize(s[k - 1].p - y.p));
     const Float G = manifold::generalized_G(sol, y.n) / cos_x;
     const Spectrum value = z.beta * fx * fs * le * (G / (y.pdf_fwd * q));
-    if (value.is_black() || !(G > 0)) return c;
+    if (value.is_black() || !(G > 0) || !value.is_finite()) return c;
     const int N = reciprocal_probability(rng, walk, x, yt, sol);
     c.value = value * Float(N);
     c.weight = 1;
-    c.depth = z.depth + 2;
+    c.depth = z.depth + k + 1;
     c.valid = true;
 
     if (full_path) {
         full_path[0] = y;
-        full_path[1] = s;
+        for (int i = 0; i < k; ++i) full_path[k - i] = s[i];
         for (int j = 0; j < t; ++j) full_path[n - 1 - j] = camera[j];
-        full_path[2].delta = false;
+        full_path[k + 1].delta = false;
     }
     return c;
 }
@@ -263,7 +275,7 @@ Connection SpecularManifoldSampler::connect_sensor(Float u_rr, Float u_sel, cons
         std::floor(c.film_pos.y) != pixel.y)
         return c;
     PathVertex s;
-    if (!retrace_specular(m_scene, z, d1, sol, y, walk.scale(), s)) return c;
+    if (!retrace_chain(m_scene, z, sol, y, walk.scale(), &s)) return c;
 
     // --- Contribution: W_e |cos_lens| T(S) Le G / p_A(y), then N ~ 1/p. As the t = 1
     // connection to a stored lens point, W_pos / p(z) = 1 (connect.cpp) -----------------------
@@ -312,7 +324,8 @@ Connection SpecularManifoldSampler::connect_interior(Sampler &sampler, const Sub
         return &camera[n - 1 - i];
     };
     auto dirac = [&](int i) { return i != s - 1 && i != s + 1 && i != s && vertex(i)->delta; };
-    if (sms_interior_index(n, vertex, dirac, true, m_settings.max_depth) != s) return c;
+    if (sms_interior_index(n, vertex, dirac, m_settings.max_depth, light_end_specular()) != s)
+        return c;
     const Float u_rr = sampler.next_1d();
     const Float u_seed = sampler.next_1d();
     const Float q = m_settings.probability;
@@ -331,7 +344,7 @@ Connection SpecularManifoldSampler::connect_interior(Sampler &sampler, const Sub
     const Float cos_x = std::abs(dot(z.n, d1));
     if (!(cos_x > 0)) return c;
     PathVertex sv;
-    if (!retrace_specular(m_scene, z, d1, sol, y, walk.scale(), sv)) return c;
+    if (!retrace_chain(m_scene, z, sol, y, walk.scale(), &sv)) return c;
     const Float cos_y = std::abs(dot(y.n, normalize(sv.p - y.p)));
     if (!(cos_y > 0)) return c;
 

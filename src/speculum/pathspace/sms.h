@@ -16,14 +16,14 @@
 //
 // Decisions:
 // - Partition of path space instead of MIS (SMS gives no density, only an estimate of 1/p):
-//   every path x_0 .. x_{n-1} whose x_0 is a point of an area emitter, x_1 an SMS-specular
-//   vertex (manifold::sms_specular) and x_2 a non-delta surface vertex with a smooth BSDF part
-//   other than the sensor (n >= 4), and none of whose edges joins two vertices an (s, t)
-//   strategy could connect (`sms_hit_only`: only s = 0, hitting the light, samples it
-//   otherwise), belongs to this strategy alone (`sms_light_end_owns`): every (s, t) strategy
-//   gives it weight 0 (StrategyOptions::sms_partition) and SMS weight 1. For all other paths the
-//   MIS weights are unchanged. Each such path has one SMS strategy (x_2 = z_{t-1} fixes t), so
-//   the estimator is unbiased up to the trial cap. So SMS takes a caustic seen through water
+//   every path x_0 .. x_{n-1} whose x_0 is a point of an area emitter, x_1 .. x_k SMS-specular
+//   vertices (manifold::sms_specular; k <= max_specular) and x_{k+1} a non-delta surface vertex
+//   with a smooth BSDF part other than the sensor (n >= 4), and none of whose edges joins two
+//   vertices an (s, t) strategy could connect (`sms_hit_only`: only s = 0, hitting the light,
+//   samples it otherwise), belongs to this strategy alone (`sms_light_end_owns`): every (s, t)
+//   strategy gives it weight 0 (StrategyOptions::sms_partition) and SMS weight 1. For all other
+//   paths the MIS weights are unchanged. Each such path has one SMS strategy (x_{k+1} = z_{t-1} fixes t),
+//   so the estimator is unbiased up to the trial cap. So SMS takes a caustic seen through water
 //   (L S D S E) but not one seen directly (L S D E) or lighting a diffuse surface (L S D D E),
 //   which light tracing and the (s, t) connections sample well: owning those too, SMS left the
 //   ceiling around water-caustic's light (its reflection off the wavy water, L S D E) at 0.72 of
@@ -67,19 +67,29 @@
 //   SMS brings the underwater caustic's energy into the seeds, but each seed sample costs up to
 //   ~10x more (0.9 instead of 8.4 seed samples per pixel unbounded, 3.9-4.5 at depth 4) and the
 //   heavy-tailed 1/p estimates of deep paths cost more error than their energy is worth.
+//   (Those figures predate the interior strategy and the hit-only ownership; with both,
+//   erpt + manifoldPerturbation gives 0.047-0.056 without the glints the reference lacks, at
+//   depth 4 and cap 1000, against 0.055-0.064 unbounded: bench/README.md, "SMS between two
+//   subpaths".)
 // - Not in scenes with media (the strategy turns itself off; `active`).
-// - One specular vertex (k = 1). L S S D paths keep their BDPT strategies (or go to the interior
-//   strategy when they qualify).
+// - At the light end, chains of k = 1 .. `max_specular` (`smsMaxSpecular`, default 2) specular
+//   vertices, one solve per k at each camera vertex: k = 2 takes a glass ball's caustic
+//   (L S S D ..., in and out of the ball). The initial chain picks the type of each vertex but
+//   the last at random (Fresnel), so every type sequence is reachable; the last one's type
+//   follows from the sides of its neighbours (manifold/sms.h). The sensor end and the interior
+//   strategy solve one specular vertex.
 
 #include "speculum/core/rng.h"
 #include "speculum/manifold/sms.h"
 #include "speculum/pathspace/bidir.h"
 
+#include <algorithm>
 #include <vector>
 
 namespace speculum {
 
 class Shape;
+class Emitter;
 
 struct SmsSettings {
     /// Use the strategy (bdpt's `sms`).
@@ -100,17 +110,57 @@ struct SmsSettings {
     /// The interior strategy (`smsInterior`, see the header comment): D S D connections of a
     /// light and a camera subpath for the paths only s = 0 samples otherwise.
     bool interior = true;
+    /// Most specular vertices k of a light-end chain (`smsMaxSpecular`, 1 to SmsMaxSpecular):
+    /// at each camera vertex the strategy solves one chain per k (the sensor end: k = 1).
+    int max_specular = 2;
 };
+
+/// The largest smsMaxSpecular (the strategy labels of path_sampler.h leave room for it).
+constexpr int SmsMaxSpecular = 4;
 
 /// Whether SMS with path-length limit `max_depth` (-1: none) covers paths of n vertices.
 inline bool sms_depth_ok(int n, int max_depth) {
     return max_depth < 0 || n - 1 <= max_depth;
 }
 
-/// Whether the full path with vertices x_0, x_1, x_2 (x_2 scattering through a delta lobe iff
-/// `x2_delta`) and n vertices in all belongs to the SMS strategy (see the header comment).
-bool sms_owns(const PathVertex &x0, const PathVertex &x1, const PathVertex &x2, bool x2_delta,
-              int n);
+/// An area emitter SMS chains can end on: a surface, neither at infinity nor a delta position.
+bool sms_area_emitter(const Emitter *e);
+
+/// Whether x_i is an SMS-specular Dirac surface vertex (null: one still to be solved). vertex
+/// and dirac as for sms_hit_only.
+template <class VertexFn, class DiracFn>
+bool sms_specular_vertex(int i, VertexFn vertex, DiracFn dirac) {
+    const PathVertex *v = vertex(i);
+    return !v || (v->kind == VertexKind::Surface && dirac(i) &&
+                  manifold::sms_specular(v->si.bsdf()));
+}
+
+/// Whether x_i is a non-Dirac surface vertex with a smooth BSDF part, not at infinity: where a
+/// specular chain can start or end.
+template <class VertexFn, class DiracFn>
+bool sms_smooth_vertex(int i, VertexFn vertex, DiracFn dirac) {
+    const PathVertex *v = vertex(i);
+    return v && !dirac(i) && v->kind == VertexKind::Surface && !v->infinite && v->connectible();
+}
+
+/// The light-end pattern of the full path x_0 .. x_{n-1} (light to camera): the number k >= 1
+/// of its specular vertices when x_0 is a point of an area emitter, x_1 .. x_k SMS-specular
+/// Dirac vertices and x_{k+1} a smooth surface vertex (sms_smooth_vertex), or, for k = 1 and
+/// n = 3, the sensor with a non-Dirac direction; 0 otherwise. vertex and dirac as for
+/// sms_hit_only (null allowed for specular vertices).
+template <class VertexFn, class DiracFn>
+int sms_light_end_pattern(int n, VertexFn vertex, DiracFn dirac) {
+    const PathVertex *x0 = vertex(0);
+    if (n < 3 || !x0 || x0->infinite || !sms_area_emitter(x0->light())) return 0;
+    int k = 0;
+    while (k + 1 < n - 1 && sms_specular_vertex(k + 1, vertex, dirac)) ++k;
+    if (k == 0) return 0;
+    if (k + 1 == n - 1) {
+        const PathVertex *z = vertex(n - 1);
+        return k == 1 && z && z->kind == VertexKind::Sensor && !dirac(n - 1) ? 1 : 0;
+    }
+    return sms_smooth_vertex(k + 1, vertex, dirac) ? k : 0;
+}
 
 /// Whether no edge of the full path x_0 .. x_{n-1} (light to camera) joins two vertices an
 /// (s, t) strategy could connect, the endpoints counting as such: then only s = 0, a camera
@@ -133,41 +183,32 @@ bool sms_hit_only(int n, VertexFn vertex, DiracFn dirac) {
     return true;
 }
 
-/// Whether the light-end strategy (`connect`) owns the full path (vertex and dirac as in
-/// sms_hit_only, every vertex given): the pattern of sms_owns, at most `max_depth` edges, and
-/// sampled by s = 0 alone otherwise (sms_hit_only).
+/// Whether the light-end strategy (`connect`) owns the full path: its pattern with
+/// 1 <= k <= `max_specular`, at most `max_depth` edges, and sampled by s = 0 alone otherwise
+/// (sms_hit_only). vertex and dirac as for sms_hit_only.
 template <class VertexFn, class DiracFn>
-bool sms_light_end_owns(int n, VertexFn vertex, DiracFn dirac, int max_depth) {
-    return n >= 3 && sms_depth_ok(n, max_depth) &&
-           sms_owns(*vertex(0), *vertex(1), *vertex(2), dirac(2), n) &&
+bool sms_light_end_owns(int n, VertexFn vertex, DiracFn dirac, int max_depth, int max_specular) {
+    const int k = sms_light_end_pattern(n, vertex, dirac);
+    return k >= 1 && k <= max_specular && sms_depth_ok(n, max_depth) &&
            sms_hit_only(n, vertex, dirac);
 }
 
 /// The interior SMS strategy's vertex in the full path x_0 .. x_{n-1} (light to camera) of n
 /// vertices, or -1 when it does not own the path (see the header comment): the largest i with
-/// x_i an SMS-specular Dirac vertex between two non-Dirac smooth surface vertices, in a path that
-/// only s = 0 samples otherwise (sms_hit_only), and which the light-end strategy does not own
-/// (`light_end`, with its depth limit). `vertex` and `dirac` as for sms_hit_only (null only at
-/// index i).
+/// x_i an SMS-specular Dirac vertex between two smooth surface vertices, in a path that only
+/// s = 0 samples otherwise (sms_hit_only), and which the light-end strategy does not own (with
+/// its limits `light_end_depth` and `light_end_specular`, 0: off). vertex and dirac as for
+/// sms_hit_only (null only at index i).
 template <class VertexFn, class DiracFn>
-int sms_interior_index(int n, VertexFn vertex, DiracFn dirac, bool light_end,
-                       int light_end_depth) {
+int sms_interior_index(int n, VertexFn vertex, DiracFn dirac, int light_end_depth,
+                       int light_end_specular) {
     // x_{i-1} and x_{i+1} connectible and their other neighbours not: 3 <= i <= n - 4.
     if (n < 7 || !sms_hit_only(n, vertex, dirac)) return -1;
-    if (light_end && vertex(1) && vertex(2) && sms_depth_ok(n, light_end_depth) &&
-        sms_owns(*vertex(0), *vertex(1), *vertex(2), dirac(2), n))
-        return -1;
-    auto smooth_surface = [&](int i) {
-        const PathVertex *v = vertex(i);
-        return v && !dirac(i) && v->kind == VertexKind::Surface && !v->infinite &&
-               v->connectible();
-    };
-    for (int i = n - 4; i >= 3; --i) {
-        const PathVertex *v = vertex(i);
-        const bool specular = !v || (v->kind == VertexKind::Surface && dirac(i) &&
-                                     manifold::sms_specular(v->si.bsdf()));
-        if (specular && smooth_surface(i - 1) && smooth_surface(i + 1)) return i;
-    }
+    if (sms_light_end_owns(n, vertex, dirac, light_end_depth, light_end_specular)) return -1;
+    for (int i = n - 4; i >= 3; --i)
+        if (sms_specular_vertex(i, vertex, dirac) && sms_smooth_vertex(i - 1, vertex, dirac) &&
+            sms_smooth_vertex(i + 1, vertex, dirac))
+            return i;
     return -1;
 }
 
@@ -178,25 +219,31 @@ public:
 
     /// Enabled, and the scene has SMS-specular shapes, an area emitter and no media.
     bool active() const { return m_active; }
+    /// The most specular vertices of the light-end chains (max_specular, clamped).
+    int light_end_specular() const {
+        return std::clamp(m_settings.max_specular, 1, SmsMaxSpecular);
+    }
     const SmsSettings &settings() const { return m_settings; }
 
-    /// The SMS estimate through camera vertex camera[t - 1] (t >= 2): unweighted value (the
-    /// weight is 1 when valid) with depth (t + 1 edges); invalid if x is not a non-specular
-    /// surface vertex, the path would exceed max_depth, no solution was found, or it is
-    /// occluded. With t = 1 the chain starts at the lens point z_0 (L S E, 2 edges): the value
-    /// splats at `film_pos` like a t = 1 connection; invalid for a sensor whose direction is a
-    /// Dirac delta, outside the image or the clip range. Consumes 5 samples of `sampler`
-    /// whenever active. `full_path` (optional, capacity t + 2) receives y, S, z_{t-1}, ..., z_0
-    /// (light to camera).
-    Connection connect(Sampler &sampler, const Subpath &camera, int t,
+    /// The SMS estimate through camera vertex camera[t - 1] (t >= 2) with k specular vertices
+    /// (1 <= k <= max_specular): unweighted value (the weight is 1 when valid) with depth
+    /// t + k edges; invalid if x is not a non-specular surface vertex, the path would exceed
+    /// max_depth, is not one that only s = 0 samples otherwise, no solution was found, or it is
+    /// occluded. With t = 1 (k = 1) the chain starts at the lens point z_0 (L S E, 2 edges): the
+    /// value splats at `film_pos` like a t = 1 connection; invalid for a sensor whose direction
+    /// is a Dirac delta, outside the image or the clip range. Consumes 5 samples of `sampler`
+    /// whenever active. `full_path` (optional, capacity t + k + 1) receives y, S_k .. S_1,
+    /// z_{t-1}, ..., z_0 (light to camera).
+    Connection connect(Sampler &sampler, const Subpath &camera, int t, int k = 1,
                        PathVertex *full_path = nullptr) const;
 
-    /// One initial sample and solve; true with the converged chain in `chain`.
-    /// With `pixel` (its corner, in film coordinates) x is the lens point and the initial
-    /// direction a camera ray's, uniform in that pixel, instead of the cone or the area sampling.
+    /// One initial sample and solve of a chain with k specular vertices; true with the
+    /// converged chain in `chain`. With `pixel` (its corner, in film coordinates) x is the lens
+    /// point and the initial direction a camera ray's, uniform in that pixel, instead of the
+    /// cone or the area sampling.
     bool sample_solution(PCG32 &rng, manifold::ManifoldWalk &walk, const manifold::SmsStart &x,
                          const manifold::SmsTarget &y, manifold::ManifoldChain &chain,
-                         const Vec2 *pixel = nullptr) const;
+                         const Vec2 *pixel = nullptr, int k = 1) const;
     /// The Bernoulli estimate N of 1/p(solution): trials of sample_solution until one returns
     /// `solution` again, at most max_trials (>= 1).
     int reciprocal_probability(PCG32 &rng, manifold::ManifoldWalk &walk,

@@ -44,6 +44,9 @@ BDPTSettings BDPTSettings::from_properties(const Properties &props) {
     s.sms_max_depth = int(props.get_int("smsMaxDepth", -1));
     if (s.sms_max_depth < -1) props.raise("smsMaxDepth", "must be -1 or >= 0");
     s.sms_interior = props.get_bool("smsInterior", true);
+    s.sms_max_specular = int(props.get_int("smsMaxSpecular", 2));
+    if (s.sms_max_specular < 1 || s.sms_max_specular > SmsMaxSpecular)
+        props.raise("smsMaxSpecular", fmt::format("must be in [1, {}]", SmsMaxSpecular));
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
     if (s.visualize_strategies && (s.max_depth < 0 || s.max_depth > StrategyImageMaxDepth))
         log_warn("{}: visualizeStrategies makes images of paths up to {} edges only; the "
@@ -84,9 +87,11 @@ std::string BDPTIntegrator::to_string() const {
         "bdpt (maxDepth {}, rrDepth {}, lightImage {}, sampleDirect {}{}{})", m_settings.max_depth,
         m_settings.rr_depth, m_settings.light_image, m_settings.sample_direct,
         m_settings.visualize_strategies ? ", visualizeStrategies" : "",
-        m_settings.sms ? fmt::format(", sms (smsMaxTrials {}, smsProbability {}, smsInterior {})",
-                                     m_settings.sms_max_trials, m_settings.sms_probability,
-                                     m_settings.sms_interior)
+        m_settings.sms
+            ? fmt::format(", sms (smsMaxTrials {}, smsProbability {}, smsInterior {}, "
+                          "smsMaxSpecular {})",
+                          m_settings.sms_max_trials, m_settings.sms_probability,
+                          m_settings.sms_interior, m_settings.sms_max_specular)
                        : std::string());
 }
 
@@ -101,6 +106,7 @@ std::unique_ptr<TracerState> BDPTIntegrator::make_state(const Scene &scene) cons
         sms.probability = m_settings.sms_probability;
         sms.max_depth = m_settings.sms_max_depth;
         sms.interior = m_settings.sms_interior;
+        sms.max_specular = m_settings.sms_max_specular;
         st->sms = std::make_unique<SpecularManifoldSampler>(scene, sms);
         if (!st->sms->active()) st->sms.reset();
     }
@@ -137,6 +143,7 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
     opts.sms_partition = st.sms != nullptr;
     opts.sms_max_depth = m_settings.sms_max_depth;
     opts.sms_interior = st.sms && st.sms->settings().interior;
+    opts.sms_max_specular = st.sms ? st.sms->light_end_specular() : 1;
     Spectrum L;
     for (int t = 1; t <= nc; ++t) {
         for (int s = 0; s <= nl; ++s) {
@@ -155,15 +162,18 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
                 sink.add_to_layer(layer, c.value * c.weight);
             }
         }
-        // Specular manifold sampling through z_{t-1} (t + 1 edges; weight 1, sms.h); for t = 1
-        // from the lens (L S E), a splat.
-        if (st.sms && (t >= 2 || m_settings.light_image) && (d <= 0 || t + 1 <= d)) {
-            const Connection c = st.sms->connect(sampler, st.camera, t);
+        // Specular manifold sampling through z_{t-1} with k specular vertices (t + k edges;
+        // weight 1, sms.h); for t = 1 from the lens (L S E, k = 1), a splat.
+        const int kmax = st.sms && (t >= 2 || m_settings.light_image)
+                             ? (t == 1 ? 1 : st.sms->light_end_specular())
+                             : 0;
+        for (int k = 1; k <= kmax && (d <= 0 || t + k <= d); ++k) {
+            const Connection c = st.sms->connect(sampler, st.camera, t, k);
             if (c.valid && t == 1) {
                 sink.splat(c.film_pos, c.value, m_settings.strategy_image_index(2, 1));
             } else if (c.valid) {
                 L += c.value;
-                sink.add_to_layer(m_settings.strategy_image_index(2, t), c.value);
+                sink.add_to_layer(m_settings.strategy_image_index(k + 1, t), c.value);
             }
         }
         // The interior strategy: y_{s-1} -> S -> z_{t-1} (s + t edges; weight 1, sms.h).

@@ -39,6 +39,9 @@ struct BDPTSettings {
     /// `smsInterior`: with sms, also the interior strategy (D S D connections for the paths
     /// only s = 0 samples otherwise; SmsSettings::interior).
     bool sms_interior = true;
+    /// `smsMaxSpecular`: the most specular vertices of SMS's light-end chains
+    /// (SmsSettings::max_specular).
+    int sms_max_specular = 2;
     static constexpr int StrategyImageMaxDepth = 8;
     /// Depth up to which strategy images are made (0: none).
     int strategy_image_depth() const;

@@ -41,7 +41,7 @@ bool HardPathRule::vertices_hard(const PathVertex *v, int n) const {
 
 bool HardPathRule::record_hard(const BidirPathSampler::Workspace &ws,
                                const PathSampleRecord &rec) const {
-    if (rec.s == SmsStrategy || is_sms_interior_label(rec.s)) return true;
+    if (is_sms_light_end_label(rec.s) || is_sms_interior_label(rec.s)) return true;
     const int s = rec.s, t = rec.t, n = s + t;
     // The full path as connect() assembles it: y_0 .. y_{s-1}, z_{t-1} .. z_0; the connection
     // vertices y_{s-1}, z_{t-1} are not Dirac there. Fresh endpoints (s = 1, t = 1) are never
