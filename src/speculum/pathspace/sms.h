@@ -57,9 +57,11 @@
 //   trial count per estimate is the sum over solutions of 1 - (1 - p)^M (<= the number of
 //   solutions reachable, and <= M).
 // - The Bernoulli trials draw from a PCG32 seeded by one sample of the connection stream, so
-//   the strategy consumes a fixed number (5) of samples and replays exactly (rebuild).
+//   the light-end strategy consumes a fixed number (5) of samples per chain length k and
+//   replays exactly (rebuild).
 // - Defaults: off in bdpt and mlt; on in erpt with the manifold perturbation (mept) with
-//   smsMaxDepth 4 (erpt.h). Measured on water-caustic (256x256, 60 s, 2 shared cores): erpt +
+//   smsMaxDepth 6 (erpt.cpp; it was 4 before the chains of two specular vertices). Measured
+//   on water-caustic (256x256, 60 s, 2 shared cores) with k = 1 only: erpt +
 //   manifoldPerturbation relMSE 0.117 / 0.119 (seeds 1 / 2; mean luminance of rows 128-255
 //   0.066 / 0.065, SPPM reference 0.129); with sms, smsMaxDepth 4: 0.094 / 0.095 (0.108 /
 //   0.104); with sms unbounded 0.447 (0.101), smsMaxDepth 5 0.188 (0.103); bdpt 6347

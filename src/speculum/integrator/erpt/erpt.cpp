@@ -31,11 +31,13 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
     }
     s.common = PathMCMCSettings::from_properties(props, d);
     // With the manifold perturbation the seeds include specular manifold sampling of paths of
-    // up to 4 edges by default (pathspace/sms.h has the measurements: water-caustic relMSE
-    // 0.094 instead of 0.117-0.119 at 60 s; unbounded depth 0.19-0.45, too costly per seed).
+    // up to 6 edges by default: L S S D S S E, a glass object's caustic seen through glass
+    // (bench/README.md, "SMS between two subpaths": glass-of-water relMSE 0.00057 at 6 edges
+    // against 0.00134 at 4; caustic-through-glass 0.00062 / 0.00060, unbounded 0.00071;
+    // water-caustic 0.062-0.10 against 0.050-0.056 at 4, with less bias under the water).
     if (s.common.manifold_perturbation && !props.has("sms")) {
         s.common.sms = true;
-        if (!props.has("smsMaxDepth")) s.common.sms_max_depth = 4;
+        if (!props.has("smsMaxDepth")) s.common.sms_max_depth = 6;
     }
     s.num_chains = props.get_float("numChains", 1);
     // Mitsuba's documentation calls maxChains a Float; its code reads an integer. The cap keeps

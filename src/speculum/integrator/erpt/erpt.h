@@ -54,7 +54,7 @@ struct ERPTSettings {
     /// `mept`: the paper's MEPT configuration as defaults (manifold perturbation on; lens,
     /// caustic and multi-chain perturbations off) [Jakob12, Sec. 5; MANIFOLD.md Sec. 1.9].
     /// With the manifold perturbation on (mept, or manifoldPerturbation=true), `sms` defaults
-    /// to true and `smsMaxDepth` to 4 (seeds with specular manifold sampling, pathspace/sms.h).
+    /// to true and `smsMaxDepth` to 6 (seeds with specular manifold sampling, pathspace/sms.h).
     static ERPTSettings from_properties(const Properties &props, bool mept = false);
 };
 
