@@ -66,16 +66,22 @@ std::string cropped_glint_scene(const std::string &integ, int w, int h) {
     return crop_film(glint_scene(integ, 2 * w, 2 * h), w / 2, h, w, h);
 }
 
+/// A camera that sees a diffuse wall (x = -2) in a mirror: the start of interior_scene and
+/// ball_scene.
+std::string mirror_wall(const std::string &integ, int w, int h) {
+    return header(integ, w, h, "", "perspective", "0, 0, -1", "0, 0, 1") + R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="1.2" y="1.2"/><lookat origin="0, 0, 1.5" target="-1, 0, 0.5" up="0, 1, 0"/></transform>
+    <bsdf type="conductor"><string name="material" value="none"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="1.5" y="1.5"/><lookat origin="-2, 0, 1.5" target="0, 0, 1.5" up="0, 1, 0"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.7, 0.7"/></bsdf></shape>)";
+}
+
 /// The interior strategy's scene: the camera sees a diffuse wall in a mirror (E S D); the wall
 /// sees a diffuse floor in a mirror ceiling (D S D); a light facing the ceiling lights the floor
 /// through it (L S D). So L S D S D S E, which no (s, t) strategy connects, is part of the
 /// wall's image; with smsMaxDepth 4 the light-end strategy leaves it to the interior one.
 std::string interior_scene(const std::string &integ, int w, int h) {
-    return header(integ, w, h, "", "perspective", "0, 0, -1", "0, 0, 1") + R"(
-  <shape type="rectangle"><transform name="toWorld"><scale x="1.2" y="1.2"/><lookat origin="0, 0, 1.5" target="-1, 0, 0.5" up="0, 1, 0"/></transform>
-    <bsdf type="conductor"><string name="material" value="none"/></bsdf></shape>
-  <shape type="rectangle"><transform name="toWorld"><scale x="1.5" y="1.5"/><lookat origin="-2, 0, 1.5" target="0, 0, 1.5" up="0, 1, 0"/></transform>
-    <bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.7, 0.7"/></bsdf></shape>
+    return mirror_wall(integ, w, h) + R"(
   <shape type="rectangle"><transform name="toWorld"><scale x="1.5" y="1.5"/><lookat origin="-1, 1.5, 1.5" target="-1, 0, 1.5" up="0, 0, 1"/></transform>
     <bsdf type="conductor"><string name="material" value="none"/></bsdf></shape>
   <shape type="rectangle"><transform name="toWorld"><scale x="1.5" y="1.5"/><lookat origin="-1, -1.5, 1.5" target="-1, 0, 1.5" up="0, 0, 1"/></transform>
@@ -325,11 +331,7 @@ namespace {
 /// ball between a small light and the wall casts its caustic on the wall (L S S D). So
 /// L S S D S E, which no (s, t) strategy connects, is part of the wall's image.
 std::string ball_scene(const std::string &integ, int w, int h) {
-    return header(integ, w, h, "", "perspective", "0, 0, -1", "0, 0, 1") + R"(
-  <shape type="rectangle"><transform name="toWorld"><scale x="1.2" y="1.2"/><lookat origin="0, 0, 1.5" target="-1, 0, 0.5" up="0, 1, 0"/></transform>
-    <bsdf type="conductor"><string name="material" value="none"/></bsdf></shape>
-  <shape type="rectangle"><transform name="toWorld"><scale x="1.5" y="1.5"/><lookat origin="-2, 0, 1.5" target="0, 0, 1.5" up="0, 1, 0"/></transform>
-    <bsdf type="diffuse"><rgb name="reflectance" value="0.7, 0.7, 0.7"/></bsdf></shape>
+    return mirror_wall(integ, w, h) + R"(
   <shape type="sphere"><point name="center" x="-1.1" y="0.4" z="1.5"/><float name="radius" value="0.3"/>
     <bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf></shape>
   <shape type="rectangle"><transform name="toWorld"><scale x="0.3" y="0.3"/><lookat origin="-0.3, 0.9, 1.5" target="-2, -0.2, 1.5" up="0, 1, 0"/></transform>
