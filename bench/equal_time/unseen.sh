@@ -9,6 +9,9 @@
 # 1002) averaged; the relMSE of one half against the other is printed, an estimate of the
 # reference's own error (the average's relMSE against the truth is about a quarter of it) to
 # read the bar's figures against. REF_JOBS=2 renders the two halves at the same time.
+# With two or more seeds it also prints, per configuration, the mean relMSE between its renders
+# of different seeds and that mean's ratio to bdpt's: the variance part of the bar, free of the
+# reference's own noise (the mean ratios show the bias part).
 #
 #   bench/equal_time/unseen.sh [--refs-only] [SCENE_NAME ...]
 #       (default: caustic-through-glass glass-of-water glossy-chain)
@@ -105,5 +108,29 @@ for name in "${names[@]}"; do
     done
     unset rel trim
   done
+  # Without the reference: the relMSE of two renders of the same configuration with different
+  # seeds is about twice the variance part of one render's, whatever the reference's own
+  # noise (its bias part shows in the mean ratios above). Mean over the seed pairs, and the
+  # ratio to bdpt's.
+  read -r -a seed_list <<< "$seeds"
+  if [ "${#seed_list[@]}" -ge 2 ]; then
+    declare -A pair=()
+    for cfg in "${configs[@]}"; do
+      tag="$(echo "$cfg" | tr ' =' '__')"; sum=0; cnt=0
+      for ((i = 0; i < ${#seed_list[@]}; ++i)); do
+        for ((j = i + 1; j < ${#seed_list[@]}; ++j)); do
+          r="$("$bin" diff "$out/$name-${tag}_s${seed_list[i]}.exr" \
+            "$out/$name-${tag}_s${seed_list[j]}.exr" 2>/dev/null | awk '/^relMSE/ {print $2}')"
+          [ -n "$r" ] && { sum="$(awk -v a="$sum" -v b="$r" 'BEGIN { print a + b }')"; cnt=$((cnt + 1)); }
+        done
+      done
+      pair["$cfg"]="$(awk -v a="$sum" -v n="$cnt" 'BEGIN { if (n > 0) print a / n; else print "nan" }')"
+    done
+    for cfg in "${configs[@]}"; do
+      awk -v n="$name" -v c="$cfg" -v a="${pair[$cfg]}" -v b="${pair[bdpt]:-nan}" \
+        'BEGIN { printf "unseen: %s: %-30s seed pairs relMSE %s", n, c, a; if (b > 0) printf ", ratio to bdpt %.3f", a / b; printf "\n" }'
+    done
+    unset pair
+  fi
 done
 echo "unseen: load after the bar: $(uptime)"
