@@ -307,10 +307,6 @@ Connection SpecularManifoldSampler::connect_sensor(Float u_rr, Float u_sel, cons
     return c;
 }
 
-} // namespace speculum
-
-namespace speculum {
-
 Connection SpecularManifoldSampler::connect_interior(Sampler &sampler, const Subpath &light,
                                                      int s, const Subpath &camera, int t,
                                                      PathVertex *full_path) const {
