@@ -86,3 +86,33 @@ TEST(Filter, ShapesAndSupport) {
     EXPECT_NEAR(mitchell->eval(0), (6 - 2.0 / 3) / 6, 1e-12);
     EXPECT_NEAR(mitchell->eval(2), 0, 1e-12);
 }
+
+// splat_edge_gain: 1 / (the part of the unit-integral filter centred on a pixel that falls in
+// the row); closed forms for the tent (w = 1 - |x|, total 1: an edge pixel's centre is 0.5 from
+// the edge, and int_0.5^1 (1 - x) dx = 0.125 falls outside).
+TEST(Filter, SplatEdgeGain) {
+    const std::vector<double> box = splat_edge_gain(*make_box_filter(), 0, 5, 5);
+    for (double g : box) EXPECT_NEAR(g, 1, 1e-9);
+    const std::vector<double> tent = splat_edge_gain(*make_tent_filter(), 0, 4, 4);
+    ASSERT_EQ(tent.size(), 4u);
+    EXPECT_NEAR(tent[0], 1 / 0.875, 1e-4);
+    EXPECT_NEAR(tent[1], 1, 1e-9);
+    EXPECT_NEAR(tent[2], 1, 1e-9);
+    EXPECT_NEAR(tent[3], 1 / 0.875, 1e-4);
+    // One pixel: 0.125 lost on each side.
+    EXPECT_NEAR(splat_edge_gain(*make_tent_filter(), 0, 1, 1)[0], 1 / 0.75, 1e-4);
+    // The gaussian (stddev 0.5, radius 2): about Phi(1) = 0.84 kept at the edge pixel (less the
+    // truncation's shift), the full footprint from the third pixel in.
+    const std::vector<double> g = splat_edge_gain(*make_gaussian_filter(), 0, 8, 8);
+    EXPECT_GT(g[0], 1 / 0.87);
+    EXPECT_LT(g[0], 1 / 0.81);
+    EXPECT_GT(g[1], 1);
+    EXPECT_LT(g[1], g[0]);
+    EXPECT_NEAR(g[2], 1, 1e-9);
+    EXPECT_NEAR(g[7], g[0], 1e-12);
+    // A window of pixels 1 .. 3 in a row of 8: only its first pixel is near the row's edge.
+    const std::vector<double> w = splat_edge_gain(*make_gaussian_filter(), 1, 3, 8);
+    EXPECT_NEAR(w[0], g[1], 1e-12);
+    EXPECT_NEAR(w[1], 1, 1e-9);
+    EXPECT_NEAR(w[2], 1, 1e-9);
+}

@@ -69,7 +69,9 @@ Image MarkovResult::image(double scale) const {
     for (int y = 0; y < size.y; ++y)
         for (int x = 0; x < size.x; ++x) {
             const double *d = &sums[(size_t(y) * size.x + x) * 3];
-            img.set_rgb(x, y, Spectrum(d[0], d[1], d[2]) * scale);
+            const double g = (gain_x.empty() ? 1.0 : gain_x[size_t(x)]) *
+                             (gain_y.empty() ? 1.0 : gain_y[size_t(y)]);
+            img.set_rgb(x, y, Spectrum(d[0], d[1], d[2]) * (scale * g));
         }
     return img;
 }
@@ -90,6 +92,10 @@ MarkovResult run_markov_chains(const Scene &scene, const RenderOptions &opts,
     const Film &film = scene.sensor().film();
     MarkovResult res;
     res.size = film.crop_size();
+    // The chains' target is restricted to the crop window (mutation/chain.cpp), which is
+    // therefore the splats' domain.
+    res.gain_x = splat_edge_gain(film.filter(), 0, res.size.x, res.size.x);
+    res.gain_y = splat_edge_gain(film.filter(), 0, res.size.y, res.size.y);
     const size_t pixels = size_t(res.size.x) * res.size.y;
     res.sums.assign(pixels * 3, 0.0);
     if (work.chains == 0) return res;
@@ -157,6 +163,8 @@ MarkovResult run_markov_chains(const Scene &scene, const RenderOptions &opts,
         if (partials && !cancelled() && elapsed() - last_partial >= opts.partial_interval) {
             MarkovResult part;
             part.size = res.size;
+            part.gain_x = res.gain_x;
+            part.gain_y = res.gain_y;
             part.sums.assign(pixels * 3, 0.0);
             for (uint64_t u : my_units)
                 for (size_t i = 0; i < part.sums.size(); ++i)

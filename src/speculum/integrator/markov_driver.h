@@ -99,6 +99,9 @@ struct MarkovResult {
     /// Summed splats, r, g, b per crop pixel, row-major (un-normalised).
     std::vector<double> sums;
     Vec2i size;
+    /// The film filter's splat_edge_gain over the crop window's columns and rows (sensor/
+    /// rfilter.h), applied by image(); empty: 1.
+    std::vector<double> gain_x, gain_y;
     /// Steps done over all chains, and per chain.
     uint64_t steps = 0;
     uint64_t steps_per_chain = 0;
@@ -107,7 +110,7 @@ struct MarkovResult {
     bool time_limited = false;
     double seconds = 0;
 
-    /// The image sums * scale (crop size).
+    /// The image sums * scale * edge gains (crop size).
     Image image(double scale) const;
     /// Mean luminance of the sums over the crop pixels.
     double mean_luminance() const;

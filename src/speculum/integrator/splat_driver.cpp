@@ -20,7 +20,10 @@ class SplatImage {
 public:
     SplatImage(const Film &film)
         : m_filter(film.filter()), m_off(film.crop_offset()), m_size(film.crop_size()),
-          m_data(size_t(m_size.x) * m_size.y * 3, 0.0) {
+          m_data(size_t(m_size.x) * m_size.y * 3, 0.0),
+          // Light paths land anywhere on the film: its edges are the domain's.
+          m_gain_x(splat_edge_gain(m_filter, m_off.x, m_size.x, film.size().x)),
+          m_gain_y(splat_edge_gain(m_filter, m_off.y, m_size.y, film.size().y)) {
         // 1D integral of the filter by the midpoint rule.
         const int steps = 4096;
         const Float r = m_filter.radius(), h = 2 * r / steps;
@@ -53,7 +56,9 @@ public:
         for (int y = 0; y < m_size.y; ++y)
             for (int x = 0; x < m_size.x; ++x) {
                 const double *d = &m_data[(size_t(y) * m_size.x + x) * 3];
-                img.set_rgb(x, y, img.rgb(x, y) + Spectrum(d[0], d[1], d[2]) * scale);
+                // At the window's edges, as the film's weighted average (rfilter.h).
+                const double g = scale * m_gain_x[size_t(x)] * m_gain_y[size_t(y)];
+                img.set_rgb(x, y, img.rgb(x, y) + Spectrum(d[0], d[1], d[2]) * g);
             }
     }
 
@@ -61,6 +66,7 @@ private:
     const ReconstructionFilter &m_filter;
     Vec2i m_off, m_size;
     std::vector<double> m_data;
+    std::vector<double> m_gain_x, m_gain_y;
     double m_norm = 1;
 };
 

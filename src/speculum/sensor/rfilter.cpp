@@ -82,4 +82,29 @@ RFilterPtr make_mitchell_filter(Float B, Float C, const std::string &name) {
 }
 RFilterPtr make_lanczos_filter(int lobes) { return std::make_shared<LanczosFilter>(lobes); }
 
+std::vector<double> splat_edge_gain(const ReconstructionFilter &f, int first, int count,
+                                    int extent) {
+    std::vector<double> gain(size_t(std::max(count, 0)), 1.0);
+    const double r = f.radius();
+    // Midpoint rule over [-r, r], as the splatters' normalisation.
+    constexpr int steps = 4096;
+    const double h = 2 * r / steps;
+    std::vector<double> w(steps);
+    double total = 0;
+    for (int k = 0; k < steps; ++k) total += (w[k] = f.eval(Float(-r + (k + 0.5) * h)) * h);
+    if (!(total > 0)) return gain;
+    const double n = extent;
+    for (int i = 0; i < count; ++i) {
+        const double c = first + i + 0.5;
+        if (c - r >= 0 && c + r <= n) continue; // the footprint is inside the row
+        double inside = 0;
+        for (int k = 0; k < steps; ++k) {
+            const double x = c - r + (k + 0.5) * h;
+            if (x >= 0 && x <= n) inside += w[k];
+        }
+        if (inside > 0) gain[size_t(i)] = total / inside;
+    }
+    return gain;
+}
+
 } // namespace speculum
