@@ -1,13 +1,15 @@
 // erpt's path-space split, chainPaths = "specular" (integrator/erpt/path_split.h): easy paths
-// are plain BDPT, hard paths (a connectible interior vertex next to a Dirac one, or glossy with
-// the manifold perturbation) are the chains' with target f * 1_hard.
+// are plain BDPT, hard paths (a connectible interior vertex next to a Dirac one, or with the
+// manifold perturbation a glossy path without an edge joining two smooth vertices) are the
+// chains' with target f * 1_hard.
 //   - the classification of a seed record from the sample's subpaths (what erpt uses, no
 //     rebuild) equals the classification of the rebuilt full path and of that path as the
-//     chains hold it (Path), so it depends on the path only; both classes occur;
+//     chains hold it (Path), so it depends on the path only; both classes occur; in a glossy
+//     scene a record whose connection joins two diffuse vertices is never hard;
 //   - erpt with the split agrees with bdpt per 4x4 region (support/agreement.h: t-tests with
 //     Sidak correction, thresholds from the seeds' spread) on a diffuse box with a glass sphere
 //     (caustic: hard; diffuse interreflection and the light seen in the sphere: easy), with the
-//     manifold perturbation, and with the bidirectional mutation, which moves between the
+//     manifold perturbation, on glossy spheres with it, and with the bidirectional mutation, which moves between the
 //     classes (so proposals of easy paths occur and must be rejected); and in a fog box behind
 //     glass with anisotropic fog (the manifold perturbation's specular media: near-specular
 //     medium vertices are hard).
@@ -47,6 +49,20 @@ std::string glass_box_scene(const std::string &integ, int w, int h) {
 </scene>)";
 }
 
+/// glossy_scene seen through a rough glass window (alpha 0.05) in front of the camera: the floor
+/// lit through the gold sphere's glossy reflection, seen through it, is E G G D G L (hard);
+/// the floor lit directly, E G G D L, is easy.
+std::string glossy_window_scene(const std::string &integ, int w, int h) {
+    std::string xml = glossy_scene(integ, w, h);
+    const size_t end = xml.rfind("</scene>");
+    xml.insert(end, R"(  <shape type="cube"><transform name="toWorld"><scale x="1.5" y="1.5" z="0.02"/>
+      <translate x="0" y="0" z="-2.6"/></transform>
+    <bsdf type="roughdielectric"><float name="alpha" value="0.05"/><float name="intIOR" value="1.5"/>
+      <float name="extIOR" value="1"/></bsdf></shape>
+)");
+    return xml;
+}
+
 std::string split_block(int max_depth, const std::string &extra, int chain_length = 20) {
     return fmt::format(R"(<integrator type="erpt"><integer name="maxDepth" value="{}"/>)"
                        R"(<integer name="luminanceSamples" value="20000"/>)"
@@ -58,7 +74,7 @@ std::string split_block(int max_depth, const std::string &extra, int chain_lengt
 /// Record classification == rebuilt path's == Path's, over `count` samples; returns the
 /// numbers of easy and hard records.
 void check_classification(const std::string &xml, bool near_specular, bool sms, int count,
-                          uint64_t *easy, uint64_t *hard) {
+                          uint64_t *easy, uint64_t *hard, bool no_dirac = false) {
     auto scene = load_scene_string(xml, "split.xml");
     PathSamplerSettings pss;
     pss.max_depth = 6;
@@ -77,13 +93,29 @@ void check_classification(const std::string &xml, bool near_specular, bool sms, 
     IndependentSampler sampler(1);
     Path path;
     *easy = *hard = 0;
-    uint64_t mismatches = 0, path_mismatches = 0;
+    uint64_t mismatches = 0, path_mismatches = 0, diffuse_joins = 0, hard_diffuse_joins = 0;
+    // A vertex whose smooth lobes are all diffuse (no glossy lobe), or an endpoint.
+    auto diffuse = [](const PathVertex &v, bool endpoint) {
+        if (endpoint) return true;
+        if (v.kind != VertexKind::Surface || !v.si.bsdf()) return false;
+        for (const BSDFLobe &l : v.si.bsdf()->lobes())
+            if (!(l.flags & BSDFFlags::Diffuse)) return false;
+        return true;
+    };
     for (int i = 0; i < count; ++i) {
         seed_sampler_start(sampler, 77, uint64_t(i));
         ps.sample(sampler, ws, records);
         classes.clear();
         for (const PathSampleRecord &rec : records) classes.push_back(rule.record_hard(ws, rec));
         for (size_t r = 0; r < records.size(); ++r) {
+            // A record joining two diffuse vertices samples its path well: never a hard glossy
+            // path (in scenes without Dirac vertices; the glossy rule of path_split.h).
+            const PathSampleRecord &rec = records[r];
+            if (rec.s >= 1 && rec.t >= 1 && diffuse(ws.light.v[rec.s - 1], rec.s == 1) &&
+                diffuse(ws.camera.v[rec.t - 1], rec.t == 1)) {
+                ++diffuse_joins;
+                if (classes[r]) ++hard_diffuse_joins;
+            }
             seed_sampler_start(sampler, 77, uint64_t(i));
             const int n = ps.rebuild(sampler, ws, records[r].s, records[r].t);
             ASSERT_GT(n, 0) << "sample " << i << " record " << r;
@@ -94,10 +126,15 @@ void check_classification(const std::string &xml, bool near_specular, bool sms, 
                 ++path_mismatches;
         }
     }
-    fmt::print("classification: {} easy, {} hard records; {} record / {} path mismatches\n",
-               *easy, *hard, mismatches, path_mismatches);
+    fmt::print("classification: {} easy, {} hard records; {} record / {} path mismatches; {} "
+               "records join two diffuse vertices, {} of them hard\n",
+               *easy, *hard, mismatches, path_mismatches, diffuse_joins, hard_diffuse_joins);
     EXPECT_EQ(mismatches, 0u);
     EXPECT_EQ(path_mismatches, 0u);
+    if (no_dirac) {
+        EXPECT_GT(diffuse_joins, 0u);
+        EXPECT_EQ(hard_diffuse_joins, 0u);
+    }
 }
 
 /// bdpt against erpt with `block` (16x16, K = 8); returns the statistics of one more erpt
@@ -129,8 +166,8 @@ TEST(ERPTSplit, RecordClassificationIsThePaths) {
     EXPECT_GT(hard, 0u);
     // Glossy vertices are hard with the manifold perturbation's rule, not without it.
     uint64_t easy_g = 0, hard_g = 0;
-    check_classification(glossy_scene(split_block(5, ""), 16, 16), true, false, 1500, &easy_g,
-                         &hard_g);
+    check_classification(glossy_window_scene(split_block(5, ""), 16, 16), true, false, 1500,
+                         &easy_g, &hard_g, true);
     EXPECT_GT(easy_g, 0u);
     EXPECT_GT(hard_g, 0u);
     check_classification(glossy_scene(split_block(5, ""), 16, 16), false, false, 300, &easy_g,
@@ -207,6 +244,17 @@ TEST(ERPTSplit, GlassBoxBidirectionalAgreesWithBDPT) {
                     100),
         8, 1400, "erpt split, bidirectional, glass box");
     EXPECT_GT(stats.at("erpt.easy_proposals"), 0);
+}
+
+// Glossy surfaces only: the hard paths are those no connection of two smooth (non-glossy)
+// vertices samples, e.g. E G G D G L (window, floor, gold sphere, light); the manifold
+// perturbation treats the glossy vertices as specular with probability 1 - P_ns.
+TEST(ERPTSplit, GlossyManifoldAgreesWithBDPT) {
+    const auto stats = check_agreement(
+        glossy_window_scene, 7,
+        split_block(7, R"(<boolean name="manifoldPerturbation" value="true"/>)"), 8, 1600,
+        "erpt split, manifold, glossy spheres through a rough window");
+    EXPECT_GT(stats.at("erpt.manifold.proposed"), 0);
 }
 
 TEST(ERPTSplit, HGFogBehindGlassAgreesWithBDPT) {

@@ -138,9 +138,15 @@ TEST(MEMLT, DirectionalCausticAgreesWithBDPT) {
           0.1, "memlt directional caustic");
 }
 // (b) Area light over rough glass: emitter supernode moves followed by offset manifolds.
+// chainPaths all: the split leaves this scene's paths to bdpt (the rough caustic is seen
+// directly, L G G D E, which light tracing samples; integrator/erpt/path_split.h), and the test
+// is of the moves.
 TEST(MEPT, RoughGlassSupernodeAgreesWithBDPT) {
-    check(rough_glass_05_scene, mept_block(6), "erpt", 8, 64, 8, "generated_supernode_glossy",
-          0.01, "mept rough glass (alpha 0.05), supernode moves");
+    check(rough_glass_05_scene,
+          replace_once(mept_block(6), "</integrator>",
+                       R"(<string name="chainPaths" value="all"/></integrator>)"),
+          "erpt", 8, 64, 8, "generated_supernode_glossy", 0.01,
+          "mept rough glass (alpha 0.05), supernode moves");
 }
 TEST(MEMLT, RoughGlassSupernodeAgreesWithBDPT) {
     check(rough_glass_05_scene, memlt_block(6), "mlt", 64, 64, 8, "generated_supernode_glossy",

@@ -16,16 +16,32 @@ HardPathRule::~HardPathRule() = default;
 
 template <typename VertexAt, typename DiracAt>
 bool HardPathRule::hard(int n, VertexAt &&vertex, DiracAt &&dirac) const {
+    // Whether the manifold perturbation may treat the connectible vertex v as specular.
+    auto near_specular = [&](const PathVertex &v) {
+        return m_manifold && m_manifold->nonspecular_prob_connectible(v, true) < 1;
+    };
+    bool glossy = false, smooth_interior = false;
     for (int i = 1; i + 1 < n; ++i) {
         if (dirac(i)) continue;
         const PathVertex &v = vertex(i);
         if (!v.connectible()) continue;
         // A connectible interior vertex next to an interior Dirac vertex
         if ((i > 1 && dirac(i - 1)) || (i + 2 < n && dirac(i + 1))) return true;
-        // ... or one the manifold perturbation may treat as specular
-        if (m_manifold && m_manifold->nonspecular_prob_connectible(v, true) < 1) return true;
+        (near_specular(v) ? glossy : smooth_interior) = true;
     }
-    return false;
+    // ... or a glossy path that no connection of two smooth vertices samples: every edge has a
+    // near-specular or Dirac end (the endpoints count as smooth), and some interior vertex is
+    // smooth (E G .. G L, an emitter seen in glossy surfaces, is easy like its Dirac analogue).
+    if (!glossy || !smooth_interior) return false;
+    auto smooth = [&](int i) {
+        if (i == 0 || i == n - 1) return true;
+        if (dirac(i)) return false;
+        const PathVertex &v = vertex(i);
+        return v.connectible() && !near_specular(v);
+    };
+    for (int j = 1; j < n; ++j)
+        if (smooth(j - 1) && smooth(j)) return false;
+    return true;
 }
 
 bool HardPathRule::contains(const Path &x) const {

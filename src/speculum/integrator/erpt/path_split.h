@@ -9,15 +9,23 @@
 // keep that distribution, so ERPT's energy redistribution stays unbiased for I_hard
 // [Cline05, Sec. 4].
 //
-// A path x_0 .. x_{n-1} is hard if some interior connectible (non-Dirac) vertex x_i
-// (0 < i < n - 1)
-//   - has an interior Dirac-specular neighbour x_{i-1} or x_{i+1} (L S* S D ... paths: caustics
-//     and what is seen through or in specular surfaces), or
-//   - with `near_specular` (erpt with the manifold perturbation), is a vertex the manifold
-//     perturbation may treat as specular, P_ns(x_i) < 1 (ManifoldPerturbation::
-//     nonspecular_prob): a glossy surface or, with specular media, an anisotropic medium vertex.
-//     For theta_diff > 0 that is a property of the material alone (any smooth lobe with finite
-//     roughness that is not diffuse), not of the learned theta_diff.
+// A path x_0 .. x_{n-1} is hard if
+//   - some interior connectible (non-Dirac) vertex x_i (0 < i < n - 1) has an interior
+//     Dirac-specular neighbour x_{i-1} or x_{i+1} (L S* S D ... paths: caustics and what is
+//     seen through or in specular surfaces), or
+//   - with `near_specular` (erpt with the manifold perturbation), some interior vertex is one
+//     the manifold perturbation may treat as specular, P_ns(x_i) < 1 (ManifoldPerturbation::
+//     nonspecular_prob: a glossy surface or, with specular media, an anisotropic medium vertex),
+//     some interior vertex is smooth (connectible, not Dirac, P_ns = 1), and no edge joins two
+//     smooth vertices, the endpoints counting as smooth. A path with such an edge is sampled
+//     well by the connection across it (BSDF sampling handles the glossy vertices on both
+//     sides): E G G D L, a diffuse floor lit directly and seen through a rough window, or
+//     E D G L, a glossy caustic seen directly (light tracing). What only glossy evaluations
+//     can join stays hard: E G G D G L, that caustic seen through the window. On the glossy-chain
+//     bench scene the chains with every glossy path hard left an MCMC floor over the window's
+//     whole image (bench/README.md). For theta_diff > 0 P_ns < 1 is a property of the material
+//     alone (any smooth lobe with finite roughness that is not diffuse), not of the learned
+//     theta_diff.
 // Endpoints never count: E S ... S L (an emitter seen in glass) is easy, bdpt gets it by hitting
 // the light. The test uses only the vertices' materials and Dirac flags, so it depends on the
 // path, never on the strategy that sampled it (the Dirac flag of a vertex is almost surely
