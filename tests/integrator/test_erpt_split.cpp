@@ -12,7 +12,8 @@
 //     manifold perturbation, on glossy spheres with it, and with the bidirectional mutation, which moves between the
 //     classes (so proposals of easy paths occur and must be rejected); and in a fog box behind
 //     glass with anisotropic fog (the manifold perturbation's specular media: near-specular
-//     medium vertices are hard).
+//     medium vertices are hard); and on glossy-chain's caustic seen through its rough window
+//     (bench/scenes), whose chains start at glossyChains times the density of Dirac paths'.
 // Deliberate bugs (see the report of the split branch): without the easy splats the box's
 // regions are dark (every test below fails); with easy proposals accepted, the bidirectional
 // test fails (the chains carry hard energy onto easy paths, which the easy splats already
@@ -30,11 +31,14 @@
 #include "speculum/scene/loader.h"
 #include "speculum/scene/scene.h"
 #include "support/agreement.h"
+#include "support/paths.h"
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <map>
+#include <sstream>
 
 using namespace speculum;
 using namespace speculum::test;
@@ -61,6 +65,24 @@ std::string glossy_window_scene(const std::string &integ, int w, int h) {
       <float name="extIOR" value="1"/></bsdf></shape>
 )");
     return xml;
+}
+
+/// The bench scene glossy-chain (bench/scenes, ours) cropped to the 16x16 pixels at (82, 76):
+/// its plate's caustic on the floor seen through the rough window, E G G D G L, hard by the
+/// glossy rule alone, most of the window's light; w and h must be 16.
+std::string glossy_chain_core(const std::string &integ, int w, int h) {
+    EXPECT_EQ(w, 16);
+    EXPECT_EQ(h, 16);
+    std::ifstream f(source_dir() / "bench/scenes/glossy-chain/scene.xml");
+    std::stringstream ss;
+    ss << f.rdbuf();
+    std::string xml = ss.str();
+    const size_t i0 = xml.find("<integrator"), i1 = xml.find("</integrator>");
+    EXPECT_NE(i0, std::string::npos);
+    EXPECT_NE(i1, std::string::npos);
+    if (i0 == std::string::npos || i1 == std::string::npos) return xml;
+    xml.replace(i0, i1 + 13 - i0, integ);
+    return crop_film(xml, 82, 76, 16, 16);
 }
 
 std::string split_block(int max_depth, const std::string &extra, int chain_length = 20) {
@@ -255,6 +277,23 @@ TEST(ERPTSplit, GlossyManifoldAgreesWithBDPT) {
         split_block(7, R"(<boolean name="manifoldPerturbation" value="true"/>)"), 8, 1600,
         "erpt split, manifold, glossy spheres through a rough window");
     EXPECT_GT(stats.at("erpt.manifold.proposed"), 0);
+}
+
+// The window's caustic (chains at glossyChains times the Dirac paths' density, each carrying
+// the energy of its count): giving those chains the energy of the unscaled count fails it.
+TEST(ERPTSplit, GlossyChainCausticAgreesWithBDPT) {
+    const std::string block =
+        split_block(10, R"(<boolean name="manifoldPerturbation" value="true"/>)");
+    const RegionStats b = render_stats(glossy_chain_core, "bdpt", 10, 512, 8, 16, 16, 1700);
+    uint64_t invalid = 0;
+    const RegionStats e = render_stats_xml(glossy_chain_core, block, 128, 8, 16, 16, 1701, &invalid);
+    expect_agree(b, e, 8, "erpt split, manifold, glossy-chain's caustic through the window");
+    EXPECT_EQ(invalid, 0u);
+    std::map<std::string, double> stats;
+    for (const auto &[name, value] : render_once(glossy_chain_core(block, 16, 16), 128, 1702, 0).stats)
+        stats[name] = value;
+    EXPECT_GT(stats["erpt.chains"], 0);
+    EXPECT_GT(stats["erpt.manifold.proposed"], 0);
 }
 
 TEST(ERPTSplit, HGFogBehindGlassAgreesWithBDPT) {

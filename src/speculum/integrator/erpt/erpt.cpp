@@ -40,6 +40,15 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
         if (!props.has("smsMaxDepth")) s.common.sms_max_depth = 6;
     }
     s.num_chains = props.get_float("numChains", 1);
+    // ERPT is unbiased for any expected chain count m(x) per seed that the seed's path fixes
+    // (each chain carries w / (m L) per step, so the expected deposit stays w [Cline05, Sec. 4]);
+    // here m depends on the path's class. Chains pay less on glossy paths than on Dirac ones:
+    // bdpt's connections through a glossy lobe have finite variance, its s = 0 hits through a
+    // Dirac chain almost none. Measured at 60 s (bench/README.md, "Fewer chains on glossy
+    // paths"): glossy-chain's ratio to bdpt 0.60-0.72 at 1, 0.38-0.47 at 0.3, 0.37-0.41 at
+    // 0.1; caustic-through-glass, a Dirac scene, was 0.46-0.57 at numChains 1 and 0.64-0.68
+    // at 0.3 and 1.07-1.16 at 0.1 for every path.
+    s.glossy_chains = props.get_float("glossyChains", 0.2);
     // Mitsuba's documentation calls maxChains a Float; its code reads an integer. The cap keeps
     // the image unbiased here (a capped record's chains carry w / (cap * chainLength) each, so
     // its expected deposit stays w, and ERPT's argument holds for any expected chain count per
@@ -54,7 +63,8 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
     // Measured at equal time on the unseen bench scenes (bench/README.md, 60 s, seeds 0-2,
     // ratio of relMSE to bdpt's, specular against all): caustic-through-glass 0.57 0.71 0.54
     // against 0.61 0.76 0.59; glass-of-water 0.57 0.43 0.53 against 0.75 0.45 0.46;
-    // glossy-chain 1.53 1.33 1.48 against 1.56 1.40 1.58; water-caustic seed 2 the same.
+    // glossy-chain 1.53 1.33 1.48 against 1.56 1.40 1.58 (before the glossy rule counted
+    // connections, path_split.h, and glossyChains); water-caustic seed 2 the same.
     const std::string paths =
         props.get_string("chainPaths", s.common.manifold_perturbation ? "specular" : "all");
     if (paths == "all")
@@ -65,6 +75,8 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
         props.raise("chainPaths", "must be \"all\" or \"specular\"");
     if (!(s.num_chains > 0) || !std::isfinite(s.num_chains))
         props.raise("numChains", "must be positive");
+    if (!(s.glossy_chains > 0) || !std::isfinite(s.glossy_chains))
+        props.raise("glossyChains", "must be positive");
     if (s.max_chains < 0) props.raise("maxChains", "must be >= 0");
     if (s.chain_length <= 0) props.raise("chainLength", "must be positive");
     return s;
@@ -72,9 +84,10 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
 
 std::string ERPTIntegrator::to_string() const {
     const PathMCMCSettings &c = m_settings.common;
-    return fmt::format("erpt (maxDepth {}, numChains {}, chainLength {}, chainPaths {}, "
-                       "directSamples {}, mutations: {}{})",
-                       c.max_depth, m_settings.num_chains, m_settings.chain_length,
+    return fmt::format("erpt (maxDepth {}, numChains {}, glossyChains {}, chainLength {}, "
+                       "chainPaths {}, directSamples {}, mutations: {}{})",
+                       c.max_depth, m_settings.num_chains, m_settings.glossy_chains,
+                       m_settings.chain_length,
                        m_settings.chain_paths == ChainPaths::All ? "all" : "specular",
                        c.direct_samples, c.mutator_list(),
                        c.sms ? fmt::format("; sms, smsMaxDepth {}, smsInterior {}", c.sms_max_depth,
@@ -145,7 +158,7 @@ private:
         IndependentSampler rng{1};
         std::vector<PathSampleRecord> records;
         std::vector<PathVertex> start;
-        std::vector<char> hard;
+        std::vector<HardPathRule::Class> hard;
         uint64_t done = 0, chains = 0, failed = 0, easy = 0;
     };
 
@@ -159,20 +172,22 @@ private:
         if (m_hard) {
             st.hard.resize(st.records.size());
             for (size_t r = 0; r < st.records.size(); ++r)
-                st.hard[r] = m_hard->record_hard(scratch.ws, st.records[r]);
+                st.hard[r] = m_hard->record_class(scratch.ws, st.records[r]);
         }
         for (size_t r = 0; r < st.records.size(); ++r) {
             const PathSampleRecord &rec = st.records[r];
             const Float w = rec.value.luminance();
             if (!(w > 0)) continue;
             // An easy path: its BDPT estimate as it is.
-            if (m_hard && !st.hard[r]) {
+            if (m_hard && st.hard[r] == HardPathRule::Class::Easy) {
                 ++st.easy;
                 out.splat(rec.film_pos, rec.value);
                 continue;
             }
-            // Chains for this record: floor(xi + n), n = numChains * w / (L * spp) [Cline05].
+            // Chains for this record: floor(xi + n), n = numChains * w / (L * spp) [Cline05],
+            // times glossyChains on glossy-only hard paths (from_properties).
             Float mean = m_chain_scale * w;
+            if (m_hard && st.hard[r] == HardPathRule::Class::Glossy) mean *= m_cfg.glossy_chains;
             if (m_cfg.max_chains > 0) mean = std::min(mean, Float(m_cfg.max_chains));
             const int64_t count = int64_t(std::floor(st.rng.next_1d() + mean));
             if (count <= 0) continue;

@@ -45,6 +45,9 @@ struct ERPTSettings {
     /// Average number of chains started per pixel, a cap per seed record (0 = none; unbiased,
     /// see above), steps per chain.
     Float num_chains = 1;
+    /// glossyChains: the factor on the chain count of seed records of paths that are hard by
+    /// the glossy rule alone (path_split.h; chainPaths specular with the manifold perturbation).
+    Float glossy_chains = 1;
     int64_t max_chains = 1000;
     int64_t chain_length = 100;
     /// chainPaths: "all" (the default without the manifold perturbation, Mitsuba's erpt) or

@@ -15,7 +15,7 @@ HardPathRule::HardPathRule(const Scene &scene, const MutatorSettings &ms, bool n
 HardPathRule::~HardPathRule() = default;
 
 template <typename VertexAt, typename DiracAt>
-bool HardPathRule::hard(int n, VertexAt &&vertex, DiracAt &&dirac) const {
+HardPathRule::Class HardPathRule::hard(int n, VertexAt &&vertex, DiracAt &&dirac) const {
     // Whether the manifold perturbation may treat the connectible vertex v as specular.
     auto near_specular = [&](const PathVertex &v) {
         return m_manifold && m_manifold->nonspecular_prob_connectible(v, true) < 1;
@@ -26,13 +26,13 @@ bool HardPathRule::hard(int n, VertexAt &&vertex, DiracAt &&dirac) const {
         const PathVertex &v = vertex(i);
         if (!v.connectible()) continue;
         // A connectible interior vertex next to an interior Dirac vertex
-        if ((i > 1 && dirac(i - 1)) || (i + 2 < n && dirac(i + 1))) return true;
+        if ((i > 1 && dirac(i - 1)) || (i + 2 < n && dirac(i + 1))) return Class::Specular;
         (near_specular(v) ? glossy : smooth_interior) = true;
     }
     // ... or a glossy path that no connection of two smooth vertices samples: every edge has a
     // near-specular or Dirac end (the endpoints count as smooth), and some interior vertex is
     // smooth (E G .. G L, an emitter seen in glossy surfaces, is easy like its Dirac analogue).
-    if (!glossy || !smooth_interior) return false;
+    if (!glossy || !smooth_interior) return Class::Easy;
     auto smooth = [&](int i) {
         if (i == 0 || i == n - 1) return true;
         if (dirac(i)) return false;
@@ -40,24 +40,29 @@ bool HardPathRule::hard(int n, VertexAt &&vertex, DiracAt &&dirac) const {
         return v.connectible() && !near_specular(v);
     };
     for (int j = 1; j < n; ++j)
-        if (smooth(j - 1) && smooth(j)) return false;
-    return true;
+        if (smooth(j - 1) && smooth(j)) return Class::Easy;
+    return Class::Glossy;
 }
 
 bool HardPathRule::contains(const Path &x) const {
-    return hard(
+    return Class::Easy != hard(
         x.n, [&](int i) -> const PathVertex & { return x.x[i]; },
         [&](int i) { return x.x[i].delta; });
 }
 
 bool HardPathRule::vertices_hard(const PathVertex *v, int n) const {
-    return hard(
+    return Class::Easy != hard(
         n, [&](int i) -> const PathVertex & { return v[i]; }, [&](int i) { return v[i].delta; });
 }
 
 bool HardPathRule::record_hard(const BidirPathSampler::Workspace &ws,
                                const PathSampleRecord &rec) const {
-    if (is_sms_light_end_label(rec.s) || is_sms_interior_label(rec.s)) return true;
+    return record_class(ws, rec) != Class::Easy;
+}
+
+HardPathRule::Class HardPathRule::record_class(const BidirPathSampler::Workspace &ws,
+                                               const PathSampleRecord &rec) const {
+    if (is_sms_light_end_label(rec.s) || is_sms_interior_label(rec.s)) return Class::Specular;
     const int s = rec.s, t = rec.t, n = s + t;
     // The full path as connect() assembles it: y_0 .. y_{s-1}, z_{t-1} .. z_0; the connection
     // vertices y_{s-1}, z_{t-1} are not Dirac there. Fresh endpoints (s = 1, t = 1) are never

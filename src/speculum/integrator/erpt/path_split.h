@@ -49,19 +49,24 @@ public:
     HardPathRule(const Scene &scene, const MutatorSettings &ms, bool near_specular);
     ~HardPathRule() override;
 
+    /// Easy, hard by the Dirac rule (or an SMS record), or hard by the glossy rule alone.
+    enum class Class : char { Easy, Specular, Glossy };
+
     /// Whether the path x is hard.
     bool contains(const Path &x) const override;
     /// Whether the full path of record `rec` of the sample whose subpaths `ws` holds (right
     /// after BidirPathSampler::sample) is hard, without rebuilding it; SMS records are hard
     /// (emitter, one Dirac vertex, a non-specular surface: sms.h).
     bool record_hard(const BidirPathSampler::Workspace &ws, const PathSampleRecord &rec) const;
+    /// The class of that path.
+    Class record_class(const BidirPathSampler::Workspace &ws, const PathSampleRecord &rec) const;
     /// The same for a full path of n vertices (e.g. BidirPathSampler::rebuild's ws.full).
     bool vertices_hard(const PathVertex *v, int n) const;
 
 private:
     /// The rule on vertices 0 .. n-1 given by vertex(i) and dirac(i) (interior vertices only).
     template <typename VertexAt, typename DiracAt>
-    bool hard(int n, VertexAt &&vertex, DiracAt &&dirac) const;
+    Class hard(int n, VertexAt &&vertex, DiracAt &&dirac) const;
 
     std::unique_ptr<ManifoldPerturbation> m_manifold;
 };
