@@ -47,7 +47,7 @@ struct ERPTSettings {
     Float num_chains = 1;
     /// glossyChains: the factor on the chain count of seed records of paths that are hard by
     /// the glossy rule alone (path_split.h; chainPaths specular with the manifold perturbation).
-    Float glossy_chains = 1;
+    Float glossy_chains = 0.2;
     int64_t max_chains = 1000;
     int64_t chain_length = 100;
     /// chainPaths: "all" (the default without the manifold perturbation, Mitsuba's erpt) or
