@@ -25,11 +25,7 @@ namespace speculum {
 ChainSplatter::ChainSplatter(const Film &film)
     : m_filter(&film.filter()), m_off(film.crop_offset()), m_size(film.crop_size()),
       m_data(size_t(m_size.x) * m_size.y * 3, 0.0) {
-    // 1D integral of the separable filter by the midpoint rule; the 2D integral is its square.
-    const int steps = 4096;
-    const Float r = m_filter->radius(), h = 2 * r / steps;
-    double sum = 0;
-    for (int i = 0; i < steps; ++i) sum += m_filter->eval(-r + (i + 0.5) * h) * h;
+    const double sum = filter_integral(*m_filter); // the 2D integral is its square
     m_norm = sum > 0 ? 1 / (sum * sum) : 0;
 }
 

@@ -24,11 +24,7 @@ public:
           // Light paths land anywhere on the film: its edges are the domain's.
           m_gain_x(splat_edge_gain(m_filter, m_off.x, m_size.x, film.size().x)),
           m_gain_y(splat_edge_gain(m_filter, m_off.y, m_size.y, film.size().y)) {
-        // 1D integral of the filter by the midpoint rule.
-        const int steps = 4096;
-        const Float r = m_filter.radius(), h = 2 * r / steps;
-        double sum = 0;
-        for (int i = 0; i < steps; ++i) sum += m_filter.eval(-r + (i + 0.5) * h) * h;
+        const double sum = filter_integral(m_filter); // the 2D integral is its square
         m_norm = sum > 0 ? 1 / (sum * sum) : 0;
     }
     void add(const Vec2 &pos, const Spectrum &v) {

@@ -82,23 +82,33 @@ RFilterPtr make_mitchell_filter(Float B, Float C, const std::string &name) {
 }
 RFilterPtr make_lanczos_filter(int lobes) { return std::make_shared<LanczosFilter>(lobes); }
 
+namespace {
+constexpr int FilterIntegralSteps = 4096;
+} // namespace
+
+double filter_integral(const ReconstructionFilter &f) {
+    const Float r = f.radius(), h = 2 * r / FilterIntegralSteps;
+    double sum = 0;
+    for (int i = 0; i < FilterIntegralSteps; ++i) sum += f.eval(-r + (i + 0.5) * h) * h;
+    return sum;
+}
+
 std::vector<double> splat_edge_gain(const ReconstructionFilter &f, int first, int count,
                                     int extent) {
     std::vector<double> gain(size_t(std::max(count, 0)), 1.0);
     const double r = f.radius();
-    // Midpoint rule over [-r, r], as the splatters' normalisation.
-    constexpr int steps = 4096;
-    const double h = 2 * r / steps;
-    std::vector<double> w(steps);
-    double total = 0;
-    for (int k = 0; k < steps; ++k) total += (w[k] = f.eval(Float(-r + (k + 0.5) * h)) * h);
+    // The midpoint rule of filter_integral, here per step.
+    const double h = 2 * r / FilterIntegralSteps;
+    const double total = filter_integral(f);
     if (!(total > 0)) return gain;
+    std::vector<double> w(FilterIntegralSteps);
+    for (int k = 0; k < FilterIntegralSteps; ++k) w[k] = f.eval(Float(-r + (k + 0.5) * h)) * h;
     const double n = extent;
     for (int i = 0; i < count; ++i) {
         const double c = first + i + 0.5;
         if (c - r >= 0 && c + r <= n) continue; // the footprint is inside the row
         double inside = 0;
-        for (int k = 0; k < steps; ++k) {
+        for (int k = 0; k < FilterIntegralSteps; ++k) {
             const double x = c - r + (k + 0.5) * h;
             if (x >= 0 && x <= n) inside += w[k];
         }

@@ -36,6 +36,10 @@ RFilterPtr make_mitchell_filter(Float B, Float C, const std::string &name);
 /// `lanczos`: windowed sinc with `lobes` lobes.
 RFilterPtr make_lanczos_filter(int lobes = 3);
 
+/// The integral of the 1D filter over [-radius, radius] (midpoint rule, 4096 steps): the
+/// normalisation of a splat's unit-integral footprint (the 2D integral is its square).
+double filter_integral(const ReconstructionFilter &f);
+
 /// Splat edge gains of the pixels first .. first + count - 1 of a row whose samples cover
 /// [0, extent]: for pixel i, 1 / m_i with m_i the part of the filter's unit-integral 1D weight,
 /// centred on i + 0.5, that falls inside [0, extent]. A splat image (light tracing's, the
