@@ -161,7 +161,8 @@ TEST(MLT, BadParametersAreErrors) {
               <boolean name="multiChainPerturbation" value="false"/>)"),
           erpt_block(5, R"(<integer name="maxChains" value="-1"/>)"),
           mlt_block(5, R"(<integer name="chainLength" value="0"/>)", "erpt"),
-          mlt_block(5, R"(<float name="numChains" value="0"/>)", "erpt")}) {
+          mlt_block(5, R"(<float name="numChains" value="0"/>)", "erpt"),
+          mlt_block(5, R"(<float name="smsHitRatio" value="-1"/>)", "erpt")}) {
         EXPECT_THROW(load_scene_string(cornell_scene(block, 8, 8), "bad.xml"), SceneError) << block;
     }
 }

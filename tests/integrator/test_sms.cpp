@@ -242,13 +242,16 @@ bool interior_owned(const PathVertex *x, int n, int light_end_depth) {
 /// `with`, the hits with `without` (the strategy off). Checks that with it on no s = 0 record
 /// it owns remains, that its records replay (n vertices: `vertices(label, t)`) to the same value
 /// and to a path Path::assign accepts that it owns, and that both means agree within 4.5
-/// standard errors; returns the two standard errors (strategy, hits).
+/// standard errors; returns the two standard errors (strategy, hits). `restrict_strategy`:
+/// count only the strategy's records on paths `owned` selects (each is rebuilt), for a strategy
+/// that also samples other paths.
 template <class LabelFn, class OwnedFn, class VerticesFn>
 std::pair<double, double> expect_agrees_with_hits(const Scene &scene,
                                                   const PathSamplerSettings &with_settings,
                                                   const PathSamplerSettings &without_settings,
                                                   LabelFn is_label, OwnedFn owned,
-                                                  VerticesFn vertices, uint64_t M) {
+                                                  VerticesFn vertices, uint64_t M,
+                                                  bool restrict_strategy = false) {
     const BidirPathSampler with(scene, with_settings), without(scene, without_settings);
     auto ws = with.make_workspace();
     IndependentSampler sampler(1);
@@ -267,6 +270,13 @@ std::pair<double, double> expect_agrees_with_hits(const Scene &scene,
                 continue;
             }
             if (!is_label(r.s)) continue;
+            if (restrict_strategy) {
+                // Only the strategy's records on the paths `owned` selects
+                seed_sampler_start(sampler, 7, i);
+                const int n = with.rebuild(sampler, ws, r.s, r.t);
+                if (owned(ws.full.data(), n)) strategy[i] += r.value.luminance();
+                continue;
+            }
             strategy[i] += r.value.luminance();
             if (replayed >= 50) continue;
             ++replayed;
@@ -291,7 +301,7 @@ std::pair<double, double> expect_agrees_with_hits(const Scene &scene,
             if (owned(ws.full.data(), n)) hits[i] += r.value.luminance();
         }
     }
-    EXPECT_GE(replayed, 50);
+    if (!restrict_strategy) EXPECT_GE(replayed, 50);
     const MeanSe a = mean_se(strategy), b = mean_se(hits);
     const double z = std::abs(a.mean - b.mean) / std::hypot(a.se, b.se);
     EXPECT_LT(z, 4.5) << "strategy " << a.mean << " +- " << a.se << ", s = 0 " << b.mean
@@ -341,26 +351,84 @@ std::string ball_scene(const std::string &integ, int w, int h) {
 
 } // namespace
 
+namespace {
+
+/// The light-end paths of ball_scene with two specular vertices that SMS owns by its pattern
+/// (sms_light_end_owns), split by the density ratio: `taken` (sms_light_end_takes with
+/// `hit_ratio`) or, when false, the ones it leaves to the hit.
+bool ball_chain(const Scene &scene, const PathVertex *x, int n, Float hit_ratio, bool taken) {
+    auto vertex = [&](int i) { return &x[i]; };
+    auto dirac = [&](int i) { return x[i].delta; };
+    if (sms_light_end_pattern(n, vertex, dirac) != 2 ||
+        !sms_light_end_owns(n, vertex, dirac, -1, 2))
+        return false;
+    return sms_light_end_takes(scene, n, vertex, dirac, -1, 2, hit_ratio) == taken;
+}
+
+} // namespace
+
 // Proves: SMS chains with two specular vertices (smsMaxSpecular 2: light -> glass ball, in
 // and out -> wall -> mirror -> camera) estimate the same energy as the s = 0 hits they
-// replace, without double counting, and replay, as InteriorAgreesWithHits. Dropping the second
-// vertex's Dirac weight fails it (z 11.4); so does leaving k = 2 paths to the (s, t) strategies
-// too (StrategyOptions::sms_max_specular 1: the double-count check).
+// replace, without double counting, and replay, as InteriorAgreesWithHits; with the default
+// smsHitRatio the paths SMS takes are those whose density ratio is at most it, and the s = 0
+// hits keep the others (7 in 10^4 samples find one). Dropping the second vertex's Dirac
+// weight fails it (z 11.4); so does leaving k = 2 paths to the (s, t) strategies too
+// (StrategyOptions::sms_max_specular 1: the double-count check); ignoring the ratio in SMS fails
+// the ownership of its records (and z 9.6: the paths it leaves hold 37 % of the k = 2 energy),
+// ignoring it in connect() leaves no hit on them.
 TEST(SMS, TwoVertexChainsAgreeWithHits) {
     const auto scene = load_scene_string(ball_scene(integrator_block("bdpt", 5), 16, 16), "b.xml");
     PathSamplerSettings st;
     st.max_depth = 5;
     st.sms = true;
     st.sms_interior = false;
+    ASSERT_EQ(st.sms_hit_ratio, DefaultSmsHitRatio);
     PathSamplerSettings off = st;
     off.sms_max_specular = 1;
-    auto owned = [](const PathVertex *x, int n) {
-        auto vertex = [&](int i) { return &x[i]; };
-        auto dirac = [&](int i) { return x[i].delta; };
-        return sms_light_end_pattern(n, vertex, dirac) == 2 &&
-               sms_light_end_owns(n, vertex, dirac, -1, 2);
-    };
+    const Scene &sc = *scene;
     expect_agrees_with_hits(
-        *scene, st, off, [](int label) { return label == sms_light_end_label(2); }, owned,
+        sc, st, off, [](int label) { return label == sms_light_end_label(2); },
+        [&](const PathVertex *x, int n) { return ball_chain(sc, x, n, st.sms_hit_ratio, true); },
         [](int, int t) { return t + 3; }, 400000);
+
+    // The hits SMS leaves (with it on)
+    const BidirPathSampler with(sc, st);
+    auto ws = with.make_workspace();
+    IndependentSampler sampler(1);
+    std::vector<PathSampleRecord> records;
+    const uint64_t M = 100000;
+    int left = 0;
+    for (uint64_t i = 0; i < M; ++i) {
+        seed_sampler_start(sampler, 8, i);
+        with.sample(sampler, ws, records);
+        for (const PathSampleRecord &r : records) {
+            if (r.s != 0) continue;
+            seed_sampler_start(sampler, 8, i);
+            const int n = with.rebuild(sampler, ws, 0, r.t);
+            left += ball_chain(sc, ws.full.data(), n, st.sms_hit_ratio, false);
+        }
+    }
+    EXPECT_GE(left, 20) << "too few hits on the paths SMS leaves";
+}
+
+// Proves: on the paths SMS leaves to the hits (density ratio above smsHitRatio), SMS that takes
+// them all (smsHitRatio 0) estimates the same energy as the hits: the split gives each path to
+// one unbiased strategy. (This light is large, 0.36 m^2, and the two standard errors are
+// about equal here; the split's gain is in the heavy tail of small lights: bench/README.md.)
+TEST(SMS, HitRatioSplitAgreesWithSMS) {
+    const auto scene = load_scene_string(ball_scene(integrator_block("bdpt", 5), 16, 16), "b.xml");
+    PathSamplerSettings st;
+    st.max_depth = 5;
+    st.sms = true;
+    st.sms_interior = false;
+    st.sms_hit_ratio = 0;
+    PathSamplerSettings off = st;
+    off.sms_max_specular = 1;
+    const Scene &sc = *scene;
+    expect_agrees_with_hits(
+        sc, st, off, [](int label) { return label == sms_light_end_label(2); },
+        [&](const PathVertex *x, int n) {
+            return ball_chain(sc, x, n, DefaultSmsHitRatio, false);
+        },
+        [](int, int t) { return t + 3; }, 400000, true);
 }

@@ -33,6 +33,7 @@ PathSamplerSettings PathMCMCSettings::sampler_settings() const {
     p.sms_max_depth = sms_max_depth;
     p.sms_interior = sms_interior;
     p.sms_max_specular = sms_max_specular;
+    p.sms_hit_ratio = sms_hit_ratio;
     return p;
 }
 
@@ -81,6 +82,7 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     s.sms_max_depth = int(props.get_int("smsMaxDepth", d.sms_max_depth));
     s.sms_interior = props.get_bool("smsInterior", d.sms_interior);
     s.sms_max_specular = int(props.get_int("smsMaxSpecular", d.sms_max_specular));
+    s.sms_hit_ratio = props.get_float("smsHitRatio", d.sms_hit_ratio);
 
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
     if (s.rr_depth <= 0) props.raise("rrDepth", "must be positive");
@@ -94,6 +96,8 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     if (s.sms_max_depth < -1) props.raise("smsMaxDepth", "must be -1 or >= 0");
     if (s.sms_max_specular < 1 || s.sms_max_specular > SmsMaxSpecular)
         props.raise("smsMaxSpecular", fmt::format("must be in [1, {}]", SmsMaxSpecular));
+    if (!(s.sms_hit_ratio >= 0) || !std::isfinite(s.sms_hit_ratio))
+        props.raise("smsHitRatio", "must be >= 0 (0: SMS keeps every light-end path)");
     if (!(s.lambda > 0)) props.raise(lambda_name, "must be positive");
     if (!(s.avg_angle_change_surface >= 0) || !(s.avg_angle_change_surface < 180))
         props.raise("avgAngleChangeSurface", "must be in [0, 180) degrees");

@@ -59,6 +59,8 @@ struct PathMCMCSettings {
     bool sms_interior = true;
     /// `smsMaxSpecular`: the most specular vertices of SMS's light-end chains.
     int sms_max_specular = 2;
+    /// SmsSettings::hit_ratio (`smsHitRatio`).
+    Float sms_hit_ratio = DefaultSmsHitRatio;
 
     /// The mutator names in the order the chains pick from.
     std::vector<std::string> mutator_names() const;

@@ -186,6 +186,9 @@ struct StrategyOptions {
     /// With sms_partition: the most specular vertices of SMS's light-end chains
     /// (SmsSettings::max_specular).
     int sms_max_specular = 1;
+    /// With sms_partition: light-end paths whose density ratio exceeds this stay with s = 0
+    /// (sms_light_end_takes; SmsSettings::hit_ratio; 0: none).
+    Float sms_hit_ratio = 0;
     /// The interior SMS strategy runs too: paths it owns (sms_interior_index, paths that only
     /// s = 0 samples otherwise) get weight 0 here.
     bool sms_interior = false;

@@ -248,7 +248,8 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
         auto dirac = [&](int i) { return i != s - 1 && i != s && vertex(i).delta; };
         auto vertex_ptr = [&](int i) { return &vertex(i); };
         if (n >= (opts.light_image ? 3 : 4) &&
-            sms_light_end_owns(n, vertex_ptr, dirac, opts.sms_max_depth, opts.sms_max_specular))
+            sms_light_end_takes(scene, n, vertex_ptr, dirac, opts.sms_max_depth,
+                                opts.sms_max_specular, opts.sms_hit_ratio))
             return c;
         if (opts.sms_interior && sms_interior_index(n, vertex_ptr, dirac, opts.sms_max_depth,
                                                     opts.sms_max_specular) >= 0)

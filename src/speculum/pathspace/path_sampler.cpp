@@ -47,6 +47,7 @@ BidirPathSampler::BidirPathSampler(const Scene &scene, const PathSamplerSettings
         sms.max_depth = s.sms_max_depth;
         sms.interior = s.sms_interior;
         sms.max_specular = s.sms_max_specular;
+        sms.hit_ratio = s.sms_hit_ratio;
         auto p = std::make_shared<SpecularManifoldSampler>(scene, sms);
         if (p->active()) m_sms = std::move(p);
     }
@@ -104,6 +105,7 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
     opts.sms_max_depth = m_settings.sms_max_depth;
     opts.sms_interior = m_sms && m_sms->settings().interior;
     opts.sms_max_specular = m_sms ? m_sms->light_end_specular() : 1;
+    opts.sms_hit_ratio = m_sms ? m_sms->settings().hit_ratio : 0;
     Float total = 0;
     // Light-image strategies (t = 1) estimate a pixel with the whole film's pixel count over the
     // number of samples (the sensor's importance is normalised over the whole image plane), the

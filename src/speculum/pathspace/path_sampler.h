@@ -29,6 +29,8 @@ class SpecularManifoldSampler;
 /// Strategy label (PathSampleRecord::s, rebuild) of the specular-manifold-sampling strategy
 /// (pathspace/sms.h): the path y, S, z_{t-1}, ..., z_0 of t + 2 vertices.
 constexpr int SmsStrategy = -2;
+/// smsHitRatio's default (SmsSettings::hit_ratio, sms_light_end_takes).
+constexpr Float DefaultSmsHitRatio = 0.1;
 /// Labels of the light-end SMS strategy with k specular vertices (1 <= k <= SmsMaxSpecular = 4;
 /// k = 1 is SmsStrategy): the path y, S_k .. S_1, z_{t-1} .. z_0 of t + k + 1 vertices.
 constexpr int sms_light_end_label(int k) { return -1 - k; }
@@ -69,6 +71,8 @@ struct PathSamplerSettings {
     bool sms_interior = true;
     /// Most specular vertices of the light-end chains (SmsSettings::max_specular).
     int sms_max_specular = 2;
+    /// SmsSettings::hit_ratio (`smsHitRatio`).
+    Float sms_hit_ratio = DefaultSmsHitRatio;
 };
 
 struct PathSampleRecord {

@@ -110,6 +110,35 @@ Spectrum chain_weight(const Scene &scene, const PathVertex &from, const PathVert
 
 bool sms_area_emitter(const Emitter *e) { return area_emitter(e); }
 
+Float sms_hit_density_ratio(const Scene &scene, const PathVertex *const *x, int k) {
+    if (k < 1 || k > SmsMaxSpecular) return 0;
+    const PathVertex &y = *x[0], &z = *x[k + 1], &zprev = *x[k + 2];
+    const BSDF *bsdf = z.si.bsdf();
+    const Float pa = light_origin_pdf(scene, y);
+    if (!bsdf || !(pa > 0)) return 0;
+    // The chain z -> S_1 = x_k .. S_k = x_1 -> y, each vertex's type from its neighbours' sides
+    // (as sms_initial_chain's last one)
+    ManifoldChain chain;
+    chain.push_back(manifold::pinned_position(z.p, z.n, z.si.offset_eps));
+    for (int i = k; i >= 1; --i) {
+        manifold::ManifoldVertex v;
+        if (!manifold::surface_vertex(x[i]->si, v)) return 0;
+        const bool refract = dot(v.n_g, chain.back().p - v.p) * dot(v.n_g, x[i - 1]->p - v.p) < 0;
+        v.type = refract ? manifold::VertexType::Refraction : manifold::VertexType::Reflection;
+        chain.push_back(v);
+    }
+    chain.push_back(manifold::movable(y.p, y.n));
+    const Vec3 d1 = normalize(x[k]->p - z.p);
+    const Float cos_x = std::abs(dot(z.n, d1));
+    if (!(cos_x > 0)) return 0;
+    const Float G = manifold::generalized_G(chain, y.n) / cos_x;
+    const BSDFContext ctx{TransportMode::Radiance};
+    const Float pdf_w =
+        bsdf->pdf(ctx, z.si, z.si.to_local(edge_direction(z, zprev)), z.si.to_local(d1));
+    const Float rho = pdf_w * G / pa;
+    return std::isfinite(rho) ? rho : 0;
+}
+
 SpecularManifoldSampler::SpecularManifoldSampler(const Scene &scene, const SmsSettings &settings)
     : m_scene(scene), m_settings(settings) {
     if (!settings.enabled || scene.has_media()) return;
@@ -228,6 +257,15 @@ Connection SpecularManifoldSampler::connect(Sampler &sampler, const Subpath &cam
     const Float G = manifold::generalized_G(sol, y.n) / cos_x;
     const Spectrum value = z.beta * fx * fs * le * (G / (y.pdf_fwd * q));
     if (value.is_black() || !(G > 0) || !value.is_finite()) return c;
+    // Paths the hit samples better are left to it (sms_light_end_takes)
+    if (m_settings.hit_ratio > 0) {
+        const PathVertex *xs[SmsMaxSpecular + 3];
+        xs[0] = &y;
+        for (int i = 0; i < k; ++i) xs[k - i] = &s[i];
+        xs[k + 1] = &z;
+        xs[k + 2] = &zprev;
+        if (sms_hit_density_ratio(m_scene, xs, k) > m_settings.hit_ratio) return c;
+    }
     const int N = reciprocal_probability(rng, walk, x, yt, sol);
     c.value = value * Float(N);
     c.weight = 1;

@@ -28,6 +28,15 @@
 //   which light tracing and the (s, t) connections sample well: owning those too, SMS left the
 //   ceiling around water-caustic's light (its reflection off the wavy water, L S D E) at 0.72 of
 //   the reference, the trial cap's bias, where bdpt gave 1.00.
+// - Magnified lights stay with s = 0 (`hit_ratio`, smsHitRatio, default 0.1;
+//   sms_light_end_takes): of the light-end paths with a surface x_{k+1} that the pattern gives
+//   to SMS, those whose density ratio rho (the hit's density of the emitter point over SMS's,
+//   sms_hit_density_ratio) exceeds it keep their s = 0 strategy. Near a caustic's focus the
+//   Dirac chain magnifies the light (G large), SMS's estimate there is the bounded hit's times
+//   rho N, and its tail is heavy: on glass-of-water (a water cylinder focusing a small light on
+//   the table behind it, seen through the water) one SMS record of rho 0.9 and N 9 held 56 % of a
+//   60-s erpt render's relMSE; with the split that seed's ratio to bdpt went from 0.57 to 0.18
+//   (bench/README.md, "Magnified lights stay with the hits").
 // - The sensor end (t = 1): L S E, a small light seen in a mirror or a glass or water surface
 //   (x_2 the lens point, unless the sensor's direction is a Dirac delta), belongs to SMS too
 //   when the light image is on: the chain is solved from the lens point the camera subpath
@@ -84,6 +93,7 @@
 #include "speculum/core/rng.h"
 #include "speculum/manifold/sms.h"
 #include "speculum/pathspace/bidir.h"
+#include "speculum/pathspace/path_sampler.h"
 
 #include <algorithm>
 #include <vector>
@@ -115,6 +125,9 @@ struct SmsSettings {
     /// Most specular vertices k of a light-end chain (`smsMaxSpecular`, 1 to SmsMaxSpecular):
     /// at each camera vertex the strategy solves one chain per k (the sensor end: k = 1).
     int max_specular = 2;
+    /// The density ratio above which a light-end path (t >= 2) is left to s = 0
+    /// (`smsHitRatio`, sms_light_end_takes; 0: never).
+    Float hit_ratio = DefaultSmsHitRatio;
 };
 
 /// The largest smsMaxSpecular (the strategy labels of path_sampler.h leave room for it).
@@ -193,6 +206,38 @@ bool sms_light_end_owns(int n, VertexFn vertex, DiracFn dirac, int max_depth, in
     const int k = sms_light_end_pattern(n, vertex, dirac);
     return k >= 1 && k <= max_specular && sms_depth_ok(n, max_depth) &&
            sms_hit_only(n, vertex, dirac);
+}
+
+/// The density ratio rho of a light-end path x_0 .. x_{n-1} with k specular vertices and a
+/// surface x_{k+1} (not the sensor end): the area density at the emitter point x_0 with which
+/// s = 0 samples it, a camera walk at x_{k+1} (arrived from x_{k+2}) choosing the direction to
+/// x_k by its smooth lobes, then the Dirac chain, i.e. that solid-angle density times
+/// d omega(x_{k+1}) / dA(x_0) (the generalized geometric term over |cos| at x_{k+1}), over the
+/// light-end strategy's density of x_0, light_origin_pdf. The probability p of finding the
+/// solution, whose reciprocal SMS estimates by N, is left out (it is not known), and so are the
+/// walk's lobe choices at the Dirac vertices and its roulette. `x[i]` is x_i for
+/// i = 0 .. k + 2. 0 for a non-manifold configuration.
+Float sms_hit_density_ratio(const Scene &scene, const PathVertex *const *x, int k);
+
+/// Whether the light-end strategy samples the full path: it owns it (sms_light_end_owns), and
+/// either it ends at the sensor (L S E), or `hit_ratio` is 0, or its density ratio
+/// (sms_hit_density_ratio) is at most `hit_ratio`. Above it s = 0 keeps the path (with its MIS
+/// weight, 1, as no other (s, t) strategy samples it). A partition by a function of the path,
+/// so both stay unbiased. SMS's estimate of such a path is the hit's times rho N (N the trial
+/// count, E[N] = 1/p): where the focusing Dirac chain magnifies the light (a large G, near a
+/// caustic's focus), it has a heavy tail (rho N up to ~10 on glass-of-water: one record in a
+/// 60-s erpt render held 56 % of the relMSE), while the hit's estimate is bounded and its
+/// variance below SMS's whenever rho > p / (2 - p). vertex and dirac as for sms_hit_only, every
+/// vertex given.
+template <class VertexFn, class DiracFn>
+bool sms_light_end_takes(const Scene &scene, int n, VertexFn vertex, DiracFn dirac, int max_depth,
+                         int max_specular, Float hit_ratio) {
+    if (!sms_light_end_owns(n, vertex, dirac, max_depth, max_specular)) return false;
+    const int k = sms_light_end_pattern(n, vertex, dirac);
+    if (k + 1 == n - 1 || !(hit_ratio > 0)) return true;
+    const PathVertex *x[SmsMaxSpecular + 3];
+    for (int i = 0; i <= k + 2; ++i) x[i] = vertex(i);
+    return !(sms_hit_density_ratio(scene, x, k) > hit_ratio);
 }
 
 /// The interior SMS strategy's vertex in the full path x_0 .. x_{n-1} (light to camera) of n

@@ -23,6 +23,8 @@ struct BDPTState final : TracerState {
 };
 } // namespace
 
+static_assert(BDPTSettings{}.sms_hit_ratio == DefaultSmsHitRatio);
+
 BDPTSettings BDPTSettings::from_properties(const Properties &props) {
     BDPTSettings s;
     s.max_depth = int(props.get_int("maxDepth", -1));
@@ -47,6 +49,9 @@ BDPTSettings BDPTSettings::from_properties(const Properties &props) {
     s.sms_max_specular = int(props.get_int("smsMaxSpecular", 2));
     if (s.sms_max_specular < 1 || s.sms_max_specular > SmsMaxSpecular)
         props.raise("smsMaxSpecular", fmt::format("must be in [1, {}]", SmsMaxSpecular));
+    s.sms_hit_ratio = props.get_float("smsHitRatio", DefaultSmsHitRatio);
+    if (!(s.sms_hit_ratio >= 0) || !std::isfinite(s.sms_hit_ratio))
+        props.raise("smsHitRatio", "must be >= 0 (0: SMS keeps every light-end path)");
     if (s.max_depth < -1 || s.max_depth == 0) props.raise("maxDepth", "must be -1 or positive");
     if (s.visualize_strategies && (s.max_depth < 0 || s.max_depth > StrategyImageMaxDepth))
         log_warn("{}: visualizeStrategies makes images of paths up to {} edges only; the "
@@ -89,9 +94,10 @@ std::string BDPTIntegrator::to_string() const {
         m_settings.visualize_strategies ? ", visualizeStrategies" : "",
         m_settings.sms
             ? fmt::format(", sms (smsMaxTrials {}, smsProbability {}, smsInterior {}, "
-                          "smsMaxSpecular {})",
+                          "smsMaxSpecular {}, smsHitRatio {})",
                           m_settings.sms_max_trials, m_settings.sms_probability,
-                          m_settings.sms_interior, m_settings.sms_max_specular)
+                          m_settings.sms_interior, m_settings.sms_max_specular,
+                          m_settings.sms_hit_ratio)
                        : std::string());
 }
 
@@ -107,6 +113,7 @@ std::unique_ptr<TracerState> BDPTIntegrator::make_state(const Scene &scene) cons
         sms.max_depth = m_settings.sms_max_depth;
         sms.interior = m_settings.sms_interior;
         sms.max_specular = m_settings.sms_max_specular;
+        sms.hit_ratio = m_settings.sms_hit_ratio;
         st->sms = std::make_unique<SpecularManifoldSampler>(scene, sms);
         if (!st->sms->active()) st->sms.reset();
     }
@@ -144,6 +151,7 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
     opts.sms_max_depth = m_settings.sms_max_depth;
     opts.sms_interior = st.sms && st.sms->settings().interior;
     opts.sms_max_specular = st.sms ? st.sms->light_end_specular() : 1;
+    opts.sms_hit_ratio = st.sms ? st.sms->settings().hit_ratio : 0;
     Spectrum L;
     for (int t = 1; t <= nc; ++t) {
         for (int s = 0; s <= nl; ++s) {

@@ -42,6 +42,9 @@ struct BDPTSettings {
     /// `smsMaxSpecular`: the most specular vertices of SMS's light-end chains
     /// (SmsSettings::max_specular).
     int sms_max_specular = 2;
+    /// `smsHitRatio`: light-end paths whose density ratio exceeds it stay with s = 0
+    /// (SmsSettings::hit_ratio; 0: none).
+    Float sms_hit_ratio = 0.1; // DefaultSmsHitRatio (path_sampler.h; checked in bdpt.cpp)
     static constexpr int StrategyImageMaxDepth = 8;
     /// Depth up to which strategy images are made (0: none).
     int strategy_image_depth() const;

@@ -90,8 +90,8 @@ std::string ERPTIntegrator::to_string() const {
                        m_settings.chain_length,
                        m_settings.chain_paths == ChainPaths::All ? "all" : "specular",
                        c.direct_samples, c.mutator_list(),
-                       c.sms ? fmt::format("; sms, smsMaxDepth {}, smsInterior {}", c.sms_max_depth,
-                                            c.sms_interior)
+                       c.sms ? fmt::format("; sms, smsMaxDepth {}, smsInterior {}, smsHitRatio {}",
+                                           c.sms_max_depth, c.sms_interior, c.sms_hit_ratio)
                              : "");
 }
 
