@@ -426,6 +426,15 @@ RenderResult render_timed(const std::string &xml, double seconds) {
 }
 } // namespace
 
+// With --time the chain count per seed is that of a 16-spp render, not of the scene's
+// sampleCount (4 here); with a sample count it is that count's.
+TEST(MLT, ERPTChainCountUnderATimeBudget) {
+    const RenderResult timed = render_timed(glass_scene(erpt_block(5), 8, 8), 0.2);
+    EXPECT_EQ(stat_of(timed, "erpt.chain_spp"), double(TimedChainSpp));
+    const RenderResult fixed = render_once(glass_scene(erpt_block(5), 8, 8), 2, 1, 0);
+    EXPECT_EQ(stat_of(fixed, "erpt.chain_spp"), 2);
+}
+
 // With --time the direct pass gets its share of the budget (a fixed 16 spp left an emitter's
 // reflection in glass, E S L, at a fixed error: bench/README.md, "the direct pass"); with a
 // sample count, or directTimeFraction 0, it renders exactly directSamples spp as Mitsuba.

@@ -249,8 +249,14 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
 
     const double area = ps.crop_area();
     const uint64_t nominal_spp = opts.spp ? opts.spp : sensor.sampler().sample_count();
-    const uint64_t total =
-        opts.spp || opts.time_limit <= 0 ? uint64_t(double(nominal_spp) * area) : 0;
+    const bool timed = !opts.spp && opts.time_limit > 0;
+    const uint64_t total = timed ? 0 : uint64_t(double(nominal_spp) * area);
+    // The chain count per seed record is numChains * w / (L * spp) [Cline05]: numChains chains
+    // per pixel over the render. With a time budget the render's spp is not known in advance;
+    // the count is then that of TimedChainSpp, whatever the scene's sampleCount (which used to
+    // stand in for it, so a scene's sampleCount 64 gave a quarter of the chains of its 16).
+    // The defaults were measured at 16 (bench/README.md).
+    const double chain_spp = timed ? double(TimedChainSpp) : double(nominal_spp);
     const uint64_t streams = total > 0 ? std::clamp<uint64_t>(total / 256, 1, 1024) : 256;
     MarkovWork work;
     work.chains = streams;
@@ -275,7 +281,7 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     MarkovStats stats(names);
     uint64_t stuck = 0, failed = 0, easy = 0, outside = 0;
     if (L > 0) {
-        ERPTStreams impl(scene, ps, pool, m_settings, hard.get(), streams, L, double(nominal_spp),
+        ERPTStreams impl(scene, ps, pool, m_settings, hard.get(), streams, L, chain_spp,
                          opts.seed);
         RenderOptions o = opts;
         if (o.time_limit > 0) o.time_limit = std::max(1e-3, o.time_limit - seconds_since(t0));
@@ -301,6 +307,7 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     stats.append_to(result, "erpt");
     add_manifold_stats(pool, result, "erpt");
     result.stats.emplace_back("erpt.mean_luminance", L);
+    result.stats.emplace_back("erpt.chain_spp", chain_spp);
     result.stats.emplace_back("erpt.stuck_steps", double(stuck));
     result.stats.emplace_back("erpt.direct_spp", direct_spp);
     result.stats.emplace_back("erpt.failed_starts", double(failed));

@@ -38,12 +38,17 @@ enum class ChainPaths {
     Specular, ///< "specular": hard paths only; easy ones are plain BDPT (path_split.h).
 };
 
+/// With a time budget (and no sample count) the chain count per seed is that of a render of
+/// this many samples per pixel (erpt.cpp).
+constexpr int TimedChainSpp = 16;
+
 struct ERPTSettings {
     /// Path length, direct illumination, luminanceSamples, mutation switches (defaults:
     /// luminanceSamples 15000, bidirectional mutation off, as Mitsuba).
     PathMCMCSettings common;
-    /// Average number of chains started per pixel, a cap per seed record (0 = none; unbiased,
-    /// see above), steps per chain.
+    /// Average number of chains started per pixel (per TimedChainSpp seed samples per pixel
+    /// with a time budget), a cap per seed record (0 = none; unbiased, see above), steps per
+    /// chain.
     Float num_chains = 1;
     /// glossyChains: the factor on the chain count of seed records of paths that are hard by
     /// the glossy rule alone (path_split.h; chainPaths specular with the manifold perturbation).
