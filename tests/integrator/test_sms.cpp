@@ -230,6 +230,22 @@ MeanSe mean_se(const std::vector<double> &x) {
     return {m, std::sqrt(v / double(x.size() - 1) / double(x.size()))};
 }
 
+/// Sample i of `ps` from stream `stream`, then fn(record, full path, vertex count) for each of
+/// its s = 0 records, with the record's path rebuilt.
+template <class Fn>
+void for_each_hit(const BidirPathSampler &ps, BidirPathSampler::Workspace &ws,
+                  IndependentSampler &sampler, std::vector<PathSampleRecord> &records,
+                  uint64_t stream, uint64_t i, Fn fn) {
+    seed_sampler_start(sampler, stream, i);
+    ps.sample(sampler, ws, records);
+    for (const PathSampleRecord &r : records) {
+        if (r.s != 0) continue;
+        seed_sampler_start(sampler, stream, i);
+        const int n = ps.rebuild(sampler, ws, 0, r.t);
+        fn(r, ws.full.data(), n);
+    }
+}
+
 /// Whether the full path x[0, n) belongs to the interior strategy.
 bool interior_owned(const PathVertex *x, int n, int light_end_depth) {
     return sms_interior_index(
@@ -292,14 +308,10 @@ std::pair<double, double> expect_agrees_with_hits(const Scene &scene,
             Path path;
             EXPECT_TRUE(path.assign(scene, x, n));
         }
-        seed_sampler_start(sampler, 7, i);
-        without.sample(sampler, ws, records);
-        for (const PathSampleRecord &r : records) {
-            if (r.s != 0) continue;
-            seed_sampler_start(sampler, 7, i);
-            const int n = without.rebuild(sampler, ws, 0, r.t);
-            if (owned(ws.full.data(), n)) hits[i] += r.value.luminance();
-        }
+        for_each_hit(without, ws, sampler, records, 7, i,
+                     [&](const PathSampleRecord &r, const PathVertex *x, int n) {
+                         if (owned(x, n)) hits[i] += r.value.luminance();
+                     });
     }
     if (!restrict_strategy) EXPECT_GE(replayed, 50);
     const MeanSe a = mean_se(strategy), b = mean_se(hits);
@@ -365,6 +377,18 @@ bool ball_chain(const Scene &scene, const PathVertex *x, int n, Float hit_ratio,
     return sms_light_end_takes(scene, n, vertex, dirac, -1, 2, hit_ratio) == taken;
 }
 
+/// The path sampler on ball_scene with the two-vertex chains (`k2`) or without them, the
+/// interior strategy off.
+PathSamplerSettings ball_settings(Float hit_ratio, bool k2) {
+    PathSamplerSettings st;
+    st.max_depth = 5;
+    st.sms = true;
+    st.sms_interior = false;
+    st.sms_hit_ratio = hit_ratio;
+    st.sms_max_specular = k2 ? 2 : 1;
+    return st;
+}
+
 } // namespace
 
 // Proves: SMS chains with two specular vertices (smsMaxSpecular 2: light -> glass ball, in
@@ -378,13 +402,9 @@ bool ball_chain(const Scene &scene, const PathVertex *x, int n, Float hit_ratio,
 // ignoring it in connect() leaves no hit on them.
 TEST(SMS, TwoVertexChainsAgreeWithHits) {
     const auto scene = load_scene_string(ball_scene(integrator_block("bdpt", 5), 16, 16), "b.xml");
-    PathSamplerSettings st;
-    st.max_depth = 5;
-    st.sms = true;
-    st.sms_interior = false;
-    ASSERT_EQ(st.sms_hit_ratio, DefaultSmsHitRatio);
-    PathSamplerSettings off = st;
-    off.sms_max_specular = 1;
+    ASSERT_EQ(PathSamplerSettings().sms_hit_ratio, DefaultSmsHitRatio);
+    const PathSamplerSettings st = ball_settings(DefaultSmsHitRatio, true),
+                              off = ball_settings(DefaultSmsHitRatio, false);
     const Scene &sc = *scene;
     expect_agrees_with_hits(
         sc, st, off, [](int label) { return label == sms_light_end_label(2); },
@@ -398,16 +418,11 @@ TEST(SMS, TwoVertexChainsAgreeWithHits) {
     std::vector<PathSampleRecord> records;
     const uint64_t M = 100000;
     int left = 0;
-    for (uint64_t i = 0; i < M; ++i) {
-        seed_sampler_start(sampler, 8, i);
-        with.sample(sampler, ws, records);
-        for (const PathSampleRecord &r : records) {
-            if (r.s != 0) continue;
-            seed_sampler_start(sampler, 8, i);
-            const int n = with.rebuild(sampler, ws, 0, r.t);
-            left += ball_chain(sc, ws.full.data(), n, st.sms_hit_ratio, false);
-        }
-    }
+    for (uint64_t i = 0; i < M; ++i)
+        for_each_hit(with, ws, sampler, records, 8, i,
+                     [&](const PathSampleRecord &, const PathVertex *x, int n) {
+                         left += ball_chain(sc, x, n, st.sms_hit_ratio, false);
+                     });
     EXPECT_GE(left, 20) << "too few hits on the paths SMS leaves";
 }
 
@@ -417,13 +432,7 @@ TEST(SMS, TwoVertexChainsAgreeWithHits) {
 // about equal here; the split's gain is in the heavy tail of small lights: bench/README.md.)
 TEST(SMS, HitRatioSplitAgreesWithSMS) {
     const auto scene = load_scene_string(ball_scene(integrator_block("bdpt", 5), 16, 16), "b.xml");
-    PathSamplerSettings st;
-    st.max_depth = 5;
-    st.sms = true;
-    st.sms_interior = false;
-    st.sms_hit_ratio = 0;
-    PathSamplerSettings off = st;
-    off.sms_max_specular = 1;
+    const PathSamplerSettings st = ball_settings(0, true), off = ball_settings(0, false);
     const Scene &sc = *scene;
     expect_agrees_with_hits(
         sc, st, off, [](int label) { return label == sms_light_end_label(2); },
