@@ -198,14 +198,23 @@ bool sms_hit_only(int n, VertexFn vertex, DiracFn dirac) {
     return true;
 }
 
-/// Whether the light-end strategy (`connect`) owns the full path: its pattern with
-/// 1 <= k <= `max_specular`, at most `max_depth` edges, and sampled by s = 0 alone otherwise
-/// (sms_hit_only). vertex and dirac as for sms_hit_only.
+/// The specular vertex count k of the full path when the light-end strategy (`connect`) owns
+/// it, else 0: its pattern with 1 <= k <= `max_specular`, at most `max_depth` edges, and
+/// sampled by s = 0 alone otherwise (sms_hit_only). vertex and dirac as for sms_hit_only.
 template <class VertexFn, class DiracFn>
-bool sms_light_end_owns(int n, VertexFn vertex, DiracFn dirac, int max_depth, int max_specular) {
+int sms_light_end_owned_k(int n, VertexFn vertex, DiracFn dirac, int max_depth,
+                          int max_specular) {
     const int k = sms_light_end_pattern(n, vertex, dirac);
     return k >= 1 && k <= max_specular && sms_depth_ok(n, max_depth) &&
-           sms_hit_only(n, vertex, dirac);
+                   sms_hit_only(n, vertex, dirac)
+               ? k
+               : 0;
+}
+
+/// Whether the light-end strategy owns the full path (sms_light_end_owned_k).
+template <class VertexFn, class DiracFn>
+bool sms_light_end_owns(int n, VertexFn vertex, DiracFn dirac, int max_depth, int max_specular) {
+    return sms_light_end_owned_k(n, vertex, dirac, max_depth, max_specular) > 0;
 }
 
 /// The density ratio rho of a light-end path x_0 .. x_{n-1} with k specular vertices and a
@@ -219,7 +228,7 @@ bool sms_light_end_owns(int n, VertexFn vertex, DiracFn dirac, int max_depth, in
 /// i = 0 .. k + 2. 0 for a non-manifold configuration.
 Float sms_hit_density_ratio(const Scene &scene, const PathVertex *const *x, int k);
 
-/// Whether the light-end strategy samples the full path: it owns it (sms_light_end_owns), and
+/// Whether the light-end strategy samples the full path: it owns it (sms_light_end_owned_k), and
 /// either it ends at the sensor (L S E), or `hit_ratio` is 0, or its density ratio
 /// (sms_hit_density_ratio) is at most `hit_ratio`. Above it s = 0 keeps the path (with its MIS
 /// weight, 1, as no other (s, t) strategy samples it). A partition by a function of the path,
@@ -232,8 +241,8 @@ Float sms_hit_density_ratio(const Scene &scene, const PathVertex *const *x, int 
 template <class VertexFn, class DiracFn>
 bool sms_light_end_takes(const Scene &scene, int n, VertexFn vertex, DiracFn dirac, int max_depth,
                          int max_specular, Float hit_ratio) {
-    if (!sms_light_end_owns(n, vertex, dirac, max_depth, max_specular)) return false;
-    const int k = sms_light_end_pattern(n, vertex, dirac);
+    const int k = sms_light_end_owned_k(n, vertex, dirac, max_depth, max_specular);
+    if (k == 0) return false;
     if (k + 1 == n - 1 || !(hit_ratio > 0)) return true;
     const PathVertex *x[SmsMaxSpecular + 3];
     for (int i = 0; i <= k + 2; ++i) x[i] = vertex(i);
