@@ -2,8 +2,11 @@
 #include "speculum/core/properties.h"
 #include "speculum/core/rng.h"
 #include "speculum/core/transform.h"
+#include "support/chi2.h"
 
 #include <gtest/gtest.h>
+
+#include <vector>
 
 using namespace speculum;
 
@@ -73,6 +76,46 @@ TEST(PCG32, ReferenceSequenceAndAdvance) {
     EXPECT_EQ(a, b);
     b.advance(-1000);
     EXPECT_EQ(b, PCG32(7, 9));
+}
+
+TEST(PermuteIndex, IsAPermutationForEveryKey) {
+    for (uint32_t n : {1u, 2u, 3u, 5u, 8u, 100u, 1000u, 19200u, 65537u}) {
+        for (uint64_t key : {0ull, 1ull, 0x9e3779b97f4a7c15ull, 12345ull}) {
+            std::vector<char> seen(n, 0);
+            for (uint32_t i = 0; i < n; ++i) {
+                const uint32_t j = permute_index(i, n, key);
+                ASSERT_LT(j, n) << "n " << n << " key " << key << " i " << i;
+                ASSERT_FALSE(seen[j]) << "n " << n << " key " << key << " i " << i;
+                seen[j] = 1;
+            }
+        }
+    }
+    // Two keys give two orders: of 1000 positions about one agrees by chance.
+    int same = 0;
+    for (uint32_t i = 0; i < 1000; ++i) same += permute_index(i, 1000, 1) == permute_index(i, 1000, 2);
+    EXPECT_LT(same, 10);
+}
+
+TEST(PermuteIndex, ElementsAreUniformOverKeys) {
+    // Over random keys each element of a permutation of n is uniform on 0..n-1 (what makes
+    // ERPT's stratified seeds unbiased): Pearson at 1e-3 for elements 0 and 3 of n = 10 and
+    // element 5 of n = 7.
+    struct Case {
+        uint32_t n, i;
+    };
+    constexpr int draws = 200000;
+    for (const Case c : {Case{10, 0}, Case{10, 3}, Case{7, 5}}) {
+        PCG32 rng(3, 17 + c.i);
+        std::vector<double> counts(c.n, 0);
+        for (int k = 0; k < draws; ++k) {
+            const uint64_t key = (uint64_t(rng.next_u32()) << 32) | rng.next_u32();
+            counts[permute_index(c.i, c.n, key)] += 1;
+        }
+        const test::PooledChi2 r =
+            test::pearson_pooled(counts, std::vector<double>(c.n, double(draws) / c.n));
+        EXPECT_GT(test::chi2_survival(r.chi2, r.dof), 1e-3)
+            << "n " << c.n << " i " << c.i << ": chi2 " << r.chi2 << " dof " << r.dof;
+    }
 }
 
 TEST(Properties, TypedAccessAndUnusedTracking) {

@@ -171,7 +171,14 @@ std::map<std::string, double> check_agreement(SceneFn fn, int max_depth, const s
     expect_agree(b, e, 8, what);
     EXPECT_EQ(invalid, 0u);
     std::map<std::string, double> stats;
-    for (const auto &[name, value] : render_once(fn(block, 16, 16), spp, seed + 2, 0).stats)
+    // The counters from one render with 16 chains per pixel (erpt's chain count does not grow
+    // with spp; with one, the glossy scene's hard records, a few percent of the energy at
+    // glossyChains 0.2, started no chain in some renders).
+    std::string counted = block;
+    if (const size_t end = counted.find("</integrator>");
+        end != std::string::npos && counted.find("numChains") == std::string::npos)
+        counted.insert(end, R"(<float name="numChains" value="16"/>)");
+    for (const auto &[name, value] : render_once(fn(counted, 16, 16), spp, seed + 2, 0).stats)
         stats[name] = value;
     EXPECT_GT(stats["erpt.easy_records"], 0) << what;
     EXPECT_GT(stats["erpt.chains"], 0) << what;

@@ -141,11 +141,14 @@ TEST(MEMLT, DirectionalCausticAgreesWithBDPT) {
 // chainPaths all: the split leaves this scene's paths to bdpt (the rough caustic is seen
 // directly, L G G D E, which light tracing samples; integrator/erpt/path_split.h), and the test
 // is of the moves.
+// 16 renders: erpt's image means over 8 spread by about 2 % of the mean, and 8 renders' own
+// spread is a poor estimate of it (with the seeds stratified by pixel one set of 8 came out
+// 3 % low at z 6 against their spread, while 56 renders agreed with bdpt).
 TEST(MEPT, RoughGlassSupernodeAgreesWithBDPT) {
     check(rough_glass_05_scene,
           replace_once(mept_block(6), "</integrator>",
                        R"(<string name="chainPaths" value="all"/></integrator>)"),
-          "erpt", 8, 64, 8, "generated_supernode_glossy", 0.01,
+          "erpt", 8, 64, 16, "generated_supernode_glossy", 0.01,
           "mept rough glass (alpha 0.05), supernode moves");
 }
 TEST(MEMLT, RoughGlassSupernodeAgreesWithBDPT) {

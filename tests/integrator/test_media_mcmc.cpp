@@ -47,7 +47,13 @@ const std::string ERPTPerturbationsOnly =
 std::map<std::string, double> accepted_counts(SceneFn fn, const std::string &type,
                                               const std::string &extra, int spp, uint64_t seed,
                                               std::map<std::string, double> *all = nullptr) {
-    auto scene = load_scene_string(fn(mcmc_block(type, extra), 16, 16), "counters.xml");
+    // erpt's chain count is numChains per pixel whatever the spp: 16 here (unless `extra` sets
+    // it), so that mutations of the rarer medium paths are seen (with 1, the distance
+    // perturbation of the fog behind glass had no proposal in 5 of 8 renders).
+    const std::string block = type == "erpt" && extra.find("numChains") == std::string::npos
+                                  ? extra + R"(<float name="numChains" value="16"/>)"
+                                  : extra;
+    auto scene = load_scene_string(fn(mcmc_block(type, block), 16, 16), "counters.xml");
     RenderOptions opts;
     opts.seed = seed;
     opts.spp = spp;
@@ -170,8 +176,12 @@ TEST(MediaManifoldMCMC, MEPTVolumetricCaustic) {
 }
 // Large steps (lambda 5) in longer chains: the chains move far enough from their seeds for an
 // error in the acceptance ratio to show in the image.
+// Four chains per pixel (erpt's chain count does not grow with spp): with one, a region's
+// value came from a few long chains, and the eight renders' spread underestimated its error
+// (seed 1000 gave p 0.0005 in a corner region; with four, twelve other seeds gave p >= 0.014,
+// and 24 renders of eight chains per pixel agree with bdpt in every region within z 1.7).
 const std::string ERPTManifoldLargeSteps =
-    R"(<integer name="chainLength" value="200"/>)"
+    R"(<integer name="chainLength" value="200"/><float name="numChains" value="4"/>)"
     R"(<string name="chainPaths" value="all"/>)"
     R"(<boolean name="bidirectionalMutation" value="false"/>)"
     R"(<boolean name="lensPerturbation" value="false"/>)"

@@ -308,8 +308,10 @@ std::string sds_scene(const std::string &integ, int w, int h) {
 TEST(MEMLT, RoughGlassAgreesWithBDPT) {
     check({rough_glass_scene, 6, 16, 16, 64, 64, 8}, memlt_block(6), "memlt rough glass");
 }
+// 16 renders (as MEPT.RoughGlassSupernodeAgreesWithBDPT): 8 of them came out 3 % low at z 5
+// against their own spread, where 56 renders of this scene agree with bdpt in every region.
 TEST(MEPT, RoughGlassAgreesWithBDPT) {
-    check({rough_glass_scene, 6, 16, 16, 8, 64, 8}, mept_block(6), "mept rough glass");
+    check({rough_glass_scene, 6, 16, 16, 8, 64, 16}, mept_block(6), "mept rough glass");
 }
 TEST(MEMLT, SDSAgreesWithBDPT) {
     check({sds_scene, 6, 16, 16, 64, 128, 8}, memlt_block(6), "memlt sds");

@@ -17,6 +17,7 @@
 
 #include <atomic>
 #include <cmath>
+#include <cmath>
 #include <cstring>
 #include <map>
 
@@ -141,6 +142,40 @@ TEST(PathSampler, SampleAtGivenFilmPositionReplays) {
         }
     }
     EXPECT_GT(rebuilt, 100);
+}
+
+TEST(PathSampler, StratifiedFilmPositionsVisitEveryPixelOncePerPass) {
+    // ERPT's seed positions over a 7 x 5 crop window at (3, 2): each pass of 35 samples puts one
+    // in every pixel of the window, at the given offset u within it, in an order of its own.
+    const Vec2i off(3, 2), size(7, 5);
+    const int P = size.x * size.y;
+    std::vector<std::vector<int>> order(3);
+    for (int q = 0; q < 3; ++q) {
+        std::vector<int> seen(P, 0);
+        for (int j = 0; j < P; ++j) {
+            const Vec2 u(0.25 + 0.01 * j, 0.75 - 0.01 * j);
+            const Vec2 p = stratified_film_position(uint64_t(q) * P + j, off, size, 77, u);
+            const int px = int(std::floor(p.x)), py = int(std::floor(p.y));
+            ASSERT_GE(px, off.x);
+            ASSERT_GE(py, off.y);
+            ASSERT_LT(px, off.x + size.x);
+            ASSERT_LT(py, off.y + size.y);
+            EXPECT_NEAR(p.x - px, u.x, 1e-12);
+            EXPECT_NEAR(p.y - py, u.y, 1e-12);
+            const int k = (py - off.y) * size.x + (px - off.x);
+            EXPECT_EQ(seen[k]++, 0) << "pass " << q << " sample " << j;
+            order[q].push_back(k);
+        }
+    }
+    EXPECT_NE(order[0], order[1]);
+    EXPECT_NE(order[1], order[2]);
+    // Another key, another order.
+    std::vector<int> other;
+    for (int j = 0; j < P; ++j) {
+        const Vec2 p = stratified_film_position(uint64_t(j), off, size, 78, Vec2(0.5, 0.5));
+        other.push_back((int(p.y) - off.y) * size.x + (int(p.x) - off.x));
+    }
+    EXPECT_NE(order[0], other);
 }
 
 TEST(PathSampler, BootstrapDeterministicAcrossThreads) {

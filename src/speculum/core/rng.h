@@ -81,4 +81,33 @@ inline uint64_t mix_bits(uint64_t v) {
     return v;
 }
 
+/// Element i (< n) of a pseudo-random permutation of 0 .. n-1 chosen by `key`: a balanced
+/// Feistel network of four rounds on 2h-bit integers (2^{2h} >= n), round function mix_bits of
+/// the key, the round and the right half [Luby & Rackoff 1988: with random round functions
+/// four rounds are a pseudo-random permutation], applied again while the result is >= n
+/// ("cycle walking" [Black & Rogaway 2002]: the orbit of i returns to [0, n), so the
+/// restriction is a permutation of 0 .. n-1; fewer than 4 rounds of it on average), then
+/// rotated by an offset drawn from the key (as Kensler's permute() [Kensler 2013, Sec. 3]):
+/// over uniform keys each element is uniform on 0 .. n-1 whatever the network's quality on
+/// few bits (far from uniform there: without the offset element 0 of n = 10 fails Pearson).
+inline uint32_t permute_index(uint32_t i, uint32_t n, uint64_t key) {
+    if (n <= 1) return 0;
+    int bits = 1;
+    while (bits < 32 && (uint64_t(1) << bits) < n) ++bits;
+    const int h = (bits + 1) / 2;
+    const uint64_t half = (uint64_t(1) << h) - 1;
+    uint64_t x = i;
+    do {
+        uint64_t l = x >> h, r = x & half;
+        for (uint64_t round = 0; round < 4; ++round) {
+            const uint64_t f = mix_bits(key ^ (round << 59) ^ (r * 0x9e3779b97f4a7c15ULL)) & half;
+            const uint64_t t = l ^ f;
+            l = r;
+            r = t;
+        }
+        x = (l << h) | r;
+    } while (x >= n);
+    return uint32_t((x + mix_bits(key ^ 0x6f6666736574ULL) % n) % n);
+}
+
 } // namespace speculum

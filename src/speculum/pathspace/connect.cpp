@@ -237,8 +237,10 @@ Connection connect(const Scene &scene, Sampler &sampler, Subpath &light, int s, 
     }
     if (c.value.is_black()) return c;
     // Paths the specular-manifold-sampling strategy owns (weight 0 here; sms.h); L S E only
-    // with the light image, where its splats go.
-    if (opts.sms_partition) {
+    // with the light image, where its splats go. Both strategies own only paths that s = 0
+    // alone samples (sms_hit_only): with s >= 1 the connection edge joins two connectible
+    // vertices, so only the hits need the test.
+    if (opts.sms_partition && s == 0) {
         auto vertex = [&](int i) -> const PathVertex & {
             if (i < s) return i == s - 1 ? *a : light[i];
             const int j = n - 1 - i;

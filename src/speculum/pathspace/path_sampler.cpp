@@ -241,6 +241,14 @@ void seed_sampler_start(Sampler &sampler, uint64_t seed, uint64_t index) {
                   Vec2i(int(index & 0x7fffffff), int((index >> 31) & 0x7fffffff)), 0);
 }
 
+Vec2 stratified_film_position(uint64_t index, const Vec2i &offset, const Vec2i &size,
+                              uint64_t key, const Vec2 &u) {
+    const uint64_t w = uint64_t(size.x), P = w * uint64_t(size.y);
+    const uint64_t pixel =
+        permute_index(uint32_t(index % P), uint32_t(P), mix_bits(key ^ (index / P)));
+    return Vec2(Float(offset.x + int(pixel % w)) + u.x, Float(offset.y + int(pixel / w)) + u.y);
+}
+
 Bootstrap bootstrap(const BidirPathSampler &ps, uint64_t count, uint64_t seed, bool per_strategy,
                     int threads) {
     struct Chunk {

@@ -181,4 +181,12 @@ std::vector<PathSeed> select_seeds(const Bootstrap &b, size_t k, uint64_t rng_se
 /// Starts `sampler` where bootstrap sample `index` of render seed `seed` started (replay).
 void seed_sampler_start(Sampler &sampler, uint64_t seed, uint64_t index);
 
+/// The film position of sample `index` of a pixel-stratified sequence over the crop window at
+/// `offset` of `size` pixels: passes of P = size.x * size.y samples, pass q = index / P putting
+/// the sample in pixel pi_q(index mod P), pi_q a pseudo-random permutation of the window's
+/// pixels chosen by `key` and q (permute_index), at `u` in [0, 1)^2 within it. Each position
+/// is uniform over the window (over the keys), and a whole pass holds one sample per pixel.
+Vec2 stratified_film_position(uint64_t index, const Vec2i &offset, const Vec2i &size,
+                              uint64_t key, const Vec2 &u);
+
 } // namespace speculum

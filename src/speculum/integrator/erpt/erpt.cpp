@@ -107,7 +107,9 @@ public:
         : m_scene(scene), m_ps(ps), m_pool(pool), m_cfg(cfg), m_hard(hard), m_streams(streams),
           m_chain_scale(cfg.num_chains / (mean_luminance * spp)),
           m_seed_seed(mix_bits(seed ^ 0x65727074ULL)), m_rng_seed(mix_bits(seed ^ 0x636861ULL)),
-          m_states(streams) {
+          m_pixel_seed(mix_bits(seed ^ 0x706978ULL)),
+          m_crop_offset(scene.sensor().film().crop_offset()),
+          m_crop_size(scene.sensor().film().crop_size()), m_states(streams) {
         for (State &st : m_states) st.chain.set_region(hard);
     }
 
@@ -162,9 +164,21 @@ private:
         uint64_t done = 0, chains = 0, failed = 0, easy = 0;
     };
 
+    /// Seed sample i's film position, drawn from `replay` started for it: pixel-stratified
+    /// passes over the crop window (stratified_film_position). Every position is still uniform
+    /// over the window, so the image and the chains stay unbiased for any sample count, and a
+    /// whole pass puts one seed in each pixel: no Poisson noise in the number of seeds per
+    /// pixel, in the easy splats or in the chains' starting points (Mitsuba's erpt, like
+    /// [Cline05], seeds per pixel too).
+    Vec2 film_position(uint64_t i, Sampler &replay) const {
+        return stratified_film_position(i, m_crop_offset, m_crop_size, m_pixel_seed,
+                                        replay.next_2d());
+    }
+
     void seed_sample(uint64_t i, State &st, ChainScratch &scratch, ChainSplatter &out) {
         seed_sampler_start(scratch.replay, m_seed_seed, i);
-        m_ps.sample(scratch.replay, scratch.ws, st.records);
+        const Vec2 film_pos = film_position(i, scratch.replay);
+        m_ps.sample_at(scratch.replay, film_pos, scratch.ws, st.records);
         if (st.records.empty()) return;
         st.rng.start(m_rng_seed, Vec2i(int(i & 0x7fffffff), int(i >> 31)), 0);
         // The split (path_split.h): classify every record while ws holds the sample's subpaths
@@ -195,7 +209,8 @@ private:
 
             // The record's full path (replaying the sample up to this strategy).
             seed_sampler_start(scratch.replay, m_seed_seed, i);
-            const int n = m_ps.rebuild(scratch.replay, scratch.ws, rec.s, rec.t);
+            film_position(i, scratch.replay);
+            const int n = m_ps.rebuild_at(scratch.replay, film_pos, scratch.ws, rec.s, rec.t);
             st.start.assign(scratch.ws.full.begin(), scratch.ws.full.begin() + n);
             auto splat = [&](const Path &p, Float weight) {
                 out.splat(p.film_pos(), p.relative_weight() * (weight * energy));
@@ -222,7 +237,8 @@ private:
     const HardPathRule *m_hard;
     uint64_t m_streams;
     double m_chain_scale;
-    uint64_t m_seed_seed, m_rng_seed;
+    uint64_t m_seed_seed, m_rng_seed, m_pixel_seed;
+    Vec2i m_crop_offset, m_crop_size;
     std::vector<State> m_states;
 };
 

@@ -3,15 +3,16 @@
 // the bidirectional path sampler as Mitsuba does (not by a unidirectional path tracer), without
 // the biased post-filters.
 //
-// Every seed sample is one BDPT sample (film position uniform over the crop window); each of its
-// MIS-weighted (s, t) records of luminance w starts floor(xi + n) Markov chains of
-// `chainLength` steps, n = numChains * w / (L * spp) (capped at maxChains, default 1000), L the
-// mean sample luminance from `luminanceSamples` samples. Every step deposits
-// e = w / (n * chainLength) with the capped n,
-// coloured by the current path's f / lum(f), with expected-value splitting between the current
-// and the proposed path; a seed thus deposits w in expectation, and because every mutation
-// leaves lum(f) invariant and the records' MIS weights sum to one over strategies, the image is
-// unbiased for any chain length [Cline05, Sec. 4]. Paths of <= 2 edges are rendered separately
+// Every seed sample is one BDPT sample, its film position stratified by pixel (passes over the
+// crop window's pixels in pseudo-random order, stratified_film_position: each position uniform
+// over the window, one seed per pixel per pass); each of its MIS-weighted (s, t) records of
+// luminance w starts floor(xi + n) Markov chains of `chainLength` steps,
+// n = numChains * w / (L * spp) (capped at maxChains, default 1000), L the mean sample luminance
+// from `luminanceSamples` samples. Every step deposits e = w / (n * chainLength) with the
+// capped n, coloured by the current path's f / lum(f), with expected-value splitting between
+// the current and the proposed path; a seed thus deposits w in expectation, and because every
+// mutation leaves lum(f) invariant and the records' MIS weights sum to one over strategies, the
+// image is unbiased for any chain length [Cline05, Sec. 4]. Paths of <= 2 edges are rendered separately
 // (directSamples), as in mlt.
 //
 // chainPaths = "specular" splits path space (path_split.h): seed records of easy paths are
