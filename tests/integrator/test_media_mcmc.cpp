@@ -180,8 +180,8 @@ TEST(MediaManifoldMCMC, MEPTVolumetricCaustic) {
 // value came from a few long chains, and the eight renders' spread underestimated its error
 // (seed 1000 gave p 0.0005 in a corner region; with four, twelve other seeds gave p >= 0.014,
 // and 24 renders of eight chains per pixel agree with bdpt in every region within z 1.7).
-const std::string ERPTManifoldLargeSteps =
-    R"(<integer name="chainLength" value="200"/><float name="numChains" value="4"/>)"
+const std::string ERPTManifoldLargeStepsChains =
+    R"(<integer name="chainLength" value="200"/>)"
     R"(<string name="chainPaths" value="all"/>)"
     R"(<boolean name="bidirectionalMutation" value="false"/>)"
     R"(<boolean name="lensPerturbation" value="false"/>)"
@@ -189,6 +189,8 @@ const std::string ERPTManifoldLargeSteps =
     R"(<boolean name="multiChainPerturbation" value="false"/>)"
     R"(<boolean name="distancePerturbation" value="false"/>)"
     R"(<boolean name="manifoldPerturbation" value="true"/><float name="lambda" value="5"/>)";
+const std::string ERPTManifoldLargeSteps =
+    ERPTManifoldLargeStepsChains + R"(<float name="numChains" value="4"/>)";
 TEST(MediaManifoldMCMC, MEPTLargeStepsFogBox) {
     check_agreement(fog_box_scene, "erpt", ERPTManifoldLargeSteps, 8, 1000, {"manifold"},
                     {"erpt.manifold.generated_media"});
@@ -226,18 +228,22 @@ TEST(MediaManifoldMCMC, MEMLTVolumetricCaustic) {
     check_agreement(volumetric_caustic_scene, "mlt", MLTManifold, 64, 950,
                     {"bidirectional", "manifold"}, {"mlt.manifold.generated_media"});
 }
-// More samples per pixel (8x).
+// More chains (erpt's chain count is numChains per pixel whatever the spp: these ran 512 spp
+// with the short tests' chains, so they were no longer in the chains, and one came out 3
+// standard errors high in a region where 16 renders of it agree with bdpt).
+const std::string ERPTManifoldLargeStepsLong =
+    ERPTManifoldLargeStepsChains + R"(<float name="numChains" value="32"/>)";
 TEST(LongMediaManifoldMCMC, MEPTLargeStepsFogBox) {
-    check_agreement(fog_box_scene, "erpt", ERPTManifoldLargeSteps, 512, 1020, {"manifold"},
+    check_agreement(fog_box_scene, "erpt", ERPTManifoldLargeStepsLong, 8, 1020, {"manifold"},
                     {"erpt.manifold.generated_media"});
 }
 TEST(LongMediaManifoldMCMC, MEPTLargeStepsHGBox) {
-    check_agreement(hg_box_scene, "erpt", ERPTManifoldLargeSteps, 512, 1050, {"manifold"},
+    check_agreement(hg_box_scene, "erpt", ERPTManifoldLargeStepsLong, 8, 1050, {"manifold"},
                     {"erpt.manifold.generated_specular_media"});
 }
 TEST(LongMediaManifoldMCMC, MEPTLargeStepsHeterogeneousFogBox) {
-    check_agreement(heterogeneous_fog_box, "erpt", ERPTManifoldLargeSteps, 512, 1030, {"manifold"},
-                    {"erpt.manifold.generated_media"});
+    check_agreement(heterogeneous_fog_box, "erpt", ERPTManifoldLargeStepsLong, 8, 1030,
+                    {"manifold"}, {"erpt.manifold.generated_media"});
 }
 TEST(LongMediaManifoldMCMC, MEPTVolumetricCaustic) {
     check_agreement(volumetric_caustic_scene, "erpt", ERPTManifoldOnly, 64, 960, {"manifold"},
