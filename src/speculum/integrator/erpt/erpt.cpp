@@ -208,8 +208,9 @@ private:
             const Float energy = w / (mean * Float(m_cfg.chain_length));
 
             // The record's full path (replaying the sample up to this strategy).
+            // (The sample's stream again; its first two numbers placed film_pos.)
             seed_sampler_start(scratch.replay, m_seed_seed, i);
-            film_position(i, scratch.replay);
+            scratch.replay.next_2d();
             const int n = m_ps.rebuild_at(scratch.replay, film_pos, scratch.ws, rec.s, rec.t);
             st.start.assign(scratch.ws.full.begin(), scratch.ws.full.begin() + n);
             auto splat = [&](const Path &p, Float weight) {
