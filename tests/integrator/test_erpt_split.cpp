@@ -258,6 +258,18 @@ TEST(ERPTSplit, GlassBoxManifoldAgreesWithBDPT) {
                     1300, "erpt split, manifold, glass box");
 }
 
+// The light behind the glass sphere is seen through it (E S S L): the direct pass renders those
+// specular chains (DirectChains) and the seeds and the chains leave them out. With the
+// bidirectional mutation too, which proposes them from other paths.
+TEST(ERPTSplit, LightBehindGlassSpecularChainsAgreeWithBDPT) {
+    const auto stats = check_agreement(
+        light_behind_glass_scene, 6,
+        split_block(6, R"(<boolean name="manifoldPerturbation" value="true"/>)"
+                       R"(<boolean name="bidirectionalMutation" value="true"/>)"),
+        8, 1300, "erpt split, manifold, light behind glass");
+    EXPECT_GT(stats.at("erpt.direct_chains_spp"), 16);
+}
+
 // The bidirectional mutation changes path types: chains started on hard paths propose easy
 // ones, which the restricted target rejects. Alone and in chains of 100 steps it moves them far
 // from their seeds' type, so a chain that kept easy proposals would spread the caustic's

@@ -6,6 +6,7 @@
 
 #include "speculum/integrator/markov_driver.h"
 #include "speculum/pathspace/bidir.h"
+#include "speculum/pathspace/path.h"
 #include "speculum/pathspace/path_sampler.h"
 #include "speculum/sampler/sampler.h"
 #include "speculum/scene/loader.h"
@@ -108,6 +109,60 @@ TEST(PathSampler, ReplayRebuildsGlassPathsWithoutSampleDirect) {
 }
 TEST(PathSampler, ReplayRebuildsCornellPaths) {
     check_replay(cornell_scene, 6, true, 200);
+}
+
+TEST(PathSampler, SpecularChainsAreLeftToTheDirectPass) {
+    // With exclude_chains the records are exactly those without it less the specular chains
+    // (specular_chain_path: every interior vertex specular), which are s = 0 records (the only
+    // strategy that samples them) and which render_direct's chain pass renders instead.
+    auto scene = load(light_behind_glass_scene, 8);
+    PathSamplerSettings all;
+    all.max_depth = 8;
+    all.exclude_direct = true;
+    PathSamplerSettings ex = all;
+    ex.exclude_chains = true;
+    const BidirPathSampler ps_all(*scene, all), ps_ex(*scene, ex);
+    auto ws = ps_all.make_workspace(), ws_ex = ps_ex.make_workspace();
+    IndependentSampler sampler(1);
+    std::vector<PathSampleRecord> ra, re;
+    Path path;
+    uint64_t chains = 0, others = 0, mismatches = 0, assigned = 0;
+    for (uint64_t i = 0; i < 20000; ++i) {
+        seed_sampler_start(sampler, 5, i);
+        ps_all.sample(sampler, ws, ra);
+        seed_sampler_start(sampler, 5, i);
+        ps_ex.sample(sampler, ws_ex, re);
+        size_t j = 0;
+        for (const PathSampleRecord &r : ra) {
+            seed_sampler_start(sampler, 5, i);
+            const int n = ps_all.rebuild(sampler, ws, r.s, r.t);
+            ASSERT_GT(n, 0);
+            bool chain = true;
+            for (int k = 1; k + 1 < n; ++k) chain &= ws.full[k].delta;
+            // As the chains classify it (Path::assign rejects a few records' paths).
+            if (path.assign(*scene, ws.full.data(), n)) {
+                ++assigned;
+                EXPECT_EQ(specular_chain_path(path), chain);
+            }
+            if (chain) {
+                EXPECT_EQ(r.s, 0);
+                ++chains;
+                continue;
+            }
+            ++others;
+            if (j >= re.size() || re[j].s != r.s || re[j].t != r.t || !(re[j].value == r.value))
+                ++mismatches;
+            ++j;
+        }
+        EXPECT_EQ(j, re.size());
+    }
+    std::printf("%llu specular-chain records left out, %llu others kept, %llu paths assigned\n",
+                (unsigned long long)chains, (unsigned long long)others,
+                (unsigned long long)assigned);
+    EXPECT_EQ(mismatches, 0u);
+    EXPECT_GT(chains, 100u);
+    EXPECT_GT(others, chains);
+    EXPECT_GT(assigned, (chains + others) * 9 / 10);
 }
 
 TEST(PathSampler, SampleAtGivenFilmPositionReplays) {
@@ -378,30 +433,89 @@ TEST(MarkovDriver, StatsMergeAndAppend) {
     EXPECT_EQ(m["pssmlt.large.acceptance"], 0.4);
 }
 
+namespace {
+double image_mean(const Image &img) {
+    double m = 0;
+    for (int y = 0; y < img.height(); ++y)
+        for (int x = 0; x < img.width(); ++x) m += img.rgb(x, y).average();
+    return m / (img.width() * img.height());
+}
+
+/// Two estimators' values over K independent runs each: their means and the difference's z.
+struct PairedMeans {
+    double sa = 0, sa2 = 0, sb = 0, sb2 = 0;
+    int k = 0;
+    void add(double a, double b) {
+        sa += a;
+        sa2 += a * a;
+        sb += b;
+        sb2 += b * b;
+        ++k;
+    }
+    double a() const { return sa / k; }
+    double b() const { return sb / k; }
+    double se() const {
+        return std::sqrt((sa2 - k * a() * a() + sb2 - k * b() * b()) / (k - 1) / k);
+    }
+    double z() const { return std::abs(a() - b()) / se(); }
+};
+} // namespace
+
 TEST(MarkovDriver, RenderDirectMatchesPathDepth2) {
     // render_direct is the path tracer at maxDepth 2: its mean equals that of bdpt at maxDepth 2.
-    const int K = 8;
     auto scene = load(cornell_scene, 2);
-    double ds = 0, ds2 = 0, bs = 0, bs2 = 0;
-    for (int k = 0; k < K; ++k) {
+    PairedMeans m;
+    for (int k = 0; k < 8; ++k) {
         RenderOptions o;
         o.seed = 10 + k;
         o.spp = 8;
         o.progress = false;
-        auto mean = [](const Image &img) {
-            double m = 0;
-            for (int y = 0; y < img.height(); ++y)
-                for (int x = 0; x < img.width(); ++x) m += img.rgb(x, y).average();
-            return m / (img.width() * img.height());
-        };
-        const double d = mean(render_direct(*scene, 8, o));
-        const double b = mean(scene->integrator()->render(*scene, o).image);
-        ds += d;
-        ds2 += d * d;
-        bs += b;
-        bs2 += b * b;
+        m.add(image_mean(render_direct(*scene, 8, o)),
+              image_mean(scene->integrator()->render(*scene, o).image));
     }
-    const double dm = ds / K, bm = bs / K;
-    const double v = (ds2 - K * dm * dm + bs2 - K * bm * bm) / (K - 1) / K;
-    EXPECT_LT(std::abs(dm - bm) / std::sqrt(v), 4.0) << dm << " vs " << bm;
+    EXPECT_LT(m.z(), 4.0) << m.a() << " vs " << m.b();
+}
+
+TEST(MarkovDriver, RenderDirectChainsAreTheSeedsSpecularChains) {
+    // The direct pass's specular chains (DirectChains) estimate what the seed sampler's
+    // specular-chain records do (the records exclude_chains leaves out): image means over K
+    // renders each, against a 4.5-sigma bound from their spread.
+    auto scene = load(light_behind_glass_scene, 8);
+    DirectChains chains;
+    chains.enabled = true;
+    chains.max_depth = 8;
+    PathSamplerSettings cfg;
+    cfg.max_depth = 8;
+    cfg.exclude_direct = true;
+    const BidirPathSampler ps(*scene, cfg);
+    auto ws = ps.make_workspace();
+    IndependentSampler sampler(1);
+    std::vector<PathSampleRecord> records;
+    PairedMeans m;
+    const uint64_t N = 40000;
+    for (int k = 0; k < 8; ++k) {
+        RenderOptions o;
+        o.seed = 20 + k;
+        o.progress = false;
+        const double d = image_mean(render_direct(*scene, 8, o, 0, nullptr, {}, chains)) -
+                         image_mean(render_direct(*scene, 8, o));
+        // The seed sampler's specular-chain records, splatted as erpt does (scale pixels / N,
+        // a box filter of unit integral): their image mean is their value sum over N.
+        double b = 0;
+        for (uint64_t i = 0; i < N; ++i) {
+            seed_sampler_start(sampler, 900 + k, i);
+            ps.sample(sampler, ws, records);
+            for (const PathSampleRecord &r : records) {
+                if (r.s != 0) continue;
+                bool chain = true;
+                for (int j = 1; j + 1 < r.t; ++j) chain &= ws.camera[j].delta;
+                if (chain) b += r.value.average();
+            }
+        }
+        m.add(d, b / double(N));
+    }
+    std::printf("specular chains: direct pass %.5f, seed records %.5f (+- %.5f)\n", m.a(), m.b(),
+                m.se());
+    EXPECT_GT(m.b(), 0.01);
+    EXPECT_LT(m.z(), 4.5) << m.a() << " vs " << m.b();
 }

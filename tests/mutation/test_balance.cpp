@@ -380,3 +380,46 @@ TEST(DetailedBalance, OrthographicPaths) {
         }
     }
 }
+
+TEST(DetailedBalance, SpecularChainsLeftToTheDirectPassAreNeverProposed) {
+    // With exclude_chains (the direct pass renders the specular chains, E S+ L), no mutator
+    // returns a proposal whose every interior vertex is specular (specular_chain_path); the
+    // chains' target is 0 there. Without it the bidirectional mutation does propose them in the
+    // glass scene (the light seen through the sphere), so the count can fail.
+    auto scene = load(light_behind_glass_scene(integrator_block("bdpt", 6), 16, 16));
+    const auto pool = path_pool(*scene, 3000, 6, 41);
+    std::vector<const Path *> states;
+    for (const PooledPath &pp : pool)
+        if (pp.path.edges() >= 3 && !specular_chain_path(pp.path)) states.push_back(&pp.path);
+    ASSERT_GT(states.size(), 200u);
+    auto chain_proposals = [&](const char *name, bool exclude, int count, int *proposals) {
+        MutatorSettings ms;
+        ms.max_depth = 6;
+        ms.exclude_direct = true;
+        ms.exclude_chains = exclude;
+        auto mut = make_mutator(name, *scene, ms);
+        IndependentSampler rng(3);
+        Path y;
+        int chains = 0;
+        *proposals = 0;
+        for (int i = 0; i < count; ++i) {
+            const Path &x = *states[size_t(i) % states.size()];
+            if (mut->suitability(x) <= 0) continue;
+            rng.start(17, Vec2i(i, 0), 0);
+            MutationRecord rec;
+            if (!mut->sample(*scene, rng, x, y, rec)) continue;
+            ++*proposals;
+            chains += specular_chain_path(y);
+        }
+        return chains;
+    };
+    int proposals = 0;
+    const int without = chain_proposals("bidirectional", false, 100000, &proposals);
+    std::printf("bidirectional without exclude_chains: %d of %d proposals are specular chains\n",
+                without, proposals);
+    EXPECT_GT(without, 10);
+    for (const char *name : {"bidirectional", "lens", "caustic", "multichain", "manifold"}) {
+        EXPECT_EQ(chain_proposals(name, true, 20000, &proposals), 0) << name;
+        EXPECT_GT(proposals, 100) << name;
+    }
+}

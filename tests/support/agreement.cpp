@@ -102,6 +102,15 @@ std::string glass_scene(const std::string &integ, int w, int h) {
 </scene>)";
 }
 
+std::string light_behind_glass_scene(const std::string &integ, int w, int h) {
+    return header(integ, w, h, "") + box_walls() + area_light(0.3, 10) + R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.35" y="0.35"/><rotate y="1" angle="180"/><translate z="0.98"/></transform>
+    <emitter type="area"><rgb name="radiance" value="6, 6, 6"/></emitter></shape>
+  <shape type="sphere"><point name="center" x="0" y="0" z="0"/><float name="radius" value="0.5"/>
+    <bsdf type="dielectric"><float name="intIOR" value="1.5"/><float name="extIOR" value="1"/></bsdf></shape>
+</scene>)";
+}
+
 std::string glossy_scene(const std::string &integ, int w, int h) {
     return header(integ, w, h, "") + box_walls() + area_light() + R"(
   <shape type="sphere"><point name="center" x="-0.45" y="-0.6" z="0.25"/><float name="radius" value="0.4"/>

@@ -43,6 +43,9 @@ std::string cropped_cornell_scene(const std::string &integ, int w = 16, int h = 
 std::string point_light_scene(const std::string &integ, int w = 32, int h = 32);
 /// A glass sphere (eta 1.5) over a diffuse plane, lit from above: caustics.
 std::string glass_scene(const std::string &integ, int w = 32, int h = 32);
+/// The box with its ceiling light, a second area light on the back wall and a glass sphere in
+/// front of it: the back light is seen through the sphere (E S S L, specular chains).
+std::string light_behind_glass_scene(const std::string &integ, int w = 32, int h = 32);
 /// Rough gold and rough plastic spheres in the box, plus a small sphere light.
 std::string glossy_scene(const std::string &integ, int w = 32, int h = 32);
 std::string thinlens_scene(const std::string &integ, int w = 32, int h = 32);

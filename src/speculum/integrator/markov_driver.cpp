@@ -1,4 +1,5 @@
 #include "speculum/integrator/markov_driver.h"
+#include "speculum/bsdf/bsdf.h"
 #include "speculum/core/distributed.h"
 #include "speculum/core/log.h"
 #include "speculum/core/parallel.h"
@@ -6,6 +7,7 @@
 #include "speculum/integrator/path/path.h"
 #include "speculum/integrator/bdpt/bdpt.h"
 #include "speculum/pathspace/sms.h"
+#include "speculum/sampler/sampler.h"
 #include "speculum/scene/scene.h"
 #include "speculum/sensor/film.h"
 #include "speculum/sensor/sensor.h"
@@ -255,29 +257,155 @@ void replay_seed_start(Sampler &sampler, uint64_t seed, uint64_t index) {
 // --- Direct illumination ---------------------------------------------------------------------
 
 namespace {
-Image direct_result(RenderResult r, const Scene &scene, double *spp_out) {
+Image direct_result(RenderResult r, const Scene &scene, double *spp_out,
+                    const char *what = "direct pass") {
     const Vec2i size = scene.sensor().film().crop_size();
     const double spp = double(r.samples) / (double(size.x) * size.y);
-    log_info("direct pass: {:.1f} spp in {:.2f} s", spp, r.seconds);
+    log_info("{}: {:.1f} spp in {:.2f} s", what, spp, r.seconds);
     if (spp_out) *spp_out = spp;
     return std::move(r.image);
 }
-} // namespace
 
-Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
-                    double time_fraction, double *spp_out, const DirectSms &sms) {
-    PathTracerSettings s;
-    s.max_depth = 2;
-    RenderOptions o;
-    o.seed = mix_bits(opts.seed ^ 0xd1ec7ULL);
-    o.spp = uint64_t(std::max(spp, 1));
-    if (opts.time_limit > 0 && time_fraction > 0) {
-        o.spp = 0; // as many as the time allows
-        o.time_limit = time_fraction * opts.time_limit;
+/// The radiance along camera ray `ray` that specular chains carry (DirectChains): the ray
+/// followed through specular vertices only. The emission it reaches after two of them or more
+/// (3 edges or more; the shorter paths are the depth-2 pass's) is the s = 0 estimate, the one
+/// strategy that samples these paths, MIS weight 1. A smooth lobe ends it: that path belongs
+/// to the chains.
+Spectrum specular_chain_radiance(const Scene &scene, Sampler &sampler, Ray ray,
+                                 const DirectChains &cfg) {
+    const BSDFContext ctx{TransportMode::Radiance};
+    const Emitter *env = scene.environment();
+    Spectrum L, throughput(1);
+    Float eta = 1;
+    SurfaceInteraction si;
+    for (int edges = 1;; ++edges) {
+        const bool hit = scene.intersect(ray, si);
+        if (edges >= 3) {
+            if (!hit && env) L += throughput * env->eval_environment(ray.d);
+            if (hit && si.emitter()) L += throughput * si.emitter()->eval(si, si.wi);
+        }
+        if (!hit || (cfg.max_depth > 0 && edges >= cfg.max_depth)) break;
+        const BSDF *bsdf = si.bsdf();
+        if (!bsdf) break;
+        const Float u_lobe = sampler.next_1d();
+        const Vec2 u = sampler.next_2d();
+        const auto bs = bsdf->sample(ctx, si, si.to_local(si.wi), u_lobe, u);
+        // The seed walk's classification of a specular vertex (pathspace/walk.cpp).
+        if (!bs || bs->measure != Measure::Discrete) break;
+        throughput *= bs->weight;
+        eta *= bs->eta;
+        if (edges >= cfg.rr_depth) { // Russian roulette as the path tracer's
+            const Float q = std::min(throughput.max_component() * eta * eta, Float(0.95));
+            if (!(sampler.next_1d() < q)) break;
+            throughput = throughput / q;
+        }
+        ray = si.spawn_ray(si.to_world(bs->wo));
     }
-    o.threads = opts.threads;
-    o.cancel = opts.cancel;
-    o.progress = false;
+    return L;
+}
+
+/// The specular chains' estimate at film position `pos` (full-film pixel coordinates).
+Spectrum specular_chain_sample(const Scene &scene, Sampler &sampler, const Vec2 &pos,
+                               const DirectChains &cfg) {
+    const Vec2 u_lens = sampler.next_2d();
+    const auto cs = scene.sensor().sample_ray(pos, u_lens);
+    if (!cs) return Spectrum(0);
+    return cs->weight * specular_chain_radiance(scene, sampler, cs->ray, cfg);
+}
+
+/// The chain pass as driver chains: chain c is crop pixel pi(c) (a fixed pseudo-random
+/// permutation, so that the pixels given more samples spread over the driver's work units);
+/// each step takes m_j samples uniform in pixel j, each splatted (filter of unit integral) with
+/// weight 1 / m_j. Film positions then have density m_j per unit area and step in pixel j and
+/// the splat estimator, scaled by 1 / steps per chain, is unbiased for any m_j >= 1.
+class SpecularChainPass final : public MarkovChains {
+public:
+    SpecularChainPass(const Scene &scene, const DirectChains &cfg, uint64_t seed,
+                      std::vector<uint32_t> per_step)
+        : m_scene(scene), m_cfg(cfg), m_seed(seed), m_per_step(std::move(per_step)),
+          m_done(m_per_step.size(), 0) {
+        const Film &film = scene.sensor().film();
+        m_off = film.crop_offset();
+        m_size = film.crop_size();
+    }
+    uint32_t pixel(uint64_t chain) const {
+        return permute_index(uint32_t(chain), uint32_t(m_per_step.size()), m_seed ^ 0x9e77);
+    }
+    void advance(uint64_t chain, uint64_t steps, ChainSplatter &out) override {
+        const uint32_t j = pixel(chain);
+        const uint32_t m = m_per_step[j];
+        const Vec2i px(int(j % uint32_t(m_size.x)), int(j / uint32_t(m_size.x)));
+        const Float w = Float(1) / Float(m);
+        IndependentSampler sampler(1);
+        for (uint64_t k = 0; k < steps * m; ++k) {
+            const uint64_t index = m_done[chain]++;
+            sampler.start(mix_bits(m_seed ^ (index >> 32)), px, uint32_t(index));
+            const Vec2 u = sampler.next_2d();
+            const Vec2 pos(Float(m_off.x + px.x) + u.x, Float(m_off.y + px.y) + u.y);
+            const Spectrum v = specular_chain_sample(m_scene, sampler, pos, m_cfg);
+            if (!v.is_black()) out.splat(pos, v * w);
+        }
+    }
+
+private:
+    const Scene &m_scene;
+    DirectChains m_cfg;
+    uint64_t m_seed;
+    std::vector<uint32_t> m_per_step;
+    std::vector<uint64_t> m_done;
+    Vec2i m_off, m_size;
+};
+
+/// Samples per step of each crop pixel (SpecularChainPass) from a pilot of `pilot_spp` samples
+/// per pixel (its own streams; the pass does not reuse them, so the allocation, a function of
+/// the pilot alone, leaves the pass unbiased): pixels within one pixel of one where the pilot
+/// found a chain get m samples per step, the others 1, with m such that they take about
+/// three quarters of the samples. `selected_out`: how many pixels got m.
+std::vector<uint32_t> chain_pass_allocation(const Scene &scene, const DirectChains &cfg,
+                                            uint64_t seed, int threads, int pilot_spp,
+                                            uint64_t *selected_out) {
+    const Film &film = scene.sensor().film();
+    const Vec2i off = film.crop_offset(), size = film.crop_size();
+    const size_t P = size_t(size.x) * size_t(size.y);
+    std::vector<char> found(P, 0);
+    parallel_for(threads, 0, uint64_t(size.y), [&](uint64_t y) {
+        IndependentSampler sampler(1);
+        for (int x = 0; x < size.x; ++x)
+            for (int k = 0; k < pilot_spp && !found[y * size.x + x]; ++k) {
+                sampler.start(seed, Vec2i(x, int(y)), uint32_t(k));
+                const Vec2 u = sampler.next_2d();
+                const Vec2 pos(Float(off.x + x) + u.x, Float(off.y + int(y)) + u.y);
+                if (!specular_chain_sample(scene, sampler, pos, cfg).is_black())
+                    found[y * size.x + x] = 1;
+            }
+    });
+    std::vector<char> near(P, 0);
+    uint64_t selected = 0;
+    for (int y = 0; y < size.y; ++y)
+        for (int x = 0; x < size.x; ++x) {
+            bool any = false;
+            for (int dy = -1; dy <= 1 && !any; ++dy)
+                for (int dx = -1; dx <= 1 && !any; ++dx) {
+                    const int xx = x + dx, yy = y + dy;
+                    any = xx >= 0 && yy >= 0 && xx < size.x && yy < size.y &&
+                          found[size_t(yy) * size.x + xx];
+                }
+            near[size_t(y) * size.x + x] = any;
+            selected += any;
+        }
+    if (selected_out) *selected_out = selected;
+    const uint32_t m =
+        selected == 0 ? 1
+                      : uint32_t(std::clamp<uint64_t>(3 * (P - selected) / selected, 1, 4096));
+    std::vector<uint32_t> per_step(P, 1);
+    for (size_t j = 0; j < P; ++j)
+        if (near[j]) per_step[j] = m;
+    return per_step;
+}
+
+/// The paths of at most 2 edges (render_direct).
+Image render_direct_short(const Scene &scene, const RenderOptions &o, double *spp_out,
+                          const DirectSms &sms, const PathTracerSettings &s) {
     // With media the paths of depth <= 2 include single scattering and light attenuated on the
     // way, with index-matched crossings counted in the depth: BDPT at maxDepth 2, whose light
     // tracing also finds small lights seen directly (behind a null boundary a path tracer only
@@ -299,6 +427,73 @@ Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
         return direct_result(BDPTIntegrator(b).render(scene, o), scene, spp_out);
     }
     return direct_result(PathTracer(s).render(scene, o), scene, spp_out);
+}
+} // namespace
+
+Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
+                    double time_fraction, double *spp_out, const DirectSms &sms,
+                    const DirectChains &chains, double *chains_spp_out) {
+    const auto t0 = std::chrono::steady_clock::now();
+    auto seconds_since = [](std::chrono::steady_clock::time_point t) {
+        return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+    };
+    PathTracerSettings s;
+    s.max_depth = 2;
+    RenderOptions o;
+    o.seed = mix_bits(opts.seed ^ 0xd1ec7ULL);
+    o.spp = uint64_t(std::max(spp, 1));
+    const bool timed = opts.time_limit > 0 && time_fraction > 0;
+    if (timed) {
+        o.spp = 0; // as many as the time allows
+        o.time_limit = time_fraction * opts.time_limit;
+    }
+    o.threads = opts.threads;
+    o.cancel = opts.cancel;
+    o.progress = false;
+    if (chains_spp_out) *chains_spp_out = 0;
+    if (!chains.enabled || scene.has_media()) return render_direct_short(scene, o, spp_out, sms, s);
+
+    // --- The specular chains: a pilot for the allocation, the depth-2 pass, the chain pass ---
+    // When the pilot finds no chain the pass is not rendered (the seeds keep the chains, a
+    // choice made from the pilot alone, so either way the render is unbiased) and the depth-2
+    // pass gets all the time.
+    const uint64_t seed = mix_bits(opts.seed ^ 0x5bec7c4a1ULL);
+    uint64_t selected = 0;
+    const std::vector<uint32_t> per_step = chain_pass_allocation(
+        scene, chains, mix_bits(seed ^ 0x9170), opts.threads, chains.pilot_spp, &selected);
+    MarkovWork work;
+    work.chains = per_step.size();
+    RenderOptions oc = o;
+    oc.time_limit = 0;
+    work.steps_per_chain = o.spp;
+    if (timed) {
+        o.time_limit = std::max(1e-3, o.time_limit - seconds_since(t0));
+        if (selected > 0) {
+            oc.time_limit = chains.time_share * o.time_limit;
+            o.time_limit -= oc.time_limit;
+            work.steps_per_chain = 0;
+        }
+    }
+    Image image = render_direct_short(scene, o, spp_out, sms, s);
+    if (selected == 0) {
+        log_info("direct pass, specular chains: none found by the pilot ({} spp), left to the "
+                 "chains", chains.pilot_spp);
+        return image;
+    }
+    const auto t1 = std::chrono::steady_clock::now();
+    SpecularChainPass pass(scene, chains, seed, per_step);
+    const MarkovResult mr = run_markov_chains(scene, oc, work, pass);
+    uint64_t samples = 0;
+    const uint64_t steps_per_chain = work.chains ? mr.steps / work.chains : 0;
+    for (uint32_t m : per_step) samples += uint64_t(m) * steps_per_chain;
+    const double chain_spp = double(samples) / double(per_step.size());
+    log_info("direct pass, specular chains: {:.1f} spp in {:.2f} s ({} of {} pixels near a "
+             "chain, {} samples per step there)",
+             chain_spp, seconds_since(t1), selected, per_step.size(),
+             *std::max_element(per_step.begin(), per_step.end()));
+    if (chains_spp_out) *chains_spp_out = chain_spp;
+    if (mr.steps > 0) add_image(image, mr.image(double(work.chains) / double(mr.steps)));
+    return image;
 }
 
 void add_image(Image &a, const Image &b) {

@@ -151,9 +151,31 @@ struct DirectSms {
     int max_trials = 1000;
     Float probability = 1;
 };
+///
+/// With `chains` enabled and no media, the pass also renders the specular chains: the paths of
+/// 3 edges or more whose every interior vertex is specular (E S+ L: emitters seen in and
+/// through mirrors and glass, specular_chain_path in pathspace/path.h), which the seed sampler
+/// and the mutators then leave out (PathSamplerSettings / MutatorSettings::exclude_chains).
+/// Only s = 0 samples them (no edge joins two connectible vertices), so the pass traces camera
+/// rays through specular vertices alone, a few rays per sample. A pilot of `pilot_spp` samples
+/// per pixel finds the pixels where chains reach an emitter; those and their neighbours get
+/// most of the samples (the others one per step each, so every film position keeps a positive
+/// density and the pass stays unbiased; SpecularChainPass). The pass gets `time_share` of the
+/// direct pass's time (or `spp` steps per pixel). When the pilot finds none the pass is not
+/// rendered and `chains_spp_out` is 0: the caller then leaves the chains to the seeds
+/// (PathMCMCSettings::direct_chains false). The choice depends on the pilot alone, so either
+/// way the render is unbiased.
+struct DirectChains {
+    bool enabled = false;
+    int max_depth = -1;
+    int rr_depth = 5;
+    double time_share = 0.25;
+    int pilot_spp = 1;
+};
 Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
                     double time_fraction = 0, double *spp_out = nullptr,
-                    const DirectSms &sms = {});
+                    const DirectSms &sms = {}, const DirectChains &chains = {},
+                    double *chains_spp_out = nullptr);
 
 /// Adds `b` to `a` pixel by pixel (same size).
 void add_image(Image &a, const Image &b);

@@ -27,6 +27,7 @@ PathSamplerSettings PathMCMCSettings::sampler_settings() const {
     p.max_depth = max_depth;
     p.rr_depth = rr_depth;
     p.exclude_direct = separate_direct();
+    p.exclude_chains = direct_chains;
     p.sms = sms;
     p.sms_max_trials = sms_max_trials;
     p.sms_probability = sms_probability;
@@ -41,6 +42,7 @@ MutatorSettings PathMCMCSettings::mutator_settings() const {
     MutatorSettings m;
     m.max_depth = max_depth;
     m.exclude_direct = separate_direct();
+    m.exclude_chains = direct_chains && separate_direct();
     m.lambda = lambda;
     m.avg_angle_change_surface = avg_angle_change_surface;
     m.avg_angle_change_medium = avg_angle_change_medium;
@@ -61,6 +63,7 @@ PathMCMCSettings PathMCMCSettings::from_properties(const Properties &props,
     s.rr_depth = int(props.get_int("rrDepth", d.rr_depth));
     s.direct_samples = int(props.get_int("directSamples", d.direct_samples));
     s.direct_time_fraction = props.get_float("directTimeFraction", Float(d.direct_time_fraction));
+    s.direct_chains = props.get_bool("directSpecularChains", d.direct_chains);
     s.luminance_samples = props.get_int("luminanceSamples", d.luminance_samples);
     s.bidirectional_mutation = props.get_bool("bidirectionalMutation", d.bidirectional_mutation);
     s.lens_perturbation = props.get_bool("lensPerturbation", d.lens_perturbation);

@@ -28,6 +28,10 @@ struct PathMCMCSettings {
     /// With a time budget, the direct pass's share of it (`directTimeFraction`, 0 = exactly
     /// directSamples spp, as Mitsuba; render_direct).
     double direct_time_fraction = 0.1;
+    /// `directSpecularChains`: with the direct pass, it also renders the specular chains (paths
+    /// whose every interior vertex is specular, E S+ L; DirectChains in markov_driver.h), and the
+    /// chains leave them out. No Mitsuba 0.6 counterpart (its direct pass stops at 2 edges).
+    bool direct_chains = true;
     int64_t luminance_samples = 100000;
     bool bidirectional_mutation = true;
     bool lens_perturbation = true;
@@ -70,6 +74,14 @@ struct PathMCMCSettings {
     PathSamplerSettings sampler_settings() const;
     /// The direct pass's SMS: on when the seeds use it (render_direct).
     DirectSms direct_sms() const { return {sms, sms_max_trials, sms_probability}; }
+    /// The direct pass's specular chains (direct_chains).
+    DirectChains direct_specular_chains() const {
+        DirectChains c;
+        c.enabled = direct_chains && separate_direct();
+        c.max_depth = max_depth;
+        c.rr_depth = rr_depth;
+        return c;
+    }
     MutatorSettings mutator_settings() const;
     /// "a, b, c" of mutator_names().
     std::string mutator_list() const;

@@ -244,6 +244,7 @@ bool BidirectionalMutation::sample_choice(const Scene &scene, Sampler &rng, cons
     // contribution.
     if (m_settings.max_depth >= 0 && y.depth() > m_settings.max_depth) return false;
     if (m_settings.exclude_direct && y.depth() <= 2) return false;
+    if (m_settings.exclude_chains && specular_chain_path(y)) return false;
     if (j >= 1 && !path_visible(scene, y.x[j - 1], y.x[j])) return false;
 
     rec.l = l;

@@ -52,7 +52,7 @@ bool CausticPerturbation::sample(const Scene &scene, Sampler &rng, const Path &x
                               TransportMode::Importance))
         return false;
     if (!y.assign(scene, m_scratch.data(), n) || !y.strategy_valid(n - 1)) return false;
-    if (!depth_allowed(y, m_sizes.max_depth, m_sizes.exclude_direct)) return false;
+    if (!depth_allowed(y, m_sizes.max_depth, m_sizes.exclude_direct, m_sizes.exclude_chains)) return false;
     if (!path_visible(scene, y.x[n - 2], y.x[n - 1])) return false;
     rec.l = b;
     rec.m = n - 1;

@@ -59,7 +59,7 @@ bool DistancePerturbation::sample(const Scene &scene, Sampler &rng, const Path &
     if (!et.open || !et.end_medium) return false;
     v.medium = et.end_medium;
     if (!y.assign(scene, m_scratch.data(), n)) return false;
-    if (!depth_allowed(y, m_sizes.max_depth, m_sizes.exclude_direct)) return false;
+    if (!depth_allowed(y, m_sizes.max_depth, m_sizes.exclude_direct, m_sizes.exclude_chains)) return false;
     rec.l = i - 1;
     rec.m = i + 1;
     rec.pivot = p;

@@ -94,8 +94,9 @@ bool retraceable_edges(const Path &p, int lo, int hi) {
     return true;
 }
 
-bool depth_allowed(const Path &y, int max_depth, bool exclude_direct) {
+bool depth_allowed(const Path &y, int max_depth, bool exclude_direct, bool exclude_chains) {
     if (max_depth >= 0 && y.depth() > max_depth) return false;
+    if (exclude_chains && specular_chain_path(y)) return false;
     return !(exclude_direct && y.depth() <= 2);
 }
 
@@ -194,7 +195,7 @@ bool LensPerturbation::sample(const Scene &scene, Sampler &rng, const Path &x, P
     for (int i = 0; i < c; ++i) m_scratch[i] = x.x[i];
     if (!trace_camera_chain(scene, x, film, c, m_scratch.data())) return false;
     if (!y.assign(scene, m_scratch.data(), n) || !y.strategy_valid(c)) return false;
-    if (!depth_allowed(y, m_sizes.max_depth, m_sizes.exclude_direct)) return false;
+    if (!depth_allowed(y, m_sizes.max_depth, m_sizes.exclude_direct, m_sizes.exclude_chains)) return false;
     if (!path_visible(scene, y.x[c - 1], y.x[c])) return false;
     rec.l = c - 1;
     rec.m = scene.sensor().delta_direction() ? n : n - 1; // an orthographic film point moves

@@ -67,8 +67,10 @@ bool retrace_vertex(const Scene &scene, const PathVertex &from, const Vec3 &d,
 bool retraceable_edges(const Path &p, int lo, int hi);
 
 /// Whether path `y` has a depth (Path::depth(), index-matched crossings counted) that the
-/// chains may hold: at most `max_depth` (-1: unbounded), and above 2 with `exclude_direct`.
-bool depth_allowed(const Path &y, int max_depth, bool exclude_direct);
+/// chains may hold: at most `max_depth` (-1: unbounded), and above 2 with `exclude_direct`; with
+/// `exclude_chains` also not a specular chain (specular_chain_path), which the direct pass
+/// renders then.
+bool depth_allowed(const Path &y, int max_depth, bool exclude_direct, bool exclude_chains);
 
 /// Continues a retraced chain through a Dirac vertex `v` (hit along unit direction `d`) with
 /// the same delta component as before (v.component; -1 = any): sets v.si.wi, v.delta and

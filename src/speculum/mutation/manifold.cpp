@@ -594,7 +594,7 @@ bool ManifoldPerturbation::sample_chain(const Scene &scene, Sampler &rng, const 
             ++m_stats.reconnect_failed;
             return false;
         }
-    if (!depth_allowed(y, m_max_depth, m_exclude_direct)) {
+    if (!depth_allowed(y, m_max_depth, m_exclude_direct, m_exclude_chains)) {
         ++m_stats.depth_rejected;
         return false;
     }

@@ -191,10 +191,12 @@ public:
                          Float avg_angle_change_medium_deg = 1, bool specular_media = true);
     const char *name() const override { return "manifold"; }
     /// The chains' depth range (MutatorSettings::max_depth, exclude_direct): in media a moved
-    /// edge can gain or lose index-matched crossings, which count in Path::depth().
-    void set_depth_limits(int max_depth, bool exclude_direct) {
+    /// edge can gain or lose index-matched crossings, which count in Path::depth(); and
+    /// whether specular chains are left to the direct pass (exclude_chains).
+    void set_depth_limits(int max_depth, bool exclude_direct, bool exclude_chains = false) {
         m_max_depth = max_depth;
         m_exclude_direct = exclude_direct;
+        m_exclude_chains = exclude_chains;
     }
     /// 1 for paths of >= 3 vertices (Mitsuba: length >= 4 edges counting its supernodes),
     /// with or without media, except paths with an edge that crosses a mask-like boundary
@@ -383,6 +385,7 @@ private:
     bool m_lens_ok = false;
     int m_max_depth = -1;
     bool m_exclude_direct = false;
+    bool m_exclude_chains = false;
 };
 
 /// The outcome of learn_avg_angle_change.

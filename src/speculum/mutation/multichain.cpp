@@ -75,7 +75,7 @@ bool MultiChainPerturbation::sample(const Scene &scene, Sampler &rng, const Path
 
     // --- Connect the last D to the kept light part ----------------------------------------------
     if (!y.assign(scene, v, n) || !y.strategy_valid(e)) return false;
-    if (!depth_allowed(y, m_sizes.max_depth, m_sizes.exclude_direct)) return false;
+    if (!depth_allowed(y, m_sizes.max_depth, m_sizes.exclude_direct, m_sizes.exclude_chains)) return false;
     if (!path_visible(scene, y.x[e - 1], y.x[e])) return false;
     rec.l = e - 1;
     rec.m = scene.sensor().delta_direction() ? n : n - 1; // an orthographic film point moves

@@ -55,6 +55,7 @@ PerturbationSizes perturbation_sizes(const Scene &scene, const MutatorSettings &
     PerturbationSizes s;
     s.max_depth = m.max_depth;
     s.exclude_direct = m.exclude_direct;
+    s.exclude_chains = m.exclude_chains && !scene.has_media();
     const Vec2i size = scene.sensor().film().size();
     s.film = LogRadius{0.1, std::sqrt(0.05 * Float(size.x) * Float(size.y) / Pi)};
     // The angle of a pixel: the smaller of the horizontal and vertical ones [Mitsuba 0.6].
@@ -76,6 +77,7 @@ std::unique_ptr<Mutator> make_mutator(const std::string &name, const Scene &scen
     if (name == "bidirectional") {
         MutatorSettings b = s;
         b.media = scene.has_media();
+        b.exclude_chains = s.exclude_chains && !b.media;
         return std::make_unique<BidirectionalMutation>(b);
     }
     if (name == "lens") return std::make_unique<LensPerturbation>(perturbation_sizes(scene, s));
@@ -89,7 +91,8 @@ std::unique_ptr<Mutator> make_mutator(const std::string &name, const Scene &scen
         auto m = std::make_unique<ManifoldPerturbation>(
             scene, s.lambda, s.avg_angle_change_surface > 0 ? s.avg_angle_change_surface : 1,
             s.avg_angle_change_medium > 0 ? s.avg_angle_change_medium : 1, s.specular_media);
-        m->set_depth_limits(s.max_depth, s.exclude_direct);
+        m->set_depth_limits(s.max_depth, s.exclude_direct,
+                            s.exclude_chains && !scene.has_media());
         return m;
     }
     throw std::invalid_argument(

@@ -43,6 +43,9 @@ struct MutatorSettings {
     int max_depth = -1;
     /// Never propose paths of depth <= 2 (directSamples renders them).
     bool exclude_direct = false;
+    /// Never propose specular chains either (specular_chain_path: the direct pass renders them;
+    /// ignored in scenes with media, where it does not).
+    bool exclude_chains = false;
     /// The scene has participating media: index-matched crossings count in a path's depth
     /// (Path::depth(), as Mitsuba), so a path of 2 edges may be deeper than 2 and belong to the
     /// chains. Set by make_mutator from the scene.
@@ -127,6 +130,7 @@ struct PerturbationSizes {
     /// perturbation may change the index-matched crossings that Path::depth() counts.
     int max_depth = -1;
     bool exclude_direct = false;
+    bool exclude_chains = false;
 };
 
 /// Unit vector at angle `theta` from unit `axis`, azimuth `phi` about it.

@@ -48,6 +48,12 @@ Spectrum path_vertex_factor(const Scene &scene, const PathVertex &v, const PathV
                          v.delta ? Measure::Discrete : Measure::SolidAngle);
 }
 
+bool specular_chain_path(const Path &y) {
+    for (int i = 1; i + 1 < y.n; ++i)
+        if (!y.is_specular(i)) return false;
+    return true;
+}
+
 bool path_visible(const Scene &scene, const PathVertex &a, const PathVertex &b) {
     if (scene.has_media()) {
         const EdgeTransport et = edge_transport(scene, a, b);

@@ -118,6 +118,11 @@ Spectrum path_vertex_factor(const Scene &scene, const PathVertex &v, const PathV
 /// directions). In a scene with media: the segment through media and index-matched boundaries
 /// is open and its transmittance nonzero.
 bool path_visible(const Scene &scene, const PathVertex &a, const PathVertex &b);
+/// Whether every interior vertex of `y` is specular (E S+ L, and E L): then no edge joins two
+/// connectible vertices and only s = 0, a camera path hitting the emitter through the Dirac
+/// chain, samples it. The MCMC integrators' direct pass renders these paths by tracing camera
+/// rays through the chain (render_direct, DirectChains) in scenes without media.
+bool specular_chain_path(const Path &y);
 /// Traces a ray from vertex `from` in unit world direction `d` and fills `out` with the surface
 /// vertex it hits (kind, si, p, n; no densities). On a miss, `allow_environment` makes `out` the
 /// scene's environment at infinity (if any). Returns false on a miss otherwise.

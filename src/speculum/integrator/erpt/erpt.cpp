@@ -250,13 +250,16 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     const auto t0 = std::chrono::steady_clock::now();
     const Sensor &sensor = scene.sensor();
     const Vec2i size = sensor.film().crop_size();
-    const PathMCMCSettings &cfg = m_settings.common;
+    // A copy: whether the direct pass took the specular chains is known after it.
+    PathMCMCSettings cfg = m_settings.common;
 
     Image direct;
-    double direct_spp = 0;
+    double direct_spp = 0, chains_spp = 0;
     if (cfg.direct_samples > 0)
         direct = render_direct(scene, cfg.direct_samples, opts, cfg.direct_time_fraction,
-                               &direct_spp, cfg.direct_sms());
+                               &direct_spp, cfg.direct_sms(), cfg.direct_specular_chains(),
+                               &chains_spp);
+    cfg.direct_chains = chains_spp > 0;
 
     const BidirPathSampler ps(scene, cfg.sampler_settings());
     const Bootstrap boot =
@@ -327,6 +330,7 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     result.stats.emplace_back("erpt.chain_spp", chain_spp);
     result.stats.emplace_back("erpt.stuck_steps", double(stuck));
     result.stats.emplace_back("erpt.direct_spp", direct_spp);
+    result.stats.emplace_back("erpt.direct_chains_spp", chains_spp);
     result.stats.emplace_back("erpt.failed_starts", double(failed));
     if (hard) {
         log_info("erpt: chainPaths specular: {} easy records splatted, {} proposals rejected as "

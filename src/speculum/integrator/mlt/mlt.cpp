@@ -107,14 +107,17 @@ RenderResult MLTIntegrator::render(const Scene &scene, const RenderOptions &opts
     const Sensor &sensor = scene.sensor();
     const Film &film = sensor.film();
     const Vec2i size = film.crop_size();
-    const PathMCMCSettings &cfg = m_settings.common;
+    // A copy: whether the direct pass took the specular chains is known after it.
+    PathMCMCSettings cfg = m_settings.common;
 
     // --- Direct illumination, rendered separately ----------------------------------------
     Image direct;
-    double direct_spp = 0;
+    double direct_spp = 0, chains_spp = 0;
     if (cfg.direct_samples > 0)
         direct = render_direct(scene, cfg.direct_samples, opts, cfg.direct_time_fraction,
-                               &direct_spp, cfg.direct_sms());
+                               &direct_spp, cfg.direct_sms(), cfg.direct_specular_chains(),
+                               &chains_spp);
+    cfg.direct_chains = chains_spp > 0;
 
     // --- Bootstrap: normalisation and start paths ------------------------------------------
     const BidirPathSampler ps(scene, cfg.sampler_settings());
@@ -177,6 +180,7 @@ RenderResult MLTIntegrator::render(const Scene &scene, const RenderOptions &opts
     result.stats.emplace_back("mlt.normalisation", b);
     result.stats.emplace_back("mlt.stuck_steps", double(stuck));
     result.stats.emplace_back("mlt.direct_spp", direct_spp);
+    result.stats.emplace_back("mlt.direct_chains_spp", chains_spp);
     result.stats.emplace_back("mlt.failed_chains", double(failed));
     return result;
 }
