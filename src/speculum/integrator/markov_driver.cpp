@@ -472,6 +472,9 @@ Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
             oc.time_limit = chains.time_share * o.time_limit;
             o.time_limit -= oc.time_limit;
             work.steps_per_chain = 0;
+            // Short rounds: the driver's adaptive first round (64 steps) can outlast a share
+            // of a second or two.
+            work.round_steps = 4;
         }
     }
     Image image = render_direct_short(scene, o, spp_out, sms, s);

@@ -21,12 +21,16 @@ HardPathRule::Class HardPathRule::hard(int n, VertexAt &&vertex, DiracAt &&dirac
         return m_manifold && m_manifold->nonspecular_prob_connectible(v, true) < 1;
     };
     bool glossy = false, smooth_interior = false;
+    // The emitter lights x_1 directly and x_1 is connectible: next-event estimation (s = 1)
+    // samples the path whatever the camera side is.
+    const bool lit_directly = n >= 3 && !dirac(1) && vertex(1).connectible();
     for (int i = 1; i + 1 < n; ++i) {
         if (dirac(i)) continue;
         const PathVertex &v = vertex(i);
         if (!v.connectible()) continue;
         // A connectible interior vertex next to an interior Dirac vertex
-        if ((i > 1 && dirac(i - 1)) || (i + 2 < n && dirac(i + 1))) return Class::Specular;
+        if (!lit_directly && ((i > 1 && dirac(i - 1)) || (i + 2 < n && dirac(i + 1))))
+            return Class::Specular;
         (near_specular(v) ? glossy : smooth_interior) = true;
     }
     // ... or a glossy path that no connection of two smooth vertices samples: every edge has a

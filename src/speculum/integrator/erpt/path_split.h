@@ -12,7 +12,11 @@
 // A path x_0 .. x_{n-1} is hard if
 //   - some interior connectible (non-Dirac) vertex x_i (0 < i < n - 1) has an interior
 //     Dirac-specular neighbour x_{i-1} or x_{i+1} (L S* S D ... paths: caustics and what is
-//     seen through or in specular surfaces), or
+//     seen through or in specular surfaces), and x_1 is not connectible: a path whose emitter
+//     lights a connectible x_1 directly (E S S D L, a wall seen through a window and lit by the
+//     light) is sampled well by next-event estimation at x_1 whatever its camera side, the
+//     Dirac chain to the camera being traced. On caustic-through-glass calling those paths
+//     hard left the chains a third of the error (bench/README.md, "Paths lit directly"), or
 //   - with `near_specular` (erpt with the manifold perturbation), some interior vertex is one
 //     the manifold perturbation may treat as specular, P_ns(x_i) < 1 (ManifoldPerturbation::
 //     nonspecular_prob: a glossy surface or, with specular media, an anisotropic medium vertex),
