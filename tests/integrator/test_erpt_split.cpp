@@ -1,11 +1,12 @@
 // erpt's path-space split, chainPaths = "specular" (integrator/erpt/path_split.h): easy paths
-// are plain BDPT, hard paths (a connectible interior vertex next to a Dirac one, or with the
-// manifold perturbation a glossy path without an edge joining two smooth vertices) are the
-// chains' with target f * 1_hard.
+// are plain BDPT, hard paths (a connectible interior vertex next to a Dirac one, unless the
+// emitter lights a connectible x_1 directly, or with the manifold perturbation a glossy path
+// without an edge joining two smooth vertices) are the chains' with target f * 1_hard.
 //   - the classification of a seed record from the sample's subpaths (what erpt uses, no
 //     rebuild) equals the classification of the rebuilt full path and of that path as the
 //     chains hold it (Path), so it depends on the path only; both classes occur; in a glossy
-//     scene a record whose connection joins two diffuse vertices is never hard;
+//     scene a record whose connection joins two diffuse vertices is never hard; a record whose
+//     path is seen through a Dirac vertex and lit directly (E S S D L) is never hard either;
 //   - erpt with the split agrees with bdpt per 4x4 region (support/agreement.h: t-tests with
 //     Sidak correction, thresholds from the seeds' spread) on a diffuse box with a glass sphere
 //     (caustic: hard; diffuse interreflection and the light seen in the sphere: easy), with the
@@ -94,9 +95,12 @@ std::string split_block(int max_depth, const std::string &extra, int chain_lengt
 }
 
 /// Record classification == rebuilt path's == Path's, over `count` samples; returns the
-/// numbers of easy and hard records.
+/// numbers of easy and hard records, and in `lit_seen` the number of records whose path is
+/// seen through a Dirac vertex (a connectible interior vertex with an interior Dirac neighbour)
+/// and lit directly (x_1 connectible), which must be easy without glossy vertices.
 void check_classification(const std::string &xml, bool near_specular, bool sms, int count,
-                          uint64_t *easy, uint64_t *hard, bool no_dirac = false) {
+                          uint64_t *easy, uint64_t *hard, bool no_dirac = false,
+                          uint64_t *lit_seen = nullptr) {
     auto scene = load_scene_string(xml, "split.xml");
     PathSamplerSettings pss;
     pss.max_depth = 6;
@@ -116,6 +120,7 @@ void check_classification(const std::string &xml, bool near_specular, bool sms, 
     Path path;
     *easy = *hard = 0;
     uint64_t mismatches = 0, path_mismatches = 0, diffuse_joins = 0, hard_diffuse_joins = 0;
+    uint64_t lit = 0, lit_hard = 0;
     // A vertex whose smooth lobes are all diffuse (no glossy lobe), or an endpoint.
     auto diffuse = [](const PathVertex &v, bool endpoint) {
         if (endpoint) return true;
@@ -143,6 +148,16 @@ void check_classification(const std::string &xml, bool near_specular, bool sms, 
             ASSERT_GT(n, 0) << "sample " << i << " record " << r;
             const bool h = rule.vertices_hard(ws.full.data(), n);
             ++(h ? *hard : *easy);
+            // Seen through a Dirac vertex and lit directly: next-event estimation's (easy).
+            const PathVertex *v = ws.full.data();
+            bool seen_through = false;
+            for (int k = 1; k + 1 < n; ++k)
+                seen_through |= !v[k].delta && v[k].connectible() &&
+                                ((k > 1 && v[k - 1].delta) || (k + 2 < n && v[k + 1].delta));
+            if (!near_specular && seen_through && n >= 3 && !v[1].delta && v[1].connectible()) {
+                ++lit;
+                lit_hard += h;
+            }
             if (h != bool(classes[r])) ++mismatches;
             if (path.assign(*scene, ws.full.data(), n) && rule.contains(path) != h)
                 ++path_mismatches;
@@ -151,8 +166,12 @@ void check_classification(const std::string &xml, bool near_specular, bool sms, 
     fmt::print("classification: {} easy, {} hard records; {} record / {} path mismatches; {} "
                "records join two diffuse vertices, {} of them hard\n",
                *easy, *hard, mismatches, path_mismatches, diffuse_joins, hard_diffuse_joins);
+    fmt::print("{} records seen through a Dirac vertex and lit directly, {} of them hard\n", lit,
+               lit_hard);
     EXPECT_EQ(mismatches, 0u);
     EXPECT_EQ(path_mismatches, 0u);
+    EXPECT_EQ(lit_hard, 0u);
+    if (lit_seen) *lit_seen = lit;
     if (no_dirac) {
         EXPECT_GT(diffuse_joins, 0u);
         EXPECT_EQ(hard_diffuse_joins, 0u);
@@ -188,11 +207,12 @@ std::map<std::string, double> check_agreement(SceneFn fn, int max_depth, const s
 } // namespace
 
 TEST(ERPTSplit, RecordClassificationIsThePaths) {
-    uint64_t easy = 0, hard = 0;
+    uint64_t easy = 0, hard = 0, lit = 0;
     check_classification(glass_box_scene(split_block(6, ""), 16, 16), false, true, 3000, &easy,
-                         &hard);
+                         &hard, false, &lit);
     EXPECT_GT(easy, 0u);
     EXPECT_GT(hard, 0u);
+    EXPECT_GT(lit, 100u);
     // Glossy vertices are hard with the manifold perturbation's rule, not without it.
     uint64_t easy_g = 0, hard_g = 0;
     check_classification(glossy_window_scene(split_block(5, ""), 16, 16), true, false, 1500,

@@ -69,6 +69,12 @@ TEST(MLT, GlassCausticAgreesWithBDPT) {
 TEST(MLT, GlossyAgreesWithBDPT) {
     check({glossy_scene, 5, 16, 16, 64, 64, 8}, mlt_block(5), "mlt glossy");
 }
+// The light behind the glass sphere seen through it (E S S L): the direct pass renders those
+// specular chains and the chains' target leaves them out (directSpecularChains).
+TEST(MLT, LightBehindGlassSpecularChainsAgreeWithBDPT) {
+    check({light_behind_glass_scene, 6, 16, 16, 64, 64, 8}, mlt_block(6),
+          "mlt light behind glass");
+}
 TEST(MLT, BidirectionalOnlyWithDirectInChains) {
     check({cornell_scene, 4, 16, 16, 64, 64, 8},
           mlt_block(4, R"(<integer name="directSamples" value="-1"/>
