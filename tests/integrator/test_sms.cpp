@@ -377,16 +377,22 @@ bool ball_chain(const Scene &scene, const PathVertex *x, int n, Float hit_ratio,
     return sms_light_end_takes(scene, n, vertex, dirac, -1, 2, hit_ratio) == taken;
 }
 
-/// The path sampler on ball_scene with the two-vertex chains (`k2`) or without them, the
-/// interior strategy off.
-PathSamplerSettings ball_settings(Float hit_ratio, bool k2) {
+/// The path sampler at `max_depth` with the light-end SMS strategy (`sms`; chains of up to
+/// `max_specular` vertices, density-ratio threshold `hit_ratio`), the interior one off.
+PathSamplerSettings light_end_settings(int max_depth, bool sms, Float hit_ratio,
+                                       int max_specular) {
     PathSamplerSettings st;
-    st.max_depth = 5;
-    st.sms = true;
+    st.max_depth = max_depth;
+    st.sms = sms;
     st.sms_interior = false;
     st.sms_hit_ratio = hit_ratio;
-    st.sms_max_specular = k2 ? 2 : 1;
+    st.sms_max_specular = max_specular;
     return st;
+}
+
+/// The path sampler on ball_scene with the two-vertex chains (`k2`) or without them.
+PathSamplerSettings ball_settings(Float hit_ratio, bool k2) {
+    return light_end_settings(5, true, hit_ratio, k2 ? 2 : 1);
 }
 
 } // namespace
@@ -440,4 +446,79 @@ TEST(SMS, HitRatioSplitAgreesWithSMS) {
             return ball_chain(sc, x, n, DefaultSmsHitRatio, false);
         },
         [](int, int t) { return t + 3; }, 400000, true);
+}
+
+namespace {
+
+/// The sensor end's density-ratio scene: a mirror sphere reflecting a large ceiling light (its
+/// image near the sphere's top, a band of pixels that camera rays cover well) and a small
+/// light in front of it (a glint within one pixel), over a diffuse floor.
+std::string two_glint_scene(const std::string &integ, int w, int h) {
+    return header(integ, w, h, "") + R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="3" y="3"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.5, 0.5, 0.5"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0" y="0" z="0"/><float name="radius" value="0.5"/>
+    <bsdf type="conductor"><string name="material" value="none"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.6" y="0.6"/><rotate x="1" angle="90"/><translate y="1"/></transform>
+    <emitter type="area"><rgb name="radiance" value="4, 4, 4"/></emitter></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.03" y="0.03"/><lookat origin="0.6, 0.5, -1.5" target="0, 0, 0" up="0, 1, 0"/></transform>
+    <emitter type="area"><rgb name="radiance" value="400, 400, 400"/></emitter></shape>
+</scene>)";
+}
+
+/// The path sampler on two_glint_scene's paths of at most 2 edges, with SMS (its sensor end)
+/// and density-ratio threshold `hit_ratio`, or without SMS.
+PathSamplerSettings glint_settings(bool sms, Float hit_ratio) {
+    return light_end_settings(2, sms, hit_ratio, 2);
+}
+
+/// Whether the full path x[0, n) is an L S E path SMS owns by its pattern whose density ratio
+/// is above (`above`) or at most DefaultSmsHitRatio.
+bool glint_path(const Scene &scene, const PathVertex *x, int n, bool above) {
+    auto vertex = [&](int i) { return &x[i]; };
+    auto dirac = [&](int i) { return x[i].delta; };
+    if (n != 3 || !sms_light_end_owns(n, vertex, dirac, -1, 2)) return false;
+    return sms_light_end_takes(scene, n, vertex, dirac, -1, 2, DefaultSmsHitRatio) != above;
+}
+
+} // namespace
+
+// Proves: at the sensor end (L S E) SMS takes the light images whose density ratio (a camera
+// ray's density of the emitter point given the pixel over SMS's) is at most smsHitRatio, and the
+// s = 0 hits keep the others: SMS's records are exactly the first kind and agree in energy with
+// the hits on them; hits remain on the second kind (the large light's image, which the camera
+// rays cover), and there SMS taking them all (smsHitRatio 0) agrees with the hits too. Ignoring
+// the ratio in connect_sensor fails the ownership of its records; ignoring it in connect()
+// leaves no hit on the large light's image.
+TEST(SMS, SensorEndLeavesCoveredLightImagesToHits) {
+    const auto scene =
+        load_scene_string(two_glint_scene(integrator_block("bdpt", 2), 16, 16), "g.xml");
+    const Scene &sc = *scene;
+    const PathSamplerSettings st = glint_settings(true, DefaultSmsHitRatio),
+                              off = glint_settings(false, DefaultSmsHitRatio);
+    auto sensor_end = [](int label) { return label == SmsStrategy; };
+    auto vertices = [](int, int t) { return t + 2; };
+    expect_agrees_with_hits(
+        sc, st, off, sensor_end,
+        [&](const PathVertex *x, int n) { return glint_path(sc, x, n, false); }, vertices,
+        200000);
+
+    // The hits SMS leaves (with it on)
+    const BidirPathSampler with(sc, st);
+    auto ws = with.make_workspace();
+    IndependentSampler sampler(1);
+    std::vector<PathSampleRecord> records;
+    int left = 0;
+    for (uint64_t i = 0; i < 50000; ++i)
+        for_each_hit(with, ws, sampler, records, 8, i,
+                     [&](const PathSampleRecord &, const PathVertex *x, int n) {
+                         left += glint_path(sc, x, n, true);
+                     });
+    EXPECT_GE(left, 50) << "too few hits on the light images SMS leaves";
+
+    // SMS on them (smsHitRatio 0) against the hits
+    expect_agrees_with_hits(
+        sc, glint_settings(true, 0), off, sensor_end,
+        [&](const PathVertex *x, int n) { return glint_path(sc, x, n, true); }, vertices,
+        200000, true);
 }

@@ -424,6 +424,7 @@ Image render_direct_short(const Scene &scene, const RenderOptions &o, double *sp
         b.sms = use_sms;
         b.sms_max_trials = sms.max_trials;
         b.sms_probability = sms.probability;
+        b.sms_hit_ratio = sms.hit_ratio;
         return direct_result(BDPTIntegrator(b).render(scene, o), scene, spp_out);
     }
     return direct_result(PathTracer(s).render(scene, o), scene, spp_out);

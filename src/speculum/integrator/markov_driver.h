@@ -150,6 +150,8 @@ struct DirectSms {
     bool enabled = false;
     int max_trials = 1000;
     Float probability = 1;
+    /// smsHitRatio: the light images camera rays cover well stay with them (sms_light_end_takes).
+    Float hit_ratio = DefaultSmsHitRatio;
 };
 ///
 /// With `chains` enabled and no media, the pass also renders the specular chains: the paths of

@@ -73,7 +73,7 @@ struct PathMCMCSettings {
     /// The seed path sampler's and the mutators' settings (path length, direct paths).
     PathSamplerSettings sampler_settings() const;
     /// The direct pass's SMS: on when the seeds use it (render_direct).
-    DirectSms direct_sms() const { return {sms, sms_max_trials, sms_probability}; }
+    DirectSms direct_sms() const { return {sms, sms_max_trials, sms_probability, sms_hit_ratio}; }
     /// The direct pass's specular chains (direct_chains).
     DirectChains direct_specular_chains() const {
         DirectChains c;

@@ -106,28 +106,59 @@ Spectrum chain_weight(const Scene &scene, const PathVertex &from, const PathVert
     return w;
 }
 
+/// The chain from a fixed start `start` through the specular vertices x_k .. x_1 to the
+/// emitter point x_0, each vertex's type from its neighbours' sides (as sms_initial_chain's
+/// last one). False for a vertex without a manifold frame.
+bool chain_of_path(const manifold::ManifoldVertex &start, const PathVertex *const *x, int k,
+                   ManifoldChain &chain) {
+    chain.clear();
+    chain.push_back(start);
+    for (int i = k; i >= 1; --i) {
+        manifold::ManifoldVertex v;
+        if (!manifold::surface_vertex(x[i]->si, v)) return false;
+        const bool refract = dot(v.n_g, chain.back().p - v.p) * dot(v.n_g, x[i - 1]->p - v.p) < 0;
+        v.type = refract ? manifold::VertexType::Refraction : manifold::VertexType::Reflection;
+        chain.push_back(v);
+    }
+    chain.push_back(manifold::movable(x[0]->p, x[0]->n));
+    return true;
+}
+
+/// sms_hit_density_ratio at the sensor end, L S E with x_2 the lens point z (sms.h).
+Float sensor_end_density_ratio(const Scene &scene, const PathVertex *const *x) {
+    const PathVertex &y = *x[0], &z = *x[2];
+    const Float pa = light_origin_pdf(scene, y);
+    if (!(pa > 0)) return 0;
+    // G = d omega(z) / dA(y) through S, without the lens cosine (the start has no normal), as
+    // connect_sensor's
+    ManifoldChain chain;
+    if (!chain_of_path(manifold::pinned_position(z.p, Vec3(0, 0, 0), 0), x, 1, chain)) return 0;
+    const Float G = manifold::generalized_G(chain, y.n);
+    // The camera ray's direction density given its pixel: the film's is uniform over the
+    // whole image, so a pixel holds 1 / (film pixels) of it
+    const Sensor &sensor = scene.sensor();
+    const Vec2i film = sensor.film().size();
+    const Float pdf_w = sensor.pdf_direction(z.p, normalize(x[1]->p - z.p)) *
+                        (Float(film.x) * Float(film.y));
+    const Float rho = pdf_w * G / pa;
+    return std::isfinite(rho) ? rho : 0;
+}
+
 } // namespace
 
 bool sms_area_emitter(const Emitter *e) { return area_emitter(e); }
 
 Float sms_hit_density_ratio(const Scene &scene, const PathVertex *const *x, int k) {
     if (k < 1 || k > SmsMaxSpecular) return 0;
+    if (x[k + 1]->kind == VertexKind::Sensor) return k == 1 ? sensor_end_density_ratio(scene, x) : 0;
     const PathVertex &y = *x[0], &z = *x[k + 1], &zprev = *x[k + 2];
     const BSDF *bsdf = z.si.bsdf();
     const Float pa = light_origin_pdf(scene, y);
     if (!bsdf || !(pa > 0)) return 0;
-    // The chain z -> S_1 = x_k .. S_k = x_1 -> y, each vertex's type from its neighbours' sides
-    // (as sms_initial_chain's last one)
+    // The chain z -> S_1 = x_k .. S_k = x_1 -> y
     ManifoldChain chain;
-    chain.push_back(manifold::pinned_position(z.p, z.n, z.si.offset_eps));
-    for (int i = k; i >= 1; --i) {
-        manifold::ManifoldVertex v;
-        if (!manifold::surface_vertex(x[i]->si, v)) return 0;
-        const bool refract = dot(v.n_g, chain.back().p - v.p) * dot(v.n_g, x[i - 1]->p - v.p) < 0;
-        v.type = refract ? manifold::VertexType::Refraction : manifold::VertexType::Reflection;
-        chain.push_back(v);
-    }
-    chain.push_back(manifold::movable(y.p, y.n));
+    if (!chain_of_path(manifold::pinned_position(z.p, z.n, z.si.offset_eps), x, k, chain))
+        return 0;
     const Vec3 d1 = normalize(x[k]->p - z.p);
     const Float cos_x = std::abs(dot(z.n, d1));
     if (!(cos_x > 0)) return 0;
@@ -324,6 +355,11 @@ Connection SpecularManifoldSampler::connect_sensor(Float u_rr, Float u_sel, cons
     const Spectrum value =
         z.beta * fs * le * (we * std::abs(dot(z.n, d1)) * G / (y.pdf_fwd * q));
     if (value.is_black() || !(G > 0)) return c;
+    // Light images the camera rays cover well are left to them (sms_light_end_takes)
+    if (m_settings.hit_ratio > 0) {
+        const PathVertex *xs[3] = {&y, &s, &z};
+        if (sms_hit_density_ratio(m_scene, xs, 1) > m_settings.hit_ratio) return c;
+    }
     const int N = reciprocal_probability(rng, walk, x, yt, sol, &pixel);
     // In units of a t = 1 connection's value. That one estimates the whole film from each
     // sample with W_e normalised over the whole image: the film scales splats by film pixels /

@@ -43,6 +43,15 @@
 //   started at, and its value splats where z_0 -> S lands, as a t = 1 connection's. Otherwise
 //   only a camera path that hits the light after the Dirac bounce finds these paths: for a
 //   light covering 2 % of a pixel (water-caustic) its mirror images were most of the error.
+//   Light images that camera rays cover well stay with s = 0 by the same density ratio
+//   (smsHitRatio), here per pixel: a camera ray's density of the emitter point given its pixel
+//   over SMS's. For a light image covering a fraction c of a pixel into which a fraction q of
+//   the lights' sampling density maps, rho is about c / q. The grazing reflection of a large
+//   light at a sphere's rim fills a band of pixels (rho ~ 10 and more) and SMS's trials find it
+//   rarely from a uniform point in the pixel: on a glass sphere under a ceiling light
+//   (light_behind_glass_scene, 128x128, maxDepth 2, 3 s, 5 seeds) the band's per-pixel
+//   standard deviation was 0.3-0.8 with SMS taking it, 0.06-0.15 without SMS, 0.1-0.2 with
+//   the split.
 // - The interior strategy (`interior`): a light subpath vertex y = y_{s-1} and a camera subpath
 //   vertex z = z_{t-1}, both non-specular surfaces, joined through one solved specular vertex:
 //   y_0 .. y, S, z .. z_0, the value beta_L(y) f(y) T(S) f(z) beta_E(z) G(z <-> y) /
@@ -218,18 +227,21 @@ bool sms_light_end_owns(int n, VertexFn vertex, DiracFn dirac, int max_depth, in
 }
 
 /// The density ratio rho of a light-end path x_0 .. x_{n-1} with k specular vertices and a
-/// surface x_{k+1} (not the sensor end): the area density at the emitter point x_0 with which
+/// surface x_{k+1}: the area density at the emitter point x_0 with which
 /// s = 0 samples it, a camera walk at x_{k+1} (arrived from x_{k+2}) choosing the direction to
 /// x_k by its smooth lobes, then the Dirac chain, i.e. that solid-angle density times
 /// d omega(x_{k+1}) / dA(x_0) (the generalized geometric term over |cos| at x_{k+1}), over the
 /// light-end strategy's density of x_0, light_origin_pdf. The probability p of finding the
 /// solution, whose reciprocal SMS estimates by N, is left out (it is not known), and so are the
 /// walk's lobe choices at the Dirac vertices and its roulette. `x[i]` is x_i for
-/// i = 0 .. k + 2. 0 for a non-manifold configuration.
+/// i = 0 .. k + 2. At the sensor end (k = 1, x_2 the lens point; x[0 .. 2]) s = 0 is a camera
+/// ray given its pixel (connect_sensor's estimate covers one pixel): the sensor's direction
+/// density times the film's pixel count times d omega(x_2) / dA(x_0). 0 for a non-manifold
+/// configuration.
 Float sms_hit_density_ratio(const Scene &scene, const PathVertex *const *x, int k);
 
 /// Whether the light-end strategy samples the full path: it owns it (sms_light_end_owned_k), and
-/// either it ends at the sensor (L S E), or `hit_ratio` is 0, or its density ratio
+/// either `hit_ratio` is 0 or its density ratio
 /// (sms_hit_density_ratio) is at most `hit_ratio`. Above it s = 0 keeps the path (with its MIS
 /// weight, 1, as no other (s, t) strategy samples it). A partition by a function of the path,
 /// so both stay unbiased. SMS's estimate of such a path is the hit's times rho N (N the trial
@@ -243,9 +255,9 @@ bool sms_light_end_takes(const Scene &scene, int n, VertexFn vertex, DiracFn dir
                          int max_specular, Float hit_ratio) {
     const int k = sms_light_end_owned_k(n, vertex, dirac, max_depth, max_specular);
     if (k == 0) return false;
-    if (k + 1 == n - 1 || !(hit_ratio > 0)) return true;
+    if (!(hit_ratio > 0)) return true;
     const PathVertex *x[SmsMaxSpecular + 3];
-    for (int i = 0; i <= k + 2; ++i) x[i] = vertex(i);
+    for (int i = 0; i <= std::min(k + 2, n - 1); ++i) x[i] = vertex(i);
     return !(sms_hit_density_ratio(scene, x, k) > hit_ratio);
 }
 
