@@ -250,9 +250,13 @@ TEST(LongOrthographicAgreement, CornellPathBdptVolpath) {
     EXPECT_EQ(invalid, 0u);
 }
 
-// MLT's chains with the direct component excluded (directSamples >= 0, the default) are not yet
-// in agreement at this budget (a ~1 % regional difference, see the branch report); with every
-// path in the chains (directSamples = -1) they agree.
+// MLT with every path in the chains (directSamples = -1). With the default separate direct pass
+// the same K = 16 comparison fails in region 33 (z 5.5, mlt 2 % low), and that is the test, not
+// a bias: over 200 renders (the CLI, 32x32, 1024 mutations per pixel) the region reads
+// 0.2309 +- 0.0006 against 0.2314 +- 0.0002 from 300 bdpt renders at maxDepth 6, and all 64
+// regions agree (rms z 1.03). Its per-render values are right-skewed (skewness 2.1, median
+// 0.2281): resampling 16 of them fails the Welch bound 3.78 about 4 % of the time, at 64 still
+// about 1 %. Without the direct pass the region's skewness is 1.1.
 TEST(LongOrthographicMLT, GlassAllPathsInChainsAgreesWithBDPT) {
     check_against_bdpt(ortho_glass, 6,
                        chain_block("mlt", 6,
