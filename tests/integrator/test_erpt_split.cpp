@@ -320,12 +320,16 @@ TEST(ERPTSplit, GlossyManifoldAgreesWithBDPT) {
 
 // The window's caustic (chains at glossyChains times the Dirac paths' density, each carrying
 // the energy of its count): giving those chains the energy of the unscaled count fails it.
+// Region 4's per-render values are right-skewed (over 40 CLI renders at 128 seed samples per
+// pixel: median 0.176, mean 0.187 +- 0.015, largest 0.51; a 60-s bdpt render 0.193), so 8
+// renders at 128 read it 0.28-0.31 with and without the seeds' direct paths (directSeeds);
+// at 256 the suite's bound holds.
 TEST(ERPTSplit, GlossyChainCausticAgreesWithBDPT) {
     const std::string block =
         split_block(10, R"(<boolean name="manifoldPerturbation" value="true"/>)");
     const RegionStats b = render_stats(glossy_chain_core, "bdpt", 10, 512, 8, 16, 16, 1700);
     uint64_t invalid = 0;
-    const RegionStats e = render_stats_xml(glossy_chain_core, block, 128, 8, 16, 16, 1701, &invalid);
+    const RegionStats e = render_stats_xml(glossy_chain_core, block, 256, 8, 16, 16, 1701, &invalid);
     expect_agree(b, e, 8, "erpt split, manifold, glossy-chain's caustic through the window");
     EXPECT_EQ(invalid, 0u);
     std::map<std::string, double> stats;
@@ -371,4 +375,42 @@ TEST(ERPTSplit, DefaultFollowsTheManifoldPerturbation) {
     EXPECT_EQ(paths(R"(<integrator type="erpt"><string name="chainPaths" value="specular"/>)"
                     R"(</integrator>)"),
               ChainPaths::Specular);
+}
+
+const char *DirectSeeds = R"(<boolean name="directSeeds" value="true"/>)";
+
+// Proves: with the split, a direct pass and directSeeds the seeds' records of paths of <= 2
+// edges are splatted with weight 1 - directSamples / (directSamples + spp) (the direct pass's
+// image of them gets the rest), and with none without the switch or the direct pass.
+TEST(ERPTSplit, SeedsDirectWeightFollowsTheSampleCounts) {
+    auto weight = [](const std::string &extra, int spp) {
+        const std::string xml = glass_box_scene(split_block(5, extra), 8, 8);
+        for (const auto &[name, value] : render_once(xml, spp, 3, 1).stats)
+            if (name == "erpt.seed_direct_weight") return value;
+        return -1.0;
+    };
+    const std::string on = DirectSeeds;
+    EXPECT_NEAR(weight(on, 16), 0.5, 1e-6); // directSamples 16, Mitsuba's default
+    EXPECT_NEAR(weight(on + R"(<integer name="directSamples" value="48"/>)", 16), 0.25, 1e-6);
+    EXPECT_NEAR(weight(on + R"(<integer name="directSamples" value="16"/>)", 48), 0.75, 1e-6);
+    EXPECT_EQ(weight("", 16), 0);
+    EXPECT_EQ(weight(on + R"(<integer name="directSamples" value="-1"/>)", 16), 0);
+}
+
+// Proves: with directSeeds the two weighted estimates of the paths of <= 2 edges add up to the
+// image: the glass box and the light behind glass (the direct pass's specular chains beside it,
+// which keep weight 1) agree with bdpt. Splatting the seeds' records with weight 1 fails both
+// (and the manifold and bidirectional glass-box tests above when it is the default).
+TEST(ERPTSplit, DirectSeedsAgreeWithBDPT) {
+    check_agreement(glass_box_scene, 6,
+                    split_block(6, std::string(R"(<boolean name="manifoldPerturbation" value="true"/>)") +
+                                       DirectSeeds),
+                    8, 1300, "erpt split, manifold, direct seeds, glass box");
+    const auto stats = check_agreement(
+        light_behind_glass_scene, 6,
+        split_block(6, std::string(R"(<boolean name="manifoldPerturbation" value="true"/>)") +
+                           DirectSeeds),
+        8, 1300, "erpt split, manifold, direct seeds, light behind glass");
+    EXPECT_GT(stats.at("erpt.direct_chains_spp"), 16);
+    EXPECT_GT(stats.at("erpt.seed_direct_weight"), 0);
 }

@@ -433,8 +433,18 @@ Image render_direct_short(const Scene &scene, const RenderOptions &o, double *sp
 
 Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
                     double time_fraction, double *spp_out, const DirectSms &sms,
-                    const DirectChains &chains, double *chains_spp_out) {
+                    const DirectChains &chains, double *chains_spp_out, Image *short_out) {
     const auto t0 = std::chrono::steady_clock::now();
+    // The result: the chains' image, and the short paths' in `short_out` if given, else added.
+    auto result = [&](Image short_image, Image chain_image) {
+        if (!short_out) {
+            if (chain_image.width() > 0) add_image(short_image, chain_image);
+            return short_image;
+        }
+        const Vec2i size = scene.sensor().film().crop_size();
+        *short_out = std::move(short_image);
+        return chain_image.width() > 0 ? chain_image : Image(size.x, size.y);
+    };
     auto seconds_since = [](std::chrono::steady_clock::time_point t) {
         return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
     };
@@ -452,7 +462,8 @@ Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
     o.cancel = opts.cancel;
     o.progress = false;
     if (chains_spp_out) *chains_spp_out = 0;
-    if (!chains.enabled || scene.has_media()) return render_direct_short(scene, o, spp_out, sms, s);
+    if (!chains.enabled || scene.has_media())
+        return result(render_direct_short(scene, o, spp_out, sms, s), Image());
 
     // --- The specular chains: a pilot for the allocation, the depth-2 pass, the chain pass ---
     // When the pilot finds no chain the pass is not rendered (the seeds keep the chains, a
@@ -482,7 +493,7 @@ Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
     if (selected == 0) {
         log_info("direct pass, specular chains: none found by the pilot ({} spp), left to the "
                  "chains", chains.pilot_spp);
-        return image;
+        return result(std::move(image), Image());
     }
     const auto t1 = std::chrono::steady_clock::now();
     SpecularChainPass pass(scene, chains, seed, per_step);
@@ -496,13 +507,14 @@ Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
              chain_spp, seconds_since(t1), selected, per_step.size(),
              *std::max_element(per_step.begin(), per_step.end()));
     if (chains_spp_out) *chains_spp_out = chain_spp;
-    if (mr.steps > 0) add_image(image, mr.image(double(work.chains) / double(mr.steps)));
-    return image;
+    return result(std::move(image), mr.steps > 0
+                                        ? mr.image(double(work.chains) / double(mr.steps))
+                                        : Image());
 }
 
-void add_image(Image &a, const Image &b) {
+void add_image(Image &a, const Image &b, Float scale) {
     for (int y = 0; y < a.height(); ++y)
-        for (int x = 0; x < a.width(); ++x) a.set_rgb(x, y, a.rgb(x, y) + b.rgb(x, y));
+        for (int x = 0; x < a.width(); ++x) a.set_rgb(x, y, a.rgb(x, y) + b.rgb(x, y) * scale);
 }
 
 // --- MarkovStats -----------------------------------------------------------------------------

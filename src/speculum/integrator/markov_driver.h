@@ -166,7 +166,9 @@ struct DirectSms {
 /// direct pass's time (or `spp` steps per pixel). When the pilot finds none the pass is not
 /// rendered and `chains_spp_out` is 0: the caller then leaves the chains to the seeds
 /// (PathMCMCSettings::direct_chains false). The choice depends on the pilot alone, so either
-/// way the render is unbiased.
+/// way the render is unbiased. With `short_out` the paths of <= 2 edges go there and the result
+/// holds the chains alone (zero without them): erpt weights the former against its seeds'
+/// estimate of the same paths.
 struct DirectChains {
     bool enabled = false;
     int max_depth = -1;
@@ -177,10 +179,10 @@ struct DirectChains {
 Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
                     double time_fraction = 0, double *spp_out = nullptr,
                     const DirectSms &sms = {}, const DirectChains &chains = {},
-                    double *chains_spp_out = nullptr);
+                    double *chains_spp_out = nullptr, Image *short_out = nullptr);
 
-/// Adds `b` to `a` pixel by pixel (same size).
-void add_image(Image &a, const Image &b);
+/// Adds `b` times `scale` to `a` pixel by pixel (same size).
+void add_image(Image &a, const Image &b, Float scale = 1);
 
 /// Counters of one mutation (or step) kind.
 struct MutationCounters {

@@ -27,7 +27,7 @@ PathSamplerSettings PathMCMCSettings::sampler_settings() const {
     p.max_depth = max_depth;
     p.rr_depth = rr_depth;
     p.exclude_direct = separate_direct();
-    p.exclude_chains = direct_chains;
+    p.exclude_chains = direct_chains && separate_direct();
     p.sms = sms;
     p.sms_max_trials = sms_max_trials;
     p.sms_probability = sms_probability;

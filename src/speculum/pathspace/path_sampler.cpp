@@ -110,7 +110,7 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
     // The specular chains left to the direct pass: s = 0 with z_1 .. z_{t-2} specular, i.e.
     // t - 2 <= chain_end, the count of the camera subpath's leading specular vertices.
     int chain_end = -1;
-    if (m_settings.exclude_direct && m_settings.exclude_chains && !m_scene.has_media()) {
+    if (m_settings.exclude_chains && !m_scene.has_media()) {
         chain_end = 0;
         while (chain_end + 1 < nc && ws.camera[chain_end + 1].delta) ++chain_end;
     }
@@ -143,7 +143,7 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
             // Without media the depth is the edge count; with media crossings may make a
             // short strategy deep enough (checked on the connection below).
             if (m_settings.exclude_direct && edges <= 2 && !m_scene.has_media()) continue;
-            if (s == 0 && t - 2 <= chain_end) continue;
+            if (s == 0 && edges >= 3 && t - 2 <= chain_end) continue;
             if (uni && (s > 1 || t < 2)) continue;
             const bool stop = s == stop_s && t == stop_t;
             Connection c =

@@ -54,8 +54,8 @@ struct PathSamplerSettings {
     /// Skip paths with <= 2 edges (direct illumination and directly seen emitters), which the
     /// MCMC integrators render separately (Mitsuba's directSamples).
     bool exclude_direct = false;
-    /// With exclude_direct, also skip the specular chains (specular_chain_path in path.h: every
-    /// interior vertex specular, sampled by s = 0 alone), which the direct pass then renders
+    /// Skip the specular chains of >= 3 edges (specular_chain_path in path.h: every interior
+    /// vertex specular, sampled by s = 0 alone), which the direct pass then renders
     /// (render_direct, DirectChains). Ignored in scenes with media.
     bool exclude_chains = false;
     /// A unidirectional path tracer instead of BDPT (Mitsuba's pssmlt bidirectional = false):

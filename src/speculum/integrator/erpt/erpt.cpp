@@ -73,6 +73,7 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
         s.chain_paths = ChainPaths::Specular;
     else
         props.raise("chainPaths", "must be \"all\" or \"specular\"");
+    s.direct_seeds = props.get_bool("directSeeds", s.direct_seeds);
     if (!(s.num_chains > 0) || !std::isfinite(s.num_chains))
         props.raise("numChains", "must be positive");
     if (!(s.glossy_chains > 0) || !std::isfinite(s.glossy_chains))
@@ -97,14 +98,30 @@ std::string ERPTIntegrator::to_string() const {
 
 namespace {
 
+/// Whether a seed record's path has <= 2 edges (no media): s + t - 1 edges for an (s, t)
+/// strategy, 2 for SMS's sensor end (L S E), more for its other strategies.
+bool direct_record(const PathSampleRecord &rec) {
+    if (is_sms_light_end_label(rec.s)) return rec.t == 1;
+    if (is_sms_interior_label(rec.s)) return false;
+    return rec.s + rec.t - 1 <= 2;
+}
+
+/// The share of the render's seed loop spent sampling seeds (the rest runs their chains), for
+/// the expected seed count under a time budget: 0.29-0.35 measured on caustic-through-glass and
+/// light_behind_glass_scene (bench/README.md).
+constexpr double SeedTimeShare = 1.0 / 3.0;
+
 /// Stream c of the driver processes seed samples c, c + streams, c + 2 streams, ...; one driver
 /// step = one seed sample with all the chains it starts.
 class ERPTStreams final : public MarkovChains {
 public:
+    /// `direct_weight` > 0: the seeds' records of paths of <= 2 edges are splatted with that
+    /// weight (the direct pass has the rest); 0: the seeds hold none.
     ERPTStreams(const Scene &scene, const BidirPathSampler &ps, ChainScratchPool &pool,
                 const ERPTSettings &cfg, const HardPathRule *hard, uint64_t streams,
-                double mean_luminance, double spp, uint64_t seed)
+                double mean_luminance, double spp, uint64_t seed, Float direct_weight)
         : m_scene(scene), m_ps(ps), m_pool(pool), m_cfg(cfg), m_hard(hard), m_streams(streams),
+          m_direct_weight(direct_weight),
           m_chain_scale(cfg.num_chains / (mean_luminance * spp)),
           m_seed_seed(mix_bits(seed ^ 0x65727074ULL)), m_rng_seed(mix_bits(seed ^ 0x636861ULL)),
           m_pixel_seed(mix_bits(seed ^ 0x706978ULL)),
@@ -186,12 +203,19 @@ private:
         if (m_hard) {
             st.hard.resize(st.records.size());
             for (size_t r = 0; r < st.records.size(); ++r)
-                st.hard[r] = m_hard->record_class(scratch.ws, st.records[r]);
+                if (!(m_direct_weight > 0 && direct_record(st.records[r])))
+                    st.hard[r] = m_hard->record_class(scratch.ws, st.records[r]);
         }
         for (size_t r = 0; r < st.records.size(); ++r) {
             const PathSampleRecord &rec = st.records[r];
             const Float w = rec.value.luminance();
             if (!(w > 0)) continue;
+            // A path of <= 2 edges: the seeds' share of the direct estimate.
+            if (m_direct_weight > 0 && direct_record(rec)) {
+                ++st.easy;
+                out.splat(rec.film_pos, rec.value * m_direct_weight);
+                continue;
+            }
             // An easy path: its BDPT estimate as it is.
             if (m_hard && st.hard[r] == HardPathRule::Class::Easy) {
                 ++st.easy;
@@ -237,6 +261,7 @@ private:
     const ERPTSettings &m_cfg;
     const HardPathRule *m_hard;
     uint64_t m_streams;
+    Float m_direct_weight;
     double m_chain_scale;
     uint64_t m_seed_seed, m_rng_seed, m_pixel_seed;
     Vec2i m_crop_offset, m_crop_size;
@@ -253,24 +278,59 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     // A copy: whether the direct pass took the specular chains is known after it.
     PathMCMCSettings cfg = m_settings.common;
 
-    Image direct;
+    // The seeds' estimate of the paths of <= 2 edges, beside the direct pass's (directSeeds)
+    const bool direct_seeds = m_settings.direct_seeds && cfg.direct_samples > 0 &&
+                              m_settings.chain_paths == ChainPaths::Specular &&
+                              !scene.has_media();
+    Image direct, direct_short;
     double direct_spp = 0, chains_spp = 0;
     if (cfg.direct_samples > 0)
         direct = render_direct(scene, cfg.direct_samples, opts, cfg.direct_time_fraction,
                                &direct_spp, cfg.direct_sms(), cfg.direct_specular_chains(),
-                               &chains_spp);
+                               &chains_spp, direct_seeds ? &direct_short : nullptr);
     cfg.direct_chains = chains_spp > 0;
 
-    const BidirPathSampler ps(scene, cfg.sampler_settings());
-    const Bootstrap boot =
-        bootstrap_over_ranks(ps, uint64_t(cfg.luminance_samples), mix_bits(opts.seed ^ 0x6c756dULL),
-                             false, opts.threads);
+    // The bootstrap (the chain count's luminance L) and the mutators' pilot without those
+    // paths, as the chains: the seeds' direct records never start chains.
+    const PathSamplerSettings chain_settings = cfg.sampler_settings();
+    PathSamplerSettings seed_settings = chain_settings;
+    if (direct_seeds) seed_settings.exclude_direct = false;
+    const BidirPathSampler ps(scene, seed_settings), chain_ps(scene, chain_settings);
+    const auto t_boot = std::chrono::steady_clock::now();
+    const Bootstrap boot = bootstrap_over_ranks(chain_ps, uint64_t(cfg.luminance_samples),
+                                                mix_bits(opts.seed ^ 0x6c756dULL), false,
+                                                opts.threads);
+    const double boot_seconds = seconds_since(t_boot);
     const double L = boot.mean_luminance;
 
     const double area = ps.crop_area();
     const uint64_t nominal_spp = opts.spp ? opts.spp : sensor.sampler().sample_count();
     const bool timed = !opts.spp && opts.time_limit > 0;
     const uint64_t total = timed ? 0 : uint64_t(double(nominal_spp) * area);
+
+    // Two unbiased estimates of the paths of <= 2 edges, weighted alpha (the pass) and
+    // 1 - alpha (the seeds) with alpha = n_pass / (n_pass + n_seeds) from their samples per
+    // pixel, fixed before the seeds run (so the weights do not depend on what they find; any
+    // fixed alpha is unbiased, this one is the inverse-variance weight for equal per-sample
+    // variances). Under a time budget n_seeds is expected from the bootstrap's sampling rate,
+    // the time left and SeedTimeShare.
+    Float seed_direct_weight = 0;
+    if (direct_seeds) {
+        double n_seeds = double(nominal_spp);
+        if (timed) {
+            const double rate = boot_seconds > 0 ? double(boot.samples) / boot_seconds : 0;
+            const double left = std::max(0.0, opts.time_limit - seconds_since(t0));
+            n_seeds = rate * left * SeedTimeShare / area;
+        }
+        const double alpha = direct_spp + n_seeds > 0 ? direct_spp / (direct_spp + n_seeds) : 1;
+        seed_direct_weight = Float(1 - alpha);
+        if (!(seed_direct_weight > 0)) seed_direct_weight = 0;
+        add_image(direct, direct_short, Float(alpha));
+        if (seed_direct_weight == 0) log_warn("erpt: no seeds expected; the direct pass alone");
+        log_info("erpt: the seeds' paths of <= 2 edges weigh {:.3f} (about {:.1f} seed spp "
+                 "expected), the direct pass's {:.3f}",
+                 seed_direct_weight, n_seeds, alpha);
+    }
     // The chain count per seed record is numChains * w / (L * spp) [Cline05]: numChains chains
     // per pixel over the render. With a time budget the render's spp is not known in advance;
     // the count is then that of TimedChainSpp, whatever the scene's sampleCount (which used to
@@ -291,7 +351,8 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
         };
 
     const std::vector<std::string> names = cfg.mutator_names();
-    const MutatorSettings ms = pilot_mutator_settings(scene, ps, cfg, opts.seed, result, "erpt");
+    const MutatorSettings ms =
+        pilot_mutator_settings(scene, chain_ps, cfg, opts.seed, result, "erpt");
     ChainScratchPool pool(scene, ps, names, ms);
     std::unique_ptr<HardPathRule> hard;
     if (m_settings.chain_paths == ChainPaths::Specular)
@@ -302,7 +363,7 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     uint64_t stuck = 0, failed = 0, easy = 0, outside = 0;
     if (L > 0) {
         ERPTStreams impl(scene, ps, pool, m_settings, hard.get(), streams, L, chain_spp,
-                         opts.seed);
+                         opts.seed, seed_direct_weight);
         RenderOptions o = opts;
         if (o.time_limit > 0) o.time_limit = std::max(1e-3, o.time_limit - seconds_since(t0));
         mr = run_markov_chains(scene, o, work, impl);
@@ -331,6 +392,7 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     result.stats.emplace_back("erpt.stuck_steps", double(stuck));
     result.stats.emplace_back("erpt.direct_spp", direct_spp);
     result.stats.emplace_back("erpt.direct_chains_spp", chains_spp);
+    result.stats.emplace_back("erpt.seed_direct_weight", seed_direct_weight);
     result.stats.emplace_back("erpt.failed_starts", double(failed));
     if (hard) {
         log_info("erpt: chainPaths specular: {} easy records splatted, {} proposals rejected as "

@@ -21,6 +21,16 @@
 // deposits above are unchanged (n from the luminance L of all records), so the hard part is
 // unbiased as before and the easy part is BDPT's estimate of it.
 //
+// With the split, a direct pass and no media, the seeds estimate the paths of <= 2 edges too
+// (directSeeds): those records are splatted with weight 1 - alpha and the direct pass's image
+// of them gets alpha = n_pass / (n_pass + n_seeds) (samples per pixel; under a time budget
+// n_seeds is expected from the bootstrap's sampling rate). A fixed alpha keeps both unbiased.
+// The bootstrap's L and the mutators still leave those paths out, so the chains are unchanged.
+// On light_behind_glass_scene the direct pass had 85 spp in 30 s against bdpt's 527, and the
+// walls' error was 4-5 times bdpt's; with directSeeds erpt's error fell by a quarter there, but
+// glass-of-water's seeds, which then solve SMS's sensor end too, fell by a fifth and its error
+// rose (bench/README.md, "The seeds estimate the direct part too"), so it is opt-in.
+//
 // The seed samples are spp (sampleCount, or --spp) per pixel; with --time they continue until the
 // budget ends. For a fixed seed the image is the same for any thread count.
 
@@ -59,6 +69,11 @@ struct ERPTSettings {
     /// chainPaths: "all" (the default without the manifold perturbation, Mitsuba's erpt) or
     /// "specular" (the default with it, also for mept).
     ChainPaths chain_paths = ChainPaths::All;
+    /// directSeeds: with chainPaths specular, a direct pass and no media, the seeds estimate
+    /// the paths of <= 2 edges too (easy: splatted, never chains), combined with the direct
+    /// pass's estimate by weights from the two sample counts (erpt.cpp). Off by default: it
+    /// helps scenes lit mostly directly and costs the seeds' SMS sensor end (bench/README.md).
+    bool direct_seeds = false;
 
     /// `mept`: the paper's MEPT configuration as defaults (manifold perturbation on; lens,
     /// caustic and multi-chain perturbations off) [Jakob12, Sec. 5; MANIFOLD.md Sec. 1.9].
