@@ -400,8 +400,18 @@ TEST(ERPTSplit, SeedsDirectWeightFollowsTheSampleCounts) {
 // Proves: with directSeeds the two weighted estimates of the paths of <= 2 edges add up to the
 // image: the glass box and the light behind glass (the direct pass's specular chains beside it,
 // which keep weight 1) agree with bdpt. Splatting the seeds' records with weight 1 fails both
-// (and the manifold and bidirectional glass-box tests above when it is the default).
+// (and the manifold and bidirectional glass-box tests above when it is the default). The
+// paths L S E are the pass's alone (weight 1; the seeds skip them and SMS's sensor end): a
+// mirror sphere reflecting a large light and a tiny one (two_glint_scene) agrees too, and
+// leaving that class at the pass's weight alpha fails it.
 TEST(ERPTSplit, DirectSeedsAgreeWithBDPT) {
+    const auto glints = check_agreement(
+        two_glint_scene, 6,
+        split_block(6, std::string(R"(<boolean name="manifoldPerturbation" value="true"/>)") +
+                           DirectSeeds),
+        8, 1300, "erpt split, manifold, direct seeds, two glints");
+    EXPECT_EQ(glints.at("erpt.direct_specular_to_pass"), 1);
+    EXPECT_GT(glints.at("erpt.seed_direct_weight"), 0);
     check_agreement(glass_box_scene, 6,
                     split_block(6, std::string(R"(<boolean name="manifoldPerturbation" value="true"/>)") +
                                        DirectSeeds),

@@ -450,22 +450,6 @@ TEST(SMS, HitRatioSplitAgreesWithSMS) {
 
 namespace {
 
-/// The sensor end's density-ratio scene: a mirror sphere reflecting a large ceiling light (its
-/// image near the sphere's top, a band of pixels that camera rays cover well) and a small
-/// light in front of it (a glint within one pixel), over a diffuse floor.
-std::string two_glint_scene(const std::string &integ, int w, int h) {
-    return header(integ, w, h, "") + R"(
-  <shape type="rectangle"><transform name="toWorld"><scale x="3" y="3"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
-    <bsdf type="diffuse"><rgb name="reflectance" value="0.5, 0.5, 0.5"/></bsdf></shape>
-  <shape type="sphere"><point name="center" x="0" y="0" z="0"/><float name="radius" value="0.5"/>
-    <bsdf type="conductor"><string name="material" value="none"/></bsdf></shape>
-  <shape type="rectangle"><transform name="toWorld"><scale x="0.6" y="0.6"/><rotate x="1" angle="90"/><translate y="1"/></transform>
-    <emitter type="area"><rgb name="radiance" value="4, 4, 4"/></emitter></shape>
-  <shape type="rectangle"><transform name="toWorld"><scale x="0.03" y="0.03"/><lookat origin="0.6, 0.5, -1.5" target="0, 0, 0" up="0, 1, 0"/></transform>
-    <emitter type="area"><rgb name="radiance" value="400, 400, 400"/></emitter></shape>
-</scene>)";
-}
-
 /// The path sampler on two_glint_scene's paths of at most 2 edges, with SMS (its sensor end)
 /// and density-ratio threshold `hit_ratio`, or without SMS.
 PathSamplerSettings glint_settings(bool sms, Float hit_ratio) {

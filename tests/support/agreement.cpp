@@ -111,6 +111,19 @@ std::string light_behind_glass_scene(const std::string &integ, int w, int h) {
 </scene>)";
 }
 
+std::string two_glint_scene(const std::string &integ, int w, int h) {
+    return header(integ, w, h, "") + R"(
+  <shape type="rectangle"><transform name="toWorld"><scale x="3" y="3"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0.5, 0.5, 0.5"/></bsdf></shape>
+  <shape type="sphere"><point name="center" x="0" y="0" z="0"/><float name="radius" value="0.5"/>
+    <bsdf type="conductor"><string name="material" value="none"/></bsdf></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.6" y="0.6"/><rotate x="1" angle="90"/><translate y="1"/></transform>
+    <emitter type="area"><rgb name="radiance" value="4, 4, 4"/></emitter></shape>
+  <shape type="rectangle"><transform name="toWorld"><scale x="0.03" y="0.03"/><lookat origin="0.6, 0.5, -1.5" target="0, 0, 0" up="0, 1, 0"/></transform>
+    <emitter type="area"><rgb name="radiance" value="400, 400, 400"/></emitter></shape>
+</scene>)";
+}
+
 std::string glossy_scene(const std::string &integ, int w, int h) {
     return header(integ, w, h, "") + box_walls() + area_light() + R"(
   <shape type="sphere"><point name="center" x="-0.45" y="-0.6" z="0.25"/><float name="radius" value="0.4"/>

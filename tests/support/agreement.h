@@ -46,6 +46,10 @@ std::string glass_scene(const std::string &integ, int w = 32, int h = 32);
 /// The box with its ceiling light, a second area light on the back wall and a glass sphere in
 /// front of it: the back light is seen through the sphere (E S S L, specular chains).
 std::string light_behind_glass_scene(const std::string &integ, int w = 32, int h = 32);
+/// The sensor end's density-ratio scene: a mirror sphere reflecting a large ceiling light (its
+/// image near the sphere's top, a band of pixels that camera rays cover well) and a small
+/// light in front of it (a glint within one pixel), over a diffuse floor.
+std::string two_glint_scene(const std::string &integ, int w = 16, int h = 16);
 /// Rough gold and rough plastic spheres in the box, plus a small sphere light.
 std::string glossy_scene(const std::string &integ, int w = 32, int h = 32);
 std::string thinlens_scene(const std::string &integ, int w = 32, int h = 32);

@@ -404,8 +404,11 @@ std::vector<uint32_t> chain_pass_allocation(const Scene &scene, const DirectChai
 }
 
 /// The paths of at most 2 edges (render_direct).
+/// With `specular_out` and SMS, the L S E paths' part of it goes there too
+/// (BDPTSettings::specular_direct_layer); otherwise it is left empty.
 Image render_direct_short(const Scene &scene, const RenderOptions &o, double *spp_out,
-                          const DirectSms &sms, const PathTracerSettings &s) {
+                          const DirectSms &sms, const PathTracerSettings &s,
+                          Image *specular_out) {
     // With media the paths of depth <= 2 include single scattering and light attenuated on the
     // way, with index-matched crossings counted in the depth: BDPT at maxDepth 2, whose light
     // tracing also finds small lights seen directly (behind a null boundary a path tracer only
@@ -425,7 +428,11 @@ Image render_direct_short(const Scene &scene, const RenderOptions &o, double *sp
         b.sms_max_trials = sms.max_trials;
         b.sms_probability = sms.probability;
         b.sms_hit_ratio = sms.hit_ratio;
-        return direct_result(BDPTIntegrator(b).render(scene, o), scene, spp_out);
+        b.specular_direct_layer = specular_out && use_sms;
+        RenderResult r = BDPTIntegrator(b).render(scene, o);
+        if (b.specular_direct_layer && !r.aux_images.empty())
+            *specular_out = std::move(r.aux_images.front().second);
+        return direct_result(std::move(r), scene, spp_out);
     }
     return direct_result(PathTracer(s).render(scene, o), scene, spp_out);
 }
@@ -433,7 +440,8 @@ Image render_direct_short(const Scene &scene, const RenderOptions &o, double *sp
 
 Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
                     double time_fraction, double *spp_out, const DirectSms &sms,
-                    const DirectChains &chains, double *chains_spp_out, Image *short_out) {
+                    const DirectChains &chains, double *chains_spp_out, Image *short_out,
+                    Image *specular_out) {
     const auto t0 = std::chrono::steady_clock::now();
     // The result: the chains' image, and the short paths' in `short_out` if given, else added.
     auto result = [&](Image short_image, Image chain_image) {
@@ -463,7 +471,7 @@ Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
     o.progress = false;
     if (chains_spp_out) *chains_spp_out = 0;
     if (!chains.enabled || scene.has_media())
-        return result(render_direct_short(scene, o, spp_out, sms, s), Image());
+        return result(render_direct_short(scene, o, spp_out, sms, s, short_out ? specular_out : nullptr), Image());
 
     // --- The specular chains: a pilot for the allocation, the depth-2 pass, the chain pass ---
     // When the pilot finds no chain the pass is not rendered (the seeds keep the chains, a
@@ -489,7 +497,7 @@ Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
             work.round_steps = 4;
         }
     }
-    Image image = render_direct_short(scene, o, spp_out, sms, s);
+    Image image = render_direct_short(scene, o, spp_out, sms, s, short_out ? specular_out : nullptr);
     if (selected == 0) {
         log_info("direct pass, specular chains: none found by the pilot ({} spp), left to the "
                  "chains", chains.pilot_spp);

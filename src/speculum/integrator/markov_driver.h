@@ -168,7 +168,10 @@ struct DirectSms {
 /// (PathMCMCSettings::direct_chains false). The choice depends on the pilot alone, so either
 /// way the render is unbiased. With `short_out` the paths of <= 2 edges go there and the result
 /// holds the chains alone (zero without them): erpt weights the former against its seeds'
-/// estimate of the same paths.
+/// estimate of the same paths. With `specular_out` too, and when the pass uses SMS (a BDPT
+/// pass), the part of `short_out` that the paths L S E hold (a light seen through one Dirac
+/// vertex; BDPTSettings::specular_direct_layer) also goes there, which erpt keeps at weight 1
+/// (its seeds skip those paths and SMS's sensor end); otherwise it is left empty.
 struct DirectChains {
     bool enabled = false;
     int max_depth = -1;
@@ -179,7 +182,8 @@ struct DirectChains {
 Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
                     double time_fraction = 0, double *spp_out = nullptr,
                     const DirectSms &sms = {}, const DirectChains &chains = {},
-                    double *chains_spp_out = nullptr, Image *short_out = nullptr);
+                    double *chains_spp_out = nullptr, Image *short_out = nullptr,
+                    Image *specular_out = nullptr);
 
 /// Adds `b` times `scale` to `a` pixel by pixel (same size).
 void add_image(Image &a, const Image &b, Float scale = 1);

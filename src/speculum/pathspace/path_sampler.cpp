@@ -109,6 +109,7 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
     Float total = 0;
     // The specular chains left to the direct pass: s = 0 with z_1 .. z_{t-2} specular, i.e.
     // t - 2 <= chain_end, the count of the camera subpath's leading specular vertices.
+    const bool exclude_spec_direct = m_settings.exclude_specular_direct && !m_scene.has_media();
     int chain_end = -1;
     if (m_settings.exclude_chains && !m_scene.has_media()) {
         chain_end = 0;
@@ -164,13 +165,15 @@ Float BidirPathSampler::run(Sampler &cam_sampler, Sampler &light_sampler, Sample
                 return ok ? (value * c.weight).luminance() : 0;
             }
             if (!c.valid || c.weight == 0) continue;
+            if (s == 0 && t == 3 && exclude_spec_direct && ws.camera[1].delta) continue;
             record(c, s, t);
         }
         // The SMS strategy through z_{t-1} with k specular vertices: t + k + 1 vertices, t + k
         // edges; with t = 1 (k = 1) the chain from the lens, L S E, whose value splats as a
         // t = 1 connection's. That one is direct (2 edges): not solved when the direct paths are
         // left out (sample and rebuild skip it alike, so the replay holds).
-        const bool sms_here = t >= 2 || (m_settings.light_image && !m_settings.exclude_direct);
+        const bool sms_here = t >= 2 || (m_settings.light_image && !m_settings.exclude_direct &&
+                                         !exclude_spec_direct);
         const int kmax = m_sms && sms_here ? (t == 1 ? 1 : m_sms->light_end_specular()) : 0;
         for (int k = 1; k <= kmax && (d <= 0 || t + k <= d); ++k) {
             const int label = sms_light_end_label(k);

@@ -58,6 +58,10 @@ struct PathSamplerSettings {
     /// vertex specular, sampled by s = 0 alone), which the direct pass then renders
     /// (render_direct, DirectChains). Ignored in scenes with media.
     bool exclude_chains = false;
+    /// Skip the paths L S E (two edges through a Dirac vertex: s = 0 through a Dirac z_1, and
+    /// SMS's sensor end is not solved), which erpt's directSeeds leaves to the direct pass
+    /// (BDPTSettings::specular_direct_layer). Ignored in scenes with media.
+    bool exclude_specular_direct = false;
     /// A unidirectional path tracer instead of BDPT (Mitsuba's pssmlt bidirectional = false):
     /// only the strategies s = 0 (the camera path hits an emitter) and s = 1 with t >= 2
     /// (next-event estimation), weighted against each other by the power heuristic.

@@ -75,11 +75,13 @@ int BDPTSettings::strategy_image_index(int s, int t) const {
 }
 
 int BDPTIntegrator::layer_count() const {
+    if (specular_direct_layer_on()) return 1;
     const int D = m_settings.strategy_image_depth();
     return D * (D + 3) / 2;
 }
 
 std::string BDPTIntegrator::layer_name(int layer) const {
+    if (specular_direct_layer_on()) return layer == 0 ? "specular_direct" : std::string();
     for (int d = 1; d <= m_settings.strategy_image_depth(); ++d)
         for (int s = 0; s <= d; ++s)
             if (m_settings.strategy_image_index(s, d + 1 - s) == layer)
@@ -152,6 +154,7 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
     opts.sms_interior = st.sms && st.sms->settings().interior;
     opts.sms_max_specular = st.sms ? st.sms->light_end_specular() : 1;
     opts.sms_hit_ratio = st.sms ? st.sms->settings().hit_ratio : 0;
+    const bool spec_layer = specular_direct_layer_on();
     Spectrum L;
     for (int t = 1; t <= nc; ++t) {
         for (int s = 0; s <= nl; ++s) {
@@ -162,7 +165,10 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
                 connect(scene, sampler, st.light, s, st.camera, t, m_settings.sample_direct, opts);
             // maxDepth counts index-matched crossings in media (Connection::depth, as Mitsuba).
             if (!c.valid || c.weight == 0 || (d > 0 && c.depth > d)) continue;
-            const int layer = m_settings.strategy_image_index(s, t);
+            // The L S E class (specular_direct_layer): s = 0 through a Dirac z_1 (the other
+            // strategies of these paths are zero: they connect through the Dirac vertex).
+            const int layer = spec_layer ? (s == 0 && t == 3 && st.camera[1].delta ? 0 : -1)
+                                         : m_settings.strategy_image_index(s, t);
             if (t == 1) {
                 sink.splat(c.film_pos, c.value * c.weight, layer);
             } else {
@@ -178,10 +184,12 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
         for (int k = 1; k <= kmax && (d <= 0 || t + k <= d); ++k) {
             const Connection c = st.sms->connect(sampler, st.camera, t, k);
             if (c.valid && t == 1) {
-                sink.splat(c.film_pos, c.value, m_settings.strategy_image_index(2, 1));
+                sink.splat(c.film_pos, c.value,
+                           spec_layer ? 0 : m_settings.strategy_image_index(2, 1));
             } else if (c.valid) {
                 L += c.value;
-                sink.add_to_layer(m_settings.strategy_image_index(k + 1, t), c.value);
+                if (!spec_layer)
+                    sink.add_to_layer(m_settings.strategy_image_index(k + 1, t), c.value);
             }
         }
         // The interior strategy: y_{s-1} -> S -> z_{t-1} (s + t edges; weight 1, sms.h).
@@ -189,7 +197,7 @@ void BDPTIntegrator::sample(const Scene &scene, Sampler &sampler, const Vec2 &fi
             const Connection c = st.sms->connect_interior(sampler, st.light, s, st.camera, t);
             if (!c.valid) continue;
             L += c.value;
-            sink.add_to_layer(m_settings.strategy_image_index(s + 1, t), c.value);
+            if (!spec_layer) sink.add_to_layer(m_settings.strategy_image_index(s + 1, t), c.value);
         }
     }
     sink.put(film_pos, L);

@@ -45,6 +45,12 @@ struct BDPTSettings {
     /// `smsHitRatio`: light-end paths whose density ratio exceeds it stay with s = 0
     /// (SmsSettings::hit_ratio; 0: none).
     Float sms_hit_ratio = 0.1; // DefaultSmsHitRatio (path_sampler.h; checked in bdpt.cpp)
+    /// Not a scene parameter: one layer image ("specular_direct") holding the estimates of the
+    /// paths L S E (two edges, the middle vertex a Dirac one: a light seen in a mirror or
+    /// through one glass surface), from s = 0 and from SMS's sensor end. erpt's directSeeds
+    /// gives that class to the direct pass alone (render_direct). Ignored with
+    /// visualize_strategies.
+    bool specular_direct_layer = false;
     static constexpr int StrategyImageMaxDepth = 8;
     /// Depth up to which strategy images are made (0: none).
     int strategy_image_depth() const;
@@ -68,6 +74,9 @@ protected:
                 SampleSink &sink) const override;
 
 private:
+    bool specular_direct_layer_on() const {
+        return m_settings.specular_direct_layer && !m_settings.visualize_strategies;
+    }
     BDPTSettings m_settings;
 };
 

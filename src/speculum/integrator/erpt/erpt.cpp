@@ -282,19 +282,24 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     const bool direct_seeds = m_settings.direct_seeds && cfg.direct_samples > 0 &&
                               m_settings.chain_paths == ChainPaths::Specular &&
                               !scene.has_media();
-    Image direct, direct_short;
+    Image direct, direct_short, direct_specular;
     double direct_spp = 0, chains_spp = 0;
     if (cfg.direct_samples > 0)
         direct = render_direct(scene, cfg.direct_samples, opts, cfg.direct_time_fraction,
                                &direct_spp, cfg.direct_sms(), cfg.direct_specular_chains(),
-                               &chains_spp, direct_seeds ? &direct_short : nullptr);
+                               &chains_spp, direct_seeds ? &direct_short : nullptr,
+                               direct_seeds ? &direct_specular : nullptr);
     cfg.direct_chains = chains_spp > 0;
+    // With SMS in the pass, the paths L S E are the pass's alone (weight 1): its sensor end
+    // solves them far better than the seeds' hits, and the seeds then skip that solve.
+    const bool specular_to_pass = direct_seeds && direct_specular.width() > 0;
 
     // The bootstrap (the chain count's luminance L) and the mutators' pilot without those
     // paths, as the chains: the seeds' direct records never start chains.
     const PathSamplerSettings chain_settings = cfg.sampler_settings();
     PathSamplerSettings seed_settings = chain_settings;
     if (direct_seeds) seed_settings.exclude_direct = false;
+    if (specular_to_pass) seed_settings.exclude_specular_direct = true;
     const BidirPathSampler ps(scene, seed_settings), chain_ps(scene, chain_settings);
     const auto t_boot = std::chrono::steady_clock::now();
     const Bootstrap boot = bootstrap_over_ranks(chain_ps, uint64_t(cfg.luminance_samples),
@@ -326,6 +331,8 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
         seed_direct_weight = Float(1 - alpha);
         if (!(seed_direct_weight > 0)) seed_direct_weight = 0;
         add_image(direct, direct_short, Float(alpha));
+        // The L S E part of the pass at weight 1: alpha from direct_short, 1 - alpha here.
+        if (specular_to_pass) add_image(direct, direct_specular, seed_direct_weight);
         if (seed_direct_weight == 0) log_warn("erpt: no seeds expected; the direct pass alone");
         log_info("erpt: the seeds' paths of <= 2 edges weigh {:.3f} (about {:.1f} seed spp "
                  "expected), the direct pass's {:.3f}",
@@ -393,6 +400,7 @@ RenderResult ERPTIntegrator::render(const Scene &scene, const RenderOptions &opt
     result.stats.emplace_back("erpt.direct_spp", direct_spp);
     result.stats.emplace_back("erpt.direct_chains_spp", chains_spp);
     result.stats.emplace_back("erpt.seed_direct_weight", seed_direct_weight);
+    result.stats.emplace_back("erpt.direct_specular_to_pass", specular_to_pass ? 1.0 : 0.0);
     result.stats.emplace_back("erpt.failed_starts", double(failed));
     if (hard) {
         log_info("erpt: chainPaths specular: {} easy records splatted, {} proposals rejected as "

@@ -25,11 +25,17 @@
 // (directSeeds): those records are splatted with weight 1 - alpha and the direct pass's image
 // of them gets alpha = n_pass / (n_pass + n_seeds) (samples per pixel; under a time budget
 // n_seeds is expected from the bootstrap's sampling rate). A fixed alpha keeps both unbiased.
-// The bootstrap's L and the mutators still leave those paths out, so the chains are unchanged.
+// The paths L S E (a light seen through one Dirac vertex) are the pass's alone when it uses
+// SMS: its image of them (BDPTSettings::specular_direct_layer) keeps weight 1, and the seeds
+// skip them and SMS's sensor end (PathSamplerSettings::exclude_specular_direct); a class of
+// paths fixed by the path, so the partition stays unbiased. The bootstrap's L and the mutators
+// still leave the paths of <= 2 edges out, so the chains are unchanged.
 // On light_behind_glass_scene the direct pass had 85 spp in 30 s against bdpt's 527, and the
-// walls' error was 4-5 times bdpt's; with directSeeds erpt's error fell by a quarter there, but
-// glass-of-water's seeds, which then solve SMS's sensor end too, fell by a fifth and its error
-// rose (bench/README.md, "The seeds estimate the direct part too"), so it is opt-in.
+// walls' error was 4-5 times bdpt's; with directSeeds erpt's error falls by 13-15 % there. The
+// seeds' own connections of those paths cost them 3-11 % of their count, so on the unseen
+// scenes it is even (glass-of-water, caustic-through-glass) or 15-20 % worse (glossy-chain,
+// whose direct pass is the cheap path tracer): opt-in (bench/README.md, "The seeds estimate
+// the direct part too").
 //
 // The seed samples are spp (sampleCount, or --spp) per pixel; with --time they continue until the
 // budget ends. For a fixed seed the image is the same for any thread count.
