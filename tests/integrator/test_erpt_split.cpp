@@ -405,22 +405,15 @@ TEST(ERPTSplit, SeedsDirectWeightFollowsTheSampleCounts) {
 // mirror sphere reflecting a large light and a tiny one (two_glint_scene) agrees too, and
 // leaving that class at the pass's weight alpha fails it.
 TEST(ERPTSplit, DirectSeedsAgreeWithBDPT) {
-    const auto glints = check_agreement(
-        two_glint_scene, 6,
-        split_block(6, std::string(R"(<boolean name="manifoldPerturbation" value="true"/>)") +
-                           DirectSeeds),
-        8, 1300, "erpt split, manifold, direct seeds, two glints");
+    const std::string block = split_block(
+        6, std::string(R"(<boolean name="manifoldPerturbation" value="true"/>)") + DirectSeeds);
+    const auto glints =
+        check_agreement(two_glint_scene, 6, block, 8, 1300, "erpt split, direct seeds, two glints");
     EXPECT_EQ(glints.at("erpt.direct_specular_to_pass"), 1);
     EXPECT_GT(glints.at("erpt.seed_direct_weight"), 0);
-    check_agreement(glass_box_scene, 6,
-                    split_block(6, std::string(R"(<boolean name="manifoldPerturbation" value="true"/>)") +
-                                       DirectSeeds),
-                    8, 1300, "erpt split, manifold, direct seeds, glass box");
-    const auto stats = check_agreement(
-        light_behind_glass_scene, 6,
-        split_block(6, std::string(R"(<boolean name="manifoldPerturbation" value="true"/>)") +
-                           DirectSeeds),
-        8, 1300, "erpt split, manifold, direct seeds, light behind glass");
+    check_agreement(glass_box_scene, 6, block, 8, 1300, "erpt split, direct seeds, glass box");
+    const auto stats = check_agreement(light_behind_glass_scene, 6, block, 8, 1300,
+                                       "erpt split, direct seeds, light behind glass");
     EXPECT_GT(stats.at("erpt.direct_chains_spp"), 16);
     EXPECT_GT(stats.at("erpt.seed_direct_weight"), 0);
 }
