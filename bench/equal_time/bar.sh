@@ -12,6 +12,8 @@
 #   env: SPECULUM (binary, default build/src/speculum), SHARED (default ../shared),
 #        BAR_TIME (seconds, default 60), BAR_THREADS (default 2), BAR_SEEDS (default "0"),
 #        BAR_DEPTH (maxDepth, default 9), OUT (default build/bench-bar),
+#        BAR_CONFIGS (';'-separated "integrator p=v ...", default the three above; the ratio
+#        lines need erpt manifoldPerturbation=true, mept and bdpt among them),
 #        BAR_EXCLUDE (pixel rectangles X,Y,W,H, space-separated, also left out of a second
 #        relMSE figure; default on water-caustic: the 5x5 pixels around the light and around
 #        its two mirror images (in the water, and at 119-120, 66-67), where the reference is
@@ -31,7 +33,7 @@ scene="$shared/scenes/$name/scene.xml"; ref="$shared/refs/$name.exr"
 if [ ! -x "$bin" ]; then echo "bar: no binary $bin"; exit 0; fi
 if [ ! -f "$scene" ] || [ ! -f "$ref" ]; then echo "bar: $scene or $ref missing"; exit 0; fi
 mkdir -p "$out"
-configs=("erpt manifoldPerturbation=true" "mept" "bdpt")
+IFS=';' read -r -a configs <<< "${BAR_CONFIGS:-erpt manifoldPerturbation=true;mept;bdpt}"
 default_exclude=""
 [ "$name" = water-caustic ] && [ "$size" = 256x256 ] && default_exclude="125,18,5,5 104,51,5,5 117,64,5,5"
 exclude_args=()
