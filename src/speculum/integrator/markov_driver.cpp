@@ -470,8 +470,9 @@ Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
     o.cancel = opts.cancel;
     o.progress = false;
     if (chains_spp_out) *chains_spp_out = 0;
+    Image *const specular_here = short_out ? specular_out : nullptr;
     if (!chains.enabled || scene.has_media())
-        return result(render_direct_short(scene, o, spp_out, sms, s, short_out ? specular_out : nullptr), Image());
+        return result(render_direct_short(scene, o, spp_out, sms, s, specular_here), Image());
 
     // --- The specular chains: a pilot for the allocation, the depth-2 pass, the chain pass ---
     // When the pilot finds no chain the pass is not rendered (the seeds keep the chains, a
@@ -497,7 +498,7 @@ Image render_direct(const Scene &scene, int spp, const RenderOptions &opts,
             work.round_steps = 4;
         }
     }
-    Image image = render_direct_short(scene, o, spp_out, sms, s, short_out ? specular_out : nullptr);
+    Image image = render_direct_short(scene, o, spp_out, sms, s, specular_here);
     if (selected == 0) {
         log_info("direct pass, specular chains: none found by the pilot ({} spp), left to the "
                  "chains", chains.pilot_spp);
