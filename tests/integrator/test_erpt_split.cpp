@@ -1,4 +1,4 @@
-// erpt's path-space split, chainPaths = "specular" (integrator/erpt/path_split.h): easy paths
+// erpt's path-space split, chainPaths = "specular" (integrator/path_split.h): easy paths
 // are plain BDPT, hard paths (a connectible interior vertex next to a Dirac one, unless the
 // emitter lights a connectible x_1 directly, or with the manifold perturbation a glossy path
 // without an edge joining two smooth vertices) are the chains' with target f * 1_hard.
@@ -22,7 +22,7 @@
 
 #include "speculum/core/error.h"
 #include "speculum/integrator/erpt/erpt.h"
-#include "speculum/integrator/erpt/path_split.h"
+#include "speculum/integrator/path_split.h"
 #include "speculum/integrator/integrator.h"
 #include "speculum/mutation/chain.h"
 #include "speculum/mutation/mutation.h"

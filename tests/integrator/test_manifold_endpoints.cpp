@@ -139,7 +139,7 @@ TEST(MEMLT, DirectionalCausticAgreesWithBDPT) {
 }
 // (b) Area light over rough glass: emitter supernode moves followed by offset manifolds.
 // chainPaths all: the split leaves this scene's paths to bdpt (the rough caustic is seen
-// directly, L G G D E, which light tracing samples; integrator/erpt/path_split.h), and the test
+// directly, L G G D E, which light tracing samples; integrator/path_split.h), and the test
 // is of the moves.
 // 16 renders: erpt's image means over 8 spread by about 2 % of the mean, and 8 renders' own
 // spread is a poor estimate of it (with the seeds stratified by pixel one set of 8 came out

@@ -216,9 +216,12 @@ TEST(MediaManifoldMCMC, MEPTHeterogeneousFogBox) {
     check_agreement(heterogeneous_fog_box, "erpt", ERPTManifoldOnly, 8, 990, {"manifold"},
                     {"erpt.manifold.generated_media"});
 }
+// Without the path-space split: isotropic fog between diffuse walls holds no hard path, so with
+// it (MEMLT's default) no chain would run and BDPT would render everything.
 TEST(MediaManifoldMCMC, MEMLTFogBox) {
-    check_agreement(fog_box_scene, "mlt", MLTManifold, 64, 930, {"bidirectional", "manifold"},
-                    {"mlt.manifold.generated_media"});
+    check_agreement(fog_box_scene, "mlt",
+                    MLTManifold + R"(<string name="chainPaths" value="all"/>)", 64, 930,
+                    {"bidirectional", "manifold"}, {"mlt.manifold.generated_media"});
 }
 TEST(MediaManifoldMCMC, MEMLTHGFogBehindGlass) {
     check_agreement(hg_glass_fog_scene, "mlt", MLTManifold, 64, 940, {"bidirectional", "manifold"},

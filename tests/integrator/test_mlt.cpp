@@ -3,7 +3,10 @@
 // suite (K independent seeds each; the variance of an MCMC render is estimated across seeds, so
 // chain correlation is accounted for), normalisation (image means agree), reproducibility for a
 // fixed seed across thread counts, health counters, and parameter errors. Long* versions run
-// more mutations.
+// more mutations. MEMLT (issue 6) runs mlt's path-space split by default (chainPaths specular,
+// integrator/path_split.h): its tests agree with bdpt with the split, and without it
+// (AllPaths); SplitCountsAndDefaults checks the split's bootstrap (hard b + easy luminance =
+// the unsplit b from the same samples) and its easy pass.
 
 #include "speculum/core/error.h"
 #include "speculum/integrator/erpt/erpt.h"
@@ -44,6 +47,27 @@ struct Case {
     int ref_spp; // bdpt
     int K;
 };
+
+const char *NoVeachPerturbations = R"(<boolean name="lensPerturbation" value="false"/>
+    <boolean name="causticPerturbation" value="false"/>
+    <boolean name="multiChainPerturbation" value="false"/>)";
+std::string memlt_block(int max_depth, const std::string &extra = "") {
+    return mlt_block(max_depth,
+                     std::string(R"(<boolean name="manifoldPerturbation" value="true"/>)") +
+                         NoVeachPerturbations + extra);
+}
+const char *AllPaths = R"(<string name="chainPaths" value="all"/>)";
+const char *SpecularPaths = R"(<string name="chainPaths" value="specular"/>)";
+std::string mept_block(int max_depth, const std::string &extra = "") {
+    return mlt_block(max_depth, R"(<integer name="chainLength" value="20"/>)" + extra, "mept");
+}
+
+double stat_of(const RenderResult &r, const std::string &name) {
+    for (const auto &[n, v] : r.stats)
+        if (n == name) return v;
+    ADD_FAILURE() << "missing stat " << name;
+    return -1;
+}
 
 void check(const Case &c, const std::string &block, const char *what) {
     const RegionStats ref =
@@ -117,7 +141,7 @@ TEST(ERPT, GlossyAgreesWithBDPT) {
 // --- Reproducibility, counters, errors ----------------------------------------------------------
 
 TEST(MLT, SameSeedSameImageForAnyThreadCount) {
-    for (const std::string &block : {mlt_block(5), erpt_block(5)}) {
+    for (const std::string &block : {mlt_block(5), erpt_block(5), memlt_block(5)}) {
         const std::string xml = glass_scene(block, 16, 16);
         const RenderResult a = render_once(xml, 16, 3, 1), b = render_once(xml, 16, 3, 2),
                            c = render_once(xml, 16, 4, 2);
@@ -168,26 +192,16 @@ TEST(MLT, BadParametersAreErrors) {
           erpt_block(5, R"(<integer name="maxChains" value="-1"/>)"),
           mlt_block(5, R"(<integer name="chainLength" value="0"/>)", "erpt"),
           mlt_block(5, R"(<float name="numChains" value="0"/>)", "erpt"),
-          mlt_block(5, R"(<float name="smsHitRatio" value="-1"/>)", "erpt")}) {
+          mlt_block(5, R"(<float name="smsHitRatio" value="-1"/>)", "erpt"),
+          mlt_block(5, R"(<string name="chainPaths" value="hard"/>)"),
+          mlt_block(5, R"(<float name="easyTimeFraction" value="0"/>)"),
+          mlt_block(5, R"(<float name="easyTimeFraction" value="1"/>)")}) {
         EXPECT_THROW(load_scene_string(cornell_scene(block, 8, 8), "bad.xml"), SceneError) << block;
     }
 }
 
 // --- Manifold exploration: MEMLT and MEPT [Jakob12] -------------------------------------------
 
-namespace {
-const char *NoVeachPerturbations = R"(<boolean name="lensPerturbation" value="false"/>
-    <boolean name="causticPerturbation" value="false"/>
-    <boolean name="multiChainPerturbation" value="false"/>)";
-std::string memlt_block(int max_depth) {
-    return mlt_block(max_depth,
-                     std::string(R"(<boolean name="manifoldPerturbation" value="true"/>)") +
-                         NoVeachPerturbations);
-}
-std::string mept_block(int max_depth, const std::string &extra = "") {
-    return mlt_block(max_depth, R"(<integer name="chainLength" value="20"/>)" + extra, "mept");
-}
-} // namespace
 
 TEST(MEMLT, GlassCausticAgreesWithBDPT) {
     check({glass_scene, 6, 16, 16, 64, 64, 8}, memlt_block(6), "memlt glass caustic");
@@ -195,6 +209,69 @@ TEST(MEMLT, GlassCausticAgreesWithBDPT) {
 TEST(MEMLT, CornellBoxAgreesWithBDPT) {
     check({cornell_scene, 5, 16, 16, 64, 64, 8}, memlt_block(5), "memlt cornell");
 }
+// MEMLT without the path-space split (chainPaths all, Mitsuba's mlt): the chains carry every
+// path. (The other MEMLT tests run the split, its default.)
+TEST(MEMLT, AllPathsGlassCausticAgreesWithBDPT) {
+    check({glass_scene, 6, 16, 16, 64, 64, 8}, memlt_block(6, AllPaths), "memlt all paths");
+}
+// The split with Veach's mutations alone (plain mlt, chainPaths specular): the lens and caustic
+// perturbations and the bidirectional mutation under the restricted target.
+TEST(MLT, SplitGlassCausticAgreesWithBDPT) {
+    check({glass_scene, 6, 16, 16, 64, 64, 8}, mlt_block(6, SpecularPaths), "mlt split glass");
+}
+// The bidirectional mutation alone changes path types freely: the chains' proposals of easy
+// paths must be rejected, or the chains spread the hard paths' energy over the easy ones,
+// which the easy pass already covers. Chains left unrestricted fail this at z 6.0 (region 14,
+// 0.283 against bdpt's 0.343); the tests above, whose chains change type less, pass with them.
+TEST(MLT, SplitBidirectionalOnlyAgreesWithBDPT) {
+    check({light_behind_glass_scene, 6, 16, 16, 64, 64, 8},
+          mlt_block(6, std::string(SpecularPaths) + NoVeachPerturbations),
+          "mlt split, bidirectional only");
+}
+// Every mutation of mlt with the manifold perturbation and the split, where the direct pass
+// renders the specular chains E S S L.
+TEST(MEMLT, SplitWithVeachMutationsLightBehindGlassAgreesWithBDPT) {
+    check({light_behind_glass_scene, 6, 16, 16, 64, 64, 8},
+          mlt_block(6, R"(<boolean name="manifoldPerturbation" value="true"/>)"),
+          "memlt split, every mutation, light behind glass");
+}
+
+// chainPaths follows the manifold perturbation as in erpt; the split's bootstrap counts the
+// hard records in b and the easy ones apart, the same samples as without it, so the two add
+// up to the unsplit b; the easy pass draws spp samples per pixel and splats records; the
+// bidirectional mutation proposes easy paths, which the chains reject; without hard paths
+// (a diffuse box) no chain runs and the easy pass has the image.
+TEST(MEMLT, SplitCountsAndDefaults) {
+    auto paths = [](const std::string &block) {
+        auto scene = load_scene_string(cornell_scene(block, 8, 8), "default.xml");
+        const auto *mlt = dynamic_cast<const MLTIntegrator *>(scene->integrator().get());
+        EXPECT_NE(mlt, nullptr) << block;
+        return mlt ? mlt->settings().chain_paths : ChainPaths::All;
+    };
+    EXPECT_EQ(paths(mlt_block(5)), ChainPaths::All);
+    EXPECT_EQ(paths(memlt_block(5)), ChainPaths::Specular);
+    EXPECT_EQ(paths(memlt_block(5, AllPaths)), ChainPaths::All);
+    EXPECT_EQ(paths(mlt_block(5, SpecularPaths)), ChainPaths::Specular);
+
+    const RenderResult split = render_once(glass_scene(memlt_block(6), 16, 16), 16, 1, 0);
+    const RenderResult all = render_once(glass_scene(memlt_block(6, AllPaths), 16, 16), 16, 1, 0);
+    const double b = stat_of(split, "mlt.normalisation"),
+                 easy = stat_of(split, "mlt.easy_luminance");
+    EXPECT_GT(b, 0);
+    EXPECT_GT(easy, 0);
+    EXPECT_NEAR(b + easy, stat_of(all, "mlt.normalisation"),
+                1e-6 * stat_of(all, "mlt.normalisation"));
+    EXPECT_EQ(stat_of(split, "mlt.easy_samples"), 16 * 16 * 16);
+    EXPECT_GT(stat_of(split, "mlt.easy_records"), 0);
+    EXPECT_GT(stat_of(split, "mlt.easy_proposals"), 0);
+    EXPECT_GT(stat_of(split, "mlt.manifold.proposed"), 0);
+
+    const RenderResult box = render_once(cornell_scene(memlt_block(5), 16, 16), 16, 1, 0);
+    EXPECT_EQ(stat_of(box, "mlt.normalisation"), 0);
+    EXPECT_GT(stat_of(box, "mlt.easy_records"), 0);
+    EXPECT_EQ(box.samples, 0u);
+}
+
 TEST(MEPT, GlassCausticAgreesWithBDPT) {
     check({glass_scene, 6, 16, 16, 8, 64, 8}, mept_block(6), "mept glass caustic");
 }
@@ -332,9 +409,11 @@ TEST(MEMLT, NoSpecularSurfacesChangesNothing) {
     const RegionStats plain =
         render_stats_xml(c.scene, mlt_block(5), c.spp, c.K, c.w, c.h, 303);
     uint64_t invalid = 0;
+    // Without the split, which would leave this scene to BDPT alone (no hard paths).
     const RegionStats with_mp =
         render_stats_xml(c.scene,
-                         mlt_block(5, R"(<boolean name="manifoldPerturbation" value="true"/>)"),
+                         mlt_block(5, std::string(AllPaths) +
+                                          R"(<boolean name="manifoldPerturbation" value="true"/>)"),
                          c.spp, c.K, c.w, c.h, 404, &invalid);
     EXPECT_EQ(invalid, 0u);
     expect_agree(plain, with_mp, c.K, "mlt vs mlt + manifold, cornell");
@@ -401,8 +480,11 @@ std::string thinlens_glass_scene(const std::string &integ, int w, int h) {
 TEST(MEPT, ThinLensGlassCausticAgreesWithBDPT) {
     check({thinlens_glass_scene, 6, 16, 16, 8, 64, 8}, mept_block(6), "mept thin-lens caustic");
 }
+// 16 renders: region 10 (the sphere's centre through the lens) is right-skewed for mlt's few
+// long chains. 8 renders with the split read it 0.106 against bdpt's 0.134 (z 4.7, p 0.00035);
+// 32 renders of the same, 0.119 against 0.125 (z 1.75), and 0.113 without the split (z 2.3).
 TEST(MEMLT, ThinLensGlassCausticAgreesWithBDPT) {
-    check({thinlens_glass_scene, 6, 16, 16, 64, 64, 8}, memlt_block(6),
+    check({thinlens_glass_scene, 6, 16, 16, 64, 64, 16}, memlt_block(6),
           "memlt thin-lens caustic");
 }
 TEST(LongMEPT, ThinLensGlassCausticAgreesWithBDPT) {
@@ -417,12 +499,6 @@ TEST(LongMEMLT, ThinLensGlassCausticAgreesWithBDPT) {
 // --- The direct pass under a time budget (directTimeFraction) ---------------------------------
 
 namespace {
-double stat_of(const RenderResult &r, const std::string &name) {
-    for (const auto &[n, v] : r.stats)
-        if (n == name) return v;
-    ADD_FAILURE() << "missing stat " << name;
-    return -1;
-}
 RenderResult render_timed(const std::string &xml, double seconds) {
     const auto scene = load_scene_string(xml, "timed.xml");
     RenderOptions o;

@@ -213,9 +213,15 @@ TEST(OrthographicMEPT, GlassAgreesWithBDPT) {
 // The perturbations that move the sensor's film point (lens, multi-chain) run and are accepted;
 // the caustic perturbation (it ends on a connection to the sensor) is never suitable; the
 // manifold perturbation runs (its sensor-side moves are refused, interior ones are not).
+// (Without the path-space split, whose chains leave the lens perturbation's E D ... paths to
+// BDPT.)
 TEST(OrthographicMLT, MutationsRunOrAreRefused) {
-    const RenderResult r =
-        render_once(ortho_glass(chain_block("mlt", 6, Manifold), 16, 16), 32, 5, 0);
+    const RenderResult r = render_once(
+        ortho_glass(chain_block("mlt", 6,
+                                std::string(Manifold) +
+                                    R"(<string name="chainPaths" value="all"/>)"),
+                    16, 16),
+        32, 5, 0);
     EXPECT_GT(stat(r, "mlt.lens.accepted"), 0);
     EXPECT_GT(stat(r, "mlt.manifold.accepted"), 0);
     EXPECT_LE(stat(r, "mlt.caustic.proposed"), 0);

@@ -225,8 +225,9 @@ Bootstrap bootstrap_over_ranks(uint64_t count, uint64_t seed,
     const int r = dist::rank();
     const auto [lo, hi] = dist::share(count, r);
     Bootstrap mine = local(hi - lo, dist::rank_seed(seed, r));
-    double sums[2] = {mine.mean_luminance * double(mine.samples), double(mine.invalid)};
-    dist::allreduce_sum(sums, 2);
+    double sums[3] = {mine.mean_luminance * double(mine.samples), double(mine.invalid),
+                      mine.excluded_luminance * double(mine.samples)};
+    dist::allreduce_sum(sums, 3);
     std::vector<uint8_t> bytes(mine.candidates.size() * sizeof(PathSeed));
     for (PathSeed &c : mine.candidates) c.index |= uint64_t(r) << RankShift;
     if (!bytes.empty()) std::memcpy(bytes.data(), mine.candidates.data(), bytes.size());
@@ -234,6 +235,7 @@ Bootstrap bootstrap_over_ranks(uint64_t count, uint64_t seed,
     b.samples = count;
     b.mean_luminance = count > 0 ? sums[0] / double(count) : 0;
     b.invalid = uint64_t(sums[1]);
+    b.excluded_luminance = count > 0 ? sums[2] / double(count) : 0;
     for (const std::vector<uint8_t> &part : dist::allgather(bytes)) {
         const size_t n = part.size() / sizeof(PathSeed);
         const size_t at = b.candidates.size();
@@ -244,9 +246,9 @@ Bootstrap bootstrap_over_ranks(uint64_t count, uint64_t seed,
 }
 
 Bootstrap bootstrap_over_ranks(const BidirPathSampler &ps, uint64_t count, uint64_t seed,
-                               bool per_strategy, int threads) {
+                               bool per_strategy, int threads, const RecordFilter &keep) {
     return bootstrap_over_ranks(count, seed, [&](uint64_t n, uint64_t s) {
-        return bootstrap(ps, n, s, per_strategy, threads);
+        return bootstrap(ps, n, s, per_strategy, threads, keep);
     });
 }
 

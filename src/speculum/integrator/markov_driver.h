@@ -122,9 +122,9 @@ MarkovResult run_markov_chains(const Scene &scene, const RenderOptions &opts,
                                const MarkovWork &work, MarkovChains &chains);
 
 /// The bootstrap pass over the ranks (see the file comment): bootstrap(ps, count, seed,
-/// per_strategy, threads) with one rank.
+/// per_strategy, threads, keep) with one rank.
 Bootstrap bootstrap_over_ranks(const BidirPathSampler &ps, uint64_t count, uint64_t seed,
-                               bool per_strategy, int threads);
+                               bool per_strategy, int threads, const RecordFilter &keep = {});
 /// The same for any bootstrap: `local(n, seed)` draws n samples from the stream of `seed`.
 Bootstrap bootstrap_over_ranks(uint64_t count, uint64_t seed,
                                const std::function<Bootstrap(uint64_t, uint64_t)> &local);

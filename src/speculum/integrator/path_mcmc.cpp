@@ -11,6 +11,16 @@
 
 namespace speculum {
 
+ChainPaths chain_paths_from(const Properties &props, bool manifold_perturbation) {
+    const std::string paths =
+        props.get_string("chainPaths", manifold_perturbation ? "specular" : "all");
+    if (paths == "all") return ChainPaths::All;
+    if (paths != "specular") props.raise("chainPaths", "must be \"all\" or \"specular\"");
+    return ChainPaths::Specular;
+}
+
+const char *chain_paths_name(ChainPaths p) { return p == ChainPaths::All ? "all" : "specular"; }
+
 std::vector<std::string> PathMCMCSettings::mutator_names() const {
     std::vector<std::string> r;
     if (bidirectional_mutation) r.emplace_back("bidirectional");

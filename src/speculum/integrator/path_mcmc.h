@@ -18,6 +18,18 @@ namespace speculum {
 class MutationChain;
 class Properties;
 
+/// Which paths the Markov chains of mlt and erpt explore (`chainPaths`, path_split.h).
+enum class ChainPaths {
+    All,      ///< "all": all of path space (Mitsuba).
+    Specular, ///< "specular": hard paths only; easy ones are plain BDPT (path_split.h).
+};
+
+/// Reads `chainPaths` ("all" or "specular"; the default `specular` with the manifold
+/// perturbation, `all`, Mitsuba's behaviour, without); raises SceneError on other values.
+ChainPaths chain_paths_from(const Properties &props, bool manifold_perturbation);
+/// "all" or "specular".
+const char *chain_paths_name(ChainPaths p);
+
 struct PathMCMCSettings {
     /// Longest path in edges (-1 = unbounded); roulette depth of the seed sampler.
     int max_depth = -1;

@@ -261,9 +261,9 @@ Vec2 stratified_film_position(uint64_t index, const Vec2i &offset, const Vec2i &
 }
 
 Bootstrap bootstrap(const BidirPathSampler &ps, uint64_t count, uint64_t seed, bool per_strategy,
-                    int threads) {
+                    int threads, const RecordFilter &keep) {
     struct Chunk {
-        double sum = 0;
+        double sum = 0, excluded = 0;
         uint64_t invalid = 0;
         std::vector<PathSeed> candidates;
     };
@@ -278,6 +278,19 @@ Bootstrap bootstrap(const BidirPathSampler &ps, uint64_t count, uint64_t seed, b
         for (uint64_t i = c * BootstrapChunk; i < end; ++i) {
             seed_sampler_start(sampler, seed, i);
             const Float lum = ps.sample(sampler, ws, records);
+            if (keep && per_strategy) {
+                for (const PathSampleRecord &rec : records) {
+                    const Float l = rec.value.luminance();
+                    if (!(l > 0)) continue;
+                    if (!keep(ws, rec)) {
+                        r.excluded += l;
+                        continue;
+                    }
+                    r.sum += l;
+                    r.candidates.push_back({i, l, rec.s, rec.t});
+                }
+                continue;
+            }
             r.sum += lum;
             if (per_strategy) {
                 for (const PathSampleRecord &rec : records)
@@ -291,13 +304,15 @@ Bootstrap bootstrap(const BidirPathSampler &ps, uint64_t count, uint64_t seed, b
     });
     Bootstrap b;
     b.samples = count;
-    double sum = 0;
+    double sum = 0, excluded = 0;
     for (Chunk &r : results) {
         sum += r.sum;
+        excluded += r.excluded;
         b.invalid += r.invalid;
         b.candidates.insert(b.candidates.end(), r.candidates.begin(), r.candidates.end());
     }
     b.mean_luminance = count > 0 ? sum / double(count) : 0;
+    b.excluded_luminance = count > 0 ? excluded / double(count) : 0;
     return b;
 }
 

@@ -16,6 +16,7 @@
 #include "speculum/pathspace/vertex.h"
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -173,14 +174,24 @@ struct Bootstrap {
     std::vector<PathSeed> candidates;
     /// Records dropped as NaN / infinite / negative.
     uint64_t invalid = 0;
+    /// With a record filter: the mean per sample of the luminances of the records it left out.
+    double excluded_luminance = 0;
 };
+
+/// Which records of a sample the bootstrap keeps (a region of path space, e.g. erpt's and
+/// mlt's hard paths, path_split.h); called right after the sample, while the workspace holds
+/// its subpaths.
+using RecordFilter =
+    std::function<bool(const BidirPathSampler::Workspace &, const PathSampleRecord &)>;
 
 /// The bootstrap pass: `count` BDPT samples; sample i uses an IndependentSampler started at
 /// seed_sampler_start(seed, i). Records the mean luminance and the candidate seeds: per sample
 /// (s = t = -1) or, with per_strategy, one per (s, t) record. Parallel over `threads`
-/// (0 = all) and deterministic for a fixed seed regardless of thread count.
+/// (0 = all) and deterministic for a fixed seed regardless of thread count. With `keep` (and
+/// per_strategy) only the records it keeps count, in the mean luminance and as candidates:
+/// b is then that of the target f restricted to them.
 Bootstrap bootstrap(const BidirPathSampler &ps, uint64_t count, uint64_t seed, bool per_strategy,
-                    int threads = 0);
+                    int threads = 0, const RecordFilter &keep = {});
 
 /// Draws k start states from the candidates with probability proportional to luminance
 /// (resampling: no start-up bias [Veach97, Sec. 11.3.1]), deterministic for rng_seed.

@@ -1,5 +1,5 @@
 #include "speculum/integrator/erpt/erpt.h"
-#include "speculum/integrator/erpt/path_split.h"
+#include "speculum/integrator/path_split.h"
 #include "speculum/core/log.h"
 #include "speculum/core/properties.h"
 #include "speculum/core/rng.h"
@@ -65,14 +65,7 @@ ERPTSettings ERPTSettings::from_properties(const Properties &props, bool mept) {
     // against 0.61 0.76 0.59; glass-of-water 0.57 0.43 0.53 against 0.75 0.45 0.46;
     // glossy-chain 1.53 1.33 1.48 against 1.56 1.40 1.58 (before the glossy rule counted
     // connections, path_split.h, and glossyChains); water-caustic seed 2 the same.
-    const std::string paths =
-        props.get_string("chainPaths", s.common.manifold_perturbation ? "specular" : "all");
-    if (paths == "all")
-        s.chain_paths = ChainPaths::All;
-    else if (paths == "specular")
-        s.chain_paths = ChainPaths::Specular;
-    else
-        props.raise("chainPaths", "must be \"all\" or \"specular\"");
+    s.chain_paths = chain_paths_from(props, s.common.manifold_perturbation);
     s.direct_seeds = props.get_bool("directSeeds", s.direct_seeds);
     if (!(s.num_chains > 0) || !std::isfinite(s.num_chains))
         props.raise("numChains", "must be positive");
@@ -89,7 +82,7 @@ std::string ERPTIntegrator::to_string() const {
                        "chainPaths {}, directSamples {}, mutations: {}{})",
                        c.max_depth, m_settings.num_chains, m_settings.glossy_chains,
                        m_settings.chain_length,
-                       m_settings.chain_paths == ChainPaths::All ? "all" : "specular",
+                       chain_paths_name(m_settings.chain_paths),
                        c.direct_samples, c.mutator_list(),
                        c.sms ? fmt::format("; sms, smsMaxDepth {}, smsInterior {}, smsHitRatio {}",
                                            c.sms_max_depth, c.sms_interior, c.sms_hit_ratio)

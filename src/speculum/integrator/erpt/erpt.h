@@ -49,12 +49,6 @@ namespace speculum {
 
 class Properties;
 
-/// Which seed paths start Markov chains (erpt's chainPaths).
-enum class ChainPaths {
-    All,      ///< "all": every seed record (Mitsuba).
-    Specular, ///< "specular": hard paths only; easy ones are plain BDPT (path_split.h).
-};
-
 /// With a time budget (and no sample count) the chain count per seed is that of a render of
 /// this many samples per pixel (erpt.cpp).
 constexpr int TimedChainSpp = 16;

@@ -11,6 +11,16 @@
 // 3. Each chain runs the Metropolis-Hastings step of mutation/chain.h with the enabled
 //    mutators (bidirectional, lens, caustic, multi-chain) and expected-value splatting of the
 //    colour f / lum(f); the image is b * A_crop / (steps) times the splats.
+// chainPaths = "specular" (the default with the manifold perturbation, MEMLT) splits path
+// space as erpt's does (integrator/path_split.h): the chains' target is f restricted to the
+// hard paths (b and the start paths from the bootstrap's hard records; a proposal of an easy
+// path is rejected), and the easy paths are rendered by a BDPT pass of their own, which
+// splats each sample's records of easy paths as they are (their MIS weights sum to one over
+// each path's strategies): I = I_easy + I_hard, both unbiased. Without a time budget the pass
+// takes spp samples per pixel; with one, easyTimeFraction (default 1/3) of the time left after
+// the direct pass and the bootstrap (all of it if the bootstrap finds no hard path). Mitsuba's
+// mlt has no split: on the unseen bench scenes its chains carried the easy paths too, where
+// MEMLT read 2-9 times mept's error (bench/README.md).
 // The number of mutations is sampleCount (or --spp) per pixel, Mitsuba's convention; with
 // --time the chains run until the budget ends. The image is the same for a fixed seed for any
 // thread count (markov_driver.h).
@@ -30,6 +40,12 @@ struct MLTSettings {
     PathMCMCSettings common;
     /// Chains (Mitsuba's workUnits); 0 = automatic (from the film size, never the threads).
     int64_t work_units = 0;
+    /// chainPaths: "all" (the default without the manifold perturbation, Mitsuba's mlt) or
+    /// "specular" (the default with it, MEMLT): see the file comment.
+    ChainPaths chain_paths = ChainPaths::All;
+    /// easyTimeFraction: with chainPaths specular and a time budget, the easy paths' pass's
+    /// share of the time the direct pass and the bootstrap leave.
+    double easy_time_fraction = 1.0 / 3.0;
 
     static MLTSettings from_properties(const Properties &props);
 };

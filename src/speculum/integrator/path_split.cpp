@@ -1,4 +1,4 @@
-#include "speculum/integrator/erpt/path_split.h"
+#include "speculum/integrator/path_split.h"
 #include "speculum/mutation/manifold.h"
 #include "speculum/pathspace/path.h"
 
