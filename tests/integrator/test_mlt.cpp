@@ -255,12 +255,13 @@ TEST(MEMLT, SplitCountsAndDefaults) {
 
     const RenderResult split = render_once(glass_scene(memlt_block(6), 16, 16), 16, 1, 0);
     const RenderResult all = render_once(glass_scene(memlt_block(6, AllPaths), 16, 16), 16, 1, 0);
-    const double b = stat_of(split, "mlt.normalisation"),
+    const double b = stat_of(split, "mlt.bootstrap_normalisation"),
                  easy = stat_of(split, "mlt.easy_luminance");
     EXPECT_GT(b, 0);
     EXPECT_GT(easy, 0);
     EXPECT_NEAR(b + easy, stat_of(all, "mlt.normalisation"),
                 1e-6 * stat_of(all, "mlt.normalisation"));
+
     EXPECT_EQ(stat_of(split, "mlt.easy_samples"), 16 * 16 * 16);
     EXPECT_GT(stat_of(split, "mlt.easy_records"), 0);
     EXPECT_GT(stat_of(split, "mlt.easy_proposals"), 0);
