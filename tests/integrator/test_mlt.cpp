@@ -255,7 +255,7 @@ TEST(MEMLT, SplitCountsAndDefaults) {
 
     const RenderResult split = render_once(glass_scene(memlt_block(6), 16, 16), 16, 1, 0);
     const RenderResult all = render_once(glass_scene(memlt_block(6, AllPaths), 16, 16), 16, 1, 0);
-    const double b = stat_of(split, "mlt.bootstrap_normalisation"),
+    const double b = stat_of(split, "mlt.normalisation"),
                  easy = stat_of(split, "mlt.easy_luminance");
     EXPECT_GT(b, 0);
     EXPECT_GT(easy, 0);

@@ -1,5 +1,4 @@
 #include "speculum/integrator/mlt/mlt.h"
-#include "speculum/core/distributed.h"
 #include "speculum/core/log.h"
 #include "speculum/core/properties.h"
 #include "speculum/core/rng.h"
@@ -78,12 +77,8 @@ public:
                                                            m_pixel_seed, replay.next_2d());
             m_ps.sample_at(replay, film_pos, scratch->ws, st.records);
             for (const PathSampleRecord &rec : st.records) {
-                const Float l = rec.value.luminance();
-                if (!(l > 0)) continue;
-                if (m_hard.record_class(scratch->ws, rec) != HardPathRule::Class::Easy) {
-                    st.hard_luminance += l;
-                    continue;
-                }
+                if (!(rec.value.luminance() > 0)) continue;
+                if (m_hard.record_class(scratch->ws, rec) != HardPathRule::Class::Easy) continue;
                 ++st.easy;
                 out.splat(rec.film_pos, rec.value);
             }
@@ -98,20 +93,11 @@ public:
         for (const State &st : m_states) n += st.easy;
         return n;
     }
-    /// The summed luminance of the records of hard paths, over all ranks (every rank calls
-    /// it): more samples for the chains' normalisation b.
-    double hard_luminance() const {
-        double sum = 0;
-        for (const State &st : m_states) sum += st.hard_luminance;
-        dist::allreduce_sum(&sum, 1);
-        return sum;
-    }
 
 private:
     struct State {
         std::vector<PathSampleRecord> records;
         uint64_t done = 0, easy = 0;
-        double hard_luminance = 0;
     };
     const BidirPathSampler &m_ps;
     const HardPathRule &m_hard;
@@ -229,7 +215,7 @@ RenderResult MLTIntegrator::render(const Scene &scene, const RenderOptions &opts
     const uint64_t boot_seed = mix_bits(opts.seed ^ 0x6d6c74ULL);
     const Bootstrap boot = bootstrap_over_ranks(ps, uint64_t(cfg.luminance_samples), boot_seed,
                                                 true, opts.threads, keep);
-    double b = boot.mean_luminance;
+    const double b = boot.mean_luminance;
     const bool run_chains = b > 0 && !boot.candidates.empty();
     log_info("mlt: normalisation b = {:.6g} from {} samples ({} candidate paths)", b,
              boot.samples, boot.candidates.size());
@@ -268,18 +254,13 @@ RenderResult MLTIntegrator::render(const Scene &scene, const RenderOptions &opts
         easy = run_markov_chains(scene, time_left(run_chains ? m_settings.easy_time_fraction : 1),
                                  ew, impl);
         easy_records = impl.easy_records();
-        // b from the easy pass's samples too: their hard records are samples of the same
-        // estimator (a film position uniform over the window), drawn before the chains run and
-        // independently of them, so the image stays b times the chains' histogram with an
-        // unbiased b from far more samples. The bootstrap's 10^5 alone are heavy-tailed on the
-        // hard paths: on caustic-through-glass (60 s) its b was 0.00578 against 0.00774 from
-        // the 4.1 M samples pooled, and MEMLT's relMSE fell from 0.00165 (mean ratio 0.979)
-        // to 0.00066 (1.000) with the pooled b (bench/README.md, "MEMLT's split").
-        const double hard = impl.hard_luminance();
-        if (run_chains && easy.steps > 0)
-            b = (b * double(boot.samples) + hard) / double(boot.samples + easy.steps);
-        log_info("mlt: {} easy samples, {} easy records; normalisation b = {:.6g} with their "
-                 "hard records", easy.steps, easy_records, b);
+        // (The easy pass's hard records are not pooled into b: the chains start from the
+        // bootstrap's records in proportion to their luminance, and only b from those same
+        // samples makes b times the chains' share of a part of path space that they do not
+        // leave an unbiased estimate of it [Veach97, Sec. 11.3.1]. A b pooled with 4 M more
+        // samples read caustic-through-glass's mean right (1.000 against 0.979), but a part
+        // the chains rarely reach would then read low in expectation: bench/README.md.)
+        log_info("mlt: {} easy samples, {} easy records", easy.steps, easy_records);
     }
     Image easy_image;
     if (easy.steps > 0) easy_image = easy.image(area / double(easy.steps));
@@ -336,7 +317,6 @@ RenderResult MLTIntegrator::render(const Scene &scene, const RenderOptions &opts
         result.stats.emplace_back("mlt.easy_records", double(easy_records));
         result.stats.emplace_back("mlt.easy_proposals", double(outside));
         result.stats.emplace_back("mlt.easy_luminance", boot.excluded_luminance);
-        result.stats.emplace_back("mlt.bootstrap_normalisation", boot.mean_luminance);
     }
     return result;
 }

@@ -18,10 +18,7 @@
 // splats each sample's records of easy paths as they are (their MIS weights sum to one over
 // each path's strategies): I = I_easy + I_hard, both unbiased. Without a time budget the pass
 // takes spp samples per pixel; with one, easyTimeFraction (default 1/3) of the time left after
-// the direct pass and the bootstrap (all of it if the bootstrap finds no hard path). The
-// chains' b is then the mean hard-record luminance over the bootstrap's samples and the easy
-// pass's together (the same estimator, drawn before the chains and independent of them): the
-// bootstrap's samples alone left b heavy-tailed, 25 % low on caustic-through-glass. Mitsuba's
+// the direct pass and the bootstrap (all of it if the bootstrap finds no hard path). Mitsuba's
 // mlt has no split: on the unseen bench scenes its chains carried the easy paths too, where
 // MEMLT read 2-9 times mept's error (bench/README.md, "MEMLT's split").
 // The number of mutations is sampleCount (or --spp) per pixel, Mitsuba's convention; with
