@@ -253,9 +253,11 @@ TEST(MEMLT, SplitCountsAndDefaults) {
     EXPECT_EQ(paths(memlt_block(5, AllPaths)), ChainPaths::All);
     EXPECT_EQ(paths(mlt_block(5, SpecularPaths)), ChainPaths::Specular);
 
-    const RenderResult split = render_once(glass_scene(memlt_block(6), 16, 16), 16, 1, 0);
+    // 64 chains: about 10 of them start from the easy pass's records.
+    const RenderResult split = render_once(
+        glass_scene(memlt_block(6, R"(<integer name="workUnits" value="64"/>)"), 16, 16), 16, 1, 0);
     const RenderResult all = render_once(glass_scene(memlt_block(6, AllPaths), 16, 16), 16, 1, 0);
-    const double b = stat_of(split, "mlt.normalisation"),
+    const double b = stat_of(split, "mlt.bootstrap_normalisation"),
                  easy = stat_of(split, "mlt.easy_luminance");
     EXPECT_GT(b, 0);
     EXPECT_GT(easy, 0);
@@ -266,6 +268,15 @@ TEST(MEMLT, SplitCountsAndDefaults) {
     EXPECT_GT(stat_of(split, "mlt.easy_records"), 0);
     EXPECT_GT(stat_of(split, "mlt.easy_proposals"), 0);
     EXPECT_GT(stat_of(split, "mlt.manifold.proposed"), 0);
+    // The chains' b pools the easy pass's hard records with the bootstrap's (20000 samples
+    // and 4096 here), and some chains start from the easy pass's records: both estimate
+    // the same hard b, so they agree to well within their noise.
+    EXPECT_GT(stat_of(split, "mlt.easy_hard_records"), 0);
+    EXPECT_GT(stat_of(split, "mlt.easy_start_paths"), 0);
+    EXPECT_NEAR(stat_of(split, "mlt.normalisation"), b, 0.25 * b);
+    EXPECT_NE(stat_of(split, "mlt.normalisation"), b);
+    // Every start path is rebuilt from its sample (the easy pass's from its film position).
+    EXPECT_EQ(stat_of(split, "mlt.failed_chains"), 0);
 
     const RenderResult box = render_once(cornell_scene(memlt_block(5), 16, 16), 16, 1, 0);
     EXPECT_EQ(stat_of(box, "mlt.normalisation"), 0);
@@ -403,6 +414,22 @@ TEST(MEMLT, SDSAgreesWithBDPT) {
 TEST(MEPT, SDSAgreesWithBDPT) {
     check({sds_scene, 6, 16, 16, 8, 128, 8}, mept_block(6), "mept sds");
 }
+// The chains' start paths come from the easy pass's hard records as well as the bootstrap's,
+// drawn in proportion to luminance from the same records that b sums [Veach97, Sec. 11.3.1].
+// Here the bootstrap is tiny (16 samples: most renders' chains start from the easy pass) and
+// the chains barely move (the manifold perturbation alone keeps a path's type), so the image
+// is b times where the chains start. (Start paths from the bootstrap alone with the pooled b
+// pass this test too: in these scenes the bias of that is below 32 renders' noise.
+// SplitCountsAndDefaults checks that the easy pass's records start chains and rebuild.)
+TEST(MEMLT, SplitStartPathsFromTheEasyPassAgreeWithBDPT) {
+    const std::string block = R"(<integrator type="mlt"><integer name="maxDepth" value="6"/>
+      <integer name="luminanceSamples" value="16"/>
+      <boolean name="manifoldPerturbation" value="true"/>
+      <boolean name="bidirectionalMutation" value="false"/>)" +
+                              std::string(NoVeachPerturbations) + "</integrator>";
+    check({sds_scene, 6, 16, 16, 64, 128, 32}, block, "memlt start paths from the easy pass");
+}
+
 // No specular surfaces: the manifold perturbation still moves diffuse chains (a -> b with c
 // adjacent), and MLT with it agrees with MLT without it and with BDPT.
 TEST(MEMLT, NoSpecularSurfacesChangesNothing) {

@@ -330,6 +330,51 @@ TEST(PathSampler, SelectSeedsProportionalToLuminance) {
     EXPECT_GT(diff, 10);
 }
 
+TEST(PathSampler, SeedReservoirsAndMergeProportionalToLuminance) {
+    // 90 candidates (one of them 100 times lighter than the rest) offered to three reservoirs
+    // in turn, then merged: every draw must pick a candidate in proportion to its luminance
+    // over the union. A reservoir that kept its first candidate, or a merge that ignored the
+    // parts' totals, fails the chi-square test by far.
+    const int cells = 90;
+    const size_t k = 60000;
+    std::vector<double> lum(cells);
+    double total = 0;
+    for (int i = 0; i < cells; ++i) total += lum[i] = i == 7 ? 0.02 : 1 + (i % 11) * 0.6;
+    std::vector<SeedReservoir> res;
+    for (int p = 0; p < 3; ++p) res.emplace_back(k, 100 + p);
+    for (int i = 0; i < cells; ++i) {
+        // Part 0 takes every other candidate, parts 1 and 2 the rest: unequal totals.
+        const int p = i % 2 == 0 ? 0 : i % 4 == 1 ? 1 : 2;
+        res[p].add({uint64_t(i), Float(lum[i]), -1, -1});
+        res[p].add({uint64_t(1000 + i), 0, -1, -1}); // ignored
+    }
+    std::vector<SeedDraws> parts;
+    for (const SeedReservoir &r : res) parts.push_back({r.total(), r.slots()});
+    parts.push_back({}); // an empty part is skipped
+    const auto draws = merge_seed_draws(parts, k, 7);
+    ASSERT_EQ(draws.size(), k);
+    std::vector<double> count(cells);
+    for (const auto &[part, seed] : draws) {
+        ASSERT_LT(seed.index, uint64_t(cells));
+        const int i = int(seed.index);
+        EXPECT_EQ(part, uint32_t(i % 2 == 0 ? 0 : i % 4 == 1 ? 1 : 2));
+        count[i] += 1;
+    }
+    double chi2 = 0;
+    for (int i = 0; i < cells; ++i) {
+        const double e = double(k) * lum[i] / total;
+        chi2 += (count[i] - e) * (count[i] - e) / e;
+    }
+    const double p = chi2_survival(chi2, cells - 1);
+    std::printf("reservoirs chi2 %.2f, dof %d, p %.3f\n", chi2, cells - 1, p);
+    EXPECT_GT(p, 0.001);
+    // The same stream and seeds give the same draws.
+    SeedReservoir again(k, 100);
+    for (int i = 0; i < cells; i += 2) again.add({uint64_t(i), Float(lum[i]), -1, -1});
+    EXPECT_DOUBLE_EQ(again.total(), res[0].total());
+    for (size_t j = 0; j < k; ++j) ASSERT_EQ(again.slots()[j].index, res[0].slots()[j].index);
+}
+
 // --- The driver ------------------------------------------------------------------------------
 
 namespace {

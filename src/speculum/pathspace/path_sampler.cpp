@@ -333,4 +333,55 @@ std::vector<PathSeed> select_seeds(const Bootstrap &b, size_t k, uint64_t rng_se
     return seeds;
 }
 
+SeedReservoir::SeedReservoir(size_t k, uint64_t seed)
+    : m_k(k), m_rng(mix_bits(seed ^ 0x7e5eULL), seed) {}
+
+void SeedReservoir::add(const PathSeed &c) {
+    if (!(c.luminance > 0) || m_k == 0) return;
+    const bool first = m_slots.empty();
+    m_total += c.luminance;
+    if (!first && !(m_next.front().first <= m_total)) return; // the common case: no slot taken
+    auto uniform_open = [&] { return 1 - m_rng.next_double(); }; // (0, 1]
+    auto later = [](const std::pair<double, uint32_t> &a, const std::pair<double, uint32_t> &b) {
+        return a.first > b.first;
+    };
+    if (first) {
+        m_slots.assign(m_k, c);
+        m_next.resize(m_k);
+        for (size_t j = 0; j < m_k; ++j) m_next[j] = {m_total / uniform_open(), uint32_t(j)};
+        std::make_heap(m_next.begin(), m_next.end(), later);
+    } else {
+        while (m_next.front().first <= m_total) {
+            std::pop_heap(m_next.begin(), m_next.end(), later);
+            auto &[threshold, j] = m_next.back();
+            m_slots[j] = c;
+            threshold = m_total / uniform_open();
+            std::push_heap(m_next.begin(), m_next.end(), later);
+        }
+    }
+}
+
+std::vector<std::pair<uint32_t, PathSeed>> merge_seed_draws(const std::vector<SeedDraws> &parts,
+                                                            size_t k, uint64_t rng_seed) {
+    std::vector<std::pair<uint32_t, PathSeed>> out;
+    std::vector<double> cdf;
+    std::vector<uint32_t> which;
+    double acc = 0;
+    for (size_t p = 0; p < parts.size(); ++p) {
+        if (!(parts[p].total > 0) || parts[p].draws.size() < k) continue;
+        cdf.push_back(acc += parts[p].total);
+        which.push_back(uint32_t(p));
+    }
+    if (cdf.empty() || k == 0) return out;
+    PCG32 rng(mix_bits(rng_seed ^ 0x3e76eULL), rng_seed);
+    out.reserve(k);
+    for (size_t j = 0; j < k; ++j) {
+        const double u = rng.next_double() * acc;
+        size_t i = size_t(std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
+        i = std::min(i, cdf.size() - 1);
+        out.emplace_back(which[i], parts[which[i]].draws[j]);
+    }
+    return out;
+}
+
 } // namespace speculum

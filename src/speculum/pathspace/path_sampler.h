@@ -11,6 +11,7 @@
 // and p_k their film positions, h_j the pixel's reconstruction filter normalised to unit
 // integral. The normalisation constant of MLT is b = E[ sum_k lum(v_k) ] (per sample).
 
+#include "speculum/core/rng.h"
 #include "speculum/core/spectrum.h"
 #include "speculum/core/vector.h"
 #include "speculum/pathspace/vertex.h"
@@ -18,6 +19,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <utility>
 #include <vector>
 
 namespace speculum {
@@ -196,6 +198,45 @@ Bootstrap bootstrap(const BidirPathSampler &ps, uint64_t count, uint64_t seed, b
 /// Draws k start states from the candidates with probability proportional to luminance
 /// (resampling: no start-up bias [Veach97, Sec. 11.3.1]), deterministic for rng_seed.
 std::vector<PathSeed> select_seeds(const Bootstrap &b, size_t k, uint64_t rng_seed);
+
+/// k start states drawn with replacement, in proportion to luminance, from a stream of
+/// candidates too long to keep: k independent one-item weighted reservoirs [Chao82]. After
+/// any prefix of the stream, slot j holds candidate r with probability lum_r / W (W the
+/// prefix's total luminance), independently of the other slots. A slot taken at running total
+/// W_r is next taken by the first candidate whose running total reaches W_r / u, u uniform in
+/// (0, 1]: the chance that none of the candidates up to total W does is W_r / W, the product of
+/// their (1 - lum / running total) [Efraimidis06's exponential jumps, one item]. So a candidate
+/// costs O(1) unless it takes slots, and a slot is taken about ln(stream length) times.
+/// Deterministic for a seed and a stream order.
+class SeedReservoir {
+public:
+    SeedReservoir(size_t k, uint64_t seed);
+    /// Offers candidate c (c.luminance > 0; others are ignored).
+    void add(const PathSeed &c);
+    /// The luminance offered so far.
+    double total() const { return m_total; }
+    /// The k slots (empty until a candidate was offered).
+    const std::vector<PathSeed> &slots() const { return m_slots; }
+
+private:
+    size_t m_k;
+    std::vector<PathSeed> m_slots;
+    /// (threshold, slot), a min-heap on the threshold.
+    std::vector<std::pair<double, uint32_t>> m_next;
+    double m_total = 0;
+    PCG32 m_rng;
+};
+
+/// k draws with replacement in proportion to luminance over the union of several candidate
+/// sets, each given by its total luminance and k draws from it alone (select_seeds or a
+/// SeedReservoir's slots): draw j takes part p's draw j with probability total_p / sum of the
+/// totals. Returns (part, candidate) pairs; deterministic for rng_seed.
+struct SeedDraws {
+    double total = 0;
+    std::vector<PathSeed> draws;
+};
+std::vector<std::pair<uint32_t, PathSeed>> merge_seed_draws(const std::vector<SeedDraws> &parts,
+                                                            size_t k, uint64_t rng_seed);
 
 /// Starts `sampler` where bootstrap sample `index` of render seed `seed` started (replay).
 void seed_sampler_start(Sampler &sampler, uint64_t seed, uint64_t index);

@@ -13,12 +13,15 @@
 //    colour f / lum(f); the image is b * A_crop / (steps) times the splats.
 // chainPaths = "specular" (the default with the manifold perturbation, MEMLT) splits path
 // space as erpt's does (integrator/path_split.h): the chains' target is f restricted to the
-// hard paths (b and the start paths from the bootstrap's hard records; a proposal of an easy
-// path is rejected), and the easy paths are rendered by a BDPT pass of their own, which
-// splats each sample's records of easy paths as they are (their MIS weights sum to one over
-// each path's strategies): I = I_easy + I_hard, both unbiased. Without a time budget the pass
+// hard paths (a proposal of an easy path is rejected), and the easy paths are rendered by a
+// BDPT pass of their own, which splats each sample's records of easy paths as they are (their
+// MIS weights sum to one over each path's strategies): I = I_easy + I_hard, both unbiased. The
+// pass's hard records join the bootstrap's hard records: b sums them all, and the start paths
+// are drawn in proportion to luminance from them all (weighted reservoirs, SeedReservoir), so
+// the start-up resampling stays coupled to b. Without a time budget the pass
 // takes spp samples per pixel; with one, easyTimeFraction (default 1/3) of the time left after
-// the direct pass and the bootstrap (all of it if the bootstrap finds no hard path). Mitsuba's
+// the direct pass and the bootstrap. If the bootstrap finds no hard path, no chain runs and the
+// pass is plain BDPT (every record splatted) over all the time. Mitsuba's
 // mlt has no split: on the unseen bench scenes its chains carried the easy paths too, where
 // MEMLT read 2-9 times mept's error (bench/README.md, "MEMLT's split").
 // The number of mutations is sampleCount (or --spp) per pixel, Mitsuba's convention; with
