@@ -185,18 +185,22 @@ std::string mcmc_block(const std::string &type) {
                        type);
 }
 
-/// 1-rank and 3-rank renders of `type` over K seeds agree in expectation.
-void expect_mcmc_agreement(const std::string &type, int K, int spp, int size) {
-    const fs::path scene = write_scene("agree_" + type,
-                                       test::cornell_scene(mcmc_block(type), size, size));
+/// 1-rank and 3-rank renders of scene `xml` over K seeds agree in expectation.
+void expect_agreement(const std::string &tag, const std::string &xml, int K, int spp) {
+    const fs::path scene = write_scene("agree_" + tag, xml);
     std::vector<Image> one, three;
     for (int k = 0; k < K; ++k) {
         // (One rank is the single-process render bit for bit: OneRankIsTheSingleProcessRender.)
-        one.push_back(render(0, scene, type, spp, 1000 + 7919 * k));
-        three.push_back(render(3, scene, type, spp, 1000 + 7919 * k));
+        one.push_back(render(0, scene, tag, spp, 1000 + 7919 * k));
+        three.push_back(render(3, scene, tag, spp, 1000 + 7919 * k));
     }
     test::expect_agree(region_stats(one), region_stats(three), K,
-                       (type + ": 1 rank vs 3 ranks").c_str());
+                       (tag + ": 1 rank vs 3 ranks").c_str());
+}
+
+/// The same for integrator `type` on the Cornell box.
+void expect_mcmc_agreement(const std::string &type, int K, int spp, int size) {
+    expect_agreement(type, test::cornell_scene(mcmc_block(type), size, size), K, spp);
 }
 
 } // namespace
@@ -262,6 +266,25 @@ TEST(LongMpi, FixedSeedIsReproducible) {
 TEST(Mpi, MltThreeRanksAgreeInExpectation) {
     REQUIRE_MPI();
     expect_mcmc_agreement("mlt", 6, 32, 16);
+}
+
+// MEMLT's split over 3 ranks: the easy pass's streams are dealt over the ranks, and their
+// reservoirs of hard records gathered, so that every rank has the same b and start paths.
+TEST(Mpi, MemltSplitThreeRanksAgreeInExpectation) {
+    REQUIRE_MPI();
+    // A small bootstrap: b and the start paths come mostly from the easy pass's records. On
+    // the light behind glass, ranks that used only their own streams' records read region 13
+    // 27 % low (0.244 against 0.334), and the test fails.
+    const std::string block = R"(<integrator type="mlt"><integer name="maxDepth" value="6"/>
+      <integer name="luminanceSamples" value="200"/>
+      <boolean name="manifoldPerturbation" value="true"/>
+      <boolean name="lensPerturbation" value="false"/>
+      <boolean name="causticPerturbation" value="false"/>
+      <boolean name="multiChainPerturbation" value="false"/></integrator>)";
+    const std::string xml = test::light_behind_glass_scene(block, 16, 16);
+    expect_agreement("memlt", xml, 6, 32);
+    const fs::path scene = write_scene("repro_memlt", xml);
+    EXPECT_TRUE(same_pixels(render(3, scene, "memlt_a", 16, 5), render(3, scene, "memlt_b", 16, 5)));
 }
 
 TEST(LongMpi, MarkovChainIntegratorsAgreeInExpectation) {
