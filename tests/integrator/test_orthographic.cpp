@@ -263,11 +263,8 @@ TEST(LongOrthographicAgreement, CornellPathBdptVolpath) {
 // regions agree (rms z 1.03). Its per-render values are right-skewed (skewness 2.1, median
 // 0.2281): resampling 16 of them fails the Welch bound 3.78 about 4 % of the time, at 64 still
 // about 1 %. Without the direct pass the region's skewness is 1.1.
-// chainPaths all: every path in the chains, as the name says. With MEMLT's default split the
-// easy paths are BDPT's, whose small spread leaves the chains' skew alone in the K renders'
-// variance: region 33 read 1.6 % low at z 14 with these seeds, and with seed 5000 at 256
-// mutations per pixel (K 24) region 33 agreed and region 59 read 1.5 % low at z 9.6 (z 2.6
-// without the split), a region that moves with the seed.
+// chainPaths all: every path in the chains, as the name says; GlassSplitAgreesWithBDPT below is
+// MEMLT's default split.
 TEST(LongOrthographicMLT, GlassAllPathsInChainsAgreesWithBDPT) {
     check_against_bdpt(ortho_glass, 6,
                        chain_block("mlt", 6,
@@ -275,6 +272,20 @@ TEST(LongOrthographicMLT, GlassAllPathsInChainsAgreesWithBDPT) {
                                        R"(<integer name="directSamples" value="-1"/>)"
                                        R"(<string name="chainPaths" value="all"/>)"),
                        1024, 1024, 16, 32, 32, "long ortho glass: mlt (no direct pass) vs bdpt");
+}
+
+// MEMLT's split: the chains carry the hard paths, with b and the start paths from the easy
+// pass's hard records as well as the bootstrap's. When b came from the bootstrap's 10^5 samples
+// alone, this read region 33 1.6 % low at z 14 (and with seed 5000 region 59 1.5 % low at
+// z 9.6): a heavy-tailed b scales every chain of a render, so most renders read low together.
+// With b from the easy pass's 10^6 samples as well the worst region is at z 4.1 (p 6e-4,
+// level 1.6e-4).
+TEST(LongOrthographicMLT, GlassSplitAgreesWithBDPT) {
+    check_against_bdpt(ortho_glass, 6,
+                       chain_block("mlt", 6,
+                                   std::string(Manifold) +
+                                       R"(<integer name="directSamples" value="-1"/>)"),
+                       1024, 1024, 16, 32, 32, "long ortho glass: mlt split (no direct pass) vs bdpt");
 }
 
 TEST(LongOrthographicERPT, GlassWithManifoldAgreesWithBDPT) {

@@ -239,7 +239,10 @@ namespace {
 void expect_reproducible(const std::vector<std::string> &types) {
     for (const std::string &type : types) {
         const std::string integ = mcmc(type) ? mcmc_block(type) : test::integrator_block(type, 5);
-        const fs::path scene = write_scene("repro_" + type, test::cornell_scene(integ, 16, 16));
+        // The glass sphere: its hard paths give erpt's split (mept) chains too. (In the Cornell
+        // box mept runs no chain, and its image is the seeds', which 3 ranks draw exactly as
+        // one process does.)
+        const fs::path scene = write_scene("repro_" + type, test::glass_scene(integ, 16, 16));
         const Image a = render(3, scene, type + "a", 16, 5), b = render(3, scene, type + "b", 16, 5);
         EXPECT_TRUE(same_pixels(a, b)) << type;
         // The 3-rank MCMC render uses other bootstrap streams than one process: not the same.
