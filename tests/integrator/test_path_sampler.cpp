@@ -368,6 +368,18 @@ TEST(PathSampler, SeedReservoirsAndMergeProportionalToLuminance) {
     const double p = chi2_survival(chi2, cells - 1);
     std::printf("reservoirs chi2 %.2f, dof %d, p %.3f\n", chi2, cells - 1, p);
     EXPECT_GT(p, 0.001);
+    // A part with fewer draws than asked lends draw j mod m to draw j, and is still taken in
+    // proportion to its total (here 3 of 4).
+    const auto few = merge_seed_draws(
+        {{1, {{5, 1, -1, -1}}}, {3, {{6, 1, -1, -1}, {7, 1, -1, -1}}}}, 4000, 9);
+    int sixes = 0, sevens = 0;
+    for (size_t j = 0; j < few.size(); ++j) {
+        const auto &[part, seed] = few[j];
+        EXPECT_EQ(seed.index, part == 0 ? 5u : j % 2 == 0 ? 6u : 7u);
+        sixes += seed.index == 6;
+        sevens += seed.index == 7;
+    }
+    EXPECT_NEAR(sixes + sevens, 3000, 5 * std::sqrt(4000 * 0.75 * 0.25));
     // The same stream and seeds give the same draws.
     SeedReservoir again(k, 100);
     for (int i = 0; i < cells; i += 2) again.add({uint64_t(i), Float(lum[i]), -1, -1});

@@ -368,7 +368,7 @@ std::vector<std::pair<uint32_t, PathSeed>> merge_seed_draws(const std::vector<Se
     std::vector<uint32_t> which;
     double acc = 0;
     for (size_t p = 0; p < parts.size(); ++p) {
-        if (!(parts[p].total > 0) || parts[p].draws.size() < k) continue;
+        if (!(parts[p].total > 0) || parts[p].draws.empty()) continue;
         cdf.push_back(acc += parts[p].total);
         which.push_back(uint32_t(p));
     }
@@ -379,7 +379,8 @@ std::vector<std::pair<uint32_t, PathSeed>> merge_seed_draws(const std::vector<Se
         const double u = rng.next_double() * acc;
         size_t i = size_t(std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
         i = std::min(i, cdf.size() - 1);
-        out.emplace_back(which[i], parts[which[i]].draws[j]);
+        const std::vector<PathSeed> &d = parts[which[i]].draws;
+        out.emplace_back(which[i], d[j % d.size()]);
     }
     return out;
 }

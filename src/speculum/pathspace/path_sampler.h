@@ -228,9 +228,12 @@ private:
 };
 
 /// k draws with replacement in proportion to luminance over the union of several candidate
-/// sets, each given by its total luminance and k draws from it alone (select_seeds or a
-/// SeedReservoir's slots): draw j takes part p's draw j with probability total_p / sum of the
-/// totals. Returns (part, candidate) pairs; deterministic for rng_seed.
+/// sets, each given by its total luminance and m >= 1 draws from it alone (select_seeds or a
+/// SeedReservoir's slots): draw j takes part p's draw j mod m with probability total_p / sum of
+/// the totals. With m >= k the k draws are independent; with fewer, two draws of one part can
+/// share its draw (the same candidate), and each draw is still in proportion to luminance,
+/// which is all that the start-up resampling's coupling needs [Veach97, Sec. 11.3.1]. Returns
+/// (part, candidate) pairs; deterministic for rng_seed.
 struct SeedDraws {
     double total = 0;
     std::vector<PathSeed> draws;

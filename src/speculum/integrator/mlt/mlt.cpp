@@ -73,7 +73,10 @@ public:
           m_crop_size(scene.sensor().film().crop_size()) {
         m_states.reserve(streams);
         const uint64_t reservoir_seed = mix_bits(seed ^ 0x686172ULL);
-        for (uint64_t c = 0; c < streams; ++c) m_states.emplace_back(k, reservoir_seed + c);
+        // At most 2^20 slots over all streams (40 MB), whatever workUnits asks: a stream with
+        // fewer slots than chains lends a slot to several (merge_seed_draws).
+        const size_t slots = std::min<size_t>(k, std::max<uint64_t>(16, (uint64_t(1) << 20) / streams));
+        for (uint64_t c = 0; c < streams; ++c) m_states.emplace_back(slots, reservoir_seed + c);
     }
 
     void advance(uint64_t c, uint64_t steps, ChainSplatter &out) override {
