@@ -316,6 +316,15 @@ Bootstrap bootstrap(const BidirPathSampler &ps, uint64_t count, uint64_t seed, b
     return b;
 }
 
+namespace {
+/// An index drawn from the unnormalised cumulative sums `cdf` (non-empty).
+size_t draw_from_cdf(const std::vector<double> &cdf, PCG32 &rng) {
+    const double u = rng.next_double() * cdf.back();
+    const size_t i = size_t(std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
+    return std::min(i, cdf.size() - 1);
+}
+} // namespace
+
 std::vector<PathSeed> select_seeds(const Bootstrap &b, size_t k, uint64_t rng_seed) {
     std::vector<PathSeed> seeds;
     if (b.candidates.empty() || k == 0) return seeds;
@@ -324,12 +333,7 @@ std::vector<PathSeed> select_seeds(const Bootstrap &b, size_t k, uint64_t rng_se
     for (size_t i = 0; i < cdf.size(); ++i) cdf[i] = acc += b.candidates[i].luminance;
     PCG32 rng(mix_bits(rng_seed ^ 0x5e1ec7ULL), rng_seed);
     seeds.reserve(k);
-    for (size_t j = 0; j < k; ++j) {
-        const double u = rng.next_double() * acc;
-        size_t i = size_t(std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
-        i = std::min(i, cdf.size() - 1);
-        seeds.push_back(b.candidates[i]);
-    }
+    for (size_t j = 0; j < k; ++j) seeds.push_back(b.candidates[draw_from_cdf(cdf, rng)]);
     return seeds;
 }
 
@@ -376,9 +380,7 @@ std::vector<std::pair<uint32_t, PathSeed>> merge_seed_draws(const std::vector<Se
     PCG32 rng(mix_bits(rng_seed ^ 0x3e76eULL), rng_seed);
     out.reserve(k);
     for (size_t j = 0; j < k; ++j) {
-        const double u = rng.next_double() * acc;
-        size_t i = size_t(std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
-        i = std::min(i, cdf.size() - 1);
+        const size_t i = draw_from_cdf(cdf, rng);
         const std::vector<PathSeed> &d = parts[which[i]].draws;
         out.emplace_back(which[i], d[j % d.size()]);
     }
