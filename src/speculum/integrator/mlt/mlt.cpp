@@ -59,8 +59,8 @@ namespace {
 /// c + 2 streams, ... at pixel-stratified film positions (stratified_film_position, as erpt's
 /// seeds) and splats the records of easy paths as they are; their MIS weights sum to one over
 /// each path's strategies, so this is BDPT restricted to the easy paths (path_split.h). The
-/// hard records are the chains': each stream offers them to k weighted reservoirs (one per
-/// chain), so that the chains' b and their start paths come from these samples too, coupled
+/// hard records are the chains': each stream offers them to weighted reservoirs (one per
+/// chain, at most 2^20 over all streams), so that the chains' b and their start paths come from these samples too, coupled
 /// as Veach's start-up resampling needs [Veach97, Sec. 11.3.1]. Without a rule (`hard` null:
 /// the bootstrap found no hard path, so no chain runs) it splats every record: plain BDPT.
 class EasyStreams final : public MarkovChains {
